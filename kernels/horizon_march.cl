@@ -1,0 +1,78 @@
+// Horizon by march (METHOD 3): along azimuth d, sample the bilinear surface at t_1 < t_2 < ...
+// (first step <= 1 texel, growing geometrically to the search radius) and keep the highest slope
+// (H(p + t d) - H(p)) / t. Exact early exit: no sample beyond t can have a slope above
+// (h_max - H(p)) / t, so a lane is done once that bound is <= its best slope.
+//
+// LANES adjacent texels of one row march together: their samples sit at the same fractional
+// position, so one set of bilinear weights serves all lanes and the four corner loads are
+// contiguous vectors (the guard columns keep them in bounds).
+
+// Returns tan(theta_h) per lane; -INFINITY where no sample lies inside the map (clamp).
+inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int row,
+                          floatL h0, HbDirection d, int steps, int start_at_zero) {
+  floatL best = start_at_zero ? (floatL)(0.0f) : (floatL)(-INFINITY);
+  const floatL bound_num = g.h_max - h0;
+  const float dcol = d.cos_phi, drow = -d.sin_phi;  // +y is up the image
+  float t = 0.0f, step = d.first_step;
+  for (int i = 0; i < steps; ++i) {
+    t += step;
+    step *= d.growth;
+    const float x = (float)col0 + t * dcol, y = (float)row + t * drow;
+    const float fx = floor(x), fy = floor(y);
+    const float wx = x - fx, wy = y - fy;
+    int ix = (int)fx, iy = (int)fy, iy1;
+    floatL valid_slope_floor = (floatL)(-INFINITY);
+    intL valid;
+    if (g.wrap) {
+      ix = wrap_index(ix, g.width);
+      iy = wrap_index(iy, g.height);
+      iy1 = iy + 1 == g.height ? 0 : iy + 1;
+      valid = (intL)(-1);
+    } else {
+      // The ray moves monotonically: once it has left the map it never returns.
+      if (y < 0.0f || y > (float)(g.height - 1)) break;
+      const floatL xl = x + LANE_IOTA;
+      valid = (xl >= 0.0f) & (xl <= (float)(g.width - 1));
+      if (!ANYL(valid)) break;
+      iy1 = min(iy + 1, g.height - 1);
+    }
+    __global const float* r0 = heights + iy * g.padded_stride + g.guard + ix;
+    __global const float* r1 = heights + iy1 * g.padded_stride + g.guard + ix;
+    const floatL a0 = VLOADL(r0), a1 = VLOADL(r0 + 1);
+    const floatL b0 = VLOADL(r1), b1 = VLOADL(r1 + 1);
+    const floatL top = a0 + wx * (a1 - a0);
+    const floatL bottom = b0 + wx * (b1 - b0);
+    const floatL h = top + wy * (bottom - top);
+    const float inv_t = 1.0f / t;
+    const floatL slope = select(valid_slope_floor, (h - h0) * inv_t, valid);
+    best = fmax(best, slope);
+    if (!ANYL(bound_num * inv_t > best)) break;
+  }
+  return best;
+}
+
+// Horizon map: sin(theta_h) for directions [dir_begin, dir_end) of the horizon-map set, written
+// interleaved (out_channels per texel, dense width); `out` starts at channel dir_begin.
+__kernel void march_horizon_map(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
+                                __global const float* heights, __global float* out) {
+  const int col0 = get_global_id(0) * LANES;
+  const int row = chunk.row_begin + (int)get_global_id(1);
+  if (row >= g.height) return;
+  const floatL h0 = VLOADL(heights + row * g.padded_stride + g.guard + col0);
+  for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
+    const floatL slope =
+        march_slope(g, heights, col0, row, h0, dirs[k], chunk.steps, chunk.start_at_zero);
+    // sin(atan(slope)) from the slope itself; no sample -> -1 (theta_h = -90 degrees).
+    const floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope),
+                            slope > -INFINITY);
+#if LANES == 1
+    if (col0 < g.width) out[(row * g.width + col0) * chunk.out_channels + k - chunk.dir_begin] = s;
+#else
+    float lanes[LANES];
+    VSTOREL(s, lanes);
+    for (int l = 0; l < LANES; ++l)
+      if (col0 + l < g.width)
+        out[(row * g.width + col0 + l) * chunk.out_channels + k - chunk.dir_begin] = lanes[l];
+#endif
+  }
+}

@@ -1,0 +1,22 @@
+// Slice integration from horizon slopes computed elsewhere (one plane of tan(theta_h) per
+// direction, planar with the grid's stride): the path for horizon algorithms that produce whole
+// direction planes (the sweep), and for checking integrate.cl against given horizons.
+__kernel void integrate_slopes(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
+                               __global const float* slopes, __global const float* nx,
+                               __global const float* ny, __global const float* nz,
+                               __global float* acc_c, __global float* acc_ao,
+                               __global float* acc_bent) {
+  const int col0 = get_global_id(0) * LANES;
+  const int row = chunk.row_begin + (int)get_global_id(1);
+  if (row >= g.height) return;
+  const int i = row * g.stride + col0;
+  const int plane = g.stride * g.height;
+  const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);
+  SliceSums sum;
+  slice_sums_clear(&sum);
+  for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
+    const floatL slope = VLOADL(slopes + (k - chunk.dir_begin) * plane + i);
+    integrate_slice(&sum, n_x, n_y, n_z, slope, dirs[k].cos_phi, dirs[k].sin_phi);
+  }
+  accumulate_sums(&sum, i, plane, acc_c, acc_ao, acc_bent);
+}

@@ -1,0 +1,25 @@
+// Fused visibility + integration: for a band of rows and a range of directions, march each
+// direction and integrate its slice at once, in registers; add the sums into the accumulators
+// (planar, stride g.stride; unused ones are 1-element dummies when their WANT_ flag is off).
+__kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
+                              __global const float* heights, __global const float* nx,
+                              __global const float* ny, __global const float* nz,
+                              __global float* acc_c, __global float* acc_ao,
+                              __global float* acc_bent) {
+  const int col0 = get_global_id(0) * LANES;
+  const int row = chunk.row_begin + (int)get_global_id(1);
+  if (row >= g.height) return;
+  const int i = row * g.stride + col0;
+  const floatL h0 = VLOADL(heights + row * g.padded_stride + g.guard + col0);
+  const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);
+
+  SliceSums sum;
+  slice_sums_clear(&sum);
+  for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
+    const HbDirection d = dirs[k];
+    const floatL slope =
+        march_slope(g, heights, col0, row, h0, d, chunk.steps, chunk.start_at_zero);
+    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
+  }
+  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent);
+}

@@ -1,0 +1,60 @@
+/* Parameter structs shared by host (C++) and device (OpenCL C). Fixed-width 4-byte fields only,
+ * no pointers, no vectors: the layout is identical on both sides (host static_asserts sizes). */
+#ifndef HBAKE_PARAMS_H
+#define HBAKE_PARAMS_H
+
+#ifdef __OPENCL_VERSION__
+typedef int hb_int;
+typedef float hb_float;
+#else
+#include <stdint.h>
+typedef int32_t hb_int;
+typedef float hb_float;
+#endif
+
+/* Geometry of one bake's buffers. Planar per-texel buffers (one float per texel and channel)
+ * have row stride `stride` = width rounded up to the lane width. The height buffer (heights in
+ * texel units) has `guard` extra columns on each side, row stride `padded_stride`; with wrap
+ * borders the guards hold the wrapped columns, with clamp the edge value (never used unmasked). */
+typedef struct {
+  hb_int width;
+  hb_int height;
+  hb_int stride;
+  hb_int guard;
+  hb_int padded_stride;
+  hb_int wrap;      /* 1: wrap borders, 0: clamp */
+  hb_float h_max;   /* highest height in the map, texel units (exact early-exit bound) */
+  hb_int reserved;
+} HbGrid;
+
+/* One chunk of a horizon launch: a band of rows and a range of directions. */
+typedef struct {
+  hb_int row_begin;
+  hb_int rows;          /* rows in the band; the last band is padded, extra rows do nothing */
+  hb_int dir_begin;
+  hb_int dir_end;
+  hb_int steps;         /* march samples per direction */
+  hb_int start_at_zero; /* wrap + unlimited range: horizon slope starts at 0 (METHOD 3) */
+  hb_int out_channels;  /* horizon map: channels per texel in the output */
+  hb_int reserved;
+} HbMarchChunk;
+
+/* One azimuth: tangent direction (cos, sin) and the march step schedule
+ * t_1 = first_step, step_{i+1} = growth * step_i (growth 1: uniform steps). */
+typedef struct {
+  hb_float cos_phi;
+  hb_float sin_phi;
+  hb_float first_step;
+  hb_float growth;
+} HbDirection;
+
+/* Scale factors for turning accumulated slice integrals into maps (computed in double on the
+ * host from the number of directions, METHOD 4). */
+typedef struct {
+  hb_float c_scale;     /* 3 dphi / (2 pi) */
+  hb_float ao_scale;    /* dphi / pi */
+  hb_float bent_scale;  /* dphi, against pi N */
+  hb_float y_sign;      /* +1 for normal_y "+Y", -1 for "-Y" (applied at output only) */
+} HbFinalize;
+
+#endif

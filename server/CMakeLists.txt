@@ -1,0 +1,31 @@
+# Layers, bottom up: common -> io (OpenImageIO) and cl (OpenCL) -> bake (engine) -> hbaked.
+
+add_library(hbake_common STATIC common/error.cpp common/sha256.cpp)
+target_include_directories(hbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hbake_common PUBLIC OpenSSL::Crypto PRIVATE hbake_warnings)
+
+add_library(hbake_io STATIC io/height_reader.cpp io/map_writer.cpp)
+target_link_libraries(hbake_io PUBLIC hbake_common PRIVATE PkgConfig::OIIO hbake_warnings)
+
+add_library(hbake_cl STATIC cl/cl_error.cpp cl/devices.cpp cl/program_cache.cpp
+                            cl/kernel_source.cpp)
+target_compile_definitions(hbake_cl PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
+                           CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_HPP_ENABLE_EXCEPTIONS)
+target_link_libraries(hbake_cl PUBLIC hbake_common hbake_kernels OpenCL::OpenCL
+                      PRIVATE hbake_warnings)
+
+add_library(hbake_bake STATIC
+  bake/spec.cpp
+  bake/planner.cpp
+  bake/engine.cpp
+  bake/march_schedule.cpp
+  bake/reference.cpp
+  bake/monte_carlo.cpp
+  bake/oneshot.cpp
+)
+target_link_libraries(hbake_bake PUBLIC hbake_common hbake_cl hbake_io nlohmann_json::nlohmann_json
+                      Threads::Threads PRIVATE hbake_warnings)
+target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
+
+add_executable(hbaked main/hbaked.cpp)
+target_link_libraries(hbaked PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)

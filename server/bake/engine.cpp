@@ -1,0 +1,538 @@
+#include "bake/engine.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <numbers>
+#include <thread>
+
+#include "bake/march_schedule.hpp"
+#include "bake/reference.hpp"
+#include "cl/kernel_source.hpp"
+#include "common/error.hpp"
+#include "shared/hbake_params.h"
+
+namespace hbake {
+
+static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
+              sizeof(HbFinalize) == 16);
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void check_cancel(const CancelToken* cancel) {
+  if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
+}
+
+std::optional<double> radius_texels(const BakeSpec& spec, int width) {
+  if (!spec.horizon.max_distance) return std::nullopt;
+  return *spec.horizon.max_distance * width;
+}
+
+MapImage make_map(MapKind kind, int width, int height, std::vector<std::string> channels,
+                  bool is_signed) {
+  MapImage m;
+  m.name = map_name(kind);
+  m.width = width;
+  m.height = height;
+  m.channel_names = std::move(channels);
+  m.is_signed = is_signed;
+  m.pixels.assign(static_cast<std::size_t>(width) * height * m.channel_names.size(), 0.0f);
+  return m;
+}
+
+std::vector<std::string> horizon_channel_names(int k) {
+  std::vector<std::string> names;
+  // Built by append: GCC 12 warns falsely (-Wrestrict) on "h" + std::to_string(i).
+  for (int i = 0; i < k; ++i) names.push_back(std::string("h").append(std::to_string(i)));
+  return names;
+}
+
+// Maps in the order the spec lists them, taken from the ones a path produced.
+std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> produced) {
+  std::vector<MapImage> out;
+  for (MapKind k : spec.outputs)
+    for (auto& m : produced)
+      if (m.name == map_name(k)) out.push_back(std::move(m));
+  return out;
+}
+
+// Row-by-row progress that also checks the cancel token, shared by worker threads.
+struct RowCounter {
+  std::atomic<int> next{0};
+  std::atomic<int> done{0};
+};
+
+// The exact path: METHOD 6's reference quality (exact horizons, double precision) on the CPU.
+BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan& plan,
+                      const ProgressCallback& progress, const CancelToken* cancel) {
+  const auto t0 = Clock::now();
+  reference::Options opt;
+  opt.borders = spec.borders;
+  opt.depth = spec.depth;
+  opt.directions = spec.horizon.directions;
+  opt.max_distance = radius_texels(spec, field.width);
+  const int w = field.width, h = field.height, k = spec.horizon.map_azimuths;
+  const double ysign = spec.format.normal_y_down ? -1.0 : 1.0;
+
+  MapImage normal = make_map(MapKind::normal, w, h, {"R", "G", "B"}, true);
+  MapImage c = make_map(MapKind::shadowed_normal, w, h, {"R", "G", "B"}, true);
+  MapImage ao = make_map(MapKind::ao, w, h, {"Y"}, false);
+  MapImage bent = make_map(MapKind::bent_normal, w, h, {"R", "G", "B"}, true);
+  MapImage horizon = make_map(MapKind::horizon, w, h, horizon_channel_names(k), true);
+
+  RowCounter rows;
+  std::atomic<bool> stop{false};
+  auto put3 = [&](MapImage& m, std::size_t i, const reference::Vec3& v) {
+    m.pixels[3 * i] = static_cast<float>(v[0]);
+    m.pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
+    m.pixels[3 * i + 2] = static_cast<float>(v[2]);
+  };
+  auto worker = [&] {
+    for (int row; !stop && (row = rows.next.fetch_add(1)) < h;) {
+      for (int col = 0; col < w; ++col) {
+        const std::size_t i = static_cast<std::size_t>(row) * w + col;
+        if (plan.horizon_integrate || plan.normals) {
+          const reference::TexelMaps t = plan.horizon_integrate
+                                             ? reference::bake_texel(field, opt, col, row)
+                                             : reference::TexelMaps{};
+          const reference::Vec3 n =
+              plan.horizon_integrate ? t.normal : reference::normal_at(field, opt, col, row);
+          put3(normal, i, n);
+          put3(c, i, t.shadowed_normal);
+          ao.pixels[i] = static_cast<float>(t.ao);
+          put3(bent, i,
+               spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
+        }
+        for (int j = 0; plan.horizon_map && j < k; ++j) {
+          const double s =
+              reference::horizon_slope(field, opt, col, row, 2.0 * std::numbers::pi * j / k);
+          horizon.pixels[i * k + j] =
+              static_cast<float>(std::isinf(s) && s < 0 ? -1.0 : s / std::sqrt(1.0 + s * s));
+        }
+      }
+      rows.done.fetch_add(1);
+      if (cancel && cancel->canceled()) stop = true;
+    }
+  };
+  const unsigned n = std::max(1u, std::thread::hardware_concurrency());
+  {
+    std::vector<std::jthread> pool;
+    for (unsigned t = 0; t < n; ++t) pool.emplace_back(worker);
+    while (rows.done.load() < h && !stop) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (progress) progress({static_cast<double>(rows.done.load()) / h, "reference"});
+      if (cancel && cancel->canceled()) stop = true;
+    }
+  }
+  check_cancel(cancel);
+
+  BakeOutput out;
+  out.device_id = "cpu-reference";
+  out.device_name = "CPU reference (double precision, exact horizons)";
+  out.stages.push_back({"reference", seconds_since(t0)});
+  std::vector<MapImage> produced;
+  produced.push_back(std::move(normal));
+  produced.push_back(std::move(c));
+  produced.push_back(std::move(ao));
+  produced.push_back(std::move(bent));
+  produced.push_back(std::move(horizon));
+  out.maps = in_spec_order(spec, std::move(produced));
+  return out;
+}
+
+std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
+  std::string o = "-DLANES=" + std::to_string(lanes);
+  if (plan.accumulate_c) o += " -DWANT_C";
+  if (plan.accumulate_ao) o += " -DWANT_AO";
+  if (plan.accumulate_bent_uniform) o += " -DWANT_BENT_UNIFORM";
+  if (spec.wants(MapKind::normal)) o += " -DOUT_NORMAL";
+  if (spec.wants(MapKind::shadowed_normal)) o += " -DOUT_SHADOWED_NORMAL";
+  if (spec.wants(MapKind::ao)) o += " -DOUT_AO";
+  if (spec.wants(MapKind::bent_normal))
+    o +=
+        spec.bent_weighting == BentWeighting::cosine ? " -DOUT_BENT_COSINE" : " -DOUT_BENT_UNIFORM";
+  return o;
+}
+
+}  // namespace
+
+std::vector<float> texel_heights_f32(const HeightField& field, double depth) {
+  std::vector<float> out(field.values.size());
+  const double scale = depth * field.width;
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = static_cast<float>(static_cast<double>(field.values[i]) * scale);
+  return out;
+}
+
+namespace {
+
+// One device bake: the buffers and kernels of a plan, and its stages as methods. Memory is
+// O(texels x outputs): horizons never outlive the chunk that computed them.
+class DeviceBake {
+ public:
+  DeviceBake(cl::Device& device, const EngineOptions& options, int lanes, const BakeSpec& spec,
+             const Plan& plan, int width, int height, const ProgressCallback& progress,
+             const CancelToken* cancel)
+      : device_(device),
+        options_(options),
+        lanes_(lanes),
+        spec_(spec),
+        plan_(plan),
+        progress_(progress),
+        cancel_(cancel) {
+    grid_.width = width;
+    grid_.height = height;
+    grid_.stride = (width + lanes - 1) / lanes * lanes;
+    grid_.guard = lanes + 1;
+    grid_.padded_stride = width + 2 * grid_.guard;
+    grid_.wrap = spec.borders == Borders::wrap ? 1 : 0;
+    out_.device_id = device.info().id;
+    out_.device_name = device.info().name;
+    out_.lanes = lanes;
+    plane_ = static_cast<std::size_t>(grid_.stride) * height;
+    texels_ = static_cast<std::size_t>(width) * height;
+  }
+
+  // Heights in texel units with guard columns (wrapped or edge-clamped) for lane-packed loads.
+  void upload_heights(const HeightField& field) {
+    report(0.0, "upload");
+    const std::vector<float> heights = texel_heights_f32(field, spec_.depth);
+    const int w = grid_.width;
+    grid_.h_max = *std::max_element(heights.begin(), heights.end());
+    std::vector<float> padded(static_cast<std::size_t>(grid_.padded_stride) * grid_.height);
+    for (int r = 0; r < grid_.height; ++r)
+      for (int j = 0; j < grid_.padded_stride; ++j) {
+        int col = j - grid_.guard;
+        col = grid_.wrap ? ((col % w) + w) % w : std::clamp(col, 0, w - 1);
+        padded[static_cast<std::size_t>(r) * grid_.padded_stride + j] =
+            heights[static_cast<std::size_t>(r) * w + col];
+      }
+    heights_ = device_.create_buffer(padded.size() * sizeof(float));
+    device_.write(heights_, padded.data(), padded.size() * sizeof(float));
+    allocate_planes();
+    end_stage("upload");
+  }
+
+  // Given unit normals (interleaved x,y,z) instead of heights: integrate_horizons' entry.
+  void upload_normals(const std::vector<float>& normals) {
+    allocate_planes();
+    std::vector<float> planar[3];
+    for (auto& p : planar) p.assign(plane_, 0.0f);
+    for (int r = 0; r < grid_.height; ++r)
+      for (int c = 0; c < grid_.width; ++c)
+        for (int a = 0; a < 3; ++a)
+          planar[a][static_cast<std::size_t>(r) * grid_.stride + c] =
+              normals[3 * (static_cast<std::size_t>(r) * grid_.width + c) + a];
+    device_.write(nx_, planar[0].data(), plane_ * sizeof(float));
+    device_.write(ny_, planar[1].data(), plane_ * sizeof(float));
+    device_.write(nz_, planar[2].data(), plane_ * sizeof(float));
+  }
+
+  // Every kernel this plan needs, and only those (program binaries cached per device).
+  void build(bool from_slopes) {
+    const std::string options = program_options(lanes_, plan_, spec_);
+    if (plan_.normals && !from_slopes)
+      k_normals_ =
+          device_.kernel(cl::compose_source({"shared/hbake_params.h", "common.cl", "normals.cl"}),
+                         options, "compute_normals");
+    if (plan_.normals)
+      k_finalize_ =
+          device_.kernel(cl::compose_source({"shared/hbake_params.h", "common.cl", "finalize.cl"}),
+                         options, "finalize_maps");
+    if (plan_.horizon_integrate)
+      k_integrate_ = device_.kernel(
+          from_slopes ? cl::compose_source({"shared/hbake_params.h", "common.cl", "integrate.cl",
+                                            "integrate_slopes.cl"})
+                      : cl::compose_source({"shared/hbake_params.h", "common.cl", "integrate.cl",
+                                            "horizon_march.cl", "march_integrate.cl"}),
+          options, from_slopes ? "integrate_slopes" : "march_integrate");
+    if (plan_.horizon_map)
+      k_horizon_ = device_.kernel(
+          cl::compose_source({"shared/hbake_params.h", "common.cl", "horizon_march.cl"}),
+          "-DLANES=" + std::to_string(lanes_), "march_horizon_map");
+    end_stage("build");
+  }
+
+  void normals() {
+    if (!plan_.normals) return;
+    check_cancel(cancel_);
+    report(0.02, "normals");
+    cl::Kernel& k = k_normals_;
+    k.set_arg(0, grid_);
+    k.set_arg(1, heights_);
+    k.set_arg(2, nx_);
+    k.set_arg(3, ny_);
+    k.set_arg(4, nz_);
+    device_.launch(k, texel_range());
+    end_stage("normals");
+  }
+
+  void march_integrate() {
+    if (!plan_.horizon_integrate) return;
+    report(progress_at(0), "horizon_integrate");
+    cl::Buffer dirs = upload_directions(spec_.horizon.directions, 0.5);
+    cl::Kernel& k = k_integrate_;
+    k.set_arg(0, grid_);
+    k.set_arg(2, dirs);
+    k.set_arg(3, heights_);
+    bind_accumulators(k, 4);
+    run_chunks(k, spec_.horizon.directions, "horizon_integrate", 0);
+    end_stage("horizon_integrate");
+  }
+
+  // D planes of tan(theta_h), width x height each (dense), in one launch per direction batch.
+  void integrate_slopes(const std::vector<float>& slopes, int directions) {
+    cl::Buffer dirs = upload_directions(directions, 0.5);
+    std::vector<float> planar(plane_ * directions, 0.0f);
+    for (int k = 0; k < directions; ++k)
+      for (int r = 0; r < grid_.height; ++r)
+        for (int c = 0; c < grid_.width; ++c)
+          planar[k * plane_ + static_cast<std::size_t>(r) * grid_.stride + c] =
+              slopes[k * texels_ + static_cast<std::size_t>(r) * grid_.width + c];
+    cl::Buffer d_slopes = device_.create_buffer(planar.size() * sizeof(float));
+    device_.write(d_slopes, planar.data(), planar.size() * sizeof(float));
+    cl::Kernel& k = k_integrate_;
+    k.set_arg(0, grid_);
+    k.set_arg(2, dirs);
+    k.set_arg(3, d_slopes);
+    bind_accumulators(k, 4);
+    HbMarchChunk chunk{};
+    chunk.rows = grid_.height;
+    chunk.dir_end = directions;
+    k.set_arg(1, chunk);
+    device_.launch(k, {static_cast<std::size_t>(grid_.stride / lanes_),
+                       static_cast<std::size_t>(grid_.height)});
+    end_stage("integrate");
+  }
+
+  void horizon_map() {
+    if (!plan_.horizon_map) return;
+    report(progress_at(plan_.horizon_integrate ? spec_.horizon.directions : 0), "horizon_map");
+    const int k_az = spec_.horizon.map_azimuths;
+    cl::Buffer dirs = upload_directions(k_az, 0.0);
+    horizon_ = device_.create_buffer(texels_ * k_az * sizeof(float));
+    cl::Kernel& k = k_horizon_;
+    k.set_arg(0, grid_);
+    k.set_arg(2, dirs);
+    k.set_arg(3, heights_);
+    k.set_arg(4, horizon_);
+    run_chunks(k, k_az, "horizon_map", k_az);
+    end_stage("horizon_map");
+  }
+
+  // Accumulated integrals -> interleaved maps on the device, then read back in spec order.
+  BakeOutput finish(int directions) {
+    std::vector<MapImage> produced;
+    const bool want_n = spec_.wants(MapKind::normal),
+               want_c = spec_.wants(MapKind::shadowed_normal), want_ao = spec_.wants(MapKind::ao),
+               want_b = spec_.wants(MapKind::bent_normal);
+    cl::Buffer out_n = device_.create_buffer(want_n ? texels_ * 12 : 4);
+    cl::Buffer out_c = device_.create_buffer(want_c ? texels_ * 12 : 4);
+    cl::Buffer out_ao = device_.create_buffer(want_ao ? texels_ * 4 : 4);
+    cl::Buffer out_b = device_.create_buffer(want_b ? texels_ * 12 : 4);
+    if (plan_.normals) {
+      check_cancel(cancel_);
+      report(0.96, "finalize");
+      // Per-direction constants summed once, in double (METHOD 8).
+      const double dphi = 2.0 * std::numbers::pi / directions;
+      const HbFinalize f{static_cast<float>(3.0 * dphi / (2.0 * std::numbers::pi)),
+                         static_cast<float>(dphi / std::numbers::pi), static_cast<float>(dphi),
+                         spec_.format.normal_y_down ? -1.0f : 1.0f};
+      cl::Kernel& k = k_finalize_;
+      unsigned a = 0;
+      k.set_arg(a++, grid_);
+      k.set_arg(a++, f);
+      for (cl::Buffer* b :
+           {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &out_n, &out_c, &out_ao, &out_b})
+        k.set_arg(a++, *b);
+      device_.launch(k, texel_range());
+      end_stage("finalize");
+    }
+    report(0.98, "readback");
+    auto read_map = [&](MapKind kind, const cl::Buffer& buf, std::vector<std::string> channels,
+                        bool is_signed) {
+      MapImage m = make_map(kind, grid_.width, grid_.height, std::move(channels), is_signed);
+      device_.read(buf, m.pixels.data(), m.pixels.size() * sizeof(float));
+      produced.push_back(std::move(m));
+    };
+    if (want_n) read_map(MapKind::normal, out_n, {"R", "G", "B"}, true);
+    if (want_c) read_map(MapKind::shadowed_normal, out_c, {"R", "G", "B"}, true);
+    if (want_ao) read_map(MapKind::ao, out_ao, {"Y"}, false);
+    if (want_b) read_map(MapKind::bent_normal, out_b, {"R", "G", "B"}, true);
+    if (plan_.horizon_map)
+      read_map(MapKind::horizon, horizon_, horizon_channel_names(spec_.horizon.map_azimuths), true);
+    end_stage("readback");
+    report(1.0, "done");
+    out_.maps = in_spec_order(spec_, std::move(produced));
+    return std::move(out_);
+  }
+
+ private:
+  std::array<std::size_t, 2> texel_range() const {
+    return {static_cast<std::size_t>(grid_.stride), static_cast<std::size_t>(grid_.height)};
+  }
+
+  void allocate_planes() {
+    auto planes = [&](bool needed, int n) {
+      cl::Buffer b = device_.create_buffer(needed ? plane_ * n * sizeof(float) : 4);
+      device_.fill_zero(b);
+      return b;
+    };
+    nx_ = planes(plan_.normals, 1);
+    ny_ = planes(plan_.normals, 1);
+    nz_ = planes(plan_.normals, 1);
+    acc_c_ = planes(plan_.accumulate_c, 3);
+    acc_ao_ = planes(plan_.accumulate_ao, 1);
+    acc_bent_ = planes(plan_.accumulate_bent_uniform, 3);
+  }
+
+  void bind_accumulators(cl::Kernel& k, unsigned first) {
+    for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_}) k.set_arg(first++, *b);
+  }
+
+  cl::Buffer upload_directions(int count, double phase) {
+    const auto dirs = march_directions(count, phase, grid_.width, grid_.height, spec_.borders,
+                                       radius_texels(spec_, grid_.width), spec_.horizon.steps);
+    cl::Buffer b = device_.create_buffer(dirs.size() * sizeof(HbDirection));
+    device_.write(b, dirs.data(), dirs.size() * sizeof(HbDirection));
+    return b;
+  }
+
+  // Progress over the horizon work (integration directions, then horizon-map azimuths).
+  double progress_at(double directions_done) const {
+    const double total = (plan_.horizon_integrate ? spec_.horizon.directions : 0) +
+                         (plan_.horizon_map ? spec_.horizon.map_azimuths : 0);
+    return 0.05 + 0.9 * (total > 0 ? directions_done / total : 1.0);
+  }
+
+  // Row bands x direction batches of about options_.chunk_samples march samples each, with
+  // a constant global shape (the last band padded) so PoCL never re-specialises a kernel.
+  // Two chunks stay in flight; the cancel token is checked before each enqueue.
+  void run_chunks(cl::Kernel& kernel, int directions, const std::string& stage, int out_channels) {
+    const int h = grid_.height, steps = spec_.horizon.steps;
+    const std::int64_t row_cost = std::int64_t{grid_.width} * steps;
+    const int dir_batch = static_cast<int>(
+        std::clamp<std::int64_t>(options_.chunk_samples / row_cost, 1, directions));
+    const int band = static_cast<int>(
+        std::clamp<std::int64_t>(options_.chunk_samples / (row_cost * dir_batch), 1, h));
+    const double base =
+        plan_.horizon_integrate && stage == "horizon_map" ? spec_.horizon.directions : 0.0;
+    const bool start_at_zero = spec_.borders == Borders::wrap && !spec_.horizon.max_distance;
+    std::deque<std::pair<cl::Event, double>> in_flight;
+    auto retire = [&] {
+      in_flight.front().first.wait();
+      report(progress_at(base + in_flight.front().second), stage);
+      in_flight.pop_front();
+    };
+    const std::int64_t total_chunks =
+        ((h + band - 1) / band) * std::int64_t{(directions + dir_batch - 1) / dir_batch};
+    std::int64_t launched = 0;
+    for (int d0 = 0; d0 < directions; d0 += dir_batch) {
+      for (int r0 = 0; r0 < h; r0 += band) {
+        check_cancel(cancel_);
+        HbMarchChunk chunk{};
+        chunk.row_begin = r0;
+        chunk.rows = band;
+        chunk.dir_begin = d0;
+        chunk.dir_end = std::min(directions, d0 + dir_batch);
+        chunk.steps = steps;
+        chunk.start_at_zero = start_at_zero ? 1 : 0;
+        chunk.out_channels = out_channels;
+        kernel.set_arg(1, chunk);
+        cl::Event ev = device_.launch(kernel, {static_cast<std::size_t>(grid_.stride / lanes_),
+                                               static_cast<std::size_t>(band)});
+        ++launched;
+        ++out_.chunks;
+        in_flight.emplace_back(ev, directions * static_cast<double>(launched) / total_chunks);
+        if (in_flight.size() > 2) retire();
+      }
+    }
+    while (!in_flight.empty()) retire();
+  }
+
+  void report(double fraction, const std::string& stage) {
+    if (progress_) progress_({std::clamp(fraction, 0.0, 1.0), stage});
+  }
+
+  void end_stage(const std::string& name) {
+    device_.finish();
+    out_.stages.push_back({name, seconds_since(stage_t0_)});
+    stage_t0_ = Clock::now();
+  }
+
+  cl::Device& device_;
+  const EngineOptions& options_;
+  const int lanes_;
+  const BakeSpec& spec_;
+  const Plan& plan_;
+  const ProgressCallback& progress_;
+  const CancelToken* cancel_;
+  HbGrid grid_{};
+  std::size_t plane_ = 0, texels_ = 0;
+  cl::Buffer heights_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
+  cl::Kernel k_normals_, k_integrate_, k_horizon_, k_finalize_;
+  BakeOutput out_;
+  Clock::time_point stage_t0_ = Clock::now();
+};
+
+}  // namespace
+
+Engine::Engine(const std::string& device_selector, EngineOptions options)
+    : device_(cl::Device::open(device_selector)), options_(options) {
+  // CPUs: as many lanes as the device's preferred float vector (PoCL on AVX-512: 16);
+  // GPUs: 1, their SIMD runs across work-items already.
+  int preferred = 1;
+  while (preferred * 2 <= std::min(device_.info().preferred_float_width, 16)) preferred *= 2;
+  lanes_ = options_.lanes > 0 ? options_.lanes : (device_.info().kind == "cpu" ? preferred : 1);
+  if (lanes_ != 1 && lanes_ != 2 && lanes_ != 4 && lanes_ != 8 && lanes_ != 16)
+    throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
+  if (options_.chunk_samples <= 0)
+    options_.chunk_samples = device_.info().kind == "gpu" ? 4'000'000'000LL : 150'000'000LL;
+}
+
+BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
+                        const ProgressCallback& progress, const CancelToken* cancel) {
+  if (field.width <= 0 || field.height <= 0 ||
+      field.values.size() != static_cast<std::size_t>(field.width) * field.height)
+    throw Error(ErrorCode::invalid_image, "height field is empty or inconsistent");
+  const Plan plan = plan_bake(spec);
+  check_cancel(cancel);
+  if (!plan.on_device) return bake_exact(field, spec, plan, progress, cancel);
+
+  DeviceBake run(device_, options_, lanes_, spec, plan, field.width, field.height, progress,
+                 cancel);
+  run.upload_heights(field);
+  run.build(false);
+  run.normals();
+  run.march_integrate();
+  run.horizon_map();
+  return run.finish(spec.horizon.directions);
+}
+
+std::vector<MapImage> Engine::integrate_horizons(int width, int height,
+                                                 const std::vector<float>& normals,
+                                                 const std::vector<float>& slopes, int directions,
+                                                 const BakeSpec& spec) {
+  const std::size_t texels = static_cast<std::size_t>(width) * height;
+  if (width <= 0 || height <= 0 || directions <= 0 || normals.size() != 3 * texels ||
+      slopes.size() != texels * directions)
+    throw Error(ErrorCode::internal, "integrate_horizons: inconsistent sizes");
+  BakeSpec s = spec;
+  s.outputs.erase(std::remove(s.outputs.begin(), s.outputs.end(), MapKind::horizon),
+                  s.outputs.end());
+  Plan plan = plan_bake(s);
+  DeviceBake run(device_, options_, lanes_, s, plan, width, height, {}, nullptr);
+  run.upload_normals(normals);
+  run.build(true);
+  if (plan.horizon_integrate) run.integrate_slopes(slopes, directions);
+  return run.finish(directions).maps;
+}
+
+}  // namespace hbake

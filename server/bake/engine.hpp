@@ -1,0 +1,85 @@
+// The bake engine: height field + spec -> maps, on one OpenCL device (or the CPU reference for
+// algorithm "exact"). Work is enqueued in chunks (row bands x direction batches); between chunks
+// the engine reports progress and checks the cancel token, so a cancel takes effect within one
+// chunk and no launch runs long enough to trip a GPU watchdog.
+//
+// Error contract: Error(canceled) when the token is set; Error(device) on OpenCL failure;
+// Error(invalid_spec) for a spec the engine cannot run. Memory is O(texels x outputs), never
+// O(texels x directions).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "bake/planner.hpp"
+#include "bake/spec.hpp"
+#include "cl/devices.hpp"
+#include "common/height_field.hpp"
+
+namespace hbake {
+
+class CancelToken {
+ public:
+  void cancel() { flag_.store(true, std::memory_order_relaxed); }
+  bool canceled() const { return flag_.load(std::memory_order_relaxed); }
+
+ private:
+  std::atomic<bool> flag_{false};
+};
+
+struct BakeProgress {
+  double fraction = 0.0;  // 0..1 over the whole bake
+  std::string stage;
+};
+using ProgressCallback = std::function<void(const BakeProgress&)>;
+
+struct StageTime {
+  std::string stage;
+  double seconds = 0.0;
+};
+
+struct BakeOutput {
+  std::vector<MapImage> maps;  // in the order of spec.outputs
+  std::vector<StageTime> stages;
+  std::string device_id;    // "pocl:0", or "cpu-reference" for the exact path
+  std::string device_name;
+  int lanes = 1;
+  int chunks = 0;  // horizon launches enqueued
+};
+
+struct EngineOptions {
+  int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
+  std::int64_t chunk_samples = 0;  // march samples per launch; 0: per device kind
+};
+
+class Engine {
+ public:
+  explicit Engine(const std::string& device_selector = "any", EngineOptions options = {});
+
+  BakeOutput bake(const HeightField& field, const BakeSpec& spec,
+                  const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr);
+
+  // The integration of METHOD 4 on its own: given unit normals (interleaved x,y,z per texel)
+  // and D planes of horizon slopes tan(theta_h) (plane k: azimuth 2 pi (k + 1/2) / D, dense
+  // width x height), the maps of spec.outputs except `horizon`. The path for horizon
+  // algorithms that produce whole direction planes, and for testing the integration exactly.
+  std::vector<MapImage> integrate_horizons(int width, int height, const std::vector<float>& normals,
+                                           const std::vector<float>& slopes, int directions,
+                                           const BakeSpec& spec);
+
+  const cl::DeviceInfo& device_info() const { return device_.info(); }
+  int lanes() const { return lanes_; }
+
+ private:
+  cl::Device device_;
+  EngineOptions options_;
+  int lanes_ = 1;
+};
+
+// Heights in texel units for the kernels: H = h * depth * width (METHOD 2), computed in double.
+std::vector<float> texel_heights_f32(const HeightField& field, double depth);
+
+}  // namespace hbake

@@ -1,0 +1,64 @@
+// CPU reference of METHOD.md sections 1-4 and 6, in double precision. Deliberately simple and
+// sharing no code with the OpenCL kernels: the kernels are tested against it, and it is tested
+// against the exact cases of METHOD 4 and against the Monte-Carlo ray caster (monte_carlo.hpp).
+//
+// Conventions (METHOD 2): texel (col,row) centre sits at tangent-space (x,y) = (col, -row);
+// +x = increasing column, +y = up the image (decreasing row), +z out of the surface.
+// Heights in texel units: H = h * depth * width. The surface is the bilinear interpolation of
+// the samples. Azimuth phi: direction (cos phi, sin phi) in the tangent plane, i.e. a step of
+// (+cos phi) columns and (-sin phi) rows.
+#pragma once
+
+#include <array>
+#include <optional>
+#include <vector>
+
+#include "common/height_field.hpp"
+
+namespace hbake::reference {
+
+using Vec3 = std::array<double, 3>;
+
+struct Options {
+  Borders borders = Borders::wrap;
+  double depth = 0.05;  // height 1.0 = depth * width texels
+  int directions = 1024;
+  // Search radius in texels; nullopt = unlimited (clamp: to the border; wrap: until the exact
+  // early-exit bound proves no farther sample can rise above the horizon).
+  std::optional<double> max_distance;
+};
+
+// Heights of the whole map in texel units (h * depth * width), row-major.
+std::vector<double> texel_heights(const HeightField& field, double depth);
+
+// Unit normal from central differences of H (METHOD 2). clamp: one-sided at the border;
+// a map one texel wide (or high) has zero slope along that axis. wrap: modulo the size.
+Vec3 normal_at(const HeightField& field, const Options& options, int col, int row);
+
+// Exact horizon slope tan(theta_h) at texel (col,row) toward azimuth phi: the supremum over
+// 0 < t <= R of (H(p + t d) - H(p)) / t on the bilinear surface, found by walking the cells the
+// ray crosses and maximising the slope analytically on each segment (H is quadratic in t there).
+// Returns -infinity when there is no sample (clamp, pointing out of the map at the border).
+// With wrap and unlimited range the result is >= 0 (METHOD 3).
+double horizon_slope(const HeightField& field, const Options& options, int col, int row,
+                     double phi);
+
+struct TexelMaps {
+  Vec3 normal;
+  Vec3 shadowed_normal;  // c, equation (1)
+  double ao = 1.0;
+  Vec3 bent_cosine;   // normalize(c)
+  Vec3 bent_uniform;  // normalize(integral of V omega)
+};
+
+// Closed-form slice integration (METHOD 4, subtractive form) for a texel with normal N and
+// horizon slopes tan(theta_h) at azimuths phi_k = 2 pi (k + 1/2) / D, k = 0..D-1.
+TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes);
+
+// All maps at one texel: normal, exact horizons for D azimuths, integrate_slices.
+TexelMaps bake_texel(const HeightField& field, const Options& options, int col, int row);
+
+// Every texel; texels in row-major order.
+std::vector<TexelMaps> bake_all(const HeightField& field, const Options& options);
+
+}  // namespace hbake::reference

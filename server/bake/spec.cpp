@@ -1,0 +1,291 @@
+#include "bake/spec.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "common/error.hpp"
+
+namespace hbake {
+namespace {
+
+using nlohmann::json;
+
+[[noreturn]] void fail(const std::string& field, const std::string& message) {
+  throw Error(ErrorCode::invalid_spec, field + ": " + message, field);
+}
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+void reject_unknown_keys(const json& object, const std::string& path,
+                         const std::vector<std::string>& allowed) {
+  for (const auto& [key, value] : object.items()) {
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
+      fail(path.empty() ? key : path + "." + key, "unknown key (allowed: " + join(allowed) + ")");
+  }
+}
+
+const json& object_at(const json& parent, const std::string& key, const std::string& path) {
+  const json& v = parent.at(key);
+  if (!v.is_object()) fail(path, "must be an object");
+  return v;
+}
+
+std::string string_at(const json& v, const std::string& path) {
+  if (!v.is_string()) fail(path, "must be a string");
+  return v.get<std::string>();
+}
+
+template <class Enum>
+Enum choice_at(const json& v, const std::string& path,
+               const std::vector<std::pair<std::string, Enum>>& choices) {
+  const std::string s = string_at(v, path);
+  std::vector<std::string> names;
+  for (const auto& [name, value] : choices) {
+    if (name == s) return value;
+    names.push_back(name);
+  }
+  fail(path, "'" + s + "' is not one of " + join(names));
+}
+
+double number_at(const json& v, const std::string& path, double lo, double hi) {
+  if (!v.is_number()) fail(path, "must be a number");
+  const double x = v.get<double>();
+  if (!std::isfinite(x) || x < lo || x > hi)
+    fail(path, "must be in [" + json(lo).dump() + ", " + json(hi).dump() + "], got " + v.dump());
+  return x;
+}
+
+int integer_at(const json& v, const std::string& path, int lo, int hi) {
+  if (!v.is_number_integer()) fail(path, "must be an integer");
+  const auto x = v.get<long long>();
+  if (x < lo || x > hi)
+    fail(path, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                   std::to_string(x));
+  return static_cast<int>(x);
+}
+
+const std::vector<std::pair<std::string, MapKind>> kMaps = {
+    {"normal", MapKind::normal},
+    {"shadowed_normal", MapKind::shadowed_normal},
+    {"ao", MapKind::ao},
+    {"bent_normal", MapKind::bent_normal},
+    {"horizon", MapKind::horizon}};
+const std::vector<std::pair<std::string, Quality>> kQualities = {
+    {"draft", Quality::draft},
+    {"production", Quality::production},
+    {"reference", Quality::reference},
+    {"custom", Quality::custom}};
+const std::vector<std::pair<std::string, Algorithm>> kAlgorithms = {
+    {"march", Algorithm::march}, {"sweep", Algorithm::sweep}, {"exact", Algorithm::exact}};
+const std::vector<std::pair<std::string, Borders>> kBorders = {{"wrap", Borders::wrap},
+                                                               {"clamp", Borders::clamp}};
+const std::vector<std::pair<std::string, BentWeighting>> kWeightings = {
+    {"cosine", BentWeighting::cosine}, {"uniform", BentWeighting::uniform}};
+const std::vector<std::pair<std::string, io::FileFormat>> kFiles = {
+    {"exr", io::FileFormat::exr},
+    {"png16", io::FileFormat::png16},
+    {"tiff16", io::FileFormat::tiff16}};
+const std::vector<std::pair<std::string, io::PixelType>> kTypes = {
+    {"half", io::PixelType::half}, {"float", io::PixelType::float32}};
+const std::vector<std::pair<std::string, bool>> kNormalY = {{"+Y", false}, {"-Y", true}};
+const std::vector<std::pair<std::string, bool>> kEncodings = {{"signed", false}, {"offset", true}};
+// Engine presets: the tangent-space convention each engine's importer expects.
+const std::vector<std::pair<std::string, bool>> kEnginePresets = {
+    {"unreal", true}, {"unity", false}, {"blender", false}, {"gltf", false}};
+const std::vector<std::string> kCompressions = {"none", "zip", "zips", "piz"};
+
+template <class Enum>
+std::string name_of(const std::vector<std::pair<std::string, Enum>>& table, Enum value) {
+  for (const auto& [name, v] : table)
+    if (v == value) return name;
+  return "?";
+}
+
+void parse_horizon(const json& h, HorizonSettings& out) {
+  reject_unknown_keys(h, "horizon",
+                      {"algorithm", "directions", "steps", "max_distance", "map_azimuths"});
+  if (h.contains("algorithm"))
+    out.algorithm = choice_at(h["algorithm"], "horizon.algorithm", kAlgorithms);
+  if (h.contains("directions"))
+    out.directions = integer_at(h["directions"], "horizon.directions", 1, 4096);
+  if (h.contains("steps")) out.steps = integer_at(h["steps"], "horizon.steps", 1, 4096);
+  if (h.contains("max_distance")) {
+    if (h["max_distance"].is_null())
+      out.max_distance.reset();
+    else
+      out.max_distance = number_at(h["max_distance"], "horizon.max_distance", 1e-6, 1e6);
+    if (out.max_distance && *out.max_distance <= 0.0)
+      fail("horizon.max_distance", "must be > 0 or null (unlimited)");
+  }
+  if (h.contains("map_azimuths"))
+    out.map_azimuths = integer_at(h["map_azimuths"], "horizon.map_azimuths", 1, 64);
+}
+
+void parse_format(const json& f, FormatSettings& out) {
+  reject_unknown_keys(f, "format",
+                      {"file", "type", "normal_y", "encoding", "compression", "preset"});
+  if (f.contains("preset"))
+    out.normal_y_down = choice_at(f["preset"], "format.preset", kEnginePresets);
+  if (f.contains("file")) out.file = choice_at(f["file"], "format.file", kFiles);
+  if (f.contains("type")) out.type = choice_at(f["type"], "format.type", kTypes);
+  if (f.contains("normal_y"))
+    out.normal_y_down = choice_at(f["normal_y"], "format.normal_y", kNormalY);
+  if (f.contains("encoding"))
+    out.offset_encoding = choice_at(f["encoding"], "format.encoding", kEncodings);
+  if (f.contains("compression")) {
+    out.compression = string_at(f["compression"], "format.compression");
+    if (std::find(kCompressions.begin(), kCompressions.end(), out.compression) ==
+        kCompressions.end())
+      fail("format.compression", "'" + out.compression + "' is not one of " + join(kCompressions) +
+                                     " (lossy codecs damage data maps)");
+  }
+}
+
+}  // namespace
+
+const char* map_name(MapKind kind) {
+  switch (kind) {
+    case MapKind::normal:
+      return "normal";
+    case MapKind::shadowed_normal:
+      return "shadowed_normal";
+    case MapKind::ao:
+      return "ao";
+    case MapKind::bent_normal:
+      return "bent_normal";
+    case MapKind::horizon:
+      return "horizon";
+  }
+  return "?";
+}
+
+const char* quality_name(Quality q) {
+  switch (q) {
+    case Quality::draft:
+      return "draft";
+    case Quality::production:
+      return "production";
+    case Quality::reference:
+      return "reference";
+    case Quality::custom:
+      return "custom";
+  }
+  return "?";
+}
+
+const char* algorithm_name(Algorithm a) {
+  switch (a) {
+    case Algorithm::march:
+      return "march";
+    case Algorithm::sweep:
+      return "sweep";
+    case Algorithm::exact:
+      return "exact";
+  }
+  return "?";
+}
+
+HorizonSettings preset_horizon(Quality q) {
+  HorizonSettings h;
+  switch (q) {
+    case Quality::draft:
+      h.directions = 16;
+      h.steps = 32;
+      break;
+    case Quality::production:
+    case Quality::custom:
+      h.directions = 32;
+      h.steps = 64;
+      break;
+    case Quality::reference:
+      h.algorithm = Algorithm::exact;
+      h.directions = 1024;
+      h.steps = 64;  // unused by the exact path
+      break;
+  }
+  return h;
+}
+
+bool BakeSpec::wants(MapKind kind) const {
+  return std::find(outputs.begin(), outputs.end(), kind) != outputs.end();
+}
+
+BakeSpec parse_spec(const json& j) {
+  if (!j.is_object()) fail("spec", "must be a JSON object");
+  reject_unknown_keys(j, "",
+                      {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "format",
+                       "channel", "priority", "device"});
+  BakeSpec spec;
+  if (j.contains("outputs")) {
+    const json& o = j["outputs"];
+    if (!o.is_array() || o.empty()) fail("outputs", "must be a non-empty array of map names");
+    spec.outputs.clear();
+    for (std::size_t i = 0; i < o.size(); ++i) {
+      const MapKind kind = choice_at(o[i], "outputs[" + std::to_string(i) + "]", kMaps);
+      if (spec.wants(kind))
+        fail("outputs[" + std::to_string(i) + "]",
+             std::string("'") + map_name(kind) + "' is listed twice");
+      spec.outputs.push_back(kind);
+    }
+  }
+  if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);
+  if (spec.depth <= 0.0) fail("depth", "must be > 0");
+  if (j.contains("borders")) spec.borders = choice_at(j["borders"], "borders", kBorders);
+  if (j.contains("quality")) spec.quality = choice_at(j["quality"], "quality", kQualities);
+  spec.horizon = preset_horizon(spec.quality);
+  if (j.contains("horizon")) parse_horizon(object_at(j, "horizon", "horizon"), spec.horizon);
+  if (j.contains("bent_normal")) {
+    const json& b = object_at(j, "bent_normal", "bent_normal");
+    reject_unknown_keys(b, "bent_normal", {"weighting"});
+    if (b.contains("weighting"))
+      spec.bent_weighting = choice_at(b["weighting"], "bent_normal.weighting", kWeightings);
+  }
+  if (j.contains("format")) parse_format(object_at(j, "format", "format"), spec.format);
+  if (j.contains("channel")) {
+    spec.channel = string_at(j["channel"], "channel");
+    static const std::set<std::string> ok = {"auto", "0", "1", "2", "3", "R", "G", "B", "A", "Y"};
+    if (!ok.count(spec.channel)) fail("channel", "must be auto, 0-3, R, G, B, A or Y");
+  }
+  if (j.contains("priority")) spec.priority = integer_at(j["priority"], "priority", 0, 100);
+  if (j.contains("device")) {
+    spec.device = string_at(j["device"], "device");
+    if (spec.device.empty()) fail("device", "must not be empty (use \"any\")");
+  }
+  if (spec.horizon.algorithm == Algorithm::sweep)
+    fail("horizon.algorithm",
+         "'sweep' is not available yet; use 'march' (device) or 'exact' (CPU reference)");
+  return spec;
+}
+
+nlohmann::json BakeSpec::to_json() const {
+  json outs = json::array();
+  for (MapKind k : outputs) outs.push_back(map_name(k));
+  return json{
+      {"outputs", outs},
+      {"depth", depth},
+      {"borders", name_of(kBorders, borders)},
+      {"quality", quality_name(quality)},
+      {"horizon",
+       {{"algorithm", algorithm_name(horizon.algorithm)},
+        {"directions", horizon.directions},
+        {"steps", horizon.steps},
+        {"max_distance", horizon.max_distance ? json(*horizon.max_distance) : json(nullptr)},
+        {"map_azimuths", horizon.map_azimuths}}},
+      {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
+      {"format",
+       {{"file", name_of(kFiles, format.file)},
+        {"type", name_of(kTypes, format.type)},
+        {"normal_y", format.normal_y_down ? "-Y" : "+Y"},
+        {"encoding", format.offset_encoding ? "offset" : "signed"},
+        {"compression", format.compression}}},
+      {"channel", channel},
+      {"priority", priority},
+      {"device", device}};
+}
+
+}  // namespace hbake

@@ -1,0 +1,69 @@
+// The bake spec: parsed and validated once, at submission, into a typed struct; nothing
+// downstream looks at JSON again (DESIGN "Job spec"). Parsing throws Error(invalid_spec) whose
+// field() is the JSON path of the offending key ("horizon.directions").
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "common/height_field.hpp"
+#include "io/map_writer.hpp"
+
+namespace hbake {
+
+enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon };
+enum class Quality { draft, production, reference, custom };
+// march: the device kernel. exact: the CPU double-precision reference (exact horizons).
+// sweep: exact horizons on the device (not available yet: refused with a clear error).
+enum class Algorithm { march, sweep, exact };
+enum class BentWeighting { cosine, uniform };
+
+const char* map_name(MapKind kind);
+const char* quality_name(Quality q);
+const char* algorithm_name(Algorithm a);
+
+struct HorizonSettings {
+  Algorithm algorithm = Algorithm::march;
+  int directions = 32;  // azimuths for the integration
+  int steps = 64;       // march samples per direction
+  // Search radius as a fraction of the texture width (like depth): resolution independent.
+  std::optional<double> max_distance;
+  int map_azimuths = 8;  // channels of the horizon map
+};
+
+struct FormatSettings {
+  io::FileFormat file = io::FileFormat::exr;
+  io::PixelType type = io::PixelType::half;
+  bool normal_y_down = false;   // "-Y" (DirectX, Unreal): y flipped at output only
+  bool offset_encoding = false;  // "offset": vector maps stored as 0.5 v + 0.5 (EXR too)
+  std::string compression = "zip";
+};
+
+struct BakeSpec {
+  std::vector<MapKind> outputs{MapKind::shadowed_normal, MapKind::ao, MapKind::normal};
+  double depth = 0.05;  // height 1.0 = depth x texture width
+  Borders borders = Borders::wrap;
+  Quality quality = Quality::production;
+  HorizonSettings horizon;
+  BentWeighting bent_weighting = BentWeighting::cosine;
+  FormatSettings format;
+  std::string channel = "auto";  // which channel of the height image (io::ReadOptions)
+  int priority = 50;
+  std::string device = "any";
+
+  bool wants(MapKind kind) const;
+  nlohmann::json to_json() const;  // normalised: every field explicit, presets expanded
+};
+
+// The horizon block a quality preset expands to (custom: the production values).
+HorizonSettings preset_horizon(Quality q);
+
+// Parses and validates. Unknown keys, wrong types and out-of-range values are errors that name
+// the field. Missing keys take the defaults above; `quality` expands first, then explicit
+// horizon fields override it.
+BakeSpec parse_spec(const nlohmann::json& j);
+
+}  // namespace hbake

@@ -1,0 +1,105 @@
+// The OpenCL runtime behind a small RAII facade: this folder is the only code that includes
+// CL/opencl.hpp, so the engine above it sees devices, buffers, kernels and events only.
+//
+// Error contract: every OpenCL failure throws hbake::Error(device) naming the call and the
+// status (e.g. "clEnqueueNDRangeKernel: CL_OUT_OF_RESOURCES"); a failed build carries the build
+// log; no matching device throws Error(no_device).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace hbake::cl {
+
+struct DeviceInfo {
+  std::string id;        // stable: "<platform>:<index>", e.g. "pocl:0", "nvidia:1"
+  std::string name;      // CL_DEVICE_NAME
+  std::string platform;  // CL_PLATFORM_NAME
+  std::string vendor;
+  std::string version;         // CL_DEVICE_VERSION
+  std::string driver_version;  // CL_DRIVER_VERSION
+  std::string kind;            // "cpu", "gpu", "accelerator", "other"
+  unsigned compute_units = 0;
+  std::uint64_t global_memory_bytes = 0;
+  std::uint64_t max_allocation_bytes = 0;
+  int preferred_float_width = 1;  // CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT
+};
+
+// Every device on every platform, in platform order. Empty (not an error) when the ICD loader
+// finds no platform.
+std::vector<DeviceInfo> list_devices();
+
+class Device;
+
+class Buffer {
+ public:
+  Buffer() = default;
+  std::size_t bytes() const { return bytes_; }
+
+ private:
+  friend class Device;
+  friend class Kernel;
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+  std::size_t bytes_ = 0;
+};
+
+class Kernel {
+ public:
+  void set_arg(unsigned index, const Buffer& buffer);
+  // Plain values and the POD parameter structs of kernels/shared/hbake_params.h.
+  template <class T>
+    requires std::is_trivially_copyable_v<T>
+  void set_arg(unsigned index, const T& value) {
+    set_arg_bytes(index, sizeof(T), &value);
+  }
+
+ private:
+  friend class Device;
+  void set_arg_bytes(unsigned index, std::size_t size, const void* data);
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+};
+
+class Event {
+ public:
+  void wait() const;
+
+ private:
+  friend class Device;
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+};
+
+class Device {
+ public:
+  // selector: "any" (first GPU, else the first device), "cpu", "gpu", or a DeviceInfo::id.
+  static Device open(const std::string& selector);
+
+  const DeviceInfo& info() const;
+
+  Buffer create_buffer(std::size_t bytes);
+  void write(Buffer& buffer, const void* data, std::size_t bytes);
+  void read(const Buffer& buffer, void* data, std::size_t bytes);
+  void fill_zero(Buffer& buffer);
+
+  // Builds `source` with `options` (plus -cl-std=CL1.2) once per device, through the on-disk
+  // binary cache (program_cache.hpp), and returns a fresh kernel object for `kernel_name`.
+  Kernel kernel(const std::string& source, const std::string& options,
+                const std::string& kernel_name);
+
+  // Enqueues a 2-D range (work-group size left to the runtime) and flushes it.
+  Event launch(Kernel& kernel, std::array<std::size_t, 2> global_size);
+  void finish();
+
+ private:
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+};
+
+}  // namespace hbake::cl

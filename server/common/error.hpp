@@ -1,0 +1,38 @@
+// The one error type every layer throws. The boundary (CLI main, HTTP handler, worker thread)
+// maps `code` to an exit status or HTTP status exactly once.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+namespace hbake {
+
+enum class ErrorCode {
+  invalid_spec,       // a spec field is missing, of the wrong type or out of range (field names it)
+  invalid_image,      // not an image, truncated, zero size
+  unsupported_image,  // an image format or layout we do not read
+  image_too_large,    // over the pixel or dimension limit (checked from the header)
+  non_finite,         // NaN or Inf in the height data
+  io,                 // a file could not be read or written
+  device,             // OpenCL failure
+  no_device,          // no device matches the request
+  canceled,           // the cancel token was set
+  internal,
+};
+
+const char* error_code_name(ErrorCode code);
+
+class Error : public std::runtime_error {
+ public:
+  Error(ErrorCode code, std::string message, std::string field = {})
+      : std::runtime_error(std::move(message)), code_(code), field_(std::move(field)) {}
+
+  ErrorCode code() const { return code_; }
+  const std::string& field() const { return field_; }
+
+ private:
+  ErrorCode code_;
+  std::string field_;
+};
+
+}  // namespace hbake

@@ -1,0 +1,14 @@
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <string_view>
+
+namespace hbake {
+
+// Lower-case hex SHA-256 of a byte range.
+std::string sha256_hex(std::span<const std::byte> data);
+std::string sha256_hex(std::string_view text);
+
+}  // namespace hbake
