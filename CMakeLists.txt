@@ -25,7 +25,9 @@ find_package(Threads REQUIRED)
 
 # Warnings for our own targets only (system headers stay quiet).
 add_library(hbake_warnings INTERFACE)
+# -Wno-restrict: GCC 12 reports false overlaps inside std::string concatenation (GCC bug 105329).
 target_compile_options(hbake_warnings INTERFACE -Wall -Wextra -Wpedantic
+                       $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>
                        $<$<BOOL:${HBAKE_WERROR}>:-Werror>)
 if(HBAKE_SANITIZE)
   target_compile_options(hbake_warnings INTERFACE -fsanitize=address,undefined

@@ -7,6 +7,9 @@
 // position, so one set of bilinear weights serves all lanes and the four corner loads are
 // contiguous vectors (the guard columns keep them in bounds).
 
+// Texels: how far outside the map (clamp) a sample still counts as on its border.
+#define BORDER_SLACK 1e-3f
+
 // Returns tan(theta_h) per lane; -INFINITY where no sample lies inside the map (clamp).
 inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int row,
                           floatL h0, HbDirection d, int steps, int start_at_zero) {
@@ -21,7 +24,6 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
     const float fx = floor(x), fy = floor(y);
     const float wx = x - fx, wy = y - fy;
     int ix = (int)fx, iy = (int)fy, iy1;
-    floatL valid_slope_floor = (floatL)(-INFINITY);
     intL valid;
     if (g.wrap) {
       ix = wrap_index(ix, g.width);
@@ -29,12 +31,15 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
       iy1 = iy + 1 == g.height ? 0 : iy + 1;
       valid = (intL)(-1);
     } else {
-      // The ray moves monotonically: once it has left the map it never returns.
-      if (y < 0.0f || y > (float)(g.height - 1)) break;
+      // The ray moves monotonically: once it has left the map it never returns. The schedule
+      // ends exactly on the border, so samples land on it systematically; BORDER_SLACK keeps
+      // them inside whatever the rounding of x (lane packing changes it by an ulp).
+      if (y < -BORDER_SLACK || y > (float)(g.height - 1) + BORDER_SLACK) break;
       const floatL xl = x + LANE_IOTA;
-      valid = (xl >= 0.0f) & (xl <= (float)(g.width - 1));
+      valid = (xl >= -BORDER_SLACK) & (xl <= (float)(g.width - 1) + BORDER_SLACK);
       if (!ANYL(valid)) break;
-      iy1 = min(iy + 1, g.height - 1);
+      iy1 = clamp(iy + 1, 0, g.height - 1);
+      iy = clamp(iy, 0, g.height - 1);  // guard columns hold the edge value likewise
     }
     __global const float* r0 = heights + iy * g.padded_stride + g.guard + ix;
     __global const float* r1 = heights + iy1 * g.padded_stride + g.guard + ix;
@@ -44,7 +49,7 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
     const floatL bottom = b0 + wx * (b1 - b0);
     const floatL h = top + wy * (bottom - top);
     const float inv_t = 1.0f / t;
-    const floatL slope = select(valid_slope_floor, (h - h0) * inv_t, valid);
+    const floatL slope = select((floatL)(-INFINITY), (h - h0) * inv_t, valid);
     best = fmax(best, slope);
     if (!ANYL(bound_num * inv_t > best)) break;
   }
@@ -52,7 +57,7 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
 }
 
 // Horizon map: sin(theta_h) for directions [dir_begin, dir_end) of the horizon-map set, written
-// interleaved (out_channels per texel, dense width); `out` starts at channel dir_begin.
+// interleaved (out_channels per texel, dense width) at channel k.
 __kernel void march_horizon_map(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
                                 __global const float* heights, __global float* out) {
   const int col0 = get_global_id(0) * LANES;
@@ -66,13 +71,13 @@ __kernel void march_horizon_map(HbGrid g, HbMarchChunk chunk, __global const HbD
     const floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope),
                             slope > -INFINITY);
 #if LANES == 1
-    if (col0 < g.width) out[(row * g.width + col0) * chunk.out_channels + k - chunk.dir_begin] = s;
+    if (col0 < g.width) out[(row * g.width + col0) * chunk.out_channels + k] = s;
 #else
     float lanes[LANES];
     VSTOREL(s, lanes);
     for (int l = 0; l < LANES; ++l)
       if (col0 + l < g.width)
-        out[(row * g.width + col0 + l) * chunk.out_channels + k - chunk.dir_begin] = lanes[l];
+        out[(row * g.width + col0 + l) * chunk.out_channels + k] = lanes[l];
 #endif
   }
 }

@@ -49,8 +49,7 @@ MapImage make_map(MapKind kind, int width, int height, std::vector<std::string> 
 
 std::vector<std::string> horizon_channel_names(int k) {
   std::vector<std::string> names;
-  // Built by append: GCC 12 warns falsely (-Wrestrict) on "h" + std::to_string(i).
-  for (int i = 0; i < k; ++i) names.push_back(std::string("h").append(std::to_string(i)));
+  for (int i = 0; i < k; ++i) names.push_back("h" + std::to_string(i));
   return names;
 }
 
@@ -472,7 +471,7 @@ class DeviceBake {
   const int lanes_;
   const BakeSpec& spec_;
   const Plan& plan_;
-  const ProgressCallback& progress_;
+  const ProgressCallback progress_;  // a copy: callers may pass a temporary
   const CancelToken* cancel_;
   HbGrid grid_{};
   std::size_t plane_ = 0, texels_ = 0;

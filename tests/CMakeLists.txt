@@ -1,0 +1,27 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# hbake_test(NAME LABEL SOURCES...): one GoogleTest binary, every test labelled for ctest.
+function(hbake_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE hbake_bake GTest::gtest GTest::gtest_main hbake_warnings)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${name}
+    PROPERTIES LABELS ${label}
+    ENVIRONMENT "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;HBAKE_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data"
+    DISCOVERY_TIMEOUT 60)
+endfunction()
+
+hbake_test(unit_tests unit
+  spec_test.cpp
+  planner_test.cpp
+  march_schedule_test.cpp
+  reference_test.cpp
+  monte_carlo_test.cpp
+  io_test.cpp
+)
+hbake_test(device_tests device
+  device_exact_test.cpp
+  device_reference_test.cpp
+  device_engine_test.cpp
+)

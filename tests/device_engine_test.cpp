@@ -1,0 +1,201 @@
+// Engine behaviour a user relies on: the planner runs only what the outputs need, chunking and
+// lane packing do not change results, wrap output has no seam, normal_y flips only y, and a
+// cancel stops the bake within a chunk.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+
+#include "bake/engine.hpp"
+#include "common/error.hpp"
+#include "test_maps.hpp"
+
+namespace hbake {
+namespace {
+
+BakeSpec spec_with(std::vector<MapKind> outputs, Borders b = Borders::wrap, int d = 16) {
+  BakeSpec s;
+  s.outputs = std::move(outputs);
+  s.borders = b;
+  s.depth = 0.1;
+  s.quality = Quality::custom;
+  s.horizon.directions = d;
+  s.horizon.steps = 32;
+  return s;
+}
+
+const std::vector<MapKind> kAll = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao,
+                                   MapKind::bent_normal, MapKind::horizon};
+
+bool ran(const BakeOutput& out, const std::string& stage) {
+  for (const auto& s : out.stages)
+    if (s.stage == stage) return true;
+  return false;
+}
+
+TEST(Engine, NormalOnlyBakeRunsNoHorizonKernel) {
+  Engine engine;
+  const auto out = engine.bake(test::bumps(48, 32), spec_with({MapKind::normal}));
+  EXPECT_FALSE(ran(out, "horizon_integrate"));
+  EXPECT_FALSE(ran(out, "horizon_map"));
+  EXPECT_TRUE(ran(out, "normals"));
+  EXPECT_EQ(out.chunks, 0);
+  ASSERT_EQ(out.maps.size(), 1u);
+  EXPECT_EQ(out.maps[0].name, "normal");
+}
+
+TEST(Engine, MapsComeBackInTheOrderRequested) {
+  Engine engine;
+  const auto out =
+      engine.bake(test::bumps(16, 16), spec_with({MapKind::ao, MapKind::horizon, MapKind::normal}));
+  ASSERT_EQ(out.maps.size(), 3u);
+  EXPECT_EQ(out.maps[0].name, "ao");
+  EXPECT_EQ(out.maps[0].channels(), 1);
+  EXPECT_EQ(out.maps[1].name, "horizon");
+  EXPECT_EQ(out.maps[1].channels(), 8);
+  EXPECT_EQ(out.maps[2].name, "normal");
+  EXPECT_TRUE(ran(out, "horizon_integrate"));
+}
+
+TEST(Engine, NormalYFlipsOnlyY) {
+  Engine engine;
+  BakeSpec up = spec_with(kAll);
+  BakeSpec down = up;
+  down.format.normal_y_down = true;
+  const HeightField f = test::noise(24, 16, 5);
+  const auto a = engine.bake(f, up), b = engine.bake(f, down);
+  for (std::size_t m = 0; m < a.maps.size(); ++m) {
+    const auto& pa = a.maps[m].pixels;
+    const auto& pb = b.maps[m].pixels;
+    const bool vector = a.maps[m].channels() == 3;
+    for (std::size_t i = 0; i < pa.size(); ++i) {
+      const bool y = vector && i % 3 == 1;
+      ASSERT_EQ(pb[i], y ? -pa[i] : pa[i]) << a.maps[m].name << " value " << i;
+    }
+  }
+}
+
+// With wrap borders a texel's result depends only on its neighbourhood modulo the size, so
+// baking a cyclically shifted map gives the shifted maps: there is no seam anywhere.
+TEST(Engine, WrapOutputIsSeamless) {
+  Engine engine;
+  const int w = 48, h = 32, sx = 20, sy = 13;
+  const HeightField f = test::noise(w, h, 77);
+  const HeightField g =
+      test::make_field(w, h, [&](int c, int r) { return f.at((c + sx) % w, (r + sy) % h); });
+  const BakeSpec s = spec_with(kAll);
+  const auto a = engine.bake(f, s), b = engine.bake(g, s);
+  for (std::size_t m = 0; m < a.maps.size(); ++m) {
+    const int ch = a.maps[m].channels();
+    double worst = 0;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c)
+        for (int k = 0; k < ch; ++k) {
+          const float va = a.maps[m].pixels[((r + sy) % h * w + (c + sx) % w) * ch + k];
+          const float vb = b.maps[m].pixels[(r * w + c) * ch + k];
+          worst = std::max(worst, static_cast<double>(std::abs(va - vb)));
+        }
+    // Only float rounding of sample positions differs (x = col + t cos(phi) at other cols).
+    EXPECT_LT(worst, 2e-4) << a.maps[m].name;
+  }
+}
+
+TEST(Engine, LanePackedAndScalarMarchAgree) {
+  const HeightField f = test::noise(37, 23, 3);  // width not a multiple of any lane count
+  for (Borders b : {Borders::wrap, Borders::clamp}) {
+    const BakeSpec s = spec_with(kAll, b);
+    Engine scalar("any", {1, 0});
+    const auto ref = scalar.bake(f, s);
+    for (int lanes : {4, 8, 16}) {
+      Engine packed("any", {lanes, 0});
+      const auto out = packed.bake(f, s);
+      for (std::size_t m = 0; m < ref.maps.size(); ++m)
+        for (std::size_t i = 0; i < ref.maps[m].pixels.size(); ++i)
+          ASSERT_NEAR(out.maps[m].pixels[i], ref.maps[m].pixels[i], 1e-5)
+              << ref.maps[m].name << " lanes " << lanes << " value " << i;
+    }
+  }
+}
+
+TEST(Engine, ChunkingDoesNotChangeResults) {
+  const HeightField f = test::bumps(40, 30);
+  const BakeSpec s = spec_with(kAll);
+  Engine whole("any", {0, 1'000'000'000});
+  Engine rows("any", {0, 40 * 32 * 16 * 3});  // bands of 3 rows, all directions at once
+  Engine batches("any", {0, 40 * 32 * 5});    // one row, 5 directions per launch
+  const auto a = whole.bake(f, s), b = rows.bake(f, s), c = batches.bake(f, s);
+  EXPECT_GT(b.chunks, a.chunks);
+  EXPECT_GT(c.chunks, b.chunks);
+  for (std::size_t m = 0; m < a.maps.size(); ++m) {
+    EXPECT_EQ(a.maps[m].pixels, b.maps[m].pixels) << a.maps[m].name;  // bit-identical
+    for (std::size_t i = 0; i < a.maps[m].pixels.size(); ++i)
+      // Direction batches sum in another order: float rounding only.
+      ASSERT_NEAR(a.maps[m].pixels[i], c.maps[m].pixels[i], 1e-6) << a.maps[m].name;
+  }
+}
+
+TEST(Engine, CancelStopsWithinAChunk) {
+  Engine engine("any", {0, 64 * 32 * 4});  // many small chunks
+  const BakeSpec s = spec_with({MapKind::shadowed_normal}, Borders::wrap, 64);
+  CancelToken cancel;
+  std::atomic<int> reports_after_cancel{0};
+  auto progress = [&](const BakeProgress& p) {
+    if (cancel.canceled()) ++reports_after_cancel;
+    if (p.stage == "horizon_integrate" && p.fraction > 0.1) cancel.cancel();
+  };
+  try {
+    engine.bake(test::noise(64, 64, 1), s, progress, &cancel);
+    FAIL() << "bake finished despite the cancel";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::canceled);
+  }
+  // At most the chunks already in flight (2) report after the cancel.
+  EXPECT_LE(reports_after_cancel.load(), 2);
+}
+
+TEST(Engine, HorizonMapOfAFlatMap) {
+  Engine engine;
+  BakeSpec s = spec_with({MapKind::horizon}, Borders::wrap);
+  s.horizon.map_azimuths = 4;
+  const auto wrap = engine.bake(test::flat(9, 7), s);
+  for (float v : wrap.maps[0].pixels) ASSERT_EQ(v, 0.0f);  // level horizon everywhere
+  s.borders = Borders::clamp;
+  const auto clamp = engine.bake(test::flat(9, 7), s);
+  const auto& p = clamp.maps[0].pixels;
+  // Azimuth 0 is +x: the rightmost column has no sample that way (-1 = -90 degrees).
+  for (int r = 0; r < 7; ++r) {
+    EXPECT_EQ(p[(r * 9 + 8) * 4 + 0], -1.0f);
+    EXPECT_EQ(p[(r * 9 + 3) * 4 + 0], 0.0f);
+  }
+  // Azimuth 1 is +y, up the image: row 0 has nothing above it.
+  for (int c = 0; c < 9; ++c) EXPECT_EQ(p[(0 * 9 + c) * 4 + 1], -1.0f);
+}
+
+TEST(Engine, TinyAndThinMapsBake) {
+  Engine engine;
+  for (auto [w, h] : {std::pair{1, 1}, {1, 7}, {7, 1}, {3, 5}})
+    for (Borders b : {Borders::wrap, Borders::clamp}) {
+      const auto out = engine.bake(test::noise(w, h, 11), spec_with(kAll, b));
+      for (const auto& m : out.maps)
+        for (float v : m.pixels) ASSERT_TRUE(std::isfinite(v)) << m.name << " " << w << "x" << h;
+      const auto& ao = out.maps[2].pixels;
+      for (float v : ao) {
+        EXPECT_GE(v, 0.0f);
+        EXPECT_LE(v, 1.0f);
+      }
+    }
+}
+
+TEST(Engine, RejectsAnEmptyField) {
+  Engine engine;
+  HeightField f;
+  try {
+    engine.bake(f, spec_with(kAll));
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::invalid_image);
+  }
+}
+
+}  // namespace
+}  // namespace hbake

@@ -1,0 +1,105 @@
+// The spec parser: defaults, presets, overrides, and an error naming the field for every kind
+// of bad input.
+#include <gtest/gtest.h>
+
+#include "bake/spec.hpp"
+#include "common/error.hpp"
+
+namespace hbake {
+namespace {
+
+using nlohmann::json;
+
+// Parses and returns the error's (field, message); fails the test when parsing succeeds.
+std::pair<std::string, std::string> error_of(const json& j) {
+  try {
+    parse_spec(j);
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::invalid_spec);
+    return {e.field(), e.what()};
+  }
+  ADD_FAILURE() << "accepted " << j.dump();
+  return {};
+}
+
+TEST(Spec, EmptyObjectGivesProductionDefaults) {
+  const BakeSpec s = parse_spec(json::object());
+  EXPECT_EQ(s.quality, Quality::production);
+  EXPECT_EQ(s.horizon.algorithm, Algorithm::march);
+  EXPECT_EQ(s.horizon.directions, 32);
+  EXPECT_EQ(s.horizon.steps, 64);
+  EXPECT_FALSE(s.horizon.max_distance.has_value());
+  EXPECT_EQ(s.borders, Borders::wrap);
+  EXPECT_DOUBLE_EQ(s.depth, 0.05);
+  EXPECT_TRUE(s.wants(MapKind::shadowed_normal));
+  EXPECT_EQ(s.format.type, io::PixelType::half);
+  EXPECT_FALSE(s.format.normal_y_down);
+  EXPECT_EQ(s.priority, 50);
+}
+
+TEST(Spec, PresetsExpandAndExplicitFieldsOverride) {
+  EXPECT_EQ(parse_spec(json{{"quality", "draft"}}).horizon.directions, 16);
+  const BakeSpec r = parse_spec(json{{"quality", "reference"}});
+  EXPECT_EQ(r.horizon.algorithm, Algorithm::exact);
+  EXPECT_GE(r.horizon.directions, 1024);
+  const BakeSpec o =
+      parse_spec(json{{"quality", "draft"}, {"horizon", {{"directions", 48}, {"steps", 20}}}});
+  EXPECT_EQ(o.horizon.directions, 48);
+  EXPECT_EQ(o.horizon.steps, 20);
+}
+
+TEST(Spec, NormalisedJsonRoundTrips) {
+  const json in = {{"outputs", {"ao", "horizon"}},
+                   {"depth", 0.2},
+                   {"borders", "clamp"},
+                   {"horizon", {{"max_distance", 0.25}, {"map_azimuths", 16}}},
+                   {"format", {{"normal_y", "-Y"}, {"type", "float"}, {"file", "png16"}}},
+                   {"bent_normal", {{"weighting", "uniform"}}}};
+  const BakeSpec a = parse_spec(in);
+  const BakeSpec b = parse_spec(a.to_json());
+  EXPECT_EQ(a.to_json(), b.to_json());
+  EXPECT_EQ(b.borders, Borders::clamp);
+  EXPECT_DOUBLE_EQ(*b.horizon.max_distance, 0.25);
+  EXPECT_TRUE(b.format.normal_y_down);
+  EXPECT_EQ(b.format.file, io::FileFormat::png16);
+  EXPECT_EQ(b.bent_weighting, BentWeighting::uniform);
+}
+
+TEST(Spec, EnginePresetsSetTheConvention) {
+  EXPECT_TRUE(parse_spec(json{{"format", {{"preset", "unreal"}}}}).format.normal_y_down);
+  EXPECT_FALSE(parse_spec(json{{"format", {{"preset", "unity"}}}}).format.normal_y_down);
+  EXPECT_FALSE(parse_spec(json{{"format", {{"preset", "gltf"}}}}).format.normal_y_down);
+}
+
+TEST(Spec, ErrorsNameTheField) {
+  EXPECT_EQ(error_of(json::array()).first, "spec");
+  EXPECT_EQ(error_of(json{{"colour", 1}}).first, "colour");
+  EXPECT_EQ(error_of(json{{"horizon", {{"dirs", 3}}}}).first, "horizon.dirs");
+  EXPECT_EQ(error_of(json{{"depth", "deep"}}).first, "depth");
+  EXPECT_EQ(error_of(json{{"depth", 0}}).first, "depth");
+  EXPECT_EQ(error_of(json{{"depth", -1.0}}).first, "depth");
+  EXPECT_EQ(error_of(json{{"borders", "mirror"}}).first, "borders");
+  EXPECT_EQ(error_of(json{{"outputs", json::array()}}).first, "outputs");
+  EXPECT_EQ(error_of(json{{"outputs", {"ao", "glow"}}}).first, "outputs[1]");
+  EXPECT_EQ(error_of(json{{"outputs", {"ao", "ao"}}}).first, "outputs[1]");
+  EXPECT_EQ(error_of(json{{"horizon", {{"directions", 0}}}}).first, "horizon.directions");
+  EXPECT_EQ(error_of(json{{"horizon", {{"directions", 2.5}}}}).first, "horizon.directions");
+  EXPECT_EQ(error_of(json{{"horizon", {{"steps", 100000}}}}).first, "horizon.steps");
+  EXPECT_EQ(error_of(json{{"horizon", {{"max_distance", -2}}}}).first, "horizon.max_distance");
+  EXPECT_EQ(error_of(json{{"horizon", 5}}).first, "horizon");
+  EXPECT_EQ(error_of(json{{"format", {{"compression", "dwaa"}}}}).first, "format.compression");
+  EXPECT_EQ(error_of(json{{"format", {{"normal_y", "Y"}}}}).first, "format.normal_y");
+  EXPECT_EQ(error_of(json{{"priority", 101}}).first, "priority");
+  EXPECT_EQ(error_of(json{{"channel", "Q"}}).first, "channel");
+}
+
+TEST(Spec, MessagesSayWhatIsAllowed) {
+  EXPECT_NE(error_of(json{{"borders", "mirror"}}).second.find("wrap, clamp"), std::string::npos);
+  EXPECT_NE(error_of(json{{"priority", 101}}).second.find("[0, 100]"), std::string::npos);
+  const auto sweep = error_of(json{{"horizon", {{"algorithm", "sweep"}}}});
+  EXPECT_EQ(sweep.first, "horizon.algorithm");
+  EXPECT_NE(sweep.second.find("not available yet"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace hbake
