@@ -1,0 +1,155 @@
+#include "io/map_writer.hpp"
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <set>
+#include <string_view>
+
+#include "common/error.hpp"
+
+namespace hbake::io {
+
+namespace {
+
+namespace fs = OIIO::Filesystem;
+
+// OIIO picks the writer from this name only; the bytes go to the proxy. A path that can never
+// be created (a file under /dev/null) makes a writer that ignored the proxy fail loudly instead
+// of leaving a file in the working folder, as multi-part EXR does in 2.4.
+std::string oiio_name(FileFormat format) {
+  return std::string("/dev/null/hbake-memory") + file_extension(format);
+}
+
+const char* format_label(FileFormat format) {
+  switch (format) {
+    case FileFormat::exr:
+      return "EXR";
+    case FileFormat::png16:
+      return "PNG16";
+    case FileFormat::tiff16:
+      return "TIFF16";
+  }
+  return "?";
+}
+
+void check_map(const MapImage& map) {
+  const auto bad = [&](const std::string& why) {
+    throw Error(ErrorCode::internal, "map '" + map.name + "': " + why);
+  };
+  if (map.width <= 0 || map.height <= 0) bad("zero size");
+  if (map.channels() == 0) bad("no channels");
+  const std::size_t want = static_cast<std::size_t>(map.width) *
+                           static_cast<std::size_t>(map.height) *
+                           static_cast<std::size_t>(map.channels());
+  if (map.pixels.size() != want)
+    bad(std::to_string(map.pixels.size()) + " values for " + std::to_string(map.width) + " x " +
+        std::to_string(map.height) + " x " + std::to_string(map.channels()));
+  // EXR keeps channels in a map keyed by name: a duplicate would silently lose data.
+  std::set<std::string> seen;
+  for (const std::string& c : map.channel_names) {
+    if (c.empty()) bad("empty channel name");
+    if (!seen.insert(c).second) bad("duplicate channel name '" + c + "'");
+  }
+}
+
+// Offset-encodes (signed maps) and quantises to uint16 here, so the rounding is ours and
+// documented rather than whatever the writer's conversion does.
+std::vector<std::uint16_t> to_uint16(const MapImage& map) {
+  std::vector<std::uint16_t> out(map.pixels.size());
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    float v = map.pixels[i];
+    if (map.is_signed) v = 0.5f * v + 0.5f;
+    if (!(v > 0.0f)) v = 0.0f;  // also NaN
+    if (v > 1.0f) v = 1.0f;
+    out[i] = static_cast<std::uint16_t>(v * 65535.0f + 0.5f);
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* file_extension(FileFormat format) {
+  switch (format) {
+    case FileFormat::exr:
+      return ".exr";
+    case FileFormat::png16:
+      return ".png";
+    case FileFormat::tiff16:
+      return ".tif";
+  }
+  return ".bin";
+}
+
+std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& options) {
+  check_map(map);
+  const bool exr = options.format == FileFormat::exr;
+  const std::string label = std::string(format_label(options.format)) + " map '" + map.name + "'";
+  if (!exr && map.channels() > 4)
+    throw Error(ErrorCode::invalid_spec,
+                label + ": " + std::to_string(map.channels()) + " channels, at most 4 fit",
+                "format");
+  if (exr) {
+    static constexpr std::string_view kLossless[] = {"none", "zip", "zips", "piz"};
+    if (std::find(std::begin(kLossless), std::end(kLossless), options.compression) ==
+        std::end(kLossless))
+      throw Error(ErrorCode::invalid_spec,
+                  label + ": compression '" + options.compression +
+                      "' is not one of none, zip, zips, piz (lossless)",
+                  "format.compression");
+  }
+
+  OIIO::TypeDesc file_type = OIIO::TypeUInt16;
+  if (exr) file_type = options.pixel_type == PixelType::half ? OIIO::TypeHalf : OIIO::TypeFloat;
+  OIIO::ImageSpec spec(map.width, map.height, map.channels(), file_type);
+  spec.channelnames = map.channel_names;
+  const auto alpha = std::find(map.channel_names.begin(), map.channel_names.end(), "A");
+  spec.alpha_channel =
+      alpha == map.channel_names.end() ? -1 : static_cast<int>(alpha - map.channel_names.begin());
+  for (const auto& [key, value] : map.attributes) spec.attribute(key, value);
+  // The settings below win over same-named map attributes: they define the encoding.
+  if (exr) spec.attribute("compression", options.compression);
+  if (options.format == FileFormat::tiff16) spec.attribute("compression", "zip");
+  // Stored values are data: no (un)premultiplication by alpha on the way out.
+  spec.attribute("oiio:UnassociatedAlpha", 1);
+  // EXR and TIFF writers stamp the current time otherwise, so equal bakes would hash differently.
+  if (map.attributes.find("DateTime") == map.attributes.end()) spec.attribute("DateTime", "");
+
+  std::vector<unsigned char> buffer;
+  fs::IOVecOutput proxy(buffer);
+  const std::string name = oiio_name(options.format);
+  (void)OIIO::geterror();  // drop anything stale on this thread
+  auto out = OIIO::ImageOutput::create(name, &proxy);
+  if (!out) throw Error(ErrorCode::io, label + ": no encoder: " + OIIO::geterror());
+
+  bool ok = out->open(name, spec);
+  if (ok) {
+    if (exr) {
+      ok = out->write_image(OIIO::TypeFloat, map.pixels.data());
+    } else {
+      const std::vector<std::uint16_t> quantised = to_uint16(map);
+      ok = out->write_image(OIIO::TypeUInt16, quantised.data());
+    }
+  }
+  // close() flushes the last strips/chunks and must run even after a failure.
+  const bool closed = out->close();
+  // Only the return values count: the 2.4.7 TIFF writer always queues a spurious "failed
+  // TIFFWriteCustomDirectory() of the Exif data" although the file is complete.
+  if (!ok || !closed) {
+    std::string msg = out->geterror();
+    const std::string global = OIIO::geterror();
+    if (!global.empty()) msg += (msg.empty() ? "" : "; ") + global;
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(ErrorCode::io, label + ": encoding failed: " + msg);
+  }
+  (void)out->geterror();
+
+  std::vector<std::byte> bytes(buffer.size());
+  std::transform(buffer.begin(), buffer.end(), bytes.begin(),
+                 [](unsigned char c) { return static_cast<std::byte>(c); });
+  return bytes;
+}
+
+}  // namespace hbake::io
