@@ -1,0 +1,124 @@
+// Engine benchmark: one configuration per process (so peak RSS is that configuration's), one
+// warm-up bake (program builds, caches), then `repeat` timed bakes; prints one JSON object with
+// the median of each stage, the median total, throughput and peak memory.
+#include <sys/resource.h>
+
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include "bake/engine.hpp"
+#include "bake/spec.hpp"
+
+namespace {
+
+// Tileable multi-octave value noise with a few sharp ridges: a stand-in for a production map.
+hbake::HeightField terrain(int n) {
+  hbake::HeightField f;
+  f.width = f.height = n;
+  f.values.resize(static_cast<std::size_t>(n) * n);
+  auto hash = [](std::uint32_t x, std::uint32_t y, std::uint32_t o) {
+    std::uint32_t h = x * 374761393u + y * 668265263u + o * 2246822519u;
+    h = (h ^ (h >> 13)) * 1274126177u;
+    return static_cast<double>((h ^ (h >> 16)) & 0xffffff) / 0xffffff;
+  };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      double v = 0, amp = 1, total = 0;
+      for (int o = 0; o < 6; ++o) {
+        const int cells = 4 << o;
+        const double x = static_cast<double>(c) * cells / n, y = static_cast<double>(r) * cells / n;
+        const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+        const double fx = x - x0, fy = y - y0;
+        auto at = [&](int i, int j) {
+          return hash(static_cast<std::uint32_t>(i % cells), static_cast<std::uint32_t>(j % cells),
+                      static_cast<std::uint32_t>(o));
+        };
+        const double sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
+        const double a = at(x0, y0) + sx * (at(x0 + 1, y0) - at(x0, y0));
+        const double b = at(x0, y0 + 1) + sx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
+        const double octave = a + sy * (b - a);
+        v += amp * (o == 2 ? 1.0 - std::abs(2 * octave - 1) : octave);  // one ridged octave
+        total += amp;
+        amp *= 0.5;
+      }
+      f.values[static_cast<std::size_t>(r) * n + c] = static_cast<float>(v / total);
+    }
+  return f;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hbake engine benchmark"};
+  int size = 1024, lanes = 0, repeat = 3;
+  std::string quality = "production", outputs = "all", device = "any";
+  app.add_option("--size", size, "map is size x size texels");
+  app.add_option("--quality", quality, "draft | production | reference");
+  app.add_option("--outputs", outputs, "all | normal");
+  app.add_option("--lanes", lanes, "texels per work-item (0: device default)");
+  app.add_option("--repeat", repeat, "timed bakes after one warm-up");
+  app.add_option("--device", device, "any | cpu | gpu | id");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    nlohmann::json spec_json = {{"quality", quality}, {"depth", 0.05}};
+    spec_json["outputs"] = outputs == "normal"
+                               ? nlohmann::json::array({"normal"})
+                               : nlohmann::json::array({"normal", "shadowed_normal", "ao",
+                                                        "bent_normal", "horizon"});
+    const hbake::BakeSpec spec = hbake::parse_spec(spec_json);
+    const hbake::HeightField field = terrain(size);
+    hbake::Engine engine(device, {lanes, 0});
+    engine.bake(field, spec);  // warm-up: program builds and binary cache
+
+    std::map<std::string, std::vector<double>> stages;
+    std::vector<double> totals;
+    for (int i = 0; i < repeat; ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto out = engine.bake(field, spec);
+      totals.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      for (const auto& s : out.stages) stages[s.stage].push_back(s.seconds);
+    }
+    nlohmann::json stage_json = nlohmann::json::object();
+    for (auto& [name, v] : stages) stage_json[name] = median(v);
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    const double texel_dirs = static_cast<double>(size) * size * spec.horizon.directions;
+    const double integrate = stage_json.value("horizon_integrate", 0.0);
+    nlohmann::json result = {
+        {"size", size},
+        {"quality", quality},
+        {"outputs", outputs},
+        {"directions", spec.horizon.directions},
+        {"steps", spec.horizon.steps},
+        {"algorithm", hbake::algorithm_name(spec.horizon.algorithm)},
+        {"device", engine.device_info().id + " " + engine.device_info().name},
+        {"lanes", engine.lanes()},
+        {"repeat", repeat},
+        {"median_total_s", median(totals)},
+        {"min_total_s", *std::min_element(totals.begin(), totals.end())},
+        {"max_total_s", *std::max_element(totals.begin(), totals.end())},
+        {"median_stage_s", stage_json},
+        {"integrate_mtexel_dirs_per_s", integrate > 0 ? texel_dirs / integrate / 1e6 : 0.0},
+        {"peak_rss_mib", static_cast<double>(usage.ru_maxrss) / 1024.0}};
+    std::cout << result.dump() << std::endl;
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hbake_bench: error: " << e.what() << "\n";
+    return 1;
+  }
+}
