@@ -76,10 +76,10 @@ int main(int argc, char** argv) {
 
   try {
     nlohmann::json spec_json = {{"quality", quality}, {"depth", 0.05}};
-    spec_json["outputs"] = outputs == "normal"
-                               ? nlohmann::json::array({"normal"})
-                               : nlohmann::json::array({"normal", "shadowed_normal", "ao",
-                                                        "bent_normal", "horizon"});
+    spec_json["outputs"] =
+        outputs == "normal"
+            ? nlohmann::json::array({"normal"})
+            : nlohmann::json::array({"normal", "shadowed_normal", "ao", "bent_normal", "horizon"});
     const hbake::BakeSpec spec = hbake::parse_spec(spec_json);
     const hbake::HeightField field = terrain(size);
     hbake::Engine engine(device, {lanes, 0});
@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
     for (int i = 0; i < repeat; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto out = engine.bake(field, spec);
-      totals.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      totals.push_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       for (const auto& s : out.stages) stages[s.stage].push_back(s.seconds);
     }
     nlohmann::json stage_json = nlohmann::json::object();

@@ -27,9 +27,9 @@ typedef HB_CAT(int, LANES) intL;
 #elif LANES == 8
 #define LANE_IOTA ((float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f))
 #elif LANES == 16
-#define LANE_IOTA                                                                        \
-  ((float16)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f, 8.0f, 9.0f, 10.0f, 11.0f, \
-             12.0f, 13.0f, 14.0f, 15.0f))
+#define LANE_IOTA                                                                             \
+  ((float16)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f, 8.0f, 9.0f, 10.0f, 11.0f, 12.0f, \
+             13.0f, 14.0f, 15.0f))
 #else
 #error "LANES must be 1, 2, 4, 8 or 16"
 #endif

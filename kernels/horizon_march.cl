@@ -11,8 +11,8 @@
 #define BORDER_SLACK 1e-3f
 
 // Returns tan(theta_h) per lane; -INFINITY where no sample lies inside the map (clamp).
-inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int row,
-                          floatL h0, HbDirection d, int steps, int start_at_zero) {
+inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int row, floatL h0,
+                          HbDirection d, int steps, int start_at_zero) {
   floatL best = start_at_zero ? (floatL)(0.0f) : (floatL)(-INFINITY);
   const floatL bound_num = g.h_max - h0;
   const float dcol = d.cos_phi, drow = -d.sin_phi;  // +y is up the image
@@ -68,16 +68,14 @@ __kernel void march_horizon_map(HbGrid g, HbMarchChunk chunk, __global const HbD
     const floatL slope =
         march_slope(g, heights, col0, row, h0, dirs[k], chunk.steps, chunk.start_at_zero);
     // sin(atan(slope)) from the slope itself; no sample -> -1 (theta_h = -90 degrees).
-    const floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope),
-                            slope > -INFINITY);
+    const floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope), slope > -INFINITY);
 #if LANES == 1
     if (col0 < g.width) out[(row * g.width + col0) * chunk.out_channels + k] = s;
 #else
     float lanes[LANES];
     VSTOREL(s, lanes);
     for (int l = 0; l < LANES; ++l)
-      if (col0 + l < g.width)
-        out[(row * g.width + col0 + l) * chunk.out_channels + k] = lanes[l];
+      if (col0 + l < g.width) out[(row * g.width + col0 + l) * chunk.out_channels + k] = lanes[l];
 #endif
   }
 }

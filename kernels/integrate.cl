@@ -40,7 +40,7 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   const floatL c2 = select(c1, inv_h, occluded);
 
   const floatL ds = s2 - s1, dc = c1 - c2;
-  const floatL sin_d = s2 * c1 - c2 * s1;   // sin(theta2 - theta1) >= 0
+  const floatL sin_d = s2 * c1 - c2 * s1;    // sin(theta2 - theta1) >= 0
   const floatL cos_sum = c1 * c2 - s1 * s2;  // cos(theta1 + theta2)
   const floatL dtheta = atan2(sin_d, c1 * c2 + s1 * s2);
 
@@ -50,10 +50,10 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   const floatL u1 = select(one_minus_sin(-s1, c1), one_minus_sin(s1, c1), upper);
   const floatL u2 = select(one_minus_sin(-s2, c2), one_minus_sin(s2, c2), upper);
   const floatL p = ds * (u1 + u2 - (u1 * u1 + u1 * u2 + u2 * u2) * (1.0f / 3.0f));  // int cos^3
-  const floatL q = dc * (c1 * c1 + c1 * c2 + c2 * c2) * (1.0f / 3.0f);  // int sin cos^2
-  const floatL tz = ds * (s1 * s1 + s1 * s2 + s2 * s2) * (1.0f / 3.0f);  // int sin^2 cos
-  const floatL uz = ds * (s1 + s2) * 0.5f;                                // int sin cos
-  const floatL ur = 0.5f * dtheta + 0.5f * cos_sum * sin_d;               // int cos^2
+  const floatL q = dc * (c1 * c1 + c1 * c2 + c2 * c2) * (1.0f / 3.0f);              // int sin cos^2
+  const floatL tz = ds * (s1 * s1 + s1 * s2 + s2 * s2) * (1.0f / 3.0f);             // int sin^2 cos
+  const floatL uz = ds * (s1 + s2) * 0.5f;                                          // int sin cos
+  const floatL ur = 0.5f * dtheta + 0.5f * cos_sum * sin_d;                         // int cos^2
 
 #ifdef WANT_C
   const floatL mr = a * p + nz * q;

@@ -8,8 +8,8 @@
 
 #include <algorithm>
 #include <array>
-#include <cstring>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -62,7 +62,7 @@ class Cli : public ::testing::Test {
 
 TEST_F(Cli, BakeWritesEveryMapAndAManifestThatHashesThem) {
   const Outcome r = run("bake " + example_ + " --spec " + HBAKE_EXAMPLES + "/rocks.json --out " +
-                    dir_.string() + " --quality draft");
+                        dir_.string() + " --quality draft");
   ASSERT_EQ(r.status, 0) << r.output;
   std::ifstream in(dir_ / "manifest.json");
   const auto manifest = nlohmann::json::parse(in);
@@ -121,7 +121,8 @@ TEST_F(Cli, BadSpecValuesAreUsageErrorsNamingTheField) {
 TEST_F(Cli, NotAnImageIsRejected) {
   fs::create_directories(dir_);
   std::ofstream(dir_ / "notes.png") << "this is not a png";
-  const Outcome r = run("bake " + (dir_ / "notes.png").string() + " --out " + (dir_ / "o").string());
+  const Outcome r =
+      run("bake " + (dir_ / "notes.png").string() + " --out " + (dir_ / "o").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.output.find("notes.png"), std::string::npos) << r.output;
 }

@@ -22,15 +22,15 @@ typedef struct {
   hb_int stride;
   hb_int guard;
   hb_int padded_stride;
-  hb_int wrap;      /* 1: wrap borders, 0: clamp */
-  hb_float h_max;   /* highest height in the map, texel units (exact early-exit bound) */
+  hb_int wrap;    /* 1: wrap borders, 0: clamp */
+  hb_float h_max; /* highest height in the map, texel units (exact early-exit bound) */
   hb_int reserved;
 } HbGrid;
 
 /* One chunk of a horizon launch: a band of rows and a range of directions. */
 typedef struct {
   hb_int row_begin;
-  hb_int rows;          /* rows in the band; the last band is padded, extra rows do nothing */
+  hb_int rows; /* rows in the band; the last band is padded, extra rows do nothing */
   hb_int dir_begin;
   hb_int dir_end;
   hb_int steps;         /* march samples per direction */
@@ -51,10 +51,10 @@ typedef struct {
 /* Scale factors for turning accumulated slice integrals into maps (computed in double on the
  * host from the number of directions, METHOD 4). */
 typedef struct {
-  hb_float c_scale;     /* 3 dphi / (2 pi) */
-  hb_float ao_scale;    /* dphi / pi */
-  hb_float bent_scale;  /* dphi, against pi N */
-  hb_float y_sign;      /* +1 for normal_y "+Y", -1 for "-Y" (applied at output only) */
+  hb_float c_scale;    /* 3 dphi / (2 pi) */
+  hb_float ao_scale;   /* dphi / pi */
+  hb_float bent_scale; /* dphi, against pi N */
+  hb_float y_sign;     /* +1 for normal_y "+Y", -1 for "-Y" (applied at output only) */
 } HbFinalize;
 
 #endif

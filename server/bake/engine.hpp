@@ -44,7 +44,7 @@ struct StageTime {
 struct BakeOutput {
   std::vector<MapImage> maps;  // in the order of spec.outputs
   std::vector<StageTime> stages;
-  std::string device_id;    // "pocl:0", or "cpu-reference" for the exact path
+  std::string device_id;  // "pocl:0", or "cpu-reference" for the exact path
   std::string device_name;
   int lanes = 1;
   int chunks = 0;  // horizon launches enqueued

@@ -43,6 +43,11 @@ Vec3 normal_at(const HeightField& field, const Options& options, int col, int ro
 double horizon_slope(const HeightField& field, const Options& options, int col, int row,
                      double phi);
 
+// horizon_slope at the D = options.directions azimuths phi_k = 2 pi (k + 1/2) / D, k = 0..D-1,
+// sharing one preparation of the map (prefer it to D calls of horizon_slope).
+std::vector<double> horizon_slopes(const HeightField& field, const Options& options, int col,
+                                   int row);
+
 struct TexelMaps {
   Vec3 normal;
   Vec3 shadowed_normal;  // c, equation (1)

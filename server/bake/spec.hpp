@@ -37,7 +37,7 @@ struct HorizonSettings {
 struct FormatSettings {
   io::FileFormat file = io::FileFormat::exr;
   io::PixelType type = io::PixelType::half;
-  bool normal_y_down = false;   // "-Y" (DirectX, Unreal): y flipped at output only
+  bool normal_y_down = false;    // "-Y" (DirectX, Unreal): y flipped at output only
   bool offset_encoding = false;  // "offset": vector maps stored as 0.5 v + 0.5 (EXR too)
   std::string compression = "zip";
 };

@@ -7,7 +7,8 @@ namespace hbake::cl {
 const char* status_name(cl_int status) {
   switch (status) {
 #define HBAKE_STATUS(s) \
-  case s: return #s;
+  case s:               \
+    return #s;
     HBAKE_STATUS(CL_SUCCESS)
     HBAKE_STATUS(CL_DEVICE_NOT_FOUND)
     HBAKE_STATUS(CL_DEVICE_NOT_AVAILABLE)
@@ -68,8 +69,10 @@ const char* status_name(cl_int status) {
     HBAKE_STATUS(CL_INVALID_LINKER_OPTIONS)
     HBAKE_STATUS(CL_INVALID_DEVICE_PARTITION_COUNT)
 #undef HBAKE_STATUS
-    case -1001: return "CL_PLATFORM_NOT_FOUND_KHR";
-    default: return "CL_UNKNOWN_STATUS";
+    case -1001:
+      return "CL_PLATFORM_NOT_FOUND_KHR";
+    default:
+      return "CL_UNKNOWN_STATUS";
   }
 }
 

@@ -28,7 +28,8 @@ namespace {
 // A short, stable name for a platform: the ids must survive daemon restarts.
 std::string platform_slug(const std::string& name, std::size_t index) {
   std::string lower;
-  for (char c : name) lower.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+  for (char c : name)
+    lower.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
   if (lower.find("portable computing language") != std::string::npos) return "pocl";
   for (const char* known : {"nvidia", "amd", "intel", "apple", "rusticl", "clover", "arm"})
     if (lower.find(known) != std::string::npos) return known;
@@ -122,8 +123,8 @@ Device Device::open(const std::string& selector) {
   if (!pick) {
     std::string known;
     for (const auto& f : found) known += (known.empty() ? "" : ", ") + f.info.id;
-    throw Error(ErrorCode::no_device, "no OpenCL device matches '" + selector + "' (found: " +
-                                          (known.empty() ? "none" : known) + ")");
+    throw Error(ErrorCode::no_device, "no OpenCL device matches '" + selector +
+                                          "' (found: " + (known.empty() ? "none" : known) + ")");
   }
   Device d;
   d.impl_ = std::make_shared<Impl>();
@@ -138,7 +139,9 @@ Device Device::open(const std::string& selector) {
   return d;
 }
 
-const DeviceInfo& Device::info() const { return impl_->info; }
+const DeviceInfo& Device::info() const {
+  return impl_->info;
+}
 
 Buffer Device::create_buffer(std::size_t bytes) {
   Buffer b;
@@ -185,8 +188,8 @@ Kernel Device::kernel(const std::string& source, const std::string& options,
     auto it = impl_->programs.find(key);
     if (it == impl_->programs.end())
       it = impl_->programs
-               .emplace(key, build_program(impl_->context, impl_->device, impl_->info, source,
-                                           options))
+               .emplace(key,
+                        build_program(impl_->context, impl_->device, impl_->info, source, options))
                .first;
     program = it->second;
   }

@@ -54,10 +54,8 @@ class Kernel {
   void set_arg(unsigned index, const Buffer& buffer);
   // Plain values and the POD parameter structs of kernels/shared/hbake_params.h.
   template <class T>
-    requires std::is_trivially_copyable_v<T>
-  void set_arg(unsigned index, const T& value) {
-    set_arg_bytes(index, sizeof(T), &value);
-  }
+  requires std::is_trivially_copyable_v<T>
+  void set_arg(unsigned index, const T& value) { set_arg_bytes(index, sizeof(T), &value); }
 
  private:
   friend class Device;

@@ -56,8 +56,8 @@ void build_or_throw(::cl::Program& program, const ::cl::Device& device, const De
   } catch (const ::cl::Error& e) {
     if (e.err() == CL_BUILD_PROGRAM_FAILURE || e.err() == CL_INVALID_BUILD_OPTIONS) {
       throw Error(ErrorCode::device, std::string("clBuildProgram: ") + status_name(e.err()) +
-                                         " on " + info.id + " with options '" + options +
-                                         "'\n" + build_log(program, device));
+                                         " on " + info.id + " with options '" + options + "'\n" +
+                                         build_log(program, device));
     }
     throw_device_error(e, "building a program on " + info.id);
   }
@@ -78,9 +78,9 @@ std::filesystem::path kernel_cache_dir() {
                             const DeviceInfo& info, const std::string& source,
                             const std::string& options) {
   const std::string full_options = "-cl-std=CL1.2 " + options;
-  const std::string key = sha256_hex(source + '\0' + full_options + '\0' + info.name + '\0' +
-                                     info.version + '\0' + info.driver_version + '\0' +
-                                     info.platform);
+  const std::string key =
+      sha256_hex(source + '\0' + full_options + '\0' + info.name + '\0' + info.version + '\0' +
+                 info.driver_version + '\0' + info.platform);
   const auto path = kernel_cache_dir() / (key + ".bin");
 
   if (auto binary = read_file(path); !binary.empty()) {

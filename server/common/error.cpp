@@ -4,16 +4,26 @@ namespace hbake {
 
 const char* error_code_name(ErrorCode code) {
   switch (code) {
-    case ErrorCode::invalid_spec: return "invalid_spec";
-    case ErrorCode::invalid_image: return "invalid_image";
-    case ErrorCode::unsupported_image: return "unsupported_image";
-    case ErrorCode::image_too_large: return "image_too_large";
-    case ErrorCode::non_finite: return "non_finite";
-    case ErrorCode::io: return "io";
-    case ErrorCode::device: return "device";
-    case ErrorCode::no_device: return "no_device";
-    case ErrorCode::canceled: return "canceled";
-    case ErrorCode::internal: return "internal";
+    case ErrorCode::invalid_spec:
+      return "invalid_spec";
+    case ErrorCode::invalid_image:
+      return "invalid_image";
+    case ErrorCode::unsupported_image:
+      return "unsupported_image";
+    case ErrorCode::image_too_large:
+      return "image_too_large";
+    case ErrorCode::non_finite:
+      return "non_finite";
+    case ErrorCode::io:
+      return "io";
+    case ErrorCode::device:
+      return "device";
+    case ErrorCode::no_device:
+      return "no_device";
+    case ErrorCode::canceled:
+      return "canceled";
+    case ErrorCode::internal:
+      return "internal";
   }
   return "internal";
 }

@@ -28,9 +28,9 @@ struct MapImage {
   std::string name;  // "normal", "ao", ...
   int width = 0;
   int height = 0;
-  std::vector<std::string> channel_names;  // {"R","G","B"}, {"Y"}, ...
-  std::vector<float> pixels;               // width * height * channel_names.size()
-  bool is_signed = false;                  // vector map: offset-encode for 16-bit PNG/TIFF
+  std::vector<std::string> channel_names;         // {"R","G","B"}, {"Y"}, ...
+  std::vector<float> pixels;                      // width * height * channel_names.size()
+  bool is_signed = false;                         // vector map: offset-encode for 16-bit PNG/TIFF
   std::map<std::string, std::string> attributes;  // written into the file header
 
   int channels() const { return static_cast<int>(channel_names.size()); }

@@ -17,8 +17,8 @@
 namespace {
 
 struct BakeFlags {
-  std::string height, out, spec_file, outputs, borders, quality, algorithm, normal_y, format,
-      bent, channel, device, file;
+  std::string height, out, spec_file, outputs, borders, quality, algorithm, normal_y, format, bent,
+      channel, device, file;
   double depth = 0.0, max_distance = 0.0;
   int directions = 0, steps = 0, lanes = 0, map_azimuths = 0;
   bool quiet = false;
@@ -30,7 +30,8 @@ nlohmann::json spec_json(const BakeFlags& f, const CLI::App& cmd) {
   nlohmann::json j = nlohmann::json::object();
   if (!f.spec_file.empty()) {
     std::ifstream in(f.spec_file);
-    if (!in) throw hbake::Error(hbake::ErrorCode::io, "cannot open spec file '" + f.spec_file + "'");
+    if (!in)
+      throw hbake::Error(hbake::ErrorCode::io, "cannot open spec file '" + f.spec_file + "'");
     try {
       j = nlohmann::json::parse(in);
     } catch (const nlohmann::json::parse_error& e) {
