@@ -4,11 +4,7 @@
 # then REPEAT timed bakes; the table quotes medians.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash deploy/install-deps.sh
-cmake --preset release >/dev/null
-cmake --build --preset release -j"$(nproc)" --target hbake_bench
-export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}"
-export POCL_MAX_PTHREAD_COUNT="${POCL_MAX_PTHREAD_COUNT:-$(nproc)}"
+source scripts/build.sh --target hbake_bench
 REPEAT="${REPEAT:-3}"
 bin=build/release/bench/hbake_bench
 results=build/release/bench/results.jsonl
