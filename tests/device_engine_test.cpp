@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "bake/engine.hpp"
+#include "bake/reference.hpp"
 #include "common/error.hpp"
 #include "test_maps.hpp"
 
@@ -194,6 +195,36 @@ TEST(Engine, RejectsAnEmptyField) {
     FAIL();
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ErrorCode::invalid_image);
+  }
+}
+
+}  // namespace
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+// quality "reference" runs the CPU reference (exact horizons, double) through the same engine
+// API: its maps are the reference's values, rounded to float.
+TEST(Engine, ReferenceQualityIsTheCpuReference) {
+  Engine engine;
+  BakeSpec s = spec_with(kAll, Borders::clamp, 64);
+  s.horizon.algorithm = Algorithm::exact;
+  const HeightField f = test::noise(12, 9, 21);
+  const auto out = engine.bake(f, s);
+  EXPECT_EQ(out.device_id, "cpu-reference");
+  reference::Options opt;
+  opt.borders = Borders::clamp;
+  opt.depth = s.depth;
+  opt.directions = 64;
+  const auto ref = reference::bake_all(f, opt);
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_FLOAT_EQ(out.maps[0].pixels[3 * i + a], static_cast<float>(ref[i].normal[a]));
+      ASSERT_FLOAT_EQ(out.maps[1].pixels[3 * i + a], static_cast<float>(ref[i].shadowed_normal[a]));
+      ASSERT_FLOAT_EQ(out.maps[3].pixels[3 * i + a], static_cast<float>(ref[i].bent_cosine[a]));
+    }
+    ASSERT_FLOAT_EQ(out.maps[2].pixels[i], static_cast<float>(ref[i].ao));
   }
 }
 

@@ -93,25 +93,23 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
     m.pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
     m.pixels[3 * i + 2] = static_cast<float>(v[2]);
   };
+  const reference::PreparedMap map(field, opt);  // once: per-texel calls would redo it
   auto worker = [&] {
     for (int row; !stop && (row = rows.next.fetch_add(1)) < h;) {
       for (int col = 0; col < w; ++col) {
         const std::size_t i = static_cast<std::size_t>(row) * w + col;
-        if (plan.horizon_integrate || plan.normals) {
-          const reference::TexelMaps t = plan.horizon_integrate
-                                             ? reference::bake_texel(field, opt, col, row)
-                                             : reference::TexelMaps{};
-          const reference::Vec3 n =
-              plan.horizon_integrate ? t.normal : reference::normal_at(field, opt, col, row);
-          put3(normal, i, n);
+        if (plan.horizon_integrate) {
+          const reference::TexelMaps t = reference::bake_texel(map, col, row);
+          put3(normal, i, t.normal);
           put3(c, i, t.shadowed_normal);
           ao.pixels[i] = static_cast<float>(t.ao);
           put3(bent, i,
                spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
+        } else if (plan.normals) {
+          put3(normal, i, reference::normal_at(map, col, row));
         }
         for (int j = 0; plan.horizon_map && j < k; ++j) {
-          const double s =
-              reference::horizon_slope(field, opt, col, row, 2.0 * std::numbers::pi * j / k);
+          const double s = reference::horizon_slope(map, col, row, 2.0 * std::numbers::pi * j / k);
           horizon.pixels[i * k + j] =
               static_cast<float>(std::isinf(s) && s < 0 ? -1.0 : s / std::sqrt(1.0 + s * s));
         }

@@ -66,4 +66,32 @@ TexelMaps bake_texel(const HeightField& field, const Options& options, int col, 
 // Every texel; texels in row-major order.
 std::vector<TexelMaps> bake_all(const HeightField& field, const Options& options);
 
+// The map prepared once for many queries: heights in texel units, the highest sample and the
+// options, all validated (throws hbake::Error: non_finite for NaN/Inf heights, invalid_spec for a
+// non-finite depth or a NaN max_distance). Each function above that takes a HeightField prepares
+// the map again, O(W*H) per call; loops over texels should prepare once and use the overloads.
+class PreparedMap {
+ public:
+  PreparedMap(const HeightField& field, const Options& options);
+
+  const Options& options() const { return options_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+  double highest() const { return highest_; }
+  // Height at integer (col,row) with the border rule: wrap modulo the size, clamp to the edge.
+  double at(long long col, long long row) const;
+
+ private:
+  Options options_;
+  int width_ = 0;
+  int height_ = 0;
+  std::vector<double> heights_;
+  double highest_ = 0.0;
+};
+
+Vec3 normal_at(const PreparedMap& map, int col, int row);
+double horizon_slope(const PreparedMap& map, int col, int row, double phi);
+std::vector<double> horizon_slopes(const PreparedMap& map, int col, int row);
+TexelMaps bake_texel(const PreparedMap& map, int col, int row);
+
 }  // namespace hbake::reference

@@ -1,0 +1,239 @@
+#include "bake/monte_carlo.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <numbers>
+#include <vector>
+
+#include "common/error.hpp"
+
+namespace hbake::monte_carlo {
+namespace {
+
+using reference::Vec3;
+
+constexpr double infinity = std::numeric_limits<double>::infinity();
+
+// splitmix64: seeds the generator state from one 64-bit value.
+std::uint64_t splitmix64(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+// xoshiro256** (Blackman & Vigna): fast, good statistics, deterministic for a given seed.
+class Random {
+ public:
+  explicit Random(std::uint64_t seed) {
+    for (auto& word : state_) word = splitmix64(seed);
+  }
+
+  // Uniform in [0, 1) with 53 random bits.
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+
+ private:
+  static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+
+  std::uint64_t next() {
+    const std::uint64_t result = rotl(state_[1] * 5, 7) * 9;
+    const std::uint64_t t = state_[1] << 17;
+    state_[2] ^= state_[0];
+    state_[3] ^= state_[1];
+    state_[1] ^= state_[2];
+    state_[0] ^= state_[3];
+    state_[2] ^= t;
+    state_[3] = rotl(state_[3], 45);
+    return result;
+  }
+
+  std::uint64_t state_[4];
+};
+
+// The height samples in texel units with the border rule (kept apart from the reference's walk).
+struct Terrain {
+  int width = 0;
+  int height = 0;
+  Borders borders = Borders::wrap;
+  std::vector<double> samples;
+  double highest = 0.0;
+
+  Terrain(const HeightField& field, const reference::Options& options)
+      : width(field.width),
+        height(field.height),
+        borders(options.borders),
+        samples(reference::texel_heights(field, options.depth)),
+        highest(*std::max_element(samples.begin(), samples.end())) {}
+
+  double sample(long long col, long long row) const {
+    if (borders == Borders::wrap) {
+      col = ((col % width) + width) % width;
+      row = ((row % height) + height) % height;
+    } else {
+      // Only reached for cells along the last sample line, where the far corners weigh zero.
+      col = std::min<long long>(std::max<long long>(col, 0), width - 1);
+      row = std::min<long long>(std::max<long long>(row, 0), height - 1);
+    }
+    return samples[static_cast<std::size_t>(row * width + col)];
+  }
+};
+
+bool blocked_on(const Terrain& terrain, const reference::Options& options, int col, int row,
+                const Vec3& omega) {
+  const double horizontal = std::hypot(omega[0], omega[1]);
+  if (horizontal == 0.0) return omega[2] <= 0.0;  // straight up escapes; straight down is inside
+  // Parameter s = horizontal distance in texels. Grid motion per unit s, and ray rise per unit s.
+  const double du = omega[0] / horizontal;
+  const double dv = -omega[1] / horizontal;
+  const double rise = omega[2] / horizontal;
+  const double h0 = terrain.sample(col, row);
+
+  double s_end = infinity;
+  if (options.max_distance && std::isfinite(*options.max_distance)) {
+    s_end = *options.max_distance;
+  } else if (terrain.borders == Borders::wrap) {
+    // A ray that does not climb sinks below the lowest point of the endless tiled surface.
+    if (rise <= 0.0) return true;
+    s_end = 64.0 * std::max(terrain.width, terrain.height);  // the same safety cap as the reference
+  }
+  // Above the highest sample the ray can no longer meet the surface.
+  if (rise > 0.0) s_end = std::min(s_end, (terrain.highest - h0) / rise);
+  if (terrain.borders == Borders::clamp) {
+    // The ray ends where it leaves [0,W-1] x [0,H-1].
+    const double u_limit = du > 0 ? terrain.width - 1 - col : col;
+    const double v_limit = dv > 0 ? terrain.height - 1 - row : row;
+    if (du != 0.0) s_end = std::min(s_end, u_limit / std::abs(du));
+    if (dv != 0.0) s_end = std::min(s_end, v_limit / std::abs(dv));
+  }
+  if (!(s_end > 0.0)) return false;
+
+  // Split the ray where it crosses grid lines; the cell of each piece is read off its midpoint.
+  long long lines_u = 1;
+  long long lines_v = 1;
+  double s_a = 0.0;
+  while (s_a < s_end) {
+    const double cross_u = du != 0.0 ? lines_u / std::abs(du) : infinity;
+    const double cross_v = dv != 0.0 ? lines_v / std::abs(dv) : infinity;
+    const double s_b = std::min({cross_u, cross_v, s_end});
+    if (cross_u <= s_b) ++lines_u;
+    if (cross_v <= s_b) ++lines_v;
+    if (s_b > s_a) {
+      const double s_mid = 0.5 * (s_a + s_b);
+      const double i = std::floor(col + s_mid * du);
+      const double j = std::floor(row + s_mid * dv);
+      const auto ci = static_cast<long long>(i);
+      const auto cj = static_cast<long long>(j);
+      const double h00 = terrain.sample(ci, cj);
+      const double h10 = terrain.sample(ci + 1, cj);
+      const double h01 = terrain.sample(ci, cj + 1);
+      const double h11 = terrain.sample(ci + 1, cj + 1);
+      // Surface minus ray on this piece, f(x) = alpha x^2 + beta x + gamma, x = s - s_a in [0, L].
+      const double fu = col + s_a * du - i;
+      const double fv = row + s_a * dv - j;
+      const double k = h00 - h10 - h01 + h11;
+      const double alpha = k * du * dv;
+      const double beta = (h10 - h00 + k * fv) * du + (h01 - h00 + k * fu) * dv - rise;
+      const double length = s_b - s_a;
+      if (s_a == 0.0) {
+        // The ray starts on the surface (f(0) = 0 exactly), so look at f(x)/x = alpha x + beta.
+        if (beta > 0.0 || alpha * length + beta > 0.0) return true;
+      } else {
+        const double gamma =
+            (h00 + (h10 - h00) * fu + (h01 - h00) * fv + k * fu * fv) - (h0 + rise * s_a);
+        double top = std::max(gamma, gamma + length * (beta + alpha * length));
+        if (alpha < 0.0) {
+          const double x_vertex = -beta / (2.0 * alpha);
+          if (x_vertex > 0.0 && x_vertex < length) {
+            top = std::max(top, gamma - beta * beta / (4.0 * alpha));
+          }
+        }
+        if (top > 0.0) return true;
+      }
+    }
+    s_a = s_b;
+  }
+  return false;
+}
+
+// Orthonormal frame (t, b, n) around a unit n (Duff et al. 2017, branchless).
+void frame_around(const Vec3& n, Vec3& t, Vec3& b) {
+  const double sign = std::copysign(1.0, n[2]);
+  const double a = -1.0 / (sign + n[2]);
+  const double c = n[0] * n[1] * a;
+  t = {1.0 + sign * n[0] * n[0] * a, sign * c, -sign * n[0]};
+  b = {c, sign + n[1] * n[1] * a, -n[1]};
+}
+
+void check_texel(const HeightField& field, int col, int row) {
+  if (col < 0 || col >= field.width || row < 0 || row >= field.height) {
+    throw Error(ErrorCode::internal, "monte_carlo: texel outside the map");
+  }
+}
+
+void check_range(const reference::Options& options) {
+  if (options.max_distance && std::isnan(*options.max_distance)) {
+    throw Error(ErrorCode::invalid_spec, "monte_carlo: max_distance is NaN", "max_distance");
+  }
+}
+
+}  // namespace
+
+bool ray_blocked(const HeightField& field, const reference::Options& options, int col, int row,
+                 const reference::Vec3& omega) {
+  check_texel(field, col, row);
+  check_range(options);
+  return blocked_on(Terrain(field, options), options, col, row, omega);
+}
+
+Estimate estimate_texel(const HeightField& field, const reference::Options& options, int col,
+                        int row, int rays, std::uint64_t seed) {
+  check_texel(field, col, row);
+  check_range(options);
+  if (rays < 2) throw Error(ErrorCode::internal, "monte_carlo: need at least 2 rays");
+  const Terrain terrain(field, options);
+  const Vec3 n = reference::normal_at(field, options, col, row);
+  Vec3 t, b;
+  frame_around(n, t, b);
+
+  Random random(seed);
+  double sum[4] = {0, 0, 0, 0};  // V omega_x, V omega_y, V omega_z, V
+  double sum_squares[4] = {0, 0, 0, 0};
+  for (int r = 0; r < rays; ++r) {
+    // Cosine-distributed about n: uniform on the unit disc, lifted to the hemisphere.
+    const double u1 = random.uniform();
+    const double u2 = random.uniform();
+    const double radius = std::sqrt(u1);
+    const double angle = 2.0 * std::numbers::pi * u2;
+    const double x = radius * std::cos(angle);
+    const double y = radius * std::sin(angle);
+    const double z = std::sqrt(1.0 - u1);
+    const Vec3 omega = {x * t[0] + y * b[0] + z * n[0], x * t[1] + y * b[1] + z * n[1],
+                        x * t[2] + y * b[2] + z * n[2]};
+    if (blocked_on(terrain, options, col, row, omega)) continue;
+    for (int c = 0; c < 3; ++c) {
+      sum[c] += omega[c];
+      sum_squares[c] += omega[c] * omega[c];
+    }
+    sum[3] += 1.0;
+    sum_squares[3] += 1.0;
+  }
+
+  // Mean and standard error of the mean from the sample variance.
+  auto mean_and_error = [&](int c, double scale, double& mean, double& error) {
+    const double m = sum[c] / rays;
+    const double variance = std::max(0.0, (sum_squares[c] - rays * m * m) / (rays - 1));
+    mean = scale * m;
+    error = scale * std::sqrt(variance / rays);
+  };
+  Estimate estimate;
+  for (int c = 0; c < 3; ++c) {
+    // c = (3/2) E[V omega] (METHOD 6).
+    mean_and_error(c, 1.5, estimate.shadowed_normal[c], estimate.shadowed_normal_stderr[c]);
+  }
+  mean_and_error(3, 1.0, estimate.ao, estimate.ao_stderr);
+  return estimate;
+}
+
+}  // namespace hbake::monte_carlo

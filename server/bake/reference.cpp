@@ -1,0 +1,363 @@
+#include "bake/reference.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <numbers>
+#include <thread>
+
+#include "common/error.hpp"
+
+namespace hbake::reference {
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+constexpr double infinity = std::numeric_limits<double>::infinity();
+
+// Index along an axis with the border rule: wrap modulo the size (negative too), clamp to the
+// edge. The clamp walk never leaves [0,W-1]x[0,H-1]; clamping only serves cells whose far side
+// lies outside while the ray runs exactly along the border line (their weight there is zero).
+long long border_index(long long index, int size, Borders borders) {
+  if (index >= 0 && index < size) return index;  // the common case: no division
+  if (borders == Borders::clamp) return index < 0 ? 0 : size - 1;
+  index %= size;
+  return index < 0 ? index + size : index;
+}
+
+void check_field(const HeightField& field) {
+  if (field.width <= 0 || field.height <= 0 ||
+      field.values.size() !=
+          static_cast<std::size_t>(field.width) * static_cast<std::size_t>(field.height)) {
+    throw Error(ErrorCode::internal, "reference: height field size does not match its samples");
+  }
+}
+
+// The four samples of cell (i,j) = [i,i+1] x [j,j+1] in (column,row) coordinates.
+struct Cell {
+  double h00, h10, h01, h11;  // h<du><dv>: (i,j), (i+1,j), (i,j+1), (i+1,j+1)
+
+  Cell(const PreparedMap& map, long long i, long long j) {
+    const Borders borders = map.options().borders;
+    const long long c0 = border_index(i, map.width(), borders);
+    const long long c1 = border_index(c0 + 1, map.width(), borders);
+    const long long r0 = border_index(j, map.height(), borders);
+    const long long r1 = border_index(r0 + 1, map.height(), borders);
+    h00 = map.at(c0, r0);
+    h10 = map.at(c1, r0);
+    h01 = map.at(c0, r1);
+    h11 = map.at(c1, r1);
+  }
+
+  // Lerp form: exact at the corners, so a sample seen exactly at a corner keeps its value.
+  double value(double fu, double fv) const {
+    fu = std::clamp(fu, 0.0, 1.0);
+    fv = std::clamp(fv, 0.0, 1.0);
+    return (1.0 - fu) * ((1.0 - fv) * h00 + fv * h01) + fu * ((1.0 - fv) * h10 + fv * h11);
+  }
+};
+
+double direction_component(double v) {
+  // cos(pi/2) is 6e-17, not 0: snap so that axis-aligned rays run exactly along a row or column.
+  return std::abs(v) < 1e-15 ? 0.0 : v;
+}
+
+// An infinite max_distance means unlimited (the wrap walk then needs its cap to end).
+bool limited_range(const Options& options) {
+  return options.max_distance && std::isfinite(*options.max_distance);
+}
+
+double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
+  const Options& options = map.options();
+  const double du = direction_component(std::cos(phi));   // columns per unit t
+  const double dv = direction_component(-std::sin(phi));  // rows per unit t
+  const double h0 = map.at(col, row);
+
+  double best = -infinity;
+  double t_end = infinity;
+  if (limited_range(options)) {
+    t_end = *options.max_distance;
+  } else if (options.borders == Borders::wrap) {
+    best = 0.0;  // METHOD 3: with wrap and unlimited range, theta_h >= 0
+    t_end = 64.0 * std::max(map.width(), map.height());  // safety cap; the early exit ends sooner
+  }
+  if (options.borders == Borders::clamp) {
+    // The surface ends at the border sample lines.
+    if (du > 0) t_end = std::min(t_end, (map.width() - 1 - col) / du);
+    if (du < 0) t_end = std::min(t_end, col / -du);
+    if (dv > 0) t_end = std::min(t_end, (map.height() - 1 - row) / dv);
+    if (dv < 0) t_end = std::min(t_end, row / -dv);
+  }
+  if (!(t_end > 0.0)) return best;  // no sample (clamp pointing out at the border, or R <= 0)
+
+  // The ray starts at a cell corner; the first cell is the one in the direction of travel.
+  long long i = du < 0 ? col - 1 : col;
+  long long j = dv < 0 ? row - 1 : row;
+  const int step_i = du < 0 ? -1 : 1;
+  const int step_j = dv < 0 ? -1 : 1;
+  // Crossing n of the column (row) lines is at t = n / |du|; counting avoids accumulated error.
+  long long crossings_u = 1;
+  long long crossings_v = 1;
+  auto next_u = [&] { return du != 0 ? crossings_u / std::abs(du) : infinity; };
+  auto next_v = [&] { return dv != 0 ? crossings_v / std::abs(dv) : infinity; };
+
+  double t_a = 0.0;
+  while (t_a < t_end) {
+    // Exact early exit (METHOD 3): nothing at t >= t_a rises above (H_max - H0) / t_a.
+    if (t_a > 0.0 && (map.highest() - h0) / t_a <= best) break;
+
+    const double t_u = next_u();
+    const double t_v = next_v();
+    const double t_b = std::min({t_u, t_v, t_end});
+    const Cell cell(map, i, j);
+    // Origin relative to the cell corner: the fractions along the ray are a + t d.
+    const double a_u = static_cast<double>(col - i);
+    const double a_v = static_cast<double>(row - j);
+    auto height_at = [&](double t) { return cell.value(a_u + t * du, a_v + t * dv); };
+
+    // Cheap exact skip: (top - H0)/t is monotone in t, so if it is <= best at both ends no point
+    // of this cell can rise above the horizon found so far.
+    const double top = std::max({cell.h00, cell.h10, cell.h01, cell.h11});
+    const bool can_rise = t_a == 0.0 || (top - h0) / t_a > best || (top - h0) / t_b > best;
+    if (can_rise) {
+      best = std::max(best, (height_at(t_b) - h0) / t_b);
+
+      // Along the ray the bilinear patch is q(t) = A t^2 + B t + C.
+      const double e_u = cell.h10 - cell.h00;
+      const double e_v = cell.h01 - cell.h00;
+      const double k = cell.h00 - cell.h10 - cell.h01 + cell.h11;
+      const double quad_a = k * du * dv;
+      if (t_a == 0.0) {
+        // First cell: q(0) = H0 (the start is its corner), so (q - H0)/t = A t + B is linear and
+        // its supremum on (0, t_b] is the larger end: the limit B at 0+ (the directional
+        // derivative) or the value at t_b, taken above.
+        const double quad_b = e_u * du + e_v * dv + k * (a_u * dv + a_v * du);
+        best = std::max(best, quad_b);
+      } else if (quad_a != 0.0) {
+        // d/dt (q - H0)/t = 0  <=>  A t^2 = C - H0: the only interior candidate.
+        const double quad_c = cell.h00 + e_u * a_u + e_v * a_v + k * a_u * a_v;
+        const double ratio = (quad_c - h0) / quad_a;
+        if (ratio > 0.0) {
+          const double t_star = std::sqrt(ratio);
+          if (t_star > t_a && t_star < t_b) {
+            best = std::max(best, (height_at(t_star) - h0) / t_star);
+          }
+        }
+      }
+    }
+
+    if (t_b >= t_end) break;
+    if (t_u <= t_b) {
+      i += step_i;
+      ++crossings_u;
+    }
+    if (t_v <= t_b) {  // both at once: the ray passes exactly through a corner
+      j += step_j;
+      ++crossings_v;
+    }
+    t_a = t_b;
+  }
+  return best;
+}
+
+Vec3 central_normal(const PreparedMap& map, int col, int row) {
+  // Central differences; clamp: one-sided at the border (divided by the actual distance).
+  auto difference = [&](int index, int size, auto height_at) {
+    if (map.options().borders == Borders::wrap) {
+      return (height_at(index + 1) - height_at(index - 1)) / 2.0;
+    }
+    if (size == 1) return 0.0;
+    const int lo = std::max(index - 1, 0);
+    const int hi = std::min(index + 1, size - 1);
+    return (height_at(hi) - height_at(lo)) / (hi - lo);
+  };
+  const double dh_dcol = difference(col, map.width(), [&](int c) { return map.at(c, row); });
+  const double dh_drow = difference(row, map.height(), [&](int r) { return map.at(col, r); });
+  // +y is up the image: dH/dy = -dH/drow.
+  const double nx = -dh_dcol;
+  const double ny = dh_drow;
+  const double length = std::sqrt(nx * nx + ny * ny + 1.0);
+  return {nx / length, ny / length, 1.0 / length};
+}
+
+Vec3 normalized_or(const Vec3& v, const Vec3& fallback) {
+  const double length = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (!(length > 0.0)) return fallback;  // fully occluded: no direction to report
+  return {v[0] / length, v[1] / length, v[2] / length};
+}
+
+void check_texel(const PreparedMap& map, int col, int row) {
+  if (col < 0 || col >= map.width() || row < 0 || row >= map.height()) {
+    throw Error(ErrorCode::internal, "reference: texel outside the map");
+  }
+}
+
+void check_options(const Options& options) {
+  if (!std::isfinite(options.depth)) {
+    throw Error(ErrorCode::invalid_spec, "reference: depth must be finite", "depth");
+  }
+  if (options.max_distance && std::isnan(*options.max_distance)) {
+    throw Error(ErrorCode::invalid_spec, "reference: max_distance is NaN", "max_distance");
+  }
+}
+
+void check_directions(const Options& options) {
+  if (options.directions <= 0) {
+    throw Error(ErrorCode::invalid_spec, "reference: directions must be > 0", "directions");
+  }
+}
+
+}  // namespace
+
+double PreparedMap::at(long long col, long long row) const {
+  col = border_index(col, width_, options_.borders);
+  row = border_index(row, height_, options_.borders);
+  return heights_[static_cast<std::size_t>(row * width_ + col)];
+}
+
+std::vector<double> texel_heights(const HeightField& field, double depth) {
+  check_field(field);
+  std::vector<double> heights(field.values.size());
+  const double scale = depth * field.width;
+  for (std::size_t i = 0; i < heights.size(); ++i) {
+    // METHOD 8: NaN/Inf input is rejected, never propagated.
+    if (!std::isfinite(field.values[i])) {
+      throw Error(ErrorCode::non_finite, "reference: NaN or Inf in the height data");
+    }
+    heights[i] = static_cast<double>(field.values[i]) * scale;
+  }
+  return heights;
+}
+
+PreparedMap::PreparedMap(const HeightField& field, const Options& options)
+    : options_(options),
+      width_(field.width),
+      height_(field.height),
+      heights_(texel_heights(field, options.depth)),
+      highest_(*std::max_element(heights_.begin(), heights_.end())) {
+  check_options(options);
+}
+
+Vec3 normal_at(const PreparedMap& map, int col, int row) {
+  check_texel(map, col, row);
+  return central_normal(map, col, row);
+}
+
+double horizon_slope(const PreparedMap& map, int col, int row, double phi) {
+  check_texel(map, col, row);
+  return walk_horizon(map, col, row, phi);
+}
+
+std::vector<double> horizon_slopes(const PreparedMap& map, int col, int row) {
+  check_texel(map, col, row);
+  check_directions(map.options());
+  const int directions = map.options().directions;
+  std::vector<double> slopes(static_cast<std::size_t>(directions));
+  for (int k = 0; k < directions; ++k) {
+    const double phi = 2.0 * pi * (k + 0.5) / directions;
+    slopes[static_cast<std::size_t>(k)] = walk_horizon(map, col, row, phi);
+  }
+  return slopes;
+}
+
+TexelMaps bake_texel(const PreparedMap& map, int col, int row) {
+  return integrate_slices(normal_at(map, col, row), horizon_slopes(map, col, row));
+}
+
+Vec3 normal_at(const HeightField& field, const Options& options, int col, int row) {
+  return normal_at(PreparedMap(field, options), col, row);
+}
+
+double horizon_slope(const HeightField& field, const Options& options, int col, int row,
+                     double phi) {
+  return horizon_slope(PreparedMap(field, options), col, row, phi);
+}
+
+std::vector<double> horizon_slopes(const HeightField& field, const Options& options, int col,
+                                   int row) {
+  return horizon_slopes(PreparedMap(field, options), col, row);
+}
+
+TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes) {
+  if (horizon_slopes.empty()) throw Error(ErrorCode::internal, "reference: no horizon slopes");
+  const int directions = static_cast<int>(horizon_slopes.size());
+  const double dphi = 2.0 * pi / directions;
+  const double nx = normal[0];
+  const double ny = normal[1];
+  const double nz = normal[2];
+
+  // Occluded parts (METHOD 4), summed over the slices.
+  double m_x = 0.0, m_y = 0.0, m_z = 0.0;  // integral of (omega . N) omega
+  double occluded_cosine = 0.0;            // integral of (omega . N)
+  double u_x = 0.0, u_y = 0.0, u_z = 0.0;  // integral of omega
+  for (int k = 0; k < directions; ++k) {
+    const double phi = 2.0 * pi * (k + 0.5) / directions;
+    const double cos_phi = std::cos(phi);
+    const double sin_phi = std::sin(phi);
+    const double a = nx * cos_phi + ny * sin_phi;
+    const double theta_n = std::atan2(-a, nz);
+    const double theta_h = std::atan(horizon_slopes[static_cast<std::size_t>(k)]);  // -inf: -pi/2
+    const double theta1 = theta_n;
+    const double theta2 = std::max(theta_n, theta_h);
+    const double s1 = std::sin(theta1), c1 = std::cos(theta1);
+    const double s2 = std::sin(theta2), c2 = std::cos(theta2);
+
+    const double mz =
+        a * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0 + nz * (s2 * s2 * s2 - s1 * s1 * s1) / 3.0;
+    const double mr = a * ((s2 - s2 * s2 * s2 / 3.0) - (s1 - s1 * s1 * s1 / 3.0)) +
+                      nz * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0;
+    const double ur =
+        (theta2 - theta1) / 2.0 + (std::sin(2.0 * theta2) - std::sin(2.0 * theta1)) / 4.0;
+    const double uz = (s2 * s2 - s1 * s1) / 2.0;
+    const double area = a * ur + nz * uz;  // A = a [..] + n_z (s2^2 - s1^2)/2: the same brackets
+
+    m_x += mr * cos_phi;
+    m_y += mr * sin_phi;
+    m_z += mz;
+    occluded_cosine += area;
+    u_x += ur * cos_phi;
+    u_y += ur * sin_phi;
+    u_z += uz;
+  }
+
+  TexelMaps maps;
+  maps.normal = normal;
+  const double c_scale = 3.0 / (2.0 * pi) * dphi;
+  maps.shadowed_normal = {nx - c_scale * m_x, ny - c_scale * m_y, nz - c_scale * m_z};
+  maps.ao = 1.0 - dphi / pi * occluded_cosine;
+  maps.bent_cosine = normalized_or(maps.shadowed_normal, normal);
+  maps.bent_uniform =
+      normalized_or({pi * nx - dphi * u_x, pi * ny - dphi * u_y, pi * nz - dphi * u_z}, normal);
+  return maps;
+}
+
+TexelMaps bake_texel(const HeightField& field, const Options& options, int col, int row) {
+  return bake_texel(PreparedMap(field, options), col, row);
+}
+
+std::vector<TexelMaps> bake_all(const HeightField& field, const Options& options) {
+  check_directions(options);
+  const PreparedMap map(field, options);
+  std::vector<TexelMaps> maps(field.values.size());
+  // Texels are independent: rows are handed out to threads; the result does not depend on it.
+  std::atomic<int> next_row{0};
+  auto work = [&] {
+    for (int row = next_row++; row < field.height; row = next_row++) {
+      for (int col = 0; col < field.width; ++col) {
+        maps[static_cast<std::size_t>(row) * static_cast<std::size_t>(field.width) +
+             static_cast<std::size_t>(col)] = bake_texel(map, col, row);
+      }
+    }
+  };
+  const unsigned threads = std::clamp(std::thread::hardware_concurrency(), 1u, 64u);
+  {
+    std::vector<std::jthread> pool;
+    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+  }
+  return maps;
+}
+
+}  // namespace hbake::reference
