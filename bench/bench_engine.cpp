@@ -70,7 +70,8 @@ int main(int argc, char** argv) {
   app.add_option("--quality", quality, "draft | production | reference");
   app.add_option("--outputs", outputs, "all | normal");
   app.add_option("--lanes", lanes, "texels per work-item (0: device default)");
-  app.add_option("--repeat", repeat, "timed bakes after one warm-up");
+  app.add_option("--repeat", repeat, "timed bakes after one warm-up")
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--device", device, "any | cpu | gpu | id");
   CLI11_PARSE(app, argc, argv);
 
