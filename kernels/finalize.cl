@@ -1,8 +1,12 @@
-// Accumulated slice integrals -> maps (METHOD 4), written interleaved with dense rows:
-//   c = N - c_scale * sum(M),  ao = 1 - ao_scale * sum(A),
-//   bent_uniform = normalize(pi N - bent_scale * sum(U)),  bent_cosine = normalize(c).
-// normal_y "-Y" flips y here, at output only. A texel whose bent direction has no length
-// (nothing visible at all) reports N, the only direction the definition leaves meaningful.
+// Accumulated slice integrals -> maps (METHOD 4), written interleaved with dense rows.
+// For each map X with exact unoccluded value X0 (N, 1, pi N), occluded sum Q and whole-front-half
+// sum F (both quadratures over the same D azimuths):
+//   X = X0 - k Q + w (k F - X0),   w = (N . Q) / (N . F)  (for ao: Q / F, so ao = 1 - Q / F)
+// Unoccluded: Q = 0 exactly, so X = X0 bit for bit. Fully occluded: Q = F, so X = 0 instead of
+// X0 - k F (minus the quadrature error of the whole hemisphere). In between, that error is
+// shared out in proportion to the occluded fraction w (docs/numerics.md).
+// Then bent_uniform = normalize(u), bent_cosine = normalize(c). normal_y "-Y" flips y here, at
+// output only. A texel whose bent direction has no length (nothing visible at all) reports N.
 
 inline float3 normalize_or(float3 v, float3 fallback) {
   const float len = length(v);
@@ -13,6 +17,21 @@ inline void store3(__global float* out, int i, float3 v, float y_sign) {
   out[3 * i] = v.x;
   out[3 * i + 1] = y_sign * v.y;
   out[3 * i + 2] = v.z;
+}
+
+inline float3 load3(__global const float* acc, int p, int plane) {
+  return (float3)(acc[p], acc[p + plane], acc[p + 2 * plane]);
+}
+
+// occluded / whole, 0 when nothing is occluded (then whole may be anything, even 0).
+inline float occluded_fraction(float occluded, float whole) {
+  return occluded > 0.0f ? occluded / whole : 0.0f;
+}
+
+// X0 - k Q + w (k F - X0) with w measured along n.
+inline float3 consistent(float3 x0, float k, float3 q, float3 f, float3 n) {
+  const float w = occluded_fraction(dot(n, q), dot(n, f));
+  return x0 - k * q + w * (k * f - x0);
 }
 
 __kernel void finalize_maps(HbGrid g, HbFinalize f, __global const float* nx,
@@ -30,20 +49,21 @@ __kernel void finalize_maps(HbGrid g, HbFinalize f, __global const float* nx,
   store3(out_normal, o, n, f.y_sign);
 #endif
 #ifdef WANT_C
-  const float3 c = n - f.c_scale * (float3)(acc_c[p], acc_c[p + plane], acc_c[p + 2 * plane]);
+  const float3 c =
+      consistent(n, f.c_scale, load3(acc_c, p, plane), load3(acc_c, p + 3 * plane, plane), n);
 #endif
 #ifdef OUT_SHADOWED_NORMAL
   store3(out_c, o, c, f.y_sign);
 #endif
 #ifdef OUT_AO
-  out_ao[o] = 1.0f - f.ao_scale * acc_ao[p];
+  out_ao[o] = 1.0f - occluded_fraction(acc_ao[p], acc_ao[p + plane]);
 #endif
 #ifdef OUT_BENT_COSINE
   store3(out_bent, o, normalize_or(c, n), f.y_sign);
 #endif
 #ifdef OUT_BENT_UNIFORM
-  const float3 u = M_PI_F * n - f.bent_scale * (float3)(acc_bent[p], acc_bent[p + plane],
-                                                        acc_bent[p + 2 * plane]);
+  const float3 u = consistent(M_PI_F * n, f.bent_scale, load3(acc_bent, p, plane),
+                              load3(acc_bent, p + 3 * plane, plane), n);
   store3(out_bent, o, normalize_or(u, n), f.y_sign);
 #endif
 }

@@ -20,10 +20,14 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
   for (int i = 0; i < steps; ++i) {
     t += step;
     step *= d.growth;
-    const float x = (float)col0 + t * dcol, y = (float)row + t * drow;
-    const float fx = floor(x), fy = floor(y);
-    const float wx = x - fx, wy = y - fy;
-    int ix = (int)fx, iy = (int)fy, iy1;
+    // The offset along the ray alone decides the bilinear weights, never col0 or the lane:
+    // every texel (any lane width, any position, across wrap seams) samples its own ray at
+    // bit-identical fractions (docs/numerics.md, determinism).
+    const float ox = t * dcol, oy = t * drow;
+    const float fox = floor(ox), foy = floor(oy);
+    const float wx = ox - fox, wy = oy - foy;
+    const float y = (float)row + oy;
+    int ix = col0 + (int)fox, iy = row + (int)foy, iy1;
     intL valid;
     if (g.wrap) {
       ix = wrap_index(ix, g.width);
@@ -33,9 +37,9 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
     } else {
       // The ray moves monotonically: once it has left the map it never returns. The schedule
       // ends exactly on the border, so samples land on it systematically; BORDER_SLACK keeps
-      // them inside whatever the rounding of x (lane packing changes it by an ulp).
+      // them inside whatever the rounding of the position.
       if (y < -BORDER_SLACK || y > (float)(g.height - 1) + BORDER_SLACK) break;
-      const floatL xl = x + LANE_IOTA;
+      const floatL xl = ((float)col0 + LANE_IOTA) + ox;  // as a scalar lane rounds it
       valid = (xl >= -BORDER_SLACK) & (xl <= (float)(g.width - 1) + BORDER_SLACK);
       if (!ANYL(valid)) break;
       iy1 = clamp(iy + 1, 0, g.height - 1);

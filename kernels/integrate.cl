@@ -3,6 +3,12 @@
 // (theta2 = max(theta_N, theta_h)). Its integrals are accumulated per texel and subtracted from
 // the unoccluded result in finalize.cl, so an unoccluded slice contributes exactly zero.
 //
+// Consistent quadrature (docs/numerics.md): beside the occluded part, each slice also adds the
+// integrals of its whole front half (theta1 .. 90 degrees). finalize.cl shares the quadrature
+// error of the whole hemisphere out in proportion to the occluded fraction, so a fully occluded
+// texel goes to exactly 0 instead of to minus the quadrature error (ao was -2e-3 at D = 24 for
+// a nearly vertical normal), while an unoccluded one stays exactly N / 1.
+//
 // Numerics (METHOD 8): every difference of the closed forms is factored through
 // ds = s2 - s1 and dc = c1 - c2, so nothing cancels when theta1 ~ theta2; the factor
 // 1 - (s1^2 + s1 s2 + s2^2)/3 of the cos^3 integral is rewritten in u_i = 1 -+ s_i (computed
@@ -10,18 +16,50 @@
 // one atan2 of (sin, cos) of the difference, never from two acos/asin.
 
 typedef struct {
-  floatL cx, cy, cz;  // sum of (Mr cos phi, Mr sin phi, Mz): shadowed normal
-  floatL ao;          // sum of A: ambient occlusion
-  floatL ux, uy, uz;  // sum of (Ur cos phi, Ur sin phi, Uz): uniform bent normal
-} SliceSums;
+  floatL cx, cy, cz;     // sum of (Mr cos phi, Mr sin phi, Mz) occluded: shadowed normal
+  floatL fcx, fcy, fcz;  // the same over the whole front half of each slice
+  floatL ao, fao;        // sum of A: occluded, whole front half
+  floatL ux, uy, uz;     // sum of (Ur cos phi, Ur sin phi, Uz) occluded: uniform bent normal
+  floatL fux, fuy, fuz;  // the same over the whole front half
+} SliceSums;             // planes in the accumulators: HB_ACC_*_PLANES (shared/hbake_params.h)
 
 inline void slice_sums_clear(SliceSums* s) {
-  s->cx = s->cy = s->cz = s->ao = s->ux = s->uy = s->uz = (floatL)(0.0f);
+  s->cx = s->cy = s->cz = s->fcx = s->fcy = s->fcz = (floatL)(0.0f);
+  s->ao = s->fao = (floatL)(0.0f);
+  s->ux = s->uy = s->uz = s->fux = s->fuy = s->fuz = (floatL)(0.0f);
 }
 
 // 1 - s accurately for s in [-1, 1] given c = sqrt(1 - s^2) >= 0.
 inline floatL one_minus_sin(floatL s, floatL c) {
   return select(1.0f - s, c * c / (1.0f + s), s > 0.0f);
+}
+
+// The elementary integrals over theta in [theta1, theta2] (weight cos theta: d omega).
+typedef struct {
+  floatL p;   // int cos^3
+  floatL q;   // int sin cos^2
+  floatL tz;  // int sin^2 cos
+  floatL uz;  // int sin cos
+  floatL ur;  // int cos^2
+} ThetaIntegrals;
+
+inline ThetaIntegrals theta_integrals(floatL s1, floatL c1, floatL s2, floatL c2) {
+  const floatL ds = s2 - s1, dc = c1 - c2;
+  const floatL sin_d = s2 * c1 - c2 * s1;    // sin(theta2 - theta1) >= 0
+  const floatL cos_sum = c1 * c2 - s1 * s2;  // cos(theta1 + theta2)
+  const floatL dtheta = atan2(sin_d, c1 * c2 + s1 * s2);
+  // 1 - (s1^2 + s1 s2 + s2^2)/3 = u1 + u2 - (u1^2 + u1 u2 + u2^2)/3 with u = 1 - s
+  // (or u = 1 + s, by symmetry, when the pair lies below the horizontal).
+  const intL upper = (s1 + s2) >= 0.0f;
+  const floatL u1 = select(one_minus_sin(-s1, c1), one_minus_sin(s1, c1), upper);
+  const floatL u2 = select(one_minus_sin(-s2, c2), one_minus_sin(s2, c2), upper);
+  ThetaIntegrals r;
+  r.p = ds * (u1 + u2 - (u1 * u1 + u1 * u2 + u2 * u2) * (1.0f / 3.0f));
+  r.q = dc * (c1 * c1 + c1 * c2 + c2 * c2) * (1.0f / 3.0f);
+  r.tz = ds * (s1 * s1 + s1 * s2 + s2 * s2) * (1.0f / 3.0f);
+  r.uz = ds * (s1 + s2) * 0.5f;
+  r.ur = 0.5f * dtheta + 0.5f * cos_sum * sin_d;
+  return r;
 }
 
 // Adds one azimuth's occluded integrals. (nx, ny, nz): unit normal; slope: tan(theta_h)
@@ -34,57 +72,77 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
 
   // Occluded iff theta_h > theta_N  <=>  slope * c1 > s1 (c1 > 0 on a height field).
   const intL occluded = slope * c1 > s1;
+  // (sin, cos) of atan(slope) without squaring a slope above 1: t * t overflows for slopes
+  // over 1.8e19 (and +inf gave inf * 0 = NaN); through r = 1 / t they reach (1, 0) cleanly.
   const floatL t = select((floatL)(0.0f), slope, occluded);
-  const floatL inv_h = 1.0f / sqrt(1.0f + t * t);
-  const floatL s2 = select(s1, t * inv_h, occluded);
-  const floatL c2 = select(c1, inv_h, occluded);
+  const intL steep = fabs(t) > 1.0f;
+  const floatL r = select(t, 1.0f / t, steep);  // |r| <= 1
+  const floatL inv_h = 1.0f / sqrt(1.0f + r * r);
+  const floatL s2 = select(s1, select(r * inv_h, copysign(inv_h, t), steep), occluded);
+  const floatL c2 = select(c1, select(inv_h, fabs(r) * inv_h, steep), occluded);
 
-  const floatL ds = s2 - s1, dc = c1 - c2;
-  const floatL sin_d = s2 * c1 - c2 * s1;    // sin(theta2 - theta1) >= 0
-  const floatL cos_sum = c1 * c2 - s1 * s2;  // cos(theta1 + theta2)
-  const floatL dtheta = atan2(sin_d, c1 * c2 + s1 * s2);
-
-  // 1 - (s1^2 + s1 s2 + s2^2)/3 = u1 + u2 - (u1^2 + u1 u2 + u2^2)/3 with u = 1 - s
-  // (or u = 1 + s, by symmetry, when the pair lies below the horizontal).
-  const intL upper = (s1 + s2) >= 0.0f;
-  const floatL u1 = select(one_minus_sin(-s1, c1), one_minus_sin(s1, c1), upper);
-  const floatL u2 = select(one_minus_sin(-s2, c2), one_minus_sin(s2, c2), upper);
-  const floatL p = ds * (u1 + u2 - (u1 * u1 + u1 * u2 + u2 * u2) * (1.0f / 3.0f));  // int cos^3
-  const floatL q = dc * (c1 * c1 + c1 * c2 + c2 * c2) * (1.0f / 3.0f);              // int sin cos^2
-  const floatL tz = ds * (s1 * s1 + s1 * s2 + s2 * s2) * (1.0f / 3.0f);             // int sin^2 cos
-  const floatL uz = ds * (s1 + s2) * 0.5f;                                          // int sin cos
-  const floatL ur = 0.5f * dtheta + 0.5f * cos_sum * sin_d;                         // int cos^2
+  // Occluded part [theta1, theta2] and whole front half [theta1, 90 degrees].
+  const ThetaIntegrals o = theta_integrals(s1, c1, s2, c2);
+  const ThetaIntegrals f = theta_integrals(s1, c1, (floatL)(1.0f), (floatL)(0.0f));
 
 #ifdef WANT_C
-  const floatL mr = a * p + nz * q;
+  const floatL mr = a * o.p + nz * o.q, fmr = a * f.p + nz * f.q;
   sum->cx += mr * cos_phi;
   sum->cy += mr * sin_phi;
-  sum->cz += a * q + nz * tz;
+  sum->cz += a * o.q + nz * o.tz;
+  sum->fcx += fmr * cos_phi;
+  sum->fcy += fmr * sin_phi;
+  sum->fcz += a * f.q + nz * f.tz;
 #endif
 #ifdef WANT_AO
-  sum->ao += a * ur + nz * uz;
+  // 0 <= occluded <= whole holds exactly; rounding must not break it, because finalize's ratio
+  // relies on it (float sums of termwise-ordered terms stay ordered).
+  const floatL whole = fmax(a * f.ur + nz * f.uz, 0.0f);
+  sum->fao += whole;
+  sum->ao += clamp(a * o.ur + nz * o.uz, 0.0f, whole);
 #endif
 #ifdef WANT_BENT_UNIFORM
-  sum->ux += ur * cos_phi;
-  sum->uy += ur * sin_phi;
-  sum->uz += uz;
+  sum->ux += o.ur * cos_phi;
+  sum->uy += o.ur * sin_phi;
+  sum->uz += o.uz;
+  sum->fux += f.ur * cos_phi;
+  sum->fuy += f.ur * sin_phi;
+  sum->fuz += f.uz;
 #endif
+}
+
+// Sums go to the accumulators once per group of HB_DIR_GROUP directions (and at the end): the
+// host aligns direction batches to groups, so the float additions happen in the same order
+// however a bake is chunked, and the maps are bit-identical (docs/numerics.md, determinism).
+inline bool direction_group_ends(int k, int dir_end) {
+  return (k + 1) % HB_DIR_GROUP == 0 || k + 1 == dir_end;
+}
+
+inline void add_planes(__global float* acc, int i, int plane, floatL v) {
+  VSTOREL(VLOADL(acc + plane + i) + v, acc + plane + i);
 }
 
 // Adds a work-item's sums into the planar accumulators (read-modify-write once per launch).
 inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global float* acc_c,
                             __global float* acc_ao, __global float* acc_bent) {
 #ifdef WANT_C
-  VSTOREL(VLOADL(acc_c + i) + sum->cx, acc_c + i);
-  VSTOREL(VLOADL(acc_c + plane + i) + sum->cy, acc_c + plane + i);
-  VSTOREL(VLOADL(acc_c + 2 * plane + i) + sum->cz, acc_c + 2 * plane + i);
+  add_planes(acc_c, i, 0, sum->cx);
+  add_planes(acc_c, i, plane, sum->cy);
+  add_planes(acc_c, i, 2 * plane, sum->cz);
+  add_planes(acc_c, i, 3 * plane, sum->fcx);
+  add_planes(acc_c, i, 4 * plane, sum->fcy);
+  add_planes(acc_c, i, 5 * plane, sum->fcz);
 #endif
 #ifdef WANT_AO
-  VSTOREL(VLOADL(acc_ao + i) + sum->ao, acc_ao + i);
+  add_planes(acc_ao, i, 0, sum->ao);
+  add_planes(acc_ao, i, plane, sum->fao);
 #endif
 #ifdef WANT_BENT_UNIFORM
-  VSTOREL(VLOADL(acc_bent + i) + sum->ux, acc_bent + i);
-  VSTOREL(VLOADL(acc_bent + plane + i) + sum->uy, acc_bent + plane + i);
-  VSTOREL(VLOADL(acc_bent + 2 * plane + i) + sum->uz, acc_bent + 2 * plane + i);
+  add_planes(acc_bent, i, 0, sum->ux);
+  add_planes(acc_bent, i, plane, sum->uy);
+  add_planes(acc_bent, i, 2 * plane, sum->uz);
+  add_planes(acc_bent, i, 3 * plane, sum->fux);
+  add_planes(acc_bent, i, 4 * plane, sum->fuy);
+  add_planes(acc_bent, i, 5 * plane, sum->fuz);
 #endif
 }

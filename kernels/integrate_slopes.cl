@@ -17,6 +17,9 @@ __kernel void integrate_slopes(HbGrid g, HbMarchChunk chunk, __global const HbDi
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const floatL slope = VLOADL(slopes + (k - chunk.dir_begin) * plane + i);
     integrate_slice(&sum, n_x, n_y, n_z, slope, dirs[k].cos_phi, dirs[k].sin_phi);
+    if (direction_group_ends(k, chunk.dir_end)) {
+      accumulate_sums(&sum, i, plane, acc_c, acc_ao, acc_bent);
+      slice_sums_clear(&sum);
+    }
   }
-  accumulate_sums(&sum, i, plane, acc_c, acc_ao, acc_bent);
 }

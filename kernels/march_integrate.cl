@@ -20,6 +20,9 @@ __kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDir
     const floatL slope =
         march_slope(g, heights, col0, row, h0, d, chunk.steps, chunk.start_at_zero);
     integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
+    if (direction_group_ends(k, chunk.dir_end)) {
+      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent);
+      slice_sums_clear(&sum);
+    }
   }
-  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent);
 }

@@ -18,6 +18,7 @@ add_library(hbake_bake STATIC
   bake/spec.cpp
   bake/planner.cpp
   bake/engine.cpp
+  bake/height_check.cpp
   bake/march_schedule.cpp
   bake/reference.cpp
   bake/monte_carlo.cpp

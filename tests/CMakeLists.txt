@@ -29,3 +29,6 @@ hbake_test(cli_tests device cli_test.cpp)
 target_compile_definitions(cli_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(cli_tests hbaked)
+# The hard-case catalog and the invariants (docs/numerics.md): maps vs the CPU reference and
+# vs themselves under symmetries, with stated tolerances.
+hbake_test(golden_tests golden hard_cases_test.cpp)

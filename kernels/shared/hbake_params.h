@@ -57,4 +57,14 @@ typedef struct {
   hb_float y_sign;     /* +1 for normal_y "+Y", -1 for "-Y" (applied at output only) */
 } HbFinalize;
 
+/* Planes per texel in the accumulators (planar, stride * height floats each): the occluded
+ * integrals, then the same integrals over the whole front half of every slice (integrate.cl,
+ * docs/numerics.md "consistent quadrature"). */
+#define HB_ACC_C_PLANES 6
+#define HB_ACC_AO_PLANES 2
+#define HB_ACC_BENT_PLANES 6
+/* Directions whose slice sums are added to the accumulators together; launches cover whole
+ * groups, so chunking never changes the order of float additions. */
+#define HB_DIR_GROUP 8
+
 #endif

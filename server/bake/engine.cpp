@@ -7,6 +7,7 @@
 #include <numbers>
 #include <thread>
 
+#include "bake/height_check.hpp"
 #include "bake/march_schedule.hpp"
 #include "bake/reference.hpp"
 #include "cl/kernel_source.hpp"
@@ -385,9 +386,9 @@ class DeviceBake {
     nx_ = planes(plan_.normals, 1);
     ny_ = planes(plan_.normals, 1);
     nz_ = planes(plan_.normals, 1);
-    acc_c_ = planes(plan_.accumulate_c, 3);
-    acc_ao_ = planes(plan_.accumulate_ao, 1);
-    acc_bent_ = planes(plan_.accumulate_bent_uniform, 3);
+    acc_c_ = planes(plan_.accumulate_c, HB_ACC_C_PLANES);
+    acc_ao_ = planes(plan_.accumulate_ao, HB_ACC_AO_PLANES);
+    acc_bent_ = planes(plan_.accumulate_bent_uniform, HB_ACC_BENT_PLANES);
   }
 
   void bind_accumulators(cl::Kernel& k, unsigned first) {
@@ -415,8 +416,11 @@ class DeviceBake {
   void run_chunks(cl::Kernel& kernel, int directions, const std::string& stage, int out_channels) {
     const int h = grid_.height, steps = spec_.horizon.steps;
     const std::int64_t row_cost = std::int64_t{grid_.width} * steps;
-    const int dir_batch = static_cast<int>(
-        std::clamp<std::int64_t>(options_.chunk_samples / row_cost, 1, directions));
+    // Whole direction groups per launch: the accumulation order, hence every bit of the
+    // result, does not depend on the chunk size (HB_DIR_GROUP, integrate.cl).
+    const int dir_batch = static_cast<int>(std::min<std::int64_t>(
+        directions, std::max<std::int64_t>(HB_DIR_GROUP, options_.chunk_samples / row_cost /
+                                                             HB_DIR_GROUP * HB_DIR_GROUP)));
     const int band = static_cast<int>(
         std::clamp<std::int64_t>(options_.chunk_samples / (row_cost * dir_batch), 1, h));
     const double base =
@@ -496,9 +500,7 @@ Engine::Engine(const std::string& device_selector, EngineOptions options)
 
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
                         const ProgressCallback& progress, const CancelToken* cancel) {
-  if (field.width <= 0 || field.height <= 0 ||
-      field.values.size() != static_cast<std::size_t>(field.width) * field.height)
-    throw Error(ErrorCode::invalid_image, "height field is empty or inconsistent");
+  check_heights(field, spec.depth);  // METHOD 8: NaN/Inf and overflowing heights are errors
   const Plan plan = plan_bake(spec);
   check_cancel(cancel);
   if (!plan.on_device) return bake_exact(field, spec, plan, progress, cancel);

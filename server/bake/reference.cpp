@@ -263,7 +263,8 @@ std::vector<double> horizon_slopes(const PreparedMap& map, int col, int row) {
 }
 
 TexelMaps bake_texel(const PreparedMap& map, int col, int row) {
-  return integrate_slices(normal_at(map, col, row), horizon_slopes(map, col, row));
+  return integrate_slices(normal_at(map, col, row), horizon_slopes(map, col, row),
+                          map.options().quadrature);
 }
 
 Vec3 normal_at(const HeightField& field, const Options& options, int col, int row) {
@@ -280,7 +281,8 @@ std::vector<double> horizon_slopes(const HeightField& field, const Options& opti
   return horizon_slopes(PreparedMap(field, options), col, row);
 }
 
-TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes) {
+TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes,
+                           SliceQuadrature quadrature) {
   if (horizon_slopes.empty()) throw Error(ErrorCode::internal, "reference: no horizon slopes");
   const int directions = static_cast<int>(horizon_slopes.size());
   const double dphi = 2.0 * pi / directions;
@@ -288,10 +290,33 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
   const double ny = normal[1];
   const double nz = normal[2];
 
-  // Occluded parts (METHOD 4), summed over the slices.
-  double m_x = 0.0, m_y = 0.0, m_z = 0.0;  // integral of (omega . N) omega
-  double occluded_cosine = 0.0;            // integral of (omega . N)
-  double u_x = 0.0, u_y = 0.0, u_z = 0.0;  // integral of omega
+  // Integrals over theta in [theta1, theta2] of one slice (METHOD 4), summed over the slices:
+  // the occluded part, and (for the consistent form) the whole front half [theta_N, pi/2].
+  struct Sums {
+    double m_x = 0.0, m_y = 0.0, m_z = 0.0;  // integral of (omega . N) omega
+    double cosine = 0.0;                     // integral of (omega . N)
+    double u_x = 0.0, u_y = 0.0, u_z = 0.0;  // integral of omega
+  };
+  Sums occluded, whole;
+  auto add = [](Sums& sum, double a, double nz_, double cos_phi, double sin_phi, double theta1,
+                double theta2) {
+    const double s1 = std::sin(theta1), c1 = std::cos(theta1);
+    const double s2 = std::sin(theta2), c2 = std::cos(theta2);
+    const double mz =
+        a * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0 + nz_ * (s2 * s2 * s2 - s1 * s1 * s1) / 3.0;
+    const double mr = a * ((s2 - s2 * s2 * s2 / 3.0) - (s1 - s1 * s1 * s1 / 3.0)) +
+                      nz_ * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0;
+    const double ur =
+        (theta2 - theta1) / 2.0 + (std::sin(2.0 * theta2) - std::sin(2.0 * theta1)) / 4.0;
+    const double uz = (s2 * s2 - s1 * s1) / 2.0;
+    sum.m_x += mr * cos_phi;
+    sum.m_y += mr * sin_phi;
+    sum.m_z += mz;
+    sum.cosine += a * ur + nz_ * uz;  // A = a [..] + n_z (s2^2 - s1^2)/2: the same brackets
+    sum.u_x += ur * cos_phi;
+    sum.u_y += ur * sin_phi;
+    sum.u_z += uz;
+  };
   for (int k = 0; k < directions; ++k) {
     const double phi = 2.0 * pi * (k + 0.5) / directions;
     const double cos_phi = std::cos(phi);
@@ -299,37 +324,37 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
     const double a = nx * cos_phi + ny * sin_phi;
     const double theta_n = std::atan2(-a, nz);
     const double theta_h = std::atan(horizon_slopes[static_cast<std::size_t>(k)]);  // -inf: -pi/2
-    const double theta1 = theta_n;
-    const double theta2 = std::max(theta_n, theta_h);
-    const double s1 = std::sin(theta1), c1 = std::cos(theta1);
-    const double s2 = std::sin(theta2), c2 = std::cos(theta2);
-
-    const double mz =
-        a * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0 + nz * (s2 * s2 * s2 - s1 * s1 * s1) / 3.0;
-    const double mr = a * ((s2 - s2 * s2 * s2 / 3.0) - (s1 - s1 * s1 * s1 / 3.0)) +
-                      nz * (c1 * c1 * c1 - c2 * c2 * c2) / 3.0;
-    const double ur =
-        (theta2 - theta1) / 2.0 + (std::sin(2.0 * theta2) - std::sin(2.0 * theta1)) / 4.0;
-    const double uz = (s2 * s2 - s1 * s1) / 2.0;
-    const double area = a * ur + nz * uz;  // A = a [..] + n_z (s2^2 - s1^2)/2: the same brackets
-
-    m_x += mr * cos_phi;
-    m_y += mr * sin_phi;
-    m_z += mz;
-    occluded_cosine += area;
-    u_x += ur * cos_phi;
-    u_y += ur * sin_phi;
-    u_z += uz;
+    add(occluded, a, nz, cos_phi, sin_phi, theta_n, std::max(theta_n, theta_h));
+    if (quadrature == SliceQuadrature::consistent)
+      add(whole, a, nz, cos_phi, sin_phi, theta_n, pi / 2.0);
   }
+
+  // X = X0 - k Q + w (k F - X0), w = (N . Q) / (N . F); subtractive: w = 0.
+  auto fraction = [&](double q, double f) {
+    return quadrature == SliceQuadrature::consistent && q != 0.0 ? q / f : 0.0;
+  };
+  auto dot_n = [&](double x, double y, double z) { return nx * x + ny * y + nz * z; };
+  const double w_c = fraction(dot_n(occluded.m_x, occluded.m_y, occluded.m_z),
+                              dot_n(whole.m_x, whole.m_y, whole.m_z));
+  const double w_u = fraction(dot_n(occluded.u_x, occluded.u_y, occluded.u_z),
+                              dot_n(whole.u_x, whole.u_y, whole.u_z));
+  const double w_ao = fraction(occluded.cosine, whole.cosine);
 
   TexelMaps maps;
   maps.normal = normal;
   const double c_scale = 3.0 / (2.0 * pi) * dphi;
-  maps.shadowed_normal = {nx - c_scale * m_x, ny - c_scale * m_y, nz - c_scale * m_z};
-  maps.ao = 1.0 - dphi / pi * occluded_cosine;
+  auto combine = [](double x0, double k, double q, double f, double w) {
+    return x0 - k * q + w * (k * f - x0);
+  };
+  maps.shadowed_normal = {combine(nx, c_scale, occluded.m_x, whole.m_x, w_c),
+                          combine(ny, c_scale, occluded.m_y, whole.m_y, w_c),
+                          combine(nz, c_scale, occluded.m_z, whole.m_z, w_c)};
+  maps.ao = combine(1.0, dphi / pi, occluded.cosine, whole.cosine, w_ao);
   maps.bent_cosine = normalized_or(maps.shadowed_normal, normal);
-  maps.bent_uniform =
-      normalized_or({pi * nx - dphi * u_x, pi * ny - dphi * u_y, pi * nz - dphi * u_z}, normal);
+  maps.bent_uniform = normalized_or({combine(pi * nx, dphi, occluded.u_x, whole.u_x, w_u),
+                                     combine(pi * ny, dphi, occluded.u_y, whole.u_y, w_u),
+                                     combine(pi * nz, dphi, occluded.u_z, whole.u_z, w_u)},
+                                    normal);
   return maps;
 }
 

@@ -19,6 +19,14 @@ namespace hbake::reference {
 
 using Vec3 = std::array<double, 3>;
 
+// How the D-point sum over azimuths turns slice integrals into maps (docs/numerics.md).
+// subtractive: METHOD 4 literally, X = X0 - k sum(occluded). consistent (the kernels' form): the
+// whole hemisphere is integrated by the same sum, and its quadrature error is shared out in
+// proportion to the occluded fraction, X = X0 - k Q + w (k F - X0); unoccluded texels still give
+// exactly N / 1, fully occluded ones exactly 0, and 0 <= ao <= 1, c.N >= 0 hold for any D. Both
+// converge to the same integral as D grows.
+enum class SliceQuadrature { subtractive, consistent };
+
 struct Options {
   Borders borders = Borders::wrap;
   double depth = 0.05;  // height 1.0 = depth * width texels
@@ -26,6 +34,7 @@ struct Options {
   // Search radius in texels; nullopt = unlimited (clamp: to the border; wrap: until the exact
   // early-exit bound proves no farther sample can rise above the horizon).
   std::optional<double> max_distance;
+  SliceQuadrature quadrature = SliceQuadrature::consistent;
 };
 
 // Heights of the whole map in texel units (h * depth * width), row-major.
@@ -58,7 +67,8 @@ struct TexelMaps {
 
 // Closed-form slice integration (METHOD 4, subtractive form) for a texel with normal N and
 // horizon slopes tan(theta_h) at azimuths phi_k = 2 pi (k + 1/2) / D, k = 0..D-1.
-TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes);
+TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes,
+                           SliceQuadrature quadrature = SliceQuadrature::consistent);
 
 // All maps at one texel: normal, exact horizons for D azimuths, integrate_slices.
 TexelMaps bake_texel(const HeightField& field, const Options& options, int col, int row);
