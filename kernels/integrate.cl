@@ -34,6 +34,26 @@ inline floatL one_minus_sin(floatL s, floatL c) {
   return select(1.0f - s, c * c / (1.0f + s), s > 0.0f);
 }
 
+// atan2(y, x) for y >= 0 (a result in [0, pi]) from +, -, *, / only (Cephes atanf: relative
+// error ~2e-7). The built-in atan2 rounds differently in vector and scalar code on PoCL, which
+// made ao depend on the lane width in the last bit (docs/numerics.md, determinism).
+inline floatL atan2_upper(floatL y, floatL x) {
+  const floatL ax = fabs(x);
+  const intL steep = y > ax;  // reduce to a ratio in [0, 1]
+  const floatL z = select(y, ax, steep) / select(ax, y, steep);
+  const intL mid = z > 0.41421356f;  // tan(pi/8): atan z = pi/4 + atan((z - 1)/(z + 1))
+  const floatL v = select(z, (z - 1.0f) / (z + 1.0f), mid);
+  const floatL v2 = v * v;
+  floatL a = (((8.05374449538e-2f * v2 - 1.38776856032e-1f) * v2 + 1.99777106478e-1f) * v2 -
+              3.33329491539e-1f) *
+                 v2 * v +
+             v;
+  a = select(a, a + 0.78539816f, mid);
+  a = select(a, 1.57079633f - a, steep);
+  a = select(a, 3.14159265f - a, x < 0.0f);
+  return select(a, (floatL)(0.0f), y == 0.0f & x >= 0.0f);
+}
+
 // The elementary integrals over theta in [theta1, theta2] (weight cos theta: d omega).
 typedef struct {
   floatL p;   // int cos^3
@@ -47,7 +67,7 @@ inline ThetaIntegrals theta_integrals(floatL s1, floatL c1, floatL s2, floatL c2
   const floatL ds = s2 - s1, dc = c1 - c2;
   const floatL sin_d = s2 * c1 - c2 * s1;    // sin(theta2 - theta1) >= 0
   const floatL cos_sum = c1 * c2 - s1 * s2;  // cos(theta1 + theta2)
-  const floatL dtheta = atan2(sin_d, c1 * c2 + s1 * s2);
+  const floatL dtheta = atan2_upper(sin_d, c1 * c2 + s1 * s2);
   // 1 - (s1^2 + s1 s2 + s2^2)/3 = u1 + u2 - (u1^2 + u1 u2 + u2^2)/3 with u = 1 - s
   // (or u = 1 + s, by symmetry, when the pair lies below the horizontal).
   const intL upper = (s1 + s2) >= 0.0f;

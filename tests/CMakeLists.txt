@@ -31,4 +31,4 @@ target_compile_definitions(cli_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>
 add_dependencies(cli_tests hbaked)
 # The hard-case catalog and the invariants (docs/numerics.md): maps vs the CPU reference and
 # vs themselves under symmetries, with stated tolerances.
-hbake_test(golden_tests golden hard_cases_test.cpp)
+hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
