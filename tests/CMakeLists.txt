@@ -32,3 +32,14 @@ add_dependencies(cli_tests hbaked)
 # The hard-case catalog and the invariants (docs/numerics.md): maps vs the CPU reference and
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
+
+# The HTTP client against an in-process fake server: no engine, no device.
+if(NOT TARGET PkgConfig::HTTPLIB)
+  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+endif()
+add_executable(client_tests client_test.cpp)
+target_link_libraries(client_tests PRIVATE hbake_client PkgConfig::HTTPLIB GTest::gtest
+                      GTest::gtest_main hbake_warnings)
+target_compile_definitions(client_tests PRIVATE HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")
+add_dependencies(client_tests hbake)
+gtest_discover_tests(client_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,79 @@
+// The `hbake` commands over ApiClient: each prints its result and returns the exit code, so
+// main() only parses flags. Output goes to the streams in Console, which tests replace.
+#pragma once
+
+#include <functional>
+#include <ostream>
+#include <string>
+
+#include "api_client.hpp"
+#include "job_watch.hpp"
+#include "spec_builder.hpp"
+
+namespace hbake::client {
+
+// The documented exit codes (client/README.md).
+enum ExitCode : int {
+  kExitOk = 0,
+  kExitFailed = 1,       // the job failed, or the server erred (5xx, 429, broken reply)
+  kExitUsage = 2,        // bad arguments, including a spec the server refused (4xx)
+  kExitUnreachable = 3,  // no server at --server
+  kExitCanceled = 4,
+};
+
+struct Console {
+  std::ostream& out;  // results: ids, tables, JSON
+  std::ostream& err;  // progress and errors
+  bool err_is_tty = false;
+};
+
+struct GlobalOptions {
+  ClientOptions client;
+  bool json = false;  // print raw JSON on stdout
+  WaitOptions wait;
+};
+
+struct SubmitArgs {
+  std::string height;
+  std::string spec_file;
+  SpecOverrides overrides;
+  std::string idempotency_key;
+  bool wait = false;
+  std::string out_dir;  // with wait: fetch the outputs here
+};
+
+struct FetchArgs {
+  std::string id;
+  std::string out_dir = ".";
+  std::string format;
+};
+
+class Commands {
+ public:
+  Commands(GlobalOptions options, Console console);
+
+  int submit(const SubmitArgs& args);
+  int status(const std::string& id);
+  int watch(const std::string& id, const std::string& out_dir = {});
+  int fetch(const FetchArgs& args);
+  int cancel(const std::string& id);
+  int list(const ListQuery& query);
+  int devices();
+
+ private:
+  int finish(const json& job, const std::string& out_dir);  // exit code from a final job
+
+  GlobalOptions options_;
+  Console console_;
+  ApiClient api_;
+};
+
+// "hbake: error: <field>: <message>" (the field only when the message does not start with it).
+std::string error_line(const ClientError& e);
+int exit_code_for(const ClientError& e);
+
+// Runs `command`, turning any exception into one line on `err` and its exit code: the client's
+// single catch ladder.
+int run_guarded(std::ostream& err, const std::function<int()>& command);
+
+}  // namespace hbake::client
