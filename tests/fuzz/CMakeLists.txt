@@ -1,0 +1,13 @@
+# libFuzzer targets (clang only; HBAKE_FUZZ=ON, preset "fuzz"). Each links the engine with
+# -fsanitize=fuzzer,address,undefined; scripts/fuzz.sh runs them for a bounded time.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "HBAKE_FUZZ needs clang (cmake --preset fuzz)")
+endif()
+find_package(GTest REQUIRED)
+foreach(target fuzz_spec fuzz_engine)
+  add_executable(${target} ${target}.cpp)
+  target_link_libraries(${target} PRIVATE hbake_bake GTest::gtest hbake_warnings)
+  target_include_directories(${target} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer)
+endforeach()
