@@ -44,6 +44,7 @@ endif()
 
 add_subdirectory(kernels)
 add_subdirectory(server)
+add_subdirectory(client)
 if(HBAKE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
