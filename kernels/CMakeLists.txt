@@ -8,6 +8,9 @@ set(HBAKE_KERNEL_FILES
   horizon_march.cl
   march_integrate.cl
   integrate_slopes.cl
+  sweep_layout.cl
+  horizon_sweep.cl
+  sweep_integrate.cl
   finalize.cl
 )
 set(_inputs "")

@@ -25,6 +25,7 @@ hbake_test(device_tests device
   device_reference_test.cpp
   device_engine_test.cpp
 )
+hbake_test(device_sweep_tests device device_sweep_test.cpp)
 hbake_test(cli_tests device cli_test.cpp)
 target_compile_definitions(cli_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")

@@ -110,9 +110,11 @@ TEST_F(Cli, BadSpecValuesAreUsageErrorsNamingTheField) {
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("borders: 'mirror' is not one of wrap, clamp"), std::string::npos)
       << r.output;
-  r = run("bake " + example_ + " --algorithm sweep --out " + dir_.string());
+  r = run("bake " + example_ + " --algorithm sweep --max-distance 0.25 --out " + dir_.string());
   EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.output.find("not available yet"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("horizon.max_distance: the sweep finds horizons at unlimited range"),
+            std::string::npos)
+      << r.output;
   r = run("bake " + example_ + " --outputs normal,glow --out " + dir_.string());
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.output.find("outputs[1]"), std::string::npos) << r.output;

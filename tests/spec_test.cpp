@@ -25,7 +25,7 @@ std::pair<std::string, std::string> error_of(const json& j) {
 TEST(Spec, EmptyObjectGivesProductionDefaults) {
   const BakeSpec s = parse_spec(json::object());
   EXPECT_EQ(s.quality, Quality::production);
-  EXPECT_EQ(s.horizon.algorithm, Algorithm::march);
+  EXPECT_EQ(s.horizon.algorithm, Algorithm::sweep);
   EXPECT_EQ(s.horizon.directions, 32);
   EXPECT_EQ(s.horizon.steps, 64);
   EXPECT_FALSE(s.horizon.max_distance.has_value());
@@ -96,9 +96,20 @@ TEST(Spec, ErrorsNameTheField) {
 TEST(Spec, MessagesSayWhatIsAllowed) {
   EXPECT_NE(error_of(json{{"borders", "mirror"}}).second.find("wrap, clamp"), std::string::npos);
   EXPECT_NE(error_of(json{{"priority", 101}}).second.find("[0, 100]"), std::string::npos);
-  const auto sweep = error_of(json{{"horizon", {{"algorithm", "sweep"}}}});
-  EXPECT_EQ(sweep.first, "horizon.algorithm");
-  EXPECT_NE(sweep.second.find("not available yet"), std::string::npos);
+  const auto sweep = error_of(json{{"horizon", {{"algorithm", "sweep"}, {"max_distance", 0.25}}}});
+  EXPECT_EQ(sweep.first, "horizon.max_distance");
+  EXPECT_NE(sweep.second.find("unlimited range"), std::string::npos);
+}
+
+TEST(Spec, SweepIsAcceptedAndARadiusSelectsTheMarch) {
+  EXPECT_EQ(parse_spec(json{{"horizon", {{"algorithm", "sweep"}}}}).horizon.algorithm,
+            Algorithm::sweep);
+  EXPECT_EQ(parse_spec(json{{"quality", "draft"}}).horizon.algorithm, Algorithm::sweep);
+  // The presets' sweep has no radius: asking for one without naming an algorithm marches.
+  EXPECT_EQ(parse_spec(json{{"horizon", {{"max_distance", 0.25}}}}).horizon.algorithm,
+            Algorithm::march);
+  EXPECT_EQ(parse_spec(json{{"horizon", {{"algorithm", "march"}}}}).horizon.algorithm,
+            Algorithm::march);
 }
 
 }  // namespace

@@ -67,4 +67,37 @@ typedef struct {
  * groups, so chunking never changes the order of float additions. */
 #define HB_DIR_GROUP 8
 
+/* Sweep (horizon_sweep.cl): lines run along the rows of a "walk frame" B, which is the height
+ * map itself for steep azimuths (|sin| > |cos|) and its transpose otherwise, so that the LANES
+ * adjacent lines of a work-item always read adjacent memory. Line j passes B-column
+ * j + line_slope * r at B-row r. */
+typedef struct {
+  hb_float cos_phi;    /* azimuth, tangent frame */
+  hb_float sin_phi;
+  hb_float line_slope; /* B-columns per B-row along the lines, |line_slope| <= 1 */
+  hb_int transposed;   /* 1: B is the transposed map (rows of B = columns of the map) */
+} HbSweepDirection;
+
+/* One sweep launch: a range of lines of one direction. */
+typedef struct {
+  hb_int line_begin;    /* first line (B-column at B-row 0) */
+  hb_int line_end;      /* one past the last */
+  hb_int walk_sign;     /* +1: occluders lie toward larger B-rows (the walk goes down) */
+  hb_int preroll_cap;   /* wrap: most samples a line is pre-rolled */
+  hb_float step_length; /* texels between walk samples: sqrt(1 + line_slope^2) */
+  hb_int stack_lines;   /* lines per launch: the stride of the hull stack scratch */
+  hb_int slot_offset;   /* first element of this direction's slot planes */
+  hb_int preroll_min;   /* wrap: fewest samples a line is pre-rolled */
+} HbSweepChunk;
+
+/* Slot planes: per direction, the horizon slope of every line sample, stored at the texel
+ * (floor of its position across the lines, its walk row), with one guard row and column in front
+ * (row -1, column -1) so both neighbouring lines of a texel are contiguous vector loads. */
+typedef struct {
+  hb_int stride; /* row stride of a slot plane */
+  hb_int plane;  /* elements per slot plane: stride * (height + 1) */
+  hb_int reserved0;
+  hb_int reserved1;
+} HbSlotLayout;
+
 #endif

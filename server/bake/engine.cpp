@@ -5,6 +5,7 @@
 #include <cmath>
 #include <deque>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 #include "bake/height_check.hpp"
@@ -17,7 +18,8 @@
 namespace hbake {
 
 static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
-              sizeof(HbFinalize) == 16);
+              sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
+              sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16);
 
 namespace {
 
@@ -171,6 +173,41 @@ std::vector<float> texel_heights_f32(const HeightField& field, double depth) {
 
 namespace {
 
+// Wrap: each line is pre-rolled until the early-exit bound proves its first output sample
+// exact, and by at least this many samples (later samples see farther still). Measured on the
+// test maps: 0 -> 64 changes rms |dc| by 4 %, one full period by 2 % more at 20 % more time.
+constexpr int kSweepMinPreroll = 64;
+
+// One sweep azimuth: the walk frame B (the map, or its transpose for shallow azimuths, so that
+// |line slope| <= 1 and a work-item's lanes are adjacent B-columns), the line slope and the
+// walk direction. phi_k = 2 pi (k + phase) / count.
+struct SweepDirectionInfo {
+  HbSweepDirection dir;
+  int walk_sign;
+  float step_length;
+};
+
+std::vector<SweepDirectionInfo> sweep_directions(int count, double phase) {
+  std::vector<SweepDirectionInfo> out;
+  for (int k = 0; k < count; ++k) {
+    const double phi = 2.0 * std::numbers::pi * (k + phase) / count;
+    const double dcol = std::cos(phi), drow = -std::sin(phi);  // +y is up the image
+    const bool transposed = std::abs(dcol) > std::abs(drow);
+    const double along = transposed ? dcol : drow, across = transposed ? drow : dcol;
+    double slope = across / along;
+    if (std::abs(slope) < 1e-12) slope = 0.0;  // axis-aligned: lines through texel centres
+    SweepDirectionInfo d{};
+    // Snapped like the slope: cos(pi/2) is 6e-17, and the kernels test components against 0.
+    auto snap = [](double v) { return static_cast<float>(std::abs(v) < 1e-12 ? 0.0 : v); };
+    d.dir = {snap(std::cos(phi)), snap(std::sin(phi)), static_cast<float>(slope),
+             transposed ? 1 : 0};
+    d.walk_sign = along > 0 ? 1 : -1;
+    d.step_length = static_cast<float>(std::sqrt(1.0 + slope * slope));
+    out.push_back(d);
+  }
+  return out;
+}
+
 // One device bake: the buffers and kernels of a plan, and its stages as methods. Memory is
 // O(texels x outputs): horizons never outlive the chunk that computed them.
 class DeviceBake {
@@ -214,6 +251,25 @@ class DeviceBake {
       }
     heights_ = device_.create_buffer(padded.size() * sizeof(float));
     device_.write(heights_, padded.data(), padded.size() * sizeof(float));
+    if (spec_.horizon.algorithm == Algorithm::sweep &&
+        (plan_.horizon_integrate || plan_.horizon_map)) {
+      // The sweep's walk frame for shallow azimuths: the transpose, with the same guards.
+      grid_t_ = grid_;
+      grid_t_.width = grid_.height;
+      grid_t_.height = w;
+      grid_t_.padded_stride = grid_t_.width + 2 * grid_.guard;
+      std::vector<float> padded_t(static_cast<std::size_t>(grid_t_.padded_stride) * w);
+      const int ht = grid_.height;
+      for (int r = 0; r < w; ++r)
+        for (int j = 0; j < grid_t_.padded_stride; ++j) {
+          int col = j - grid_.guard;
+          col = grid_.wrap ? ((col % ht) + ht) % ht : std::clamp(col, 0, ht - 1);
+          padded_t[static_cast<std::size_t>(r) * grid_t_.padded_stride + j] =
+              heights[static_cast<std::size_t>(col) * w + r];
+        }
+      heights_t_ = device_.create_buffer(padded_t.size() * sizeof(float));
+      device_.write(heights_t_, padded_t.data(), padded_t.size() * sizeof(float));
+    }
     allocate_planes();
     end_stage("upload");
   }
@@ -244,6 +300,11 @@ class DeviceBake {
       k_finalize_ =
           device_.kernel(cl::compose_source({"shared/hbake_params.h", "common.cl", "finalize.cl"}),
                          options, "finalize_maps");
+    if (spec_.horizon.algorithm == Algorithm::sweep && !from_slopes) {
+      if (plan_.horizon_integrate || plan_.horizon_map) build_sweep(options);
+      end_stage("build");
+      return;
+    }
     if (plan_.horizon_integrate)
       k_integrate_ = device_.kernel(
           from_slopes ? cl::compose_source({"shared/hbake_params.h", "common.cl", "integrate.cl",
@@ -310,6 +371,78 @@ class DeviceBake {
     end_stage("integrate");
   }
 
+  void sweep_integrate() {
+    if (!plan_.horizon_integrate) return;
+    report(progress_at(0), "horizon_integrate");
+    const int directions = spec_.horizon.directions;
+    const auto table = sweep_directions(directions, 0.5);
+    std::vector<HbSweepDirection> dirs;
+    for (const auto& d : table) dirs.push_back(d.dir);
+    cl::Buffer d_dirs = device_.create_buffer(dirs.size() * sizeof(HbSweepDirection));
+    device_.write(d_dirs, dirs.data(), dirs.size() * sizeof(HbSweepDirection));
+    cl::Kernel& k = k_integrate_;
+    k.set_arg(0, grid_);
+    k.set_arg(2, slot_layout_);
+    k.set_arg(3, d_dirs);
+    k.set_arg(4, slots_);
+    k.set_arg(5, heights_);
+    bind_accumulators(k, 6);
+    // Row bands of about 16 M texel-directions per integration launch.
+    const int h = grid_.height;
+    std::optional<cl::Event> previous;
+    for (int d0 = 0; d0 < directions; d0 += sweep_batch_) {
+      const int d1 = std::min(directions, d0 + sweep_batch_);
+      for (int d = d0; d < d1; ++d) sweep_direction(table[static_cast<std::size_t>(d)], d - d0);
+      const int band = static_cast<int>(
+          std::clamp<std::int64_t>(16'000'000 / (std::int64_t{grid_.width} * (d1 - d0)), 1, h));
+      cl::Event last;
+      for (int r0 = 0; r0 < h; r0 += band) {
+        check_cancel(cancel_);
+        HbMarchChunk chunk{};
+        chunk.row_begin = r0;
+        chunk.rows = band;
+        chunk.dir_begin = d0;
+        chunk.dir_end = d1;
+        k.set_arg(1, chunk);
+        last = device_.launch(
+            k, {static_cast<std::size_t>(grid_.stride / lanes_), static_cast<std::size_t>(band)});
+        ++out_.chunks;
+      }
+      // One batch in flight behind the one being enqueued: progress and cancel stay current.
+      if (previous) previous->wait();
+      previous = last;
+      report(progress_at(d0), "horizon_integrate");
+    }
+    end_stage("horizon_integrate");
+  }
+
+  // raw: tan(theta_h) instead of sin (Engine::sweep_slopes), azimuths 2 pi (j + phase) / K.
+  void sweep_horizon_map(bool raw = false, double phase = 0.0) {
+    if (!plan_.horizon_map) return;
+    report(progress_at(plan_.horizon_integrate ? spec_.horizon.directions : 0), "horizon_map");
+    const int k_az = spec_.horizon.map_azimuths;
+    const auto table = sweep_directions(k_az, phase);
+    horizon_ = device_.create_buffer(texels_ * k_az * sizeof(float));
+    cl::Kernel& k = k_horizon_;
+    for (int j = 0; j < k_az; ++j) {
+      check_cancel(cancel_);
+      sweep_direction(table[static_cast<std::size_t>(j)], 0);
+      unsigned a = 0;
+      k.set_arg(a++, grid_);
+      k.set_arg(a++, slot_layout_);
+      k.set_arg(a++, table[static_cast<std::size_t>(j)].dir);
+      k.set_arg(a++, j);
+      k.set_arg(a++, k_az);
+      k.set_arg(a++, raw ? 1 : 0);
+      k.set_arg(a++, slots_);
+      k.set_arg(a++, heights_);
+      k.set_arg(a++, horizon_);
+      device_.launch(k, texel_range_lanes()).wait();
+      ++out_.chunks;
+    }
+    end_stage("horizon_map");
+  }
+
   void horizon_map() {
     if (!plan_.horizon_map) return;
     report(progress_at(plan_.horizon_integrate ? spec_.horizon.directions : 0), "horizon_map");
@@ -373,6 +506,83 @@ class DeviceBake {
   }
 
  private:
+  // The sweep's kernels, slot planes and hull scratch, sized for this map.
+  void build_sweep(const std::string& options) {
+    const int longest = std::max(grid_.width, grid_.height);
+    // Wrap: pre-roll at most two tile lengths (the march's full range), then one period.
+    preroll_cap_ = 2 * longest;
+    const int walk = grid_.wrap ? preroll_cap_ + longest : longest;
+    stack_cap_ = 1;
+    while (stack_cap_ < walk && stack_cap_ < 2048) stack_cap_ *= 2;
+    // Lines per launch: a bounded hull scratch (<= 32 MiB) and short launches.
+    stack_lines_ = std::clamp(static_cast<int>((32 << 20) / (8LL * stack_cap_)) / lanes_ * lanes_,
+                              lanes_, 1024);
+    sweep_batch_ = std::clamp(options_.sweep_batch > 0 ? options_.sweep_batch : 8, 1,
+                              std::max(1, spec_.horizon.directions));
+    slot_layout_.stride = grid_.stride + 1;
+    slot_layout_.plane = slot_layout_.stride * (grid_.height + 1);
+    // Two planes per direction: the horizon point's height and its distance along the line.
+    slots_ = device_.create_buffer(static_cast<std::size_t>(slot_layout_.plane) * 2 * sweep_batch_ *
+                                   sizeof(float));
+    device_.fill_zero(slots_);
+    stack_ =
+        device_.create_buffer(static_cast<std::size_t>(stack_cap_) * (stack_lines_ + lanes_) * 8);
+    const std::string sweep_options =
+        options + " -DSTACK_CAP=" + std::to_string(stack_cap_) +
+        " -DSWEEP_SAMPLING=" + std::to_string(options_.sweep_sampling);
+    k_sweep_ = device_.kernel(cl::compose_source({"shared/hbake_params.h", "common.cl",
+                                                  "sweep_layout.cl", "horizon_sweep.cl"}),
+                              sweep_options, "sweep_horizons");
+    const std::string integrate_source =
+        cl::compose_source({"shared/hbake_params.h", "common.cl", "integrate.cl", "sweep_layout.cl",
+                            "sweep_integrate.cl"});
+    if (plan_.horizon_integrate)
+      k_integrate_ = device_.kernel(integrate_source, sweep_options, "sweep_integrate");
+    if (plan_.horizon_map)
+      k_horizon_ = device_.kernel(integrate_source, sweep_options, "sweep_horizon_map");
+  }
+
+  // Sweeps one azimuth into slot plane `plane`, in launches of stack_lines_ lines.
+  void sweep_direction(const SweepDirectionInfo& d, int plane) {
+    const HbGrid& b = d.dir.transposed ? grid_t_ : grid_;
+    const cl::Buffer& heights = d.dir.transposed ? heights_t_ : heights_;
+    const double s = d.dir.line_slope;
+    int j_begin = 0, j_end = b.width;
+    if (!b.wrap) {
+      // Every line that meets the map: B-column j + s r in [0, width - 1] for some row.
+      j_begin = s > 0 ? static_cast<int>(std::floor(-s * (b.height - 1))) - 1 : -1;
+      j_end = b.width + 1 + (s < 0 ? static_cast<int>(std::ceil(-s * (b.height - 1))) : 0);
+    }
+    cl::Kernel& k = k_sweep_;
+    k.set_arg(0, b);
+    k.set_arg(1, d.dir);
+    k.set_arg(3, slot_layout_);
+    k.set_arg(4, heights);
+    k.set_arg(5, stack_);
+    k.set_arg(6, slots_);
+    for (int j0 = j_begin; j0 < j_end; j0 += stack_lines_) {
+      check_cancel(cancel_);
+      HbSweepChunk ch{};
+      ch.line_begin = j0;
+      ch.line_end = std::min(j_end, j0 + stack_lines_);
+      ch.walk_sign = d.walk_sign;
+      ch.preroll_cap = preroll_cap_;
+      ch.preroll_min = kSweepMinPreroll;
+      ch.step_length = d.step_length;
+      ch.stack_lines = stack_lines_;
+      ch.slot_offset = 2 * plane * slot_layout_.plane;
+      k.set_arg(2, ch);
+      const int lines = ch.line_end - ch.line_begin;
+      device_.launch(k, {static_cast<std::size_t>((lines + lanes_ - 1) / lanes_), 1}, {1, 1});
+      ++out_.chunks;
+    }
+  }
+
+  std::array<std::size_t, 2> texel_range_lanes() const {
+    return {static_cast<std::size_t>(grid_.stride / lanes_),
+            static_cast<std::size_t>(grid_.height)};
+  }
+
   std::array<std::size_t, 2> texel_range() const {
     return {static_cast<std::size_t>(grid_.stride), static_cast<std::size_t>(grid_.height)};
   }
@@ -475,10 +685,13 @@ class DeviceBake {
   const Plan& plan_;
   const ProgressCallback progress_;  // a copy: callers may pass a temporary
   const CancelToken* cancel_;
-  HbGrid grid_{};
+  HbGrid grid_{}, grid_t_{};  // the map, and its transpose (sweep)
   std::size_t plane_ = 0, texels_ = 0;
-  cl::Buffer heights_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
-  cl::Kernel k_normals_, k_integrate_, k_horizon_, k_finalize_;
+  cl::Buffer heights_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
+  cl::Buffer slots_, stack_;  // sweep: slot planes of one batch, hull scratch of one launch
+  HbSlotLayout slot_layout_{};
+  int preroll_cap_ = 0, stack_cap_ = 1, stack_lines_ = 1, sweep_batch_ = 1;
+  cl::Kernel k_normals_, k_integrate_, k_horizon_, k_finalize_, k_sweep_;
   BakeOutput out_;
   Clock::time_point stage_t0_ = Clock::now();
 };
@@ -510,9 +723,34 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   run.upload_heights(field);
   run.build(false);
   run.normals();
-  run.march_integrate();
-  run.horizon_map();
+  if (spec.horizon.algorithm == Algorithm::sweep) {
+    run.sweep_integrate();
+    run.sweep_horizon_map();
+  } else {
+    run.march_integrate();
+    run.horizon_map();
+  }
   return run.finish(spec.horizon.directions);
+}
+
+std::vector<float> Engine::sweep_slopes(const HeightField& field, const BakeSpec& spec,
+                                        int directions, double phase) {
+  BakeSpec s = spec;
+  s.horizon.algorithm = Algorithm::sweep;
+  s.horizon.map_azimuths = directions;
+  s.outputs = {MapKind::horizon};
+  const Plan plan = plan_bake(s);
+  DeviceBake run(device_, options_, lanes_, s, plan, field.width, field.height, {}, nullptr);
+  run.upload_heights(field);
+  run.build(false);
+  run.sweep_horizon_map(true, phase);
+  const MapImage m = std::move(run.finish(directions).maps.front());
+  // Interleaved (texel, direction) -> planes (direction, texel).
+  const std::size_t texels = static_cast<std::size_t>(field.width) * field.height;
+  std::vector<float> planes(texels * directions);
+  for (std::size_t i = 0; i < texels; ++i)
+    for (int k = 0; k < directions; ++k) planes[k * texels + i] = m.pixels[i * directions + k];
+  return planes;
 }
 
 std::vector<MapImage> Engine::integrate_horizons(int width, int height,

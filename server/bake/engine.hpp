@@ -53,6 +53,14 @@ struct BakeOutput {
 struct EngineOptions {
   int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
   std::int64_t chunk_samples = 0;  // march samples per launch; 0: per device kind
+  // Sweep: directions swept before each integration launch (slot planes held at once; memory
+  // is O(texels x sweep_batch), never O(texels x directions)). 0: 8.
+  int sweep_batch = 0;
+  // Sweep: how a texel between two lines takes its horizon (kernels/sweep_layout.cl):
+  // 0 the nearest line's slope, 1 the two lines' slopes interpolated, 2 the nearest line's
+  // horizon point seen from the texel, 3 both lines' points seen from the texel, interpolated
+  // (default: the most accurate, docs/accuracy.md).
+  int sweep_sampling = 3;
 };
 
 class Engine {
@@ -69,6 +77,12 @@ class Engine {
   std::vector<MapImage> integrate_horizons(int width, int height, const std::vector<float>& normals,
                                            const std::vector<float>& slopes, int directions,
                                            const BakeSpec& spec);
+
+  // Horizon slopes tan(theta_h) by the sweep at every texel for azimuths 2 pi (k + phase) / D
+  // (plane k, dense width x height; -INFINITY where there is no sample): D planes at once, so
+  // for tests and the accuracy report on small maps only. The spec gives borders and depth.
+  std::vector<float> sweep_slopes(const HeightField& field, const BakeSpec& spec, int directions,
+                                  double phase = 0.5);
 
   const cl::DeviceInfo& device_info() const { return device_.info(); }
   int lanes() const { return lanes_; }

@@ -193,12 +193,16 @@ const char* algorithm_name(Algorithm a) {
 HorizonSettings preset_horizon(Quality q) {
   HorizonSettings h;
   switch (q) {
+    // Chosen from the Pareto front of docs/accuracy.md: the sweep is both faster and more
+    // accurate than the march at these settings. steps apply when a spec switches to the march.
     case Quality::draft:
+      h.algorithm = Algorithm::sweep;
       h.directions = 16;
       h.steps = 32;
       break;
     case Quality::production:
     case Quality::custom:
+      h.algorithm = Algorithm::sweep;
       h.directions = 32;
       h.steps = 64;
       break;
@@ -238,7 +242,14 @@ BakeSpec parse_spec(const json& j) {
   if (j.contains("borders")) spec.borders = choice_at(j["borders"], "borders", kBorders);
   if (j.contains("quality")) spec.quality = choice_at(j["quality"], "quality", kQualities);
   spec.horizon = preset_horizon(spec.quality);
-  if (j.contains("horizon")) parse_horizon(object_at(j, "horizon", "horizon"), spec.horizon);
+  if (j.contains("horizon")) {
+    const json& h = object_at(j, "horizon", "horizon");
+    parse_horizon(h, spec.horizon);
+    // A search radius is the march's: a preset's sweep (unlimited range) gives way to it.
+    if (spec.horizon.max_distance && !h.contains("algorithm") &&
+        spec.horizon.algorithm == Algorithm::sweep)
+      spec.horizon.algorithm = Algorithm::march;
+  }
   if (j.contains("bent_normal")) {
     const json& b = object_at(j, "bent_normal", "bent_normal");
     reject_unknown_keys(b, "bent_normal", {"weighting"});
@@ -256,9 +267,9 @@ BakeSpec parse_spec(const json& j) {
     spec.device = string_at(j["device"], "device");
     if (spec.device.empty()) fail("device", "must not be empty (use \"any\")");
   }
-  if (spec.horizon.algorithm == Algorithm::sweep)
-    fail("horizon.algorithm",
-         "'sweep' is not available yet; use 'march' (device) or 'exact' (CPU reference)");
+  if (spec.horizon.algorithm == Algorithm::sweep && spec.horizon.max_distance)
+    fail("horizon.max_distance",
+         "the sweep finds horizons at unlimited range; use algorithm 'march' for a radius");
   return spec;
 }
 

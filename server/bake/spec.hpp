@@ -17,7 +17,7 @@ namespace hbake {
 enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon };
 enum class Quality { draft, production, reference, custom };
 // march: the device kernel. exact: the CPU double-precision reference (exact horizons).
-// sweep: exact horizons on the device (not available yet: refused with a clear error).
+// sweep: exact horizons at unlimited range on the device (line sweep, horizon_sweep.cl).
 enum class Algorithm { march, sweep, exact };
 enum class BentWeighting { cosine, uniform };
 
@@ -25,6 +25,8 @@ const char* map_name(MapKind kind);
 const char* quality_name(Quality q);
 const char* algorithm_name(Algorithm a);
 
+// Defaults of a struct built in code (tests): the march. parse_spec starts from a quality
+// preset instead (production: the sweep).
 struct HorizonSettings {
   Algorithm algorithm = Algorithm::march;
   int directions = 32;  // azimuths for the integration

@@ -220,12 +220,19 @@ void Kernel::set_arg_bytes(unsigned index, std::size_t size, const void* data) {
 }
 
 Event Device::launch(Kernel& kernel, std::array<std::size_t, 2> global_size) {
+  return launch(kernel, global_size, {0, 0});
+}
+
+Event Device::launch(Kernel& kernel, std::array<std::size_t, 2> global_size,
+                     std::array<std::size_t, 2> local_size) {
   Event ev;
   ev.impl_ = std::make_shared<Event::Impl>();
   try {
+    const ::cl::NDRange local =
+        local_size[0] == 0 ? ::cl::NullRange : ::cl::NDRange(local_size[0], local_size[1]);
     impl_->queue.enqueueNDRangeKernel(kernel.impl_->kernel, ::cl::NullRange,
-                                      ::cl::NDRange(global_size[0], global_size[1]),
-                                      ::cl::NullRange, nullptr, &ev.impl_->event);
+                                      ::cl::NDRange(global_size[0], global_size[1]), local, nullptr,
+                                      &ev.impl_->event);
     impl_->queue.flush();
   } catch (const ::cl::Error& e) {
     throw_device_error(e, "launching a kernel");

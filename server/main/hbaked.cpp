@@ -134,7 +134,8 @@ int main(int argc, char** argv) {
   bake->add_option("--depth", f.depth, "height 1.0 = depth x texture width (default 0.05)");
   bake->add_option("--borders", f.borders, "wrap (tileable, default) | clamp");
   bake->add_option("--quality", f.quality, "draft | production (default) | reference | custom");
-  bake->add_option("--algorithm", f.algorithm, "march | exact (CPU reference) | sweep");
+  bake->add_option("--algorithm", f.algorithm,
+                   "sweep (exact, unlimited range) | march | exact (CPU reference)");
   bake->add_option("--directions", f.directions, "azimuths for the integration");
   bake->add_option("--steps", f.steps, "march samples per direction");
   bake->add_option("--max-distance", f.max_distance,

@@ -1,0 +1,45 @@
+// Slice integration from the sweep's slot planes (one per direction of the batch): each texel
+// takes its slope from the lines on either side (sweep_layout.cl) and integrates it exactly
+// like the march (integrate.cl); the sums go into the accumulators once per launch.
+__kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
+                              __global const HbSweepDirection* dirs, __global const float* slots,
+                              __global const float* heights, __global const float* nx,
+                              __global const float* ny, __global const float* nz,
+                              __global float* acc_c, __global float* acc_ao,
+                              __global float* acc_bent) {
+  const int col0 = get_global_id(0) * LANES;
+  const int row = chunk.row_begin + (int)get_global_id(1);
+  if (row >= g.height) return;
+  const int i = row * g.stride + col0;
+  const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);
+  SliceSums sum;
+  slice_sums_clear(&sum);
+  for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
+    const HbSweepDirection d = dirs[k];
+    const floatL slope = sweep_texel_slope(g, d, sl, slots + 2 * (k - chunk.dir_begin) * sl.plane,
+                                           heights, col0, row);
+    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
+  }
+  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent);
+}
+
+// Horizon map from one slot plane: sin(theta_h) into channel `channel` (dense, interleaved);
+// raw != 0: tan(theta_h) itself (tests and the accuracy report look at horizons directly).
+__kernel void sweep_horizon_map(HbGrid g, HbSlotLayout sl, HbSweepDirection d, int channel,
+                                int out_channels, int raw, __global const float* slots,
+                                __global const float* heights, __global float* out) {
+  const int col0 = get_global_id(0) * LANES;
+  const int row = get_global_id(1);
+  if (row >= g.height) return;
+  const floatL slope = sweep_texel_slope(g, d, sl, slots, heights, col0, row);
+  floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope), slope > -INFINITY);
+  if (raw) s = slope;
+  for (int l = 0; l < LANES; ++l) {
+#if LANES == 1
+    const float v = s;
+#else
+    const float v = s[l];
+#endif
+    if (col0 + l < g.width) out[(row * g.width + col0 + l) * out_channels + channel] = v;
+  }
+}

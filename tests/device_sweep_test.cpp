@@ -1,0 +1,259 @@
+// The sweep (horizon_sweep.cl) against brute force: along single profiles its slope is the
+// brute-force maximum exactly; on random maps its horizons match the exact reference and a fine
+// march (step 0.25 texel, full range) within stated tolerances, both borders, axis-aligned,
+// diagonal and oblique azimuths; and its maps match the reference like the march's do.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numbers>
+
+#include "bake/engine.hpp"
+#include "bake/reference.hpp"
+#include "common/error.hpp"
+#include "test_maps.hpp"
+
+namespace hbake {
+namespace {
+
+constexpr float kNone = -std::numeric_limits<float>::infinity();
+
+BakeSpec spec_for(Borders borders, double depth) {
+  BakeSpec s;
+  s.borders = borders;
+  s.depth = depth;
+  s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::sweep;
+  return s;
+}
+
+// Slope along a row profile toward +x (phase 0 of 4 azimuths: 0, 90, 180, 270 degrees), by
+// brute force in the same float arithmetic as the kernel: (h_j - h_i) / (j - i).
+float brute_row_slope(const std::vector<float>& h, int w, int row, int col, bool wrap, int sign) {
+  float best = wrap ? 0.0f : kNone;
+  for (int t = 1; t < (wrap ? w + 1 : w); ++t) {
+    int c = col + sign * t;
+    if (wrap) c = ((c % w) + w) % w;
+    if (c < 0 || c >= w) break;
+    best = std::max(best, (h[static_cast<std::size_t>(row) * w + c] -
+                           h[static_cast<std::size_t>(row) * w + col]) /
+                              static_cast<float>(t));
+  }
+  return best;
+}
+
+// 1-D hull property: along rows (azimuths 0 and 180 degrees) texels sit on the lines and the
+// profile is exact, so the sweep's slope must equal the brute-force maximum bit for bit.
+TEST(DeviceSweep, RowProfilesEqualBruteForceMaximumExactly) {
+  Engine engine;
+  for (Borders b : {Borders::clamp, Borders::wrap}) {
+    const HeightField f = test::noise(61, 7, 5);
+    const BakeSpec spec = spec_for(b, 0.05);
+    const auto slopes = engine.sweep_slopes(f, spec, 4, 0.0);
+    const auto h = texel_heights_f32(f, spec.depth);
+    const std::size_t n = f.values.size();
+    int mismatches = 0;
+    for (int row = 0; row < f.height; ++row)
+      for (int col = 0; col < f.width; ++col) {
+        const std::size_t i = static_cast<std::size_t>(row) * f.width + col;
+        const bool wrap = b == Borders::wrap;
+        mismatches += slopes[0 * n + i] != brute_row_slope(h, f.width, row, col, wrap, +1);
+        mismatches += slopes[2 * n + i] != brute_row_slope(h, f.width, row, col, wrap, -1);
+      }
+    EXPECT_EQ(mismatches, 0) << (b == Borders::wrap ? "wrap" : "clamp");
+  }
+}
+
+double sin_of(double slope) {
+  if (std::isinf(slope)) return slope < 0 ? -1.0 : 1.0;
+  return slope / std::sqrt(1.0 + slope * slope);
+}
+
+// sin(theta_h) toward azimuths 2 pi j / k from a bake's horizon map (k channels per texel).
+std::vector<float> horizon_map(Engine& engine, const HeightField& f, Borders b, double depth,
+                               Algorithm algorithm, int k, int steps) {
+  BakeSpec s = spec_for(b, depth);
+  s.outputs = {MapKind::horizon};
+  s.horizon.algorithm = algorithm;
+  s.horizon.map_azimuths = k;
+  s.horizon.steps = steps;
+  return engine.bake(f, s).maps.at(0).pixels;
+}
+
+struct Stats {
+  double rms = 0, max = 0, p99 = 0;
+};
+
+Stats stats(std::vector<double> d) {
+  Stats st;
+  for (double x : d) {
+    st.rms += x * x;
+    st.max = std::max(st.max, x);
+  }
+  st.rms = std::sqrt(st.rms / d.size());
+  std::sort(d.begin(), d.end());
+  st.p99 = d[static_cast<std::size_t>(0.99 * (d.size() - 1))];
+  return st;
+}
+
+// Horizons (sin theta_h) of the sweep against a brute-force fine march (uniform steps of 1/4
+// texel over the march's full range: two tile lengths with wrap, the chord with clamp) and
+// against the exact reference, on random maps, both borders, 12 azimuths (every 30 degrees:
+// axis-aligned, and oblique ones) and 8 (every 45: the diagonals).
+//  - Axis-aligned: texels sit on the lines and the surface along a row is piecewise linear, so
+//    the sweep is exact: within 1e-5 of the reference, at or above the march (which samples).
+//  - Diagonal and oblique: the texel takes its horizon from the lines beside it, and the
+//    bilinear surface between line samples is curved; measured (noise, bumps) rms 0.001-0.035,
+//    99th percentile <= 0.1 (white noise with clamp borders is the worst). The fine march differs
+//    from the reference by about a third of that, so the sweep error is mostly its own sampling,
+//    and the bounds below hold for both.
+TEST(DeviceSweep, HorizonsMatchFineMarchAndReference) {
+  Engine engine;
+  struct Map {
+    const char* name;
+    HeightField f;
+    double depth;
+  };
+  for (const Map& m :
+       {Map{"noise", test::noise(40, 32, 7), 0.02}, Map{"bumps", test::bumps(40, 32), 0.1}})
+    for (Borders b : {Borders::wrap, Borders::clamp})
+      for (int k : {8, 12}) {
+        const int range = b == Borders::wrap ? 2 * 40 : 52;  // longest march range, texels
+        const auto sweep = horizon_map(engine, m.f, b, m.depth, Algorithm::sweep, k, 0);
+        const auto march = horizon_map(engine, m.f, b, m.depth, Algorithm::march, k, 4 * range);
+        reference::Options opt;
+        opt.borders = b;
+        opt.depth = m.depth;
+        const reference::PreparedMap map(m.f, opt);
+        for (int j = 0; j < k; ++j) {
+          const double phi = 2 * std::numbers::pi * j / k;
+          const bool axis = (j * 4) % k == 0;
+          std::vector<double> vs_march, vs_ref;
+          double below_march = 0;
+          for (int row = 0; row < m.f.height; ++row)
+            for (int col = 0; col < m.f.width; ++col) {
+              const std::size_t i = (static_cast<std::size_t>(row) * m.f.width + col) * k + j;
+              const double ref = sin_of(reference::horizon_slope(map, col, row, phi));
+              vs_march.push_back(std::abs(sweep[i] - march[i]));
+              vs_ref.push_back(std::abs(sweep[i] - ref));
+              below_march = std::max(below_march, static_cast<double>(march[i] - sweep[i]));
+            }
+          const Stats sm = stats(vs_march), sr = stats(vs_ref);
+          SCOPED_TRACE(std::string(m.name) + (b == Borders::wrap ? " wrap" : " clamp") +
+                       " azimuth " + std::to_string(360 * j / k));
+          if (axis) {
+            EXPECT_LT(sr.max, 1e-5);
+            EXPECT_LT(below_march, 1e-5);
+          } else {
+            EXPECT_LT(sr.rms, 0.05);
+            EXPECT_LT(sr.p99, 0.15);
+            EXPECT_LT(sm.rms, 0.05);
+            EXPECT_LT(sm.p99, 0.15);
+          }
+          if (j < k / 4 + 1)
+            std::printf(
+                "%-5s %-5s %3d deg  vs march rms %.1e p99 %.1e max %.1e | vs exact rms %.1e p99 "
+                "%.1e max %.1e\n",
+                m.name, b == Borders::wrap ? "wrap" : "clamp", 360 * j / k, sm.rms, sm.p99, sm.max,
+                sr.rms, sr.p99, sr.max);
+        }
+      }
+}
+
+struct MapError {
+  double rms_c = 0, max_c = 0, rms_ao = 0, max_ao = 0;
+};
+
+MapError compare_maps(Engine& engine, const HeightField& f, Borders b, double depth, int d) {
+  BakeSpec s = spec_for(b, depth);
+  s.outputs = {MapKind::shadowed_normal, MapKind::ao};
+  s.horizon.directions = d;
+  const auto out = engine.bake(f, s);
+  reference::Options opt;
+  opt.borders = b;
+  opt.depth = depth;
+  opt.directions = d;
+  const auto ref = reference::bake_all(f, opt);
+  MapError e;
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    double dc2 = 0;
+    for (int a = 0; a < 3; ++a)
+      dc2 += std::pow(out.maps[0].pixels[3 * i + a] - ref[i].shadowed_normal[a], 2);
+    e.rms_c += dc2;
+    e.max_c = std::max(e.max_c, std::sqrt(dc2));
+    const double dao = out.maps[1].pixels[i] - ref[i].ao;
+    e.rms_ao += dao * dao;
+    e.max_ao = std::max(e.max_ao, std::abs(dao));
+  }
+  e.rms_c = std::sqrt(e.rms_c / ref.size());
+  e.rms_ao = std::sqrt(e.rms_ao / ref.size());
+  return e;
+}
+
+// Maps from sweep horizons against the reference at the same D (so only horizons differ):
+// the same maps as device_reference_test.cpp. Measured (default sampling: both lines' horizon
+// points seen from the texel): rms |dc| 0.9-1.8e-3, max <= 1.7e-2; the 64-step march gives
+// 1.1-7.7e-3 on the same maps.
+TEST(DeviceSweep, MapsMatchReference) {
+  Engine engine;
+  struct Map {
+    const char* name;
+    HeightField f;
+    double depth;
+  };
+  for (const Map& m :
+       {Map{"bumps", test::bumps(32, 24), 0.1}, Map{"noise", test::noise(24, 20, 99), 0.02},
+        Map{"step", test::step(32, 16), 0.05}})
+    for (Borders b : {Borders::wrap, Borders::clamp}) {
+      const MapError e = compare_maps(engine, m.f, b, m.depth, 16);
+      SCOPED_TRACE(std::string(m.name) + (b == Borders::wrap ? " wrap" : " clamp"));
+      EXPECT_LT(e.rms_c, 3e-3);
+      EXPECT_LT(e.max_c, 2.5e-2);
+      EXPECT_LT(e.rms_ao, 3e-3);
+      EXPECT_LT(e.max_ao, 2.5e-2);
+      std::printf("%-6s %-5s rms|dc| %.2e max %.2e rms|dao| %.2e max %.2e\n", m.name,
+                  b == Borders::wrap ? "wrap" : "clamp", e.rms_c, e.max_c, e.rms_ao, e.max_ao);
+    }
+}
+
+// Exact cases of METHOD 4 hold through the sweep path too: a flat map gives c = (0,0,1) and
+// ao = 1 exactly; a tilted plane with clamp borders gives c = N, to 3e-5: a texel sees the
+// horizon points of the lines beside it from its own height, and their offset across the
+// azimuth adds a height the along-line distance does not account for (measured 1.1e-5).
+TEST(DeviceSweep, FlatAndTiltedPlaneAreExact) {
+  Engine engine;
+  {
+    BakeSpec s = spec_for(Borders::wrap, 0.05);
+    s.outputs = {MapKind::shadowed_normal, MapKind::ao};
+    const auto out = engine.bake(test::flat(37, 23), s);
+    for (std::size_t i = 0; i < out.maps[1].pixels.size(); ++i) {
+      ASSERT_EQ(out.maps[0].pixels[3 * i], 0.0f);
+      ASSERT_EQ(out.maps[0].pixels[3 * i + 2], 1.0f);
+      ASSERT_EQ(out.maps[1].pixels[i], 1.0f);
+    }
+  }
+  {
+    BakeSpec s = spec_for(Borders::clamp, 0.05);
+    s.outputs = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao};
+    const auto out = engine.bake(test::plane(29, 31, 0.2f, 0.01f, -0.02f), s);
+    for (std::size_t i = 0; i < out.maps[2].pixels.size(); ++i) {
+      for (int a = 0; a < 3; ++a)
+        ASSERT_NEAR(out.maps[1].pixels[3 * i + a], out.maps[0].pixels[3 * i + a], 3e-5);
+      ASSERT_NEAR(out.maps[2].pixels[i], 1.0f, 3e-5);
+    }
+  }
+}
+
+// Chunked and cancellable like the march: a canceled token stops the bake with Error(canceled).
+TEST(DeviceSweep, CancelStopsTheBake) {
+  Engine engine;
+  CancelToken cancel;
+  cancel.cancel();
+  BakeSpec s = spec_for(Borders::wrap, 0.05);
+  EXPECT_THROW(engine.bake(test::bumps(64, 64), s, {}, &cancel), Error);
+}
+
+}  // namespace
+}  // namespace hbake
