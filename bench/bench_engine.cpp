@@ -73,17 +73,30 @@ int main(int argc, char** argv) {
   app.add_option("--repeat", repeat, "timed bakes after one warm-up")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--device", device, "any | cpu | gpu | id");
+  std::string algorithm, borders = "wrap";
+  int directions = 0, steps = 0, sweep_batch = 0;
+  app.add_option("--algorithm", algorithm, "march | sweep | exact (default: the preset's)");
+  app.add_option("--directions", directions, "azimuths (default: the preset's)");
+  app.add_option("--steps", steps, "march steps (default: the preset's)");
+  app.add_option("--borders", borders, "wrap | clamp");
+  app.add_option("--sweep-batch", sweep_batch, "sweep: directions per integration launch");
   CLI11_PARSE(app, argc, argv);
 
   try {
-    nlohmann::json spec_json = {{"quality", quality}, {"depth", 0.05}};
+    nlohmann::json spec_json = {{"quality", quality}, {"depth", 0.05}, {"borders", borders}};
+    if (!algorithm.empty()) spec_json["horizon"]["algorithm"] = algorithm;
+    if (directions > 0) spec_json["horizon"]["directions"] = directions;
+    if (steps > 0) spec_json["horizon"]["steps"] = steps;
     spec_json["outputs"] =
         outputs == "normal"
             ? nlohmann::json::array({"normal"})
             : nlohmann::json::array({"normal", "shadowed_normal", "ao", "bent_normal", "horizon"});
     const hbake::BakeSpec spec = hbake::parse_spec(spec_json);
     const hbake::HeightField field = terrain(size);
-    hbake::Engine engine(device, {lanes, 0});
+    hbake::EngineOptions options;
+    options.lanes = lanes;
+    options.sweep_batch = sweep_batch;
+    hbake::Engine engine(device, options);
     engine.bake(field, spec);  // warm-up: program builds and binary cache
 
     std::map<std::string, std::vector<double>> stages;
@@ -108,6 +121,7 @@ int main(int argc, char** argv) {
         {"directions", spec.horizon.directions},
         {"steps", spec.horizon.steps},
         {"algorithm", hbake::algorithm_name(spec.horizon.algorithm)},
+        {"borders", borders},
         {"device", engine.device_info().id + " " + engine.device_info().name},
         {"lanes", engine.lanes()},
         {"repeat", repeat},

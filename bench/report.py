@@ -41,37 +41,62 @@ def main(src, dst):
                " horizon (8 azimuths).\n")
 
     out.append("## Time per stage (seconds, medians)\n")
-    head = ["size", "quality", "outputs", "D", "steps", "lanes", "repeat", "total"] + STAGES + \
-           ["Mtexel·dir/s", "peak MiB"]
+    head = ["size", "quality", "algorithm", "borders", "outputs", "D", "steps", "lanes", "repeat",
+            "total"] + STAGES + ["Mtexel·dir/s", "peak MiB"]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "---|" * len(head))
     for r in rows:
         st = r["median_stage_s"]
-        cells = [f"{r['size']}²", r["quality"], r["outputs"], str(r["directions"]),
-                 str(r["steps"]) if r["algorithm"] == "march" else "exact", str(r["lanes"]),
-                 str(r["repeat"]), fmt(r["median_total_s"])]
+        steps = {"march": str(r["steps"]), "sweep": "-", "exact": "exact"}[r["algorithm"]]
+        cells = [f"{r['size']}²", r["quality"], r["algorithm"], r.get("borders", "wrap"),
+                 r["outputs"], str(r["directions"]), steps, str(r["lanes"]), str(r["repeat"]),
+                 fmt(r["median_total_s"])]
         cells += [fmt(st.get(s)) for s in STAGES]
         tput = r["integrate_mtexel_dirs_per_s"]
         cells += [f"{tput:.0f}" if tput else "-", f"{r['peak_rss_mib']:.0f}"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("")
 
-    lane_rows = [r for r in rows if r["size"] == 1024 and r["quality"] == "production"
-                 and r["outputs"] == "all"]
-    scalar = [r for r in lane_rows if r["lanes"] == 1]
-    if scalar:
+    def find(**kw):
+        for r in rows:
+            if all(r.get(k, "wrap" if k == "borders" else None) == v for k, v in kw.items()):
+                return r
+        return None
+
+    # The sweep's targets (issue "Exact horizons by line sweep"), measured in this run.
+    sw = find(size=2048, quality="production", algorithm="sweep", outputs="all", borders="wrap")
+    mr = find(size=2048, quality="production", algorithm="march", outputs="all", borders="wrap")
+    if sw:
+        hi = sw["median_stage_s"]["horizon_integrate"]
+        out.append("## Sweep targets (2048², D = 32, wrap, all maps)\n")
+        out.append(f"- `horizon_integrate` (sweep + integration of every map, the horizon map "
+                   f"excluded): {fmt(hi)} s = {sw['integrate_mtexel_dirs_per_s']:.0f} M "
+                   f"texel·directions/s (target ≥ 150, i.e. ≤ 0.9 s).")
+        if mr:
+            ht = mr["median_stage_s"]["horizon_integrate"]
+            out.append(f"- The march at the old production setting (D = 32, 64 steps, two tile "
+                       f"lengths): {fmt(ht)} s, {ht / hi:.1f}× the sweep's time, and less "
+                       "accurate (docs/accuracy.md gives the ratio at equal error).")
+        out.append("")
+
+    out.append("## Lane packing (1024², production settings, all maps)\n")
+    out.append("Adjacent texels (march) or adjacent lines (sweep) share a work-item in vector "
+               "lanes (DESIGN: PoCL vectorises across work-items only when a work-item has no "
+               "inner loop). Speed-up of `horizon_integrate` over one lane, same map:\n")
+    out.append("| algorithm | lanes | horizon_integrate s | speed-up vs 1 lane |")
+    out.append("|---|---|---|---|")
+    for alg in ["march", "sweep"]:
+        lane_rows = [r for r in rows if r["size"] == 1024 and r["quality"] == "production"
+                     and r["outputs"] == "all" and r["algorithm"] == alg
+                     and r.get("borders", "wrap") == "wrap"]
+        scalar = [r for r in lane_rows if r["lanes"] == 1]
+        if not scalar:
+            continue
         base = scalar[0]["median_stage_s"]["horizon_integrate"]
-        out.append("## Lane packing (1024², production, all maps)\n")
-        out.append("Adjacent texels of a row march together in vector lanes (DESIGN: PoCL "
-                   "vectorises across work-items only when a work-item has no inner loop). "
-                   "Speed-up of `horizon_integrate` over the scalar kernel, same process "
-                   "layout and map:\n")
-        out.append("| lanes | horizon_integrate s | speed-up vs 1 lane |")
-        out.append("|---|---|---|")
         for r in sorted(lane_rows, key=lambda r: r["lanes"]):
             t = r["median_stage_s"]["horizon_integrate"]
-            out.append(f"| {r['lanes']} | {fmt(t)} | {base / t:.2f}× |")
-        out.append("")
+            out.append(f"| {alg} | {r['lanes']} | {fmt(t)} | {base / t:.2f}× |")
+    out.append("")
 
     out.append("## Reading the numbers\n")
     out.append("- `build` is near zero after the first run: program binaries are cached on disk "
@@ -79,12 +104,16 @@ def main(src, dst):
                "device and driver. A cold build on PoCL costs 0.3-1 s per kernel variant.")
     out.append("- A normal-only bake runs no horizon stage at all (the planner), so its cost is "
                "upload + normals + finalize + readback.")
-    out.append("- Memory grows with the outputs, never with the directions: horizons exist only "
-               "in registers inside `march_integrate`.")
+    out.append("- Memory grows with the outputs, never with the directions: the march keeps "
+               "horizons in registers inside `march_integrate`; the sweep holds one batch of 8 "
+               "directions' slot planes (two floats per texel each) and a bounded hull scratch.")
+    out.append("- `production` and `draft` use the sweep (chosen from the Pareto front in "
+               "docs/accuracy.md); rows with algorithm `march` show the march at the settings the "
+               "presets used before.")
     out.append("- `reference` is the CPU double-precision path with exact horizons (ground truth "
                "for tests and the accuracy report), priced at 128² because it is meant for that.")
-    out.append("- Accuracy of each preset against the reference is measured by the tests "
-               "(`tests/device_reference_test.cpp`, tolerances stated there).")
+    out.append("- Accuracy of every setting against the reference, and the Pareto front: "
+               "docs/accuracy.md (`bash bench/accuracy.sh`).")
     with open(dst, "w") as f:
         f.write("\n".join(out) + "\n")
 

@@ -4,10 +4,13 @@
 # then REPEAT timed bakes; the table quotes medians.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source scripts/build.sh --target hbake_bench
+# BUILD_DIR: an existing build to use instead of building build/release.
+BUILD_DIR="${BUILD_DIR:-build/release}"
+if [[ "$BUILD_DIR" == build/release ]]; then source scripts/build.sh --target hbake_bench; fi
+export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}"
 REPEAT="${REPEAT:-3}"
-bin=build/release/bench/hbake_bench
-results=build/release/bench/results.jsonl
+bin=$BUILD_DIR/bench/hbake_bench
+results=$BUILD_DIR/bench/results.jsonl
 : > "$results"
 run() { echo "bench: $*" >&2; "$bin" --repeat "$REPEAT" "$@" >> "$results"; }
 
@@ -15,11 +18,17 @@ for size in 1024 2048; do
   run --size "$size" --quality draft
   run --size "$size" --quality production
   run --size "$size" --quality production --outputs normal
+  # The march at the settings the presets used before the sweep (same map and outputs).
+  run --size "$size" --quality draft --algorithm march
+  run --size "$size" --quality production --algorithm march
 done
-# Lane packing: scalar vs packed march, same map and spec.
-run --size 1024 --quality production --lanes 1
-run --size 1024 --quality production --lanes 4
-run --size 1024 --quality production --lanes 8
+run --size 2048 --quality production --borders clamp
+# Lane packing: scalar vs packed, same map and spec, both horizon algorithms.
+for lanes in 1 4 8; do
+  run --size 1024 --quality production --algorithm march --lanes "$lanes"
+  run --size 1024 --quality production --lanes "$lanes"
+done
+run --size 1024 --quality production --algorithm march --lanes 16
 # Reference quality is the CPU double-precision path: ground truth, priced here at 128^2.
 run --size 128 --quality reference --repeat 1
 

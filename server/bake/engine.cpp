@@ -8,6 +8,7 @@
 #include <optional>
 #include <thread>
 
+#include "bake/cost_model.hpp"
 #include "bake/height_check.hpp"
 #include "bake/march_schedule.hpp"
 #include "bake/reference.hpp"
@@ -508,25 +509,20 @@ class DeviceBake {
  private:
   // The sweep's kernels, slot planes and hull scratch, sized for this map.
   void build_sweep(const std::string& options) {
-    const int longest = std::max(grid_.width, grid_.height);
-    // Wrap: pre-roll at most two tile lengths (the march's full range), then one period.
-    preroll_cap_ = 2 * longest;
-    const int walk = grid_.wrap ? preroll_cap_ + longest : longest;
-    stack_cap_ = 1;
-    while (stack_cap_ < walk && stack_cap_ < 2048) stack_cap_ *= 2;
-    // Lines per launch: a bounded hull scratch (<= 32 MiB) and short launches.
-    stack_lines_ = std::clamp(static_cast<int>((32 << 20) / (8LL * stack_cap_)) / lanes_ * lanes_,
-                              lanes_, 1024);
-    sweep_batch_ = std::clamp(options_.sweep_batch > 0 ? options_.sweep_batch : 8, 1,
-                              std::max(1, spec_.horizon.directions));
-    slot_layout_.stride = grid_.stride + 1;
-    slot_layout_.plane = slot_layout_.stride * (grid_.height + 1);
+    // Wrap: pre-roll at most two tile lengths (the march's full range); a bounded hull
+    // scratch (<= 32 MiB) and short launches; directions batched per integration launch.
+    const SweepSizing z = sweep_sizing(grid_.width, grid_.height, grid_.wrap != 0, lanes_,
+                                       spec_.horizon.directions, options_.sweep_batch);
+    preroll_cap_ = z.preroll_cap;
+    stack_cap_ = z.stack_cap;
+    stack_lines_ = z.stack_lines;
+    sweep_batch_ = z.batch;
+    slot_layout_.stride = z.slot_stride;
+    slot_layout_.plane = z.slot_plane;
     // Two planes per direction: the horizon point's height and its distance along the line.
-    slots_ = device_.create_buffer(static_cast<std::size_t>(slot_layout_.plane) * 2 * sweep_batch_ *
-                                   sizeof(float));
+    slots_ = device_.create_buffer(z.slot_bytes);
     device_.fill_zero(slots_);
-    stack_ =
-        device_.create_buffer(static_cast<std::size_t>(stack_cap_) * (stack_lines_ + lanes_) * 8);
+    stack_ = device_.create_buffer(z.stack_bytes);
     const std::string sweep_options =
         options + " -DSTACK_CAP=" + std::to_string(stack_cap_) +
         " -DSWEEP_SAMPLING=" + std::to_string(options_.sweep_sampling);

@@ -1,0 +1,46 @@
+// Time and memory of a bake before it runs (DESIGN principle 5: every knob has a price tag).
+// The coefficients are fitted to the measured grid of docs/accuracy.md (bench/accuracy.sh) on
+// the reference machine (PoCL, 2 cores, AVX-512); a device that runs faster or slower scales
+// the time by one factor, which the service can learn from a job's first seconds
+// (calibrated_eta). Memory follows from the engine's buffer sizes and does not depend on the
+// device.
+#pragma once
+
+#include <cstdint>
+
+#include "bake/spec.hpp"
+
+namespace hbake {
+
+struct CostEstimate {
+  double seconds = 0.0;            // whole bake on the reference machine, times device_speed
+  double horizon_seconds = 0.0;    // the horizon + integration stages alone
+  std::uint64_t device_bytes = 0;  // buffers the engine allocates on the device
+  std::uint64_t host_bytes = 0;    // host-side copies (heights, padded uploads, outputs)
+};
+
+// Buffer sizes of the sweep for a map (shared by the engine and the estimate).
+struct SweepSizing {
+  int preroll_cap = 0;  // wrap: most pre-roll samples per line
+  int stack_cap = 1;    // hull entries per line (power of two; a ring beyond)
+  int stack_lines = 1;  // lines per launch
+  int batch = 1;        // directions swept per integration launch
+  int slot_stride = 0;  // slot plane row stride
+  int slot_plane = 0;   // elements per slot plane
+  std::uint64_t slot_bytes = 0, stack_bytes = 0;
+};
+SweepSizing sweep_sizing(int width, int height, bool wrap, int lanes, int directions,
+                         int batch_option);
+
+// Estimate for baking a width x height map with `spec` (validated), `lanes` texels per
+// work-item on the device (affects padding only). device_speed: seconds on this device per
+// second on the reference machine (1 = reference).
+CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
+                           double device_speed = 1.0);
+
+// Remaining seconds once a fraction of the bake is done after `elapsed` seconds: the model's
+// estimate rescaled by what the device has shown so far (blended toward the measured rate as
+// the fraction grows, so an early, noisy fraction does not swing it).
+double calibrated_eta(const CostEstimate& estimate, double elapsed, double fraction);
+
+}  // namespace hbake
