@@ -246,6 +246,22 @@ TEST(DeviceSweep, FlatAndTiltedPlaneAreExact) {
   }
 }
 
+// Progress reports carry the cost model's ETA (falling to 0 at the end), so a service can show
+// one from the first report on.
+TEST(DeviceSweep, ProgressCarriesAnEta) {
+  Engine engine;
+  BakeSpec s = spec_for(Borders::wrap, 0.05);
+  std::vector<BakeProgress> seen;
+  engine.bake(test::bumps(64, 64), s, [&](const BakeProgress& p) { seen.push_back(p); });
+  ASSERT_GE(seen.size(), 3u);
+  for (const auto& p : seen) EXPECT_GE(p.eta_seconds, 0.0) << p.stage;
+  EXPECT_GT(seen.front().eta_seconds, 0.0);
+  EXPECT_DOUBLE_EQ(seen.back().eta_seconds, 0.0);
+  const CostEstimate e = engine.estimate(s, 64, 64);
+  EXPECT_GT(e.seconds, 0.0);
+  EXPECT_GT(e.device_bytes, 64u * 64 * 4 * 7);
+}
+
 // Chunked and cancellable like the march: a canceled token stops the bake with Error(canceled).
 TEST(DeviceSweep, CancelStopsTheBake) {
   Engine engine;

@@ -222,7 +222,8 @@ class DeviceBake {
         spec_(spec),
         plan_(plan),
         progress_(progress),
-        cancel_(cancel) {
+        cancel_(cancel),
+        estimate_(estimate_cost(spec, width, height, lanes)) {
     grid_.width = width;
     grid_.height = height;
     grid_.stride = (width + lanes - 1) / lanes * lanes;
@@ -665,7 +666,9 @@ class DeviceBake {
   }
 
   void report(double fraction, const std::string& stage) {
-    if (progress_) progress_({std::clamp(fraction, 0.0, 1.0), stage});
+    if (!progress_) return;
+    fraction = std::clamp(fraction, 0.0, 1.0);
+    progress_({fraction, stage, calibrated_eta(estimate_, seconds_since(bake_t0_), fraction)});
   }
 
   void end_stage(const std::string& name) {
@@ -690,6 +693,8 @@ class DeviceBake {
   cl::Kernel k_normals_, k_integrate_, k_horizon_, k_finalize_, k_sweep_;
   BakeOutput out_;
   Clock::time_point stage_t0_ = Clock::now();
+  const Clock::time_point bake_t0_ = Clock::now();
+  const CostEstimate estimate_;  // for the ETA in progress reports
 };
 
 }  // namespace
@@ -705,6 +710,10 @@ Engine::Engine(const std::string& device_selector, EngineOptions options)
     throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
   if (options_.chunk_samples <= 0)
     options_.chunk_samples = device_.info().kind == "gpu" ? 4'000'000'000LL : 150'000'000LL;
+}
+
+CostEstimate Engine::estimate(const BakeSpec& spec, int width, int height) const {
+  return estimate_cost(spec, width, height, lanes_);
 }
 
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "bake/cost_model.hpp"
 #include "bake/planner.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
@@ -33,6 +34,9 @@ class CancelToken {
 struct BakeProgress {
   double fraction = 0.0;  // 0..1 over the whole bake
   std::string stage;
+  // Seconds left: the cost model's estimate (cost_model.hpp), rescaled by the rate measured so
+  // far once the bake is under way; < 0 when unknown.
+  double eta_seconds = -1.0;
 };
 using ProgressCallback = std::function<void(const BakeProgress&)>;
 
@@ -83,6 +87,10 @@ class Engine {
   // for tests and the accuracy report on small maps only. The spec gives borders and depth.
   std::vector<float> sweep_slopes(const HeightField& field, const BakeSpec& spec, int directions,
                                   double phase = 0.5);
+
+  // Time and memory of a bake before it runs (cost_model.hpp) for this engine's lane width;
+  // the time is the reference machine's (device_speed 1).
+  CostEstimate estimate(const BakeSpec& spec, int width, int height) const;
 
   const cl::DeviceInfo& device_info() const { return device_.info(); }
   int lanes() const { return lanes_; }

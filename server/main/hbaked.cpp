@@ -78,7 +78,11 @@ int run_bake(const BakeFlags& f, const CLI::App& cmd) {
   hbake::ProgressCallback progress;
   if (tty)
     progress = [](const hbake::BakeProgress& p) {
-      std::fprintf(stderr, "\r%-20s %5.1f%%", p.stage.c_str(), 100.0 * p.fraction);
+      if (p.eta_seconds >= 0.0)
+        std::fprintf(stderr, "\r%-20s %5.1f%%  ETA %6.1f s", p.stage.c_str(), 100.0 * p.fraction,
+                     p.eta_seconds);
+      else
+        std::fprintf(stderr, "\r%-20s %5.1f%%", p.stage.c_str(), 100.0 * p.fraction);
       std::fflush(stderr);
     };
   const nlohmann::json manifest = hbake::run_oneshot(engine, req, progress);
