@@ -45,7 +45,13 @@ inline floatL sweep_sample(HbGrid b, __global const float* B, int j0, float line
     col = clamp(col, -b.guard, b.width - 1);  // in bounds; lanes off the map are masked
     row = clamp(r, 0, b.height - 1);          // the look-ahead runs past the walk's ends
   }
-  __global const float* p = B + row * b.padded_stride + b.guard + col;
+  // B is stored in column strips (host: DeviceBake::upload_heights): strip k holds padded
+  // columns [k LANES, k LANES + 2 LANES) of every row, rows contiguous, so a work-item walking
+  // down the rows reads memory sequentially (rows of the plain layout are a page apart, which
+  // no hardware prefetcher follows; measured 5-8 % faster at 2048^2) and its LANES + 1 samples
+  // always lie in one strip.
+  const int pc = col + b.guard, k = pc / LANES;
+  __global const float* p = B + ((long)(k * b.height + row) * 2 * LANES + (pc - k * LANES));
   const floatL a0 = VLOADL(p), a1 = VLOADL(p + 1);
   return a0 + f * (a1 - a0);
 }

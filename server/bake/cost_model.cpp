@@ -102,9 +102,10 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   if (plan.accumulate_bent_uniform) dev += 3 * plane;
   dev += outputs;
   if (h.algorithm == Algorithm::sweep && (plan.horizon_integrate || plan.horizon_map)) {
+    // The walk frames in column strips (each twice its padded size): the map and its transpose.
     const std::uint64_t transposed = (height + 2 * guard) * width * sizeof(float);
-    dev += transposed;
-    host += transposed;
+    dev += 2 * (transposed + heights);
+    host += transposed + 2 * (transposed + heights);
     const SweepSizing s =
         sweep_sizing(width, height, spec.borders == Borders::wrap, lanes, h.directions, 0);
     dev += s.slot_bytes + s.stack_bytes;

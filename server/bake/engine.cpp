@@ -269,11 +269,28 @@ class DeviceBake {
           padded_t[static_cast<std::size_t>(r) * grid_t_.padded_stride + j] =
               heights[static_cast<std::size_t>(col) * w + r];
         }
-      heights_t_ = device_.create_buffer(padded_t.size() * sizeof(float));
-      device_.write(heights_t_, padded_t.data(), padded_t.size() * sizeof(float));
+      heights_t_ = upload_strips(padded_t, grid_t_.padded_stride, w);
+      heights_s_ = upload_strips(padded, grid_.padded_stride, grid_.height);
     }
     allocate_planes();
     end_stage("upload");
+  }
+
+  // A padded height layout re-stored in column strips for the sweep's walk
+  // (horizon_sweep.cl): strip k holds padded columns [k L, k L + 2 L) of every row, rows
+  // contiguous; columns past the padded width repeat its last one (never read unmasked).
+  cl::Buffer upload_strips(const std::vector<float>& padded, int padded_stride, int rows) {
+    const int l = lanes_, strips = (padded_stride + l - 1) / l;
+    std::vector<float> out(static_cast<std::size_t>(strips) * rows * 2 * l);
+    std::size_t o = 0;
+    for (int k = 0; k < strips; ++k)
+      for (int r = 0; r < rows; ++r)
+        for (int j = 0; j < 2 * l; ++j)
+          out[o++] = padded[static_cast<std::size_t>(r) * padded_stride +
+                            std::min(k * l + j, padded_stride - 1)];
+    cl::Buffer b = device_.create_buffer(out.size() * sizeof(float));
+    device_.write(b, out.data(), out.size() * sizeof(float));
+    return b;
   }
 
   // Given unit normals (interleaved x,y,z) instead of heights: integrate_horizons' entry.
@@ -542,7 +559,7 @@ class DeviceBake {
   // Sweeps one azimuth into slot plane `plane`, in launches of stack_lines_ lines.
   void sweep_direction(const SweepDirectionInfo& d, int plane) {
     const HbGrid& b = d.dir.transposed ? grid_t_ : grid_;
-    const cl::Buffer& heights = d.dir.transposed ? heights_t_ : heights_;
+    const cl::Buffer& heights = d.dir.transposed ? heights_t_ : heights_s_;
     const double s = d.dir.line_slope;
     int j_begin = 0, j_end = b.width;
     if (!b.wrap) {
@@ -686,7 +703,7 @@ class DeviceBake {
   const CancelToken* cancel_;
   HbGrid grid_{}, grid_t_{};  // the map, and its transpose (sweep)
   std::size_t plane_ = 0, texels_ = 0;
-  cl::Buffer heights_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
+  cl::Buffer heights_, heights_s_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
   cl::Buffer slots_, stack_;  // sweep: slot planes of one batch, hull scratch of one launch
   HbSlotLayout slot_layout_{};
   int preroll_cap_ = 0, stack_cap_ = 1, stack_lines_ = 1, sweep_batch_ = 1;
