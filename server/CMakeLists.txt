@@ -29,3 +29,29 @@ target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
 
 add_executable(hbaked main/hbaked.cpp)
 target_link_libraries(hbaked PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+
+# The service: the only HTTP code on the server side.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(SQLite3 REQUIRED)
+set(_openapi_cpp ${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cpp)
+add_custom_command(
+  OUTPUT ${_openapi_cpp}
+  COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/docs/openapi.json -DOUT=${_openapi_cpp}
+          -DNAME=openapi_document -DNAMESPACE=hbake::service
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${CMAKE_SOURCE_DIR}/docs/openapi.json ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  COMMENT "Embedding docs/openapi.json"
+  VERBATIM)
+add_library(hbake_service STATIC
+  service/job.cpp
+  service/job_store.cpp
+  service/event_hub.cpp
+  service/metrics.cpp
+  service/scheduler.cpp
+  service/http_api.cpp
+  service/service.cpp
+  ${_openapi_cpp}
+)
+target_link_libraries(hbake_service PUBLIC hbake_bake PRIVATE PkgConfig::HTTPLIB SQLite::SQLite3
+                      hbake_warnings)
+target_link_libraries(hbaked PRIVATE hbake_service)

@@ -13,6 +13,7 @@
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
+#include "service/service.hpp"
 
 namespace {
 
@@ -150,6 +151,29 @@ int main(int argc, char** argv) {
                    "texels per work-item: 1,2,4,8,16 (default: CPU vector width; GPUs 1)");
   bake->add_flag("--quiet,-q", f.quiet, "print nothing on success");
 
+  hbake::service::ServeOptions serve_opts;
+  CLI::App* serve = app.add_subcommand("serve", "run the bake daemon (HTTP API, durable queue)");
+  serve->add_option("--listen", serve_opts.listen, "host:port (port 0: any free port)")
+      ->capture_default_str();
+  serve->add_option("--data-dir", serve_opts.data_dir, "jobs database, inputs and outputs")
+      ->capture_default_str();
+  serve->add_option("--devices", serve_opts.devices, "all, or a comma list of device ids/kinds")
+      ->capture_default_str();
+  serve->add_option("--max-queue", serve_opts.max_queue, "queued jobs before 429")
+      ->capture_default_str();
+  serve->add_option("--max-upload-mb", serve_opts.max_upload_mb, "request body limit")
+      ->capture_default_str();
+  serve->add_option("--max-pixels", serve_opts.max_pixels, "height-map pixel limit")
+      ->capture_default_str();
+  serve->add_option("--threads", serve_opts.threads, "request threads besides event streams")
+      ->capture_default_str();
+  serve->add_option("--max-streams", serve_opts.max_streams, "concurrent event streams")
+      ->capture_default_str();
+  serve
+      ->add_option("--drain-seconds", serve_opts.drain_seconds,
+                   "on SIGTERM, how long running jobs may finish before they are re-queued")
+      ->capture_default_str();
+
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");
   devices->add_flag("--json", devices_json, "machine-readable output");
@@ -161,6 +185,12 @@ int main(int argc, char** argv) {
   }
   try {
     if (bake->parsed()) return run_bake(f, *bake);
+    if (serve->parsed()) {
+      hbake::service::Service service(serve_opts);
+      service.start(true);
+      service.run();
+      return 0;
+    }
     return run_devices(devices_json);
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";

@@ -1,0 +1,54 @@
+#include "service/event_hub.hpp"
+
+namespace hbake::service {
+
+void EventHub::publish(const std::string& id, JobState state, double fraction,
+                       const std::string& stage, double eta_seconds) {
+  {
+    std::lock_guard lock(mutex_);
+    auto& q = events_[id];
+    const bool change = q.empty() || q.back().state != state;
+    const JobEvent e{++version_, change, state, fraction, stage, eta_seconds};
+    // Progress replaces the previous progress in the same state; state changes are all kept.
+    if (!change && !q.back().state_change)
+      q.back() = e;
+    else
+      q.push_back(e);
+    while (q.size() > 64) q.pop_front();
+  }
+  changed_.notify_all();
+}
+
+std::deque<JobEvent> EventHub::wait(const std::string& id, std::uint64_t seen,
+                                    std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mutex_);
+  auto newer = [&] {
+    std::deque<JobEvent> out;
+    auto it = events_.find(id);
+    if (it == events_.end()) return out;
+    for (const auto& e : it->second)
+      if (e.version > seen) out.push_back(e);
+    return out;
+  };
+  std::deque<JobEvent> out;
+  changed_.wait_for(lock, timeout, [&] {
+    out = newer();
+    return stopping_ || !out.empty();
+  });
+  return out;
+}
+
+void EventHub::shutdown() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  changed_.notify_all();
+}
+
+bool EventHub::stopping() const {
+  std::lock_guard lock(mutex_);
+  return stopping_;
+}
+
+}  // namespace hbake::service

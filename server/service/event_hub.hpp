@@ -1,0 +1,47 @@
+// Live job updates for SSE subscribers: the latest state and progress per job, a version number
+// that grows with every change, and a wait with timeout (so a stream can send keepalives and
+// notice shutdown). Subscribers see every state change in order; progress may be coalesced.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include "service/job.hpp"
+
+namespace hbake::service {
+
+struct JobEvent {
+  std::uint64_t version = 0;
+  bool state_change = false;  // the first event in this state
+  JobState state = JobState::queued;
+  double fraction = 0.0;
+  std::string stage;
+  double eta_seconds = -1.0;
+};
+
+class EventHub {
+ public:
+  void publish(const std::string& id, JobState state, double fraction, const std::string& stage,
+               double eta_seconds);
+  // Events of job `id` newer than `seen`, waiting up to `timeout` for one; state changes are all
+  // kept, consecutive progress events collapse into the newest. Empty on timeout or shutdown.
+  std::deque<JobEvent> wait(const std::string& id, std::uint64_t seen,
+                            std::chrono::milliseconds timeout);
+  void shutdown();
+  bool stopping() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::condition_variable changed_;
+  std::map<std::string, std::deque<JobEvent>> events_;  // per job, bounded (see publish)
+  std::uint64_t version_ = 0;
+  bool stopping_ = false;
+};
+
+}  // namespace hbake::service

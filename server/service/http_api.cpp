@@ -1,0 +1,453 @@
+#include "service/http_api.hpp"
+
+#include <httplib.h>
+
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "bake/oneshot.hpp"
+#include "bake/spec.hpp"
+#include "common/error.hpp"
+#include "common/sha256.hpp"
+#include "io/height_reader.hpp"
+#include "io/map_writer.hpp"
+
+namespace hbake::service {
+namespace {
+
+using nlohmann::json;
+
+// An error answer: the status, a stable code, a message, and the field when one is at fault.
+struct ApiError {
+  int status;
+  std::string code;
+  std::string message;
+  std::string field;
+  int retry_after = 0;  // seconds, 0: no Retry-After header
+};
+
+void send_json(httplib::Response& res, int status, const json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void send_error(httplib::Response& res, const ApiError& e) {
+  json err = {{"code", e.code}, {"message", e.message}};
+  if (!e.field.empty()) err["field"] = e.field;
+  if (e.retry_after > 0) res.set_header("Retry-After", std::to_string(e.retry_after));
+  send_json(res, e.status, {{"error", err}});
+}
+
+// hbake::Error from the engine, spec parser or image decoder -> HTTP (docs/api.md).
+ApiError from_error(const Error& e) {
+  switch (e.code()) {
+    case ErrorCode::invalid_spec:
+      return {422, "invalid_spec", e.what(), e.field()};
+    case ErrorCode::invalid_image:
+      return {422, "invalid_image", e.what(), "height"};
+    case ErrorCode::unsupported_image:
+      return {415, "unsupported_image", e.what(), "height"};
+    case ErrorCode::image_too_large:
+      return {413, "too_large", e.what(), "height"};
+    case ErrorCode::non_finite:
+      return {422, "non_finite", e.what(), "height"};
+    case ErrorCode::no_device:
+      return {503, "no_device", e.what(), "device"};
+    default:
+      return {500, "internal", e.what(), ""};
+  }
+}
+
+// Runs a handler; whatever it throws becomes one JSON error answer.
+template <class F>
+auto guarded(ApiContext& ctx, F f) {
+  return [&ctx, f](const httplib::Request& req, httplib::Response& res) {
+    try {
+      f(req, res);
+    } catch (const ApiError& e) {
+      send_error(res, e);
+    } catch (const Error& e) {
+      send_error(res, from_error(e));
+    } catch (const std::exception& e) {
+      send_error(res, {500, "internal", e.what(), ""});
+    }
+    ctx.metrics.count_request(res.status);
+  };
+}
+
+std::string new_job_id() {
+  static thread_local std::mt19937_64 rng{std::random_device{}()};
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string id;
+  std::uint64_t v = rng();
+  for (int i = 0; i < 16; ++i, v >>= 4) id.push_back(kHex[v & 15]);
+  return id;
+}
+
+JobRecord must_get(ApiContext& ctx, const std::string& id) {
+  auto job = ctx.store.get(id);
+  if (!job) throw ApiError{404, "not_found", "no job '" + id + "'", ""};
+  return *job;
+}
+
+void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  if (ctx.draining)
+    throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
+  if (!req.is_multipart_form_data())
+    throw ApiError{400, "malformed_request",
+                   "POST /v1/jobs wants multipart/form-data with parts 'spec' and 'height'", ""};
+  if (!req.has_file("height"))
+    throw ApiError{400, "malformed_request", "the 'height' part (the image) is missing", "height"};
+  json spec_json = json::object();
+  if (req.has_file("spec")) {
+    const std::string text = req.get_file_value("spec").content;
+    try {
+      spec_json = json::parse(text);
+    } catch (const json::parse_error& e) {
+      throw ApiError{400, "malformed_request", std::string("spec is not JSON: ") + e.what(),
+                     "spec"};
+    }
+  }
+  const BakeSpec spec = parse_spec(spec_json);
+  if (!ctx.scheduler.can_run(spec.device))
+    throw ApiError{503, "no_device", "no device here can run device '" + spec.device + "'",
+                   "device"};
+
+  const auto height = req.get_file_value("height");
+  const std::string filename = height.filename.empty() ? "height" : height.filename;
+  const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(height.content.data()),
+                                         height.content.size());
+  io::ReadOptions read;
+  read.channel = spec.channel;
+  read.max_pixels = ctx.options.max_pixels;
+  // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
+  const HeightField field = io::read_height_memory(bytes, filename, read);
+
+  const std::string input_sha = sha256_hex(bytes);
+  const json normalised = spec.to_json();
+  JobRecord job;
+  job.id = new_job_id();
+  job.priority = spec.priority;
+  job.created_at = utc_now();
+  job.spec = normalised;
+  job.device_constraint = spec.device;
+  job.input = {{"filename", filename},
+               {"bytes", height.content.size()},
+               {"sha256", input_sha},
+               {"width", field.width},
+               {"height", field.height}};
+  job.idempotency_key = req.get_header_value("Idempotency-Key");
+  job.request_hash = sha256_hex(normalised.dump() + "\n" + input_sha);
+
+  // Same key, same request: the first job. Same key, another request: refused.
+  auto answer_existing = [&](const JobRecord& existing) {
+    if (existing.request_hash != job.request_hash)
+      throw ApiError{422, "idempotency_mismatch",
+                     "Idempotency-Key '" + job.idempotency_key +
+                         "' was used for a different request (job " + existing.id + ")",
+                     "Idempotency-Key"};
+    res.set_header("Location", "/v1/jobs/" + existing.id);
+    send_json(res, 200, to_api_json(existing));
+  };
+  if (!job.idempotency_key.empty())
+    if (auto existing = ctx.store.find_by_idempotency_key(job.idempotency_key)) {
+      answer_existing(*existing);
+      return;
+    }
+  if (ctx.store.count(JobState::queued) >= ctx.options.max_queue)
+    throw ApiError{429, "queue_full",
+                   "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "", 5};
+
+  // The input is durable before the job is: a crash in between leaves an orphan file, never a
+  // job without its input.
+  const auto dir = Scheduler::job_dir(ctx.options.data_dir, job.id);
+  std::filesystem::create_directories(dir);
+  write_file_atomically((dir / "input").string(),
+                        std::vector<std::byte>(bytes.begin(), bytes.end()));
+  const JobRecord stored = ctx.store.insert_or_get(job);
+  if (stored.id != job.id) {  // the same key arrived twice at once: the other one won
+    std::error_code ec;
+    std::filesystem::remove_all(dir, ec);
+    answer_existing(stored);
+    return;
+  }
+  ctx.hub.publish(stored.id, JobState::queued, 0.0, "", -1);
+  ctx.scheduler.notify();
+  res.set_header("Location", "/v1/jobs/" + stored.id);
+  send_json(res, 202, to_api_json(stored));
+}
+
+void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  std::optional<JobState> state;
+  if (req.has_param("state")) {
+    state = parse_state(req.get_param_value("state"));
+    if (!state)
+      throw ApiError{422, "invalid_argument",
+                     "state must be queued, running, succeeded, failed or canceled", "state"};
+  }
+  int limit = 50;
+  std::int64_t before = 0;
+  try {
+    if (req.has_param("limit")) limit = std::stoi(req.get_param_value("limit"));
+    if (req.has_param("page_token")) before = std::stoll(req.get_param_value("page_token"));
+  } catch (const std::exception&) {
+    throw ApiError{422, "invalid_argument", "limit and page_token must be integers", "limit"};
+  }
+  if (limit < 1 || limit > 500)
+    throw ApiError{422, "invalid_argument", "limit must be in [1, 500]", "limit"};
+  const auto jobs = ctx.store.list(state, limit, before);
+  json list = json::array();
+  for (const auto& j : jobs) list.push_back(to_api_json(j));
+  json next = nullptr;
+  if (static_cast<int>(jobs.size()) == limit) next = std::to_string(jobs.back().seq);
+  send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
+}
+
+void cancel_job(ApiContext& ctx, const std::string& id, httplib::Response& res) {
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    JobRecord job = must_get(ctx, id);
+    if (is_final(job.state))
+      throw ApiError{409, "conflict", "job " + id + " already " + state_name(job.state), ""};
+    if (job.state == JobState::queued) {
+      auto after = ctx.store.cancel_queued(id);
+      if (after && after->state == JobState::canceled) {
+        ctx.hub.publish(id, JobState::canceled, 0.0, "", -1);
+        send_json(res, 200, to_api_json(*after));
+        return;
+      }
+      continue;  // a worker claimed it meanwhile: cancel it as a running job
+    }
+    if (ctx.scheduler.cancel_running(id)) {
+      send_json(res, 200, to_api_json(job));  // best effort: it stops within one chunk
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  send_json(res, 200, to_api_json(must_get(ctx, id)));
+}
+
+void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1], map = req.matches[2];
+  const JobRecord job = must_get(ctx, id);
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
+  std::string file;
+  for (const auto& o : job.outputs)
+    if (o.value("map", "") == map) file = o.value("file", "");
+  if (file.empty()) throw ApiError{404, "not_found", "job " + id + " has no map '" + map + "'", ""};
+  const auto path = Scheduler::job_dir(ctx.options.data_dir, id) / "out" / file;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const std::string format = req.has_param("format") ? req.get_param_value("format") : "exr";
+  if (format == "exr" && file.ends_with(".exr")) {
+    res.set_content(bytes, "image/x-exr");
+    return;
+  }
+  io::FileFormat target;
+  if (format == "png16")
+    target = io::FileFormat::png16;
+  else if (format == "tiff16")
+    target = io::FileFormat::tiff16;
+  else if (format == "exr")
+    target = io::FileFormat::exr;
+  else
+    throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};
+  // Stored maps are re-encoded on request (values as baked; vector maps offset-encoded).
+  MapImage m = io::decode_map(std::as_bytes(std::span(bytes.data(), bytes.size())), file);
+  // Vector maps stored signed get the 0.5 v + 0.5 offset; ao and offset-stored maps do not.
+  m.is_signed = map != "ao" && m.attributes["hbake:encoding"] != "offset";
+  io::WriteOptions w;
+  w.format = target;
+  const auto out = io::encode_map(m, w);
+  res.set_content(std::string(reinterpret_cast<const char*>(out.data()), out.size()),
+                  target == io::FileFormat::png16 ? "image/png" : "image/tiff");
+}
+
+// SSE: the current state at once, then every change until the job ends; `: keepalive` each
+// second of silence. Never blocks longer than one second, and ends on shutdown.
+void stream_events(ApiContext& ctx, const std::string& id, httplib::Response& res) {
+  const JobRecord job = must_get(ctx, id);
+  if (ctx.streams.fetch_add(1) >= ctx.options.max_streams) {
+    ctx.streams.fetch_sub(1);
+    throw ApiError{503, "too_many_streams", "too many event streams open; poll the job instead", "",
+                   2};
+  }
+  struct StreamState {
+    std::uint64_t seen = 0;
+    bool sent_initial = false;
+    bool done = false;
+  };
+  auto state = std::make_shared<StreamState>();
+  res.set_header("Cache-Control", "no-store");
+  res.set_chunked_content_provider(
+      "text/event-stream",
+      [&ctx, id, state, first = job](std::size_t, httplib::DataSink& sink) {
+        auto send = [&](const char* event, const json& data) {
+          const std::string msg =
+              std::string("event: ") + event + "\ndata: " + data.dump() + "\n\n";
+          return sink.write(msg.data(), msg.size());
+        };
+        if (!state->sent_initial) {
+          state->sent_initial = true;
+          // Current state from the store; later events come from the hub.
+          const auto now = ctx.store.get(id).value_or(first);
+          if (!send("state", {{"id", id}, {"state", state_name(now.state)}})) return false;
+          if (is_final(now.state)) {
+            sink.done();
+            return true;
+          }
+          if (now.state == JobState::running && now.progress > 0 &&
+              !send("progress", {{"fraction", now.progress}, {"stage", now.stage}}))
+            return false;
+          return true;
+        }
+        if (state->done || ctx.hub.stopping()) {
+          sink.done();
+          return !ctx.hub.stopping();
+        }
+        const auto events = ctx.hub.wait(id, state->seen, std::chrono::milliseconds(1000));
+        if (events.empty()) {
+          const std::string keepalive = ": keepalive\n\n";
+          return sink.write(keepalive.data(), keepalive.size());
+        }
+        for (const auto& e : events) {
+          state->seen = e.version;
+          bool ok;
+          if (e.state_change || is_final(e.state))
+            ok = send("state", {{"id", id}, {"state", state_name(e.state)}});
+          else
+            ok = send("progress",
+                      {{"fraction", e.fraction},
+                       {"stage", e.stage},
+                       {"eta_seconds", e.eta_seconds < 0 ? json(nullptr) : json(e.eta_seconds)}});
+          if (!ok) return false;
+          if (is_final(e.state)) {
+            state->done = true;
+            sink.done();
+            return true;
+          }
+        }
+        return true;
+      },
+      [&ctx](bool) { ctx.streams.fetch_sub(1); });
+}
+
+}  // namespace
+
+const std::vector<Route>& api_routes() {
+  static const std::vector<Route> routes = {
+      {"post", "/v1/jobs"},
+      {"get", "/v1/jobs"},
+      {"get", "/v1/jobs/{id}"},
+      {"delete", "/v1/jobs/{id}"},
+      {"get", "/v1/jobs/{id}/events"},
+      {"get", "/v1/jobs/{id}/outputs/{map}.exr"},
+      {"get", "/v1/devices"},
+      {"get", "/v1/openapi.json"},
+      {"get", "/livez"},
+      {"get", "/readyz"},
+      {"get", "/metrics"},
+  };
+  return routes;
+}
+
+void mount_api(httplib::Server& server, ApiContext& ctx) {
+  const std::size_t max_body = static_cast<std::size_t>(ctx.options.max_upload_mb) << 20;
+  // Limits checked before the body is read: cpp-httplib 0.11's own limit only reads
+  // Content-Length, and lets chunked and compressed bodies through (STACK.md).
+  server.set_pre_routing_handler([&ctx, max_body](const httplib::Request& req,
+                                                  httplib::Response& res) {
+    using R = httplib::Server::HandlerResponse;
+    if (req.has_header("Content-Encoding")) {
+      send_error(res, {415, "unsupported_encoding",
+                       "request bodies must not be compressed (Content-Encoding: " +
+                           req.get_header_value("Content-Encoding") + ")",
+                       ""});
+      ctx.metrics.count_request(res.status);
+      return R::Handled;
+    }
+    if (req.method == "POST" || req.method == "PUT" || req.method == "PATCH") {
+      if (!req.has_header("Content-Length")) {
+        send_error(res, {411, "length_required",
+                         "a request body needs Content-Length (chunked uploads are refused)", ""});
+        ctx.metrics.count_request(res.status);
+        return R::Handled;
+      }
+      std::size_t length = 0;
+      try {
+        length = std::stoull(req.get_header_value("Content-Length"));
+      } catch (const std::exception&) {
+        length = max_body + 1;
+      }
+      if (length > max_body) {
+        send_error(res, {413, "too_large",
+                         "the body is " + std::to_string(length) + " bytes; the limit is " +
+                             std::to_string(ctx.options.max_upload_mb) + " MiB",
+                         "height"});
+        ctx.metrics.count_request(res.status);
+        return R::Handled;
+      }
+    }
+    return R::Unhandled;
+  });
+  server.set_payload_max_length(max_body + (1 << 20));
+
+  server.Post("/v1/jobs",
+              guarded(ctx, [&ctx](const auto& req, auto& res) { post_job(ctx, req, res); }));
+  server.Get("/v1/jobs",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { list_jobs(ctx, req, res); }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
+               send_json(res, 200, to_api_json(must_get(ctx, req.matches[1])));
+             }));
+  server.Delete(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
+                  cancel_job(ctx, req.matches[1], res);
+                }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/events)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) {
+               stream_events(ctx, req.matches[1], res);
+             }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([a-z_]+)\.exr)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
+  server.Get("/v1/devices", guarded(ctx, [&ctx](const auto&, auto& res) {
+               json list = json::array();
+               for (const auto& d : ctx.scheduler.devices())
+                 list.push_back({{"id", d.id},
+                                 {"name", d.name},
+                                 {"kind", d.kind},
+                                 {"state", !d.ready        ? "starting"
+                                           : d.job.empty() ? "idle"
+                                                           : "busy"},
+                                 {"job", d.job.empty() ? json(nullptr) : json(d.job)}});
+               send_json(res, 200, {{"devices", list}});
+             }));
+  server.Get("/v1/openapi.json", guarded(ctx, [](const auto&, auto& res) {
+               res.set_content(openapi_document(), "application/json");
+             }));
+  server.Get("/livez",
+             guarded(ctx, [](const auto&, auto& res) { res.set_content("ok\n", "text/plain"); }));
+  server.Get("/readyz", guarded(ctx, [&ctx](const auto&, auto& res) {
+               const bool ready = ctx.scheduler.ready() && !ctx.draining;
+               res.status = ready ? 200 : 503;
+               res.set_content(ready ? "ready\n" : (ctx.draining ? "draining\n" : "starting\n"),
+                               "text/plain");
+             }));
+  server.Get("/metrics", guarded(ctx, [&ctx](const auto&, auto& res) {
+               res.set_content(ctx.metrics.render(ctx.store.counts()), "text/plain; version=0.0.4");
+             }));
+  server.set_error_handler([&ctx](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;  // a handler already answered
+    if (res.status == 404)
+      send_error(res, {404, "not_found", "no route " + req.method + " " + req.path, ""});
+    else if (res.status == 413)
+      send_error(res, {413, "too_large", "the body is over the limit", ""});
+    else if (res.status == 400)
+      send_error(res, {400, "malformed_request", "the request could not be read", ""});
+    ctx.metrics.count_request(res.status);
+  });
+}
+
+}  // namespace hbake::service

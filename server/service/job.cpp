@@ -1,0 +1,75 @@
+#include "service/job.hpp"
+
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+
+namespace hbake::service {
+
+const char* state_name(JobState s) {
+  switch (s) {
+    case JobState::queued:
+      return "queued";
+    case JobState::running:
+      return "running";
+    case JobState::succeeded:
+      return "succeeded";
+    case JobState::failed:
+      return "failed";
+    case JobState::canceled:
+      return "canceled";
+  }
+  return "?";
+}
+
+std::optional<JobState> parse_state(const std::string& s) {
+  for (JobState st : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
+                      JobState::canceled})
+    if (s == state_name(st)) return st;
+  return std::nullopt;
+}
+
+nlohmann::json to_api_json(const JobRecord& job) {
+  auto or_null = [](const std::string& s) {
+    return s.empty() ? nlohmann::json(nullptr) : nlohmann::json(s);
+  };
+  nlohmann::json outputs = nlohmann::json::array();
+  for (const auto& o : job.outputs) {
+    nlohmann::json out = o;
+    out["url"] = "/v1/jobs/" + job.id + "/outputs/" + o.value("file", std::string());
+    outputs.push_back(out);
+  }
+  return {{"id", job.id},
+          {"state", state_name(job.state)},
+          {"priority", job.priority},
+          {"created_at", job.created_at},
+          {"started_at", or_null(job.started_at)},
+          {"finished_at", or_null(job.finished_at)},
+          {"spec", job.spec},
+          {"input", job.input},
+          {"progress",
+           {{"fraction", job.progress},
+            {"stage", or_null(job.stage)},
+            {"eta_seconds",
+             job.eta_seconds < 0 ? nlohmann::json(nullptr) : nlohmann::json(job.eta_seconds)}}},
+          {"device", or_null(job.device)},
+          {"attempts", job.attempts},
+          {"stages", job.stages},
+          {"error", job.error},
+          {"outputs", outputs}};
+}
+
+std::string utc_now() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900,
+                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms));
+  return buf;
+}
+
+}  // namespace hbake::service

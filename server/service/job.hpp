@@ -1,0 +1,47 @@
+// A job record as the store keeps it and the API shows it (docs/api.md).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace hbake::service {
+
+enum class JobState { queued, running, succeeded, failed, canceled };
+
+const char* state_name(JobState s);
+std::optional<JobState> parse_state(const std::string& s);
+inline bool is_final(JobState s) {
+  return s == JobState::succeeded || s == JobState::failed || s == JobState::canceled;
+}
+
+struct JobRecord {
+  std::string id;
+  JobState state = JobState::queued;
+  int priority = 50;
+  std::int64_t seq = 0;                             // submission order: FIFO within a priority
+  std::string created_at, started_at, finished_at;  // ISO 8601 UTC, empty when not yet
+  nlohmann::json spec;                              // the normalised spec
+  std::string device_constraint = "any";            // spec.device: any | cpu | gpu | a device id
+  nlohmann::json input;                             // filename, bytes, sha256, width, height
+  double progress = 0.0;
+  std::string stage;
+  double eta_seconds = -1.0;  // < 0: unknown
+  std::string device;         // the device that ran (or runs) it
+  int attempts = 0;
+  nlohmann::json stages = nlohmann::json::array();
+  nlohmann::json outputs = nlohmann::json::array();
+  nlohmann::json error;  // null, or {code, message, field}
+  std::string idempotency_key;
+  std::string request_hash;
+};
+
+// The job as the API shows it; output URLs are relative to the server root.
+nlohmann::json to_api_json(const JobRecord& job);
+
+// Current UTC time as "2026-12-13T23:10:00.123Z".
+std::string utc_now();
+
+}  // namespace hbake::service

@@ -1,0 +1,247 @@
+#include "service/scheduler.hpp"
+
+#include <fstream>
+#include <iterator>
+
+#include "bake/oneshot.hpp"
+#include "bake/spec.hpp"
+#include "cl/devices.hpp"
+#include "common/error.hpp"
+#include "io/height_reader.hpp"
+
+namespace hbake::service {
+
+using Clock = std::chrono::steady_clock;
+
+struct Scheduler::Worker {
+  std::unique_ptr<Engine> engine;
+  DeviceStatus status;
+  std::shared_ptr<CancelToken> cancel;  // of the running job
+  std::thread thread;
+};
+
+Scheduler::Scheduler(JobStore& store, EventHub& hub, Metrics& metrics,
+                     std::filesystem::path data_dir, std::int64_t max_pixels)
+    : store_(store),
+      hub_(hub),
+      metrics_(metrics),
+      data_dir_(std::move(data_dir)),
+      max_pixels_(max_pixels) {}
+
+Scheduler::~Scheduler() {
+  drain(std::chrono::milliseconds(0));
+}
+
+std::filesystem::path Scheduler::job_dir(const std::filesystem::path& data_dir,
+                                         const std::string& id) {
+  return data_dir / "jobs" / id;
+}
+
+void Scheduler::start(const std::string& devices) {
+  std::vector<std::string> selectors;
+  if (devices == "all") {
+    for (const auto& d : cl::list_devices()) selectors.push_back(d.id);
+  } else {
+    std::size_t start = 0;
+    while (start <= devices.size()) {
+      const std::size_t comma = devices.find(',', start);
+      selectors.push_back(devices.substr(start, comma - start));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
+  if (selectors.empty()) throw Error(ErrorCode::no_device, "no OpenCL device found");
+  for (const auto& sel : selectors) {
+    auto w = std::make_unique<Worker>();
+    w->engine = std::make_unique<Engine>(sel);
+    const auto& info = w->engine->device_info();
+    w->status = {info.id, info.name, info.kind, false, ""};
+    workers_.push_back(std::move(w));
+  }
+  for (auto& w : workers_) w->thread = std::thread([this, raw = w.get()] { run_worker(*raw); });
+}
+
+void Scheduler::notify() {
+  wake_.notify_all();
+}
+
+bool Scheduler::cancel_running(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  for (auto& w : workers_)
+    if (w->status.job == id && w->cancel) {
+      w->cancel->cancel();
+      return true;
+    }
+  return false;
+}
+
+void Scheduler::drain(std::chrono::milliseconds grace) {
+  if (stopping_.exchange(true)) return;
+  wake_.notify_all();
+  const auto deadline = Clock::now() + grace;
+  auto busy = [&] {
+    std::lock_guard lock(mutex_);
+    for (auto& w : workers_)
+      if (!w->status.job.empty()) return true;
+    return false;
+  };
+  while (busy() && Clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  {
+    // Past the grace period: stop what still runs; the worker puts it back in the queue.
+    std::lock_guard lock(mutex_);
+    requeue_on_cancel_ = true;
+    for (auto& w : workers_)
+      if (w->cancel) w->cancel->cancel();
+  }
+  for (auto& w : workers_)
+    if (w->thread.joinable()) w->thread.join();
+}
+
+bool Scheduler::ready() const {
+  std::lock_guard lock(mutex_);
+  if (workers_.empty() || stopping_) return false;
+  for (const auto& w : workers_)
+    if (!w->status.ready) return false;
+  return true;
+}
+
+bool Scheduler::can_run(const std::string& constraint) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& w : workers_)
+    if (constraint == "any" || constraint == w->status.id || constraint == w->status.kind)
+      return true;
+  return false;
+}
+
+std::vector<DeviceStatus> Scheduler::devices() const {
+  std::lock_guard lock(mutex_);
+  std::vector<DeviceStatus> out;
+  for (const auto& w : workers_) out.push_back(w->status);
+  return out;
+}
+
+void Scheduler::run_worker(Worker& w) {
+  try {
+    // Warm-up: builds (or loads from the binary cache) the default spec's kernels.
+    HeightField tiny{8, 8, std::vector<float>(64, 0.0f)};
+    for (int i = 0; i < 64; ++i) tiny.values[i] = static_cast<float>((i * 37) % 11) / 11.0f;
+    w.engine->bake(tiny, parse_spec(nlohmann::json::object()));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: device %s failed its warm-up: %s\n", w.status.id.c_str(),
+                 e.what());
+    return;  // never ready: /readyz stays false
+  }
+  {
+    std::lock_guard lock(mutex_);
+    w.status.ready = true;
+  }
+  while (!stopping_) {
+    std::optional<JobRecord> job;
+    try {
+      job = store_.claim_next(w.status.id, w.status.kind);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "hbaked: job store: %s\n", e.what());
+    }
+    if (!job) {
+      std::unique_lock lock(mutex_);
+      wake_.wait_for(lock, std::chrono::milliseconds(500));
+      continue;
+    }
+    run_job(w, std::move(*job));
+  }
+}
+
+void Scheduler::run_job(Worker& w, JobRecord job) {
+  auto token = std::make_shared<CancelToken>();
+  {
+    std::lock_guard lock(mutex_);
+    w.status.job = job.id;
+    w.cancel = token;
+  }
+  hub_.publish(job.id, JobState::running, 0.0, "", -1);
+  const auto t0 = Clock::now();
+  auto last_persist = t0;
+  auto progress = [&](const BakeProgress& p) {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+    // ETA from the rate so far, once there is enough progress to measure one.
+    const double eta =
+        p.fraction > 0.06 && p.fraction < 1.0 ? elapsed * (1.0 - p.fraction) / p.fraction : -1.0;
+    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
+    if (Clock::now() - last_persist > std::chrono::seconds(1)) {
+      last_persist = Clock::now();
+      try {
+        store_.update_progress(job.id, p.fraction, p.stage, eta);
+      } catch (const std::exception&) {
+        // Progress is advisory; the final state is what must be durable.
+      }
+    }
+  };
+  JobState final_state = JobState::failed;
+  nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
+  bool requeued = false;
+  try {
+    const auto dir = job_dir(data_dir_, job.id);
+    std::ifstream in(dir / "input", std::ios::binary);
+    if (!in) throw Error(ErrorCode::io, "input of job " + job.id + " is missing");
+    const std::vector<char> chars{std::istreambuf_iterator<char>(in),
+                                  std::istreambuf_iterator<char>()};
+    std::vector<std::byte> bytes(chars.size());
+    std::memcpy(bytes.data(), chars.data(), chars.size());
+    const BakeSpec spec = parse_spec(job.spec);
+    io::ReadOptions read;
+    read.channel = spec.channel;
+    read.max_pixels = max_pixels_;
+    const HeightField field =
+        io::read_height_memory(bytes, job.input.value("filename", std::string("height")), read);
+    BakeOutput baked = w.engine->bake(field, spec, progress, token.get());
+    const auto encode_t0 = Clock::now();
+    const auto files = encode_outputs(baked, spec);
+    baked.stages.push_back(
+        {"encode", std::chrono::duration<double>(Clock::now() - encode_t0).count()});
+    std::filesystem::create_directories(dir / "out");
+    for (const auto& f : files) {
+      write_file_atomically((dir / "out" / f.file).string(), f.bytes);
+      outputs.push_back(
+          {{"map", f.map}, {"file", f.file}, {"bytes", f.bytes.size()}, {"sha256", f.sha256}});
+    }
+    const auto manifest = make_manifest(spec, baked, files, job.input);
+    const std::string text = manifest.dump(2) + "\n";
+    write_file_atomically(
+        (dir / "out" / "manifest.json").string(),
+        std::vector<std::byte>(reinterpret_cast<const std::byte*>(text.data()),
+                               reinterpret_cast<const std::byte*>(text.data()) + text.size()));
+    stages = manifest["stages"];
+    for (const auto& s : baked.stages) metrics_.observe_stage(s.stage, s.seconds);
+    final_state = JobState::succeeded;
+  } catch (const Error& e) {
+    if (e.code() == ErrorCode::canceled && requeue_on_cancel_) {
+      requeued = true;
+    } else if (e.code() == ErrorCode::canceled) {
+      final_state = JobState::canceled;
+    } else {
+      error = {{"code", error_code_name(e.code())}, {"message", e.what()}};
+      if (!e.field().empty()) error["field"] = e.field();
+    }
+  } catch (const std::exception& e) {
+    error = {{"code", "internal"}, {"message", e.what()}};
+  }
+  metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
+  try {
+    if (requeued) {
+      store_.requeue(job.id);
+      hub_.publish(job.id, JobState::queued, 0.0, "", -1);
+    } else {
+      store_.finish(job.id, final_state, stages, outputs, error);
+      metrics_.count_job_finished(final_state);
+      hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", job.id.c_str(), e.what());
+  }
+  std::lock_guard lock(mutex_);
+  w.status.job.clear();
+  w.cancel.reset();
+}
+
+}  // namespace hbake::service

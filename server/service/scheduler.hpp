@@ -1,0 +1,71 @@
+// One worker thread per OpenCL device, all serving the one durable queue (heterogeneous: a CPU
+// and a GPU take jobs at the same time; a job's `device` constraint is honoured by claim_next).
+// A worker claims a job, bakes it with progress pushed to the event hub (and persisted at a
+// coarse interval), writes the outputs atomically, and records the final state. Nothing escapes
+// a worker: every error becomes the job's error.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bake/engine.hpp"
+#include "service/event_hub.hpp"
+#include "service/job_store.hpp"
+#include "service/metrics.hpp"
+
+namespace hbake::service {
+
+struct DeviceStatus {
+  std::string id, name, kind;
+  bool ready = false;
+  std::string job;  // running job id, empty when idle
+};
+
+class Scheduler {
+ public:
+  Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, std::filesystem::path data_dir,
+            std::int64_t max_pixels);
+  ~Scheduler();
+
+  // Opens the devices ("all" or a comma list of selectors) and starts one worker each; each
+  // worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
+  void start(const std::string& devices);
+  void notify();  // a job was queued
+  // Sets the cancel token of a running job; false if no worker runs it.
+  bool cancel_running(const std::string& id);
+  // Stops claiming; waits up to `grace` for running jobs, then cancels and re-queues the rest.
+  void drain(std::chrono::milliseconds grace);
+
+  bool ready() const;
+  bool can_run(const std::string& constraint) const;
+  std::vector<DeviceStatus> devices() const;
+
+  static std::filesystem::path job_dir(const std::filesystem::path& data_dir,
+                                       const std::string& id);
+
+ private:
+  struct Worker;
+  void run_worker(Worker& w);
+  void run_job(Worker& w, JobRecord job);
+
+  JobStore& store_;
+  EventHub& hub_;
+  Metrics& metrics_;
+  std::filesystem::path data_dir_;
+  std::int64_t max_pixels_;
+  std::vector<std::unique_ptr<Worker>> workers_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<bool> requeue_on_cancel_{false};
+};
+
+}  // namespace hbake::service

@@ -1,0 +1,45 @@
+// hbaked serve: the daemon. Owns the job store, the event hub, the scheduler and the HTTP
+// server; the only HTTP code on the server side lives in this folder.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace hbake::service {
+
+struct ServeOptions {
+  std::string listen = "127.0.0.1:8080";  // host:port; port 0 picks a free one
+  std::string data_dir = "./var";
+  std::string devices = "all";  // "all" or a comma list of device ids / kinds
+  int max_queue = 1000;         // queued jobs before 429
+  int max_upload_mb = 256;
+  std::int64_t max_pixels = std::int64_t{1} << 26;  // 8192 x 8192
+  int threads = 8;                                  // request handlers, besides SSE streams
+  int max_streams = 32;                             // concurrent SSE subscribers
+  int drain_seconds = 10;                           // grace for running jobs on SIGTERM
+};
+
+class Service {
+ public:
+  explicit Service(ServeOptions options);
+  ~Service();
+
+  // Opens the store (re-queueing jobs a crash left running), starts the workers and binds the
+  // socket. Throws Error on failure. After it returns, port() is the bound port.
+  // `handle_signals`: SIGTERM/SIGINT drain the daemon; they are blocked here, before any thread
+  // starts, so every thread inherits the mask and only run()'s signal thread receives them.
+  void start(bool handle_signals);
+  int port() const;
+  // Serves until stop() (another thread) or, with handle_signals, SIGTERM/SIGINT.
+  void run();
+  // Drain: refuse new jobs (503 + Retry-After), let running jobs finish within the grace
+  // period, re-queue the rest, stop serving.
+  void stop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hbake::service
