@@ -29,3 +29,9 @@ hbake_test(cli_tests device cli_test.cpp)
 target_compile_definitions(cli_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(cli_tests hbaked)
+hbake_test(service_tests service service_test.cpp)
+pkg_check_modules(HTTPLIB_TEST REQUIRED IMPORTED_TARGET cpp-httplib)
+target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB_TEST)
+target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(service_tests hbaked)

@@ -362,20 +362,23 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
   server.set_pre_routing_handler([&ctx, max_body](const httplib::Request& req,
                                                   httplib::Response& res) {
     using R = httplib::Server::HandlerResponse;
-    if (req.has_header("Content-Encoding")) {
-      send_error(res, {415, "unsupported_encoding",
-                       "request bodies must not be compressed (Content-Encoding: " +
-                           req.get_header_value("Content-Encoding") + ")",
-                       ""});
+    // A refused body is never read: close the connection rather than parse it as a request.
+    auto refuse = [&](const ApiError& e) {
+      send_error(res, e);
+      res.set_header("Connection", "close");
       ctx.metrics.count_request(res.status);
       return R::Handled;
+    };
+    if (req.has_header("Content-Encoding")) {
+      return refuse({415, "unsupported_encoding",
+                     "request bodies must not be compressed (Content-Encoding: " +
+                         req.get_header_value("Content-Encoding") + ")",
+                     ""});
     }
     if (req.method == "POST" || req.method == "PUT" || req.method == "PATCH") {
       if (!req.has_header("Content-Length")) {
-        send_error(res, {411, "length_required",
-                         "a request body needs Content-Length (chunked uploads are refused)", ""});
-        ctx.metrics.count_request(res.status);
-        return R::Handled;
+        return refuse({411, "length_required",
+                       "a request body needs Content-Length (chunked uploads are refused)", ""});
       }
       std::size_t length = 0;
       try {
@@ -384,12 +387,10 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
         length = max_body + 1;
       }
       if (length > max_body) {
-        send_error(res, {413, "too_large",
-                         "the body is " + std::to_string(length) + " bytes; the limit is " +
-                             std::to_string(ctx.options.max_upload_mb) + " MiB",
-                         "height"});
-        ctx.metrics.count_request(res.status);
-        return R::Handled;
+        return refuse({413, "too_large",
+                       "the body is " + std::to_string(length) + " bytes; the limit is " +
+                           std::to_string(ctx.options.max_upload_mb) + " MiB",
+                       "height"});
       }
     }
     return R::Unhandled;

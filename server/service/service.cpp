@@ -4,6 +4,7 @@
 #include <signal.h>
 
 #include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <thread>
@@ -39,6 +40,8 @@ Service::~Service() {
 
 void Service::start(bool handle_signals) {
   Impl& s = *impl_;
+  // A client that hangs up mid-response must not kill the daemon: writes then fail with EPIPE.
+  std::signal(SIGPIPE, SIG_IGN);
   if (handle_signals) {
     sigemptyset(&s.signals);
     sigaddset(&s.signals, SIGTERM);

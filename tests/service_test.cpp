@@ -1,0 +1,518 @@
+// The daemon end to end on loopback: submit -> events -> outputs equal to the one-shot bake;
+// cancel, priorities, idempotency, queue limits; every error path's status, code and message;
+// kill -9 and restart; SIGTERM drain; readiness.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <set>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include "common/sha256.hpp"
+#include "daemon_fixture.hpp"
+#include "io/map_writer.hpp"
+#include "service/http_api.hpp"
+#include "test_maps.hpp"
+
+namespace hbake {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+std::string png16_of(const HeightField& f) {
+  MapImage m;
+  m.name = "height";
+  m.width = f.width;
+  m.height = f.height;
+  m.channel_names = {"Y"};
+  m.pixels = f.values;
+  io::WriteOptions w;
+  w.format = io::FileFormat::png16;
+  const auto bytes = io::encode_map(m, w);
+  return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
+}
+
+const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
+
+class Service : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hbake-svc-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    daemon_.reset();
+    fs::remove_all(dir_);
+  }
+  test::Daemon& start(std::vector<std::string> args = {}, std::string cache = "") {
+    daemon_ = std::make_unique<test::Daemon>(dir_ / "var", std::move(args), std::move(cache));
+    EXPECT_TRUE(daemon_->wait_ready());
+    return *daemon_;
+  }
+  // POST /v1/jobs with a spec and an image; returns the response.
+  httplib::Result submit(const json& spec, const std::string& image,
+                         const std::string& filename = "height.png",
+                         const httplib::Headers& headers = {}) {
+    auto c = daemon_->client();
+    httplib::MultipartFormDataItems items = {{"spec", spec.dump(), "", "application/json"},
+                                             {"height", image, filename, "image/png"}};
+    return c.Post("/v1/jobs", headers, items);
+  }
+  json get_job(const std::string& id) {
+    auto c = daemon_->client();
+    auto r = c.Get(("/v1/jobs/" + id).c_str());
+    return r && r->status == 200 ? json::parse(r->body) : json();
+  }
+  json wait_final(const std::string& id, double seconds = 60) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < deadline) {
+      const json j = get_job(id);
+      const std::string s = j.value("state", "");
+      if (s == "succeeded" || s == "failed" || s == "canceled") return j;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return get_job(id);
+  }
+  bool wait_state(const std::string& id, const std::string& state, double seconds = 30) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (get_job(id).value("state", "") == state) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  }
+  // A job that keeps a worker busy for seconds, cancellable chunk by chunk.
+  std::string submit_blocker(int priority = 50) {
+    static const std::string image = png16_of(test::noise(512, 512, 4));
+    auto r = submit({{"outputs", {"shadowed_normal"}},
+                     {"quality", "custom"},
+                     {"horizon", {{"directions", 384}, {"steps", 64}}},
+                     {"priority", priority}},
+                    image, "blocker.png");
+    EXPECT_TRUE(r && r->status == 202);
+    return json::parse(r->body)["id"];
+  }
+  void expect_error(const httplib::Result& r, int status, const std::string& code,
+                    const std::string& message_part, const std::string& field = "") {
+    ASSERT_TRUE(r) << "no response";
+    EXPECT_EQ(r->status, status) << r->body;
+    const json e = json::parse(r->body)["error"];
+    EXPECT_EQ(e["code"], code) << r->body;
+    EXPECT_NE(e["message"].get<std::string>().find(message_part), std::string::npos) << r->body;
+    if (!field.empty()) {
+      EXPECT_EQ(e.value("field", ""), field) << r->body;
+    }
+  }
+
+  fs::path dir_;
+  std::unique_ptr<test::Daemon> daemon_;
+};
+
+// Events of a job's SSE stream, parsed, until the stream ends.
+std::vector<std::pair<std::string, json>> read_events(test::Daemon& d, const std::string& id) {
+  std::vector<std::pair<std::string, json>> events;
+  std::string buffer;
+  auto c = d.client();
+  c.Get(("/v1/jobs/" + id + "/events").c_str(), [&](const char* data, std::size_t n) {
+    buffer.append(data, n);
+    for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
+      const std::string block = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      if (block.rfind(":", 0) == 0) continue;  // keepalive comment
+      std::string event, data_line;
+      std::size_t pos = 0;
+      while (pos < block.size()) {
+        std::size_t nl = block.find('\n', pos);
+        if (nl == std::string::npos) nl = block.size();
+        const std::string line = block.substr(pos, nl - pos);
+        if (line.rfind("event: ", 0) == 0) event = line.substr(7);
+        if (line.rfind("data: ", 0) == 0) data_line = line.substr(6);
+        pos = nl + 1;
+      }
+      events.emplace_back(event, json::parse(data_line));
+    }
+    return true;
+  });
+  return events;
+}
+
+TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
+  auto& d = start();
+  const std::string blocker = submit_blocker();
+  const json spec = {{"outputs", {"normal", "shadowed_normal", "ao", "bent_normal", "horizon"}},
+                     {"quality", "draft"},
+                     {"depth", 0.08}};
+  auto r = submit(spec, read_file(kRocks), "rocks.png");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 202) << r->body;
+  const json job = json::parse(r->body);
+  EXPECT_EQ(r->get_header_value("Location"), "/v1/jobs/" + job["id"].get<std::string>());
+  EXPECT_EQ(job["state"], "queued");
+  EXPECT_EQ(job["input"]["width"], 256);
+
+  auto c = d.client();
+  c.Delete(("/v1/jobs/" + blocker).c_str());  // let the job run now
+  const auto events = read_events(d, job["id"]);
+  ASSERT_GE(events.size(), 3u);
+  EXPECT_EQ(events.front().first, "state");
+  EXPECT_EQ(events.front().second["state"], "queued");
+  EXPECT_EQ(events.back().first, "state");
+  EXPECT_EQ(events.back().second["state"], "succeeded");
+  bool saw_running = false;
+  double last = -1;
+  for (const auto& [event, data] : events) {
+    if (event == "state" && data["state"] == "running") saw_running = true;
+    if (event == "progress") {
+      EXPECT_TRUE(saw_running);
+      EXPECT_GE(data["fraction"].get<double>(), last);
+      last = data["fraction"];
+    }
+  }
+  EXPECT_TRUE(saw_running);
+  EXPECT_GT(last, 0.0);
+
+  const json done = get_job(job["id"]);
+  ASSERT_EQ(done["outputs"].size(), 5u);
+  // The same spec through `hbaked bake`: the service's files are the same bytes.
+  const fs::path oneshot = dir_ / "oneshot";
+  fs::create_directories(oneshot);
+  std::ofstream(oneshot / "spec.json") << spec.dump();
+  ASSERT_EQ(std::system((std::string(HBAKE_HBAKED) + " bake " + kRocks + " -q --spec " +
+                         (oneshot / "spec.json").string() + " --out " + oneshot.string())
+                            .c_str()),
+            0);
+  for (const auto& o : done["outputs"]) {
+    auto file = c.Get(o["url"].get<std::string>().c_str());
+    ASSERT_TRUE(file && file->status == 200);
+    EXPECT_EQ(sha256_hex(file->body), o["sha256"]);
+    EXPECT_EQ(file->body, read_file(oneshot / o["file"].get<std::string>())) << o["file"];
+  }
+  // Offset-encoded 16-bit PNG on request.
+  auto png = c.Get(
+      ("/v1/jobs/" + job["id"].get<std::string>() + "/outputs/normal.exr?format=png16").c_str());
+  ASSERT_TRUE(png);
+  EXPECT_EQ(png->status, 200);
+  EXPECT_EQ(png->body.substr(1, 3), "PNG");
+}
+
+TEST_F(Service, CancelRunningAndQueuedJobs) {
+  auto& d = start();
+  const std::string running = submit_blocker();
+  const std::string queued = submit_blocker();
+  ASSERT_TRUE(wait_state(running, "running"));
+  auto c = d.client();
+  auto q = c.Delete(("/v1/jobs/" + queued).c_str());
+  ASSERT_TRUE(q);
+  EXPECT_EQ(q->status, 200);
+  EXPECT_EQ(json::parse(q->body)["state"], "canceled");  // at once
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = c.Delete(("/v1/jobs/" + running).c_str());
+  ASSERT_TRUE(r && r->status == 200);
+  const json j = wait_final(running);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(j["state"], "canceled");
+  EXPECT_LT(j["progress"]["fraction"].get<double>(), 1.0);
+  EXPECT_LT(took, 2.0);  // a chunk is ~0.15 s on this machine; two are in flight
+  // Canceling again: the job is final.
+  expect_error(c.Delete(("/v1/jobs/" + running).c_str()), 409, "conflict", "already canceled");
+}
+
+TEST_F(Service, HigherPriorityRunsFirstAndFifoWithin) {
+  start();
+  const std::string blocker = submit_blocker();
+  ASSERT_TRUE(wait_state(blocker, "running"));
+  const std::string image = read_file(kRocks);
+  const json base = {{"outputs", {"normal"}}};
+  json low = base, high = base;
+  low["priority"] = 10;
+  high["priority"] = 90;
+  const std::string a = json::parse(submit(low, image)->body)["id"];
+  const std::string b = json::parse(submit(base, image)->body)["id"];
+  const std::string c2 = json::parse(submit(high, image)->body)["id"];
+  const std::string e = json::parse(submit(base, image)->body)["id"];
+  auto c = daemon_->client();
+  c.Delete(("/v1/jobs/" + blocker).c_str());
+  std::vector<std::pair<std::string, std::string>> started;
+  for (const auto& id : {a, b, c2, e}) {
+    const json j = wait_final(id);
+    ASSERT_EQ(j["state"], "succeeded");
+    started.emplace_back(j["started_at"], id);
+  }
+  std::sort(started.begin(), started.end());
+  EXPECT_EQ(started[0].second, c2);  // priority 90
+  EXPECT_EQ(started[1].second, b);   // 50, submitted first
+  EXPECT_EQ(started[2].second, e);   // 50, submitted second
+  EXPECT_EQ(started[3].second, a);   // 10
+}
+
+TEST_F(Service, IdempotencyKeyBothWays) {
+  start();
+  const std::string image = read_file(kRocks);
+  const json spec = {{"outputs", {"normal"}}};
+  auto first = submit(spec, image, "rocks.png", {{"Idempotency-Key", "k-1"}});
+  ASSERT_TRUE(first && first->status == 202);
+  auto again = submit(spec, image, "rocks.png", {{"Idempotency-Key", "k-1"}});
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 200);
+  EXPECT_EQ(json::parse(again->body)["id"], json::parse(first->body)["id"]);
+  json other = spec;
+  other["depth"] = 0.2;
+  expect_error(submit(other, image, "rocks.png", {{"Idempotency-Key", "k-1"}}), 422,
+               "idempotency_mismatch", "k-1", "Idempotency-Key");
+}
+
+TEST_F(Service, FullQueueAnswers429WithRetryAfter) {
+  start({"--max-queue", "1"});
+  const std::string running = submit_blocker();
+  ASSERT_TRUE(wait_state(running, "running"));
+  submit_blocker();  // fills the queue
+  auto r = submit({{"outputs", {"normal"}}}, read_file(kRocks));
+  expect_error(r, 429, "queue_full", "queue holds 1");
+  EXPECT_EQ(r->get_header_value("Retry-After"), "5");
+}
+
+// Sends raw bytes on a fresh connection and returns the status line and body.
+std::pair<int, std::string> raw_request(int port, const std::string& request) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return {-1, ""};
+  }
+  ::send(fd, request.data(), request.size(), 0);
+  std::string reply;
+  char buf[4096];
+  timeval tv{5, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;) {
+    reply.append(buf, static_cast<std::size_t>(n));
+    const auto head_end = reply.find("\r\n\r\n");
+    if (head_end != std::string::npos) {
+      const auto cl = reply.find("Content-Length: ");
+      if (cl != std::string::npos && cl < head_end) {
+        const std::size_t len = std::stoul(reply.substr(cl + 16));
+        if (reply.size() >= head_end + 4 + len) break;
+      }
+    }
+  }
+  ::close(fd);
+  const int status = reply.size() > 12 ? std::stoi(reply.substr(9, 3)) : -1;
+  const auto body = reply.find("\r\n\r\n");
+  return {status, body == std::string::npos ? "" : reply.substr(body + 4)};
+}
+
+TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
+  auto& d = start({"--max-upload-mb", "1", "--max-pixels", "1000000"});
+  const std::string rocks = read_file(kRocks);
+  auto c = d.client();
+
+  // Spec problems.
+  {
+    httplib::MultipartFormDataItems items = {{"spec", "{not json", "", ""},
+                                             {"height", rocks, "rocks.png", "image/png"}};
+    expect_error(c.Post("/v1/jobs", items), 400, "malformed_request", "spec is not JSON", "spec");
+  }
+  expect_error(submit({{"colour", 1}}, rocks), 422, "invalid_spec", "unknown key", "colour");
+  expect_error(submit({{"depth", "deep"}}, rocks), 422, "invalid_spec", "must be a number",
+               "depth");
+  expect_error(submit({{"horizon", {{"directions", 0}}}}, rocks), 422, "invalid_spec",
+               "must be in [1, 4096]", "horizon.directions");
+  expect_error(submit({{"device", "tpu"}}, rocks), 503, "no_device", "tpu", "device");
+  {
+    httplib::MultipartFormDataItems items = {{"spec", "{}", "", ""}};
+    expect_error(c.Post("/v1/jobs", items), 400, "malformed_request", "'height' part", "height");
+  }
+  expect_error(c.Post("/v1/jobs", "{}", "application/json"), 400, "malformed_request",
+               "multipart/form-data");
+
+  // Image problems.
+  expect_error(submit(json::object(), "this is not an image at all", "notes.png"), 422,
+               "invalid_image", "notes.png", "height");
+  expect_error(submit(json::object(), rocks.substr(0, rocks.size() / 2), "half.png"), 422,
+               "invalid_image", "half.png", "height");
+  expect_error(submit(json::object(), png16_of(test::flat(1100, 1000))), 413, "too_large", "",
+               "height");
+  {
+    MapImage m;
+    m.name = "height";
+    m.width = 4;
+    m.height = 3;
+    m.channel_names = {"Y"};
+    m.pixels.assign(12, 0.5f);
+    m.pixels[6] = std::numeric_limits<float>::quiet_NaN();  // x = 2, y = 1
+    io::WriteOptions w;
+    w.pixel_type = io::PixelType::float32;
+    const auto exr = io::encode_map(m, w);
+    expect_error(
+        submit(json::object(), std::string(reinterpret_cast<const char*>(exr.data()), exr.size()),
+               "nan.exr"),
+        422, "non_finite", "(2, 1)", "height");
+  }
+
+  // Transport limits: chunked body, compressed body, oversize body.
+  {
+    const std::string req =
+        "POST /v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nTransfer-Encoding: chunked\r\n"
+        "Content-Type: multipart/form-data; boundary=x\r\n\r\n5\r\nhello\r\n0\r\n\r\n";
+    const auto [status, body] = raw_request(d.port(), req);
+    EXPECT_EQ(status, 411) << body;
+    EXPECT_EQ(json::parse(body)["error"]["code"], "length_required");
+  }
+  {
+    httplib::Headers h = {{"Content-Encoding", "gzip"}};
+    auto r = c.Post("/v1/jobs", h, "xxxx", "multipart/form-data; boundary=x");
+    expect_error(r, 415, "unsupported_encoding", "gzip");
+  }
+  {
+    // Refused from the header alone: the body is never read (nor sent here).
+    const std::string req =
+        "POST /v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 2000000\r\n"
+        "Content-Type: multipart/form-data; boundary=x\r\n\r\n--x";
+    const auto [status, body] = raw_request(d.port(), req);
+    EXPECT_EQ(status, 413) << body;
+    EXPECT_EQ(json::parse(body)["error"]["code"], "too_large");
+    EXPECT_NE(body.find("limit is 1 MiB"), std::string::npos) << body;
+  }
+
+  // Resources.
+  expect_error(c.Get("/v1/jobs/0000000000000000"), 404, "not_found", "no job");
+  expect_error(c.Get("/v1/nothing"), 404, "not_found", "no route GET /v1/nothing");
+  expect_error(c.Get("/v1/jobs?state=sleeping"), 422, "invalid_argument", "state must be");
+  expect_error(c.Get("/v1/jobs?limit=0"), 422, "invalid_argument", "limit must be");
+  auto ok = submit({{"outputs", {"normal"}}}, rocks);
+  ASSERT_TRUE(ok && ok->status == 202);
+  const std::string id = json::parse(ok->body)["id"];
+  ASSERT_EQ(wait_final(id)["state"], "succeeded");
+  expect_error(c.Get(("/v1/jobs/" + id + "/outputs/ao.exr").c_str()), 404, "not_found",
+               "no map 'ao'");
+  expect_error(c.Get(("/v1/jobs/" + id + "/outputs/normal.exr?format=jpeg").c_str()), 422,
+               "invalid_argument", "format must be");
+  // The daemon is still up after all of it.
+  EXPECT_EQ(c.Get("/livez")->status, 200);
+}
+
+TEST_F(Service, ListPaginatesAndFiltersByState) {
+  start();
+  const std::string image = read_file(kRocks);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5; ++i)
+    ids.push_back(json::parse(submit({{"outputs", {"normal"}}}, image)->body)["id"]);
+  for (const auto& id : ids) wait_final(id);
+  auto c = daemon_->client();
+  auto page1 = json::parse(c.Get("/v1/jobs?limit=3&state=succeeded")->body);
+  ASSERT_EQ(page1["jobs"].size(), 3u);
+  EXPECT_EQ(page1["jobs"][0]["id"], ids[4]);  // newest first
+  const std::string token = page1["next_page_token"];
+  auto page2 =
+      json::parse(c.Get(("/v1/jobs?limit=3&state=succeeded&page_token=" + token).c_str())->body);
+  ASSERT_EQ(page2["jobs"].size(), 2u);
+  EXPECT_EQ(page2["jobs"][1]["id"], ids[0]);
+  EXPECT_TRUE(page2["next_page_token"].is_null());
+  EXPECT_EQ(json::parse(c.Get("/v1/jobs?state=failed")->body)["jobs"].size(), 0u);
+}
+
+// kill -9 while jobs run and wait; a restart on the same data dir finishes every accepted job,
+// with outputs equal to an uninterrupted run's.
+TEST_F(Service, KillNineLosesNoAcceptedJob) {
+  auto& d = start();
+  const std::string image = png16_of(test::noise(256, 256, 8));
+  const json spec = {{"outputs", {"shadowed_normal", "ao"}},
+                     {"quality", "custom"},
+                     {"horizon", {{"directions", 128}}}};
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) {
+    auto r = submit(spec, image, "noise.png");
+    ASSERT_TRUE(r && r->status == 202);
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  ASSERT_TRUE(wait_state(ids[0], "running"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  d.kill9();
+
+  daemon_->start();
+  ASSERT_TRUE(daemon_->wait_ready());
+  std::vector<json> done;
+  for (const auto& id : ids) {
+    done.push_back(wait_final(id, 120));
+    EXPECT_EQ(done.back()["state"], "succeeded") << done.back().dump();
+  }
+  EXPECT_GE(done[0]["attempts"].get<int>(), 2);  // it was running when the daemon died
+  // Identical inputs and spec: every job's outputs are the same bytes.
+  for (std::size_t m = 0; m < 2; ++m)
+    for (const auto& j : done)
+      EXPECT_EQ(j["outputs"][m]["sha256"], done[0]["outputs"][m]["sha256"]);
+  // And the same as a run nobody interrupted.
+  auto fresh = submit(spec, image, "noise.png");
+  const json clean = wait_final(json::parse(fresh->body)["id"], 120);
+  for (std::size_t m = 0; m < 2; ++m)
+    EXPECT_EQ(clean["outputs"][m]["sha256"], done[0]["outputs"][m]["sha256"]);
+}
+
+TEST_F(Service, SigtermDrainsRefusingNewJobs) {
+  auto& d = start({"--drain-seconds", "30"});
+  const std::string running = submit_blocker();
+  ASSERT_TRUE(wait_state(running, "running"));
+  ::kill(d.pid(), SIGTERM);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  auto r = submit({{"outputs", {"normal"}}}, read_file(kRocks));
+  expect_error(r, 503, "draining", "shutting down");
+  EXPECT_EQ(r->get_header_value("Retry-After"), "5");
+  EXPECT_EQ(d.client().Get("/readyz")->status, 503);
+  // The running job finishes, then the daemon exits cleanly.
+  EXPECT_EQ(d.wait_exit(std::chrono::seconds(60)), 0);
+  daemon_->start();
+  ASSERT_TRUE(daemon_->wait_ready());
+  EXPECT_EQ(get_job(running)["state"], "succeeded");
+}
+
+TEST_F(Service, NotReadyUntilKernelsAreBuilt) {
+  // An empty kernel cache: the warm-up has to compile, which takes PoCL a second or more.
+  daemon_ = std::make_unique<test::Daemon>(dir_ / "var", std::vector<std::string>{},
+                                           (dir_ / "empty-cache").string());
+  ASSERT_TRUE(daemon_->wait_live());
+  auto c = daemon_->client();
+  EXPECT_EQ(c.Get("/readyz")->status, 503);
+  EXPECT_TRUE(daemon_->wait_ready());
+  auto devices = json::parse(c.Get("/v1/devices")->body)["devices"];
+  ASSERT_FALSE(devices.empty());
+  EXPECT_EQ(devices[0]["state"], "idle");
+  const std::string metrics = c.Get("/metrics")->body;
+  EXPECT_NE(metrics.find("hbake_queue_depth 0"), std::string::npos);
+  EXPECT_NE(metrics.find("# TYPE hbake_stage_duration_seconds histogram"), std::string::npos);
+}
+
+// The committed OpenAPI document lists exactly the routes the server mounts.
+TEST(OpenApi, DocumentMatchesTheRoutes) {
+  const json doc = json::parse(service::openapi_document());
+  std::set<std::pair<std::string, std::string>> documented, served;
+  for (const auto& [path, methods] : doc["paths"].items())
+    for (const auto& [method, op] : methods.items()) documented.insert({method, path});
+  for (const auto& r : service::api_routes()) served.insert({r.method, r.path});
+  EXPECT_EQ(documented, served);
+  EXPECT_EQ(doc["openapi"], "3.0.3");
+}
+
+}  // namespace
+}  // namespace hbake
