@@ -19,19 +19,36 @@ hbake_test(unit_tests unit
   reference_test.cpp
   monte_carlo_test.cpp
   io_test.cpp
+  cost_model_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp
   device_reference_test.cpp
   device_engine_test.cpp
 )
+hbake_test(device_sweep_tests device device_sweep_test.cpp)
 hbake_test(cli_tests device cli_test.cpp)
 target_compile_definitions(cli_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(cli_tests hbaked)
+# The hard-case catalog and the invariants (docs/numerics.md): maps vs the CPU reference and
+# vs themselves under symmetries, with stated tolerances.
+hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
+
+# The HTTP client against an in-process fake server: no engine, no device.
+if(NOT TARGET PkgConfig::HTTPLIB)
+  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+endif()
+add_executable(client_tests client_test.cpp)
+target_link_libraries(client_tests PRIVATE hbake_client PkgConfig::HTTPLIB GTest::gtest
+                      GTest::gtest_main hbake_warnings)
+target_compile_definitions(client_tests PRIVATE HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")
+add_dependencies(client_tests hbake)
+gtest_discover_tests(client_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# The daemon end to end on loopback (it starts hbaked serve itself).
 hbake_test(service_tests service service_test.cpp)
-pkg_check_modules(HTTPLIB_TEST REQUIRED IMPORTED_TARGET cpp-httplib)
-target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB_TEST)
+target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
 target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(service_tests hbaked)

@@ -79,7 +79,11 @@ int run_bake(const BakeFlags& f, const CLI::App& cmd) {
   hbake::ProgressCallback progress;
   if (tty)
     progress = [](const hbake::BakeProgress& p) {
-      std::fprintf(stderr, "\r%-20s %5.1f%%", p.stage.c_str(), 100.0 * p.fraction);
+      if (p.eta_seconds >= 0.0)
+        std::fprintf(stderr, "\r%-20s %5.1f%%  ETA %6.1f s", p.stage.c_str(), 100.0 * p.fraction,
+                     p.eta_seconds);
+      else
+        std::fprintf(stderr, "\r%-20s %5.1f%%", p.stage.c_str(), 100.0 * p.fraction);
       std::fflush(stderr);
     };
   const nlohmann::json manifest = hbake::run_oneshot(engine, req, progress);
@@ -135,7 +139,8 @@ int main(int argc, char** argv) {
   bake->add_option("--depth", f.depth, "height 1.0 = depth x texture width (default 0.05)");
   bake->add_option("--borders", f.borders, "wrap (tileable, default) | clamp");
   bake->add_option("--quality", f.quality, "draft | production (default) | reference | custom");
-  bake->add_option("--algorithm", f.algorithm, "march | exact (CPU reference) | sweep");
+  bake->add_option("--algorithm", f.algorithm,
+                   "sweep (exact, unlimited range) | march | exact (CPU reference)");
   bake->add_option("--directions", f.directions, "azimuths for the integration");
   bake->add_option("--steps", f.steps, "march samples per direction");
   bake->add_option("--max-distance", f.max_distance,
