@@ -45,3 +45,10 @@ target_link_libraries(client_tests PRIVATE hbake_client PkgConfig::HTTPLIB GTest
 target_compile_definitions(client_tests PRIVATE HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")
 add_dependencies(client_tests hbake)
 gtest_discover_tests(client_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# The daemon end to end on loopback (it starts hbaked serve itself).
+hbake_test(service_tests service service_test.cpp)
+target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
+target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(service_tests hbaked)
