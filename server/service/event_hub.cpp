@@ -38,6 +38,12 @@ std::deque<JobEvent> EventHub::wait(const std::string& id, std::uint64_t seen,
   return out;
 }
 
+std::uint64_t EventHub::latest(const std::string& id) const {
+  std::lock_guard lock(mutex_);
+  auto it = events_.find(id);
+  return it == events_.end() || it->second.empty() ? 0 : it->second.back().version;
+}
+
 void EventHub::shutdown() {
   {
     std::lock_guard lock(mutex_);

@@ -33,6 +33,9 @@ class EventHub {
   // kept, consecutive progress events collapse into the newest. Empty on timeout or shutdown.
   std::deque<JobEvent> wait(const std::string& id, std::uint64_t seen,
                             std::chrono::milliseconds timeout);
+  // The newest event's version for job `id` (0: none yet). A subscriber reads this before it
+  // reads the job's current state, then waits for anything newer.
+  std::uint64_t latest(const std::string& id) const;
   void shutdown();
   bool stopping() const;
 

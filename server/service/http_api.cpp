@@ -293,7 +293,9 @@ void stream_events(ApiContext& ctx, const std::string& id, httplib::Response& re
         };
         if (!state->sent_initial) {
           state->sent_initial = true;
-          // Current state from the store; later events come from the hub.
+          // Current state from the store; later events come from the hub: only those newer
+          // than what the store already reflects.
+          state->seen = ctx.hub.latest(id);
           const auto now = ctx.store.get(id).value_or(first);
           if (!send("state", {{"id", id}, {"state", state_name(now.state)}})) return false;
           if (is_final(now.state)) {

@@ -164,9 +164,12 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   auto last_persist = t0;
   auto progress = [&](const BakeProgress& p) {
     const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
-    // ETA from the rate so far, once there is enough progress to measure one.
-    const double eta =
-        p.fraction > 0.06 && p.fraction < 1.0 ? elapsed * (1.0 - p.fraction) / p.fraction : -1.0;
+    // The engine's estimate (cost model, rescaled by the measured rate); failing that, the
+    // rate so far once there is enough progress to measure one.
+    const double eta = p.eta_seconds >= 0.0 ? p.eta_seconds
+                       : p.fraction > 0.06 && p.fraction < 1.0
+                           ? elapsed * (1.0 - p.fraction) / p.fraction
+                           : -1.0;
     hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
     if (Clock::now() - last_persist > std::chrono::seconds(1)) {
       last_persist = Clock::now();
