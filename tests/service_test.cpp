@@ -503,6 +503,40 @@ TEST_F(Service, NotReadyUntilKernelsAreBuilt) {
   EXPECT_NE(metrics.find("# TYPE hbake_stage_duration_seconds histogram"), std::string::npos);
 }
 
+// The hbake client against the real daemon: submit --wait --out fetches every map intact;
+// watching a canceled job exits 4; an unreachable server exits 3.
+TEST_F(Service, ClientSubmitsWaitsAndFetches) {
+  auto& d = start();
+  const std::string server = "--server http://127.0.0.1:" + std::to_string(d.port()) + " ";
+  const fs::path out = dir_ / "out";
+  const std::string cmd = std::string(HBAKE_CLIENT) + " " + server + "submit " + kRocks +
+                          " --outputs normal,ao --quality draft --wait --out " + out.string() +
+                          " > " + (dir_ / "client.log").string() + " 2>&1";
+  ASSERT_EQ(WEXITSTATUS(std::system(cmd.c_str())), 0) << read_file(dir_ / "client.log");
+  const json job = json::parse(read_file(out / "job.json"));
+  EXPECT_EQ(job["state"], "succeeded");
+  ASSERT_EQ(job["outputs"].size(), 2u);
+  for (const auto& o : job["outputs"])
+    EXPECT_EQ(sha256_hex(read_file(out / o["file"].get<std::string>())), o["sha256"]);
+
+  const std::string blocker = submit_blocker();
+  const std::string queued = submit_blocker();
+  ASSERT_EQ(WEXITSTATUS(std::system(
+                (std::string(HBAKE_CLIENT) + " " + server + "cancel " + queued + " > /dev/null")
+                    .c_str())),
+            0);
+  EXPECT_EQ(WEXITSTATUS(std::system(
+                (std::string(HBAKE_CLIENT) + " " + server + "watch " + queued + " > /dev/null 2>&1")
+                    .c_str())),
+            4);
+  d.client().Delete(("/v1/jobs/" + blocker).c_str());
+  d.kill9();
+  EXPECT_EQ(WEXITSTATUS(std::system((std::string(HBAKE_CLIENT) + " " + server + "status " + queued +
+                                     " > /dev/null 2>&1")
+                                        .c_str())),
+            3);
+}
+
 // The committed OpenAPI document lists exactly the routes the server mounts.
 TEST(OpenApi, DocumentMatchesTheRoutes) {
   const json doc = json::parse(service::openapi_document());
