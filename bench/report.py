@@ -36,6 +36,9 @@ def main(src, dst):
                "warm-up bake, then the median of the timed bakes (`repeat`). Peak memory is the "
                "process's peak RSS (PoCL's device buffers live in host memory, so it includes "
                "them).")
+    if os.environ.get("BENCH_LOAD"):
+        out.append(f"- Load average (1, 5, 15 min) {os.environ['BENCH_LOAD']}: other work on "
+                   "this 2-core machine during the run inflates the times (medians damp it).")
     out.append("- Map: tileable 6-octave value noise with a ridged octave (`bench/bench_engine.cpp`),"
                " depth 0.05, wrap borders; `all` = normal, shadowed_normal, ao, bent_normal,"
                " horizon (8 azimuths).\n")
@@ -72,6 +75,12 @@ def main(src, dst):
         out.append(f"- `horizon_integrate` (sweep + integration of every map, the horizon map "
                    f"excluded): {fmt(hi)} s = {sw['integrate_mtexel_dirs_per_s']:.0f} M "
                    f"texel·directions/s (target ≥ 150, i.e. ≤ 0.9 s).")
+        fm = find(size=2048, algorithm="march", directions=16, steps=1024)
+        if fm:
+            hf = fm["median_stage_s"]["horizon_integrate"]
+            out.append(f"- The march as accurate as the production sweep on the accuracy map set "
+                       f"(D = 16, 1024 steps, full range; docs/accuracy.md): {fmt(hf)} s, "
+                       f"{hf / hi:.1f}× the sweep's time (target ≥ 10×).")
         if mr:
             ht = mr["median_stage_s"]["horizon_integrate"]
             out.append(f"- The march at the old production setting (D = 32, 64 steps, two tile "

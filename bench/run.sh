@@ -12,6 +12,7 @@ REPEAT="${REPEAT:-3}"
 bin=$BUILD_DIR/bench/hbake_bench
 results=$BUILD_DIR/bench/results.jsonl
 : > "$results"
+LOAD_BEFORE="$(cut -d' ' -f1-3 /proc/loadavg)"
 run() { echo "bench: $*" >&2; "$bin" --repeat "$REPEAT" "$@" >> "$results"; }
 
 for size in 1024 2048; do
@@ -28,9 +29,12 @@ for lanes in 1 4 8; do
   run --size 1024 --quality production --algorithm march --lanes "$lanes"
   run --size 1024 --quality production --lanes "$lanes"
 done
-run --size 1024 --quality production --algorithm march --lanes 16
 # Reference quality is the CPU double-precision path: ground truth, priced here at 128^2.
 run --size 128 --quality reference --repeat 1
+# The march as accurate as the production sweep (docs/accuracy.md: D = 16, 1024 steps).
+run --size 2048 --quality production --algorithm march --directions 16 --steps 1024 --repeat 1
 
+# Other work on the machine skews timings: the load averages around the run go in the report.
+export BENCH_LOAD="before: $LOAD_BEFORE; after: $(cut -d' ' -f1-3 /proc/loadavg)"
 /usr/bin/python3 bench/report.py "$results" docs/BENCHMARKS.md
 echo "wrote docs/BENCHMARKS.md" >&2

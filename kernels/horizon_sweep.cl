@@ -116,7 +116,9 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       r_first = (sigma > 0 ? b.height - 1 : 0) + sigma * preroll;
       steps = preroll + b.height;
     }
+#if SWEEP_REWALK
     intL unproven = (intL)(0);
+#endif
     // This work-item's stack, contiguous: entry m of lane l at [m * LANES + l].
     __global float2* my_stack = stack + (long)get_global_id(0) * STACK_CAP * LANES;
     floatL top_x = (floatL)(0.0f), top_h = (floatL)(0.0f);
@@ -182,7 +184,9 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
 
       if (r >= 0 && r < b.height) {
         // Exact only if nothing beyond the walk's start can rise above it (early-exit bound).
+#if SWEEP_REWALK
         if (b.wrap) unproven = unproven || (live && b.h_max - h > fmax(slope, 0.0f) * (x * step));
+#endif
         if (!d.transposed && !ANYL(!valid) && slot + LANES <= b.width) {
           VSTOREL(top_out, slots + slot_index(sl, slot, r));
           VSTOREL(dist_out, slots + sl.plane + slot_index(sl, slot, r));
@@ -233,7 +237,11 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       top_h = select(top_h, h, valid);
       size = select(size, size + 1, valid);
     }
-    if (!b.wrap || !ANYL(unproven) || preroll >= ch.preroll_cap || SWEEP_REWALK == 0) break;
+#if SWEEP_REWALK
+    if (!b.wrap || !ANYL(unproven) || preroll >= ch.preroll_cap) break;
+#else
+    break;
+#endif
     preroll = min(2 * preroll, ch.preroll_cap);
   }
 }
