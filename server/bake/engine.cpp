@@ -587,7 +587,11 @@ class DeviceBake {
       ch.slot_offset = 2 * plane * slot_layout_.plane;
       k.set_arg(2, ch);
       const int lines = ch.line_end - ch.line_begin;
-      device_.launch(k, {static_cast<std::size_t>((lines + lanes_ - 1) / lanes_), 1}, {1, 1});
+      // CPUs: one work-item per work-group, so PoCL spreads a launch's few long work-items
+      // over every core; GPUs: the runtime's choice (one-item groups would idle the SIMD).
+      device_.launch(k, {static_cast<std::size_t>((lines + lanes_ - 1) / lanes_), 1},
+                     device_.info().kind == "cpu" ? std::array<std::size_t, 2>{1, 1}
+                                                  : std::array<std::size_t, 2>{0, 0});
       ++out_.chunks;
     }
   }
