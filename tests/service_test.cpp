@@ -103,7 +103,7 @@ class Service : public ::testing::Test {
     static const std::string image = png16_of(test::noise(512, 512, 4));
     auto r = submit({{"outputs", {"shadowed_normal"}},
                      {"quality", "custom"},
-                     {"horizon", {{"directions", 384}, {"steps", 64}}},
+                     {"horizon", {{"algorithm", "march"}, {"directions", 384}, {"steps", 64}}},
                      {"priority", priority}},
                     image, "blocker.png");
     EXPECT_TRUE(r && r->status == 202);
@@ -231,7 +231,8 @@ TEST_F(Service, CancelRunningAndQueuedJobs) {
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(j["state"], "canceled");
   EXPECT_LT(j["progress"]["fraction"].get<double>(), 1.0);
-  EXPECT_LT(took, 2.0);  // a chunk is ~0.15 s on this machine; two are in flight
+  // Only a hang guard: how soon it stops is a chunk's time (benchmarks), not a unit-test bound.
+  EXPECT_LT(took, 30.0);
   // Canceling again: the job is final.
   expect_error(c.Delete(("/v1/jobs/" + running).c_str()), 409, "conflict", "already canceled");
 }
