@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
       ->type_name("FILE");
   submit
       ->add_option("--outputs", outputs,
-                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,horizon")
+                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,rnm,horizon")
       ->type_name("LIST");
   submit->add_option("--depth", depth, "height 1.0 = depth x texture width")->type_name("F");
   submit->add_option("--borders", borders, "wrap | clamp")->type_name("B");

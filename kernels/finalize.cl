@@ -7,6 +7,10 @@
 // shared out in proportion to the occluded fraction w (docs/numerics.md).
 // Then bent_uniform = normalize(u), bent_cosine = normalize(c). normal_y "-Y" flips y here, at
 // output only. A texel whose bent direction has no length (nothing visible at all) reports N.
+// rnm (METHOD 5): w_i = max(0, N.b_i) (1 - O_i / F_i), O_i the occluded part of lobe i summed
+// over the azimuths, F_i the whole lobe above z = 0 by the same sum (HbRnmFinalize): exactly
+// max(0, N.b_i) where nothing is occluded (1/sqrt 3 on a flat texel), 0 where all is. "-Y"
+// swaps w1 and w2: in the flipped frame Valve's b1 is this frame's b2.
 
 inline float3 normalize_or(float3 v, float3 fallback) {
   const float len = length(v);
@@ -34,12 +38,17 @@ inline float3 consistent(float3 x0, float k, float3 q, float3 f, float3 n) {
   return x0 - k * q + w * (k * f - x0);
 }
 
-__kernel void finalize_maps(HbGrid g, HbFinalize f, __global const float* nx,
+// 1 - occluded / whole in [0, 1] (occluded >= 0 is summed in float, whole in double).
+inline float rnm_visible(float occluded, float inv_whole) {
+  return clamp(1.0f - occluded * inv_whole, 0.0f, 1.0f);
+}
+
+__kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, __global const float* nx,
                             __global const float* ny, __global const float* nz,
                             __global const float* acc_c, __global const float* acc_ao,
                             __global const float* acc_bent, __global float* out_normal,
-                            __global float* out_c, __global float* out_ao,
-                            __global float* out_bent) {
+                            __global float* out_c, __global float* out_ao, __global float* out_bent,
+                            __global const float* acc_rnm, __global float* out_rnm) {
   const int col = get_global_id(0), row = get_global_id(1);
   if (col >= g.width || row >= g.height) return;
   const int p = row * g.stride + col, plane = g.stride * g.height;
@@ -65,5 +74,17 @@ __kernel void finalize_maps(HbGrid g, HbFinalize f, __global const float* nx,
   const float3 u = consistent(M_PI_F * n, f.bent_scale, load3(acc_bent, p, plane),
                               load3(acc_bent, p + 3 * plane, plane), n);
   store3(out_bent, o, normalize_or(u, n), f.y_sign);
+#endif
+#ifdef OUT_RNM
+  float3 w = (float3)(fmax(dot(n, (float3)(RNM_B0X, 0.0f, RNM_BZ)), 0.0f),
+                      fmax(dot(n, (float3)(RNM_B12X, RNM_B1Y, RNM_BZ)), 0.0f),
+                      fmax(dot(n, (float3)(RNM_B12X, -RNM_B1Y, RNM_BZ)), 0.0f));
+  if (rf.shadowed)
+    w *= (float3)(rnm_visible(acc_rnm[p], rf.inv_whole0),
+                  rnm_visible(acc_rnm[p + plane], rf.inv_whole1),
+                  rnm_visible(acc_rnm[p + 2 * plane], rf.inv_whole2));
+  out_rnm[3 * o] = w.x;
+  out_rnm[3 * o + 1] = f.y_sign > 0.0f ? w.y : w.z;
+  out_rnm[3 * o + 2] = f.y_sign > 0.0f ? w.z : w.y;
 #endif
 }

@@ -21,12 +21,14 @@ typedef struct {
   floatL ao, fao;        // sum of A: occluded, whole front half
   floatL ux, uy, uz;     // sum of (Ur cos phi, Ur sin phi, Uz) occluded: uniform bent normal
   floatL fux, fuy, fuz;  // the same over the whole front half
+  floatL r0, r1, r2;     // rnm: occluded part of each basis lobe (above z = 0)
 } SliceSums;             // planes in the accumulators: HB_ACC_*_PLANES (shared/hbake_params.h)
 
 inline void slice_sums_clear(SliceSums* s) {
   s->cx = s->cy = s->cz = s->fcx = s->fcy = s->fcz = (floatL)(0.0f);
   s->ao = s->fao = (floatL)(0.0f);
   s->ux = s->uy = s->uz = s->fux = s->fuy = s->fuz = (floatL)(0.0f);
+  s->r0 = s->r1 = s->r2 = (floatL)(0.0f);
 }
 
 // 1 - s accurately for s in [-1, 1] given c = sqrt(1 - s^2) >= 0.
@@ -82,6 +84,23 @@ inline ThetaIntegrals theta_integrals(floatL s1, floatL c1, floatL s2, floatL c2
   return r;
 }
 
+// Self-shadowed RNM (METHOD 5), one basis lobe b (b_z = 1/sqrt 3) with a = b_x cos phi +
+// b_y sin phi in this azimuth: the lobe's cosine-weighted solid angle above z = 0 starts at
+// theta_L = max(0, theta_b); the visible part starts at max(theta_L, theta2) with theta2 =
+// max(theta_N, theta_h) (s2, c2). Returns the occluded part, the integral of
+// (a cos + b_z sin) cos over [theta_L, max(theta_L, theta2)]: exactly 0 when nothing in the
+// lobe is occluded (subtractive form; the whole lobe is a per-azimuth constant, summed on the
+// host in double). finalize.cl: w = max(0, N.b) (1 - sum occluded / sum whole).
+inline floatL rnm_occluded(floatL s2, floatL c2, float a) {
+  const float r = sqrt(a * a + RNM_BZ * RNM_BZ);
+  const float sb = -a / r;  // sin theta_b: where omega . b = 0 in this azimuth
+  const float sl = fmax(sb, 0.0f), cl = sb > 0.0f ? RNM_BZ / r : 1.0f;
+  const intL occluded = s2 > sl;
+  const floatL su = select((floatL)(sl), s2, occluded), cu = select((floatL)(cl), c2, occluded);
+  const ThetaIntegrals o = theta_integrals((floatL)(sl), (floatL)(cl), su, cu);
+  return select((floatL)(0.0f), fmax(a * o.ur + RNM_BZ * o.uz, 0.0f), occluded);
+}
+
 // Adds one azimuth's occluded integrals. (nx, ny, nz): unit normal; slope: tan(theta_h)
 // (-INFINITY when the search found no sample); (cos_phi, sin_phi): the azimuth.
 inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, floatL slope,
@@ -129,6 +148,11 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   sum->fuy += f.ur * sin_phi;
   sum->fuz += f.uz;
 #endif
+#ifdef WANT_RNM
+  sum->r0 += rnm_occluded(s2, c2, RNM_B0X * cos_phi);
+  sum->r1 += rnm_occluded(s2, c2, RNM_B12X * cos_phi + RNM_B1Y * sin_phi);
+  sum->r2 += rnm_occluded(s2, c2, RNM_B12X * cos_phi - RNM_B1Y * sin_phi);
+#endif
 }
 
 // Sums go to the accumulators once per group of HB_DIR_GROUP directions (and at the end): the
@@ -144,7 +168,8 @@ inline void add_planes(__global float* acc, int i, int plane, floatL v) {
 
 // Adds a work-item's sums into the planar accumulators (read-modify-write once per launch).
 inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global float* acc_c,
-                            __global float* acc_ao, __global float* acc_bent) {
+                            __global float* acc_ao, __global float* acc_bent,
+                            __global float* acc_rnm) {
 #ifdef WANT_C
   add_planes(acc_c, i, 0, sum->cx);
   add_planes(acc_c, i, plane, sum->cy);
@@ -164,5 +189,10 @@ inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global flo
   add_planes(acc_bent, i, 3 * plane, sum->fux);
   add_planes(acc_bent, i, 4 * plane, sum->fuy);
   add_planes(acc_bent, i, 5 * plane, sum->fuz);
+#endif
+#ifdef WANT_RNM
+  add_planes(acc_rnm, i, 0, sum->r0);
+  add_planes(acc_rnm, i, plane, sum->r1);
+  add_planes(acc_rnm, i, 2 * plane, sum->r2);
 #endif
 }

@@ -6,7 +6,7 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
                               __global const float* heights, __global const float* nx,
                               __global const float* ny, __global const float* nz,
                               __global float* acc_c, __global float* acc_ao,
-                              __global float* acc_bent) {
+                              __global float* acc_bent, __global float* acc_rnm) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
   if (row >= g.height) return;
@@ -20,7 +20,7 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
                                            heights, col0, row);
     integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
   }
-  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent);
+  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm);
 }
 
 // Horizon map from one slot plane: sin(theta_h) into channel `channel` (dense, interleaved);

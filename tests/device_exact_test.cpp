@@ -155,11 +155,15 @@ TEST(DeviceExact, IntegrationMatchesDoubleReferenceOnHardHorizons) {
     }
   }
   BakeSpec spec = all_maps_spec(d, Borders::wrap);
+  spec.outputs.push_back(MapKind::rnm);
   const auto maps = engine.integrate_horizons(w, h, normals, slopes, d, spec);
   spec.bent_weighting = BentWeighting::uniform;
+  spec.rnm_shadowed = false;
   const auto maps_u = engine.integrate_horizons(w, h, normals, slopes, d, spec);
   const auto& c = map_of(maps, "shadowed_normal");
   const auto& ao = map_of(maps, "ao");
+  const auto& rnm = map_of(maps, "rnm");
+  const auto& rnm_classic = map_of(maps_u, "rnm");
   const auto& bu = map_of(maps_u, "bent_normal");
   for (int i = 0; i < w * h; ++i) {
     const auto ref = reference::integrate_slices(ref_normals[i], ref_slopes[i]);
@@ -167,9 +171,88 @@ TEST(DeviceExact, IntegrationMatchesDoubleReferenceOnHardHorizons) {
       // Float32 with factored differences: a few ulp of the unit-length inputs.
       EXPECT_NEAR(c.pixels[3 * i + a], ref.shadowed_normal[a], 2e-6) << "texel " << i;
       EXPECT_NEAR(bu.pixels[3 * i + a], ref.bent_uniform[a], 4e-6) << "texel " << i;
+      EXPECT_NEAR(rnm.pixels[3 * i + a], ref.rnm[a], 2e-6) << "texel " << i;
+      EXPECT_NEAR(rnm_classic.pixels[3 * i + a], ref.rnm_classic[a], 1e-6) << "texel " << i;
     }
     EXPECT_NEAR(ao.pixels[i], ref.ao, 2e-6) << "texel " << i;
   }
+}
+
+// rnm (METHOD 5): a flat unshadowed texel has w_i = 1/sqrt 3 exactly, for any D and both
+// borders and algorithms, and lit from the zenith its shading sums to 1.
+TEST(DeviceExact, RnmFlatUnshadowedIsExact) {
+  Engine engine;
+  const float third = static_cast<float>(1.0 / std::sqrt(3.0));
+  for (Algorithm alg : {Algorithm::march, Algorithm::sweep})
+    for (Borders b : {Borders::wrap, Borders::clamp})
+      for (bool shadowed : {true, false})
+        for (int d : {7}) {  // any D: the reference tests vary it
+          BakeSpec s = all_maps_spec(d, b);
+          s.outputs = {MapKind::rnm};
+          s.horizon.algorithm = alg;
+          s.rnm_shadowed = shadowed;
+          const auto out = engine.bake(test::flat(19, 11, 0.5f), s);
+          const auto& w = map_of(out.maps, "rnm");
+          for (std::size_t i = 0; i < w.pixels.size() / 3; ++i) {
+            double zenith = 0.0;
+            for (int a = 0; a < 3; ++a) {
+              ASSERT_EQ(w.pixels[3 * i + a], third);
+              zenith += w.pixels[3 * i + a] / std::sqrt(3.0);  // max(0, z . b_i) = 1/sqrt 3
+            }
+            ASSERT_NEAR(zenith, 1.0, 1e-6);
+          }
+        }
+}
+
+// The classic option is max(0, N.b_i) of the normal map, to float rounding; "-Y" swaps w1, w2.
+TEST(DeviceExact, ClassicRnmIsTheClampedProjectionOfTheNormal) {
+  Engine engine;
+  const HeightField f = test::bumps(24, 16);
+  for (bool y_down : {false, true}) {
+    BakeSpec s = all_maps_spec(8, Borders::wrap);
+    s.outputs = {MapKind::normal, MapKind::rnm};
+    s.rnm_shadowed = false;
+    s.format.normal_y_down = y_down;
+    const auto out = engine.bake(f, s);
+    const auto& n = map_of(out.maps, "normal");
+    const auto& w = map_of(out.maps, "rnm");
+    for (std::size_t i = 0; i < w.pixels.size() / 3; ++i) {
+      // Back to the +Y frame, then project onto Valve's basis.
+      const reference::Vec3 nv{n.pixels[3 * i], (y_down ? -1.0 : 1.0) * n.pixels[3 * i + 1],
+                               n.pixels[3 * i + 2]};
+      const reference::Vec3 expect = reference::rnm_classic(nv);
+      ASSERT_NEAR(w.pixels[3 * i], expect[0], 2e-7);
+      ASSERT_NEAR(w.pixels[3 * i + 1], expect[y_down ? 2 : 1], 2e-7);
+      ASSERT_NEAR(w.pixels[3 * i + 2], expect[y_down ? 1 : 2], 2e-7);
+    }
+  }
+}
+
+// A full bake with shadowed rnm against the CPU reference on the same exact horizons
+// (algorithm exact) and with the device sweep: the same visible set gives the same weights.
+TEST(DeviceExact, ShadowedRnmBakeAgreesWithTheReference) {
+  Engine engine;
+  const HeightField f = test::bumps(24, 16);
+  BakeSpec s = all_maps_spec(16, Borders::wrap);
+  s.outputs = {MapKind::shadowed_normal, MapKind::rnm};
+  s.horizon.algorithm = Algorithm::sweep;
+  const auto dev = engine.bake(f, s);
+  s.horizon.algorithm = Algorithm::exact;
+  const auto ref = engine.bake(f, s);
+  auto worst = [&](const char* name) {
+    const auto& a = map_of(dev.maps, name);
+    const auto& b = map_of(ref.maps, name);
+    double e = 0.0;
+    for (std::size_t i = 0; i < a.pixels.size(); ++i)
+      e = std::max(e, std::abs(static_cast<double>(a.pixels[i]) - b.pixels[i]));
+    return e;
+  };
+  const auto& r = map_of(ref.maps, "rnm");
+  double below = 0.0;
+  for (float w : r.pixels) below = std::max(below, 1.0 / std::sqrt(3.0) - w);
+  // The sweep's horizons between lines differ from exact ones; rnm sees them like c does.
+  EXPECT_LT(worst("rnm"), 2.0 * worst("shadowed_normal"));
+  EXPECT_GT(below, 1e-2);  // the map is actually shadowed somewhere
 }
 
 }  // namespace

@@ -55,5 +55,20 @@ TEST(Planner, ExactAlgorithmRunsOnTheCpuReference) {
   EXPECT_EQ(p.stages, std::vector<std::string>{"reference"});
 }
 
+TEST(Planner, RnmShadowedIntegratesClassicNeedsOnlyNormals) {
+  BakeSpec s = with({MapKind::rnm});
+  const Plan shadowed = plan_bake(s);
+  EXPECT_TRUE(shadowed.accumulate_rnm);
+  EXPECT_TRUE(shadowed.horizon_integrate);
+  EXPECT_FALSE(shadowed.accumulate_c);
+  EXPECT_FALSE(shadowed.accumulate_ao);
+  s.rnm_shadowed = false;
+  const Plan classic = plan_bake(s);
+  EXPECT_FALSE(classic.accumulate_rnm);
+  EXPECT_FALSE(classic.horizon_integrate);
+  EXPECT_TRUE(classic.normals);
+  EXPECT_TRUE(has(classic, "finalize"));
+}
+
 }  // namespace
 }  // namespace hbake

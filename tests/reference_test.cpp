@@ -619,5 +619,94 @@ TEST(ReferenceMaps, PerTexelPreparedAndWholeMapCallsAgree) {
   }
 }
 
+// --- rnm: self-shadowed radiosity normal map weights (METHOD 5) --------------------------------
+
+TEST(ReferenceRnm, FlatUnshadowedIsOneOverRootThreeAndZenithSumsToOne) {
+  const double none = -std::numeric_limits<double>::infinity();
+  for (SliceQuadrature q : {SliceQuadrature::consistent, SliceQuadrature::subtractive})
+    for (int directions : {3, 4, 7, 32, 1024})
+      for (double slope : {none, -0.5, 0.0}) {
+        const TexelMaps m = integrate_slices({0, 0, 1}, std::vector<double>(directions, slope), q);
+        double zenith = 0.0;
+        for (std::size_t i = 0; i < 3; ++i) {
+          EXPECT_NEAR(m.rnm[i], 1.0 / std::sqrt(3.0), exact);
+          EXPECT_NEAR(m.rnm_classic[i], 1.0 / std::sqrt(3.0), exact);
+          zenith += m.rnm[i] * std::max(0.0, rnm_basis()[i][2]);  // L = (0, 0, 1)
+        }
+        EXPECT_NEAR(zenith, 1.0, exact);
+      }
+}
+
+TEST(ReferenceRnm, BasisIsOrthonormalAndClassicIsTheClampedProjection) {
+  for (std::size_t i = 0; i < 3; ++i)
+    for (std::size_t j = 0; j < 3; ++j) {
+      const auto& a = rnm_basis()[i];
+      const auto& b = rnm_basis()[j];
+      EXPECT_NEAR(a[0] * b[0] + a[1] * b[1] + a[2] * b[2], i == j ? 1.0 : 0.0, exact);
+    }
+  const Vec3 n = normalized({0.9, -0.2, 0.4});
+  const Vec3 w = rnm_classic(n);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto& b = rnm_basis()[i];
+    EXPECT_EQ(w[i], std::max(0.0, n[0] * b[0] + n[1] * b[1] + n[2] * b[2]));
+  }
+}
+
+TEST(ReferenceRnm, FullEnclosureIsZeroAndBothQuadraturesConverge) {
+  const TexelMaps closed =
+      integrate_slices({0, 0, 1}, std::vector<double>(16, std::numeric_limits<double>::infinity()));
+  expect_vec_near(closed.rnm, {0, 0, 0}, exact);
+  // A tilted normal and an arbitrary horizon: the consistent form (whole lobe by the same
+  // D-point sum) and the subtractive one (whole lobe exact) agree as D grows.
+  const Vec3 n = normalized({0.5, 0.3, 1.0});
+  auto horizon = [](double phi) { return 0.4 + 0.3 * std::sin(3 * phi) + 0.2 * std::cos(phi); };
+  auto at_d = [&](int d, SliceQuadrature q) {
+    std::vector<double> slopes(static_cast<std::size_t>(d));
+    for (int k = 0; k < d; ++k)
+      slopes[static_cast<std::size_t>(k)] = horizon(2 * pi * (k + 0.5) / d);
+    return integrate_slices(n, slopes, q).rnm;
+  };
+  const Vec3 dense = at_d(8192, SliceQuadrature::subtractive);
+  expect_vec_near(at_d(8192, SliceQuadrature::consistent), dense, 1e-6);
+  expect_vec_near(at_d(256, SliceQuadrature::consistent), dense, 1e-4);
+}
+
+TEST(ReferenceRnm, ClosedFormMatchesMonteCarloOfTheDefinition) {
+  // w_i = max(0, N.b_i) * int_{z>0} V max(0, omega.b_i) / int_{z>0} max(0, omega.b_i), with V = 1
+  // above max(theta_N, theta_h): estimated by cosine-distributed directions about b_i (the
+  // estimator of the ratio is the visible fraction of the samples with z > 0 ... times the lobe
+  // integral pi over the lobe's z > 0 part pi (1 + b_z) / 2), fixed seed.
+  const Vec3 n = normalized({0.35, -0.25, 1.0});
+  const double theta_h = 0.3;  // uniform horizon: the slice sums are exact up to D quadrature
+  const TexelMaps m = integrate_slices(n, std::vector<double>(4096, std::tan(theta_h)));
+  std::uint64_t state = 12345;
+  auto uniform = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) * 0x1.0p-53;
+  };
+  const int samples = 400000;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const Vec3& b = rnm_basis()[i];
+    // Orthonormal frame about b.
+    const Vec3 t = normalized({b[2], 0.0, -b[0]});
+    const Vec3 s{b[1] * t[2] - b[2] * t[1], b[2] * t[0] - b[0] * t[2], b[0] * t[1] - b[1] * t[0]};
+    int visible = 0;
+    for (int k = 0; k < samples; ++k) {
+      const double r = std::sqrt(uniform()), a = 2 * pi * uniform();
+      const double x = r * std::cos(a), y = r * std::sin(a), z = std::sqrt(1 - r * r);
+      const Vec3 w{x * t[0] + y * s[0] + z * b[0], x * t[1] + y * s[1] + z * b[1],
+                   x * t[2] + y * s[2] + z * b[2]};
+      if (w[2] <= 0.0) continue;
+      const double elevation = std::asin(std::clamp(w[2], -1.0, 1.0));
+      const double phi = std::atan2(w[1], w[0]);
+      const double an = n[0] * std::cos(phi) + n[1] * std::sin(phi);
+      if (elevation > std::max(std::atan2(-an, n[2]), theta_h)) ++visible;
+    }
+    const double estimate = rnm_classic(n)[i] * pi * visible / samples / rnm_lobe_integral();
+    EXPECT_NEAR(m.rnm[i], estimate, 3e-3) << "lobe " << i;
+    EXPECT_LT(m.rnm[i], rnm_classic(n)[i]);
+  }
+}
+
 }  // namespace
 }  // namespace hbake::reference

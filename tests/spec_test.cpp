@@ -112,5 +112,17 @@ TEST(Spec, SweepIsAcceptedAndARadiusSelectsTheMarch) {
             Algorithm::march);
 }
 
+TEST(Spec, RnmOutputAndShadowedOption) {
+  const BakeSpec d = parse_spec(json{{"outputs", {"rnm"}}});
+  EXPECT_TRUE(d.wants(MapKind::rnm));
+  EXPECT_TRUE(d.rnm_shadowed);  // METHOD 5: self-shadowed by default
+  const BakeSpec c = parse_spec(json{{"outputs", {"rnm"}}, {"rnm", {{"shadowed", false}}}});
+  EXPECT_FALSE(c.rnm_shadowed);
+  EXPECT_EQ(parse_spec(c.to_json()).to_json(), c.to_json());
+  EXPECT_EQ(error_of(json{{"rnm", {{"shadowed", 1}}}}).first, "rnm.shadowed");
+  EXPECT_EQ(error_of(json{{"rnm", {{"weighting", "x"}}}}).first, "rnm.weighting");
+  EXPECT_EQ(error_of(json{{"rnm", true}}).first, "rnm");
+}
+
 }  // namespace
 }  // namespace hbake

@@ -57,12 +57,23 @@ typedef struct {
   hb_float y_sign;     /* +1 for normal_y "+Y", -1 for "-Y" (applied at output only) */
 } HbFinalize;
 
+/* Radiosity normal map (METHOD 5, finalize.cl): per basis vector b_i, 1 / the sum over the D
+ * azimuths of the lobe's whole cosine-weighted slice integral above z = 0 (a per-azimuth
+ * constant, summed in double on the host), and whether the weights are self-shadowed. */
+typedef struct {
+  hb_float inv_whole0;
+  hb_float inv_whole1;
+  hb_float inv_whole2;
+  hb_int shadowed; /* 0: classic RNM weights max(0, N.b_i) */
+} HbRnmFinalize;
+
 /* Planes per texel in the accumulators (planar, stride * height floats each): the occluded
  * integrals, then the same integrals over the whole front half of every slice (integrate.cl,
  * docs/numerics.md "consistent quadrature"). */
 #define HB_ACC_C_PLANES 6
 #define HB_ACC_AO_PLANES 2
 #define HB_ACC_BENT_PLANES 6
+#define HB_ACC_RNM_PLANES 3 /* occluded part of each RNM basis lobe */
 /* Directions whose slice sums are added to the accumulators together; launches cover whole
  * groups, so chunking never changes the order of float additions. */
 #define HB_DIR_GROUP 8

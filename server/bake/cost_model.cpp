@@ -100,6 +100,7 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   if (plan.accumulate_c) dev += 3 * plane;
   if (plan.accumulate_ao) dev += plane;
   if (plan.accumulate_bent_uniform) dev += 3 * plane;
+  if (plan.accumulate_rnm) dev += 3 * plane;
   dev += outputs;
   if (h.algorithm == Algorithm::sweep && (plan.horizon_integrate || plan.horizon_map)) {
     // The walk frames in column strips (each twice its padded size): the map and its transpose.

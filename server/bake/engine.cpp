@@ -20,7 +20,8 @@ namespace hbake {
 
 static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
               sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
-              sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16);
+              sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16 &&
+              sizeof(HbRnmFinalize) == 16);
 
 namespace {
 
@@ -89,6 +90,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   MapImage ao = make_map(MapKind::ao, w, h, {"Y"}, false);
   MapImage bent = make_map(MapKind::bent_normal, w, h, {"R", "G", "B"}, true);
   MapImage horizon = make_map(MapKind::horizon, w, h, horizon_channel_names(k), true);
+  MapImage rnm = make_map(MapKind::rnm, w, h, {"R", "G", "B"}, false);
 
   RowCounter rows;
   std::atomic<bool> stop{false};
@@ -96,6 +98,12 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
     m.pixels[3 * i] = static_cast<float>(v[0]);
     m.pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
     m.pixels[3 * i + 2] = static_cast<float>(v[2]);
+  };
+  // rnm weights: "-Y" swaps w1 and w2 (Valve's b1 in the flipped frame is this frame's b2).
+  auto put_rnm = [&](std::size_t i, const reference::Vec3& v) {
+    rnm.pixels[3 * i] = static_cast<float>(v[0]);
+    rnm.pixels[3 * i + 1] = static_cast<float>(ysign > 0 ? v[1] : v[2]);
+    rnm.pixels[3 * i + 2] = static_cast<float>(ysign > 0 ? v[2] : v[1]);
   };
   const reference::PreparedMap map(field, opt);  // once: per-texel calls would redo it
   auto worker = [&] {
@@ -109,8 +117,11 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
           ao.pixels[i] = static_cast<float>(t.ao);
           put3(bent, i,
                spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
+          put_rnm(i, spec.rnm_shadowed ? t.rnm : t.rnm_classic);
         } else if (plan.normals) {
-          put3(normal, i, reference::normal_at(map, col, row));
+          const reference::Vec3 n = reference::normal_at(map, col, row);
+          put3(normal, i, n);
+          put_rnm(i, reference::rnm_classic(n));
         }
         for (int j = 0; plan.horizon_map && j < k; ++j) {
           const double s = reference::horizon_slope(map, col, row, 2.0 * std::numbers::pi * j / k);
@@ -144,6 +155,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   produced.push_back(std::move(ao));
   produced.push_back(std::move(bent));
   produced.push_back(std::move(horizon));
+  produced.push_back(std::move(rnm));
   out.maps = in_spec_order(spec, std::move(produced));
   return out;
 }
@@ -153,6 +165,8 @@ std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
   if (plan.accumulate_c) o += " -DWANT_C";
   if (plan.accumulate_ao) o += " -DWANT_AO";
   if (plan.accumulate_bent_uniform) o += " -DWANT_BENT_UNIFORM";
+  if (plan.accumulate_rnm) o += " -DWANT_RNM";
+  if (spec.wants(MapKind::rnm)) o += " -DOUT_RNM";
   if (spec.wants(MapKind::normal)) o += " -DOUT_NORMAL";
   if (spec.wants(MapKind::shadowed_normal)) o += " -DOUT_SHADOWED_NORMAL";
   if (spec.wants(MapKind::ao)) o += " -DOUT_AO";
@@ -160,6 +174,28 @@ std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
     o +=
         spec.bent_weighting == BentWeighting::cosine ? " -DOUT_BENT_COSINE" : " -DOUT_BENT_UNIFORM";
   return o;
+}
+
+// rnm (METHOD 5): per basis vector b_i, 1 / the sum over the D azimuths phi_k = 2 pi (k + 1/2)
+// / D of the lobe's whole slice integral above z = 0, the integral of (a cos + b_z sin) cos over
+// [max(0, theta_b), pi/2] (a = b_x cos phi + b_y sin phi): the same quadrature as the kernel's
+// occluded parts (integrate.cl), so a fully occluded lobe gives exactly 0.
+HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
+  const double bz = 1.0 / std::sqrt(3.0), bx0 = std::sqrt(2.0 / 3.0), bx12 = -1.0 / std::sqrt(6.0),
+               by1 = 1.0 / std::sqrt(2.0);
+  const double basis[3][2] = {{bx0, 0.0}, {bx12, by1}, {bx12, -by1}};
+  double whole[3] = {0.0, 0.0, 0.0};
+  for (int k = 0; k < directions; ++k) {
+    const double phi = 2.0 * std::numbers::pi * (k + 0.5) / directions;
+    for (int i = 0; i < 3; ++i) {
+      const double a = basis[i][0] * std::cos(phi) + basis[i][1] * std::sin(phi);
+      const double lo = std::max(0.0, std::atan2(-a, bz));
+      whole[i] += a * ((std::numbers::pi / 2 - lo) / 2 - std::sin(2 * lo) / 4) +
+                  bz * std::cos(lo) * std::cos(lo) / 2;
+    }
+  }
+  return {static_cast<float>(1.0 / whole[0]), static_cast<float>(1.0 / whole[1]),
+          static_cast<float>(1.0 / whole[2]), shadowed ? 1 : 0};
 }
 
 }  // namespace
@@ -482,11 +518,12 @@ class DeviceBake {
     std::vector<MapImage> produced;
     const bool want_n = spec_.wants(MapKind::normal),
                want_c = spec_.wants(MapKind::shadowed_normal), want_ao = spec_.wants(MapKind::ao),
-               want_b = spec_.wants(MapKind::bent_normal);
+               want_b = spec_.wants(MapKind::bent_normal), want_r = spec_.wants(MapKind::rnm);
     cl::Buffer out_n = device_.create_buffer(want_n ? texels_ * 12 : 4);
     cl::Buffer out_c = device_.create_buffer(want_c ? texels_ * 12 : 4);
     cl::Buffer out_ao = device_.create_buffer(want_ao ? texels_ * 4 : 4);
     cl::Buffer out_b = device_.create_buffer(want_b ? texels_ * 12 : 4);
+    cl::Buffer out_r = device_.create_buffer(want_r ? texels_ * 12 : 4);
     if (plan_.normals) {
       check_cancel(cancel_);
       report(0.96, "finalize");
@@ -499,8 +536,9 @@ class DeviceBake {
       unsigned a = 0;
       k.set_arg(a++, grid_);
       k.set_arg(a++, f);
-      for (cl::Buffer* b :
-           {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &out_n, &out_c, &out_ao, &out_b})
+      k.set_arg(a++, rnm_finalize(directions, plan_.accumulate_rnm));
+      for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &out_n, &out_c,
+                            &out_ao, &out_b, &acc_rnm_, &out_r})
         k.set_arg(a++, *b);
       device_.launch(k, texel_range());
       end_stage("finalize");
@@ -516,6 +554,7 @@ class DeviceBake {
     if (want_c) read_map(MapKind::shadowed_normal, out_c, {"R", "G", "B"}, true);
     if (want_ao) read_map(MapKind::ao, out_ao, {"Y"}, false);
     if (want_b) read_map(MapKind::bent_normal, out_b, {"R", "G", "B"}, true);
+    if (want_r) read_map(MapKind::rnm, out_r, {"R", "G", "B"}, false);
     if (plan_.horizon_map)
       read_map(MapKind::horizon, horizon_, horizon_channel_names(spec_.horizon.map_azimuths), true);
     end_stage("readback");
@@ -617,10 +656,12 @@ class DeviceBake {
     acc_c_ = planes(plan_.accumulate_c, HB_ACC_C_PLANES);
     acc_ao_ = planes(plan_.accumulate_ao, HB_ACC_AO_PLANES);
     acc_bent_ = planes(plan_.accumulate_bent_uniform, HB_ACC_BENT_PLANES);
+    acc_rnm_ = planes(plan_.accumulate_rnm, HB_ACC_RNM_PLANES);
   }
 
   void bind_accumulators(cl::Kernel& k, unsigned first) {
-    for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_}) k.set_arg(first++, *b);
+    for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &acc_rnm_})
+      k.set_arg(first++, *b);
   }
 
   cl::Buffer upload_directions(int count, double phase) {
@@ -707,7 +748,8 @@ class DeviceBake {
   const CancelToken* cancel_;
   HbGrid grid_{}, grid_t_{};  // the map, and its transpose (sweep)
   std::size_t plane_ = 0, texels_ = 0;
-  cl::Buffer heights_, heights_s_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, horizon_;
+  cl::Buffer heights_, heights_s_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, acc_rnm_,
+      horizon_;
   cl::Buffer slots_, stack_;  // sweep: slot planes of one batch, hull scratch of one launch
   HbSlotLayout slot_layout_{};
   int preroll_cap_ = 0, stack_cap_ = 1, stack_lines_ = 1, sweep_batch_ = 1;

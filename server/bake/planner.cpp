@@ -9,9 +9,12 @@ Plan plan_bake(const BakeSpec& spec) {
                    (bent && spec.bent_weighting == BentWeighting::cosine);
   p.accumulate_ao = spec.wants(MapKind::ao);
   p.accumulate_bent_uniform = bent && spec.bent_weighting == BentWeighting::uniform;
-  p.horizon_integrate = p.accumulate_c || p.accumulate_ao || p.accumulate_bent_uniform;
+  p.accumulate_rnm = spec.wants(MapKind::rnm) && spec.rnm_shadowed;
+  p.horizon_integrate =
+      p.accumulate_c || p.accumulate_ao || p.accumulate_bent_uniform || p.accumulate_rnm;
   p.horizon_map = spec.wants(MapKind::horizon);
-  p.normals = p.horizon_integrate || spec.wants(MapKind::normal);
+  // The classic rnm needs only the normals.
+  p.normals = p.horizon_integrate || spec.wants(MapKind::normal) || spec.wants(MapKind::rnm);
 
   if (spec.horizon.algorithm == Algorithm::exact) {
     p.on_device = false;

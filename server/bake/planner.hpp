@@ -18,6 +18,7 @@ struct Plan {
   bool accumulate_c = false;
   bool accumulate_ao = false;
   bool accumulate_bent_uniform = false;
+  bool accumulate_rnm = false;      // self-shadowed rnm: the occluded part of each basis lobe
   std::vector<std::string> stages;  // in run order, as reported in the manifest
 };
 

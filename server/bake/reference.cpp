@@ -281,6 +281,28 @@ std::vector<double> horizon_slopes(const HeightField& field, const Options& opti
   return horizon_slopes(PreparedMap(field, options), col, row);
 }
 
+const std::array<Vec3, 3>& rnm_basis() {
+  static const std::array<Vec3, 3> basis = {
+      Vec3{std::sqrt(2.0 / 3.0), 0.0, 1.0 / std::sqrt(3.0)},
+      Vec3{-1.0 / std::sqrt(6.0), 1.0 / std::sqrt(2.0), 1.0 / std::sqrt(3.0)},
+      Vec3{-1.0 / std::sqrt(6.0), -1.0 / std::sqrt(2.0), 1.0 / std::sqrt(3.0)}};
+  return basis;
+}
+
+Vec3 rnm_classic(const Vec3& normal) {
+  Vec3 w{};
+  for (int i = 0; i < 3; ++i) {
+    const Vec3& b = rnm_basis()[static_cast<std::size_t>(i)];
+    w[static_cast<std::size_t>(i)] =
+        std::max(0.0, normal[0] * b[0] + normal[1] * b[1] + normal[2] * b[2]);
+  }
+  return w;
+}
+
+double rnm_lobe_integral() {
+  return pi * (1.0 + 1.0 / std::sqrt(3.0)) / 2.0;
+}
+
 TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes,
                            SliceQuadrature quadrature) {
   if (horizon_slopes.empty()) throw Error(ErrorCode::internal, "reference: no horizon slopes");
@@ -298,6 +320,17 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
     double u_x = 0.0, u_y = 0.0, u_z = 0.0;  // integral of omega
   };
   Sums occluded, whole;
+  // rnm: per basis lobe, the integral of (omega . b) cos over the occluded part of
+  // [max(0, theta_b), pi/2] (below max(theta_N, theta_h)), and over all of it.
+  double rnm_occluded[3] = {0.0, 0.0, 0.0}, rnm_whole[3] = {0.0, 0.0, 0.0};
+  auto lobe = [](double a, double bz, double theta1, double theta2) {
+    if (!(theta2 > theta1)) return 0.0;
+    const double ur =
+        (theta2 - theta1) / 2.0 + (std::sin(2.0 * theta2) - std::sin(2.0 * theta1)) / 4.0;
+    const double uz =
+        (std::sin(theta2) * std::sin(theta2) - std::sin(theta1) * std::sin(theta1)) / 2.0;
+    return a * ur + bz * uz;
+  };
   auto add = [](Sums& sum, double a, double nz_, double cos_phi, double sin_phi, double theta1,
                 double theta2) {
     const double s1 = std::sin(theta1), c1 = std::cos(theta1);
@@ -327,6 +360,13 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
     add(occluded, a, nz, cos_phi, sin_phi, theta_n, std::max(theta_n, theta_h));
     if (quadrature == SliceQuadrature::consistent)
       add(whole, a, nz, cos_phi, sin_phi, theta_n, pi / 2.0);
+    for (std::size_t i = 0; i < 3; ++i) {
+      const Vec3& b = rnm_basis()[i];
+      const double ab = b[0] * cos_phi + b[1] * sin_phi;
+      const double lo = std::max(0.0, std::atan2(-ab, b[2]));
+      rnm_occluded[i] += lobe(ab, b[2], lo, std::max({lo, theta_n, theta_h}));
+      rnm_whole[i] += lobe(ab, b[2], lo, pi / 2.0);
+    }
   }
 
   // X = X0 - k Q + w (k F - X0), w = (N . Q) / (N . F); subtractive: w = 0.
@@ -351,6 +391,15 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
                           combine(nz, c_scale, occluded.m_z, whole.m_z, w_c)};
   maps.ao = combine(1.0, dphi / pi, occluded.cosine, whole.cosine, w_ao);
   maps.bent_cosine = normalized_or(maps.shadowed_normal, normal);
+  // rnm: consistent, w = w0 (1 - sum O / sum F) by the same D-point sum; subtractive, the
+  // whole lobe exactly: w = w0 (1 - dphi sum O / (pi (1 + b_z) / 2)).
+  maps.rnm_classic = rnm_classic(normal);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const double visible = quadrature == SliceQuadrature::consistent
+                               ? 1.0 - fraction(rnm_occluded[i], rnm_whole[i])
+                               : 1.0 - dphi * rnm_occluded[i] / rnm_lobe_integral();
+    maps.rnm[i] = maps.rnm_classic[i] * std::clamp(visible, 0.0, 1.0);
+  }
   maps.bent_uniform = normalized_or({combine(pi * nx, dphi, occluded.u_x, whole.u_x, w_u),
                                      combine(pi * ny, dphi, occluded.u_y, whole.u_y, w_u),
                                      combine(pi * nz, dphi, occluded.u_z, whole.u_z, w_u)},

@@ -63,7 +63,22 @@ struct TexelMaps {
   double ao = 1.0;
   Vec3 bent_cosine;   // normalize(c)
   Vec3 bent_uniform;  // normalize(integral of V omega)
+  // Radiosity normal map weights in Valve's basis (METHOD 5): self-shadowed
+  // w_i = max(0, N.b_i) * (visible part of the lobe max(0, omega.b_i) over z > 0) / (whole lobe),
+  // and the classic unshadowed max(0, N.b_i).
+  Vec3 rnm{};
+  Vec3 rnm_classic{};
 };
+
+// Valve's basis b_0, b_1, b_2 (Source SDK bumpvects.h), tangent frame (+y up the image).
+const std::array<Vec3, 3>& rnm_basis();
+
+// The classic (unshadowed) RNM weights max(0, N.b_i).
+Vec3 rnm_classic(const Vec3& normal);
+
+// The exact integral of max(0, omega.b_i) over the upper hemisphere z > 0: pi (1 + b_z) / 2
+// (the same for the three basis vectors, b_z = 1/sqrt 3).
+double rnm_lobe_integral();
 
 // Closed-form slice integration (METHOD 4, subtractive form) for a texel with normal N and
 // horizon slopes tan(theta_h) at azimuths phi_k = 2 pi (k + 1/2) / D, k = 0..D-1.

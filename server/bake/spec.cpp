@@ -70,11 +70,10 @@ int integer_at(const json& v, const std::string& path, int lo, int hi) {
 }
 
 const std::vector<std::pair<std::string, MapKind>> kMaps = {
-    {"normal", MapKind::normal},
-    {"shadowed_normal", MapKind::shadowed_normal},
-    {"ao", MapKind::ao},
-    {"bent_normal", MapKind::bent_normal},
-    {"horizon", MapKind::horizon}};
+    {"normal", MapKind::normal},   {"shadowed_normal", MapKind::shadowed_normal},
+    {"ao", MapKind::ao},           {"bent_normal", MapKind::bent_normal},
+    {"horizon", MapKind::horizon}, {"rnm", MapKind::rnm},
+};
 const std::vector<std::pair<std::string, Quality>> kQualities = {
     {"draft", Quality::draft},
     {"production", Quality::production},
@@ -160,6 +159,8 @@ const char* map_name(MapKind kind) {
       return "bent_normal";
     case MapKind::horizon:
       return "horizon";
+    case MapKind::rnm:
+      return "rnm";
   }
   return "?";
 }
@@ -222,8 +223,8 @@ bool BakeSpec::wants(MapKind kind) const {
 BakeSpec parse_spec(const json& j) {
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "",
-                      {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "format",
-                       "channel", "priority", "device"});
+                      {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "rnm",
+                       "format", "channel", "priority", "device"});
   BakeSpec spec;
   if (j.contains("outputs")) {
     const json& o = j["outputs"];
@@ -255,6 +256,14 @@ BakeSpec parse_spec(const json& j) {
     reject_unknown_keys(b, "bent_normal", {"weighting"});
     if (b.contains("weighting"))
       spec.bent_weighting = choice_at(b["weighting"], "bent_normal.weighting", kWeightings);
+  }
+  if (j.contains("rnm")) {
+    const json& r = object_at(j, "rnm", "rnm");
+    reject_unknown_keys(r, "rnm", {"shadowed"});
+    if (r.contains("shadowed")) {
+      if (!r["shadowed"].is_boolean()) fail("rnm.shadowed", "must be true or false");
+      spec.rnm_shadowed = r["shadowed"].get<bool>();
+    }
   }
   if (j.contains("format")) parse_format(object_at(j, "format", "format"), spec.format);
   if (j.contains("channel")) {
@@ -288,6 +297,7 @@ nlohmann::json BakeSpec::to_json() const {
         {"max_distance", horizon.max_distance ? json(*horizon.max_distance) : json(nullptr)},
         {"map_azimuths", horizon.map_azimuths}}},
       {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
+      {"rnm", {{"shadowed", rnm_shadowed}}},
       {"format",
        {{"file", name_of(kFiles, format.file)},
         {"type", name_of(kTypes, format.type)},

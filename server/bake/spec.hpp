@@ -14,7 +14,7 @@
 
 namespace hbake {
 
-enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon };
+enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon, rnm };
 enum class Quality { draft, production, reference, custom };
 // march: the device kernel. exact: the CPU double-precision reference (exact horizons).
 // sweep: exact horizons at unlimited range on the device (line sweep, horizon_sweep.cl).
@@ -51,6 +51,8 @@ struct BakeSpec {
   Quality quality = Quality::production;
   HorizonSettings horizon;
   BentWeighting bent_weighting = BentWeighting::cosine;
+  // rnm: self-shadowed weights (METHOD 5) or the classic unshadowed ones, max(0, N.b_i).
+  bool rnm_shadowed = true;
   FormatSettings format;
   std::string channel = "auto";  // which channel of the height image (io::ReadOptions)
   int priority = 50;

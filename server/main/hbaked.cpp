@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
       ->required();
   bake->add_option("--spec", f.spec_file, "bake spec JSON file; flags override its fields");
   bake->add_option("--outputs", f.outputs,
-                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,horizon");
+                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,rnm,horizon");
   bake->add_option("--depth", f.depth, "height 1.0 = depth x texture width (default 0.05)");
   bake->add_option("--borders", f.borders, "wrap (tileable, default) | clamp");
   bake->add_option("--quality", f.quality, "draft | production (default) | reference | custom");
