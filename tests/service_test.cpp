@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
+#include <future>
 #include <iterator>
 #include <limits>
 #include <set>
@@ -126,7 +128,8 @@ class Service : public ::testing::Test {
 };
 
 // Events of a job's SSE stream, parsed, until the stream ends.
-std::vector<std::pair<std::string, json>> read_events(test::Daemon& d, const std::string& id) {
+std::vector<std::pair<std::string, json>> read_events(test::Daemon& d, const std::string& id,
+                                                      std::function<void()> on_first = {}) {
   std::vector<std::pair<std::string, json>> events;
   std::string buffer;
   auto c = d.client();
@@ -147,6 +150,7 @@ std::vector<std::pair<std::string, json>> read_events(test::Daemon& d, const std
         pos = nl + 1;
       }
       events.emplace_back(event, json::parse(data_line));
+      if (events.size() == 1 && on_first) on_first();
     }
     return true;
   });
@@ -168,8 +172,18 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
   EXPECT_EQ(job["input"]["width"], 256);
 
   auto c = d.client();
-  c.Delete(("/v1/jobs/" + blocker).c_str());  // let the job run now
-  const auto events = read_events(d, job["id"]);
+  // Subscribe while the job is still queued behind the blocker; cancel the blocker only once
+  // the stream has delivered its first event, so the job runs while we watch.
+  std::vector<std::pair<std::string, json>> events;
+  std::promise<void> subscribed;
+  std::thread reader([&] { events = read_events(d, job["id"], [&] { subscribed.set_value(); }); });
+  if (subscribed.get_future().wait_for(std::chrono::seconds(30)) != std::future_status::ready) {
+    d.kill9();  // ends the stream so the reader can be joined
+    reader.join();
+    FAIL() << "no event within 30 s";
+  }
+  c.Delete(("/v1/jobs/" + blocker).c_str());
+  reader.join();
   ASSERT_GE(events.size(), 3u);
   EXPECT_EQ(events.front().first, "state");
   EXPECT_EQ(events.front().second["state"], "queued");
