@@ -24,6 +24,7 @@ add_library(hbake_bake STATIC
   bake/monte_carlo.cpp
   bake/oneshot.cpp
   bake/cost_model.cpp
+  bake/render.cpp
 )
 target_link_libraries(hbake_bake PUBLIC hbake_common hbake_cl hbake_io nlohmann_json::nlohmann_json
                       Threads::Threads PRIVATE hbake_warnings)

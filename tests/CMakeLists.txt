@@ -20,6 +20,7 @@ hbake_test(unit_tests unit
   monte_carlo_test.cpp
   io_test.cpp
   cost_model_test.cpp
+  render_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp
