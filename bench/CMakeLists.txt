@@ -8,3 +8,6 @@ pkg_check_modules(HTTPLIB_BENCH REQUIRED IMPORTED_TARGET cpp-httplib)
 add_executable(hbake_service_bench service_bench.cpp)
 target_link_libraries(hbake_service_bench PRIVATE hbake_io PkgConfig::HTTPLIB_BENCH CLI11::CLI11
                       nlohmann_json::nlohmann_json hbake_warnings)
+
+add_executable(hbake_comparison comparison.cpp)
+target_link_libraries(hbake_comparison PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
