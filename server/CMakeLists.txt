@@ -25,6 +25,7 @@ add_library(hbake_bake STATIC
   bake/oneshot.cpp
   bake/cost_model.cpp
   bake/render.cpp
+  bake/preview.cpp
 )
 target_link_libraries(hbake_bake PUBLIC hbake_common hbake_cl hbake_io nlohmann_json::nlohmann_json
                       Threads::Threads PRIVATE hbake_warnings)

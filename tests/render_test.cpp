@@ -5,10 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
 #include "bake/monte_carlo.hpp"
+#include "bake/preview.hpp"
 #include "test_maps.hpp"
 
 namespace hbake::render {
@@ -129,6 +131,35 @@ TEST(Render, UniformSkyClosedFormsMatchQuadrature) {
     sum *= (pi / 2 / ne) * (2 * pi / na) / pi;
     EXPECT_NEAR(uniform_sky(m, maps)[0], sum, 2e-4) << method_name(m);
   }
+}
+
+TEST(Preview, MapsSideBySideThenTheLitShadowedNormal) {
+  MapImage n = image("normal", 8, 6, 3), c = image("shadowed_normal", 8, 6, 3),
+           ao = image("ao", 8, 6, 1);
+  for (std::size_t i = 0; i < 48; ++i) {
+    n.pixels[3 * i + 2] = 1.0f;
+    c.pixels[3 * i] = 0.1f * static_cast<float>(i % 5);
+    c.pixels[3 * i + 2] = 0.5f + 0.01f * static_cast<float>(i);
+    ao.pixels[i] = 0.25f;
+  }
+  BakeSpec spec;
+  const MapImage p = make_preview({n, c, ao}, spec);
+  ASSERT_EQ(p.width, 4 * 8 + 3 * 2);  // normal, shadowed_normal, ao, lit; 2-texel gaps
+  ASSERT_EQ(p.height, 6);
+  EXPECT_FLOAT_EQ(p.pixels[2], 1.0f);                  // normal z=1 -> 1
+  EXPECT_FLOAT_EQ(p.pixels[(2 * 10 + 0) * 3], 0.25f);  // ao tile starts at x = 20
+  const MethodMaps maps{&c, &c, nullptr, nullptr, nullptr};
+  const auto lit =
+      shade(Method::shadowed_normal, maps,
+            light_direction(kPreviewElevationDeg * pi / 180, kPreviewAzimuthDeg * pi / 180));
+  for (int r = 0; r < 6; ++r)
+    for (int col = 0; col < 8; ++col)
+      ASSERT_FLOAT_EQ(p.pixels[(static_cast<std::size_t>(r) * p.width + 30 + col) * 3],
+                      std::clamp(lit[static_cast<std::size_t>(r) * 8 + col], 0.0f, 1.0f));
+  // Large maps are sampled down to kPreviewTile on the longer side.
+  const MapImage big = make_preview({image("ao", 600, 300, 1)}, spec);
+  EXPECT_EQ(big.width, kPreviewTile);
+  EXPECT_EQ(big.height, kPreviewTile / 2);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <iterator>
 #include <limits>
 #include <set>
+#include <span>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -550,6 +551,45 @@ TEST_F(Service, ClientSubmitsWaitsAndFetches) {
                                      " > /dev/null 2>&1")
                                         .c_str())),
             3);
+}
+
+// spec "preview": true writes preview.png; the service serves it at /outputs/preview.png, the
+// same bytes as the one-shot bake's.
+TEST_F(Service, PreviewPngIsServedAndMatchesTheOneShot) {
+  auto& d = start();
+  const json spec = {{"outputs", {"normal", "shadowed_normal", "ao", "rnm"}},
+                     {"quality", "draft"},
+                     {"preview", true}};
+  auto r = submit(spec, read_file(kRocks), "rocks.png");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string id = json::parse(r->body)["id"];
+  const json done = wait_final(id);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  auto c = d.client();
+  auto png = c.Get(("/v1/jobs/" + id + "/outputs/preview.png").c_str());
+  ASSERT_TRUE(png);
+  ASSERT_EQ(png->status, 200) << png->body;
+  EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(png->body.substr(1, 3), "PNG");
+  const MapImage m =
+      io::decode_map(std::as_bytes(std::span(png->body.data(), png->body.size())), "preview.png");
+  EXPECT_EQ(m.width, 5 * 256 + 4 * 2);  // four maps and the lit render, 256 each
+  EXPECT_EQ(m.height, 256);
+  const fs::path oneshot = dir_ / "oneshot";
+  fs::create_directories(oneshot);
+  std::ofstream(oneshot / "spec.json") << spec.dump();
+  ASSERT_EQ(std::system((std::string(HBAKE_HBAKED) + " bake " + kRocks + " -q --spec " +
+                         (oneshot / "spec.json").string() + " --out " + oneshot.string())
+                            .c_str()),
+            0);
+  EXPECT_EQ(png->body, read_file(oneshot / "preview.png"));
+  // A job without a preview: 404 naming the option.
+  auto plain = submit({{"outputs", {"normal"}}}, read_file(kRocks), "rocks.png");
+  ASSERT_TRUE(plain && plain->status == 202);
+  const std::string plain_id = json::parse(plain->body)["id"];
+  ASSERT_EQ(wait_final(plain_id)["state"], "succeeded");
+  expect_error(c.Get(("/v1/jobs/" + plain_id + "/outputs/preview.png").c_str()), 404, "not_found",
+               "preview");
 }
 
 // The committed OpenAPI document lists exactly the routes the server mounts.

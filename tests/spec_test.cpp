@@ -122,6 +122,9 @@ TEST(Spec, RnmOutputAndShadowedOption) {
   EXPECT_EQ(error_of(json{{"rnm", {{"shadowed", 1}}}}).first, "rnm.shadowed");
   EXPECT_EQ(error_of(json{{"rnm", {{"weighting", "x"}}}}).first, "rnm.weighting");
   EXPECT_EQ(error_of(json{{"rnm", true}}).first, "rnm");
+  EXPECT_FALSE(d.preview);
+  EXPECT_TRUE(parse_spec(json{{"preview", true}}).preview);
+  EXPECT_EQ(error_of(json{{"preview", "yes"}}).first, "preview");
 }
 
 }  // namespace

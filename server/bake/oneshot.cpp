@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 
+#include "bake/preview.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 #include "io/height_reader.hpp"
@@ -50,6 +51,17 @@ std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec&
     f.map = m.name;
     f.file = m.name + io::file_extension(spec.format.file);
     f.bytes = io::encode_map(m, w);
+    f.sha256 = sha256_hex(f.bytes);
+    files.push_back(std::move(f));
+  }
+  if (spec.preview) {
+    MapImage p = make_preview(baked.maps, spec);
+    io::WriteOptions png;
+    png.format = io::FileFormat::png16;
+    EncodedFile f;
+    f.map = "preview";
+    f.file = "preview.png";
+    f.bytes = io::encode_map(p, png);
     f.sha256 = sha256_hex(f.bytes);
     files.push_back(std::move(f));
   }

@@ -22,7 +22,8 @@ struct EncodedFile {
 };
 
 // Applies the spec's format (EXR offset encoding, file type, compression) and attaches the
-// header metadata (normalised spec, version, normal_y, encoding, device) to every map.
+// header metadata (normalised spec, version, normal_y, encoding, device) to every map. With
+// spec.preview, a last file preview.png (map "preview", bake/preview.hpp).
 std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec);
 
 // manifest.json: normalised spec, version, device, stages run with their times, input facts,

@@ -224,7 +224,7 @@ BakeSpec parse_spec(const json& j) {
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "",
                       {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "rnm",
-                       "format", "channel", "priority", "device"});
+                       "preview", "format", "channel", "priority", "device"});
   BakeSpec spec;
   if (j.contains("outputs")) {
     const json& o = j["outputs"];
@@ -265,6 +265,10 @@ BakeSpec parse_spec(const json& j) {
       spec.rnm_shadowed = r["shadowed"].get<bool>();
     }
   }
+  if (j.contains("preview")) {
+    if (!j["preview"].is_boolean()) fail("preview", "must be true or false");
+    spec.preview = j["preview"].get<bool>();
+  }
   if (j.contains("format")) parse_format(object_at(j, "format", "format"), spec.format);
   if (j.contains("channel")) {
     spec.channel = string_at(j["channel"], "channel");
@@ -298,6 +302,7 @@ nlohmann::json BakeSpec::to_json() const {
         {"map_azimuths", horizon.map_azimuths}}},
       {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
       {"rnm", {{"shadowed", rnm_shadowed}}},
+      {"preview", preview},
       {"format",
        {{"file", name_of(kFiles, format.file)},
         {"type", name_of(kTypes, format.type)},

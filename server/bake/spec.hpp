@@ -53,6 +53,8 @@ struct BakeSpec {
   BentWeighting bent_weighting = BentWeighting::cosine;
   // rnm: self-shadowed weights (METHOD 5) or the classic unshadowed ones, max(0, N.b_i).
   bool rnm_shadowed = true;
+  // Also write preview.png: the maps side by side and a lit render (bake/preview.hpp).
+  bool preview = false;
   FormatSettings format;
   std::string channel = "auto";  // which channel of the height image (io::ReadOptions)
   int priority = 50;

@@ -227,6 +227,25 @@ void cancel_job(ApiContext& ctx, const std::string& id, httplib::Response& res) 
   send_json(res, 200, to_api_json(must_get(ctx, id)));
 }
 
+// preview.png of a job baked with spec `preview: true` (bake/preview.hpp), as stored.
+void get_preview(ApiContext& ctx, const std::string& id, httplib::Response& res) {
+  const JobRecord job = must_get(ctx, id);
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
+  bool listed = false;
+  for (const auto& o : job.outputs) listed = listed || o.value("file", "") == "preview.png";
+  if (!listed)
+    throw ApiError{404, "not_found",
+                   "job " + id + " has no preview (submit it with \"preview\": true)", ""};
+  std::ifstream in(Scheduler::job_dir(ctx.options.data_dir, id) / "out" / "preview.png",
+                   std::ios::binary);
+  if (!in) throw ApiError{500, "internal", "preview of job " + id + " is missing", ""};
+  res.set_content(std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()},
+                  "image/png");
+}
+
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1], map = req.matches[2];
   const JobRecord job = must_get(ctx, id);
@@ -348,6 +367,7 @@ const std::vector<Route>& api_routes() {
       {"delete", "/v1/jobs/{id}"},
       {"get", "/v1/jobs/{id}/events"},
       {"get", "/v1/jobs/{id}/outputs/{map}.exr"},
+      {"get", "/v1/jobs/{id}/outputs/preview.png"},
       {"get", "/v1/devices"},
       {"get", "/v1/openapi.json"},
       {"get", "/livez"},
@@ -415,6 +435,9 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([a-z_]+)\.exr)",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
+  server.Get(
+      R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/preview\.png)",
+      guarded(ctx, [&ctx](const auto& req, auto& res) { get_preview(ctx, req.matches[1], res); }));
   server.Get("/v1/devices", guarded(ctx, [&ctx](const auto&, auto& res) {
                json list = json::array();
                for (const auto& d : ctx.scheduler.devices())
