@@ -13,8 +13,15 @@ export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
 for target in spec engine; do
   mkdir -p "build/fuzz/corpus/$target"
   echo "fuzz_$target: ${seconds}s"
+  log="build/fuzz/fuzz_$target.log"
+  status=0
   build/fuzz/tests/fuzz/fuzz_$target -max_total_time="$seconds" -rss_limit_mb=4096 \
     -artifact_prefix=build/fuzz/ -print_final_stats=1 \
-    "build/fuzz/corpus/$target" "tests/fuzz/corpus/$target" 2>&1 | grep -E "^(Done|stat::number_of_executed_units|==|unsound|input)" || true
-  test "${PIPESTATUS[0]}" -eq 0
+    "build/fuzz/corpus/$target" "tests/fuzz/corpus/$target" > "$log" 2>&1 || status=$?
+  grep -E "^(Done|stat::number_of_executed_units|==|unsound|input)" "$log" || true
+  if [ "$status" -ne 0 ]; then
+    echo "fuzz_$target failed (exit $status); the input is in build/fuzz/crash-* or leak-*:"
+    tail -n 40 "$log"
+    exit 1
+  fi
 done

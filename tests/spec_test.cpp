@@ -74,6 +74,8 @@ TEST(Spec, EnginePresetsSetTheConvention) {
 TEST(Spec, ErrorsNameTheField) {
   EXPECT_EQ(error_of(json::array()).first, "spec");
   EXPECT_EQ(error_of(json{{"colour", 1}}).first, "colour");
+  EXPECT_EQ(error_of(json{{"", 100}}).first, "\"\"");  // found by fuzz_spec
+  EXPECT_EQ(error_of(json{{"horizon", {{"", 1}}}}).first, "horizon.\"\"");
   EXPECT_EQ(error_of(json{{"horizon", {{"dirs", 3}}}}).first, "horizon.dirs");
   EXPECT_EQ(error_of(json{{"depth", "deep"}}).first, "depth");
   EXPECT_EQ(error_of(json{{"depth", 0}}).first, "depth");

@@ -24,8 +24,11 @@ std::string join(const std::vector<std::string>& names) {
 void reject_unknown_keys(const json& object, const std::string& path,
                          const std::vector<std::string>& allowed) {
   for (const auto& [key, value] : object.items()) {
-    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end())
-      fail(path.empty() ? key : path + "." + key, "unknown key (allowed: " + join(allowed) + ")");
+    if (std::find(allowed.begin(), allowed.end(), key) == allowed.end()) {
+      // An empty key still needs a field name the caller can show (found by fuzz_spec).
+      const std::string name = key.empty() ? "\"\"" : key;
+      fail(path.empty() ? name : path + "." + name, "unknown key (allowed: " + join(allowed) + ")");
+    }
   }
 }
 
