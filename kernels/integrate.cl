@@ -84,21 +84,44 @@ inline ThetaIntegrals theta_integrals(floatL s1, floatL c1, floatL s2, floatL c2
   return r;
 }
 
+// atan2_upper for a scalar (y >= 0): the same polynomial, for per-azimuth constants.
+inline float atan2_upper_scalar(float y, float x) {
+  const float ax = fabs(x);
+  const bool steep = y > ax;
+  const float z = steep ? ax / y : y / ax;
+  const bool mid = z > 0.41421356f;
+  const float v = mid ? (z - 1.0f) / (z + 1.0f) : z;
+  const float v2 = v * v;
+  float t = (((8.05374449538e-2f * v2 - 1.38776856032e-1f) * v2 + 1.99777106478e-1f) * v2 -
+             3.33329491539e-1f) *
+                v2 * v +
+            v;
+  if (mid) t += 0.78539816f;
+  if (steep) t = 1.57079633f - t;
+  if (x < 0.0f) t = 3.14159265f - t;
+  return y == 0.0f && x >= 0.0f ? 0.0f : t;
+}
+
 // Self-shadowed RNM (METHOD 5), one basis lobe b (b_z = 1/sqrt 3) with a = b_x cos phi +
 // b_y sin phi in this azimuth: the lobe's cosine-weighted solid angle above z = 0 starts at
 // theta_L = max(0, theta_b); the visible part starts at max(theta_L, theta2) with theta2 =
-// max(theta_N, theta_h) (s2, c2). Returns the occluded part, the integral of
-// (a cos + b_z sin) cos over [theta_L, max(theta_L, theta2)]: exactly 0 when nothing in the
-// lobe is occluded (subtractive form; the whole lobe is a per-azimuth constant, summed on the
-// host in double). finalize.cl: w = max(0, N.b) (1 - sum occluded / sum whole).
-inline floatL rnm_occluded(floatL s2, floatL c2, float a) {
+// max(theta_N, theta_h) ((s2, c2), and the angle itself, theta2). Returns the occluded part,
+// the integral of (a cos + b_z sin) cos over [theta_L, max(theta_L, theta2)]: exactly 0 when
+// nothing in the lobe is occluded (subtractive form; the whole lobe is a per-azimuth constant,
+// summed on the host in double). finalize.cl: w = max(0, N.b) (1 - sum occluded / sum whole).
+// theta_L depends on the azimuth only (scalar); the difference theta2 - theta_L of two angles
+// (absolute error ~1e-7 rad) replaces an atan2 per lobe and texel.
+inline floatL rnm_occluded(floatL s2, floatL c2, floatL theta2, float a) {
   const float r = sqrt(a * a + RNM_BZ * RNM_BZ);
   const float sb = -a / r;  // sin theta_b: where omega . b = 0 in this azimuth
   const float sl = fmax(sb, 0.0f), cl = sb > 0.0f ? RNM_BZ / r : 1.0f;
+  const float theta_l = atan2_upper_scalar(sl, cl);
   const intL occluded = s2 > sl;
-  const floatL su = select((floatL)(sl), s2, occluded), cu = select((floatL)(cl), c2, occluded);
-  const ThetaIntegrals o = theta_integrals((floatL)(sl), (floatL)(cl), su, cu);
-  return select((floatL)(0.0f), fmax(a * o.ur + RNM_BZ * o.uz, 0.0f), occluded);
+  // int cos^2 = (theta_u - theta_l)/2 + cos(theta_u + theta_l) sin(theta_u - theta_l)/2,
+  // int sin cos = (s_u - s_l)(s_u + s_l)/2, with theta_u = theta2 where occluded.
+  const floatL ur = 0.5f * (theta2 - theta_l) + 0.5f * (c2 * cl - s2 * sl) * (s2 * cl - c2 * sl);
+  const floatL uz = 0.5f * (s2 - sl) * (s2 + sl);
+  return select((floatL)(0.0f), fmax(a * ur + RNM_BZ * uz, 0.0f), occluded);
 }
 
 // Adds one azimuth's occluded integrals. (nx, ny, nz): unit normal; slope: tan(theta_h)
@@ -149,9 +172,10 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   sum->fuz += f.uz;
 #endif
 #ifdef WANT_RNM
-  sum->r0 += rnm_occluded(s2, c2, RNM_B0X * cos_phi);
-  sum->r1 += rnm_occluded(s2, c2, RNM_B12X * cos_phi + RNM_B1Y * sin_phi);
-  sum->r2 += rnm_occluded(s2, c2, RNM_B12X * cos_phi - RNM_B1Y * sin_phi);
+  const floatL theta2 = copysign(atan2_upper(fabs(s2), c2), s2);
+  sum->r0 += rnm_occluded(s2, c2, theta2, RNM_B0X * cos_phi);
+  sum->r1 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi + RNM_B1Y * sin_phi);
+  sum->r2 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi - RNM_B1Y * sin_phi);
 #endif
 }
 

@@ -238,6 +238,7 @@ TEST(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
     const HeightField f = test::noise(37, 23, 12);  // width no multiple of any lane count
     BakeSpec spec = spec_with(b, 0.3, 24, 48);
     spec.outputs.push_back(MapKind::horizon);
+    spec.outputs.push_back(MapKind::rnm);
     Engine reference_engine("any", {1, 1'000'000'000});
     const BakeOutput ref = reference_engine.bake(f, spec);
     const BakeOutput again = reference_engine.bake(f, spec);
