@@ -96,6 +96,24 @@ TEST_F(Cli, NormalOnlyBakeRunsNoHorizonStage) {
   EXPECT_FALSE(fs::exists(dir_ / "ao.exr"));
 }
 
+TEST_F(Cli, PreviewAndRnmFlags) {
+  const Outcome r =
+      run("bake " + example_ + " --outputs normal,rnm --rnm-unshadowed --preview -q --out " +
+          dir_.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(dir_ / "manifest.json");
+  const auto manifest = nlohmann::json::parse(in);
+  EXPECT_EQ(manifest["spec"]["rnm"]["shadowed"], false);
+  EXPECT_EQ(manifest["spec"]["preview"], true);
+  ASSERT_EQ(manifest["outputs"].size(), 3u);  // normal, rnm, preview
+  EXPECT_EQ(manifest["outputs"][2]["file"], "preview.png");
+  const auto png = hbake::io::decode_map(read_bytes(dir_ / "preview.png"), "preview.png");
+  EXPECT_EQ(png.width, 3 * 256 + 2 * 2);  // normal, rnm, lit normal map
+  EXPECT_EQ(png.height, 256);
+  // Classic rnm needs no horizons.
+  for (const auto& s : manifest["stages"]) EXPECT_NE(s["name"], "horizon_integrate");
+}
+
 TEST_F(Cli, MissingInputIsOneClearLine) {
   const Outcome r = run("bake /nonexistent/height.png --out " + dir_.string());
   EXPECT_EQ(r.status, 1);

@@ -23,6 +23,7 @@ struct BakeFlags {
   double depth = 0.0, max_distance = 0.0;
   int directions = 0, steps = 0, lanes = 0, map_azimuths = 0;
   bool quiet = false;
+  bool preview = false, rnm_unshadowed = false;
 };
 
 // The spec file first, then each flag given on the command line overrides its field; one
@@ -64,6 +65,8 @@ nlohmann::json spec_json(const BakeFlags& f, const CLI::App& cmd) {
   if (given("--format")) j["format"]["type"] = f.format;
   if (given("--file")) j["format"]["file"] = f.file;
   if (given("--bent-weighting")) j["bent_normal"]["weighting"] = f.bent;
+  if (f.rnm_unshadowed) j["rnm"]["shadowed"] = false;
+  if (f.preview) j["preview"] = true;
   if (given("--channel")) j["channel"] = f.channel;
   if (given("--device")) j["device"] = f.device;
   return j;
@@ -154,6 +157,10 @@ int main(int argc, char** argv) {
   bake->add_option("--device", f.device, "any (default) | cpu | gpu | a device id");
   bake->add_option("--lanes", f.lanes,
                    "texels per work-item: 1,2,4,8,16 (default: CPU vector width; GPUs 1)");
+  bake->add_flag("--rnm-unshadowed", f.rnm_unshadowed,
+                 "rnm: the classic weights max(0, N.b_i) (default: self-shadowed)");
+  bake->add_flag("--preview", f.preview,
+                 "also write DIR/preview.png (maps side by side and a lit render)");
   bake->add_flag("--quiet,-q", f.quiet, "print nothing on success");
 
   hbake::service::ServeOptions serve_opts;
