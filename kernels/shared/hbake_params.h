@@ -83,7 +83,7 @@ typedef struct {
  * adjacent lines of a work-item always read adjacent memory. Line j passes B-column
  * j + line_slope * r at B-row r. */
 typedef struct {
-  hb_float cos_phi;    /* azimuth, tangent frame */
+  hb_float cos_phi; /* azimuth, tangent frame */
   hb_float sin_phi;
   hb_float line_slope; /* B-columns per B-row along the lines, |line_slope| <= 1 */
   hb_int transposed;   /* 1: B is the transposed map (rows of B = columns of the map) */
