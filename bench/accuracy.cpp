@@ -23,39 +23,18 @@
 #include "bake/engine.hpp"
 #include "bake/reference.hpp"
 #include "bake/spec.hpp"
+#include "procedural.hpp"
 
 namespace {
 
 using hbake::HeightField;
 constexpr double kPi = std::numbers::pi;
 
-double hash01(std::uint32_t x, std::uint32_t y, std::uint32_t o) {
-  std::uint32_t h = x * 374761393u + y * 668265263u + o * 2246822519u;
-  h = (h ^ (h >> 13)) * 1274126177u;
-  return static_cast<double>((h ^ (h >> 16)) & 0xffffff) / 0xffffff;
-}
+using hbake::bench::hash01;
 
 // Tileable value noise, `octaves` octaves from 4 cells across.
 double value_noise(double u, double v, int octaves) {
-  double sum = 0, amp = 1, total = 0;
-  for (int o = 0; o < octaves; ++o) {
-    const int cells = 4 << o;
-    const double x = u * cells, y = v * cells;
-    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-    const double fx = x - x0, fy = y - y0;
-    auto at = [&](int i, int j) {
-      return hash01(static_cast<std::uint32_t>(((i % cells) + cells) % cells),
-                    static_cast<std::uint32_t>(((j % cells) + cells) % cells),
-                    static_cast<std::uint32_t>(o));
-    };
-    const double sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
-    const double a = at(x0, y0) + sx * (at(x0 + 1, y0) - at(x0, y0));
-    const double b = at(x0, y0 + 1) + sx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
-    sum += amp * (a + sy * (b - a));
-    total += amp;
-    amp *= 0.5;
-  }
-  return sum / total;
+  return hbake::bench::value_noise(u, v, 4, octaves);
 }
 
 // The map set, defined on the unit square (resolution independent, all tileable).
@@ -88,14 +67,7 @@ double map_value(const std::string& kind, double u, double v) {
 }
 
 HeightField make_map(const std::string& kind, int n) {
-  HeightField f;
-  f.width = f.height = n;
-  f.values.resize(static_cast<std::size_t>(n) * n);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      f.values[static_cast<std::size_t>(r) * n + c] =
-          static_cast<float>(map_value(kind, (c + 0.5) / n, (r + 0.5) / n));
-  return f;
+  return hbake::bench::sample_map(n, [&](double u, double v) { return map_value(kind, u, v); });
 }
 
 struct Setting {

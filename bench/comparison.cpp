@@ -26,6 +26,7 @@
 #include "bake/reference.hpp"
 #include "bake/render.hpp"
 #include "bake/spec.hpp"
+#include "procedural.hpp"
 
 namespace {
 
@@ -35,33 +36,11 @@ using hbake::render::Method;
 using hbake::render::Vec3;
 constexpr double kPi = std::numbers::pi;
 
-double hash01(std::uint32_t x, std::uint32_t y, std::uint32_t o) {
-  std::uint32_t h = x * 374761393u + y * 668265263u + o * 2246822519u;
-  h = (h ^ (h >> 13)) * 1274126177u;
-  return static_cast<double>((h ^ (h >> 16)) & 0xffffff) / 0xffffff;
-}
+using hbake::bench::hash01;
 
 // Tileable value noise: octaves from `first` cells across, each half the amplitude.
 double value_noise(double u, double v, int first, int octaves) {
-  double sum = 0, amp = 1, total = 0;
-  for (int o = 0; o < octaves; ++o) {
-    const int cells = first << o;
-    const double x = u * cells, y = v * cells;
-    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-    const double fx = x - x0, fy = y - y0;
-    auto at = [&](int i, int j) {
-      return hash01(static_cast<std::uint32_t>(((i % cells) + cells) % cells),
-                    static_cast<std::uint32_t>(((j % cells) + cells) % cells),
-                    static_cast<std::uint32_t>(o + 17 * first));
-    };
-    const double sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
-    const double a = at(x0, y0) + sx * (at(x0 + 1, y0) - at(x0, y0));
-    const double b = at(x0, y0 + 1) + sx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
-    sum += amp * (a + sy * (b - a));
-    total += amp;
-    amp *= 0.5;
-  }
-  return sum / total;
+  return hbake::bench::value_noise(u, v, first, octaves, static_cast<std::uint32_t>(17 * first));
 }
 
 struct MapDef {
@@ -111,14 +90,7 @@ double map_value(const std::string& kind, double u, double v) {
 }
 
 HeightField make_map(const std::string& kind, int n) {
-  HeightField f;
-  f.width = f.height = n;
-  f.values.resize(static_cast<std::size_t>(n) * n);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      f.values[static_cast<std::size_t>(r) * n + c] =
-          static_cast<float>(map_value(kind, (c + 0.5) / n, (r + 0.5) / n));
-  return f;
+  return hbake::bench::sample_map(n, [&](double u, double v) { return map_value(kind, u, v); });
 }
 
 // 90 degrees counter-clockwise in the tangent frame (x right, y up): (x, y) -> (-y, x), i.e.

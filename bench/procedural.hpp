@@ -1,0 +1,56 @@
+// Procedural height maps shared by the bench tools: a hash, tileable value noise, and sampling
+// a function of (u, v) in [0,1)^2 at texel centres. Deterministic: same arguments, same map.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#include "common/height_field.hpp"
+
+namespace hbake::bench {
+
+inline double hash01(std::uint32_t x, std::uint32_t y, std::uint32_t o) {
+  std::uint32_t h = x * 374761393u + y * 668265263u + o * 2246822519u;
+  h = (h ^ (h >> 13)) * 1274126177u;
+  return static_cast<double>((h ^ (h >> 16)) & 0xffffff) / 0xffffff;
+}
+
+// Tileable value noise: `octaves` octaves from `first` cells across, each half the amplitude;
+// octave o hashes with seed o + salt.
+inline double value_noise(double u, double v, int first, int octaves, std::uint32_t salt = 0) {
+  double sum = 0, amp = 1, total = 0;
+  for (int o = 0; o < octaves; ++o) {
+    const int cells = first << o;
+    const double x = u * cells, y = v * cells;
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const double fx = x - x0, fy = y - y0;
+    auto at = [&](int i, int j) {
+      return hash01(static_cast<std::uint32_t>(((i % cells) + cells) % cells),
+                    static_cast<std::uint32_t>(((j % cells) + cells) % cells),
+                    static_cast<std::uint32_t>(o) + salt);
+    };
+    const double sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
+    const double a = at(x0, y0) + sx * (at(x0 + 1, y0) - at(x0, y0));
+    const double b = at(x0, y0 + 1) + sx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
+    sum += amp * (a + sy * (b - a));
+    total += amp;
+    amp *= 0.5;
+  }
+  return sum / total;
+}
+
+// An n x n map whose texel (c, r) is value((c + 0.5) / n, (r + 0.5) / n).
+template <class F>
+HeightField sample_map(int n, F&& value) {
+  HeightField f;
+  f.width = f.height = n;
+  f.values.resize(static_cast<std::size_t>(n) * n);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      f.values[static_cast<std::size_t>(r) * n + c] =
+          static_cast<float>(value((c + 0.5) / n, (r + 0.5) / n));
+  return f;
+}
+
+}  // namespace hbake::bench
