@@ -398,7 +398,7 @@ TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
   }
   {
     httplib::Headers h = {{"Content-Encoding", "gzip"}};
-    auto r = c.Post("/v1/jobs", h, "xxxx", "multipart/form-data; boundary=x");
+    auto r = c.Post("/v1/jobs", h, "gzip-compressed bytes", "multipart/form-data; boundary=x");
     expect_error(r, 415, "unsupported_encoding", "gzip");
   }
   {
