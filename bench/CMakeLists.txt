@@ -11,3 +11,6 @@ target_link_libraries(hbake_service_bench PRIVATE hbake_io PkgConfig::HTTPLIB_BE
 
 add_executable(hbake_comparison comparison.cpp)
 target_link_libraries(hbake_comparison PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+
+add_executable(hbake_bench_encode bench_encode.cpp)
+target_link_libraries(hbake_bench_encode PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)

@@ -12,6 +12,7 @@ set(HBAKE_KERNEL_FILES
   horizon_sweep.cl
   sweep_integrate.cl
   finalize.cl
+  curvature.cl
 )
 set(_inputs "")
 foreach(f IN LISTS HBAKE_KERNEL_FILES)

@@ -35,13 +35,11 @@ typedef HB_CAT(int, LANES) intL;
 #endif
 #endif
 
-// Valve's radiosity-normal-map basis (METHOD 5; Source SDK bumpvects.h), tangent frame:
-// b0 = (sqrt(2/3), 0, 1/sqrt(3)), b1 = (-1/sqrt(6), 1/sqrt(2), 1/sqrt(3)), b2 = (b1.x, -b1.y,
-// b1.z).
-#define RNM_B0X 0.81649658f
-#define RNM_B12X -0.40824829f
-#define RNM_B1Y 0.70710678f
-#define RNM_BZ 0.57735027f
+// Valve's radiosity-normal-map basis (METHOD 5): RNM_B0X, RNM_B12X, RNM_B1Y, RNM_BZ come from the
+// host's one definition (server/bake/rnm_basis.hpp) as build options.
+#if !defined(RNM_B0X) || !defined(RNM_B12X) || !defined(RNM_B1Y) || !defined(RNM_BZ)
+#error "the RNM basis is a build option (rnm_basis_options)"
+#endif
 
 inline int wrap_index(int i, int n) {
   int r = i % n;

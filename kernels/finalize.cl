@@ -43,12 +43,16 @@ inline float rnm_visible(float occluded, float inv_whole) {
   return clamp(1.0f - occluded * inv_whole, 0.0f, 1.0f);
 }
 
+// Arguments: the normals, the accumulators in the host's accumulator-table order (c, ao,
+// bent_uniform, rnm), then one output per finalize map in map-table order (maps.cpp: normal,
+// shadowed_normal, ao, bent_normal, rnm).
 __kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, __global const float* nx,
                             __global const float* ny, __global const float* nz,
                             __global const float* acc_c, __global const float* acc_ao,
-                            __global const float* acc_bent, __global float* out_normal,
-                            __global float* out_c, __global float* out_ao, __global float* out_bent,
-                            __global const float* acc_rnm, __global float* out_rnm) {
+                            __global const float* acc_bent, __global const float* acc_rnm,
+                            __global float* out_normal, __global float* out_c,
+                            __global float* out_ao, __global float* out_bent,
+                            __global float* out_rnm) {
   const int col = get_global_id(0), row = get_global_id(1);
   if (col >= g.width || row >= g.height) return;
   const int p = row * g.stride + col, plane = g.stride * g.height;

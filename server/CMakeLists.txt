@@ -16,6 +16,8 @@ target_link_libraries(hbake_cl PUBLIC hbake_common hbake_kernels OpenCL::OpenCL
 
 add_library(hbake_bake STATIC
   bake/spec.cpp
+  bake/maps.cpp
+  bake/map_file.cpp
   bake/planner.cpp
   bake/engine.cpp
   bake/height_check.cpp

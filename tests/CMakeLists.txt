@@ -21,11 +21,13 @@ hbake_test(unit_tests unit
   io_test.cpp
   cost_model_test.cpp
   render_test.cpp
+  maps_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp
   device_reference_test.cpp
   device_engine_test.cpp
+  curvature_test.cpp
 )
 hbake_test(device_sweep_tests device device_sweep_test.cpp)
 hbake_test(cli_tests device cli_test.cpp)

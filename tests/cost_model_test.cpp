@@ -30,12 +30,12 @@ TEST(CostModel, TimeGrowsWithTheWorkAndTheSweepIgnoresSteps) {
 }
 
 // DESIGN principle 3, priced: memory grows with the outputs, never with the directions (the
-// sweep holds a fixed batch of slot planes).
+// sweep holds a fixed batch of slot planes); only the 16-byte table entry per direction does.
 TEST(CostModel, MemoryDoesNotGrowWithDirections) {
   for (const char* alg : {"march", "sweep"}) {
     const auto a = estimate_cost(spec_with(alg, 16, 64), 1024, 1024);
     const auto b = estimate_cost(spec_with(alg, 256, 64), 1024, 1024);
-    EXPECT_EQ(a.device_bytes, b.device_bytes) << alg;
+    EXPECT_EQ(b.device_bytes - a.device_bytes, 16u * (256 - 16)) << alg;
     EXPECT_GT(a.device_bytes, 1024u * 1024 * 4 * 7) << alg;  // heights, normals, accumulators
   }
   BakeSpec normal_only = spec_with("sweep", 32, 64);

@@ -5,6 +5,8 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
+#include <numbers>
 
 #include "bake/engine.hpp"
 #include "bake/reference.hpp"
@@ -225,6 +227,102 @@ TEST(Engine, ReferenceQualityIsTheCpuReference) {
       ASSERT_FLOAT_EQ(out.maps[3].pixels[3 * i + a], static_cast<float>(ref[i].bent_cosine[a]));
     }
     ASSERT_FLOAT_EQ(out.maps[2].pixels[i], static_cast<float>(ref[i].ao));
+  }
+}
+
+}  // namespace
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+// The horizon map comes from the job's own horizon pass (one visibility pass feeds every map),
+// so it is as good as the job's horizons: compared with the reference's exact horizons at the
+// map's azimuths 360 j / K, as sin(elevation). Stated tolerances (max, mean |delta sin|): exact
+// 1e-6 (the same code in double); sweep, exact on each line, off only where a texel between two
+// lines takes its horizon from theirs (SWEEP_SAMPLING 3); march, samples along the ray (64 steps
+// here) that can miss the exact supremum between them (docs/numerics.md).
+struct HorizonCase {
+  Algorithm algorithm;
+  double max, mean;
+};
+
+class HorizonMap : public ::testing::TestWithParam<HorizonCase> {};
+
+TEST_P(HorizonMap, EqualsTheJobsExactHorizons) {
+  const HorizonCase hc = GetParam();
+  // Smooth relief plus a little per-texel roughness (white noise alone defeats any march: its
+  // highest point is usually within the first texel, between two march samples).
+  const HeightField bumps = test::bumps(48, 40), rough = test::noise(48, 40, 11);
+  HeightField f = bumps;
+  for (std::size_t i = 0; i < f.values.size(); ++i) f.values[i] += 0.05f * rough.values[i];
+  for (Borders b : {Borders::wrap, Borders::clamp}) {
+    BakeSpec s;
+    s.outputs = {MapKind::horizon, MapKind::ao};
+    s.horizon.algorithm = hc.algorithm;
+    s.horizon.directions = 8;
+    s.horizon.map_azimuths = 8;
+    s.borders = b;
+    s.depth = 0.1;
+    Engine engine;
+    const BakeOutput out = engine.bake(f, s);
+    const MapImage& m = out.maps.front();
+    ASSERT_EQ(m.name, "horizon");
+    reference::Options opt;
+    opt.borders = b;
+    opt.depth = s.depth;
+    const reference::PreparedMap map(f, opt);
+    double worst = 0.0, sum = 0.0;
+    int n = 0;
+    for (int r = 0; r < f.height; ++r)
+      for (int c = 0; c < f.width; ++c)
+        for (int j = 0; j < 8; ++j) {
+          const double t = reference::horizon_slope(map, c, r, 2.0 * std::numbers::pi * j / 8);
+          const double want = std::isinf(t) ? -1.0 : t / std::sqrt(1.0 + t * t);
+          const double d =
+              std::abs(m.pixels[(static_cast<std::size_t>(r) * f.width + c) * 8 + j] - want);
+          worst = std::max(worst, d);
+          sum += d;
+          ++n;
+        }
+    EXPECT_LE(worst, hc.max) << algorithm_name(hc.algorithm) << " wrap " << (b == Borders::wrap);
+    EXPECT_LE(sum / n, hc.mean) << algorithm_name(hc.algorithm) << " wrap " << (b == Borders::wrap);
+    std::printf("horizon map %s %s: max %.3g mean %.3g\n", algorithm_name(hc.algorithm),
+                b == Borders::wrap ? "wrap" : "clamp", worst, sum / n);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryAlgorithm, HorizonMap,
+                         // Measured (max, mean): sweep 0.041, 3.5e-4; march 0.20, 0.010.
+                         ::testing::Values(HorizonCase{Algorithm::sweep, 0.06, 1e-3},
+                                           HorizonCase{Algorithm::march, 0.3, 0.02},
+                                           HorizonCase{Algorithm::exact, 1e-6, 1e-7}),
+                         [](const auto& info) { return algorithm_name(info.param.algorithm); });
+
+// The cost model's memory estimate covers what the engine allocates on the device, and not by
+// much more (it once counted 3/1/3 accumulator planes where the engine allocates 6/2/6).
+TEST(Engine, MemoryEstimateMatchesTheAllocation) {
+  Engine engine;
+  const HeightField f = test::noise(96, 64, 3);
+  std::vector<BakeSpec> specs;
+  for (Algorithm a : {Algorithm::sweep, Algorithm::march}) {
+    BakeSpec s;
+    s.horizon.algorithm = a;
+    s.horizon.directions = 8;
+    s.outputs = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao,       MapKind::bent_normal,
+                 MapKind::rnm,    MapKind::horizon,         MapKind::curvature};
+    specs.push_back(s);
+    s.bent_weighting = BentWeighting::uniform;
+    s.outputs = {MapKind::ao, MapKind::bent_normal};
+    specs.push_back(s);
+    s.outputs = {MapKind::ao};
+    specs.push_back(s);
+  }
+  for (const BakeSpec& s : specs) {
+    const BakeOutput out = engine.bake(f, s);
+    const CostEstimate e = engine.estimate(s, f.width, f.height);
+    EXPECT_GE(e.device_bytes, out.device_bytes) << s.to_json().dump();
+    EXPECT_LE(e.device_bytes, out.device_bytes * 11 / 10) << s.to_json().dump();
   }
 }
 

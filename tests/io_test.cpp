@@ -242,14 +242,12 @@ TEST(MapWriter, FileExtensions) {
 
 // ---------------------------------------------------------------- 16-bit PNG/TIFF encoding
 
-// v -> round(clamp(0.5 v + 0.5) * 65535) for signed maps; read back as code / 65535.
-TEST(MapWriter, Png16OffsetEncodesSignedMaps) {
-  const MapImage m = make_map(7, 1, {"Y"}, {-1.0f, 0.0f, 1.0f, 0.5f, -2.0f, 2.0f, kNaN}, true);
-  const HeightField h = read_height_memory(encode_map(m, as(FileFormat::png16)), "n.png");
-  const std::vector<float> want = {0.0f, 32768.0f / 65535.0f, 1.0f, 49151.0f / 65535.0f, 0.0f, 1.0f,
-                                   0.0f};
-  ASSERT_EQ(h.values.size(), want.size());
-  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_EQ(h.values[i], want[i]) << i;
+// Offset encoding is the map table's (maps.hpp to_file_values, tested in maps_test.cpp): the
+// writer refuses signed values in a 16-bit file instead of guessing an encoding.
+TEST(MapWriter, SixteenBitFilesRefuseSignedValues) {
+  const MapImage m = make_map(2, 1, {"Y"}, {-1.0f, 1.0f}, true);
+  error_of([&] { encode_map(m, as(FileFormat::png16)); }, ErrorCode::internal);
+  error_of([&] { encode_map(m, as(FileFormat::tiff16)); }, ErrorCode::internal);
 }
 
 TEST(MapWriter, Png16StoresUnsignedMapsAsIsClamped) {
@@ -258,9 +256,11 @@ TEST(MapWriter, Png16StoresUnsignedMapsAsIsClamped) {
   EXPECT_EQ(h.values, (std::vector<float>{16384.0f / 65535.0f, 1.0f, 0.0f, 21845.0f / 65535.0f}));
 }
 
-TEST(MapWriter, Tiff16OffsetEncodesEveryChannel) {
-  // 2 x 1 RGB normal map; each channel read back separately by index.
-  const MapImage m = make_map(2, 1, {"R", "G", "B"}, {-1.0f, 0.0f, 1.0f, 0.5f, -0.5f, 0.25f}, true);
+TEST(MapWriter, Tiff16StoresEveryChannelAndItsAttributes) {
+  // 2 x 1 RGB map; each channel read back separately by index; the attributes survive.
+  MapImage m = make_map(2, 1, {"R", "G", "B"}, {0.0f, 0.5f, 1.0f, 0.75f, 0.25f, 0.625f});
+  m.attributes["hbake:map"] = "normal";
+  m.attributes["hbake:encoding"] = "offset";
   const Bytes tif = encode_map(m, as(FileFormat::tiff16));
   const float want[2][3] = {{0.0f, 32768.0f / 65535.0f, 1.0f},
                             {49151.0f / 65535.0f, 16384.0f / 65535.0f, 40959.0f / 65535.0f}};
@@ -270,6 +270,9 @@ TEST(MapWriter, Tiff16OffsetEncodesEveryChannel) {
     EXPECT_EQ(h.values[0], want[0][c]) << c;
     EXPECT_EQ(h.values[1], want[1][c]) << c;
   }
+  const MapImage back = decode_map(tif, "n.tif");
+  EXPECT_EQ(back.attributes.at("hbake:map"), "normal");
+  EXPECT_EQ(back.attributes.at("hbake:encoding"), "offset");
 }
 
 TEST(MapWriter, AlphaIsNotPremultipliedOnWriteOrRead) {

@@ -27,16 +27,16 @@ TEST(Planner, NormalOnlyNeedsNoHorizons) {
 
 TEST(Planner, EachMapAccumulatesOnlyWhatItNeeds) {
   const Plan ao = plan_bake(with({MapKind::ao}));
-  EXPECT_TRUE(ao.accumulate_ao);
-  EXPECT_FALSE(ao.accumulate_c);
-  EXPECT_FALSE(ao.accumulate_bent_uniform);
+  EXPECT_TRUE(ao.accumulates(Accumulator::ao));
+  EXPECT_FALSE(ao.accumulates(Accumulator::c));
+  EXPECT_FALSE(ao.accumulates(Accumulator::bent_uniform));
 
   BakeSpec bent = with({MapKind::bent_normal});
-  EXPECT_TRUE(plan_bake(bent).accumulate_c);  // cosine weighting = normalize(c)
+  EXPECT_TRUE(plan_bake(bent).accumulates(Accumulator::c));  // cosine weighting = normalize(c)
   bent.bent_weighting = BentWeighting::uniform;
   const Plan u = plan_bake(bent);
-  EXPECT_TRUE(u.accumulate_bent_uniform);
-  EXPECT_FALSE(u.accumulate_c);
+  EXPECT_TRUE(u.accumulates(Accumulator::bent_uniform));
+  EXPECT_FALSE(u.accumulates(Accumulator::c));
 }
 
 TEST(Planner, HorizonMapAloneSkipsIntegration) {
@@ -58,13 +58,13 @@ TEST(Planner, ExactAlgorithmRunsOnTheCpuReference) {
 TEST(Planner, RnmShadowedIntegratesClassicNeedsOnlyNormals) {
   BakeSpec s = with({MapKind::rnm});
   const Plan shadowed = plan_bake(s);
-  EXPECT_TRUE(shadowed.accumulate_rnm);
+  EXPECT_TRUE(shadowed.accumulates(Accumulator::rnm));
   EXPECT_TRUE(shadowed.horizon_integrate);
-  EXPECT_FALSE(shadowed.accumulate_c);
-  EXPECT_FALSE(shadowed.accumulate_ao);
+  EXPECT_FALSE(shadowed.accumulates(Accumulator::c));
+  EXPECT_FALSE(shadowed.accumulates(Accumulator::ao));
   s.rnm_shadowed = false;
   const Plan classic = plan_bake(s);
-  EXPECT_FALSE(classic.accumulate_rnm);
+  EXPECT_FALSE(classic.accumulates(Accumulator::rnm));
   EXPECT_FALSE(classic.horizon_integrate);
   EXPECT_TRUE(classic.normals);
   EXPECT_TRUE(has(classic, "finalize"));

@@ -19,6 +19,7 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 
+#include "bake/maps.hpp"
 #include "common/sha256.hpp"
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
@@ -227,6 +228,56 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
   EXPECT_EQ(png->body.substr(1, 3), "PNG");
 }
 
+// Every URL a job lists answers, whatever format.file it was baked to, and every map converts to
+// every format on download with its values as baked (the map table's encoding, undone and
+// redone): rnm stays raw, curvature keeps its k_max, the content type names the format.
+TEST_F(Service, EveryListedOutputAndEveryFormatAnswers) {
+  auto& d = start();
+  auto c = d.client();
+  for (const char* file : {"png16", "tiff16", "exr"}) {
+    const json spec = {{"outputs", {"normal", "ao", "rnm", "curvature"}},
+                       {"quality", "draft"},
+                       {"format", {{"file", file}, {"type", "float"}}}};
+    auto r = submit(spec, read_file(kRocks), "rocks.png");
+    ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no response");
+    const json done = wait_final(json::parse(r->body)["id"]);
+    ASSERT_EQ(done["state"], "succeeded") << done.dump();
+    const std::string id = done["id"];
+    ASSERT_EQ(done["outputs"].size(), 4u);
+    for (const auto& o : done["outputs"]) {
+      auto stored = c.Get(o["url"].get<std::string>().c_str());
+      ASSERT_TRUE(stored);
+      ASSERT_EQ(stored->status, 200) << file << " " << o["url"] << " " << stored->body;
+      EXPECT_EQ(sha256_hex(stored->body), o["sha256"]);
+      const std::string map = o["map"];
+      const MapImage baked = from_file_values(
+          io::decode_map(std::as_bytes(std::span(stored->body.data(), stored->body.size())),
+                         o["file"].get<std::string>()),
+          find_map(map)->kind);
+      for (const auto& [ext, type] : std::vector<std::pair<std::string, std::string>>{
+               {".exr", "image/x-exr"}, {".png", "image/png"}, {".tif", "image/tiff"}}) {
+        const std::string name = map + ext;
+        auto got = c.Get(("/v1/jobs/" + id + "/outputs/" + name).c_str());
+        ASSERT_TRUE(got);
+        ASSERT_EQ(got->status, 200) << file << " " << name << " " << got->body;
+        EXPECT_EQ(got->get_header_value("Content-Type"), type) << name;
+        const MapImage back = from_file_values(
+            io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())), name),
+            find_map(map)->kind);
+        ASSERT_EQ(back.pixels.size(), baked.pixels.size()) << name;
+        const double tol = (ext == ".exr" ? 1e-6 : 2.0 / 65535) * max_abs_value(baked) + 1e-7;
+        for (std::size_t i = 0; i < baked.pixels.size(); i += 97)
+          ASSERT_NEAR(back.pixels[i], baked.pixels[i], tol) << file << " -> " << name << " " << i;
+      }
+    }
+    expect_error(c.Get(("/v1/jobs/" + id + "/outputs/ao.jpg").c_str()), 404, "not_found", "ao.jpg");
+    expect_error(c.Get(("/v1/jobs/" + id + "/outputs/glow.exr").c_str()), 404, "not_found",
+                 "glow.exr");
+    expect_error(c.Get(("/v1/jobs/" + id + "/outputs/bent_normal.png").c_str()), 404, "not_found",
+                 "bent_normal");
+  }
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();
@@ -354,7 +405,7 @@ TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
   expect_error(submit({{"depth", "deep"}}, rocks), 422, "invalid_spec", "must be a number",
                "depth");
   expect_error(submit({{"horizon", {{"directions", 0}}}}, rocks), 422, "invalid_spec",
-               "must be in [1, 4096]", "horizon.directions");
+               "must be in [4, 4096]", "horizon.directions");
   expect_error(submit({{"device", "tpu"}}, rocks), 503, "no_device", "tpu", "device");
   {
     httplib::MultipartFormDataItems items = {{"spec", "{}", "", ""}};
@@ -601,6 +652,9 @@ TEST(OpenApi, DocumentMatchesTheRoutes) {
   for (const auto& r : service::api_routes()) served.insert({r.method, r.path});
   EXPECT_EQ(documented, served);
   EXPECT_EQ(doc["openapi"], "3.0.3");
+  // The map enum is the map table's.
+  EXPECT_EQ(doc["components"]["schemas"]["MapName"]["enum"].get<std::vector<std::string>>(),
+            map_names());
 }
 
 }  // namespace

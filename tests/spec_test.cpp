@@ -52,7 +52,7 @@ TEST(Spec, NormalisedJsonRoundTrips) {
   const json in = {{"outputs", {"ao", "horizon"}},
                    {"depth", 0.2},
                    {"borders", "clamp"},
-                   {"horizon", {{"max_distance", 0.25}, {"map_azimuths", 16}}},
+                   {"horizon", {{"max_distance", 0.25}, {"map_azimuths", 4}}},
                    {"format", {{"normal_y", "-Y"}, {"type", "float"}, {"file", "png16"}}},
                    {"bent_normal", {{"weighting", "uniform"}}}};
   const BakeSpec a = parse_spec(in);
@@ -93,6 +93,39 @@ TEST(Spec, ErrorsNameTheField) {
   EXPECT_EQ(error_of(json{{"format", {{"normal_y", "Y"}}}}).first, "format.normal_y");
   EXPECT_EQ(error_of(json{{"priority", 101}}).first, "priority");
   EXPECT_EQ(error_of(json{{"channel", "Q"}}).first, "channel");
+  EXPECT_EQ(error_of(json{{"curvature", {{"radius", 0}}}}).first, "curvature.radius");
+  EXPECT_EQ(error_of(json{{"curvature", {{"radius", 17}}}}).first, "curvature.radius");
+  EXPECT_EQ(error_of(json{{"curvature", {{"sigma", 1}}}}).first, "curvature.sigma");
+}
+
+// Fewer than 4 directions cannot represent the hemisphere (|c| reached 1.13 at D = 1 in fuzzing).
+TEST(Spec, AtLeastFourDirections) {
+  for (int d : {1, 2, 3})
+    EXPECT_EQ(error_of(json{{"horizon", {{"directions", d}}}}).first, "horizon.directions") << d;
+  EXPECT_EQ(parse_spec(json{{"horizon", {{"directions", 4}}}}).horizon.directions, 4);
+}
+
+// A 16-bit file holds at most 4 channels: a horizon map with more is refused at validation,
+// naming format.file, not after the bake in the writer.
+TEST(Spec, SixteenBitFilesRefuseMapsWithMoreThanFourChannels) {
+  for (const char* file : {"png16", "tiff16"}) {
+    const auto [field, message] =
+        error_of(json{{"outputs", {"horizon"}}, {"format", {{"file", file}}}});
+    EXPECT_EQ(field, "format.file") << file;
+    EXPECT_NE(message.find("horizon"), std::string::npos) << message;
+    EXPECT_NO_THROW(parse_spec(json{{"outputs", {"horizon", "ao"}},
+                                    {"horizon", {{"map_azimuths", 4}}},
+                                    {"format", {{"file", file}}}}));
+  }
+  EXPECT_NO_THROW(parse_spec(json{{"outputs", {"horizon"}}, {"format", {{"file", "exr"}}}}));
+}
+
+TEST(Spec, CurvatureIsAMapWithARadius) {
+  const BakeSpec s = parse_spec(json{{"outputs", {"curvature"}}, {"curvature", {{"radius", 3}}}});
+  EXPECT_TRUE(s.wants(MapKind::curvature));
+  EXPECT_EQ(s.curvature_radius, 3);
+  EXPECT_EQ(parse_spec(json::object()).curvature_radius, 1);
+  EXPECT_EQ(parse_spec(s.to_json()).curvature_radius, 3);
 }
 
 TEST(Spec, MessagesSayWhatIsAllowed) {

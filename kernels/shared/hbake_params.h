@@ -111,4 +111,11 @@ typedef struct {
   hb_int reserved1;
 } HbSlotLayout;
 
+/* A surface map's kernel parameters (maps.hpp SurfaceKernel: the host fills them from the spec
+ * and the map size; what each slot means is the map's own, documented in its kernel file). */
+typedef struct {
+  hb_float p[12];
+  hb_int i[4];
+} HbSurfaceParams;
+
 #endif

@@ -71,8 +71,15 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   const double dirs =
       (plan.horizon_integrate ? h.directions : 0) + (plan.horizon_map ? h.map_azimuths : 0);
   e.horizon_seconds = texels * dirs * per_direction();
-  e.seconds =
-      k.fixed + (plan.normals || plan.horizon_map ? texels * k.per_texel : 0.0) + e.horizon_seconds;
+  double surface_seconds = 0.0;  // maps with their own kernel (maps.hpp SurfaceKernel)
+  for (MapKind m : plan.surface_maps) {
+    const SurfaceKernel& sk = *map_info(m).surface;
+    surface_seconds += texels * sk.samples_per_texel(spec) * sk.seconds_per_texel;
+  }
+  e.seconds = k.fixed +
+              (plan.normals || plan.horizon_map || !plan.surface_maps.empty() ? texels * k.per_texel
+                                                                              : 0.0) +
+              e.horizon_seconds + surface_seconds;
   e.seconds *= device_speed;
   e.horizon_seconds *= device_speed;
 
@@ -84,11 +91,7 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   const std::uint64_t heights = (width + 2 * guard) * height * sizeof(float);
   std::uint64_t dev = 0, host = n * sizeof(float) * 2;  // field + texel heights
   std::uint64_t outputs = 0;
-  for (MapKind m : spec.outputs)
-    outputs += n * sizeof(float) *
-               (m == MapKind::ao        ? 1
-                : m == MapKind::horizon ? h.map_azimuths
-                                        : 3);
+  for (MapKind m : spec.outputs) outputs += n * sizeof(float) * map_info(m).channels(spec).size();
   if (h.algorithm == Algorithm::exact) {
     e.device_bytes = 0;
     e.host_bytes = host + outputs * 2;  // every map is produced, then the wanted ones kept
@@ -97,16 +100,21 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   dev += heights;
   host += heights;
   if (plan.normals) dev += 3 * plane;
-  if (plan.accumulate_c) dev += 3 * plane;
-  if (plan.accumulate_ao) dev += plane;
-  if (plan.accumulate_bent_uniform) dev += 3 * plane;
-  if (plan.accumulate_rnm) dev += 3 * plane;
+  for (Accumulator a : plan.accumulators) dev += accumulator_info(a).planes * plane;
   dev += outputs;
+  // Small tables (one entry per direction) and 4-byte placeholders for unused kernel arguments.
+  dev += 16 * static_cast<std::uint64_t>(h.directions + h.map_azimuths) + 4 * 16;
   if (h.algorithm == Algorithm::sweep && (plan.horizon_integrate || plan.horizon_map)) {
     // The walk frames in column strips (each twice its padded size): the map and its transpose.
+    // Strip k holds padded columns [k L, k L + 2 L) of every row (engine.cpp upload_strips).
+    auto strips = [&](std::uint64_t padded_stride, std::uint64_t rows) {
+      return (padded_stride + lanes - 1) / lanes * rows * 2 * lanes * sizeof(float);
+    };
     const std::uint64_t transposed = (height + 2 * guard) * width * sizeof(float);
-    dev += 2 * (transposed + heights);
-    host += transposed + 2 * (transposed + heights);
+    const std::uint64_t strip_bytes =
+        strips(width + 2 * guard, height) + strips(height + 2 * guard, width);
+    dev += strip_bytes;
+    host += transposed + strip_bytes;
     const SweepSizing s =
         sweep_sizing(width, height, spec.borders == Borders::wrap, lanes, h.directions, 0);
     dev += s.slot_bytes + s.stack_bytes;

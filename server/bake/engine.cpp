@@ -10,8 +10,10 @@
 
 #include "bake/cost_model.hpp"
 #include "bake/height_check.hpp"
+#include "bake/maps.hpp"
 #include "bake/march_schedule.hpp"
 #include "bake/reference.hpp"
+#include "bake/rnm_basis.hpp"
 #include "cl/kernel_source.hpp"
 #include "common/error.hpp"
 #include "shared/hbake_params.h"
@@ -21,7 +23,7 @@ namespace hbake {
 static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
               sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
               sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16 &&
-              sizeof(HbRnmFinalize) == 16);
+              sizeof(HbRnmFinalize) == 16 && sizeof(HbSurfaceParams) == 64);
 
 namespace {
 
@@ -38,24 +40,6 @@ void check_cancel(const CancelToken* cancel) {
 std::optional<double> radius_texels(const BakeSpec& spec, int width) {
   if (!spec.horizon.max_distance) return std::nullopt;
   return *spec.horizon.max_distance * width;
-}
-
-MapImage make_map(MapKind kind, int width, int height, std::vector<std::string> channels,
-                  bool is_signed) {
-  MapImage m;
-  m.name = map_name(kind);
-  m.width = width;
-  m.height = height;
-  m.channel_names = std::move(channels);
-  m.is_signed = is_signed;
-  m.pixels.assign(static_cast<std::size_t>(width) * height * m.channel_names.size(), 0.0f);
-  return m;
-}
-
-std::vector<std::string> horizon_channel_names(int k) {
-  std::vector<std::string> names;
-  for (int i = 0; i < k; ++i) names.push_back("h" + std::to_string(i));
-  return names;
 }
 
 // Maps in the order the spec lists them, taken from the ones a path produced.
@@ -85,25 +69,35 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   const int w = field.width, h = field.height, k = spec.horizon.map_azimuths;
   const double ysign = spec.format.normal_y_down ? -1.0 : 1.0;
 
-  MapImage normal = make_map(MapKind::normal, w, h, {"R", "G", "B"}, true);
-  MapImage c = make_map(MapKind::shadowed_normal, w, h, {"R", "G", "B"}, true);
-  MapImage ao = make_map(MapKind::ao, w, h, {"Y"}, false);
-  MapImage bent = make_map(MapKind::bent_normal, w, h, {"R", "G", "B"}, true);
-  MapImage horizon = make_map(MapKind::horizon, w, h, horizon_channel_names(k), true);
-  MapImage rnm = make_map(MapKind::rnm, w, h, {"R", "G", "B"}, false);
+  // Only the wanted maps are allocated; each texel's reference values fill them.
+  std::vector<MapImage> produced;
+  auto wanted = [&](MapKind kind) -> MapImage* {
+    for (auto& m : produced)
+      if (m.name == map_name(kind)) return &m;
+    return nullptr;
+  };
+  for (MapKind kind : spec.outputs) produced.push_back(make_map(kind, spec, w, h));
+  MapImage* normal = wanted(MapKind::normal);
+  MapImage* c = wanted(MapKind::shadowed_normal);
+  MapImage* ao = wanted(MapKind::ao);
+  MapImage* bent = wanted(MapKind::bent_normal);
+  MapImage* horizon = wanted(MapKind::horizon);
+  MapImage* rnm = wanted(MapKind::rnm);
 
   RowCounter rows;
   std::atomic<bool> stop{false};
-  auto put3 = [&](MapImage& m, std::size_t i, const reference::Vec3& v) {
-    m.pixels[3 * i] = static_cast<float>(v[0]);
-    m.pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
-    m.pixels[3 * i + 2] = static_cast<float>(v[2]);
+  auto put3 = [&](MapImage* m, std::size_t i, const reference::Vec3& v) {
+    if (!m) return;
+    m->pixels[3 * i] = static_cast<float>(v[0]);
+    m->pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
+    m->pixels[3 * i + 2] = static_cast<float>(v[2]);
   };
   // rnm weights: "-Y" swaps w1 and w2 (Valve's b1 in the flipped frame is this frame's b2).
   auto put_rnm = [&](std::size_t i, const reference::Vec3& v) {
-    rnm.pixels[3 * i] = static_cast<float>(v[0]);
-    rnm.pixels[3 * i + 1] = static_cast<float>(ysign > 0 ? v[1] : v[2]);
-    rnm.pixels[3 * i + 2] = static_cast<float>(ysign > 0 ? v[2] : v[1]);
+    if (!rnm) return;
+    rnm->pixels[3 * i] = static_cast<float>(v[0]);
+    rnm->pixels[3 * i + 1] = static_cast<float>(ysign > 0 ? v[1] : v[2]);
+    rnm->pixels[3 * i + 2] = static_cast<float>(ysign > 0 ? v[2] : v[1]);
   };
   const reference::PreparedMap map(field, opt);  // once: per-texel calls would redo it
   auto worker = [&] {
@@ -114,7 +108,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
           const reference::TexelMaps t = reference::bake_texel(map, col, row);
           put3(normal, i, t.normal);
           put3(c, i, t.shadowed_normal);
-          ao.pixels[i] = static_cast<float>(t.ao);
+          if (ao) ao->pixels[i] = static_cast<float>(t.ao);
           put3(bent, i,
                spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
           put_rnm(i, spec.rnm_shadowed ? t.rnm : t.rnm_classic);
@@ -123,9 +117,9 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
           put3(normal, i, n);
           put_rnm(i, reference::rnm_classic(n));
         }
-        for (int j = 0; plan.horizon_map && j < k; ++j) {
+        for (int j = 0; horizon && j < k; ++j) {
           const double s = reference::horizon_slope(map, col, row, 2.0 * std::numbers::pi * j / k);
-          horizon.pixels[i * k + j] =
+          horizon->pixels[i * k + j] =
               static_cast<float>(std::isinf(s) && s < 0 ? -1.0 : s / std::sqrt(1.0 + s * s));
         }
       }
@@ -149,30 +143,22 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   out.device_id = "cpu-reference";
   out.device_name = "CPU reference (double precision, exact horizons)";
   out.stages.push_back({"reference", seconds_since(t0)});
-  std::vector<MapImage> produced;
-  produced.push_back(std::move(normal));
-  produced.push_back(std::move(c));
-  produced.push_back(std::move(ao));
-  produced.push_back(std::move(bent));
-  produced.push_back(std::move(horizon));
-  produced.push_back(std::move(rnm));
+  // Surface maps: their own double-precision reference (maps.hpp SurfaceKernel).
+  for (MapKind kind : plan.surface_maps)
+    map_info(kind).surface->reference(field, spec, wanted(kind)->pixels.data());
   out.maps = in_spec_order(spec, std::move(produced));
   return out;
 }
 
+// The kernels' build options: lane width, the RNM basis (rnm_basis.hpp), what the integration
+// accumulates and which maps finalize.cl writes, all read from the map table.
 std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
-  std::string o = "-DLANES=" + std::to_string(lanes);
-  if (plan.accumulate_c) o += " -DWANT_C";
-  if (plan.accumulate_ao) o += " -DWANT_AO";
-  if (plan.accumulate_bent_uniform) o += " -DWANT_BENT_UNIFORM";
-  if (plan.accumulate_rnm) o += " -DWANT_RNM";
-  if (spec.wants(MapKind::rnm)) o += " -DOUT_RNM";
-  if (spec.wants(MapKind::normal)) o += " -DOUT_NORMAL";
-  if (spec.wants(MapKind::shadowed_normal)) o += " -DOUT_SHADOWED_NORMAL";
-  if (spec.wants(MapKind::ao)) o += " -DOUT_AO";
-  if (spec.wants(MapKind::bent_normal))
-    o +=
-        spec.bent_weighting == BentWeighting::cosine ? " -DOUT_BENT_COSINE" : " -DOUT_BENT_UNIFORM";
+  std::string o = "-DLANES=" + std::to_string(lanes) + rnm_basis_options();
+  for (Accumulator a : plan.accumulators) o += std::string(" ") + accumulator_info(a).option;
+  for (MapKind kind : spec.outputs) {
+    const MapDescriptor& d = map_info(kind);
+    if (d.source == MapSource::finalize) o += std::string(" ") + d.finalize_option(spec);
+  }
   return o;
 }
 
@@ -181,14 +167,13 @@ std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
 // [max(0, theta_b), pi/2] (a = b_x cos phi + b_y sin phi): the same quadrature as the kernel's
 // occluded parts (integrate.cl), so a fully occluded lobe gives exactly 0.
 HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
-  const double bz = 1.0 / std::sqrt(3.0), bx0 = std::sqrt(2.0 / 3.0), bx12 = -1.0 / std::sqrt(6.0),
-               by1 = 1.0 / std::sqrt(2.0);
-  const double basis[3][2] = {{bx0, 0.0}, {bx12, by1}, {bx12, -by1}};
+  const double bz = kRnmBz;
   double whole[3] = {0.0, 0.0, 0.0};
   for (int k = 0; k < directions; ++k) {
     const double phi = 2.0 * std::numbers::pi * (k + 0.5) / directions;
     for (int i = 0; i < 3; ++i) {
-      const double a = basis[i][0] * std::cos(phi) + basis[i][1] * std::sin(phi);
+      const RnmVec& b = kRnmBasis[static_cast<std::size_t>(i)];
+      const double a = b[0] * std::cos(phi) + b[1] * std::sin(phi);
       const double lo = std::max(0.0, std::atan2(-a, bz));
       whole[i] += a * ((std::numbers::pi / 2 - lo) / 2 - std::sin(2 * lo) / 4) +
                   bz * std::cos(lo) * std::cos(lo) / 2;
@@ -287,7 +272,7 @@ class DeviceBake {
         padded[static_cast<std::size_t>(r) * grid_.padded_stride + j] =
             heights[static_cast<std::size_t>(r) * w + col];
       }
-    heights_ = device_.create_buffer(padded.size() * sizeof(float));
+    heights_ = create(padded.size() * sizeof(float));
     device_.write(heights_, padded.data(), padded.size() * sizeof(float));
     if (spec_.horizon.algorithm == Algorithm::sweep &&
         (plan_.horizon_integrate || plan_.horizon_map)) {
@@ -324,7 +309,7 @@ class DeviceBake {
         for (int j = 0; j < 2 * l; ++j)
           out[o++] = padded[static_cast<std::size_t>(r) * padded_stride +
                             std::min(k * l + j, padded_stride - 1)];
-    cl::Buffer b = device_.create_buffer(out.size() * sizeof(float));
+    cl::Buffer b = create(out.size() * sizeof(float));
     device_.write(b, out.data(), out.size() * sizeof(float));
     return b;
   }
@@ -347,6 +332,10 @@ class DeviceBake {
   // Every kernel this plan needs, and only those (program binaries cached per device).
   void build(bool from_slopes) {
     const std::string options = program_options(lanes_, plan_, spec_);
+    for (MapKind kind : plan_.surface_maps)
+      k_surface_.push_back(device_.kernel(
+          cl::compose_source({"shared/hbake_params.h", "common.cl", map_info(kind).surface->file}),
+          "-DLANES=1" + rnm_basis_options(), map_info(kind).surface->entry));
     if (plan_.normals && !from_slopes)
       k_normals_ =
           device_.kernel(cl::compose_source({"shared/hbake_params.h", "common.cl", "normals.cl"}),
@@ -370,7 +359,7 @@ class DeviceBake {
     if (plan_.horizon_map)
       k_horizon_ = device_.kernel(
           cl::compose_source({"shared/hbake_params.h", "common.cl", "horizon_march.cl"}),
-          "-DLANES=" + std::to_string(lanes_), "march_horizon_map");
+          "-DLANES=" + std::to_string(lanes_) + rnm_basis_options(), "march_horizon_map");
     end_stage("build");
   }
 
@@ -410,7 +399,7 @@ class DeviceBake {
         for (int c = 0; c < grid_.width; ++c)
           planar[k * plane_ + static_cast<std::size_t>(r) * grid_.stride + c] =
               slopes[k * texels_ + static_cast<std::size_t>(r) * grid_.width + c];
-    cl::Buffer d_slopes = device_.create_buffer(planar.size() * sizeof(float));
+    cl::Buffer d_slopes = create(planar.size() * sizeof(float));
     device_.write(d_slopes, planar.data(), planar.size() * sizeof(float));
     cl::Kernel& k = k_integrate_;
     k.set_arg(0, grid_);
@@ -433,7 +422,7 @@ class DeviceBake {
     const auto table = sweep_directions(directions, 0.5);
     std::vector<HbSweepDirection> dirs;
     for (const auto& d : table) dirs.push_back(d.dir);
-    cl::Buffer d_dirs = device_.create_buffer(dirs.size() * sizeof(HbSweepDirection));
+    cl::Buffer d_dirs = create(dirs.size() * sizeof(HbSweepDirection));
     device_.write(d_dirs, dirs.data(), dirs.size() * sizeof(HbSweepDirection));
     cl::Kernel& k = k_integrate_;
     k.set_arg(0, grid_);
@@ -477,7 +466,7 @@ class DeviceBake {
     report(progress_at(plan_.horizon_integrate ? spec_.horizon.directions : 0), "horizon_map");
     const int k_az = spec_.horizon.map_azimuths;
     const auto table = sweep_directions(k_az, phase);
-    horizon_ = device_.create_buffer(texels_ * k_az * sizeof(float));
+    horizon_ = create(texels_ * k_az * sizeof(float));
     cl::Kernel& k = k_horizon_;
     for (int j = 0; j < k_az; ++j) {
       check_cancel(cancel_);
@@ -503,7 +492,7 @@ class DeviceBake {
     report(progress_at(plan_.horizon_integrate ? spec_.horizon.directions : 0), "horizon_map");
     const int k_az = spec_.horizon.map_azimuths;
     cl::Buffer dirs = upload_directions(k_az, 0.0);
-    horizon_ = device_.create_buffer(texels_ * k_az * sizeof(float));
+    horizon_ = create(texels_ * k_az * sizeof(float));
     cl::Kernel& k = k_horizon_;
     k.set_arg(0, grid_);
     k.set_arg(2, dirs);
@@ -513,17 +502,37 @@ class DeviceBake {
     end_stage("horizon_map");
   }
 
+  // Surface maps (maps.hpp MapSource::surface): one launch each over the heights.
+  void surface_maps() {
+    for (std::size_t i = 0; i < plan_.surface_maps.size(); ++i) {
+      check_cancel(cancel_);
+      const MapKind kind = plan_.surface_maps[i];
+      const MapDescriptor& d = map_info(kind);
+      report(0.95, d.name);
+      MapImage m = make_map(kind, spec_, grid_.width, grid_.height);
+      cl::Buffer out = create(m.pixels.size() * sizeof(float));
+      cl::Kernel& k = k_surface_[i];
+      k.set_arg(0, grid_);
+      k.set_arg(1, heights_);
+      k.set_arg(2, d.surface->params(spec_, grid_.width, grid_.height));
+      k.set_arg(3, out);
+      device_.launch(k, texel_range());
+      device_.read(out, m.pixels.data(), m.pixels.size() * sizeof(float));
+      produced_.push_back(std::move(m));
+      end_stage(d.name);
+    }
+  }
+
   // Accumulated integrals -> interleaved maps on the device, then read back in spec order.
+  // finalize.cl's arguments: the normals, the accumulators in accumulator-table order, then one
+  // output per finalize map in map-table order (a 4-byte placeholder where a map is not wanted).
   BakeOutput finish(int directions) {
-    std::vector<MapImage> produced;
-    const bool want_n = spec_.wants(MapKind::normal),
-               want_c = spec_.wants(MapKind::shadowed_normal), want_ao = spec_.wants(MapKind::ao),
-               want_b = spec_.wants(MapKind::bent_normal), want_r = spec_.wants(MapKind::rnm);
-    cl::Buffer out_n = device_.create_buffer(want_n ? texels_ * 12 : 4);
-    cl::Buffer out_c = device_.create_buffer(want_c ? texels_ * 12 : 4);
-    cl::Buffer out_ao = device_.create_buffer(want_ao ? texels_ * 4 : 4);
-    cl::Buffer out_b = device_.create_buffer(want_b ? texels_ * 12 : 4);
-    cl::Buffer out_r = device_.create_buffer(want_r ? texels_ * 12 : 4);
+    std::vector<std::pair<MapKind, cl::Buffer>> outputs;
+    for (const MapDescriptor& d : map_table()) {
+      if (d.source != MapSource::finalize) continue;
+      const bool want = spec_.wants(d.kind);
+      outputs.emplace_back(d.kind, create(want ? texels_ * d.channels(spec_).size() * 4 : 4));
+    }
     if (plan_.normals) {
       check_cancel(cancel_);
       report(0.96, "finalize");
@@ -536,30 +545,29 @@ class DeviceBake {
       unsigned a = 0;
       k.set_arg(a++, grid_);
       k.set_arg(a++, f);
-      k.set_arg(a++, rnm_finalize(directions, plan_.accumulate_rnm));
-      for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &out_n, &out_c,
-                            &out_ao, &out_b, &acc_rnm_, &out_r})
-        k.set_arg(a++, *b);
+      k.set_arg(a++, rnm_finalize(directions, plan_.accumulates(Accumulator::rnm)));
+      for (cl::Buffer* b : {&nx_, &ny_, &nz_}) k.set_arg(a++, *b);
+      for (const AccumulatorInfo& acc : accumulator_table()) k.set_arg(a++, accumulator(acc.id));
+      for (auto& [kind, buffer] : outputs) k.set_arg(a++, buffer);
       device_.launch(k, texel_range());
       end_stage("finalize");
     }
     report(0.98, "readback");
-    auto read_map = [&](MapKind kind, const cl::Buffer& buf, std::vector<std::string> channels,
-                        bool is_signed) {
-      MapImage m = make_map(kind, grid_.width, grid_.height, std::move(channels), is_signed);
-      device_.read(buf, m.pixels.data(), m.pixels.size() * sizeof(float));
-      produced.push_back(std::move(m));
-    };
-    if (want_n) read_map(MapKind::normal, out_n, {"R", "G", "B"}, true);
-    if (want_c) read_map(MapKind::shadowed_normal, out_c, {"R", "G", "B"}, true);
-    if (want_ao) read_map(MapKind::ao, out_ao, {"Y"}, false);
-    if (want_b) read_map(MapKind::bent_normal, out_b, {"R", "G", "B"}, true);
-    if (want_r) read_map(MapKind::rnm, out_r, {"R", "G", "B"}, false);
-    if (plan_.horizon_map)
-      read_map(MapKind::horizon, horizon_, horizon_channel_names(spec_.horizon.map_azimuths), true);
+    for (auto& [kind, buffer] : outputs) {
+      if (!spec_.wants(kind)) continue;
+      MapImage m = make_map(kind, spec_, grid_.width, grid_.height);
+      device_.read(buffer, m.pixels.data(), m.pixels.size() * sizeof(float));
+      produced_.push_back(std::move(m));
+    }
+    if (plan_.horizon_map) {
+      MapImage m = make_map(MapKind::horizon, spec_, grid_.width, grid_.height);
+      device_.read(horizon_, m.pixels.data(), m.pixels.size() * sizeof(float));
+      produced_.push_back(std::move(m));
+    }
     end_stage("readback");
     report(1.0, "done");
-    out_.maps = in_spec_order(spec_, std::move(produced));
+    out_.maps = in_spec_order(spec_, std::move(produced_));
+    out_.device_bytes = device_bytes_;
     return std::move(out_);
   }
 
@@ -577,9 +585,9 @@ class DeviceBake {
     slot_layout_.stride = z.slot_stride;
     slot_layout_.plane = z.slot_plane;
     // Two planes per direction: the horizon point's height and its distance along the line.
-    slots_ = device_.create_buffer(z.slot_bytes);
+    slots_ = create(z.slot_bytes);
     device_.fill_zero(slots_);
-    stack_ = device_.create_buffer(z.stack_bytes);
+    stack_ = create(z.stack_bytes);
     const std::string sweep_options =
         options + " -DSTACK_CAP=" + std::to_string(stack_cap_) +
         " -DSWEEP_SAMPLING=" + std::to_string(options_.sweep_sampling);
@@ -644,30 +652,43 @@ class DeviceBake {
     return {static_cast<std::size_t>(grid_.stride), static_cast<std::size_t>(grid_.height)};
   }
 
+  // Every buffer of the bake goes through here, so the manifest can show what was allocated
+  // (and the cost model's memory estimate can be checked against it).
+  cl::Buffer create(std::size_t bytes) {
+    device_bytes_ += bytes;
+    return device_.create_buffer(bytes);
+  }
+
   void allocate_planes() {
     auto planes = [&](bool needed, int n) {
-      cl::Buffer b = device_.create_buffer(needed ? plane_ * n * sizeof(float) : 4);
+      cl::Buffer b = create(needed ? plane_ * n * sizeof(float) : 4);
       device_.fill_zero(b);
       return b;
     };
     nx_ = planes(plan_.normals, 1);
     ny_ = planes(plan_.normals, 1);
     nz_ = planes(plan_.normals, 1);
-    acc_c_ = planes(plan_.accumulate_c, HB_ACC_C_PLANES);
-    acc_ao_ = planes(plan_.accumulate_ao, HB_ACC_AO_PLANES);
-    acc_bent_ = planes(plan_.accumulate_bent_uniform, HB_ACC_BENT_PLANES);
-    acc_rnm_ = planes(plan_.accumulate_rnm, HB_ACC_RNM_PLANES);
+    acc_.clear();
+    for (const AccumulatorInfo& a : accumulator_table())
+      acc_.push_back(planes(plan_.accumulates(a.id), a.planes));
   }
 
+  const cl::Buffer& accumulator(Accumulator id) const {
+    for (std::size_t i = 0; i < accumulator_table().size(); ++i)
+      if (accumulator_table()[i].id == id) return acc_[i];
+    throw Error(ErrorCode::internal, "accumulator missing");
+  }
+
+  // The normals, then the accumulators in accumulator-table order (integrate.cl's kernels).
   void bind_accumulators(cl::Kernel& k, unsigned first) {
-    for (cl::Buffer* b : {&nx_, &ny_, &nz_, &acc_c_, &acc_ao_, &acc_bent_, &acc_rnm_})
-      k.set_arg(first++, *b);
+    for (cl::Buffer* b : {&nx_, &ny_, &nz_}) k.set_arg(first++, *b);
+    for (const cl::Buffer& b : acc_) k.set_arg(first++, b);
   }
 
   cl::Buffer upload_directions(int count, double phase) {
     const auto dirs = march_directions(count, phase, grid_.width, grid_.height, spec_.borders,
                                        radius_texels(spec_, grid_.width), spec_.horizon.steps);
-    cl::Buffer b = device_.create_buffer(dirs.size() * sizeof(HbDirection));
+    cl::Buffer b = create(dirs.size() * sizeof(HbDirection));
     device_.write(b, dirs.data(), dirs.size() * sizeof(HbDirection));
     return b;
   }
@@ -748,8 +769,11 @@ class DeviceBake {
   const CancelToken* cancel_;
   HbGrid grid_{}, grid_t_{};  // the map, and its transpose (sweep)
   std::size_t plane_ = 0, texels_ = 0;
-  cl::Buffer heights_, heights_s_, heights_t_, nx_, ny_, nz_, acc_c_, acc_ao_, acc_bent_, acc_rnm_,
-      horizon_;
+  cl::Buffer heights_, heights_s_, heights_t_, nx_, ny_, nz_, horizon_;
+  std::vector<cl::Buffer> acc_;  // accumulator_table() order
+  std::vector<MapImage> produced_;
+  std::vector<cl::Kernel> k_surface_;  // plan_.surface_maps order
+  std::uint64_t device_bytes_ = 0;
   cl::Buffer slots_, stack_;  // sweep: slot planes of one batch, hull scratch of one launch
   HbSlotLayout slot_layout_{};
   int preroll_cap_ = 0, stack_cap_ = 1, stack_lines_ = 1, sweep_batch_ = 1;
@@ -791,6 +815,7 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   run.upload_heights(field);
   run.build(false);
   run.normals();
+  run.surface_maps();
   if (spec.horizon.algorithm == Algorithm::sweep) {
     run.sweep_integrate();
     run.sweep_horizon_map();

@@ -51,7 +51,8 @@ struct BakeOutput {
   std::string device_id;  // "pocl:0", or "cpu-reference" for the exact path
   std::string device_name;
   int lanes = 1;
-  int chunks = 0;  // horizon launches enqueued
+  int chunks = 0;                  // horizon launches enqueued
+  std::uint64_t device_bytes = 0;  // device buffers allocated by the bake, in all
 };
 
 struct EngineOptions {

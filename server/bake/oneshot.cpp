@@ -24,36 +24,9 @@ namespace {
 }  // namespace
 
 std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec) {
-  io::WriteOptions w;
-  w.format = spec.format.file;
-  w.pixel_type = spec.format.type;
-  w.compression = spec.format.compression;
-  const std::string spec_text = spec.to_json().dump();
-  const bool offset = spec.format.offset_encoding || spec.format.file != io::FileFormat::exr;
   std::vector<EncodedFile> files;
-  for (const MapImage& baked_map : baked.maps) {
-    MapImage m = baked_map;
-    if (spec.format.offset_encoding && spec.format.file == io::FileFormat::exr && m.is_signed) {
-      for (float& v : m.pixels) v = 0.5f * v + 0.5f;
-      m.is_signed = false;
-    }
-    m.attributes["hbake:map"] = m.name;
-    m.attributes["hbake:spec"] = spec_text;
-    m.attributes["hbake:version"] = HBAKE_VERSION;
-    m.attributes["hbake:normal_y"] = spec.format.normal_y_down ? "-Y" : "+Y";
-    m.attributes["hbake:encoding"] = baked_map.is_signed && offset ? "offset" : "signed";
-    m.attributes["hbake:device"] = baked.device_id + " (" + baked.device_name + ")";
-    if (m.name == "horizon")
-      m.attributes["hbake:horizon_azimuths"] =
-          "channel j: sin(horizon elevation) toward azimuth 360*j/" + std::to_string(m.channels()) +
-          " degrees, counter-clockwise from +x, +y up the image";
-    EncodedFile f;
-    f.map = m.name;
-    f.file = m.name + io::file_extension(spec.format.file);
-    f.bytes = io::encode_map(m, w);
-    f.sha256 = sha256_hex(f.bytes);
-    files.push_back(std::move(f));
-  }
+  const std::string device = baked.device_id + " (" + baked.device_name + ")";
+  for (const MapImage& m : baked.maps) files.push_back(encode_map_file(m, spec, device));
   if (spec.preview) {
     MapImage p = make_preview(baked.maps, spec);
     io::WriteOptions png;

@@ -10,16 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "bake/engine.hpp"
+#include "bake/map_file.hpp"
 #include "bake/spec.hpp"
 
 namespace hbake {
-
-struct EncodedFile {
-  std::string map;   // "ao"
-  std::string file;  // "ao.exr"
-  std::vector<std::byte> bytes;
-  std::string sha256;
-};
 
 // Applies the spec's format (EXR offset encoding, file type, compression) and attaches the
 // header metadata (normalised spec, version, normal_y, encoding, device) to every map. With

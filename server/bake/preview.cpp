@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "bake/maps.hpp"
 #include "bake/render.hpp"
 
 namespace hbake {
@@ -18,12 +19,12 @@ struct Tile {
   std::vector<float> rgb;  // width * height * 3
 };
 
-// Nearest sampling of `channels`-channel pixels to at most kPreviewTile on the longer side;
-// `to_rgb` maps one texel's channels to RGB.
-template <class F>
-Tile tile_of(const MapImage& m, F to_rgb) {
+// Nearest sampling to at most kPreviewTile on the longer side; each texel's colour is the map
+// table's (maps.hpp preview_rgb: the map's encoding decides).
+Tile tile_of(const MapImage& m, MapEncoding encoding) {
   const double scale =
       std::min(1.0, static_cast<double>(kPreviewTile) / std::max(m.width, m.height));
+  const double value_scale = max_abs_value(m);
   Tile t;
   t.width = std::max(1, static_cast<int>(std::lround(m.width * scale)));
   t.height = std::max(1, static_cast<int>(std::lround(m.height * scale)));
@@ -33,10 +34,8 @@ Tile tile_of(const MapImage& m, F to_rgb) {
       const int sr = std::min(m.height - 1, static_cast<int>((r + 0.5) * m.height / t.height));
       const int sc = std::min(m.width - 1, static_cast<int>((c + 0.5) * m.width / t.width));
       const std::size_t src = static_cast<std::size_t>(sr) * m.width + sc;
-      const auto rgb = to_rgb(&m.pixels[src * m.channels()]);
-      for (int a = 0; a < 3; ++a)
-        t.rgb[(static_cast<std::size_t>(r) * t.width + c) * 3 + a] =
-            std::clamp(static_cast<float>(rgb[a]), 0.0f, 1.0f);
+      preview_rgb(encoding, &m.pixels[src * m.channels()], m.channels(), value_scale,
+                  &t.rgb[(static_cast<std::size_t>(r) * t.width + c) * 3]);
     }
   return t;
 }
@@ -47,19 +46,7 @@ MapImage make_preview(const std::vector<MapImage>& maps, const BakeSpec& spec) {
   std::vector<Tile> tiles;
   const MapImage* lit_source = nullptr;
   for (const MapImage& m : maps) {
-    if (m.name == "ao")
-      tiles.push_back(tile_of(m, [](const float* p) { return std::array{p[0], p[0], p[0]}; }));
-    else if (m.name == "rnm")
-      tiles.push_back(tile_of(m, [](const float* p) { return std::array{p[0], p[1], p[2]}; }));
-    else if (m.name == "horizon")
-      tiles.push_back(tile_of(m, [](const float* p) {
-        const float v = 0.5f * p[0] + 0.5f;
-        return std::array{v, v, v};
-      }));
-    else if (m.channels() == 3)
-      tiles.push_back(tile_of(m, [](const float* p) {
-        return std::array{0.5f * p[0] + 0.5f, 0.5f * p[1] + 0.5f, 0.5f * p[2] + 0.5f};
-      }));
+    if (const MapDescriptor* d = find_map(m.name)) tiles.push_back(tile_of(m, d->encoding));
     if (m.name == "shadowed_normal" || (m.name == "normal" && !lit_source)) lit_source = &m;
   }
   if (lit_source) {
@@ -80,7 +67,7 @@ MapImage make_preview(const std::vector<MapImage>& maps, const BakeSpec& spec) {
     gray.height = v.height;
     gray.channel_names = {"Y"};
     gray.pixels = lit;
-    tiles.push_back(tile_of(gray, [](const float* p) { return std::array{p[0], p[0], p[0]}; }));
+    tiles.push_back(tile_of(gray, MapEncoding::unit));
   }
   MapImage out;
   out.name = "preview";

@@ -1,5 +1,7 @@
 #include "bake/reference.hpp"
 
+#include "bake/rnm_basis.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -282,11 +284,7 @@ std::vector<double> horizon_slopes(const HeightField& field, const Options& opti
 }
 
 const std::array<Vec3, 3>& rnm_basis() {
-  static const std::array<Vec3, 3> basis = {
-      Vec3{std::sqrt(2.0 / 3.0), 0.0, 1.0 / std::sqrt(3.0)},
-      Vec3{-1.0 / std::sqrt(6.0), 1.0 / std::sqrt(2.0), 1.0 / std::sqrt(3.0)},
-      Vec3{-1.0 / std::sqrt(6.0), -1.0 / std::sqrt(2.0), 1.0 / std::sqrt(3.0)}};
-  return basis;
+  return kRnmBasis;  // rnm_basis.hpp
 }
 
 Vec3 rnm_classic(const Vec3& normal) {

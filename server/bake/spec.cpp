@@ -72,11 +72,6 @@ int integer_at(const json& v, const std::string& path, int lo, int hi) {
   return static_cast<int>(x);
 }
 
-const std::vector<std::pair<std::string, MapKind>> kMaps = {
-    {"normal", MapKind::normal},   {"shadowed_normal", MapKind::shadowed_normal},
-    {"ao", MapKind::ao},           {"bent_normal", MapKind::bent_normal},
-    {"horizon", MapKind::horizon}, {"rnm", MapKind::rnm},
-};
 const std::vector<std::pair<std::string, Quality>> kQualities = {
     {"draft", Quality::draft},
     {"production", Quality::production},
@@ -114,7 +109,9 @@ void parse_horizon(const json& h, HorizonSettings& out) {
   if (h.contains("algorithm"))
     out.algorithm = choice_at(h["algorithm"], "horizon.algorithm", kAlgorithms);
   if (h.contains("directions"))
-    out.directions = integer_at(h["directions"], "horizon.directions", 1, 4096);
+    // At least 4: with fewer, the quadrature cannot represent the hemisphere (|c| > 1 was
+    // reached at 1 direction) and the cosine lobe's azimuthal sum is no longer consistent.
+    out.directions = integer_at(h["directions"], "horizon.directions", 4, 4096);
   if (h.contains("steps")) out.steps = integer_at(h["steps"], "horizon.steps", 1, 4096);
   if (h.contains("max_distance")) {
     if (h["max_distance"].is_null())
@@ -149,24 +146,6 @@ void parse_format(const json& f, FormatSettings& out) {
 }
 
 }  // namespace
-
-const char* map_name(MapKind kind) {
-  switch (kind) {
-    case MapKind::normal:
-      return "normal";
-    case MapKind::shadowed_normal:
-      return "shadowed_normal";
-    case MapKind::ao:
-      return "ao";
-    case MapKind::bent_normal:
-      return "bent_normal";
-    case MapKind::horizon:
-      return "horizon";
-    case MapKind::rnm:
-      return "rnm";
-  }
-  return "?";
-}
 
 const char* quality_name(Quality q) {
   switch (q) {
@@ -227,14 +206,17 @@ BakeSpec parse_spec(const json& j) {
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "",
                       {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "rnm",
-                       "preview", "format", "channel", "priority", "device"});
+                       "curvature", "preview", "format", "channel", "priority", "device"});
   BakeSpec spec;
   if (j.contains("outputs")) {
     const json& o = j["outputs"];
     if (!o.is_array() || o.empty()) fail("outputs", "must be a non-empty array of map names");
     spec.outputs.clear();
     for (std::size_t i = 0; i < o.size(); ++i) {
-      const MapKind kind = choice_at(o[i], "outputs[" + std::to_string(i) + "]", kMaps);
+      const std::string field = "outputs[" + std::to_string(i) + "]";
+      const MapDescriptor* map = find_map(string_at(o[i], field));
+      if (!map) fail(field, "'" + o[i].get<std::string>() + "' is not one of " + join(map_names()));
+      const MapKind kind = map->kind;
       if (spec.wants(kind))
         fail("outputs[" + std::to_string(i) + "]",
              std::string("'") + map_name(kind) + "' is listed twice");
@@ -268,6 +250,12 @@ BakeSpec parse_spec(const json& j) {
       spec.rnm_shadowed = r["shadowed"].get<bool>();
     }
   }
+  if (j.contains("curvature")) {
+    const json& c = object_at(j, "curvature", "curvature");
+    reject_unknown_keys(c, "curvature", {"radius"});
+    if (c.contains("radius"))
+      spec.curvature_radius = integer_at(c["radius"], "curvature.radius", 1, 16);
+  }
   if (j.contains("preview")) {
     if (!j["preview"].is_boolean()) fail("preview", "must be true or false");
     spec.preview = j["preview"].get<bool>();
@@ -283,6 +271,16 @@ BakeSpec parse_spec(const json& j) {
     spec.device = string_at(j["device"], "device");
     if (spec.device.empty()) fail("device", "must not be empty (use \"any\")");
   }
+  // A 16-bit PNG or TIFF holds at most 4 channels: refuse now, not in the writer after the bake.
+  if (spec.format.file != io::FileFormat::exr)
+    for (MapKind k : spec.outputs) {
+      const std::size_t channels = map_info(k).channels(spec).size();
+      if (channels > 4)
+        fail("format.file", "'" + name_of(kFiles, spec.format.file) +
+                                "' holds at most 4 channels; '" + map_name(k) + "' has " +
+                                std::to_string(channels) +
+                                " (use exr, or horizon.map_azimuths <= 4)");
+    }
   if (spec.horizon.algorithm == Algorithm::sweep && spec.horizon.max_distance)
     fail("horizon.max_distance",
          "the sweep finds horizons at unlimited range; use algorithm 'march' for a radius");
@@ -305,6 +303,7 @@ nlohmann::json BakeSpec::to_json() const {
         {"map_azimuths", horizon.map_azimuths}}},
       {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
       {"rnm", {{"shadowed", rnm_shadowed}}},
+      {"curvature", {{"radius", curvature_radius}}},
       {"preview", preview},
       {"format",
        {{"file", name_of(kFiles, format.file)},

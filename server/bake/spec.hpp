@@ -9,19 +9,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bake/maps.hpp"
 #include "common/height_field.hpp"
 #include "io/map_writer.hpp"
 
 namespace hbake {
 
-enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon, rnm };
 enum class Quality { draft, production, reference, custom };
 // march: the device kernel. exact: the CPU double-precision reference (exact horizons).
 // sweep: exact horizons at unlimited range on the device (line sweep, horizon_sweep.cl).
 enum class Algorithm { march, sweep, exact };
 enum class BentWeighting { cosine, uniform };
 
-const char* map_name(MapKind kind);
 const char* quality_name(Quality q);
 const char* algorithm_name(Algorithm a);
 
@@ -53,6 +52,8 @@ struct BakeSpec {
   BentWeighting bent_weighting = BentWeighting::cosine;
   // rnm: self-shadowed weights (METHOD 5) or the classic unshadowed ones, max(0, N.b_i).
   bool rnm_shadowed = true;
+  // curvature: half-width in texels of the window its quadratic fit uses (1..16).
+  int curvature_radius = 1;
   // Also write preview.png: the maps side by side and a lit render (bake/preview.hpp).
   bool preview = false;
   FormatSettings format;

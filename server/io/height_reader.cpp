@@ -17,6 +17,8 @@
 #include <system_error>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "common/error.hpp"
 #include "io/map_writer.hpp"
 
@@ -452,6 +454,14 @@ MapImage decode_map(std::span<const std::byte> data, const std::string& name_hin
   img.in->close();
   for (const OIIO::ParamValue& p : s.extra_attribs) {
     if (p.type() == OIIO::TypeString) map.attributes[p.name().string()] = p.get_string();
+  }
+  // TIFF: the attributes encode_map packed into ImageDescription as a JSON object.
+  const auto desc = map.attributes.find("ImageDescription");
+  if (desc != map.attributes.end()) {
+    const nlohmann::json j = nlohmann::json::parse(desc->second, nullptr, false);
+    if (j.is_object())
+      for (const auto& [key, value] : j.items())
+        if (value.is_string()) map.attributes[key] = value.get<std::string>();
   }
   return map;
 }

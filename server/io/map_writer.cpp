@@ -8,6 +8,8 @@
 #include <set>
 #include <string_view>
 
+#include <nlohmann/json.hpp>
+
 #include "common/error.hpp"
 
 namespace hbake::io {
@@ -55,13 +57,12 @@ void check_map(const MapImage& map) {
   }
 }
 
-// Offset-encodes (signed maps) and quantises to uint16 here, so the rounding is ours and
-// documented rather than whatever the writer's conversion does.
+// Quantises [0, 1] to uint16 here, so the rounding is ours and documented rather than whatever
+// the writer's conversion does.
 std::vector<std::uint16_t> to_uint16(const MapImage& map) {
   std::vector<std::uint16_t> out(map.pixels.size());
   for (std::size_t i = 0; i < out.size(); ++i) {
     float v = map.pixels[i];
-    if (map.is_signed) v = 0.5f * v + 0.5f;
     if (!(v > 0.0f)) v = 0.0f;  // also NaN
     if (v > 1.0f) v = 1.0f;
     out[i] = static_cast<std::uint16_t>(v * 65535.0f + 0.5f);
@@ -87,6 +88,9 @@ std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& optio
   check_map(map);
   const bool exr = options.format == FileFormat::exr;
   const std::string label = std::string(format_label(options.format)) + " map '" + map.name + "'";
+  if (!exr && map.is_signed)
+    throw Error(ErrorCode::internal,
+                label + ": signed values; the map table's encoding (to_file_values) comes first");
   if (!exr && map.channels() > 4)
     throw Error(ErrorCode::invalid_spec,
                 label + ": " + std::to_string(map.channels()) + " channels, at most 4 fit",
@@ -111,13 +115,27 @@ std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& optio
   for (const auto& [key, value] : map.attributes) spec.attribute(key, value);
   // The settings below win over same-named map attributes: they define the encoding.
   if (exr) spec.attribute("compression", options.compression);
-  if (options.format == FileFormat::tiff16) spec.attribute("compression", "zip");
+  if (options.format == FileFormat::tiff16) {
+    spec.attribute("compression", "zip");
+    // TIFF has no free-form attributes: they travel as one JSON object in ImageDescription
+    // (decode_map unpacks it), so a TIFF map still says how its values are encoded.
+    if (!map.attributes.empty()) {
+      nlohmann::json j = nlohmann::json::object();
+      for (const auto& [key, value] : map.attributes) j[key] = value;
+      spec.attribute("ImageDescription",
+                     j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+    }
+  }
   // Stored values are data: no (un)premultiplication by alpha on the way out.
   spec.attribute("oiio:UnassociatedAlpha", 1);
   // EXR and TIFF writers stamp the current time otherwise, so equal bakes would hash differently.
   if (map.attributes.find("DateTime") == map.attributes.end()) spec.attribute("DateTime", "");
 
+  // Room for the uncompressed pixels up front: the proxy appends, and regrowing a 128 MiB
+  // buffer copies it again each time.
   std::vector<unsigned char> buffer;
+  buffer.reserve(map.pixels.size() * (exr && options.pixel_type == PixelType::float32 ? 4 : 2) +
+                 (1 << 16));
   fs::IOVecOutput proxy(buffer);
   const std::string name = oiio_name(options.format);
   (void)OIIO::geterror();  // drop anything stale on this thread

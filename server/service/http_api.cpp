@@ -6,6 +6,8 @@
 #include <random>
 #include <thread>
 
+#include "bake/map_file.hpp"
+#include "bake/maps.hpp"
 #include "bake/oneshot.hpp"
 #include "bake/spec.hpp"
 #include "common/error.hpp"
@@ -246,44 +248,52 @@ void get_preview(ApiContext& ctx, const std::string& id, httplib::Response& res)
                   "image/png");
 }
 
+// GET /v1/jobs/{id}/outputs/{map}.{exr,png,tif}: the stored file when it is in that format,
+// otherwise the stored map converted through the map table (bake/map_file.hpp), so every URL a
+// job lists and every format of every map answers. `?format=exr|png16|tiff16` (older clients)
+// picks the format too.
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
-  const std::string id = req.matches[1], map = req.matches[2];
+  const std::string id = req.matches[1], name = req.matches[2];
+  if (name == "preview.png") return get_preview(ctx, id, res);
   const JobRecord job = must_get(ctx, id);
+  const auto dot = name.rfind('.');
+  const MapDescriptor* map = dot == std::string::npos ? nullptr : find_map(name.substr(0, dot));
+  std::optional<io::FileFormat> target = format_of_file(name);
+  if (!map || !target || name.substr(dot) != io::file_extension(*target))
+    throw ApiError{404, "not_found",
+                   "no output '" + name + "': outputs are {map}.exr, {map}.png or {map}.tif", ""};
+  if (req.has_param("format")) {
+    const std::string f = req.get_param_value("format");
+    if (f == "png16")
+      target = io::FileFormat::png16;
+    else if (f == "tiff16")
+      target = io::FileFormat::tiff16;
+    else if (f == "exr")
+      target = io::FileFormat::exr;
+    else
+      throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};
+  }
   if (job.state != JobState::succeeded)
     throw ApiError{
         409, "conflict",
         "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
   std::string file;
   for (const auto& o : job.outputs)
-    if (o.value("map", "") == map) file = o.value("file", "");
-  if (file.empty()) throw ApiError{404, "not_found", "job " + id + " has no map '" + map + "'", ""};
+    if (o.value("map", "") == map->name) file = o.value("file", "");
+  if (file.empty())
+    throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
   const auto path = Scheduler::job_dir(ctx.options.data_dir, id) / "out" / file;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
   std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  const std::string format = req.has_param("format") ? req.get_param_value("format") : "exr";
-  if (format == "exr" && file.ends_with(".exr")) {
-    res.set_content(bytes, "image/x-exr");
+  if (format_of_file(file) == target) {
+    res.set_content(bytes, content_type(*target));
     return;
   }
-  io::FileFormat target;
-  if (format == "png16")
-    target = io::FileFormat::png16;
-  else if (format == "tiff16")
-    target = io::FileFormat::tiff16;
-  else if (format == "exr")
-    target = io::FileFormat::exr;
-  else
-    throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};
-  // Stored maps are re-encoded on request (values as baked; vector maps offset-encoded).
-  MapImage m = io::decode_map(std::as_bytes(std::span(bytes.data(), bytes.size())), file);
-  // Vector maps stored signed get the 0.5 v + 0.5 offset; ao and offset-stored maps do not.
-  m.is_signed = map != "ao" && m.attributes["hbake:encoding"] != "offset";
-  io::WriteOptions w;
-  w.format = target;
-  const auto out = io::encode_map(m, w);
-  res.set_content(std::string(reinterpret_cast<const char*>(out.data()), out.size()),
-                  target == io::FileFormat::png16 ? "image/png" : "image/tiff");
+  const EncodedFile out = convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())),
+                                           file, map->kind, parse_spec(job.spec), *target);
+  res.set_content(std::string(reinterpret_cast<const char*>(out.bytes.data()), out.bytes.size()),
+                  content_type(*target));
 }
 
 // SSE: the current state at once, then every change until the job ends; `: keepalive` each
@@ -366,8 +376,7 @@ const std::vector<Route>& api_routes() {
       {"get", "/v1/jobs/{id}"},
       {"delete", "/v1/jobs/{id}"},
       {"get", "/v1/jobs/{id}/events"},
-      {"get", "/v1/jobs/{id}/outputs/{map}.exr"},
-      {"get", "/v1/jobs/{id}/outputs/preview.png"},
+      {"get", "/v1/jobs/{id}/outputs/{file}"},
       {"get", "/v1/devices"},
       {"get", "/v1/openapi.json"},
       {"get", "/livez"},
@@ -433,11 +442,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              guarded(ctx, [&ctx](const auto& req, auto& res) {
                stream_events(ctx, req.matches[1], res);
              }));
-  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([a-z_]+)\.exr)",
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([0-9a-zA-Z_.-]+))",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
-  server.Get(
-      R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/preview\.png)",
-      guarded(ctx, [&ctx](const auto& req, auto& res) { get_preview(ctx, req.matches[1], res); }));
   server.Get("/v1/devices", guarded(ctx, [&ctx](const auto&, auto& res) {
                json list = json::array();
                for (const auto& d : ctx.scheduler.devices())
