@@ -8,6 +8,9 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <span>
 
 #include "bake/preview.hpp"
 #include "common/error.hpp"
@@ -118,41 +121,74 @@ void write_file_atomically(const std::string& path, const std::vector<std::byte>
     ::unlink(temp.c_str());
     io_fail("cannot rename into", path);
   }
+  // The rename lives in the folder's entries: without this a power cut can lose the new name.
+  std::string folder = std::filesystem::path(path).parent_path().string();
+  if (folder.empty()) folder = ".";
+  const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir < 0) io_fail("cannot open folder", folder);
+  if (::fsync(dir) != 0) {
+    const int saved = errno;
+    ::close(dir);
+    errno = saved;
+    io_fail("cannot flush folder", folder);
+  }
+  ::close(dir);
 }
 
-nlohmann::json run_oneshot(Engine& engine, const OneShotRequest& request,
-                           const ProgressCallback& progress) {
+namespace {
+
+HeightField read_height(const PipelineRequest& r) {
+  io::ReadOptions read;
+  read.channel = r.spec.channel;
+  read.max_pixels = r.max_pixels;
+  if (r.height_name.empty()) return io::read_height_file(r.height_path.string(), read);
+  std::ifstream in(r.height_path, std::ios::binary);
+  if (!in) io_fail("cannot open height map", r.height_path.string());
+  const std::string chars{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), r.height_name,
+                                read);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
+                            const ProgressCallback& progress, const CancelToken* cancel) {
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
-  io::ReadOptions read;
-  read.channel = request.spec.channel;
-  const HeightField field = io::read_height_file(request.height_path, read);
-  const double read_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  const HeightField field = read_height(request);
+  const double read_seconds = seconds_since(t0);
 
-  BakeOutput baked = engine.bake(field, request.spec, progress);
+  BakeOutput baked = engine.bake(field, request.spec, progress, cancel);
   baked.stages.insert(baked.stages.begin(), {"decode", read_seconds});
 
   t0 = Clock::now();
   const auto files = encode_outputs(baked, request.spec);
-  baked.stages.push_back({"encode", std::chrono::duration<double>(Clock::now() - t0).count()});
+  baked.stages.push_back({"encode", seconds_since(t0)});
 
   std::error_code ec;
   std::filesystem::create_directories(request.out_dir, ec);
-  if (ec) throw Error(ErrorCode::io, "cannot create '" + request.out_dir + "': " + ec.message());
+  if (ec)
+    throw Error(ErrorCode::io, "cannot create '" + request.out_dir.string() + "': " + ec.message());
   t0 = Clock::now();
-  for (const auto& f : files)
-    write_file_atomically((std::filesystem::path(request.out_dir) / f.file).string(), f.bytes);
-  baked.stages.push_back({"write", std::chrono::duration<double>(Clock::now() - t0).count()});
+  for (const auto& f : files) write_file_atomically((request.out_dir / f.file).string(), f.bytes);
+  baked.stages.push_back({"write", seconds_since(t0)});
 
-  const nlohmann::json input = {
-      {"file", request.height_path}, {"width", field.width}, {"height", field.height}};
-  nlohmann::json manifest = make_manifest(request.spec, baked, files, input);
-  const std::string text = manifest.dump(2) + "\n";
+  nlohmann::json input = request.input.is_object() ? request.input : nlohmann::json::object();
+  input["width"] = field.width;
+  input["height"] = field.height;
+  PipelineResult result;
+  result.manifest = make_manifest(request.spec, baked, files, input);
+  const std::string text = result.manifest.dump(2) + "\n";
   write_file_atomically(
-      (std::filesystem::path(request.out_dir) / "manifest.json").string(),
+      (request.out_dir / "manifest.json").string(),
       std::vector<std::byte>(reinterpret_cast<const std::byte*>(text.data()),
                              reinterpret_cast<const std::byte*>(text.data()) + text.size()));
-  return manifest;
+  result.stages = std::move(baked.stages);
+  return result;
 }
 
 }  // namespace hbake

@@ -1,9 +1,11 @@
-// A whole bake job without the service: read the height file, bake, encode every map, write
-// DIR/<map>.<ext> and DIR/manifest.json atomically. The service's job runner uses the same
-// encode_outputs/make_manifest so a one-shot bake and a service bake produce the same bytes.
+// The bake pipeline, one home for `hbaked bake` and the service's workers: read the height file,
+// bake, encode every map, write DIR/<map>.<ext> and DIR/manifest.json atomically. Both run
+// run_pipeline, so a one-shot bake and a service bake produce the same bytes.
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -31,17 +33,32 @@ std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec&
 nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
                              const std::vector<EncodedFile>& files, const nlohmann::json& input);
 
-// Temp file in the same folder + fsync + rename: a reader never sees a partial file.
+// Temp file in the same folder + fsync + rename + fsync of the folder: a reader never sees a
+// partial file, and once this returns the new name survives a power cut.
 void write_file_atomically(const std::string& path, const std::vector<std::byte>& bytes);
 
-struct OneShotRequest {
-  std::string height_path;
-  std::string out_dir;
+struct PipelineRequest {
+  std::filesystem::path height_path;
+  // The upload's file name when height_path has none (the service stores "input"): it picks the
+  // decoder and names the image in errors. Empty: height_path itself.
+  std::string height_name;
+  std::int64_t max_pixels = std::int64_t{1} << 28;  // io::ReadOptions::max_pixels
+  std::filesystem::path out_dir;                    // created if missing
   BakeSpec spec;
+  // The manifest's "input" (file name, size, hash: what the caller knows); the decoded width and
+  // height are set in it.
+  nlohmann::json input = nlohmann::json::object();
 };
 
-// Returns the manifest it wrote. Errors as io::read_height_file and Engine::bake.
-nlohmann::json run_oneshot(Engine& engine, const OneShotRequest& request,
-                           const ProgressCallback& progress = {});
+struct PipelineResult {
+  nlohmann::json manifest;        // as written to out_dir/manifest.json
+  std::vector<StageTime> stages;  // decode, the engine's stages, encode, write
+};
+
+// Errors as io::read_height_file / io::read_height_memory, Engine::bake (Error(canceled) once
+// `cancel` is set) and write_file_atomically.
+PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
+                            const ProgressCallback& progress = {},
+                            const CancelToken* cancel = nullptr);
 
 }  // namespace hbake

@@ -73,9 +73,10 @@ nlohmann::json spec_json(const BakeFlags& f, const CLI::App& cmd) {
 }
 
 int run_bake(const BakeFlags& f, const CLI::App& cmd) {
-  hbake::OneShotRequest req;
+  hbake::PipelineRequest req;
   req.height_path = f.height;
   req.out_dir = f.out;
+  req.input = {{"file", f.height}};
   req.spec = hbake::parse_spec(spec_json(f, cmd));
   hbake::Engine engine(req.spec.device, hbake::EngineOptions{f.lanes, 0});
   const bool tty = !f.quiet && ::isatty(STDERR_FILENO);
@@ -89,7 +90,7 @@ int run_bake(const BakeFlags& f, const CLI::App& cmd) {
         std::fprintf(stderr, "\r%-20s %5.1f%%", p.stage.c_str(), 100.0 * p.fraction);
       std::fflush(stderr);
     };
-  const nlohmann::json manifest = hbake::run_oneshot(engine, req, progress);
+  const nlohmann::json manifest = hbake::run_pipeline(engine, req, progress).manifest;
   if (tty) std::fprintf(stderr, "\n");
   if (!f.quiet) {
     std::cout << "baked " << manifest["input"]["width"] << "x" << manifest["input"]["height"]

@@ -1,13 +1,9 @@
 #include "service/scheduler.hpp"
 
-#include <fstream>
-#include <iterator>
-
 #include "bake/oneshot.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
-#include "io/height_reader.hpp"
 
 namespace hbake::service {
 
@@ -184,38 +180,18 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
   bool requeued = false;
   try {
+    PipelineRequest req;
     const auto dir = job_dir(data_dir_, job.id);
-    std::ifstream in(dir / "input", std::ios::binary);
-    if (!in) throw Error(ErrorCode::io, "input of job " + job.id + " is missing");
-    const std::vector<char> chars{std::istreambuf_iterator<char>(in),
-                                  std::istreambuf_iterator<char>()};
-    std::vector<std::byte> bytes(chars.size());
-    std::memcpy(bytes.data(), chars.data(), chars.size());
-    const BakeSpec spec = parse_spec(job.spec);
-    io::ReadOptions read;
-    read.channel = spec.channel;
-    read.max_pixels = max_pixels_;
-    const HeightField field =
-        io::read_height_memory(bytes, job.input.value("filename", std::string("height")), read);
-    BakeOutput baked = w.engine->bake(field, spec, progress, token.get());
-    const auto encode_t0 = Clock::now();
-    const auto files = encode_outputs(baked, spec);
-    baked.stages.push_back(
-        {"encode", std::chrono::duration<double>(Clock::now() - encode_t0).count()});
-    std::filesystem::create_directories(dir / "out");
-    for (const auto& f : files) {
-      write_file_atomically((dir / "out" / f.file).string(), f.bytes);
-      outputs.push_back(
-          {{"map", f.map}, {"file", f.file}, {"bytes", f.bytes.size()}, {"sha256", f.sha256}});
-    }
-    const auto manifest = make_manifest(spec, baked, files, job.input);
-    const std::string text = manifest.dump(2) + "\n";
-    write_file_atomically(
-        (dir / "out" / "manifest.json").string(),
-        std::vector<std::byte>(reinterpret_cast<const std::byte*>(text.data()),
-                               reinterpret_cast<const std::byte*>(text.data()) + text.size()));
-    stages = manifest["stages"];
-    for (const auto& s : baked.stages) metrics_.observe_stage(s.stage, s.seconds);
+    req.height_path = dir / "input";
+    req.height_name = job.input.value("filename", std::string("height"));
+    req.max_pixels = max_pixels_;
+    req.out_dir = dir / "out";
+    req.spec = parse_spec(job.spec);
+    req.input = job.input;
+    const PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
+    stages = result.manifest["stages"];
+    outputs = result.manifest["outputs"];
+    for (const auto& s : result.stages) metrics_.observe_stage(s.stage, s.seconds);
     final_state = JobState::succeeded;
   } catch (const Error& e) {
     if (e.code() == ErrorCode::canceled && requeue_on_cancel_) {

@@ -1,7 +1,7 @@
 // One worker thread per OpenCL device, all serving the one durable queue (heterogeneous: a CPU
 // and a GPU take jobs at the same time; a job's `device` constraint is honoured by claim_next).
-// A worker claims a job, bakes it with progress pushed to the event hub (and persisted at a
-// coarse interval), writes the outputs atomically, and records the final state. Nothing escapes
+// A worker claims a job, runs the bake pipeline (bake/oneshot.hpp) with progress pushed to the
+// event hub (and persisted at a coarse interval), and records the final state. Nothing escapes
 // a worker: every error becomes the job's error.
 #pragma once
 
