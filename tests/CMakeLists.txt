@@ -36,6 +36,11 @@ add_dependencies(cli_tests hbaked)
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 
+# The job store on temporary SQLite files: no device, no daemon.
+find_package(SQLite3 REQUIRED)
+hbake_test(job_store_tests unit job_store_test.cpp)
+target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
+
 # The HTTP client against an in-process fake server: no engine, no device.
 if(NOT TARGET PkgConfig::HTTPLIB)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

@@ -23,6 +23,7 @@
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
 #include "service/http_api.hpp"
+#include "service/sqlite_job_store.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -204,6 +205,8 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
   EXPECT_GT(last, 0.0);
 
   const json done = get_job(job["id"]);
+  EXPECT_EQ(done["progress"]["fraction"], 1.0);
+  EXPECT_EQ(done["progress"]["stage"], "done");
   ASSERT_EQ(done["outputs"].size(), 5u);
   // The same spec through `hbaked bake`: the service's files are the same bytes.
   const fs::path oneshot = dir_ / "oneshot";
@@ -484,6 +487,52 @@ TEST_F(Service, KillNineLosesNoAcceptedJob) {
   const json clean = wait_final(json::parse(fresh->body)["id"], 120);
   for (std::size_t m = 0; m < 2; ++m)
     EXPECT_EQ(clean["outputs"][m]["sha256"], done[0]["outputs"][m]["sha256"]);
+}
+
+// A worker whose job was re-queued and claimed again behind its back (here by the test, through
+// the same database) is refused at its next progress write: it stops and records nothing, so
+// the new claim's result is the job's.
+TEST_F(Service, StaleWorkerDropsAJobClaimedAgain) {
+  auto& d = start();
+  const std::string id = submit_blocker();
+  ASSERT_TRUE(wait_state(id, "running"));
+  service::SqliteJobStore store((dir_ / "var" / "jobs.sqlite").string());
+  const auto theirs = store.get(id);
+  ASSERT_TRUE(theirs);
+  // "host/pid/device"
+  EXPECT_NE(theirs->owner.find("/" + std::to_string(d.pid()) + "/" + theirs->device),
+            std::string::npos)
+      << theirs->owner;
+  ASSERT_TRUE(store.requeue(id, theirs->attempts));
+  const auto mine = store.claim_next("test/takeover", "test-device", "test");
+  ASSERT_TRUE(mine);
+  ASSERT_EQ(mine->id, id);
+  EXPECT_EQ(mine->attempts, theirs->attempts + 1);
+
+  auto c = d.client();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  bool idle = false;
+  while (!idle && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto r = c.Get("/v1/devices");
+    idle = r && r->status == 200 && json::parse(r->body)["devices"][0]["state"] == "idle";
+  }
+  ASSERT_TRUE(idle) << "the stale worker kept baking";
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  json j = get_job(id);
+  EXPECT_EQ(j["state"], "running") << j.dump();
+  EXPECT_EQ(j["attempts"], mine->attempts);
+  EXPECT_EQ(j["device"], "test-device");
+  EXPECT_TRUE(j["outputs"].empty());
+  EXPECT_TRUE(j["finished_at"].is_null());
+  EXPECT_EQ(store.get(id)->owner, "test/takeover");
+
+  const json error = {{"code", "internal"}, {"message", "finished by the test's claim"}};
+  ASSERT_TRUE(store.finish(id, mine->attempts, service::JobState::failed, json::array(),
+                           json::array(), error));
+  j = get_job(id);
+  EXPECT_EQ(j["state"], "failed");
+  EXPECT_EQ(j["error"], error);
 }
 
 TEST_F(Service, SigtermDrainsRefusingNewJobs) {

@@ -30,7 +30,8 @@ struct JobRecord {
   std::string stage;
   double eta_seconds = -1.0;  // < 0: unknown
   std::string device;         // the device that ran (or runs) it
-  int attempts = 0;
+  std::string owner;  // the worker holding the claim ("host/pid/device"); last holder once final
+  int attempts = 0;   // claims so far; the running claim's attempt number
   nlohmann::json stages = nlohmann::json::array();
   nlohmann::json outputs = nlohmann::json::array();
   nlohmann::json error;  // null, or {code, message, field}

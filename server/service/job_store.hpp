@@ -1,63 +1,73 @@
-// Durable job records: SQLite in WAL mode with synchronous=FULL, so a job whose insert returned
-// survives a kill -9 or a power cut. One connection, serialised by a mutex: the daemon's write
-// rate (a few rows per job, progress at a coarse interval) is far below what that allows.
+// Durable job records behind one interface, so the queue can live in an embedded SQLite file
+// (one daemon: sqlite_job_store.hpp) or in a database several daemons share.
 //
-// Error contract: Error(io) naming the SQLite call and message.
+// Claims are fenced by an attempt number. claim_next() increments the job's `attempts` and
+// records the claimant as `owner`; update_progress, finish and requeue name the attempt they act
+// for and return false, changing nothing, when the job is no longer running under that attempt
+// (it was re-queued by a drain or a restart, and perhaps claimed again). A worker that is refused
+// has lost the job: it drops it and records nothing.
+//
+// Error contract: Error(io) when the store itself fails, naming the backend call and message;
+// Error(internal) when finish() is asked for a state that is not final.
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "service/job.hpp"
 
-struct sqlite3;
-
 namespace hbake::service {
 
 class JobStore {
  public:
-  explicit JobStore(const std::string& path);
-  ~JobStore();
-  JobStore(const JobStore&) = delete;
-  JobStore& operator=(const JobStore&) = delete;
+  virtual ~JobStore() = default;
 
   // Inserts a queued job (assigns seq). If `job.idempotency_key` is set and a job with that key
   // exists, inserts nothing and returns the existing record instead.
-  JobRecord insert_or_get(JobRecord job);
+  virtual JobRecord insert_or_get(JobRecord job) = 0;
 
-  std::optional<JobRecord> get(const std::string& id);
-  std::optional<JobRecord> find_by_idempotency_key(const std::string& key);
+  virtual std::optional<JobRecord> get(const std::string& id) = 0;
+  virtual std::optional<JobRecord> find_by_idempotency_key(const std::string& key) = 0;
 
   // Newest first. `before_seq` (0: from the newest) pages backwards.
-  std::vector<JobRecord> list(std::optional<JobState> state, int limit, std::int64_t before_seq);
+  virtual std::vector<JobRecord> list(std::optional<JobState> state, int limit,
+                                      std::int64_t before_seq) = 0;
 
   // The next queued job this device may run (highest priority, then oldest), marked running on
-  // `device_id` in the same transaction, so two workers never claim the same job.
-  std::optional<JobRecord> claim_next(const std::string& device_id, const std::string& device_kind);
+  // `device_id` for `owner` (a worker identity, "host/pid/device") atomically, so two workers
+  // never claim the same job. The record's `attempts` is this claim's attempt number.
+  virtual std::optional<JobRecord> claim_next(const std::string& owner,
+                                              const std::string& device_id,
+                                              const std::string& device_kind) = 0;
 
-  void update_progress(const std::string& id, double fraction, const std::string& stage,
-                       double eta_seconds);
-  // Final state with its stages, outputs and error.
-  void finish(const std::string& id, JobState state, const nlohmann::json& stages,
-              const nlohmann::json& outputs, const nlohmann::json& error);
-  // Back to queued (drain, or a restart after a crash).
-  void requeue(const std::string& id);
-  // Every running job back to queued; returns how many.
-  int requeue_running();
-  // queued -> canceled at once; returns the record after the change (or unchanged if final).
-  std::optional<JobRecord> cancel_queued(const std::string& id);
+  // The calls below act only while the job runs under `attempt`; false: refused, nothing
+  // changed, the caller no longer holds the job.
+  [[nodiscard]] virtual bool update_progress(const std::string& id, int attempt, double fraction,
+                                             const std::string& stage, double eta_seconds) = 0;
+  // Final state with its stages, outputs and error; succeeded also sets progress 1, stage "done".
+  [[nodiscard]] virtual bool finish(const std::string& id, int attempt, JobState state,
+                                    const nlohmann::json& stages, const nlohmann::json& outputs,
+                                    const nlohmann::json& error) = 0;
+  // Back to queued (a drain past its grace period).
+  [[nodiscard]] virtual bool requeue(const std::string& id, int attempt) = 0;
 
-  std::map<JobState, std::int64_t> counts();
-  std::int64_t count(JobState state);
+  // At startup of the only daemon using the store: every running job back to queued (a crash
+  // left them running); returns how many.
+  virtual int requeue_running() = 0;
+  // queued -> canceled at once; returns the record after the change (or unchanged if it was not
+  // queued), nullopt for an unknown id.
+  virtual std::optional<JobRecord> cancel_queued(const std::string& id) = 0;
 
- private:
-  std::mutex mutex_;
-  sqlite3* db_ = nullptr;
+  virtual std::map<JobState, std::int64_t> counts() = 0;
+  virtual std::int64_t count(JobState state) = 0;
 };
+
+// The daemon's store in `data_dir` (data_dir/jobs.sqlite), created or migrated on open.
+std::unique_ptr<JobStore> open_job_store(const std::filesystem::path& data_dir);
 
 }  // namespace hbake::service

@@ -1,5 +1,10 @@
 #include "service/scheduler.hpp"
 
+#include <unistd.h>
+
+#include <climits>
+#include <cstdio>
+
 #include "bake/oneshot.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
@@ -9,9 +14,21 @@ namespace hbake::service {
 
 using Clock = std::chrono::steady_clock;
 
+namespace {
+
+// "host/pid/device": who holds a claim, unique among the workers sharing a store.
+std::string worker_identity(const std::string& device_id) {
+  char host[HOST_NAME_MAX + 1] = {};
+  if (::gethostname(host, sizeof host - 1) != 0) std::snprintf(host, sizeof host, "unknown-host");
+  return std::string(host) + "/" + std::to_string(::getpid()) + "/" + device_id;
+}
+
+}  // namespace
+
 struct Scheduler::Worker {
   std::unique_ptr<Engine> engine;
   DeviceStatus status;
+  std::string owner;                    // worker_identity()
   std::shared_ptr<CancelToken> cancel;  // of the running job
   std::thread thread;
 };
@@ -52,6 +69,7 @@ void Scheduler::start(const std::string& devices) {
     w->engine = std::make_unique<Engine>(sel);
     const auto& info = w->engine->device_info();
     w->status = {info.id, info.name, info.kind, false, ""};
+    w->owner = worker_identity(info.id);
     workers_.push_back(std::move(w));
   }
   for (auto& w : workers_) w->thread = std::thread([this, raw = w.get()] { run_worker(*raw); });
@@ -135,7 +153,7 @@ void Scheduler::run_worker(Worker& w) {
   while (!stopping_) {
     std::optional<JobRecord> job;
     try {
-      job = store_.claim_next(w.status.id, w.status.kind);
+      job = store_.claim_next(w.owner, w.status.id, w.status.kind);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "hbaked: job store: %s\n", e.what());
     }
@@ -155,10 +173,15 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     w.status.job = job.id;
     w.cancel = token;
   }
+  const int attempt = job.attempts;
+  // Set when the store refuses this attempt: the job was re-queued (and maybe claimed again)
+  // behind our back. The bake stops and nothing of it is recorded or published.
+  bool lost = false;
   hub_.publish(job.id, JobState::running, 0.0, "", -1);
   const auto t0 = Clock::now();
   auto last_persist = t0;
   auto progress = [&](const BakeProgress& p) {
+    if (lost) return;
     const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
     // The engine's estimate (cost model, rescaled by the measured rate); failing that, the
     // rate so far once there is enough progress to measure one.
@@ -166,18 +189,23 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
                        : p.fraction > 0.06 && p.fraction < 1.0
                            ? elapsed * (1.0 - p.fraction) / p.fraction
                            : -1.0;
-    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
     if (Clock::now() - last_persist > std::chrono::seconds(1)) {
       last_persist = Clock::now();
       try {
-        store_.update_progress(job.id, p.fraction, p.stage, eta);
+        if (!store_.update_progress(job.id, attempt, p.fraction, p.stage, eta)) {
+          lost = true;
+          token->cancel();
+          return;
+        }
       } catch (const std::exception&) {
         // Progress is advisory; the final state is what must be durable.
       }
     }
+    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
   };
   JobState final_state = JobState::failed;
   nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
+  std::vector<StageTime> stage_times;
   bool requeued = false;
   try {
     PipelineRequest req;
@@ -188,10 +216,10 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     req.out_dir = dir / "out";
     req.spec = parse_spec(job.spec);
     req.input = job.input;
-    const PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
+    PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
     stages = result.manifest["stages"];
     outputs = result.manifest["outputs"];
-    for (const auto& s : result.stages) metrics_.observe_stage(s.stage, s.seconds);
+    stage_times = std::move(result.stages);
     final_state = JobState::succeeded;
   } catch (const Error& e) {
     if (e.code() == ErrorCode::canceled && requeue_on_cancel_) {
@@ -207,14 +235,21 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   }
   metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
   try {
-    if (requeued) {
-      store_.requeue(job.id);
-      hub_.publish(job.id, JobState::queued, 0.0, "", -1);
-    } else {
-      store_.finish(job.id, final_state, stages, outputs, error);
-      metrics_.count_job_finished(final_state);
-      hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+    if (!lost && requeued) {
+      lost = !store_.requeue(job.id, attempt);
+      if (!lost) hub_.publish(job.id, JobState::queued, 0.0, "", -1);
+    } else if (!lost) {
+      lost = !store_.finish(job.id, attempt, final_state, stages, outputs, error);
+      if (!lost) {
+        for (const auto& s : stage_times) metrics_.observe_stage(s.stage, s.seconds);
+        metrics_.count_job_finished(final_state);
+        hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+      }
     }
+    if (lost)
+      std::fprintf(stderr,
+                   "hbaked: job %s attempt %d no longer belongs to %s; its result is dropped\n",
+                   job.id.c_str(), attempt, w.owner.c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", job.id.c_str(), e.what());
   }

@@ -66,8 +66,7 @@ void Service::start(bool handle_signals) {
   if (ec)
     throw Error(ErrorCode::io,
                 "cannot create data dir '" + s.options.data_dir + "': " + ec.message());
-  s.store = std::make_unique<JobStore>(
-      (std::filesystem::path(s.options.data_dir) / "jobs.sqlite").string());
+  s.store = open_job_store(s.options.data_dir);
   // A crash left these running: run them again (their outputs are written atomically, so a
   // half-written file never stands in for a result).
   if (const int n = s.store->requeue_running(); n > 0)

@@ -1,0 +1,353 @@
+#include "service/sqlite_job_store.hpp"
+
+#include <sqlite3.h>
+
+#include <iterator>
+
+#include "common/error.hpp"
+
+namespace hbake::service {
+namespace {
+
+[[noreturn]] void fail(sqlite3* db, const std::string& what) {
+  throw Error(ErrorCode::io, "job store: " + what + ": " + (db ? sqlite3_errmsg(db) : "no db"));
+}
+
+// A prepared statement that finalizes itself.
+class Statement {
+ public:
+  Statement(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK) fail(db, sql);
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+
+  Statement& bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  Statement& bind(int i, std::int64_t v) {
+    sqlite3_bind_int64(stmt_, i, v);
+    return *this;
+  }
+  Statement& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
+  Statement& bind(int i, double v) {
+    sqlite3_bind_double(stmt_, i, v);
+    return *this;
+  }
+  // True while there is a row.
+  bool step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    fail(db_, "step");
+  }
+  std::string text(int col) const {
+    const auto* p = sqlite3_column_text(stmt_, col);
+    return p ? reinterpret_cast<const char*>(p) : "";
+  }
+  std::int64_t integer(int col) const { return sqlite3_column_int64(stmt_, col); }
+  double real(int col) const { return sqlite3_column_double(stmt_, col); }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+void exec(sqlite3* db, const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    std::string msg = err ? err : "?";
+    sqlite3_free(err);
+    throw Error(ErrorCode::io, std::string("job store: ") + sql + ": " + msg);
+  }
+}
+
+// BEGIN IMMEDIATE ... COMMIT, rolled back if anything throws.
+class Transaction {
+ public:
+  explicit Transaction(sqlite3* db) : db_(db) { exec(db_, "BEGIN IMMEDIATE"); }
+  void commit() {
+    exec(db_, "COMMIT");
+    done_ = true;
+  }
+  ~Transaction() {
+    if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  }
+
+ private:
+  sqlite3* db_;
+  bool done_ = false;
+};
+
+constexpr const char* kColumns =
+    "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
+    "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
+    "request_hash, owner";
+
+// Every fenced update matches the job only while it runs under the caller's attempt.
+constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
+
+JobRecord read_row(const Statement& s) {
+  JobRecord j;
+  j.id = s.text(0);
+  j.state = parse_state(s.text(1)).value_or(JobState::failed);
+  j.priority = static_cast<int>(s.integer(2));
+  j.seq = s.integer(3);
+  j.created_at = s.text(4);
+  j.started_at = s.text(5);
+  j.finished_at = s.text(6);
+  j.spec = nlohmann::json::parse(s.text(7));
+  j.device_constraint = s.text(8);
+  j.input = nlohmann::json::parse(s.text(9));
+  j.progress = s.real(10);
+  j.stage = s.text(11);
+  j.eta_seconds = s.real(12);
+  j.device = s.text(13);
+  j.attempts = static_cast<int>(s.integer(14));
+  j.stages = nlohmann::json::parse(s.text(15));
+  j.outputs = nlohmann::json::parse(s.text(16));
+  j.error = nlohmann::json::parse(s.text(17));
+  j.idempotency_key = s.text(18);
+  j.request_hash = s.text(19);
+  j.owner = s.text(20);
+  return j;
+}
+
+int user_version(sqlite3* db) {
+  Statement q(db, "PRAGMA user_version");
+  q.step();
+  return static_cast<int>(q.integer(0));
+}
+
+// Version 0: the first release's table, exactly as it created it (a fresh database starts here
+// and takes every migration, so old and new databases end in the same schema).
+constexpr const char* kCreateVersion0 =
+    "CREATE TABLE IF NOT EXISTS jobs ("
+    " seq INTEGER PRIMARY KEY AUTOINCREMENT,"
+    " id TEXT NOT NULL UNIQUE, state TEXT NOT NULL, priority INTEGER NOT NULL,"
+    " created_at TEXT NOT NULL, started_at TEXT NOT NULL DEFAULT '',"
+    " finished_at TEXT NOT NULL DEFAULT '', spec TEXT NOT NULL,"
+    " device_constraint TEXT NOT NULL, input TEXT NOT NULL,"
+    " progress REAL NOT NULL DEFAULT 0, stage TEXT NOT NULL DEFAULT '',"
+    " eta REAL NOT NULL DEFAULT -1, device TEXT NOT NULL DEFAULT '',"
+    " attempts INTEGER NOT NULL DEFAULT 0, stages TEXT NOT NULL DEFAULT '[]',"
+    " outputs TEXT NOT NULL DEFAULT '[]', error TEXT NOT NULL DEFAULT 'null',"
+    " idem_key TEXT, request_hash TEXT NOT NULL DEFAULT '')";
+
+// Migration i takes the schema from version i to i + 1.
+constexpr const char* kMigrations[] = {
+    // 1: the worker identity holding (or last holding) the claim.
+    "ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT ''",
+};
+static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
+
+// One transaction, so a second daemon opening the same file at once waits and then sees the
+// migrated version instead of migrating twice.
+void migrate(sqlite3* db, const std::string& path) {
+  Transaction tx(db);
+  const int version = user_version(db);
+  if (version > SqliteJobStore::kSchemaVersion)
+    throw Error(ErrorCode::io, "job store: '" + path + "' has schema version " +
+                                   std::to_string(version) + "; this hbaked reads up to " +
+                                   std::to_string(SqliteJobStore::kSchemaVersion));
+  exec(db, kCreateVersion0);
+  exec(db, "CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key)");
+  exec(db, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(state, priority DESC, seq)");
+  for (int v = version; v < SqliteJobStore::kSchemaVersion; ++v) exec(db, kMigrations[v]);
+  if (version != SqliteJobStore::kSchemaVersion)
+    exec(db, ("PRAGMA user_version = " + std::to_string(SqliteJobStore::kSchemaVersion)).c_str());
+  tx.commit();
+}
+
+}  // namespace
+
+SqliteJobStore::SqliteJobStore(const std::string& path) {
+  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr) !=
+      SQLITE_OK) {
+    std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    throw Error(ErrorCode::io, "job store: cannot open '" + path + "': " + msg);
+  }
+  try {
+    sqlite3_busy_timeout(db_, 5000);
+    exec(db_, "PRAGMA journal_mode=WAL");
+    exec(db_, "PRAGMA synchronous=FULL");
+    migrate(db_, path);
+  } catch (...) {
+    sqlite3_close(db_);
+    throw;
+  }
+}
+
+SqliteJobStore::~SqliteJobStore() {
+  sqlite3_close(db_);
+}
+
+JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  if (!job.idempotency_key.empty()) {
+    Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
+    q.bind(1, job.idempotency_key);
+    if (q.step()) return read_row(q);
+  }
+  Statement ins(db_,
+                "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
+                "input, idem_key, request_hash) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
+  ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, job.spec.dump());
+  ins.bind(5, job.device_constraint).bind(6, job.input.dump());
+  // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
+  if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
+  ins.bind(8, job.request_hash);
+  ins.step();
+  job.seq = sqlite3_last_insert_rowid(db_);
+  job.state = JobState::queued;
+  tx.commit();
+  return job;
+}
+
+std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  return get_locked(id);
+}
+
+std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
+  Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?").c_str());
+  q.bind(1, id);
+  if (!q.step()) return std::nullopt;
+  return read_row(q);
+}
+
+std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key) {
+  std::lock_guard lock(mutex_);
+  Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
+  q.bind(1, key);
+  if (!q.step()) return std::nullopt;
+  return read_row(q);
+}
+
+std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int limit,
+                                            std::int64_t before_seq) {
+  std::lock_guard lock(mutex_);
+  const std::string sql = std::string("SELECT ") + kColumns +
+                          " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
+                          " ORDER BY seq DESC LIMIT ?3";
+  Statement q(db_, sql.c_str());
+  q.bind(1, state ? std::string(state_name(*state)) : std::string())
+      .bind(2, before_seq)
+      .bind(3, limit);
+  std::vector<JobRecord> out;
+  while (q.step()) out.push_back(read_row(q));
+  return out;
+}
+
+std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
+                                                    const std::string& device_id,
+                                                    const std::string& device_kind) {
+  std::lock_guard lock(mutex_);
+  Transaction tx(db_);
+  Statement q(db_, (std::string("SELECT ") + kColumns +
+                    " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
+                    " ORDER BY priority DESC, seq ASC LIMIT 1")
+                       .c_str());
+  q.bind(1, device_id).bind(2, device_kind);
+  if (!q.step()) return std::nullopt;
+  JobRecord job = read_row(q);
+  job.state = JobState::running;
+  job.device = device_id;
+  job.owner = owner;
+  job.attempts += 1;
+  job.started_at = utc_now();
+  job.progress = 0.0;
+  job.stage.clear();
+  job.eta_seconds = -1;
+  Statement up(db_,
+               "UPDATE jobs SET state = 'running', device = ?, owner = ?, attempts = ?,"
+               " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
+  up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
+  up.bind(5, job.id);
+  up.step();
+  tx.commit();
+  return job;
+}
+
+bool SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
+                                     const std::string& stage, double eta_seconds) {
+  std::lock_guard lock(mutex_);
+  Statement up(db_,
+               (std::string("UPDATE jobs SET progress = ?, stage = ?, eta = ?") + kFence).c_str());
+  up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
+  up.step();
+  return sqlite3_changes(db_) == 1;
+}
+
+bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
+                            const nlohmann::json& stages, const nlohmann::json& outputs,
+                            const nlohmann::json& error) {
+  if (!is_final(state))
+    throw Error(ErrorCode::internal,
+                std::string("job store: finish() wants a final state, not ") + state_name(state));
+  std::lock_guard lock(mutex_);
+  const bool succeeded = state == JobState::succeeded;
+  Statement up(db_, (std::string("UPDATE jobs SET state = ?, finished_at = ?, stages = ?,"
+                                 " outputs = ?, error = ?, eta = -1") +
+                     (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence)
+                        .c_str());
+  up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
+  up.bind(4, outputs.dump()).bind(5, error.dump()).bind(6, id).bind(7, attempt);
+  up.step();
+  return sqlite3_changes(db_) == 1;
+}
+
+bool SqliteJobStore::requeue(const std::string& id, int attempt) {
+  std::lock_guard lock(mutex_);
+  Statement up(db_, (std::string("UPDATE jobs SET state = 'queued', owner = '', progress = 0,"
+                                 " stage = '', eta = -1") +
+                     kFence)
+                        .c_str());
+  up.bind(1, id).bind(2, attempt);
+  up.step();
+  return sqlite3_changes(db_) == 1;
+}
+
+int SqliteJobStore::requeue_running() {
+  std::lock_guard lock(mutex_);
+  exec(db_,
+       "UPDATE jobs SET state = 'queued', owner = '', progress = 0, stage = '', eta = -1"
+       " WHERE state = 'running'");
+  return sqlite3_changes(db_);
+}
+
+std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  Statement up(db_,
+               "UPDATE jobs SET state = 'canceled', finished_at = ? WHERE id = ? AND"
+               " state = 'queued'");
+  up.bind(1, utc_now()).bind(2, id);
+  up.step();
+  return get_locked(id);
+}
+
+std::map<JobState, std::int64_t> SqliteJobStore::counts() {
+  std::lock_guard lock(mutex_);
+  std::map<JobState, std::int64_t> out;
+  for (JobState s : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
+                     JobState::canceled})
+    out[s] = 0;
+  Statement q(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+  while (q.step())
+    if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
+  return out;
+}
+
+std::int64_t SqliteJobStore::count(JobState state) {
+  std::lock_guard lock(mutex_);
+  Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?");
+  q.bind(1, std::string(state_name(state)));
+  q.step();
+  return q.integer(0);
+}
+
+}  // namespace hbake::service

@@ -1,0 +1,51 @@
+// The job store in one SQLite file, WAL mode with synchronous=FULL, so a job whose insert
+// returned survives a kill -9 or a power cut. One connection, serialised by a mutex: the daemon's
+// write rate (a few rows per job, progress at a coarse interval) is far below what that allows.
+//
+// The schema is versioned with PRAGMA user_version and migrated on open, so a database written by
+// an older hbaked opens with its jobs; one written by a newer hbaked is refused (Error(io)).
+#pragma once
+
+#include <mutex>
+
+#include "service/job_store.hpp"
+
+struct sqlite3;
+
+namespace hbake::service {
+
+class SqliteJobStore final : public JobStore {
+ public:
+  // The schema version this build writes (PRAGMA user_version).
+  static constexpr int kSchemaVersion = 1;
+
+  explicit SqliteJobStore(const std::string& path);
+  ~SqliteJobStore() override;
+  SqliteJobStore(const SqliteJobStore&) = delete;
+  SqliteJobStore& operator=(const SqliteJobStore&) = delete;
+
+  JobRecord insert_or_get(JobRecord job) override;
+  std::optional<JobRecord> get(const std::string& id) override;
+  std::optional<JobRecord> find_by_idempotency_key(const std::string& key) override;
+  std::vector<JobRecord> list(std::optional<JobState> state, int limit,
+                              std::int64_t before_seq) override;
+  std::optional<JobRecord> claim_next(const std::string& owner, const std::string& device_id,
+                                      const std::string& device_kind) override;
+  bool update_progress(const std::string& id, int attempt, double fraction,
+                       const std::string& stage, double eta_seconds) override;
+  bool finish(const std::string& id, int attempt, JobState state, const nlohmann::json& stages,
+              const nlohmann::json& outputs, const nlohmann::json& error) override;
+  bool requeue(const std::string& id, int attempt) override;
+  int requeue_running() override;
+  std::optional<JobRecord> cancel_queued(const std::string& id) override;
+  std::map<JobState, std::int64_t> counts() override;
+  std::int64_t count(JobState state) override;
+
+ private:
+  std::optional<JobRecord> get_locked(const std::string& id);
+
+  std::mutex mutex_;
+  sqlite3* db_ = nullptr;
+};
+
+}  // namespace hbake::service

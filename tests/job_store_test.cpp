@@ -1,0 +1,399 @@
+// The SQLite job store on temporary files: claim order, idempotency, attempt numbers and their
+// fencing, the finished stage, paging, counts, cancel, and migration from the first schema.
+#include <gtest/gtest.h>
+
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+#include "common/error.hpp"
+#include "service/sqlite_job_store.hpp"
+
+namespace hbake::service {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+JobRecord make_job(const std::string& id, int priority = 50, const std::string& device = "any",
+                   const std::string& key = "") {
+  JobRecord j;
+  j.id = id;
+  j.priority = priority;
+  j.created_at = utc_now();
+  j.spec = {{"outputs", {"normal"}}, {"priority", priority}};
+  j.device_constraint = device;
+  j.input = {{"filename", id + ".png"}, {"width", 8}, {"height", 8}};
+  j.idempotency_key = key;
+  j.request_hash = "hash-of-" + id;
+  return j;
+}
+
+// Raw SQL on a database file, for the schema tests.
+void sql(const fs::path& path, const std::string& statement) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  char* err = nullptr;
+  const int rc = sqlite3_exec(db, statement.c_str(), nullptr, nullptr, &err);
+  const std::string message = err ? err : "";
+  sqlite3_free(err);
+  sqlite3_close(db);
+  ASSERT_EQ(rc, SQLITE_OK) << message;
+}
+
+int user_version(const fs::path& path) {
+  sqlite3* db = nullptr;
+  sqlite3_stmt* stmt = nullptr;
+  int version = -1;
+  if (sqlite3_open(path.c_str(), &db) == SQLITE_OK &&
+      sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &stmt, nullptr) == SQLITE_OK &&
+      sqlite3_step(stmt) == SQLITE_ROW)
+    version = sqlite3_column_int(stmt, 0);
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+  return version;
+}
+
+class JobStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hbake-store-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path db() const { return dir_ / "jobs.sqlite"; }
+
+  fs::path dir_;
+};
+
+TEST_F(JobStoreTest, ClaimsHighestPriorityFirstThenOldest) {
+  SqliteJobStore store(db().string());
+  for (const auto& [id, priority] :
+       std::vector<std::pair<std::string, int>>{{"a", 50}, {"b", 90}, {"c", 50}, {"d", 10}})
+    store.insert_or_get(make_job(id, priority));
+  std::vector<std::string> order;
+  while (auto job = store.claim_next("host/1/pocl:0", "pocl:0", "cpu")) {
+    EXPECT_EQ(job->state, JobState::running);
+    EXPECT_EQ(job->device, "pocl:0");
+    EXPECT_EQ(job->owner, "host/1/pocl:0");
+    order.push_back(job->id);
+  }
+  EXPECT_EQ(order, (std::vector<std::string>{"b", "a", "c", "d"}));
+  const auto b = store.get("b");
+  ASSERT_TRUE(b);
+  EXPECT_EQ(b->state, JobState::running);
+  EXPECT_EQ(b->owner, "host/1/pocl:0");
+  EXPECT_FALSE(b->started_at.empty());
+}
+
+TEST_F(JobStoreTest, ClaimHonoursTheDeviceConstraint) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("gpu-only", 90, "gpu"));
+  store.insert_or_get(make_job("this-device", 50, "pocl:1"));
+  EXPECT_FALSE(store.claim_next("w", "pocl:0", "cpu"));
+  const auto by_id = store.claim_next("w", "pocl:1", "cpu");
+  ASSERT_TRUE(by_id);
+  EXPECT_EQ(by_id->id, "this-device");
+  const auto by_kind = store.claim_next("w", "cuda:0", "gpu");
+  ASSERT_TRUE(by_kind);
+  EXPECT_EQ(by_kind->id, "gpu-only");
+}
+
+TEST_F(JobStoreTest, IdempotencyKeyReturnsTheFirstJob) {
+  SqliteJobStore store(db().string());
+  const JobRecord first = store.insert_or_get(make_job("first", 50, "any", "key-1"));
+  EXPECT_EQ(first.id, "first");
+  EXPECT_GT(first.seq, 0);
+  const JobRecord again = store.insert_or_get(make_job("second", 70, "any", "key-1"));
+  EXPECT_EQ(again.id, "first");
+  EXPECT_EQ(again.request_hash, "hash-of-first");
+  EXPECT_FALSE(store.get("second"));
+  const auto found = store.find_by_idempotency_key("key-1");
+  ASSERT_TRUE(found);
+  EXPECT_EQ(found->id, "first");
+  EXPECT_FALSE(store.find_by_idempotency_key("key-2"));
+  // Jobs without a key never collide with each other.
+  store.insert_or_get(make_job("no-key-1"));
+  store.insert_or_get(make_job("no-key-2"));
+  EXPECT_EQ(store.count(JobState::queued), 3);
+}
+
+TEST_F(JobStoreTest, AttemptNumbersGrowWithEachClaim) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("j"));
+  const auto one = store.claim_next("w1", "pocl:0", "cpu");
+  ASSERT_TRUE(one);
+  EXPECT_EQ(one->attempts, 1);
+  ASSERT_TRUE(store.requeue("j", 1));
+  const auto requeued = store.get("j");
+  EXPECT_EQ(requeued->state, JobState::queued);
+  EXPECT_EQ(requeued->owner, "");
+  const auto two = store.claim_next("w2", "pocl:0", "cpu");
+  ASSERT_TRUE(two);
+  EXPECT_EQ(two->attempts, 2);
+  EXPECT_EQ(two->owner, "w2");
+  // A restart puts running jobs back; the next claim is attempt 3.
+  EXPECT_EQ(store.requeue_running(), 1);
+  const auto three = store.claim_next("w3", "pocl:0", "cpu");
+  ASSERT_TRUE(three);
+  EXPECT_EQ(three->attempts, 3);
+  EXPECT_EQ(store.get("j")->attempts, 3);
+}
+
+TEST_F(JobStoreTest, StaleAttemptIsRefusedAndChangesNothing) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("j"));
+  ASSERT_TRUE(store.claim_next("old", "pocl:0", "cpu"));
+  ASSERT_TRUE(store.requeue("j", 1));
+  ASSERT_TRUE(store.claim_next("new", "pocl:1", "cpu"));
+  ASSERT_TRUE(store.update_progress("j", 2, 0.25, "normals", 3.0));
+  const JobRecord before = *store.get("j");
+
+  EXPECT_FALSE(store.update_progress("j", 1, 0.9, "horizon_integrate", 1.0));
+  EXPECT_FALSE(store.finish("j", 1, JobState::succeeded, json::array({{{"name", "bake"}}}),
+                            json::array({{{"map", "normal"}}}), nullptr));
+  EXPECT_FALSE(store.finish("j", 1, JobState::failed, json::array(), json::array(),
+                            {{"code", "device"}, {"message", "late"}}));
+  EXPECT_FALSE(store.requeue("j", 1));
+  EXPECT_FALSE(store.update_progress("j", 3, 0.9, "future", 1.0));  // not claimed yet either
+
+  const JobRecord after = *store.get("j");
+  EXPECT_EQ(after.state, JobState::running);
+  EXPECT_EQ(after.attempts, 2);
+  EXPECT_EQ(after.owner, "new");
+  EXPECT_EQ(after.device, "pocl:1");
+  EXPECT_EQ(after.progress, before.progress);
+  EXPECT_EQ(after.stage, "normals");
+  EXPECT_EQ(after.eta_seconds, 3.0);
+  EXPECT_EQ(after.finished_at, "");
+  EXPECT_EQ(after.outputs, json::array());
+  EXPECT_EQ(after.stages, json::array());
+  EXPECT_TRUE(after.error.is_null());
+
+  // The current attempt finishes once; after that it no longer runs, so it is refused too.
+  EXPECT_TRUE(store.finish("j", 2, JobState::canceled, json::array(), json::array(), nullptr));
+  EXPECT_FALSE(store.finish("j", 2, JobState::succeeded, json::array(), json::array(), nullptr));
+  EXPECT_FALSE(store.update_progress("j", 2, 0.5, "normals", 1.0));
+  EXPECT_FALSE(store.requeue("j", 2));
+  EXPECT_EQ(store.get("j")->state, JobState::canceled);
+}
+
+TEST_F(JobStoreTest, QueuedJobIsNotRunningUnderAnyAttempt) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("j"));
+  EXPECT_FALSE(store.update_progress("j", 0, 0.5, "normals", 1.0));
+  EXPECT_FALSE(store.finish("j", 0, JobState::succeeded, json::array(), json::array(), nullptr));
+  EXPECT_FALSE(store.requeue("j", 0));
+  EXPECT_FALSE(store.finish("missing", 1, JobState::failed, json::array(), json::array(), nullptr));
+  const JobRecord j = *store.get("j");
+  EXPECT_EQ(j.state, JobState::queued);
+  EXPECT_EQ(j.progress, 0.0);
+  EXPECT_EQ(j.stage, "");
+}
+
+TEST_F(JobStoreTest, FinishWantsAFinalState) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("j"));
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  try {
+    (void)store.finish("j", 1, JobState::queued, json::array(), json::array(), nullptr);
+    FAIL() << "no throw";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::internal);
+  }
+  EXPECT_EQ(store.get("j")->state, JobState::running);
+}
+
+TEST_F(JobStoreTest, SucceededJobSaysStageDone) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("ok"));
+  store.insert_or_get(make_job("bad"));
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  ASSERT_TRUE(store.update_progress("ok", 1, 0.6, "normals", 2.0));
+  const json stages = json::array({{{"name", "normals"}, {"seconds", 0.5}}});
+  const json outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
+  ASSERT_TRUE(store.finish("ok", 1, JobState::succeeded, stages, outputs, nullptr));
+  const JobRecord ok = *store.get("ok");
+  EXPECT_EQ(ok.state, JobState::succeeded);
+  EXPECT_EQ(ok.stage, "done");
+  EXPECT_EQ(ok.progress, 1.0);
+  EXPECT_EQ(ok.eta_seconds, -1.0);
+  EXPECT_FALSE(ok.finished_at.empty());
+  EXPECT_EQ(ok.stages, stages);
+  EXPECT_EQ(ok.outputs, outputs);
+  EXPECT_EQ(ok.owner, "w");  // the last holder stays on record
+  EXPECT_EQ(to_api_json(ok)["progress"]["stage"], "done");
+
+  // A failed job keeps the stage it failed in.
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  ASSERT_TRUE(store.update_progress("bad", 1, 0.3, "horizon_integrate", 2.0));
+  const json error = {{"code", "device"}, {"message", "CL_OUT_OF_RESOURCES"}};
+  ASSERT_TRUE(store.finish("bad", 1, JobState::failed, json::array(), json::array(), error));
+  const JobRecord bad = *store.get("bad");
+  EXPECT_EQ(bad.state, JobState::failed);
+  EXPECT_EQ(bad.stage, "horizon_integrate");
+  EXPECT_EQ(bad.progress, 0.3);
+  EXPECT_EQ(bad.error, error);
+}
+
+TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByState) {
+  SqliteJobStore store(db().string());
+  for (const char* id : {"a", "b", "c", "d", "e"}) store.insert_or_get(make_job(id));
+  auto ids = [](const std::vector<JobRecord>& jobs) {
+    std::vector<std::string> out;
+    for (const auto& j : jobs) out.push_back(j.id);
+    return out;
+  };
+  const auto page1 = store.list(std::nullopt, 2, 0);
+  EXPECT_EQ(ids(page1), (std::vector<std::string>{"e", "d"}));
+  const auto page2 = store.list(std::nullopt, 2, page1.back().seq);
+  EXPECT_EQ(ids(page2), (std::vector<std::string>{"c", "b"}));
+  const auto page3 = store.list(std::nullopt, 2, page2.back().seq);
+  EXPECT_EQ(ids(page3), (std::vector<std::string>{"a"}));
+  EXPECT_TRUE(store.list(std::nullopt, 2, page3.back().seq).empty());
+
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // a, the oldest
+  EXPECT_EQ(ids(store.list(JobState::running, 10, 0)), (std::vector<std::string>{"a"}));
+  EXPECT_EQ(ids(store.list(JobState::queued, 10, 0)),
+            (std::vector<std::string>{"e", "d", "c", "b"}));
+  EXPECT_TRUE(store.list(JobState::failed, 10, 0).empty());
+}
+
+TEST_F(JobStoreTest, CountsEveryState) {
+  SqliteJobStore store(db().string());
+  for (const char* id : {"a", "b", "c", "d", "e", "f"}) store.insert_or_get(make_job(id));
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // a
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // b
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // c
+  ASSERT_TRUE(store.finish("a", 1, JobState::succeeded, json::array(), json::array(), nullptr));
+  ASSERT_TRUE(store.finish("b", 1, JobState::failed, json::array(), json::array(), nullptr));
+  ASSERT_TRUE(store.cancel_queued("f"));
+  const auto counts = store.counts();
+  EXPECT_EQ(counts.at(JobState::queued), 2);  // d, e
+  EXPECT_EQ(counts.at(JobState::running), 1);
+  EXPECT_EQ(counts.at(JobState::succeeded), 1);
+  EXPECT_EQ(counts.at(JobState::failed), 1);
+  EXPECT_EQ(counts.at(JobState::canceled), 1);
+  EXPECT_EQ(store.count(JobState::queued), 2);
+  EXPECT_EQ(store.count(JobState::canceled), 1);
+}
+
+TEST_F(JobStoreTest, CancelQueuedCancelsOnlyQueuedJobs) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("running"));
+  store.insert_or_get(make_job("queued"));
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  const auto canceled = store.cancel_queued("queued");
+  ASSERT_TRUE(canceled);
+  EXPECT_EQ(canceled->state, JobState::canceled);
+  EXPECT_FALSE(canceled->finished_at.empty());
+  const auto still = store.cancel_queued("running");
+  ASSERT_TRUE(still);
+  EXPECT_EQ(still->state, JobState::running);
+  EXPECT_FALSE(store.cancel_queued("missing"));
+  EXPECT_FALSE(store.claim_next("w", "pocl:0", "cpu"));
+}
+
+TEST_F(JobStoreTest, JobsSurviveReopening) {
+  {
+    SqliteJobStore store(db().string());
+    store.insert_or_get(make_job("j", 70, "cpu", "key"));
+    ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  }
+  SqliteJobStore store(db().string());
+  const auto j = store.get("j");
+  ASSERT_TRUE(j);
+  EXPECT_EQ(j->state, JobState::running);
+  EXPECT_EQ(j->priority, 70);
+  EXPECT_EQ(j->device_constraint, "cpu");
+  EXPECT_EQ(j->idempotency_key, "key");
+  EXPECT_EQ(j->input["filename"], "j.png");
+  EXPECT_EQ(j->owner, "w");
+  EXPECT_EQ(user_version(db()), SqliteJobStore::kSchemaVersion);
+}
+
+// A database the first release wrote (user_version 0, no owner column) opens with its jobs,
+// which can then be claimed.
+TEST_F(JobStoreTest, MigratesTheFirstSchemaKeepingItsJobs) {
+  // The first release's statements, verbatim.
+  sql(db(),
+      "CREATE TABLE IF NOT EXISTS jobs ("
+      " seq INTEGER PRIMARY KEY AUTOINCREMENT,"
+      " id TEXT NOT NULL UNIQUE, state TEXT NOT NULL, priority INTEGER NOT NULL,"
+      " created_at TEXT NOT NULL, started_at TEXT NOT NULL DEFAULT '',"
+      " finished_at TEXT NOT NULL DEFAULT '', spec TEXT NOT NULL,"
+      " device_constraint TEXT NOT NULL, input TEXT NOT NULL,"
+      " progress REAL NOT NULL DEFAULT 0, stage TEXT NOT NULL DEFAULT '',"
+      " eta REAL NOT NULL DEFAULT -1, device TEXT NOT NULL DEFAULT '',"
+      " attempts INTEGER NOT NULL DEFAULT 0, stages TEXT NOT NULL DEFAULT '[]',"
+      " outputs TEXT NOT NULL DEFAULT '[]', error TEXT NOT NULL DEFAULT 'null',"
+      " idem_key TEXT, request_hash TEXT NOT NULL DEFAULT '');"
+      "CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key);"
+      "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(state, priority DESC, seq);");
+  // A job a crash left running (attempt 1) and one still queued.
+  sql(db(),
+      "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, input,"
+      " attempts, device, stage, idem_key, request_hash) VALUES"
+      " ('old-running', 'running', 60, '2026-01-01T00:00:00.000Z', '{\"outputs\":[\"ao\"]}',"
+      "  'any', '{\"filename\":\"old.png\"}', 1, 'pocl:0', 'normals', 'k-old', 'h1'),"
+      " ('old-queued', 'queued', 40, '2026-01-01T00:00:01.000Z', '{}', 'any', '{}', 0, '',"
+      "  '', NULL, 'h2')");
+  ASSERT_EQ(user_version(db()), 0);
+
+  SqliteJobStore store(db().string());
+  EXPECT_EQ(user_version(db()), SqliteJobStore::kSchemaVersion);
+  const auto old = store.get("old-running");
+  ASSERT_TRUE(old);
+  EXPECT_EQ(old->state, JobState::running);
+  EXPECT_EQ(old->priority, 60);
+  EXPECT_EQ(old->spec, json({{"outputs", {"ao"}}}));
+  EXPECT_EQ(old->input["filename"], "old.png");
+  EXPECT_EQ(old->attempts, 1);
+  EXPECT_EQ(old->owner, "");
+  EXPECT_EQ(store.find_by_idempotency_key("k-old")->id, "old-running");
+  EXPECT_EQ(store.count(JobState::queued), 1);
+
+  EXPECT_EQ(store.requeue_running(), 1);
+  const auto claimed = store.claim_next("host/2/pocl:0", "pocl:0", "cpu");
+  ASSERT_TRUE(claimed);
+  EXPECT_EQ(claimed->id, "old-running");  // priority 60 before 40
+  EXPECT_EQ(claimed->attempts, 2);
+  EXPECT_EQ(store.get("old-running")->owner, "host/2/pocl:0");
+  EXPECT_TRUE(
+      store.finish("old-running", 2, JobState::succeeded, json::array(), json::array(), nullptr));
+  // Opening the migrated file again is a no-op.
+  SqliteJobStore again(db().string());
+  EXPECT_EQ(again.get("old-running")->state, JobState::succeeded);
+  EXPECT_EQ(again.get("old-queued")->state, JobState::queued);
+}
+
+TEST_F(JobStoreTest, RefusesASchemaFromANewerRelease) {
+  { SqliteJobStore store(db().string()); }
+  sql(db(), "PRAGMA user_version = 99");
+  try {
+    SqliteJobStore store(db().string());
+    FAIL() << "opened a schema from the future";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::io);
+    EXPECT_NE(std::string(e.what()).find("schema version 99"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(user_version(db()), 99);  // left as it was
+}
+
+TEST_F(JobStoreTest, OpenJobStoreUsesTheDataDir) {
+  {
+    const auto store = open_job_store(dir_);
+    store->insert_or_get(make_job("j"));
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "jobs.sqlite"));
+  SqliteJobStore store(db().string());
+  EXPECT_TRUE(store.get("j"));
+}
+
+}  // namespace
+}  // namespace hbake::service
