@@ -5,16 +5,22 @@ if(NOT TARGET PkgConfig::HTTPLIB)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 endif()
 
+# The flags that build a bake spec, shared with `hbaked bake`: nlohmann_json and CLI11 only, so
+# hbaked links it without the HTTP client and the client without anything of the server.
+add_library(hbake_spec_flags STATIC spec_flags.cpp)
+target_include_directories(hbake_spec_flags PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hbake_spec_flags PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11
+                      PRIVATE hbake_warnings)
+
 add_library(hbake_client STATIC
   api_client.cpp
   sse_parser.cpp
-  spec_builder.cpp
   job_watch.cpp
   fetch.cpp
   commands.cpp
 )
 target_include_directories(hbake_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json
+target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json hbake_spec_flags
                       PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto hbake_warnings)
 
 add_executable(hbake main.cpp)

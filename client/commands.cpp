@@ -80,8 +80,11 @@ Commands::Commands(GlobalOptions options, Console console)
 
 int Commands::submit(const SubmitArgs& args) {
   SubmitRequest req;
-  json base = args.spec_file.empty() ? json::object() : read_spec_file(args.spec_file);
-  req.spec = build_spec(std::move(base), args.overrides);
+  try {
+    req.spec = cli::spec_from_flags(args.spec);
+  } catch (const cli::SpecFileError& e) {
+    throw ClientError(ErrorKind::usage, e.what());
+  }
   req.height_bytes = read_file_bytes(args.height);
   req.height_filename = std::filesystem::path(args.height).filename().string();
   req.idempotency_key = args.idempotency_key;

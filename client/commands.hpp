@@ -8,7 +8,7 @@
 
 #include "api_client.hpp"
 #include "job_watch.hpp"
-#include "spec_builder.hpp"
+#include "spec_flags.hpp"
 
 namespace hbake::client {
 
@@ -35,8 +35,7 @@ struct GlobalOptions {
 
 struct SubmitArgs {
   std::string height;
-  std::string spec_file;
-  SpecOverrides overrides;
+  cli::SpecFlags spec;  // --spec FILE and the flags laid over it
   std::string idempotency_key;
   bool wait = false;
   std::string out_dir;  // with wait: fetch the outputs here

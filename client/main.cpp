@@ -8,15 +8,6 @@
 
 #include "commands.hpp"
 
-namespace {
-
-template <typename T>
-void set_if_given(const CLI::App& cmd, const char* flag, const T& value, std::optional<T>& out) {
-  if (cmd.count(flag) > 0) out = value;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace hbake::client;
   CLI::App app{"hbake: client of the hbake bake service (hbaked serve)"};
@@ -39,27 +30,9 @@ int main(int argc, char** argv) {
   app.add_flag("--json", g.json, "print the server's JSON on stdout (for scripts)");
 
   SubmitArgs s;
-  std::string outputs, borders, quality, normal_y;
-  double depth = 0;
-  int directions = 0, steps = 0, priority = 0;
   CLI::App* submit = app.add_subcommand("submit", "submit a height map as a bake job");
   submit->add_option("HEIGHT", s.height, "height map file (PNG, TIFF, EXR, ...)")->required();
-  submit->add_option("--spec", s.spec_file, "bake spec JSON file; the flags below override it")
-      ->type_name("FILE");
-  submit
-      ->add_option("--outputs", outputs,
-                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,rnm,horizon")
-      ->type_name("LIST");
-  submit->add_option("--depth", depth, "height 1.0 = depth x texture width")->type_name("F");
-  submit->add_option("--borders", borders, "wrap | clamp")->type_name("B");
-  submit->add_option("--quality", quality, "draft | production | reference | custom")
-      ->type_name("Q");
-  submit->add_option("--directions", directions, "horizon.directions")->type_name("N");
-  submit->add_option("--steps", steps, "horizon.steps (march samples per direction)")
-      ->type_name("N");
-  submit->add_option("--normal-y", normal_y, "+Y (OpenGL) | -Y (DirectX, Unreal)")->type_name("Y");
-  submit->add_option("--priority", priority, "0-100, higher runs first (server default 50)")
-      ->type_name("N");
+  hbake::cli::add_spec_flags(*submit, s.spec);
   submit
       ->add_option("--idempotency-key", s.idempotency_key,
                    "resubmitting with the same key returns the first job")
@@ -105,14 +78,6 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
-  set_if_given(*submit, "--outputs", outputs, s.overrides.outputs);
-  set_if_given(*submit, "--depth", depth, s.overrides.depth);
-  set_if_given(*submit, "--borders", borders, s.overrides.borders);
-  set_if_given(*submit, "--quality", quality, s.overrides.quality);
-  set_if_given(*submit, "--directions", directions, s.overrides.directions);
-  set_if_given(*submit, "--steps", steps, s.overrides.steps);
-  set_if_given(*submit, "--normal-y", normal_y, s.overrides.normal_y);
-  set_if_given(*submit, "--priority", priority, s.overrides.priority);
   if (!s.wait && !s.out_dir.empty()) {
     std::cerr << "hbake: error: --out: needs --wait (or use `hbake fetch ID --out DIR`)\n";
     return kExitUsage;

@@ -32,7 +32,7 @@ target_link_libraries(hbake_bake PUBLIC hbake_common hbake_cl hbake_io nlohmann_
 target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
 
 add_executable(hbaked main/hbaked.cpp)
-target_link_libraries(hbaked PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+target_link_libraries(hbaked PRIVATE hbake_bake hbake_spec_flags CLI11::CLI11 hbake_warnings)
 
 # The service: the only HTTP code on the server side.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

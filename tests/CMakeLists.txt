@@ -41,6 +41,15 @@ find_package(SQLite3 REQUIRED)
 hbake_test(job_store_tests unit job_store_test.cpp)
 target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
 
+# The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.
+add_executable(spec_flags_tests spec_flags_test.cpp)
+target_link_libraries(spec_flags_tests PRIVATE hbake_spec_flags GTest::gtest GTest::gtest_main
+                      hbake_warnings)
+target_compile_definitions(spec_flags_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")
+add_dependencies(spec_flags_tests hbaked hbake)
+gtest_discover_tests(spec_flags_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
 # The HTTP client against an in-process fake server: no engine, no device.
 if(NOT TARGET PkgConfig::HTTPLIB)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)

@@ -138,6 +138,48 @@ TEST_F(Cli, BadSpecValuesAreUsageErrorsNamingTheField) {
   EXPECT_NE(r.output.find("outputs[1]"), std::string::npos) << r.output;
 }
 
+// The spec flags are the client's (client/spec_flags.hpp): hbaked bake takes every one of them.
+TEST_F(Cli, BakeTakesTheSharedSpecFlags) {
+  const Outcome r = run("bake " + example_ +
+                        " --outputs horizon,bent_normal --quality custom --algorithm march"
+                        " --directions 8 --steps 16 --max-distance 0.25 --horizon-azimuths 4"
+                        " --bent-weighting uniform --format float --channel 0 --device cpu"
+                        " --priority 70 -q --out " +
+                        dir_.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  std::ifstream in(dir_ / "manifest.json");
+  const auto spec = nlohmann::json::parse(in)["spec"];
+  EXPECT_EQ(spec["horizon"]["algorithm"], "march");
+  EXPECT_EQ(spec["horizon"]["directions"], 8);
+  EXPECT_EQ(spec["horizon"]["steps"], 16);
+  EXPECT_EQ(spec["horizon"]["max_distance"], 0.25);
+  EXPECT_EQ(spec["horizon"]["map_azimuths"], 4);
+  EXPECT_EQ(spec["bent_normal"]["weighting"], "uniform");
+  EXPECT_EQ(spec["format"]["type"], "float");
+  EXPECT_EQ(spec["channel"], "0");
+  EXPECT_EQ(spec["device"], "cpu");
+  EXPECT_EQ(spec["priority"], 70);
+}
+
+TEST_F(Cli, UnreadableSpecFileIsAUsageError) {
+  fs::create_directories(dir_);
+  std::ofstream(dir_ / "bad.json") << "{not json";
+  Outcome r = run("bake " + example_ + " --spec " + (dir_ / "bad.json").string() + " --out " +
+                  (dir_ / "o").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(
+      r.output.rfind(
+          "hbaked: error: spec file '" + (dir_ / "bad.json").string() + "' is not valid JSON: ", 0),
+      0u)
+      << r.output;
+  r = run("bake " + example_ + " --spec " + (dir_ / "missing.json").string() + " --out " +
+          (dir_ / "o").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(r.output,
+            "hbaked: error: cannot open spec file '" + (dir_ / "missing.json").string() + "'\n");
+  EXPECT_FALSE(fs::exists(dir_ / "o" / "manifest.json"));
+}
+
 TEST_F(Cli, NotAnImageIsRejected) {
   fs::create_directories(dir_);
   std::ofstream(dir_ / "notes.png") << "this is not a png";

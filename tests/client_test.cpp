@@ -22,7 +22,6 @@
 #include "commands.hpp"
 #include "fetch.hpp"
 #include "job_watch.hpp"
-#include "spec_builder.hpp"
 #include "sse_parser.hpp"
 
 namespace {
@@ -246,43 +245,7 @@ const std::string kProgress42 =
     "event: progress\ndata: {\"fraction\": 0.42, \"stage\": \"horizon_integrate\", "
     "\"eta_seconds\": 1.3}\n\n";
 
-// --- spec and SSE parsing ---------------------------------------------------------------------
-
-TEST(ClientSpec, FlagsOverrideFileFieldsAndKeepTheRest) {
-  const json file = {{"outputs", {"normal"}},
-                     {"depth", 0.08},
-                     {"borders", "wrap"},
-                     {"horizon", {{"steps", 64}}},
-                     {"format", {{"type", "half"}}}};
-  hc::SpecOverrides o;
-  o.outputs = "ao,shadowed_normal";
-  o.depth = 0.1;
-  o.directions = 16;
-  o.normal_y = "-Y";
-  o.priority = 80;
-  const json spec = hc::build_spec(file, o);
-  EXPECT_EQ(spec, json({{"outputs", {"ao", "shadowed_normal"}},
-                        {"depth", 0.1},
-                        {"borders", "wrap"},
-                        {"horizon", {{"steps", 64}, {"directions", 16}}},
-                        {"format", {{"type", "half"}, {"normal_y", "-Y"}}},
-                        {"priority", 80}}));
-  EXPECT_EQ(hc::build_spec(json::object(), {}), json::object());
-}
-
-TEST(ClientSpec, UnreadableOrNonJsonSpecFileIsAUsageError) {
-  TempDir dir;
-  write_text(dir.path() / "bad.json", "{not json");
-  try {
-    hc::read_spec_file(dir.path() / "bad.json");
-    FAIL() << "no throw";
-  } catch (const hc::ClientError& e) {
-    EXPECT_EQ(e.kind(), hc::ErrorKind::usage);
-    EXPECT_NE(std::string(e.what()).find("is not valid JSON"), std::string::npos);
-    EXPECT_EQ(hc::exit_code_for(e), 2);
-  }
-  EXPECT_THROW(hc::read_spec_file(dir.path() / "missing.json"), hc::ClientError);
-}
+// --- SSE parsing ---------------------------------------------------------------------
 
 TEST(ClientSse, ParsesEventsAcrossSplitsAndIgnoresKeepalives) {
   hc::SseParser p;
@@ -354,11 +317,11 @@ TEST(ClientApi, SubmitSendsMultipartSpecAndHeightWithHeaders) {
   hc::Commands c(g, hc::Console{out, err, false});
   hc::SubmitArgs a;
   a.height = (dir.path() / "rocks.png").string();
-  a.spec_file = (dir.path() / "spec.json").string();
-  a.overrides.depth = 0.1;
-  a.overrides.borders = "clamp";
-  a.overrides.steps = 32;
-  a.overrides.quality = "draft";
+  a.spec.spec_file = (dir.path() / "spec.json").string();
+  a.spec.depth = 0.1;
+  a.spec.borders = "clamp";
+  a.spec.steps = 32;
+  a.spec.quality = "draft";
   a.idempotency_key = "key-1";
   EXPECT_EQ(c.submit(a), 0);
   EXPECT_EQ(out.str(), kJobId + "\n");
@@ -623,6 +586,54 @@ TEST(ClientCli, RefusedSpecExits2WithTheFieldAndServerErrorExits1) {
   r = run_hbake(args + " --server " + server.url());
   EXPECT_EQ(r.code, 1);
   EXPECT_EQ(r.err, "hbake: error: engine exploded\n");
+}
+
+// The spec flags are client/spec_flags.hpp's (tests/spec_flags_test.cpp); here: submit sends the
+// spec file with them laid over it, and a bad spec file is a usage error before any request.
+TEST(ClientCli, SubmitSendsTheSpecFileWithTheFlagsOverIt) {
+  FakeServer server;
+  TempDir dir;
+  write_text(dir.path() / "h.png", "png");
+  write_text(dir.path() / "spec.json", R"({"quality": "draft", "horizon": {"steps": 64}})");
+  const CliRun r = run_hbake("submit '" + (dir.path() / "h.png").string() + "' --spec '" +
+                             (dir.path() / "spec.json").string() +
+                             "' --algorithm march --max-distance 0.25 --horizon-azimuths 4"
+                             " --format float --file png16 --bent-weighting uniform"
+                             " --rnm-unshadowed --preview --channel R --device cpu --server " +
+                             server.url());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out, kJobId + "\n");
+  auto lock = server.lock();
+  EXPECT_EQ(
+      json::parse(server.submit.spec_text),
+      json({{"quality", "draft"},
+            {"horizon",
+             {{"steps", 64}, {"algorithm", "march"}, {"max_distance", 0.25}, {"map_azimuths", 4}}},
+            {"format", {{"type", "float"}, {"file", "png16"}}},
+            {"bent_normal", {{"weighting", "uniform"}}},
+            {"rnm", {{"shadowed", false}}},
+            {"preview", true},
+            {"channel", "R"},
+            {"device", "cpu"}}));
+}
+
+TEST(ClientCli, UnreadableOrNonJsonSpecFileExits2) {
+  TempDir dir;
+  write_text(dir.path() / "h.png", "png");
+  write_text(dir.path() / "bad.json", "{not json");
+  const std::string submit = "submit '" + (dir.path() / "h.png").string() + "' --spec '";
+  const std::string closed = "' --server http://127.0.0.1:1";
+  CliRun r = run_hbake(submit + (dir.path() / "bad.json").string() + closed);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err.rfind("hbake: error: spec file '" + (dir.path() / "bad.json").string() +
+                            "' is not valid JSON: ",
+                        0),
+            0u)
+      << r.err;
+  r = run_hbake(submit + (dir.path() / "missing.json").string() + closed);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.err, "hbake: error: cannot open spec file '" +
+                       (dir.path() / "missing.json").string() + "'\n");
 }
 
 TEST(ClientCli, UnreachableServerExits3) {

@@ -5,7 +5,6 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
-#include <fstream>
 #include <iostream>
 
 #include "bake/engine.hpp"
@@ -14,70 +13,28 @@
 #include "cl/devices.hpp"
 #include "common/error.hpp"
 #include "service/service.hpp"
+#include "spec_flags.hpp"
 
 namespace {
 
 struct BakeFlags {
-  std::string height, out, spec_file, outputs, borders, quality, algorithm, normal_y, format, bent,
-      channel, device, file;
-  double depth = 0.0, max_distance = 0.0;
-  int directions = 0, steps = 0, lanes = 0, map_azimuths = 0;
+  std::string height, out;
+  hbake::cli::SpecFlags spec;  // --spec FILE and the flags laid over it
+  int lanes = 0;
   bool quiet = false;
-  bool preview = false, rnm_unshadowed = false;
 };
 
-// The spec file first, then each flag given on the command line overrides its field; one
-// parse_spec call validates the result, so flags and files share every check and message.
-nlohmann::json spec_json(const BakeFlags& f, const CLI::App& cmd) {
-  nlohmann::json j = nlohmann::json::object();
-  if (!f.spec_file.empty()) {
-    std::ifstream in(f.spec_file);
-    if (!in)
-      throw hbake::Error(hbake::ErrorCode::io, "cannot open spec file '" + f.spec_file + "'");
-    try {
-      j = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
-      throw hbake::Error(hbake::ErrorCode::invalid_spec,
-                         "spec file '" + f.spec_file + "' is not valid JSON: " + e.what(), "spec");
-    }
-  }
-  auto given = [&](const char* name) { return cmd.count(name) > 0; };
-  if (given("--outputs")) {
-    nlohmann::json list = nlohmann::json::array();
-    std::size_t start = 0;
-    while (start <= f.outputs.size()) {
-      const std::size_t comma = f.outputs.find(',', start);
-      list.push_back(f.outputs.substr(start, comma - start));
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
-    j["outputs"] = list;
-  }
-  if (given("--depth")) j["depth"] = f.depth;
-  if (given("--borders")) j["borders"] = f.borders;
-  if (given("--quality")) j["quality"] = f.quality;
-  if (given("--algorithm")) j["horizon"]["algorithm"] = f.algorithm;
-  if (given("--directions")) j["horizon"]["directions"] = f.directions;
-  if (given("--steps")) j["horizon"]["steps"] = f.steps;
-  if (given("--max-distance")) j["horizon"]["max_distance"] = f.max_distance;
-  if (given("--horizon-azimuths")) j["horizon"]["map_azimuths"] = f.map_azimuths;
-  if (given("--normal-y")) j["format"]["normal_y"] = f.normal_y;
-  if (given("--format")) j["format"]["type"] = f.format;
-  if (given("--file")) j["format"]["file"] = f.file;
-  if (given("--bent-weighting")) j["bent_normal"]["weighting"] = f.bent;
-  if (f.rnm_unshadowed) j["rnm"]["shadowed"] = false;
-  if (f.preview) j["preview"] = true;
-  if (given("--channel")) j["channel"] = f.channel;
-  if (given("--device")) j["device"] = f.device;
-  return j;
-}
-
-int run_bake(const BakeFlags& f, const CLI::App& cmd) {
+int run_bake(const BakeFlags& f) {
   hbake::PipelineRequest req;
   req.height_path = f.height;
   req.out_dir = f.out;
   req.input = {{"file", f.height}};
-  req.spec = hbake::parse_spec(spec_json(f, cmd));
+  try {
+    // One parse_spec call validates the result, so flags and files share every check and message.
+    req.spec = hbake::parse_spec(hbake::cli::spec_from_flags(f.spec));
+  } catch (const hbake::cli::SpecFileError& e) {
+    throw hbake::Error(hbake::ErrorCode::invalid_spec, e.what(), "spec");
+  }
   hbake::Engine engine(req.spec.device, hbake::EngineOptions{f.lanes, 0});
   const bool tty = !f.quiet && ::isatty(STDERR_FILENO);
   hbake::ProgressCallback progress;
@@ -137,31 +94,9 @@ int main(int argc, char** argv) {
   bake->add_option("height", f.height, "height map (PNG, TIFF, EXR, ...)")->required();
   bake->add_option("--out,-o", f.out, "output folder (DIR/<map>.exr, DIR/manifest.json)")
       ->required();
-  bake->add_option("--spec", f.spec_file, "bake spec JSON file; flags override its fields");
-  bake->add_option("--outputs", f.outputs,
-                   "comma-separated maps: normal,shadowed_normal,ao,bent_normal,rnm,horizon");
-  bake->add_option("--depth", f.depth, "height 1.0 = depth x texture width (default 0.05)");
-  bake->add_option("--borders", f.borders, "wrap (tileable, default) | clamp");
-  bake->add_option("--quality", f.quality, "draft | production (default) | reference | custom");
-  bake->add_option("--algorithm", f.algorithm,
-                   "sweep (exact, unlimited range) | march | exact (CPU reference)");
-  bake->add_option("--directions", f.directions, "azimuths for the integration");
-  bake->add_option("--steps", f.steps, "march samples per direction");
-  bake->add_option("--max-distance", f.max_distance,
-                   "horizon search radius as a fraction of the width (default unlimited)");
-  bake->add_option("--horizon-azimuths", f.map_azimuths, "channels of the horizon map");
-  bake->add_option("--normal-y", f.normal_y, "+Y (OpenGL, default) | -Y (DirectX, Unreal)");
-  bake->add_option("--format", f.format, "half (default) | float");
-  bake->add_option("--file", f.file, "exr (default) | png16 | tiff16");
-  bake->add_option("--bent-weighting", f.bent, "cosine (default) | uniform");
-  bake->add_option("--channel", f.channel, "height channel: auto | 0-3 | R | G | B | A | Y");
-  bake->add_option("--device", f.device, "any (default) | cpu | gpu | a device id");
+  hbake::cli::add_spec_flags(*bake, f.spec);
   bake->add_option("--lanes", f.lanes,
                    "texels per work-item: 1,2,4,8,16 (default: CPU vector width; GPUs 1)");
-  bake->add_flag("--rnm-unshadowed", f.rnm_unshadowed,
-                 "rnm: the classic weights max(0, N.b_i) (default: self-shadowed)");
-  bake->add_flag("--preview", f.preview,
-                 "also write DIR/preview.png (maps side by side and a lit render)");
   bake->add_flag("--quiet,-q", f.quiet, "print nothing on success");
 
   hbake::service::ServeOptions serve_opts;
@@ -170,7 +105,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   serve->add_option("--data-dir", serve_opts.data_dir, "jobs database, inputs and outputs")
       ->capture_default_str();
-  serve->add_option("--devices", serve_opts.devices, "all, or a comma list of device ids/kinds")
+  std::string devices_list = "all";
+  serve->add_option("--devices", devices_list, "all, or a comma list of device ids/kinds")
       ->capture_default_str();
   serve->add_option("--max-queue", serve_opts.max_queue, "queued jobs before 429")
       ->capture_default_str();
@@ -197,8 +133,9 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : 2;
   }
   try {
-    if (bake->parsed()) return run_bake(f, *bake);
+    if (bake->parsed()) return run_bake(f);
     if (serve->parsed()) {
+      serve_opts.devices = hbake::cli::split_list(devices_list);
       hbake::service::Service service(serve_opts);
       service.start(true);
       service.run();

@@ -50,18 +50,13 @@ std::filesystem::path Scheduler::job_dir(const std::filesystem::path& data_dir,
   return data_dir / "jobs" / id;
 }
 
-void Scheduler::start(const std::string& devices) {
+void Scheduler::start(const std::vector<std::string>& devices) {
+  if (devices.empty()) throw Error(ErrorCode::no_device, "no device selected (--devices is empty)");
   std::vector<std::string> selectors;
-  if (devices == "all") {
+  if (devices.size() == 1 && devices[0] == "all") {
     for (const auto& d : cl::list_devices()) selectors.push_back(d.id);
   } else {
-    std::size_t start = 0;
-    while (start <= devices.size()) {
-      const std::size_t comma = devices.find(',', start);
-      selectors.push_back(devices.substr(start, comma - start));
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
+    selectors = devices;
   }
   if (selectors.empty()) throw Error(ErrorCode::no_device, "no OpenCL device found");
   for (const auto& sel : selectors) {

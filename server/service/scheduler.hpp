@@ -36,9 +36,10 @@ class Scheduler {
             std::int64_t max_pixels);
   ~Scheduler();
 
-  // Opens the devices ("all" or a comma list of selectors) and starts one worker each; each
-  // worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
-  void start(const std::string& devices);
+  // Opens the devices ({"all"}, or device selectors: ids or kinds) and starts one worker each;
+  // each worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
+  // Throws Error(no_device) when that leaves no device.
+  void start(const std::vector<std::string>& devices);
   void notify();  // a job was queued
   // Sets the cancel token of a running job; false if no worker runs it.
   bool cancel_running(const std::string& id);

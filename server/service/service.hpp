@@ -5,14 +5,15 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace hbake::service {
 
 struct ServeOptions {
   std::string listen = "127.0.0.1:8080";  // host:port; port 0 picks a free one
   std::string data_dir = "./var";
-  std::string devices = "all";  // "all" or a comma list of device ids / kinds
-  int max_queue = 1000;         // queued jobs before 429
+  std::vector<std::string> devices = {"all"};  // {"all"}, or device ids / kinds
+  int max_queue = 1000;                        // queued jobs before 429
   int max_upload_mb = 256;
   std::int64_t max_pixels = std::int64_t{1} << 26;  // 8192 x 8192
   int threads = 8;                                  // request handlers, besides SSE streams

@@ -1,0 +1,196 @@
+// The spec flags `hbake submit` and `hbaked bake` share (client/spec_flags.hpp): list splitting,
+// each flag's field, the spec file underneath, and both binaries offering exactly these flags.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "spec_flags.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hbake::cli::SpecFlags;
+using nlohmann::json;
+
+// Parses `args` with the spec flags alone and returns the spec they lay over `base`.
+json spec_for(const std::string& args, json base = json::object()) {
+  CLI::App app{"test"};
+  SpecFlags flags;
+  hbake::cli::add_spec_flags(app, flags);
+  app.parse(args, false);
+  return hbake::cli::apply_spec_flags(std::move(base), flags);
+}
+
+TEST(SplitList, TrimsItemsAndDropsEmptyOnes) {
+  using V = std::vector<std::string>;
+  EXPECT_EQ(hbake::cli::split_list("normal,ao"), (V{"normal", "ao"}));
+  EXPECT_EQ(hbake::cli::split_list(" normal , ao,,\tshadowed_normal ,"),
+            (V{"normal", "ao", "shadowed_normal"}));
+  EXPECT_EQ(hbake::cli::split_list("pocl:0"), (V{"pocl:0"}));
+  EXPECT_EQ(hbake::cli::split_list(""), V{});
+  EXPECT_EQ(hbake::cli::split_list(" , ,"), V{});
+}
+
+TEST(SpecFlags, EveryFlagSetsItsField) {
+  const json spec = spec_for(
+      "--outputs normal,ao --depth 0.08 --borders clamp --quality custom --algorithm march"
+      " --directions 24 --steps 48 --max-distance 0.25 --horizon-azimuths 16 --normal-y -Y"
+      " --format float --file png16 --bent-weighting uniform --rnm-unshadowed --preview"
+      " --channel R --device cpu --priority 80");
+  EXPECT_EQ(spec, json({{"outputs", {"normal", "ao"}},
+                        {"depth", 0.08},
+                        {"borders", "clamp"},
+                        {"quality", "custom"},
+                        {"horizon",
+                         {{"algorithm", "march"},
+                          {"directions", 24},
+                          {"steps", 48},
+                          {"max_distance", 0.25},
+                          {"map_azimuths", 16}}},
+                        {"format", {{"normal_y", "-Y"}, {"type", "float"}, {"file", "png16"}}},
+                        {"bent_normal", {{"weighting", "uniform"}}},
+                        {"rnm", {{"shadowed", false}}},
+                        {"preview", true},
+                        {"channel", "R"},
+                        {"device", "cpu"},
+                        {"priority", 80}}));
+}
+
+TEST(SpecFlags, FlagsOverrideTheBaseAndKeepTheRest) {
+  const json base = {{"outputs", {"normal"}}, {"depth", 0.08},
+                     {"borders", "wrap"},     {"horizon", {{"steps", 64}}},
+                     {"format", "half"},  // not an object: a flag's nested field replaces it
+                     {"preview", false}};
+  const json spec = spec_for(
+      "--outputs ao,shadowed_normal --depth 0.1 --directions 16"
+      " --normal-y -Y --priority 0",
+      base);
+  EXPECT_EQ(spec, json({{"outputs", {"ao", "shadowed_normal"}},
+                        {"depth", 0.1},
+                        {"borders", "wrap"},
+                        {"horizon", {{"steps", 64}, {"directions", 16}}},
+                        {"format", {{"normal_y", "-Y"}}},
+                        {"preview", false},
+                        {"priority", 0}}));
+  // Nothing given: the base as it was (a zero or false default is not "given").
+  EXPECT_EQ(spec_for("", base), base);
+  EXPECT_EQ(spec_for(""), json::object());
+}
+
+TEST(SpecFlags, BadValueTypesAreParseErrors) {
+  EXPECT_THROW(spec_for("--depth deep"), CLI::ParseError);
+  EXPECT_THROW(spec_for("--directions many"), CLI::ParseError);
+  EXPECT_THROW(spec_for("--colour red"), CLI::ParseError);
+}
+
+class SpecFile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hbake-spec-flags-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ / name) << text;
+    return (dir_ / name).string();
+  }
+  fs::path dir_;
+};
+
+TEST_F(SpecFile, IsTheBaseTheFlagsOverride) {
+  SpecFlags flags;
+  flags.spec_file = write("spec.json", R"({"quality": "draft", "depth": 0.2})");
+  flags.depth = 0.1;
+  EXPECT_EQ(hbake::cli::spec_from_flags(flags), json({{"quality", "draft"}, {"depth", 0.1}}));
+  EXPECT_EQ(hbake::cli::spec_from_flags(SpecFlags{}), json::object());
+}
+
+TEST_F(SpecFile, UnreadableNotJsonOrNotAnObjectIsAnErrorNamingTheFile) {
+  auto message = [](const std::string& path) {
+    try {
+      hbake::cli::read_spec_file(path);
+    } catch (const hbake::cli::SpecFileError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no throw");
+  };
+  const std::string missing = (dir_ / "missing.json").string();
+  EXPECT_EQ(message(missing), "cannot open spec file '" + missing + "'");
+  const std::string bad = write("bad.json", "{not json");
+  EXPECT_EQ(message(bad).rfind("spec file '" + bad + "' is not valid JSON: ", 0), 0u)
+      << message(bad);
+  const std::string list = write("list.json", "[1, 2]");
+  EXPECT_EQ(message(list), "spec file '" + list + "' must hold a JSON object");
+}
+
+// --- both binaries -------------------------------------------------------------------------
+
+std::string run_stdout(const std::string& command) {
+  std::string out;
+  FILE* p = ::popen((command + " 2>/dev/null").c_str(), "r");
+  if (p == nullptr) return out;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
+  ::pclose(p);
+  return out;
+}
+
+// The long option names a CLI11 help text lists ("  -o,--out TEXT REQUIRED  ..." -> "--out").
+std::set<std::string> help_options(const std::string& help) {
+  std::set<std::string> names;
+  static const std::regex option(R"(^\s+(?:-\w,)?(--[a-z][a-z0-9-]*))");
+  std::istringstream lines(help);
+  for (std::string line; std::getline(lines, line);) {
+    std::smatch m;
+    if (std::regex_search(line, m, option)) names.insert(m[1]);
+  }
+  return names;
+}
+
+std::set<std::string> library_flags() {
+  CLI::App app{"test"};
+  SpecFlags flags;
+  hbake::cli::add_spec_flags(app, flags);
+  std::set<std::string> names;
+  for (const CLI::Option* o : app.get_options())
+    for (const auto& n : o->get_lnames())
+      if (n != "help") names.insert("--" + n);
+  return names;
+}
+
+std::set<std::string> minus(std::set<std::string> a, const std::set<std::string>& b) {
+  for (const auto& x : b) a.erase(x);
+  return a;
+}
+
+TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
+  const std::set<std::string> spec = library_flags();
+  EXPECT_EQ(spec, (std::set<std::string>{"--spec", "--outputs", "--depth", "--borders", "--quality",
+                                         "--algorithm", "--directions", "--steps", "--max-distance",
+                                         "--horizon-azimuths", "--normal-y", "--format", "--file",
+                                         "--bent-weighting", "--rnm-unshadowed", "--preview",
+                                         "--channel", "--device", "--priority"}));
+  const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
+  const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
+  for (const auto& flag : spec) {
+    EXPECT_TRUE(bake.count(flag)) << "hbaked bake lacks " << flag;
+    EXPECT_TRUE(submit.count(flag)) << "hbake submit lacks " << flag;
+  }
+  // Whatever else each command offers is its own, never a spec field.
+  EXPECT_EQ(minus(bake, spec), (std::set<std::string>{"--help", "--out", "--lanes", "--quiet"}));
+  EXPECT_EQ(minus(submit, spec),
+            (std::set<std::string>{"--help", "--idempotency-key", "--wait", "--out"}));
+}
+
+}  // namespace
