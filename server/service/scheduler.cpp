@@ -1,21 +1,34 @@
 #include "service/scheduler.hpp"
 
-#include <fstream>
-#include <iterator>
+#include <unistd.h>
+
+#include <climits>
+#include <cstdio>
 
 #include "bake/oneshot.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
-#include "io/height_reader.hpp"
 
 namespace hbake::service {
 
 using Clock = std::chrono::steady_clock;
 
+namespace {
+
+// "host/pid/device": who holds a claim, unique among the workers sharing a store.
+std::string worker_identity(const std::string& device_id) {
+  char host[HOST_NAME_MAX + 1] = {};
+  if (::gethostname(host, sizeof host - 1) != 0) std::snprintf(host, sizeof host, "unknown-host");
+  return std::string(host) + "/" + std::to_string(::getpid()) + "/" + device_id;
+}
+
+}  // namespace
+
 struct Scheduler::Worker {
   std::unique_ptr<Engine> engine;
   DeviceStatus status;
+  std::string owner;                    // worker_identity()
   std::shared_ptr<CancelToken> cancel;  // of the running job
   std::thread thread;
 };
@@ -37,18 +50,13 @@ std::filesystem::path Scheduler::job_dir(const std::filesystem::path& data_dir,
   return data_dir / "jobs" / id;
 }
 
-void Scheduler::start(const std::string& devices) {
+void Scheduler::start(const std::vector<std::string>& devices) {
+  if (devices.empty()) throw Error(ErrorCode::no_device, "no device selected (--devices is empty)");
   std::vector<std::string> selectors;
-  if (devices == "all") {
+  if (devices.size() == 1 && devices[0] == "all") {
     for (const auto& d : cl::list_devices()) selectors.push_back(d.id);
   } else {
-    std::size_t start = 0;
-    while (start <= devices.size()) {
-      const std::size_t comma = devices.find(',', start);
-      selectors.push_back(devices.substr(start, comma - start));
-      if (comma == std::string::npos) break;
-      start = comma + 1;
-    }
+    selectors = devices;
   }
   if (selectors.empty()) throw Error(ErrorCode::no_device, "no OpenCL device found");
   for (const auto& sel : selectors) {
@@ -56,6 +64,7 @@ void Scheduler::start(const std::string& devices) {
     w->engine = std::make_unique<Engine>(sel);
     const auto& info = w->engine->device_info();
     w->status = {info.id, info.name, info.kind, false, ""};
+    w->owner = worker_identity(info.id);
     workers_.push_back(std::move(w));
   }
   for (auto& w : workers_) w->thread = std::thread([this, raw = w.get()] { run_worker(*raw); });
@@ -139,7 +148,7 @@ void Scheduler::run_worker(Worker& w) {
   while (!stopping_) {
     std::optional<JobRecord> job;
     try {
-      job = store_.claim_next(w.status.id, w.status.kind);
+      job = store_.claim_next(w.owner, w.status.id, w.status.kind);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "hbaked: job store: %s\n", e.what());
     }
@@ -159,10 +168,15 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     w.status.job = job.id;
     w.cancel = token;
   }
+  const int attempt = job.attempts;
+  // Set when the store refuses this attempt: the job was re-queued (and maybe claimed again)
+  // behind our back. The bake stops and nothing of it is recorded or published.
+  bool lost = false;
   hub_.publish(job.id, JobState::running, 0.0, "", -1);
   const auto t0 = Clock::now();
   auto last_persist = t0;
   auto progress = [&](const BakeProgress& p) {
+    if (lost) return;
     const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
     // The engine's estimate (cost model, rescaled by the measured rate); failing that, the
     // rate so far once there is enough progress to measure one.
@@ -170,52 +184,37 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
                        : p.fraction > 0.06 && p.fraction < 1.0
                            ? elapsed * (1.0 - p.fraction) / p.fraction
                            : -1.0;
-    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
     if (Clock::now() - last_persist > std::chrono::seconds(1)) {
       last_persist = Clock::now();
       try {
-        store_.update_progress(job.id, p.fraction, p.stage, eta);
+        if (!store_.update_progress(job.id, attempt, p.fraction, p.stage, eta)) {
+          lost = true;
+          token->cancel();
+          return;
+        }
       } catch (const std::exception&) {
         // Progress is advisory; the final state is what must be durable.
       }
     }
+    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
   };
   JobState final_state = JobState::failed;
   nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
+  std::vector<StageTime> stage_times;
   bool requeued = false;
   try {
+    PipelineRequest req;
     const auto dir = job_dir(data_dir_, job.id);
-    std::ifstream in(dir / "input", std::ios::binary);
-    if (!in) throw Error(ErrorCode::io, "input of job " + job.id + " is missing");
-    const std::vector<char> chars{std::istreambuf_iterator<char>(in),
-                                  std::istreambuf_iterator<char>()};
-    std::vector<std::byte> bytes(chars.size());
-    std::memcpy(bytes.data(), chars.data(), chars.size());
-    const BakeSpec spec = parse_spec(job.spec);
-    io::ReadOptions read;
-    read.channel = spec.channel;
-    read.max_pixels = max_pixels_;
-    const HeightField field =
-        io::read_height_memory(bytes, job.input.value("filename", std::string("height")), read);
-    BakeOutput baked = w.engine->bake(field, spec, progress, token.get());
-    const auto encode_t0 = Clock::now();
-    const auto files = encode_outputs(baked, spec);
-    baked.stages.push_back(
-        {"encode", std::chrono::duration<double>(Clock::now() - encode_t0).count()});
-    std::filesystem::create_directories(dir / "out");
-    for (const auto& f : files) {
-      write_file_atomically((dir / "out" / f.file).string(), f.bytes);
-      outputs.push_back(
-          {{"map", f.map}, {"file", f.file}, {"bytes", f.bytes.size()}, {"sha256", f.sha256}});
-    }
-    const auto manifest = make_manifest(spec, baked, files, job.input);
-    const std::string text = manifest.dump(2) + "\n";
-    write_file_atomically(
-        (dir / "out" / "manifest.json").string(),
-        std::vector<std::byte>(reinterpret_cast<const std::byte*>(text.data()),
-                               reinterpret_cast<const std::byte*>(text.data()) + text.size()));
-    stages = manifest["stages"];
-    for (const auto& s : baked.stages) metrics_.observe_stage(s.stage, s.seconds);
+    req.height_path = dir / "input";
+    req.height_name = job.input.value("filename", std::string("height"));
+    req.max_pixels = max_pixels_;
+    req.out_dir = dir / "out";
+    req.spec = parse_spec(job.spec);
+    req.input = job.input;
+    PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
+    stages = result.manifest["stages"];
+    outputs = result.manifest["outputs"];
+    stage_times = std::move(result.stages);
     final_state = JobState::succeeded;
   } catch (const Error& e) {
     if (e.code() == ErrorCode::canceled && requeue_on_cancel_) {
@@ -231,14 +230,21 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   }
   metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
   try {
-    if (requeued) {
-      store_.requeue(job.id);
-      hub_.publish(job.id, JobState::queued, 0.0, "", -1);
-    } else {
-      store_.finish(job.id, final_state, stages, outputs, error);
-      metrics_.count_job_finished(final_state);
-      hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+    if (!lost && requeued) {
+      lost = !store_.requeue(job.id, attempt);
+      if (!lost) hub_.publish(job.id, JobState::queued, 0.0, "", -1);
+    } else if (!lost) {
+      lost = !store_.finish(job.id, attempt, final_state, stages, outputs, error);
+      if (!lost) {
+        for (const auto& s : stage_times) metrics_.observe_stage(s.stage, s.seconds);
+        metrics_.count_job_finished(final_state);
+        hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+      }
     }
+    if (lost)
+      std::fprintf(stderr,
+                   "hbaked: job %s attempt %d no longer belongs to %s; its result is dropped\n",
+                   job.id.c_str(), attempt, w.owner.c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", job.id.c_str(), e.what());
   }

@@ -1,8 +1,9 @@
 // One worker thread per OpenCL device, all serving the one durable queue (heterogeneous: a CPU
 // and a GPU take jobs at the same time; a job's `device` constraint is honoured by claim_next).
-// A worker claims a job, bakes it with progress pushed to the event hub (and persisted at a
-// coarse interval), writes the outputs atomically, and records the final state. Nothing escapes
-// a worker: every error becomes the job's error.
+// A worker claims a job, runs the bake pipeline (bake/oneshot.hpp) with progress pushed to the
+// event hub (and persisted at a coarse interval), and records the final state under its claim's
+// attempt; a refused attempt (the job was re-queued meanwhile) is dropped, recording nothing.
+// Nothing escapes a worker: every error becomes the job's error.
 #pragma once
 
 #include <atomic>
@@ -35,9 +36,10 @@ class Scheduler {
             std::int64_t max_pixels);
   ~Scheduler();
 
-  // Opens the devices ("all" or a comma list of selectors) and starts one worker each; each
-  // worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
-  void start(const std::string& devices);
+  // Opens the devices ({"all"}, or device selectors: ids or kinds) and starts one worker each;
+  // each worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
+  // Throws Error(no_device) when that leaves no device.
+  void start(const std::vector<std::string>& devices);
   void notify();  // a job was queued
   // Sets the cancel token of a running job; false if no worker runs it.
   bool cancel_running(const std::string& id);
