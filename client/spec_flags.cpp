@@ -46,8 +46,9 @@ void set_nested(json& j, const char* object, const char* key, json value) {
 void add_spec_flags(CLI::App& app, SpecFlags& f) {
   app.add_option("--spec", f.spec_file, "bake spec JSON file; the flags below override its fields")
       ->type_name("FILE");
+  // The map names are the server's map table (MapName in GET /v1/openapi.json), not listed here.
   add_optional(app, "--outputs", f.outputs, "LIST",
-               "comma-separated maps: normal,shadowed_normal,ao,bent_normal,rnm,horizon");
+               "comma-separated map names, e.g. shadowed_normal,ao,normal (README: the map table)");
   add_optional(app, "--depth", f.depth, "F", "height 1.0 = depth x texture width (default 0.05)");
   add_optional(app, "--borders", f.borders, "B", "wrap (tileable, default) | clamp");
   add_optional(app, "--quality", f.quality, "Q",
@@ -66,6 +67,8 @@ void add_spec_flags(CLI::App& app, SpecFlags& f) {
   add_optional(app, "--file", f.file, "F", "format.file: exr (default) | png16 | tiff16");
   add_optional(app, "--bent-weighting", f.bent_weighting, "W",
                "bent_normal.weighting: cosine (default) | uniform");
+  add_optional(app, "--curvature-radius", f.curvature_radius, "N",
+               "curvature.radius: half-width in texels of the curvature fit (1-16, default 1)");
   app.add_flag("--rnm-unshadowed", f.rnm_unshadowed,
                "rnm: the classic weights max(0, N.b_i) (default: self-shadowed)");
   app.add_flag("--preview", f.preview,
@@ -92,6 +95,7 @@ json apply_spec_flags(json base, const SpecFlags& f) {
   if (f.format) set_nested(j, "format", "type", *f.format);
   if (f.file) set_nested(j, "format", "file", *f.file);
   if (f.bent_weighting) set_nested(j, "bent_normal", "weighting", *f.bent_weighting);
+  if (f.curvature_radius) set_nested(j, "curvature", "radius", *f.curvature_radius);
   if (f.rnm_unshadowed) set_nested(j, "rnm", "shadowed", false);
   if (f.preview) j["preview"] = true;
   if (f.channel) j["channel"] = *f.channel;

@@ -36,6 +36,7 @@ struct SpecFlags {
   std::optional<std::string> format;          // --format -> format.type
   std::optional<std::string> file;            // --file -> format.file
   std::optional<std::string> bent_weighting;  // --bent-weighting -> bent_normal.weighting
+  std::optional<int> curvature_radius;        // --curvature-radius -> curvature.radius
   bool rnm_unshadowed = false;                // --rnm-unshadowed -> rnm.shadowed: false
   bool preview = false;                       // --preview -> preview: true
   std::optional<std::string> channel;         // --channel -> channel

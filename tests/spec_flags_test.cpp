@@ -43,7 +43,8 @@ TEST(SpecFlags, EveryFlagSetsItsField) {
   const json spec = spec_for(
       "--outputs normal,ao --depth 0.08 --borders clamp --quality custom --algorithm march"
       " --directions 24 --steps 48 --max-distance 0.25 --horizon-azimuths 16 --normal-y -Y"
-      " --format float --file png16 --bent-weighting uniform --rnm-unshadowed --preview"
+      " --format float --file png16 --bent-weighting uniform --curvature-radius 3"
+      " --rnm-unshadowed --preview"
       " --channel R --device cpu --priority 80");
   EXPECT_EQ(spec, json({{"outputs", {"normal", "ao"}},
                         {"depth", 0.08},
@@ -57,6 +58,7 @@ TEST(SpecFlags, EveryFlagSetsItsField) {
                           {"map_azimuths", 16}}},
                         {"format", {{"normal_y", "-Y"}, {"type", "float"}, {"file", "png16"}}},
                         {"bent_normal", {{"weighting", "uniform"}}},
+                        {"curvature", {{"radius", 3}}},
                         {"rnm", {{"shadowed", false}}},
                         {"preview", true},
                         {"channel", "R"},
@@ -176,11 +178,13 @@ std::set<std::string> minus(std::set<std::string> a, const std::set<std::string>
 
 TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
   const std::set<std::string> spec = library_flags();
-  EXPECT_EQ(spec, (std::set<std::string>{"--spec", "--outputs", "--depth", "--borders", "--quality",
-                                         "--algorithm", "--directions", "--steps", "--max-distance",
-                                         "--horizon-azimuths", "--normal-y", "--format", "--file",
-                                         "--bent-weighting", "--rnm-unshadowed", "--preview",
-                                         "--channel", "--device", "--priority"}));
+  EXPECT_EQ(
+      spec,
+      (std::set<std::string>{
+          "--spec",           "--outputs",    "--depth",   "--borders",        "--quality",
+          "--algorithm",      "--directions", "--steps",   "--max-distance",   "--horizon-azimuths",
+          "--normal-y",       "--format",     "--file",    "--bent-weighting", "--curvature-radius",
+          "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
   const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
   for (const auto& flag : spec) {
