@@ -20,6 +20,11 @@ add_library(hbake_bake STATIC
   bake/map_file.cpp
   bake/planner.cpp
   bake/engine.cpp
+  bake/device_bake.cpp
+  bake/device_layout.cpp
+  bake/march_pass.cpp
+  bake/sweep_pass.cpp
+  bake/exact_bake.cpp
   bake/height_check.cpp
   bake/march_schedule.cpp
   bake/reference.cpp

@@ -22,6 +22,7 @@ hbake_test(unit_tests unit
   cost_model_test.cpp
   render_test.cpp
   maps_test.cpp
+  device_layout_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp

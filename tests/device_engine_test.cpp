@@ -9,7 +9,9 @@
 #include <numbers>
 
 #include "bake/engine.hpp"
+#include "bake/kernel_set.hpp"
 #include "bake/reference.hpp"
+#include "bake/rnm_basis.hpp"
 #include "common/error.hpp"
 #include "test_maps.hpp"
 
@@ -323,6 +325,27 @@ TEST(Engine, MemoryEstimateMatchesTheAllocation) {
     const CostEstimate e = engine.estimate(s, f.width, f.height);
     EXPECT_GE(e.device_bytes, out.device_bytes) << s.to_json().dump();
     EXPECT_LE(e.device_bytes, out.device_bytes * 11 / 10) << s.to_json().dump();
+  }
+}
+
+}  // namespace
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+// A kernel's host-side argument list is checked against the compiled kernel when it is built:
+// a signature changed on one side only is an error naming the kernel, not a silent bad bind.
+TEST(KernelSet, ArgumentCountIsCheckedAtBuild) {
+  cl::Device device = cl::Device::open("any");
+  const std::string options = "-DLANES=1" + rnm_basis_options();
+  EXPECT_NO_THROW(kernels::build<kernels::Normals>(device, kernels::kNormals, options));
+  try {
+    kernels::build<kernels::Typed<HbGrid, cl::Buffer>>(device, kernels::kNormals, options);
+    ADD_FAILURE() << "a 2-argument binding of compute_normals was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::internal);
+    EXPECT_NE(std::string(e.what()).find("compute_normals"), std::string::npos) << e.what();
   }
 }
 

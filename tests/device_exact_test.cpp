@@ -9,6 +9,7 @@
 #include <random>
 
 #include "bake/engine.hpp"
+#include "bake/engine_testing.hpp"
 #include "bake/reference.hpp"
 #include "test_maps.hpp"
 
@@ -85,8 +86,8 @@ TEST(DeviceExact, RoundPitOfUniformHorizon) {
       const double th = deg * std::numbers::pi / 180.0;
       const std::vector<float> slopes(static_cast<std::size_t>(w) * h * d,
                                       static_cast<float>(std::tan(th)));
-      const auto maps =
-          engine.integrate_horizons(w, h, normals, slopes, d, all_maps_spec(d, Borders::wrap));
+      const auto maps = testing::integrate_horizons(engine, w, h, normals, slopes, d,
+                                                    all_maps_spec(d, Borders::wrap));
       const auto& c = map_of(maps, "shadowed_normal");
       const auto& ao = map_of(maps, "ao");
       const double s = std::sin(th);
@@ -100,8 +101,8 @@ TEST(DeviceExact, RoundPitOfUniformHorizon) {
   // The numbers METHOD 4 quotes for 30 degrees.
   const std::vector<float> slopes(static_cast<std::size_t>(w) * h * 8,
                                   static_cast<float>(std::tan(std::numbers::pi / 6)));
-  const auto maps =
-      engine.integrate_horizons(w, h, normals, slopes, 8, all_maps_spec(8, Borders::wrap));
+  const auto maps = testing::integrate_horizons(engine, w, h, normals, slopes, 8,
+                                                all_maps_spec(8, Borders::wrap));
   EXPECT_NEAR(map_of(maps, "shadowed_normal").pixels[2], 0.875, 1e-6);
   EXPECT_NEAR(map_of(maps, "ao").pixels[0], 0.75, 1e-6);
 }
@@ -156,10 +157,10 @@ TEST(DeviceExact, IntegrationMatchesDoubleReferenceOnHardHorizons) {
   }
   BakeSpec spec = all_maps_spec(d, Borders::wrap);
   spec.outputs.push_back(MapKind::rnm);
-  const auto maps = engine.integrate_horizons(w, h, normals, slopes, d, spec);
+  const auto maps = testing::integrate_horizons(engine, w, h, normals, slopes, d, spec);
   spec.bent_weighting = BentWeighting::uniform;
   spec.rnm_shadowed = false;
-  const auto maps_u = engine.integrate_horizons(w, h, normals, slopes, d, spec);
+  const auto maps_u = testing::integrate_horizons(engine, w, h, normals, slopes, d, spec);
   const auto& c = map_of(maps, "shadowed_normal");
   const auto& ao = map_of(maps, "ao");
   const auto& rnm = map_of(maps, "rnm");

@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "bake/engine.hpp"
+#include "bake/engine_testing.hpp"
 #include "bake/reference.hpp"
 #include "test_maps.hpp"
 
@@ -142,7 +143,7 @@ TEST(DeviceReference, IntegrationErrorFallsFourfoldPerDoubling) {
     }
     BakeSpec spec;
     spec.outputs = {MapKind::shadowed_normal, MapKind::ao};
-    const auto maps = engine.integrate_horizons(texels, 1, normals, slopes, d, spec);
+    const auto maps = testing::integrate_horizons(engine, texels, 1, normals, slopes, d, spec);
     double e2 = 0;
     for (int i = 0; i < texels; ++i) {
       for (int a = 0; a < 3; ++a)

@@ -11,6 +11,7 @@
 #include <numbers>
 
 #include "bake/engine.hpp"
+#include "bake/engine_testing.hpp"
 #include "bake/reference.hpp"
 #include "common/error.hpp"
 #include "test_maps.hpp"
@@ -51,7 +52,7 @@ TEST(DeviceSweep, RowProfilesEqualBruteForceMaximumExactly) {
   for (Borders b : {Borders::clamp, Borders::wrap}) {
     const HeightField f = test::noise(61, 7, 5);
     const BakeSpec spec = spec_for(b, 0.05);
-    const auto slopes = engine.sweep_slopes(f, spec, 4, 0.0);
+    const auto slopes = testing::sweep_slopes(engine, f, spec, 4, 0.0);
     const auto h = texel_heights_f32(f, spec.depth);
     const std::size_t n = f.values.size();
     int mismatches = 0;

@@ -103,14 +103,16 @@ class Service : public ::testing::Test {
     }
     return false;
   }
-  // A job that keeps a worker busy for seconds, cancellable chunk by chunk.
-  std::string submit_blocker(int priority = 50) {
+  // A job that keeps a worker busy for seconds (384 directions: about 20 s alone on 2 cores),
+  // cancellable chunk by chunk.
+  std::string submit_blocker(int priority = 50, int directions = 384) {
     static const std::string image = png16_of(test::noise(512, 512, 4));
-    auto r = submit({{"outputs", {"shadowed_normal"}},
-                     {"quality", "custom"},
-                     {"horizon", {{"algorithm", "march"}, {"directions", 384}, {"steps", 64}}},
-                     {"priority", priority}},
-                    image, "blocker.png");
+    auto r =
+        submit({{"outputs", {"shadowed_normal"}},
+                {"quality", "custom"},
+                {"horizon", {{"algorithm", "march"}, {"directions", directions}, {"steps", 64}}},
+                {"priority", priority}},
+               image, "blocker.png");
     EXPECT_TRUE(r && r->status == 202);
     return json::parse(r->body)["id"];
   }
@@ -588,7 +590,9 @@ TEST_F(Service, StaleWorkerDropsAJobClaimedAgain) {
 
 TEST_F(Service, SigtermDrainsRefusingNewJobs) {
   auto& d = start({"--drain-seconds", "30"});
-  const std::string running = submit_blocker();
+  // A few seconds of work: it must finish inside the drain even on a loaded machine (the full
+  // blocker took 26 s alone under load, which made this test depend on the machine).
+  const std::string running = submit_blocker(50, 48);
   ASSERT_TRUE(wait_state(running, "running"));
   ::kill(d.pid(), SIGTERM);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));

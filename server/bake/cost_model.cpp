@@ -3,48 +3,23 @@
 #include <algorithm>
 #include <cmath>
 
+#include "bake/horizon_pass.hpp"
 #include "bake/planner.hpp"
 
 namespace hbake {
 namespace {
 
 // Fitted to bench/accuracy.sh's timings (docs/accuracy.md, "Cost model"): seconds per unit of
-// work on the reference machine. The per-direction costs grow slowly with the map's size
-// (caches: the sweep walks whole lines, 2x per texel from 512^2 to 2048^2), modelled as
-// (size / 512)^exponent. Regenerate them when the kernels change.
+// work on the reference machine, for what every bake does whatever its horizon algorithm. Each
+// algorithm's own per-direction cost is its HorizonAlgorithm's (horizon_pass.hpp). Regenerate
+// them when the kernels change.
 struct Coefficients {
-  double fixed = 0.005;                 // per bake: program cache lookups, launches, small buffers
-  double per_texel = 1.4e-7;            // upload, normals, finalize, readback
-  double march_sample_wrap = 4.6e-10;   // per texel x direction x march step (early exits
-  double march_sample_clamp = 3.5e-10;  // included, as on the benchmark terrain)
-  double march_exponent = 0.1;
-  double sweep_wrap = 7.6e-9;  // per texel x direction: sweep, pre-roll and integration
-  double sweep_clamp = 6.0e-9;
-  double sweep_exponent = 0.5;
-  double exact = 1.5e-6;  // per texel x direction, CPU reference
+  double fixed = 0.005;       // per bake: program cache lookups, launches, small buffers
+  double per_texel = 1.4e-7;  // upload, normals, finalize, readback
 };
 constexpr Coefficients kReference{};
 
 }  // namespace
-
-SweepSizing sweep_sizing(int width, int height, bool wrap, int lanes, int directions,
-                         int batch_option) {
-  SweepSizing s;
-  const int longest = std::max(width, height);
-  s.preroll_cap = 2 * longest;
-  const int walk = wrap ? s.preroll_cap + longest : longest;
-  s.stack_cap = 1;
-  while (s.stack_cap < walk && s.stack_cap < 2048) s.stack_cap *= 2;
-  s.stack_lines =
-      std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes, lanes, 1024);
-  s.batch = std::clamp(batch_option > 0 ? batch_option : 8, 1, std::max(1, directions));
-  const int stride = (width + lanes - 1) / lanes * lanes;
-  s.slot_stride = stride + 1;
-  s.slot_plane = s.slot_stride * (height + 1);
-  s.slot_bytes = static_cast<std::uint64_t>(s.slot_plane) * 2 * s.batch * sizeof(float);
-  s.stack_bytes = static_cast<std::uint64_t>(s.stack_cap) * (s.stack_lines + lanes) * 8;
-  return s;
-}
 
 CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
                            double device_speed) {
@@ -54,23 +29,10 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   const Coefficients& k = kReference;
   CostEstimate e;
 
-  const bool wrap = spec.borders == Borders::wrap;
-  const double scale = std::max(width, height) / 512.0;
-  auto per_direction = [&]() {
-    switch (h.algorithm) {
-      case Algorithm::march:
-        return (wrap ? k.march_sample_wrap : k.march_sample_clamp) * h.steps *
-               std::pow(scale, k.march_exponent);
-      case Algorithm::sweep:
-        return (wrap ? k.sweep_wrap : k.sweep_clamp) * std::pow(scale, k.sweep_exponent);
-      case Algorithm::exact:
-        return k.exact;
-    }
-    return 0.0;
-  };
+  const HorizonAlgorithm& algorithm = horizon_algorithm(h.algorithm);
   const double dirs =
       (plan.horizon_integrate ? h.directions : 0) + (plan.horizon_map ? h.map_azimuths : 0);
-  e.horizon_seconds = texels * dirs * per_direction();
+  e.horizon_seconds = texels * dirs * algorithm.seconds_per_texel_direction(spec, width, height);
   double surface_seconds = 0.0;  // maps with their own kernel (maps.hpp SurfaceKernel)
   for (MapKind m : plan.surface_maps) {
     const SurfaceKernel& sk = *map_info(m).surface;
@@ -102,23 +64,11 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   if (plan.normals) dev += 3 * plane;
   for (Accumulator a : plan.accumulators) dev += accumulator_info(a).planes * plane;
   dev += outputs;
-  // Small tables (one entry per direction) and 4-byte placeholders for unused kernel arguments.
-  dev += 16 * static_cast<std::uint64_t>(h.directions + h.map_azimuths) + 4 * 16;
-  if (h.algorithm == Algorithm::sweep && (plan.horizon_integrate || plan.horizon_map)) {
-    // The walk frames in column strips (each twice its padded size): the map and its transpose.
-    // Strip k holds padded columns [k L, k L + 2 L) of every row (engine.cpp upload_strips).
-    auto strips = [&](std::uint64_t padded_stride, std::uint64_t rows) {
-      return (padded_stride + lanes - 1) / lanes * rows * 2 * lanes * sizeof(float);
-    };
-    const std::uint64_t transposed = (height + 2 * guard) * width * sizeof(float);
-    const std::uint64_t strip_bytes =
-        strips(width + 2 * guard, height) + strips(height + 2 * guard, width);
-    dev += strip_bytes;
-    host += transposed + strip_bytes;
-    const SweepSizing s =
-        sweep_sizing(width, height, spec.borders == Borders::wrap, lanes, h.directions, 0);
-    dev += s.slot_bytes + s.stack_bytes;
-  }
+  // 4-byte placeholders for unused kernel arguments, then the pass's own buffers.
+  dev += 4 * 16;
+  const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
+  dev += pass;
+  host += pass;  // its layouts are built on the host first
   e.device_bytes = dev;
   e.host_bytes = host + outputs;
   return e;

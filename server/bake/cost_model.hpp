@@ -19,19 +19,6 @@ struct CostEstimate {
   std::uint64_t host_bytes = 0;    // host-side copies (heights, padded uploads, outputs)
 };
 
-// Buffer sizes of the sweep for a map (shared by the engine and the estimate).
-struct SweepSizing {
-  int preroll_cap = 0;  // wrap: most pre-roll samples per line
-  int stack_cap = 1;    // hull entries per line (power of two; a ring beyond)
-  int stack_lines = 1;  // lines per launch
-  int batch = 1;        // directions swept per integration launch
-  int slot_stride = 0;  // slot plane row stride
-  int slot_plane = 0;   // elements per slot plane
-  std::uint64_t slot_bytes = 0, stack_bytes = 0;
-};
-SweepSizing sweep_sizing(int width, int height, bool wrap, int lanes, int directions,
-                         int batch_option);
-
 // Estimate for baking a width x height map with `spec` (validated), `lanes` texels per
 // work-item on the device (affects padding only). device_speed: seconds on this device per
 // second on the reference machine (1 = reference).

@@ -75,20 +75,6 @@ class Engine {
   BakeOutput bake(const HeightField& field, const BakeSpec& spec,
                   const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr);
 
-  // The integration of METHOD 4 on its own: given unit normals (interleaved x,y,z per texel)
-  // and D planes of horizon slopes tan(theta_h) (plane k: azimuth 2 pi (k + 1/2) / D, dense
-  // width x height), the maps of spec.outputs except `horizon`. The path for horizon
-  // algorithms that produce whole direction planes, and for testing the integration exactly.
-  std::vector<MapImage> integrate_horizons(int width, int height, const std::vector<float>& normals,
-                                           const std::vector<float>& slopes, int directions,
-                                           const BakeSpec& spec);
-
-  // Horizon slopes tan(theta_h) by the sweep at every texel for azimuths 2 pi (k + phase) / D
-  // (plane k, dense width x height; -INFINITY where there is no sample): D planes at once, so
-  // for tests and the accuracy report on small maps only. The spec gives borders and depth.
-  std::vector<float> sweep_slopes(const HeightField& field, const BakeSpec& spec, int directions,
-                                  double phase = 0.5);
-
   // Time and memory of a bake before it runs (cost_model.hpp) for this engine's lane width;
   // the time is the reference machine's (device_speed 1).
   CostEstimate estimate(const BakeSpec& spec, int width, int height) const;
@@ -97,6 +83,8 @@ class Engine {
   int lanes() const { return lanes_; }
 
  private:
+  // Test-only entry points (engine_testing.hpp) reach the device through it (engine.cpp).
+  friend struct EngineInternals;
   cl::Device device_;
   EngineOptions options_;
   int lanes_ = 1;

@@ -238,6 +238,14 @@ std::vector<std::string> map_names() {
   return out;
 }
 
+std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> produced) {
+  std::vector<MapImage> out;
+  for (MapKind k : spec.outputs)
+    for (auto& m : produced)
+      if (m.name == map_name(k)) out.push_back(std::move(m));
+  return out;
+}
+
 MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height) {
   const MapDescriptor& d = map_info(kind);
   MapImage m;

@@ -85,6 +85,9 @@ const MapDescriptor* find_map(std::string_view name);
 const char* map_name(MapKind kind);
 std::vector<std::string> map_names();  // in table order, for enums and messages
 
+// The maps of `produced` in the order spec.outputs lists them (others dropped).
+std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> produced);
+
 // A zero-filled map of this kind and size with the descriptor's channels.
 MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height);
 

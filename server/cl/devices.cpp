@@ -203,6 +203,24 @@ Kernel Device::kernel(const std::string& source, const std::string& options,
   return k;
 }
 
+unsigned Kernel::num_args() const {
+  try {
+    return impl_->kernel.getInfo<CL_KERNEL_NUM_ARGS>();
+  } catch (const ::cl::Error& e) {
+    throw_device_error(e, "clGetKernelInfo(CL_KERNEL_NUM_ARGS)");
+  }
+}
+
+std::string Kernel::name() const {
+  try {
+    std::string n = impl_->kernel.getInfo<CL_KERNEL_FUNCTION_NAME>();
+    while (!n.empty() && n.back() == '\0') n.pop_back();
+    return n;
+  } catch (const ::cl::Error& e) {
+    throw_device_error(e, "clGetKernelInfo(CL_KERNEL_FUNCTION_NAME)");
+  }
+}
+
 void Kernel::set_arg(unsigned index, const Buffer& buffer) {
   try {
     impl_->kernel.setArg(index, buffer.impl_->buffer);

@@ -51,6 +51,9 @@ class Buffer {
 
 class Kernel {
  public:
+  bool valid() const { return impl_ != nullptr; }
+  unsigned num_args() const;  // CL_KERNEL_NUM_ARGS
+  std::string name() const;   // CL_KERNEL_FUNCTION_NAME
   void set_arg(unsigned index, const Buffer& buffer);
   // Plain values and the POD parameter structs of kernels/shared/hbake_params.h.
   template <class T>

@@ -6,6 +6,10 @@
 namespace hbake::cl {
 
 std::string compose_source(std::initializer_list<std::string_view> files) {
+  return compose_source(std::vector<std::string_view>(files));
+}
+
+std::string compose_source(const std::vector<std::string_view>& files) {
   std::string source;
   for (std::string_view file : files) {
     bool found = false;

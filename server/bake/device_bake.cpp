@@ -1,0 +1,299 @@
+#include "bake/device_bake.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <optional>
+
+#include "bake/cost_model.hpp"
+#include "bake/device_layout.hpp"
+#include "bake/maps.hpp"
+#include "bake/march_schedule.hpp"
+#include "bake/rnm_basis.hpp"
+#include "common/error.hpp"
+
+namespace hbake {
+
+static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
+              sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
+              sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16 &&
+              sizeof(HbRnmFinalize) == 16 && sizeof(HbSurfaceParams) == 64);
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The kernels' build options: lane width, the RNM basis (rnm_basis.hpp), what the integration
+// accumulates and which maps finalize.cl writes, all read from the map table.
+std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
+  std::string o = "-DLANES=" + std::to_string(lanes) + rnm_basis_options();
+  for (Accumulator a : plan.accumulators) o += std::string(" ") + accumulator_info(a).option;
+  for (MapKind kind : spec.outputs) {
+    const MapDescriptor& d = map_info(kind);
+    if (d.source == MapSource::finalize) o += std::string(" ") + d.finalize_option(spec);
+  }
+  return o;
+}
+
+// rnm (METHOD 5): per basis vector b_i, 1 / the sum over the D azimuths phi_k = 2 pi (k + 1/2)
+// / D of the lobe's whole slice integral above z = 0, the integral of (a cos + b_z sin) cos over
+// [max(0, theta_b), pi/2] (a = b_x cos phi + b_y sin phi): the same quadrature as the kernel's
+// occluded parts (integrate.cl), so a fully occluded lobe gives exactly 0.
+HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
+  const double bz = kRnmBz;
+  double whole[3] = {0.0, 0.0, 0.0};
+  for (int k = 0; k < directions; ++k) {
+    const double phi = 2.0 * std::numbers::pi * (k + 0.5) / directions;
+    for (int i = 0; i < 3; ++i) {
+      const RnmVec& b = kRnmBasis[static_cast<std::size_t>(i)];
+      const double a = b[0] * std::cos(phi) + b[1] * std::sin(phi);
+      const double lo = std::max(0.0, std::atan2(-a, bz));
+      whole[i] += a * ((std::numbers::pi / 2 - lo) / 2 - std::sin(2 * lo) / 4) +
+                  bz * std::cos(lo) * std::cos(lo) / 2;
+    }
+  }
+  return {static_cast<float>(1.0 / whole[0]), static_cast<float>(1.0 / whole[1]),
+          static_cast<float>(1.0 / whole[2]), shadowed ? 1 : 0};
+}
+
+}  // namespace
+
+void PassContext::check_cancel() const {
+  if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
+}
+
+DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lanes,
+                       const BakeSpec& spec, const Plan& plan, int width, int height,
+                       const ProgressCallback& progress, const CancelToken* cancel)
+    : ctx_(device, spec, plan, options),
+      progress_(progress),
+      estimate_(estimate_cost(spec, width, height, lanes)) {
+  ctx_.lanes = lanes;
+  ctx_.grid = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
+  ctx_.cancel = cancel;
+  ctx_.create = [this](std::size_t bytes) {
+    device_bytes_ += bytes;
+    return ctx_.device.create_buffer(bytes);
+  };
+  ctx_.progress = [this](double done, const std::string& stage) {
+    report(progress_at(done, stage), stage);
+  };
+  out_.device_id = device.info().id;
+  out_.device_name = device.info().name;
+  out_.lanes = lanes;
+  plane_ = static_cast<std::size_t>(ctx_.grid.stride) * height;
+  texels_ = static_cast<std::size_t>(width) * height;
+  if (plan.horizon_integrate || plan.horizon_map) {
+    const HorizonAlgorithm& a = horizon_algorithm(spec.horizon.algorithm);
+    if (!a.make_pass)
+      throw Error(ErrorCode::internal,
+                  std::string("algorithm ") + algorithm_name(a.id) + " has no device pass");
+    pass_ = a.make_pass();
+  }
+}
+
+std::string DeviceBake::options() const {
+  return program_options(ctx_.lanes, ctx_.plan, ctx_.spec);
+}
+
+void DeviceBake::upload_heights(const HeightField& field) {
+  report(0.0, "upload");
+  ctx_.texel_heights = texel_heights_f32(field, ctx_.spec.depth);
+  ctx_.grid.h_max = *std::max_element(ctx_.texel_heights.begin(), ctx_.texel_heights.end());
+  const std::vector<float> padded = layout::padded_heights(ctx_.texel_heights, ctx_.grid);
+  ctx_.heights = ctx_.create(padded.size() * sizeof(float));
+  ctx_.device.write(ctx_.heights, padded.data(), padded.size() * sizeof(float));
+  allocate_planes();
+  end_stage("upload");
+}
+
+void DeviceBake::upload_normals(const std::vector<float>& normals) {
+  allocate_planes();
+  cl::Buffer* planes[3] = {&ctx_.nx, &ctx_.ny, &ctx_.nz};
+  for (int a = 0; a < 3; ++a) {
+    const std::vector<float> p = layout::planar(normals, 3, a, ctx_.grid);
+    ctx_.device.write(*planes[a], p.data(), plane_ * sizeof(float));
+  }
+}
+
+void DeviceBake::allocate_planes() {
+  auto planes = [&](bool needed, int n) {
+    cl::Buffer b = ctx_.create(needed ? plane_ * n * sizeof(float) : 4);
+    ctx_.device.fill_zero(b);
+    return b;
+  };
+  ctx_.nx = planes(ctx_.plan.normals, 1);
+  ctx_.ny = planes(ctx_.plan.normals, 1);
+  ctx_.nz = planes(ctx_.plan.normals, 1);
+  ctx_.acc.clear();
+  for (const AccumulatorInfo& a : accumulator_table())
+    ctx_.acc.push_back(planes(ctx_.plan.accumulates(a.id), a.planes));
+}
+
+void DeviceBake::build(bool from_slopes) {
+  const std::string opts = options();
+  cl::Device& dev = ctx_.device;
+  for (MapKind kind : ctx_.plan.surface_maps) {
+    const SurfaceKernel& sk = *map_info(kind).surface;
+    k_surface_.push_back(kernels::build<kernels::Surface>(
+        dev, kernels::surface_source(sk.file, sk.entry), "-DLANES=1" + rnm_basis_options()));
+  }
+  if (ctx_.plan.normals && !from_slopes)
+    k_normals_ = kernels::build<kernels::Normals>(dev, kernels::kNormals, opts);
+  if (ctx_.plan.normals)
+    k_finalize_ = kernels::build<kernels::Finalize>(dev, kernels::kFinalize, opts);
+  if (from_slopes) {
+    if (ctx_.plan.horizon_integrate)
+      k_slopes_ = kernels::build<kernels::IntegrateSlopes>(dev, kernels::kIntegrateSlopes, opts);
+  } else if (pass_) {
+    pass_->prepare(ctx_, opts);
+  }
+  end_stage("build");
+}
+
+void DeviceBake::normals() {
+  if (!ctx_.plan.normals) return;
+  ctx_.check_cancel();
+  report(0.02, "normals");
+  ctx_.device.launch(k_normals_.bind(ctx_.grid, ctx_.heights, ctx_.nx, ctx_.ny, ctx_.nz),
+                     texel_range());
+  end_stage("normals");
+}
+
+void DeviceBake::surface_maps() {
+  for (std::size_t i = 0; i < ctx_.plan.surface_maps.size(); ++i) {
+    ctx_.check_cancel();
+    const MapKind kind = ctx_.plan.surface_maps[i];
+    const MapDescriptor& d = map_info(kind);
+    report(0.03, d.name);
+    MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
+    cl::Buffer out = ctx_.create(m.pixels.size() * sizeof(float));
+    ctx_.device.launch(
+        k_surface_[i].bind(ctx_.grid, ctx_.heights,
+                           d.surface->params(ctx_.spec, ctx_.grid.width, ctx_.grid.height), out),
+        texel_range());
+    ctx_.device.read(out, m.pixels.data(), m.pixels.size() * sizeof(float));
+    produced_.push_back(std::move(m));
+    end_stage(d.name);
+  }
+}
+
+void DeviceBake::horizon_integrate() {
+  if (!ctx_.plan.horizon_integrate) return;
+  report(progress_at(0, "horizon_integrate"), "horizon_integrate");
+  pass_->integrate(ctx_);
+  end_stage("horizon_integrate");
+}
+
+void DeviceBake::horizon_map() {
+  if (!ctx_.plan.horizon_map) return;
+  report(progress_at(0, "horizon_map"), "horizon_map");
+  const int k = ctx_.spec.horizon.map_azimuths;
+  horizon_ = ctx_.create(texels_ * k * sizeof(float));
+  pass_->horizon_map(ctx_, horizon_, k);
+  end_stage("horizon_map");
+}
+
+void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int directions) {
+  if (!ctx_.plan.horizon_integrate) return;
+  std::optional<double> radius;
+  if (ctx_.spec.horizon.max_distance) radius = *ctx_.spec.horizon.max_distance * ctx_.grid.width;
+  const auto dirs = march_directions(directions, 0.5, ctx_.grid.width, ctx_.grid.height,
+                                     ctx_.spec.borders, radius, ctx_.spec.horizon.steps);
+  cl::Buffer d_dirs = ctx_.create(dirs.size() * sizeof(HbDirection));
+  ctx_.device.write(d_dirs, dirs.data(), dirs.size() * sizeof(HbDirection));
+  std::vector<float> planar(plane_ * directions, 0.0f);
+  for (int k = 0; k < directions; ++k)
+    for (int r = 0; r < ctx_.grid.height; ++r)
+      for (int c = 0; c < ctx_.grid.width; ++c)
+        planar[k * plane_ + static_cast<std::size_t>(r) * ctx_.grid.stride + c] =
+            slopes[k * texels_ + static_cast<std::size_t>(r) * ctx_.grid.width + c];
+  cl::Buffer d_slopes = ctx_.create(planar.size() * sizeof(float));
+  ctx_.device.write(d_slopes, planar.data(), planar.size() * sizeof(float));
+  HbMarchChunk chunk{};
+  chunk.rows = ctx_.grid.height;
+  chunk.dir_end = directions;
+  ctx_.device.launch(k_slopes_.bind(ctx_.grid, chunk, d_dirs, d_slopes, ctx_.nx, ctx_.ny, ctx_.nz,
+                                    ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3]),
+                     {static_cast<std::size_t>(ctx_.grid.stride / ctx_.lanes),
+                      static_cast<std::size_t>(ctx_.grid.height)});
+  end_stage("integrate");
+}
+
+BakeOutput DeviceBake::finish(int directions) {
+  // finalize.cl's outputs: one per finalize map in map-table order (a 4-byte placeholder where a
+  // map is not wanted).
+  std::vector<std::pair<MapKind, cl::Buffer>> outputs;
+  for (const MapDescriptor& d : map_table()) {
+    if (d.source != MapSource::finalize) continue;
+    const bool want = ctx_.spec.wants(d.kind);
+    outputs.emplace_back(d.kind,
+                         ctx_.create(want ? texels_ * d.channels(ctx_.spec).size() * 4 : 4));
+  }
+  if (outputs.size() != 5)
+    throw Error(ErrorCode::internal, "finalize.cl writes 5 maps; the map table has " +
+                                         std::to_string(outputs.size()) + " finalize maps");
+  if (ctx_.plan.normals) {
+    ctx_.check_cancel();
+    report(0.96, "finalize");
+    // Per-direction constants summed once, in double (METHOD 8).
+    const double dphi = 2.0 * std::numbers::pi / directions;
+    const HbFinalize f{static_cast<float>(3.0 * dphi / (2.0 * std::numbers::pi)),
+                       static_cast<float>(dphi / std::numbers::pi), static_cast<float>(dphi),
+                       ctx_.spec.format.normal_y_down ? -1.0f : 1.0f};
+    ctx_.device.launch(
+        k_finalize_.bind(ctx_.grid, f,
+                         rnm_finalize(directions, ctx_.plan.accumulates(Accumulator::rnm)), ctx_.nx,
+                         ctx_.ny, ctx_.nz, ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3],
+                         outputs[0].second, outputs[1].second, outputs[2].second, outputs[3].second,
+                         outputs[4].second),
+        texel_range());
+    end_stage("finalize");
+  }
+  report(0.98, "readback");
+  for (auto& [kind, buffer] : outputs) {
+    if (!ctx_.spec.wants(kind)) continue;
+    MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
+    ctx_.device.read(buffer, m.pixels.data(), m.pixels.size() * sizeof(float));
+    produced_.push_back(std::move(m));
+  }
+  if (ctx_.plan.horizon_map) {
+    MapImage m = make_map(MapKind::horizon, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
+    ctx_.device.read(horizon_, m.pixels.data(), m.pixels.size() * sizeof(float));
+    produced_.push_back(std::move(m));
+  }
+  end_stage("readback");
+  report(1.0, "done");
+  out_.maps = in_spec_order(ctx_.spec, std::move(produced_));
+  out_.chunks = ctx_.chunks;
+  out_.device_bytes = device_bytes_;
+  return std::move(out_);
+}
+
+// Progress over the horizon work (integration directions, then horizon-map azimuths).
+double DeviceBake::progress_at(double done, const std::string& stage) const {
+  const int d = ctx_.plan.horizon_integrate ? ctx_.spec.horizon.directions : 0;
+  const int k = ctx_.plan.horizon_map ? ctx_.spec.horizon.map_azimuths : 0;
+  const double base = stage == "horizon_map" ? d : 0.0;
+  return 0.05 + 0.9 * (d + k > 0 ? (base + done) / (d + k) : 1.0);
+}
+
+void DeviceBake::report(double fraction, const std::string& stage) {
+  if (!progress_) return;
+  fraction = std::clamp(fraction, 0.0, 1.0);
+  progress_({fraction, stage, calibrated_eta(estimate_, seconds_since(bake_t0_), fraction)});
+}
+
+void DeviceBake::end_stage(const std::string& name) {
+  ctx_.device.finish();
+  out_.stages.push_back({name, seconds_since(stage_t0_)});
+  stage_t0_ = Clock::now();
+}
+
+std::array<std::size_t, 2> DeviceBake::texel_range() const {
+  return {static_cast<std::size_t>(ctx_.grid.stride), static_cast<std::size_t>(ctx_.grid.height)};
+}
+
+}  // namespace hbake

@@ -1,0 +1,119 @@
+#include "bake/device_layout.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace hbake::layout {
+
+HbGrid make_grid(int width, int height, int lanes, bool wrap) {
+  HbGrid g{};
+  g.width = width;
+  g.height = height;
+  g.stride = (width + lanes - 1) / lanes * lanes;
+  g.guard = lanes + 1;
+  g.padded_stride = width + 2 * g.guard;
+  g.wrap = wrap ? 1 : 0;
+  return g;
+}
+
+HbGrid transposed(const HbGrid& g) {
+  HbGrid t = g;
+  t.width = g.height;
+  t.height = g.width;
+  t.padded_stride = t.width + 2 * g.guard;
+  return t;
+}
+
+namespace {
+
+// Padded column j of a line of n samples: wrapped, or clamped to the edge.
+int source_column(int j, int guard, int n, bool wrap) {
+  const int col = j - guard;
+  return wrap ? ((col % n) + n) % n : std::clamp(col, 0, n - 1);
+}
+
+}  // namespace
+
+std::vector<float> padded_heights(const std::vector<float>& heights, const HbGrid& g) {
+  std::vector<float> out(static_cast<std::size_t>(g.padded_stride) * g.height);
+  for (int r = 0; r < g.height; ++r)
+    for (int j = 0; j < g.padded_stride; ++j)
+      out[static_cast<std::size_t>(r) * g.padded_stride + j] =
+          heights[static_cast<std::size_t>(r) * g.width +
+                  source_column(j, g.guard, g.width, g.wrap != 0)];
+  return out;
+}
+
+std::vector<float> padded_transposed(const std::vector<float>& heights, const HbGrid& g) {
+  const HbGrid t = transposed(g);
+  std::vector<float> out(static_cast<std::size_t>(t.padded_stride) * t.height);
+  for (int r = 0; r < t.height; ++r)  // r: a column of the map
+    for (int j = 0; j < t.padded_stride; ++j)
+      out[static_cast<std::size_t>(r) * t.padded_stride + j] =
+          heights[static_cast<std::size_t>(source_column(j, g.guard, g.height, g.wrap != 0)) *
+                      g.width +
+                  r];
+  return out;
+}
+
+std::vector<float> column_strips(const std::vector<float>& padded, int padded_stride, int rows,
+                                 int lanes) {
+  const int l = lanes, strips = (padded_stride + l - 1) / l;
+  std::vector<float> out(static_cast<std::size_t>(strips) * rows * 2 * l);
+  std::size_t o = 0;
+  for (int k = 0; k < strips; ++k)
+    for (int r = 0; r < rows; ++r)
+      for (int j = 0; j < 2 * l; ++j)
+        out[o++] = padded[static_cast<std::size_t>(r) * padded_stride +
+                          std::min(k * l + j, padded_stride - 1)];
+  return out;
+}
+
+std::uint64_t column_strip_bytes(int padded_stride, int rows, int lanes) {
+  const std::uint64_t strips = (static_cast<std::uint64_t>(padded_stride) + lanes - 1) / lanes;
+  return strips * static_cast<std::uint64_t>(rows) * 2 * lanes * sizeof(float);
+}
+
+std::vector<float> planar(const std::vector<float>& interleaved, int components, int component,
+                          const HbGrid& g) {
+  std::vector<float> out(static_cast<std::size_t>(g.stride) * g.height, 0.0f);
+  for (int r = 0; r < g.height; ++r)
+    for (int c = 0; c < g.width; ++c)
+      out[static_cast<std::size_t>(r) * g.stride + c] =
+          interleaved[static_cast<std::size_t>(components) *
+                          (static_cast<std::size_t>(r) * g.width + c) +
+                      component];
+  return out;
+}
+
+std::vector<SweepDirection> sweep_directions(int count, double phase) {
+  std::vector<SweepDirection> out;
+  for (int k = 0; k < count; ++k) {
+    const double phi = 2.0 * std::numbers::pi * (k + phase) / count;
+    const double dcol = std::cos(phi), drow = -std::sin(phi);  // +y is up the image
+    const bool transposed = std::abs(dcol) > std::abs(drow);
+    const double along = transposed ? dcol : drow, across = transposed ? drow : dcol;
+    double slope = across / along;
+    if (std::abs(slope) < 1e-12) slope = 0.0;  // axis-aligned: lines through texel centres
+    SweepDirection d{};
+    // Snapped like the slope: cos(pi/2) is 6e-17, and the kernels test components against 0.
+    auto snap = [](double v) { return static_cast<float>(std::abs(v) < 1e-12 ? 0.0 : v); };
+    d.dir = {snap(std::cos(phi)), snap(std::sin(phi)), static_cast<float>(slope),
+             transposed ? 1 : 0};
+    d.walk_sign = along > 0 ? 1 : -1;
+    d.step_length = static_cast<float>(std::sqrt(1.0 + slope * slope));
+    out.push_back(d);
+  }
+  return out;
+}
+
+LineRange sweep_lines(const HbGrid& b, const HbSweepDirection& d) {
+  if (b.wrap) return {0, b.width};
+  // Every line that meets the map: B-column j + s r in [0, width - 1] for some row.
+  const double s = d.line_slope;
+  return {s > 0 ? static_cast<int>(std::floor(-s * (b.height - 1))) - 1 : -1,
+          b.width + 1 + (s < 0 ? static_cast<int>(std::ceil(-s * (b.height - 1))) : 0)};
+}
+
+}  // namespace hbake::layout

@@ -1,0 +1,139 @@
+// The exact algorithm (horizon.algorithm "exact", the reference preset): METHOD 6's reference
+// quality — exact horizons on the bilinear surface, double precision — on the CPU, every texel
+// through bake/reference.hpp, rows shared by all hardware threads.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <thread>
+
+#include "bake/horizon_pass.hpp"
+#include "bake/maps.hpp"
+#include "bake/reference.hpp"
+#include "common/error.hpp"
+
+namespace hbake {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Fitted to bench/accuracy.sh: per texel x direction on the reference machine.
+constexpr double kSecondsPerTexelDirection = 1.5e-6;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void check_cancel(const CancelToken* cancel) {
+  if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
+}
+
+// Row-by-row progress that also checks the cancel token, shared by worker threads.
+struct RowCounter {
+  std::atomic<int> next{0};
+  std::atomic<int> done{0};
+};
+
+}  // namespace
+
+BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan& plan,
+                      const ProgressCallback& progress, const CancelToken* cancel) {
+  const auto t0 = Clock::now();
+  reference::Options opt;
+  opt.borders = spec.borders;
+  opt.depth = spec.depth;
+  opt.directions = spec.horizon.directions;
+  if (spec.horizon.max_distance) opt.max_distance = *spec.horizon.max_distance * field.width;
+  const int w = field.width, h = field.height, k = spec.horizon.map_azimuths;
+  const double ysign = spec.format.normal_y_down ? -1.0 : 1.0;
+
+  // Only the wanted maps are allocated; each texel's reference values fill them.
+  std::vector<MapImage> produced;
+  auto wanted = [&](MapKind kind) -> MapImage* {
+    for (auto& m : produced)
+      if (m.name == map_name(kind)) return &m;
+    return nullptr;
+  };
+  for (MapKind kind : spec.outputs) produced.push_back(make_map(kind, spec, w, h));
+  MapImage* normal = wanted(MapKind::normal);
+  MapImage* c = wanted(MapKind::shadowed_normal);
+  MapImage* ao = wanted(MapKind::ao);
+  MapImage* bent = wanted(MapKind::bent_normal);
+  MapImage* horizon = wanted(MapKind::horizon);
+  MapImage* rnm = wanted(MapKind::rnm);
+
+  RowCounter rows;
+  std::atomic<bool> stop{false};
+  auto put3 = [&](MapImage* m, std::size_t i, const reference::Vec3& v) {
+    if (!m) return;
+    m->pixels[3 * i] = static_cast<float>(v[0]);
+    m->pixels[3 * i + 1] = static_cast<float>(ysign * v[1]);
+    m->pixels[3 * i + 2] = static_cast<float>(v[2]);
+  };
+  // rnm weights: "-Y" swaps w1 and w2 (Valve's b1 in the flipped frame is this frame's b2).
+  auto put_rnm = [&](std::size_t i, const reference::Vec3& v) {
+    if (!rnm) return;
+    rnm->pixels[3 * i] = static_cast<float>(v[0]);
+    rnm->pixels[3 * i + 1] = static_cast<float>(ysign > 0 ? v[1] : v[2]);
+    rnm->pixels[3 * i + 2] = static_cast<float>(ysign > 0 ? v[2] : v[1]);
+  };
+  const reference::PreparedMap map(field, opt);  // once: per-texel calls would redo it
+  auto worker = [&] {
+    for (int row; !stop && (row = rows.next.fetch_add(1)) < h;) {
+      for (int col = 0; col < w; ++col) {
+        const std::size_t i = static_cast<std::size_t>(row) * w + col;
+        if (plan.horizon_integrate) {
+          const reference::TexelMaps t = reference::bake_texel(map, col, row);
+          put3(normal, i, t.normal);
+          put3(c, i, t.shadowed_normal);
+          if (ao) ao->pixels[i] = static_cast<float>(t.ao);
+          put3(bent, i,
+               spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
+          put_rnm(i, spec.rnm_shadowed ? t.rnm : t.rnm_classic);
+        } else if (plan.normals) {
+          const reference::Vec3 n = reference::normal_at(map, col, row);
+          put3(normal, i, n);
+          put_rnm(i, reference::rnm_classic(n));
+        }
+        for (int j = 0; horizon && j < k; ++j) {
+          const double s = reference::horizon_slope(map, col, row, 2.0 * std::numbers::pi * j / k);
+          horizon->pixels[i * k + j] =
+              static_cast<float>(std::isinf(s) && s < 0 ? -1.0 : s / std::sqrt(1.0 + s * s));
+        }
+      }
+      rows.done.fetch_add(1);
+      if (cancel && cancel->canceled()) stop = true;
+    }
+  };
+  const unsigned n = std::max(1u, std::thread::hardware_concurrency());
+  {
+    std::vector<std::jthread> pool;
+    for (unsigned t = 0; t < n; ++t) pool.emplace_back(worker);
+    while (rows.done.load() < h && !stop) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (progress) progress({static_cast<double>(rows.done.load()) / h, "reference"});
+      if (cancel && cancel->canceled()) stop = true;
+    }
+  }
+  check_cancel(cancel);
+
+  BakeOutput out;
+  out.device_id = "cpu-reference";
+  out.device_name = "CPU reference (double precision, exact horizons)";
+  out.stages.push_back({"reference", seconds_since(t0)});
+  // Surface maps: their own double-precision reference (maps.hpp SurfaceKernel).
+  for (MapKind kind : plan.surface_maps)
+    map_info(kind).surface->reference(field, spec, wanted(kind)->pixels.data());
+  out.maps = in_spec_order(spec, std::move(produced));
+  return out;
+}
+
+const HorizonAlgorithm& exact_algorithm() {
+  static const HorizonAlgorithm a{
+      Algorithm::exact, [](const BakeSpec&, int, int) { return kSecondsPerTexelDirection; },
+      [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; }, nullptr};
+  return a;
+}
+
+}  // namespace hbake

@@ -1,0 +1,91 @@
+// One interface per horizon algorithm (spec horizon.algorithm): the march and the sweep run on
+// the device behind HorizonPass; the exact one is the CPU reference. Each algorithm owns its
+// build options, its buffer sizing, its chunk schedule and its cost-model coefficients
+// (HorizonAlgorithm); the device bake (device_bake.hpp) owns the buffers every pass shares — the
+// heights, the normals, the accumulators — and the stages around the pass.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "bake/engine.hpp"
+#include "bake/planner.hpp"
+#include "bake/spec.hpp"
+#include "cl/devices.hpp"
+#include "shared/hbake_params.h"
+
+namespace hbake {
+
+// What a pass works with: the bake's device, spec, plan, grid and shared buffers, and the
+// bake's progress, cancel and allocation hooks.
+struct PassContext {
+  PassContext(cl::Device& d, const BakeSpec& s, const Plan& p, const EngineOptions& o)
+      : device(d), spec(s), plan(p), options(o) {}
+
+  cl::Device& device;
+  const BakeSpec& spec;
+  const Plan& plan;
+  const EngineOptions& options;
+  int lanes = 1;
+  HbGrid grid{};                     // the map (h_max set at upload)
+  std::vector<float> texel_heights;  // host copy, width x height, for layouts a pass builds
+  cl::Buffer heights;                // padded rows (device_layout.hpp)
+  cl::Buffer nx, ny, nz;             // planar normals
+  std::vector<cl::Buffer> acc;       // accumulators, accumulator_table() order
+  std::function<cl::Buffer(std::size_t bytes)> create;  // counted allocation
+  // Progress over the horizon work: `directions_done` of this stage's `stage` directions.
+  std::function<void(double directions_done, const std::string& stage)> progress;
+  const CancelToken* cancel = nullptr;
+  int chunks = 0;  // launches enqueued by passes
+
+  void check_cancel() const;
+};
+
+class HorizonPass {
+ public:
+  virtual ~HorizonPass() = default;
+  // Builds the pass's kernels (program binaries cached per device) and its own layouts and
+  // scratch for this map. `options`: the bake's build options (program_options).
+  virtual void prepare(PassContext& ctx, const std::string& options) = 0;
+  // Stage horizon_integrate: every integration direction phi_k = 2 pi (k + 1/2) / D, its slice
+  // integrals added to ctx.acc, in chunks (progress, cancel between them).
+  virtual void integrate(PassContext& ctx) = 0;
+  // Stage horizon_map: `out` (texels x K floats, interleaved) gets sin(theta_h) toward
+  // phi_j = 2 pi j / K, -1 where there is no sample — from the same horizons as integrate().
+  virtual void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) = 0;
+};
+
+struct HorizonAlgorithm {
+  Algorithm id;
+  // Cost model: seconds per texel x direction on the reference machine (PoCL, 2 cores), fitted to
+  // bench/accuracy.sh (docs/accuracy.md "Cost model").
+  double (*seconds_per_texel_direction)(const BakeSpec& spec, int width, int height);
+  // The pass's own device buffers (layouts, scratch, tables) beyond the shared ones.
+  std::uint64_t (*device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                int lanes);
+  // The device pass; nullptr for the CPU reference.
+  std::unique_ptr<HorizonPass> (*make_pass)();
+};
+
+const HorizonAlgorithm& horizon_algorithm(Algorithm a);
+// Each algorithm's entry, defined beside its pass (march_pass.cpp, sweep_pass.cpp, exact_bake.cpp).
+const HorizonAlgorithm& march_algorithm();
+const HorizonAlgorithm& sweep_algorithm();
+const HorizonAlgorithm& exact_algorithm();
+
+std::unique_ptr<HorizonPass> make_march_pass();
+std::unique_ptr<HorizonPass> make_sweep_pass();
+
+// The sweep's horizon slopes tan(theta_h) at every texel for azimuths 2 pi (j + phase) / K into
+// `out` (interleaved texels x K): the sweep's horizon map before the sine (engine_testing.hpp).
+void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer& out, int azimuths,
+                       double phase);
+
+// The exact algorithm: METHOD 6's reference (exact horizons, double precision) on the CPU.
+BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan& plan,
+                      const ProgressCallback& progress, const CancelToken* cancel);
+
+}  // namespace hbake

@@ -1,0 +1,225 @@
+// The sweep (horizon.algorithm "sweep", every preset's): exact horizons at unlimited range by a
+// line sweep (Timonen & Westerholm 2010; horizon_sweep.cl): per azimuth, parallel lines across the
+// map, LANES adjacent lines per work-item, an upper convex hull per line. Directions are swept
+// in batches of slot planes (memory O(texels x batch), never O(texels x directions)), each batch
+// integrated in row bands; wrap lines are pre-rolled by the early-exit bound.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <optional>
+
+#include "bake/device_layout.hpp"
+#include "bake/horizon_pass.hpp"
+#include "bake/kernel_set.hpp"
+
+namespace hbake {
+namespace {
+
+// Wrap: each line is pre-rolled until the early-exit bound proves its first output sample
+// exact, and by at least this many samples (later samples see farther still). Measured on the
+// test maps: 0 -> 64 changes rms |dc| by 4 %, one full period by 2 % more at 20 % more time.
+constexpr int kMinPreroll = 64;
+
+// Fitted to bench/accuracy.sh: per texel x direction (sweep, pre-roll and integration), growing
+// with the map's size (the walk reads whole lines: caches) as (size / 512)^0.5.
+constexpr double kSecondsWrap = 7.6e-9, kSecondsClamp = 6.0e-9, kSizeExponent = 0.5;
+
+// Buffer sizes of the sweep for a map.
+struct Sizing {
+  int preroll_cap = 0;  // wrap: most pre-roll samples per line
+  int stack_cap = 1;    // hull entries per line (power of two; a ring beyond)
+  int stack_lines = 1;  // lines per launch
+  int batch = 1;        // directions swept per integration launch
+  HbSlotLayout slots{};
+  std::uint64_t slot_bytes = 0, stack_bytes = 0;
+};
+
+// Wrap: pre-roll at most two tile lengths (the march's full range); a bounded hull scratch
+// (<= 32 MiB) and short launches; directions batched per integration launch.
+Sizing sizing(int width, int height, bool wrap, int lanes, int directions, int batch_option) {
+  Sizing s;
+  const int longest = std::max(width, height);
+  s.preroll_cap = 2 * longest;
+  const int walk = wrap ? s.preroll_cap + longest : longest;
+  while (s.stack_cap < walk && s.stack_cap < 2048) s.stack_cap *= 2;
+  s.stack_lines =
+      std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes, lanes, 1024);
+  s.batch = std::clamp(batch_option > 0 ? batch_option : 8, 1, std::max(1, directions));
+  const int stride = (width + lanes - 1) / lanes * lanes;
+  s.slots.stride = stride + 1;
+  s.slots.plane = s.slots.stride * (height + 1);
+  // Two planes per direction: the horizon point's height and its distance along the line.
+  s.slot_bytes = static_cast<std::uint64_t>(s.slots.plane) * 2 * s.batch * sizeof(float);
+  s.stack_bytes = static_cast<std::uint64_t>(s.stack_cap) * (s.stack_lines + lanes) * 8;
+  return s;
+}
+
+class SweepPass final : public HorizonPass {
+ public:
+  void prepare(PassContext& ctx, const std::string& options) override {
+    const HbGrid& g = ctx.grid;
+    z_ = sizing(g.width, g.height, g.wrap != 0, ctx.lanes, ctx.spec.horizon.directions,
+                ctx.options.sweep_batch);
+    // The walk frames in column strips: the map, and its transpose for shallow azimuths.
+    grid_t_ = layout::transposed(g);
+    strips_ = upload(ctx, layout::column_strips(layout::padded_heights(ctx.texel_heights, g),
+                                                g.padded_stride, g.height, ctx.lanes));
+    strips_t_ =
+        upload(ctx, layout::column_strips(layout::padded_transposed(ctx.texel_heights, g),
+                                          grid_t_.padded_stride, grid_t_.height, ctx.lanes));
+    grid_t_.h_max = g.h_max;
+    slots_ = ctx.create(z_.slot_bytes);
+    ctx.device.fill_zero(slots_);
+    stack_ = ctx.create(z_.stack_bytes);
+    const std::string sweep_options =
+        options + " -DSTACK_CAP=" + std::to_string(z_.stack_cap) +
+        " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);
+    sweep_ =
+        kernels::build<kernels::SweepHorizons>(ctx.device, kernels::kSweepHorizons, sweep_options);
+    if (ctx.plan.horizon_integrate)
+      integrate_ = kernels::build<kernels::SweepIntegrate>(ctx.device, kernels::kSweepIntegrate,
+                                                           sweep_options);
+    if (ctx.plan.horizon_map)
+      map_ = kernels::build<kernels::SweepHorizonMap>(ctx.device, kernels::kSweepHorizonMap,
+                                                      sweep_options);
+  }
+
+  void integrate(PassContext& ctx) override {
+    const int directions = ctx.spec.horizon.directions;
+    const auto table = layout::sweep_directions(directions, 0.5);
+    std::vector<HbSweepDirection> dirs;
+    for (const auto& d : table) dirs.push_back(d.dir);
+    cl::Buffer d_dirs = ctx.create(dirs.size() * sizeof(HbSweepDirection));
+    ctx.device.write(d_dirs, dirs.data(), dirs.size() * sizeof(HbSweepDirection));
+    // Row bands of about 16 M texel-directions per integration launch.
+    const int h = ctx.grid.height;
+    std::optional<cl::Event> previous;
+    for (int d0 = 0; d0 < directions; d0 += z_.batch) {
+      const int d1 = std::min(directions, d0 + z_.batch);
+      for (int d = d0; d < d1; ++d) sweep(ctx, table[static_cast<std::size_t>(d)], d - d0);
+      const int band = static_cast<int>(
+          std::clamp<std::int64_t>(16'000'000 / (std::int64_t{ctx.grid.width} * (d1 - d0)), 1, h));
+      cl::Event last;
+      for (int r0 = 0; r0 < h; r0 += band) {
+        ctx.check_cancel();
+        HbMarchChunk chunk{};
+        chunk.row_begin = r0;
+        chunk.rows = band;
+        chunk.dir_begin = d0;
+        chunk.dir_end = d1;
+        cl::Kernel& k =
+            integrate_.bind(ctx.grid, chunk, z_.slots, d_dirs, slots_, ctx.heights, ctx.nx, ctx.ny,
+                            ctx.nz, ctx.acc[0], ctx.acc[1], ctx.acc[2], ctx.acc[3]);
+        last = ctx.device.launch(k, {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
+                                     static_cast<std::size_t>(band)});
+        ++ctx.chunks;
+      }
+      // One batch in flight behind the one being enqueued: progress and cancel stay current.
+      if (previous) previous->wait();
+      previous = last;
+      ctx.progress(d0, "horizon_integrate");
+    }
+  }
+
+  void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) override {
+    map_into(ctx, out, azimuths, 0.0, false);
+  }
+
+  // raw: tan(theta_h) instead of sin, azimuths 2 pi (j + phase) / K.
+  void map_into(PassContext& ctx, cl::Buffer& out, int azimuths, double phase, bool raw) {
+    const auto table = layout::sweep_directions(azimuths, phase);
+    const std::array<std::size_t, 2> range = {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
+                                              static_cast<std::size_t>(ctx.grid.height)};
+    for (int j = 0; j < azimuths; ++j) {
+      ctx.check_cancel();
+      const layout::SweepDirection& d = table[static_cast<std::size_t>(j)];
+      sweep(ctx, d, 0);
+      ctx.device
+          .launch(map_.bind(ctx.grid, z_.slots, d.dir, j, azimuths, raw ? 1 : 0, slots_,
+                            ctx.heights, out),
+                  range)
+          .wait();
+      ++ctx.chunks;
+      ctx.progress(j + 1, "horizon_map");
+    }
+  }
+
+ private:
+  cl::Buffer upload(PassContext& ctx, const std::vector<float>& data) {
+    cl::Buffer b = ctx.create(data.size() * sizeof(float));
+    ctx.device.write(b, data.data(), data.size() * sizeof(float));
+    return b;
+  }
+
+  // Sweeps one azimuth into slot plane `plane`, in launches of stack_lines lines.
+  void sweep(PassContext& ctx, const layout::SweepDirection& d, int plane) {
+    const HbGrid& b = d.dir.transposed ? grid_t_ : ctx.grid;
+    const cl::Buffer& strips = d.dir.transposed ? strips_t_ : strips_;
+    const layout::LineRange lines = layout::sweep_lines(b, d.dir);
+    for (int j0 = lines.begin; j0 < lines.end; j0 += z_.stack_lines) {
+      ctx.check_cancel();
+      HbSweepChunk ch{};
+      ch.line_begin = j0;
+      ch.line_end = std::min(lines.end, j0 + z_.stack_lines);
+      ch.walk_sign = d.walk_sign;
+      ch.preroll_cap = z_.preroll_cap;
+      ch.preroll_min = kMinPreroll;
+      ch.step_length = d.step_length;
+      ch.stack_lines = z_.stack_lines;
+      ch.slot_offset = 2 * plane * z_.slots.plane;
+      const int count = ch.line_end - ch.line_begin;
+      // CPUs: one work-item per work-group, so PoCL spreads a launch's few long work-items
+      // over every core; GPUs: the runtime's choice (one-item groups would idle the SIMD).
+      ctx.device.launch(sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_),
+                        {static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes), 1},
+                        ctx.device.info().kind == "cpu" ? std::array<std::size_t, 2>{1, 1}
+                                                        : std::array<std::size_t, 2>{0, 0});
+      ++ctx.chunks;
+    }
+  }
+
+  Sizing z_;
+  HbGrid grid_t_{};
+  cl::Buffer strips_, strips_t_, slots_, stack_;
+  kernels::SweepHorizons sweep_;
+  kernels::SweepIntegrate integrate_;
+  kernels::SweepHorizonMap map_;
+};
+
+double sweep_seconds(const BakeSpec& spec, int width, int height) {
+  return (spec.borders == Borders::wrap ? kSecondsWrap : kSecondsClamp) *
+         std::pow(std::max(width, height) / 512.0, kSizeExponent);
+}
+
+std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                          int lanes) {
+  if (!plan.horizon_integrate && !plan.horizon_map) return 0;
+  const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
+  const HbGrid t = layout::transposed(g);
+  const Sizing z = sizing(width, height, g.wrap != 0, lanes, spec.horizon.directions, 0);
+  return layout::column_strip_bytes(g.padded_stride, g.height, lanes) +
+         layout::column_strip_bytes(t.padded_stride, t.height, lanes) + z.slot_bytes +
+         z.stack_bytes +
+         sizeof(HbSweepDirection) *
+             static_cast<std::uint64_t>(plan.horizon_integrate ? spec.horizon.directions : 0);
+}
+
+}  // namespace
+
+std::unique_ptr<HorizonPass> make_sweep_pass() {
+  return std::make_unique<SweepPass>();
+}
+
+void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer& out, int azimuths,
+                       double phase) {
+  SweepPass pass;
+  pass.prepare(ctx, options);
+  pass.map_into(ctx, out, azimuths, phase, true);
+}
+
+const HorizonAlgorithm& sweep_algorithm() {
+  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds, sweep_bytes, make_sweep_pass};
+  return a;
+}
+
+}  // namespace hbake
