@@ -22,6 +22,7 @@ BakeSpec spec_with(std::vector<MapKind> outputs, Borders b = Borders::wrap, int 
   s.borders = b;
   s.depth = 0.1;
   s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::march;  // chunking, lanes and cancel below are the march's
   s.horizon.directions = d;
   s.horizon.steps = 32;
   return s;

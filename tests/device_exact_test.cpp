@@ -26,6 +26,7 @@ BakeSpec all_maps_spec(int directions, Borders borders) {
   s.outputs = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao, MapKind::bent_normal};
   s.borders = borders;
   s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::march;
   s.horizon.directions = directions;
   s.horizon.steps = 48;
   s.depth = 0.3;

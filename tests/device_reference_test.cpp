@@ -24,6 +24,7 @@ ErrorStats compare(Engine& engine, const HeightField& f, Borders borders, double
   s.borders = borders;
   s.depth = depth;
   s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::march;
   s.horizon.directions = d;
   s.horizon.steps = steps;
   const auto out = engine.bake(f, s);

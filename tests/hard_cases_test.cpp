@@ -49,6 +49,7 @@ BakeSpec spec_for(const HardCase& k) {
   s.borders = k.borders;
   s.depth = k.depth;
   s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::march;
   s.horizon.directions = kDirections;
   // Uniform steps of <= 0.5 texel over the whole range (wrap: two tile lengths).
   const int longest = std::max(k.field.width, k.field.height);

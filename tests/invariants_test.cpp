@@ -24,6 +24,7 @@ BakeSpec spec_with(Borders b, double depth, int directions = 16, int steps = 64)
   s.borders = b;
   s.depth = depth;
   s.quality = Quality::custom;
+  s.horizon.algorithm = Algorithm::march;
   s.horizon.directions = directions;
   s.horizon.steps = steps;
   return s;

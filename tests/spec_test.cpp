@@ -37,6 +37,21 @@ TEST(Spec, EmptyObjectGivesProductionDefaults) {
   EXPECT_EQ(s.priority, 50);
 }
 
+// A spec built in code (tests, tools) gets what users get: the production preset's horizons,
+// so code that does not name an algorithm exercises the sweep, not the march.
+TEST(Spec, SpecBuiltInCodeDefaultsToTheProductionPreset) {
+  const BakeSpec in_code;
+  const HorizonSettings& code = in_code.horizon;
+  const HorizonSettings production = preset_horizon(Quality::production);
+  EXPECT_EQ(code.algorithm, Algorithm::sweep);
+  EXPECT_EQ(code.algorithm, production.algorithm);
+  EXPECT_EQ(code.directions, production.directions);
+  EXPECT_EQ(code.steps, production.steps);  // for a spec that switches to the march
+  EXPECT_EQ(code.max_distance, production.max_distance);
+  EXPECT_EQ(code.map_azimuths, production.map_azimuths);
+  EXPECT_EQ(in_code.to_json(), parse_spec(json::object()).to_json());
+}
+
 TEST(Spec, PresetsExpandAndExplicitFieldsOverride) {
   EXPECT_EQ(parse_spec(json{{"quality", "draft"}}).horizon.directions, 16);
   const BakeSpec r = parse_spec(json{{"quality", "reference"}});

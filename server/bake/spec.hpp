@@ -24,10 +24,10 @@ enum class BentWeighting { cosine, uniform };
 const char* quality_name(Quality q);
 const char* algorithm_name(Algorithm a);
 
-// Defaults of a struct built in code (tests): the march. parse_spec starts from a quality
-// preset instead (production: the sweep).
+// Defaults of a struct built in code: the production preset's (the sweep), what users get;
+// parse_spec starts from the spec's quality preset. steps apply when a spec switches to the march.
 struct HorizonSettings {
-  Algorithm algorithm = Algorithm::march;
+  Algorithm algorithm = Algorithm::sweep;
   int directions = 32;  // azimuths for the integration
   int steps = 64;       // march samples per direction
   // Search radius as a fraction of the texture width (like depth): resolution independent.
