@@ -3,13 +3,13 @@
 // cancel stops the bake within a chunk.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
 
 #include "bake/engine.hpp"
 #include "bake/reference.hpp"
+#include "cancel_check.hpp"
 #include "common/error.hpp"
 #include "test_maps.hpp"
 
@@ -138,23 +138,13 @@ TEST(Engine, ChunkingDoesNotChangeResults) {
   }
 }
 
+// Canceled from the progress callback once the first chunk is done, the march stops before
+// enqueueing another (two chunks stay in flight) with Error(canceled) and returns no maps.
 TEST(Engine, CancelStopsWithinAChunk) {
-  Engine engine("any", {0, 64 * 32 * 4});  // many small chunks
-  const BakeSpec s = spec_with({MapKind::shadowed_normal}, Borders::wrap, 64);
-  CancelToken cancel;
-  std::atomic<int> reports_after_cancel{0};
-  auto progress = [&](const BakeProgress& p) {
-    if (cancel.canceled()) ++reports_after_cancel;
-    if (p.stage == "horizon_integrate" && p.fraction > 0.1) cancel.cancel();
-  };
-  try {
-    engine.bake(test::noise(64, 64, 1), s, progress, &cancel);
-    FAIL() << "bake finished despite the cancel";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ErrorCode::canceled);
-  }
-  // At most the chunks already in flight (2) report after the cancel.
-  EXPECT_LE(reports_after_cancel.load(), 2);
+  Engine engine("any", {0, 128 * 64 * 8 * 4});  // bands of one row, 32 directions: 256 chunks
+  BakeSpec s = spec_with({MapKind::shadowed_normal, MapKind::ao}, Borders::wrap, 64);
+  s.horizon.steps = 64;
+  test::expect_cancel_within_a_chunk(engine, test::noise(128, 128, 1), s, 2);
 }
 
 TEST(Engine, HorizonMapOfAFlatMap) {

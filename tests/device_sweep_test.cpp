@@ -12,6 +12,7 @@
 
 #include "bake/engine.hpp"
 #include "bake/reference.hpp"
+#include "cancel_check.hpp"
 #include "common/error.hpp"
 #include "test_maps.hpp"
 
@@ -262,13 +263,15 @@ TEST(DeviceSweep, ProgressCarriesAnEta) {
   EXPECT_GT(e.device_bytes, 64u * 64 * 4 * 7);
 }
 
-// Chunked and cancellable like the march: a canceled token stops the bake with Error(canceled).
+// Chunked and cancellable like the march: canceled from the progress callback once the first
+// batch of directions is integrated, the bake stops with Error(canceled) before the next one
+// (one batch is in flight behind the one being enqueued) and returns no maps.
 TEST(DeviceSweep, CancelStopsTheBake) {
   Engine engine;
-  CancelToken cancel;
-  cancel.cancel();
   BakeSpec s = spec_for(Borders::wrap, 0.05);
-  EXPECT_THROW(engine.bake(test::bumps(64, 64), s, {}, &cancel), Error);
+  s.outputs = {MapKind::shadowed_normal, MapKind::ao};
+  s.horizon.directions = 64;  // 8 batches of 8, a sweep launch per direction
+  test::expect_cancel_within_a_chunk(engine, test::noise(256, 256, 3), s, 1);
 }
 
 }  // namespace
