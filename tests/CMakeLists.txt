@@ -2,11 +2,14 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # hbake_test(NAME LABEL SOURCES...): one GoogleTest binary, every test labelled for ctest.
+# Value-parametrised tests name their instances (Algorithms/HardCases.Test/sweep): NO_PRETTY_VALUES
+# keeps ctest's name to that, without a "# GetParam() = ..." tail.
 function(hbake_test name label)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE hbake_bake GTest::gtest GTest::gtest_main hbake_warnings)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   gtest_discover_tests(${name}
+    NO_PRETTY_VALUES
     PROPERTIES LABELS ${label}
     ENVIRONMENT "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;HBAKE_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data"
     DISCOVERY_TIMEOUT 60)

@@ -1,11 +1,14 @@
 // The hard-case catalog (METHOD 8, docs/numerics.md): generated height maps that break naive
-// bakers. For each: no NaN/Inf in any output, |c| <= 1, c.N >= 0, 0 <= ao <= 1 (map_checks.hpp),
-// and agreement with the CPU reference (exact horizons, double) within the case's stated
-// tolerance. The device march uses sub-texel uniform steps here (range / steps <= 0.5 texel),
-// so the tolerance measures the march's sampling of the bilinear surface, not a coarse preset.
+// bakers, baked by every horizon algorithm (sweep, march, exact). For each: no NaN/Inf in any
+// output, |c| <= 1, c.N >= 0, 0 <= ao <= 1 (map_checks.hpp), and agreement with the CPU
+// reference (exact horizons, double) within the case's stated tolerance for the algorithm. The
+// device march uses sub-texel uniform steps here (range / steps <= 0.5 texel), so its tolerance
+// measures the march's sampling of the bilinear surface, not a coarse preset; the sweep's
+// measures its sampling between lines; the exact path is the reference itself, in float.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <limits>
 #include <numbers>
@@ -13,6 +16,7 @@
 #include <tuple>
 #include <vector>
 
+#include "algorithm_params.hpp"
 #include "bake/engine.hpp"
 #include "bake/reference.hpp"
 #include "common/error.hpp"
@@ -24,34 +28,62 @@ namespace {
 
 constexpr int kDirections = 32;
 
-// Stated tolerances, |device - reference| on every component of c and on ao (max over texels,
-// mean over texels). The march samples the bilinear surface at points, so its horizons are
-// below the exact suprema by a first-order error that grows with the relief per texel:
-// fine: gentle relief; steep: cliffs, spikes, ridges, checkerboards up to depth 1 (single
-// texels near an edge differ by up to ~0.15 where a sample misses a vertex); extreme: depth 1e3
-// (horizons within a degree of the zenith: a missed peak changes one texel's ao a lot).
+// Stated tolerances, |baked - reference| on every component of c and on ao (max over texels,
+// mean over texels), per relief class and algorithm (docs/numerics.md, "Catalog tolerances",
+// with the measured values). fine: gentle relief (depth < 0.1); steep: cliffs, spikes, ridges,
+// checkerboards up to depth 1; extreme: depth 1e3 (horizons within a degree of the zenith).
+//  - march: its samples lie on the bilinear surface, so its horizons are below the exact suprema
+//    by a first-order error that grows with the relief per texel (single texels near an edge
+//    differ by up to ~0.15 where a sample misses a vertex; at depth 1e3 a missed peak changes one
+//    texel's ao a lot).
+//  - sweep: exact on each line; a texel between two lines sees their horizon points, whose
+//    profiles lie up to a texel across the azimuth from its own ray: also first order in the
+//    relief per texel. Worst beside one-texel features and edges (the diagonal trench at depth
+//    1: 0.28 in ao), and at clamp borders, where one of the two lines is off the map.
+//  - exact: the engine's exact path is the reference itself, rounded to float.
 struct Tolerance {
   double max, mean;
 };
-constexpr Tolerance kFine{5e-3, 1e-3}, kSteep{0.15, 0.04}, kExtreme{0.6, 0.06};
+enum class Relief { fine, steep, extreme };
+const char* const kReliefNames[] = {"fine", "steep", "extreme"};
+
+Tolerance tolerance(Algorithm a, Relief r) {
+  switch (a) {
+    case Algorithm::march:
+      return r == Relief::fine    ? Tolerance{5e-3, 1e-3}
+             : r == Relief::steep ? Tolerance{0.15, 0.04}
+                                  : Tolerance{0.6, 0.06};
+    case Algorithm::sweep:
+      return r == Relief::fine    ? Tolerance{1e-2, 1e-3}
+             : r == Relief::steep ? Tolerance{0.3, 0.04}
+                                  : Tolerance{0.6, 0.08};
+    case Algorithm::exact:
+      return {1e-6, 1e-7};
+  }
+  return {0.0, 0.0};
+}
+
+Relief relief_of(double depth) {
+  return depth < 0.1 ? Relief::fine : depth <= 1.0 ? Relief::steep : Relief::extreme;
+}
 
 struct HardCase {
   std::string name;
   HeightField field;
   Borders borders;
   double depth;
-  Tolerance tol;
+  Relief relief;
 };
 
-BakeSpec spec_for(const HardCase& k) {
+BakeSpec spec_for(const HardCase& k, Algorithm algorithm) {
   BakeSpec s;
   s.outputs = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao, MapKind::bent_normal};
   s.borders = k.borders;
   s.depth = k.depth;
   s.quality = Quality::custom;
-  s.horizon.algorithm = Algorithm::march;
+  s.horizon.algorithm = algorithm;
   s.horizon.directions = kDirections;
-  // Uniform steps of <= 0.5 texel over the whole range (wrap: two tile lengths).
+  // March: uniform steps of <= 0.5 texel over the whole range (wrap: two tile lengths).
   const int longest = std::max(k.field.width, k.field.height);
   s.horizon.steps = std::max(8, 4 * 2 * longest);
   return s;
@@ -91,42 +123,50 @@ HeightField checkerboard(int w, int h) {
 std::vector<HardCase> catalog() {
   std::vector<HardCase> k;
   for (double depth : {1e-3, 0.05, 1.0, 1e3}) {
-    const Tolerance tol = depth < 0.1 ? kFine : depth <= 1.0 ? kSteep : kExtreme;
-    k.push_back({"cliff depth " + std::to_string(depth), cliff(24), Borders::wrap, depth, tol});
+    const Relief r = relief_of(depth);
+    k.push_back({"cliff depth " + std::to_string(depth), cliff(24), Borders::wrap, depth, r});
     k.push_back(
-        {"cliff clamp depth " + std::to_string(depth), cliff(24), Borders::clamp, depth, tol});
+        {"cliff clamp depth " + std::to_string(depth), cliff(24), Borders::clamp, depth, r});
   }
   for (double depth : {0.05, 1.0}) {
-    k.push_back({"spike", spike(24), Borders::wrap, depth, kSteep});
-    k.push_back({"ridge", ridge(24, false, false), Borders::wrap, depth, kSteep});
-    k.push_back({"trench", ridge(24, false, true), Borders::wrap, depth, kSteep});
-    k.push_back({"diagonal ridge", ridge(24, true, false), Borders::wrap, depth, kSteep});
-    k.push_back({"diagonal trench", ridge(24, true, true), Borders::clamp, depth, kSteep});
+    const std::string at = " depth " + std::to_string(depth);
+    k.push_back({"spike" + at, spike(24), Borders::wrap, depth, Relief::steep});
+    k.push_back({"ridge" + at, ridge(24, false, false), Borders::wrap, depth, Relief::steep});
+    k.push_back({"trench" + at, ridge(24, false, true), Borders::wrap, depth, Relief::steep});
+    k.push_back(
+        {"diagonal ridge" + at, ridge(24, true, false), Borders::wrap, depth, Relief::steep});
+    k.push_back(
+        {"diagonal trench" + at, ridge(24, true, true), Borders::clamp, depth, Relief::steep});
   }
-  k.push_back({"8-bit terraces", terraces(32), Borders::clamp, 0.3, kSteep});
-  k.push_back({"single maximum", single_maximum(24), Borders::wrap, 0.2, kFine});
-  k.push_back({"checkerboard", checkerboard(16, 16), Borders::wrap, 0.05, kSteep});
-  k.push_back({"checkerboard odd", checkerboard(15, 9), Borders::clamp, 0.5, kSteep});
+  k.push_back({"8-bit terraces", terraces(32), Borders::clamp, 0.3, Relief::steep});
+  k.push_back({"single maximum", single_maximum(24), Borders::wrap, 0.2, Relief::fine});
+  k.push_back({"checkerboard", checkerboard(16, 16), Borders::wrap, 0.05, Relief::steep});
+  k.push_back({"checkerboard odd", checkerboard(15, 9), Borders::clamp, 0.5, Relief::steep});
   for (double depth : {1e-6, 1e-3, 1.0, 1e3})
     k.push_back({"noise depth " + std::to_string(depth), test::noise(20, 20, 5), Borders::wrap,
-                 depth,
-                 depth < 0.1    ? kFine
-                 : depth <= 1.0 ? kSteep
-                                : kExtreme});
+                 depth, relief_of(depth)});
   for (auto [w, h] : {std::pair{1, 1}, {1, 9}, {9, 1}, {3, 5}, {37, 23}})
     for (Borders b : {Borders::wrap, Borders::clamp})
-      k.push_back({"size " + std::to_string(w) + "x" + std::to_string(h), test::noise(w, h, 9), b,
-                   0.2, kSteep});
+      k.push_back({"size " + std::to_string(w) + "x" + std::to_string(h) +
+                       (b == Borders::wrap ? " wrap" : " clamp"),
+                   test::noise(w, h, 9), b, 0.2, Relief::steep});
   // Grazing horizons: deep narrow wells, every horizon within a few degrees of the zenith.
-  k.push_back({"grazing", test::noise(16, 16, 2), Borders::wrap, 1e3, kExtreme});
+  k.push_back({"grazing", test::noise(16, 16, 2), Borders::wrap, 1e3, Relief::extreme});
   return k;
 }
 
-TEST(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
+class HardCases : public ::testing::TestWithParam<Algorithm> {};
+
+TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
+  const Algorithm algorithm = GetParam();
   Engine engine;
+  struct Worst {
+    double max = 0, mean = 0;
+    std::string max_case;
+  } worst[3];
   for (const HardCase& k : catalog()) {
     SCOPED_TRACE(k.name);
-    const BakeSpec spec = spec_for(k);
+    const BakeSpec spec = spec_for(k, algorithm);
     const BakeOutput out = engine.bake(k.field, spec);
     ASSERT_TRUE(test::maps_are_sound(out.maps));
 
@@ -139,43 +179,76 @@ TEST(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
     const auto ec = test::map_error(*test::find_map(out.maps, "shadowed_normal"), images.c);
     const auto ea = test::map_error(*test::find_map(out.maps, "ao"), images.ao);
     const auto en = test::map_error(*test::find_map(out.maps, "normal"), images.normal);
+    const Tolerance tol = tolerance(algorithm, k.relief);
     EXPECT_LE(en.max, 1e-5);  // normals: float rounding only
-    EXPECT_LE(ec.max, k.tol.max);
-    EXPECT_LE(ec.mean, k.tol.mean);
-    EXPECT_LE(ea.max, k.tol.max);
-    EXPECT_LE(ea.mean, k.tol.mean);
+    EXPECT_LE(ec.max, tol.max);
+    EXPECT_LE(ec.mean, tol.mean);
+    EXPECT_LE(ea.max, tol.max);
+    EXPECT_LE(ea.mean, tol.mean);
+    Worst& w = worst[static_cast<int>(k.relief)];
+    if (std::max(ec.max, ea.max) > w.max) w.max_case = k.name;
+    w.max = std::max({w.max, ec.max, ea.max});
+    w.mean = std::max({w.mean, ec.mean, ea.mean});
+  }
+  for (int r = 0; r < 3; ++r) {
+    const Tolerance tol = tolerance(algorithm, static_cast<Relief>(r));
+    std::printf("%s %-7s worst max %.2e (%s), worst mean %.2e; stated %.2g / %.2g\n",
+                algorithm_name(algorithm), kReliefNames[r], worst[r].max, worst[r].max_case.c_str(),
+                worst[r].mean, tol.max, tol.mean);
   }
 }
 
-TEST(HardCases, ConstantMapsAreExactlyFlat) {
+// Known engine defect of the exact path, the CPU reference (docs/numerics.md): its bilinear
+// interpolation (reference.cpp, Cell::value) is not the lerp form, so a cell of four equal
+// heights that are not round in texel units (1e12 at depth 1e-6: H = 12999999.946752) is not
+// constant between its corners; horizons come out 1.4e-9 above a flat map's 0 and c_x = -1.5e-44.
+constexpr const char* kReferenceFlatDefect =
+    "exact: reference Cell::value is not exact for four equal corners (constant map of 1e12 at "
+    "depth 1e-6 has horizons of 1.4e-9, c != (0,0,1))";
+
+TEST_P(HardCases, ConstantMapsAreExactlyFlat) {
   Engine engine;
+  std::string defect_seen;
   for (float v : {0.0f, 1.0f, -3.5f, 1e12f})
     for (Borders b : {Borders::wrap, Borders::clamp})
       for (double depth : {1e-6, 1.0, 1e3}) {
-        HardCase k{"constant", test::flat(13, 7, v), b, depth, kFine};
-        BakeSpec spec = spec_for(k);
+        HardCase k{"constant", test::flat(13, 7, v), b, depth, Relief::fine};
+        BakeSpec spec = spec_for(k, GetParam());
         spec.outputs.push_back(MapKind::horizon);
         const BakeOutput out = engine.bake(k.field, spec);
         ASSERT_TRUE(test::maps_are_sound(out.maps));
         const auto& c = test::find_map(out.maps, "shadowed_normal")->pixels;
         const auto& ao = test::find_map(out.maps, "ao")->pixels;
-        for (std::size_t i = 0; i < ao.size(); ++i) {
-          ASSERT_EQ(c[3 * i], 0.0f);
-          ASSERT_EQ(c[3 * i + 1], 0.0f);
-          ASSERT_EQ(c[3 * i + 2], 1.0f);
-          ASSERT_EQ(ao[i], 1.0f);
+        std::string first;
+        int wrong = 0;
+        for (std::size_t i = 0; i < ao.size(); ++i)
+          if (c[3 * i] != 0.0f || c[3 * i + 1] != 0.0f || c[3 * i + 2] != 1.0f || ao[i] != 1.0f)
+            if (wrong++ == 0)
+              first = "texel " + std::to_string(i) + ": c = (" + test::short_number(c[3 * i]) +
+                      ", " + test::short_number(c[3 * i + 1]) + ", " +
+                      test::short_number(c[3 * i + 2]) + "), ao = " + test::short_number(ao[i]);
+        const std::string where = "value " + test::short_number(v) + " " +
+                                  (b == Borders::wrap ? "wrap" : "clamp") + " depth " +
+                                  test::short_number(depth) + ": " + std::to_string(wrong) +
+                                  " texels not flat, " + first;
+        if (GetParam() == Algorithm::exact && v == 1e12f && depth == 1e-6) {
+          if (wrong > 0) defect_seen += where + "; ";
+        } else {
+          EXPECT_EQ(wrong, 0) << where;
         }
       }
+  if (GetParam() == Algorithm::exact)
+    test::end_with_known_defect(kReferenceFlatDefect, defect_seen);
 }
 
-TEST(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {
+TEST_P(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {
   // METHOD 3: with wrap and unlimited range theta_h >= 0, and nothing rises above the highest
   // texel: its horizon is exactly 0 in every azimuth, and with a symmetric hill (N = z) nothing
   // lies in front of its tangent plane either: c = N and ao = 1 exactly.
   Engine engine;
   const int n = 24;
-  HardCase k{"single maximum", single_maximum(n), Borders::wrap, 0.2, kFine};
-  BakeSpec spec = spec_for(k);
+  HardCase k{"single maximum", single_maximum(n), Borders::wrap, 0.2, Relief::fine};
+  BakeSpec spec = spec_for(k, GetParam());
   spec.outputs.push_back(MapKind::horizon);
   spec.horizon.map_azimuths = 16;
   const BakeOutput out = engine.bake(k.field, spec);
@@ -189,10 +262,10 @@ TEST(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {
 
 // Input hardening at the engine (the hbaked bake path and the service both end here): NaN/Inf
 // and heights whose texel units overflow float32 arithmetic are errors naming the texel.
-TEST(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
+TEST_P(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
   Engine engine;
-  HardCase k{"bad", test::flat(6, 4, 0.5f), Borders::wrap, 0.05, kFine};
-  const BakeSpec spec = spec_for(k);
+  HardCase k{"bad", test::flat(6, 4, 0.5f), Borders::wrap, 0.05, Relief::fine};
+  const BakeSpec spec = spec_for(k, GetParam());
   auto error_of = [&](const HeightField& f) {
     try {
       engine.bake(f, spec);
@@ -218,8 +291,23 @@ TEST(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
   EXPECT_NE(message.find("depth"), std::string::npos) << message;
   // Large but within the limit: a sound (very steep) map.
   f.values[2 * 6 + 3] = 1e12f;
-  EXPECT_TRUE(test::maps_are_sound(engine.bake(f, spec).maps));
+  const ::testing::AssertionResult sound = test::maps_are_sound(engine.bake(f, spec).maps);
+  if (GetParam() != Algorithm::exact) {
+    EXPECT_TRUE(sound);
+    return;
+  }
+  // Known engine defect of the exact path (docs/numerics.md): the reference's consistent ao,
+  // 1 - sum A / sum F, has no guard keeping each slice's A <= F, so the fully occluded texel
+  // above the spike gets ao = -2.2e-16 (the device kernels keep 0 <= ao <= 1 bit for bit).
+  test::end_with_known_defect(
+      "exact: reference ao can be negative by one ulp (fully occluded texel (3, 1) beside a "
+      "1e12 spike: ao = -2.2e-16)",
+      sound ? "" : sound.message());
 }
+
+INSTANTIATE_TEST_SUITE_P(Algorithms, HardCases,
+                         ::testing::Values(Algorithm::sweep, Algorithm::march, Algorithm::exact),
+                         test::algorithm_param_name);
 
 }  // namespace
 }  // namespace hbake

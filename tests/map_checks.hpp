@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,13 @@ inline const MapImage* find_map(const std::vector<MapImage>& maps, const std::st
   for (const auto& m : maps)
     if (m.name == name) return &m;
   return nullptr;
+}
+
+// A number for a failure message: 3 significant digits, exponent when small ("2.2e-16").
+inline std::string short_number(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", v);
+  return text;
 }
 
 // Rounding slack of the float32 kernels for the vector bounds (ao's bounds hold exactly).
