@@ -3,14 +3,17 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <span>
+#include <thread>
 
 #include "bake/preview.hpp"
 #include "common/error.hpp"
@@ -27,9 +30,30 @@ namespace {
 }  // namespace
 
 std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec) {
-  std::vector<EncodedFile> files;
   const std::string device = baked.device_id + " (" + baked.device_name + ")";
-  for (const MapImage& m : baked.maps) files.push_back(encode_map_file(m, spec, device));
+  // Maps are encoded (compressed and hashed) concurrently, at most one per hardware thread; the
+  // bytes of each do not depend on the others, and the files keep the spec's order.
+  std::vector<EncodedFile> files(baked.maps.size());
+  std::vector<std::exception_ptr> errors(baked.maps.size());
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < baked.maps.size();) {
+      try {
+        files[i] = encode_map_file(baked.maps[i], spec, device);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+  };
+  {
+    const std::size_t n =
+        std::min<std::size_t>(baked.maps.size(), std::max(1u, std::thread::hardware_concurrency()));
+    std::vector<std::jthread> pool;
+    for (std::size_t t = 1; t < n; ++t) pool.emplace_back(worker);
+    worker();
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
   if (spec.preview) {
     MapImage p = make_preview(baked.maps, spec);
     io::WriteOptions png;
