@@ -35,8 +35,12 @@ __kernel void curvature_map(HbGrid g, __global const float* heights, HbSurfacePa
   const float f = sp.p[6] * sz + sp.p[7] * sxxz + sp.p[8] * syyz;
   const float ox = (float)(col - cx), oy = (float)(cy - row);
   const float hx = b + 2.0f * d * ox + e * oy, hy = c + e * ox + 2.0f * f * oy;
-  const float gg = 1.0f + hx * hx + hy * hy;
-  out[row * g.width + col] =
-      -((1.0f + hx * hx) * (2.0f * f) - 2.0f * hx * hy * e + (1.0f + hy * hy) * (2.0f * d)) /
-      (2.0f * gg * sqrt(gg));
+  // Scaled by s = max(1, |Hx|, |Hy|) so that cliffs up to the engine's height limit (1e18 texel
+  // units) never overflow: k = -N' / (2 s g'^(3/2)) with Hx = s a, Hy = s b, u = 1 / s,
+  // g' = u^2 + a^2 + b^2, N' = Hyy (u^2 + a^2) - 2 a b Hxy + Hxx (u^2 + b^2).
+  const float s = fmax(1.0f, fmax(fabs(hx), fabs(hy)));
+  const float a = hx / s, bb = hy / s, u = 1.0f / s;
+  const float gs = u * u + a * a + bb * bb;
+  const float n = (2.0f * f) * (u * u + a * a) - 2.0f * a * bb * e + (2.0f * d) * (u * u + bb * bb);
+  out[row * g.width + col] = -n / (2.0f * s * gs * sqrt(gs));
 }

@@ -113,6 +113,20 @@ TEST(Curvature, DeviceMatchesTheReference) {
     }
 }
 
+// Cliffs up to the engine's height limit (1e18 texel units) give finite curvature, on the
+// device and in the reference (the slopes' squares alone would overflow float at 1e19).
+TEST(Curvature, ExtremeReliefStaysFinite) {
+  const int n = 16;
+  const HeightField cliff = test::make_field(n, n, [](int c, int) { return c < 8 ? 0.0f : 1.0f; });
+  for (double depth : {1e3, 1e16 / n})
+    for (Algorithm a : {Algorithm::sweep, Algorithm::exact}) {
+      BakeSpec s = curvature_spec(n, Borders::clamp, 2);
+      s.depth = depth;
+      s.horizon.algorithm = a;
+      for (float v : bake_curvature(cliff, s).pixels) ASSERT_TRUE(std::isfinite(v)) << depth;
+    }
+}
+
 // Wrap: a map that tiles has the same curvature across the seam as inside (a rolled map gives
 // the rolled curvature).
 TEST(Curvature, WrapIsSeamless) {

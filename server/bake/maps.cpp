@@ -143,11 +143,13 @@ void curvature_reference(const HeightField& field, const BakeSpec& spec, float* 
       const double f = p.p[6] * sz + p.p[7] * sxxz + p.p[8] * syyz;
       const double ox = col - cx, oy = -(row - cy);
       const double hx = b + 2 * d * ox + e * oy, hy = c + e * ox + 2 * f * oy;
-      const double hxx = 2 * d, hyy = 2 * f, hxy = e;
-      const double g = 1 + hx * hx + hy * hy;
+      // The kernel's scaled form (curvature.cl), finite up to the engine's height limit.
+      const double s = std::max({1.0, std::abs(hx), std::abs(hy)});
+      const double a = hx / s, bb = hy / s, u = 1.0 / s;
+      const double g = u * u + a * a + bb * bb;
+      const double n = 2 * f * (u * u + a * a) - 2 * a * bb * e + 2 * d * (u * u + bb * bb);
       out[static_cast<std::size_t>(row) * w + col] =
-          static_cast<float>(-((1 + hx * hx) * hyy - 2 * hx * hy * hxy + (1 + hy * hy) * hxx) /
-                             (2 * g * std::sqrt(g)));
+          static_cast<float>(-n / (2 * s * g * std::sqrt(g)));
     }
 }
 

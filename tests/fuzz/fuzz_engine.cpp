@@ -35,7 +35,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const int w = 1 + in.next() % 8, h = 1 + in.next() % 8;
   const std::uint8_t mode = in.next();
   nlohmann::json spec_json = {
-      {"outputs", {"normal", "shadowed_normal", "ao", "bent_normal"}},
+      {"outputs", {"normal", "shadowed_normal", "ao", "bent_normal", "curvature"}},
       {"borders", mode & 1 ? "clamp" : "wrap"},
       {"depth", std::pow(10.0, -6.0 + 9.0 * in.next() / 255.0)},
       {"quality", "custom"},
