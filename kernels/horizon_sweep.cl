@@ -22,8 +22,10 @@
 
 #if LANES == 1
 #define LANE(v, l) (v)
+#define SWEEP_FLOATL(x) convert_float(x)
 #else
 #define LANE(v, l) ((v)[l])
+#define SWEEP_FLOATL(x) HB_CAT(convert_float, LANES)(x)
 #endif
 
 // Heights of the work-item's lines at (unwrapped) B-row r. *slot: the first lane's slot
@@ -68,29 +70,38 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
   slots += ch.slot_offset;
 
   int r_first, steps, preroll = 0;
+  // Wrap: each lane's own pre-roll, and the walk step at which its line starts (the walk starts
+  // as far ahead as the longest of them; shorter lanes stay masked until theirs). So a line's
+  // horizons depend on the line alone, not on which lines share its work-item.
+  intL lane_preroll = (intL)(0), lane_start = (intL)(0);
   int slot;
   floatL f;
   intL inside;
   if (b.wrap) {
     // Pre-roll: scan ahead of the first output sample until the exact early-exit bound
-    // (h_max - h0) / t <= best proves no farther sample can rise above its horizon. Later
-    // samples are checked the same way during the walk and the line is walked again with a
-    // longer pre-roll if one is not proven (rare), so every output is exact up to the cap.
+    // (h_max - h0) / t <= best proves no farther sample can rise above its horizon, lane by
+    // lane. Later samples are checked the same way during the walk and, with SWEEP_REWALK, a
+    // line is walked again with a longer pre-roll if one is not proven, up to the cap.
     const int r0 = sigma > 0 ? b.height - 1 : 0;
     const floatL h0 = sweep_sample(b, B, j0, d.line_slope, r0, &slot, &f, &inside);
     const floatL bound = b.h_max - h0;
     floatL best = (floatL)(0.0f);  // wrap, unlimited range: theta_h >= 0 (METHOD 3)
-    int k = 1;
-    for (; k < ch.preroll_cap; ++k) {
+    intL open = live;              // lanes whose first output sample is not yet proven
+    lane_preroll = (intL)(max(ch.preroll_cap, 1));
+    for (int k = 1; k < ch.preroll_cap; ++k) {
       const float t = (float)k * step;
       const floatL h = sweep_sample(b, B, j0, d.line_slope, r0 + sigma * k, &slot, &f, &inside);
       best = fmax(best, (h - h0) / t);
-      if (!ANYL(live && bound > best * t)) break;
+      const intL proven = open && !(bound > best * t);
+      lane_preroll = select(lane_preroll, (intL)(k), proven);
+      open = open && !proven;
+      if (!ANYL(open)) break;
     }
     // At least one period ahead: a sample that is the highest of the walk below h_max can only
     // be proven by a far sample; one period covers the common case (SWEEP_REWALK 1 walks such
     // lines again with doubled pre-rolls until proven, up to the cap).
-    preroll = max(k, min(ch.preroll_min, ch.preroll_cap));
+    lane_preroll = max(lane_preroll, (intL)(min(ch.preroll_min, ch.preroll_cap)));
+    lane_preroll = select((intL)(0), lane_preroll, live);
   } else {
     // The rows where some lane's line is on the map: x(r) = j + s r in [0, width - 1].
     const float s = d.line_slope, j_last = (float)min(j0 + LANES, ch.line_end) - 1.0f;
@@ -113,6 +124,12 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
 
   for (;;) {
     if (b.wrap) {
+      int lp[LANES];
+      VSTOREL(lane_preroll, lp);
+      preroll = 0;
+      for (int l = 0; l < LANES; ++l) preroll = max(preroll, lp[l]);
+      lane_start = (intL)(preroll);
+      lane_start -= lane_preroll;
       r_first = (sigma > 0 ? b.height - 1 : 0) + sigma * preroll;
       steps = preroll + b.height;
     }
@@ -148,7 +165,7 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       slot3 = slot4;
       in3 = in4;
       h4 = sweep_sample(b, B, j0, d.line_slope, r - 4 * sigma, &slot4, &f4, &in4);
-      const intL valid = live && inside;
+      const intL valid = live && inside && (intL)(k) >= lane_start;
       const float x = (float)k;
       for (;;) {
         // The top is on or below the chord from here to the point beneath it: never needed again.
@@ -185,7 +202,11 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       if (r >= 0 && r < b.height) {
         // Exact only if nothing beyond the walk's start can rise above it (early-exit bound).
 #if SWEEP_REWALK
-        if (b.wrap) unproven = unproven || (live && b.h_max - h > fmax(slope, 0.0f) * (x * step));
+        // (distance from the lane's own start, as if it were walked alone)
+        if (b.wrap)
+          unproven =
+              unproven ||
+              (live && b.h_max - h > fmax(slope, 0.0f) * ((x - SWEEP_FLOATL(lane_start)) * step));
 #endif
         if (!d.transposed && !ANYL(!valid) && slot + LANES <= b.width) {
           VSTOREL(top_out, slots + slot_index(sl, slot, r));
@@ -238,10 +259,12 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       size = select(size, size + 1, valid);
     }
 #if SWEEP_REWALK
-    if (!b.wrap || !ANYL(unproven) || preroll >= ch.preroll_cap) break;
+    // Only the lanes still unproven walk again longer; the others repeat their own walk.
+    const intL again = unproven && lane_preroll < ch.preroll_cap;
+    if (!b.wrap || !ANYL(again)) break;
+    lane_preroll = select(lane_preroll, min(2 * lane_preroll, (intL)(ch.preroll_cap)), again);
 #else
     break;
 #endif
-    preroll = min(2 * preroll, ch.preroll_cap);
   }
 }

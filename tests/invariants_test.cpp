@@ -352,10 +352,11 @@ std::string bit_differences(const BakeOutput& ref, const BakeOutput& out) {
 
 TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
   // On one device the result does not depend on how the work is cut: same bits for any lane
-  // width (march weights depend on the ray offset only) and any chunk size (slice sums are
-  // added per fixed direction group). Across devices: see docs/numerics.md.
+  // width (march weights depend on the ray offset only; each sweep line has its own pre-roll)
+  // and any chunk size (slice sums are added per fixed direction group). Across devices: see
+  // docs/numerics.md.
   const Algorithm algorithm = GetParam();
-  std::string lanes_seen, batch_seen;  // the sweep's known defects
+  std::string batch_seen;  // the sweep's known defect
   for (Borders b : {Borders::wrap, Borders::clamp}) {
     const HeightField f = test::noise(37, 23, 12);  // width no multiple of any lane count
     BakeSpec spec = spec_with(b, 0.3, 24, 48);
@@ -382,11 +383,8 @@ TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
     // (EngineOptions::sweep_batch, default 8) before each integration launch.
     for (int lanes : {4, 8, 16}) {
       Engine engine("any", {.lanes = lanes});
-      const std::string d = bit_differences(ref, engine.bake(f, spec));
-      if (b == Borders::clamp)
-        EXPECT_EQ(d, "") << "clamp lanes " << lanes;
-      else if (!d.empty())
-        lanes_seen += "wrap lanes " + std::to_string(lanes) + ": " + d;
+      EXPECT_EQ(bit_differences(ref, engine.bake(f, spec)), "")
+          << border_name(b) << " lanes " << lanes;
     }
     for (int batch : {1, 3, 16}) {
       Engine engine("any", {.lanes = 1, .sweep_batch = batch});
@@ -396,14 +394,8 @@ TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
     }
   }
   if (algorithm != Algorithm::sweep) return;
-  // Known engine defects (docs/numerics.md). Wrap: the lines of one work-item share one
-  // pre-roll length (the longest any of them needs, up to the cap of two tile lengths), and a
-  // sample whose horizon the early-exit bound cannot prove within it takes whatever the walk
-  // saw, so the lane width changes horizons. Batches: sweep_integrate adds its sums to the
-  // accumulators once per launch, not per HB_DIR_GROUP directions like the march.
-  test::end_with_known_defect(
-      "sweep, wrap: maps depend on the lane width (pre-roll shared by a work-item's lines)",
-      lanes_seen);
+  // Known engine defect (docs/numerics.md): sweep_integrate adds its sums to the accumulators
+  // once per launch, not per HB_DIR_GROUP directions like the march.
   test::end_with_known_defect(
       "sweep: maps depend on EngineOptions::sweep_batch (sums accumulated per launch)", batch_seen);
 }
