@@ -79,7 +79,8 @@ int main(int argc, char** argv) {
   app.add_option("--directions", directions, "azimuths (default: the preset's)");
   app.add_option("--steps", steps, "march steps (default: the preset's)");
   app.add_option("--borders", borders, "wrap | clamp");
-  app.add_option("--sweep-batch", sweep_batch, "sweep: directions per integration launch");
+  app.add_option("--sweep-batch", sweep_batch,
+                 "sweep: directions per integration launch (rounded up to whole groups of 8)");
   CLI11_PARSE(app, argc, argv);
 
   try {

@@ -1,6 +1,8 @@
 // Slice integration from the sweep's slot planes (one per direction of the batch): each texel
 // takes its slope from the lines on either side (sweep_layout.cl) and integrates it exactly
-// like the march (integrate.cl); the sums go into the accumulators once per launch.
+// like the march (integrate.cl); the sums go into the accumulators once per group of
+// HB_DIR_GROUP directions, as the march's do, and the host makes every batch of whole groups,
+// so the order of float additions (hence every bit) does not depend on the batch size.
 __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
                               __global const HbSweepDirection* dirs, __global const float* slots,
                               __global const float* heights, __global const float* nx,
@@ -19,8 +21,11 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
     const floatL slope = sweep_texel_slope(g, d, sl, slots + 2 * (k - chunk.dir_begin) * sl.plane,
                                            heights, col0, row);
     integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
+    if (direction_group_ends(k, chunk.dir_end)) {
+      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm);
+      slice_sums_clear(&sum);
+    }
   }
-  accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm);
 }
 
 // Horizon map from one slot plane: sin(theta_h) into channel `channel` (dense, interleaved);

@@ -353,10 +353,9 @@ std::string bit_differences(const BakeOutput& ref, const BakeOutput& out) {
 TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
   // On one device the result does not depend on how the work is cut: same bits for any lane
   // width (march weights depend on the ray offset only; each sweep line has its own pre-roll)
-  // and any chunk size (slice sums are added per fixed direction group). Across devices: see
-  // docs/numerics.md.
+  // and any chunk size (slice sums are added per fixed direction group; sweep batches are made
+  // of whole groups). Across devices: see docs/numerics.md.
   const Algorithm algorithm = GetParam();
-  std::string batch_seen;  // the sweep's known defect
   for (Borders b : {Borders::wrap, Borders::clamp}) {
     const HeightField f = test::noise(37, 23, 12);  // width no multiple of any lane count
     BakeSpec spec = spec_with(b, 0.3, 24, 48);
@@ -386,18 +385,23 @@ TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
       EXPECT_EQ(bit_differences(ref, engine.bake(f, spec)), "")
           << border_name(b) << " lanes " << lanes;
     }
-    for (int batch : {1, 3, 16}) {
+    for (int batch : {1, 3, 9, 16, 24, 100}) {
       Engine engine("any", {.lanes = 1, .sweep_batch = batch});
-      const std::string d = bit_differences(ref, engine.bake(f, spec));
-      if (!d.empty())
-        batch_seen += std::string(border_name(b)) + " batch " + std::to_string(batch) + ": " + d;
+      EXPECT_EQ(bit_differences(ref, engine.bake(f, spec)), "")
+          << border_name(b) << " batch " << batch;
     }
+    // A direction count that is no multiple of the group (20 = 8 + 8 + 4), lanes and batches
+    // together.
+    BakeSpec odd = spec;
+    odd.horizon.directions = 20;
+    const BakeOutput odd_ref = reference_engine.bake(f, odd);
+    for (int lanes : {1, 8})
+      for (int batch : {1, 8, 12, 16, 20}) {
+        Engine engine("any", {.lanes = lanes, .sweep_batch = batch});
+        EXPECT_EQ(bit_differences(odd_ref, engine.bake(f, odd)), "")
+            << border_name(b) << " D = 20, lanes " << lanes << " batch " << batch;
+      }
   }
-  if (algorithm != Algorithm::sweep) return;
-  // Known engine defect (docs/numerics.md): sweep_integrate adds its sums to the accumulators
-  // once per launch, not per HB_DIR_GROUP directions like the march.
-  test::end_with_known_defect(
-      "sweep: maps depend on EngineOptions::sweep_batch (sums accumulated per launch)", batch_seen);
 }
 
 INSTANTIATE_TEST_SUITE_P(Algorithms, Invariants,

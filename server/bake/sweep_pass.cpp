@@ -44,7 +44,11 @@ Sizing sizing(int width, int height, bool wrap, int lanes, int directions, int b
   while (s.stack_cap < walk && s.stack_cap < 2048) s.stack_cap *= 2;
   s.stack_lines =
       std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes, lanes, 1024);
-  s.batch = std::clamp(batch_option > 0 ? batch_option : 8, 1, std::max(1, directions));
+  // Whole groups of HB_DIR_GROUP directions (integrate.cl: sums are added per group), so the
+  // batch never changes a bit of the result; the last batch may end with a partial group.
+  const int groups =
+      ((batch_option > 0 ? batch_option : HB_DIR_GROUP) + HB_DIR_GROUP - 1) / HB_DIR_GROUP;
+  s.batch = std::clamp(groups * HB_DIR_GROUP, 1, std::max(1, directions));
   const int stride = (width + lanes - 1) / lanes * lanes;
   s.slots.stride = stride + 1;
   s.slots.plane = s.slots.stride * (height + 1);
