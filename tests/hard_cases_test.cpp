@@ -198,23 +198,17 @@ TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
   }
 }
 
-// Known engine defect of the exact path, the CPU reference (docs/numerics.md): its bilinear
-// interpolation (reference.cpp, Cell::value) is not the lerp form, so a cell of four equal
-// heights that are not round in texel units (1e12 at depth 1e-6: H = 12999999.946752) is not
-// constant between its corners; horizons come out 1.4e-9 above a flat map's 0 and c_x = -1.5e-44.
-constexpr const char* kReferenceFlatDefect =
-    "exact: reference Cell::value is not exact for four equal corners (constant map of 1e12 at "
-    "depth 1e-6 has horizons of 1.4e-9, c != (0,0,1))";
-
 TEST_P(HardCases, ConstantMapsAreExactlyFlat) {
+  // Every algorithm, also where the heights are not round in texel units (1e12 at depth 1e-6:
+  // H = 12999999.946752): the bilinear surface of four equal corners is exactly constant.
   Engine engine;
-  std::string defect_seen;
   for (float v : {0.0f, 1.0f, -3.5f, 1e12f})
     for (Borders b : {Borders::wrap, Borders::clamp})
       for (double depth : {1e-6, 1.0, 1e3}) {
         HardCase k{"constant", test::flat(13, 7, v), b, depth, Relief::fine};
         BakeSpec spec = spec_for(k, GetParam());
         spec.outputs.push_back(MapKind::horizon);
+        spec.horizon.map_azimuths = 2 * spec.horizon.directions;  // the slices' azimuths too
         const BakeOutput out = engine.bake(k.field, spec);
         ASSERT_TRUE(test::maps_are_sound(out.maps));
         const auto& c = test::find_map(out.maps, "shadowed_normal")->pixels;
@@ -231,14 +225,14 @@ TEST_P(HardCases, ConstantMapsAreExactlyFlat) {
                                   (b == Borders::wrap ? "wrap" : "clamp") + " depth " +
                                   test::short_number(depth) + ": " + std::to_string(wrong) +
                                   " texels not flat, " + first;
-        if (GetParam() == Algorithm::exact && v == 1e12f && depth == 1e-6) {
-          if (wrong > 0) defect_seen += where + "; ";
-        } else {
-          EXPECT_EQ(wrong, 0) << where;
-        }
+        EXPECT_EQ(wrong, 0) << where;
+        // Horizons: flat (0), or none where a clamp border texel looks out of the map (-1).
+        int raised = 0;
+        float seen = 0.0f;
+        for (float s : test::find_map(out.maps, "horizon")->pixels)
+          if (s != 0.0f && s != -1.0f && raised++ == 0) seen = s;
+        EXPECT_EQ(raised, 0) << where << "; horizon sin " << seen;
       }
-  if (GetParam() == Algorithm::exact)
-    test::end_with_known_defect(kReferenceFlatDefect, defect_seen);
 }
 
 TEST_P(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {

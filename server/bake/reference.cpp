@@ -53,11 +53,13 @@ struct Cell {
     h11 = map.at(c1, r1);
   }
 
-  // Lerp form: exact at the corners, so a sample seen exactly at a corner keeps its value.
+  // Lerp form (std::lerp): exact at the corners, so a sample seen exactly at a corner keeps its
+  // value, and exact for equal ends, so a cell of four equal heights is constant (a weighted
+  // sum (1 - u) a + u a is not: 1e12 at depth 1e-6 gave horizons of 1.4e-9 on a constant map).
   double value(double fu, double fv) const {
     fu = std::clamp(fu, 0.0, 1.0);
     fv = std::clamp(fv, 0.0, 1.0);
-    return (1.0 - fu) * ((1.0 - fv) * h00 + fv * h01) + fu * ((1.0 - fv) * h10 + fv * h11);
+    return std::lerp(std::lerp(h00, h01, fv), std::lerp(h10, h11, fv), fu);
   }
 };
 
