@@ -285,18 +285,9 @@ TEST_P(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
   EXPECT_NE(message.find("depth"), std::string::npos) << message;
   // Large but within the limit: a sound (very steep) map.
   f.values[2 * 6 + 3] = 1e12f;
-  const ::testing::AssertionResult sound = test::maps_are_sound(engine.bake(f, spec).maps);
-  if (GetParam() != Algorithm::exact) {
-    EXPECT_TRUE(sound);
-    return;
-  }
-  // Known engine defect of the exact path (docs/numerics.md): the reference's consistent ao,
-  // 1 - sum A / sum F, has no guard keeping each slice's A <= F, so the fully occluded texel
-  // above the spike gets ao = -2.2e-16 (the device kernels keep 0 <= ao <= 1 bit for bit).
-  test::end_with_known_defect(
-      "exact: reference ao can be negative by one ulp (fully occluded texel (3, 1) beside a "
-      "1e12 spike: ao = -2.2e-16)",
-      sound ? "" : sound.message());
+  // Sound (|c| <= 1, c.N >= 0, 0 <= ao <= 1) for every algorithm, the fully occluded texel
+  // (3, 1) beside the spike included.
+  EXPECT_TRUE(test::maps_are_sound(engine.bake(f, spec).maps));
 }
 
 INSTANTIATE_TEST_SUITE_P(Algorithms, HardCases,

@@ -331,8 +331,9 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
         (std::sin(theta2) * std::sin(theta2) - std::sin(theta1) * std::sin(theta1)) / 2.0;
     return a * ur + bz * uz;
   };
+  // Adds one slice's integrals over [theta1, theta2]; its A is kept in [low, high] and returned.
   auto add = [](Sums& sum, double a, double nz_, double cos_phi, double sin_phi, double theta1,
-                double theta2) {
+                double theta2, double low, double high) {
     const double s1 = std::sin(theta1), c1 = std::cos(theta1);
     const double s2 = std::sin(theta2), c2 = std::cos(theta2);
     const double mz =
@@ -345,10 +346,13 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
     sum.m_x += mr * cos_phi;
     sum.m_y += mr * sin_phi;
     sum.m_z += mz;
-    sum.cosine += a * ur + nz_ * uz;  // A = a [..] + n_z (s2^2 - s1^2)/2: the same brackets
+    // A = a [..] + n_z (s2^2 - s1^2)/2: the same brackets
+    const double cosine = std::clamp(a * ur + nz_ * uz, low, high);
+    sum.cosine += cosine;
     sum.u_x += ur * cos_phi;
     sum.u_y += ur * sin_phi;
     sum.u_z += uz;
+    return cosine;
   };
   for (int k = 0; k < directions; ++k) {
     const double phi = 2.0 * pi * (k + 0.5) / directions;
@@ -357,9 +361,15 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
     const double a = nx * cos_phi + ny * sin_phi;
     const double theta_n = std::atan2(-a, nz);
     const double theta_h = std::atan(horizon_slopes[static_cast<std::size_t>(k)]);  // -inf: -pi/2
-    add(occluded, a, nz, cos_phi, sin_phi, theta_n, std::max(theta_n, theta_h));
-    if (quadrature == SliceQuadrature::consistent)
-      add(whole, a, nz, cos_phi, sin_phi, theta_n, pi / 2.0);
+    const double theta2 = std::max(theta_n, theta_h);
+    if (quadrature == SliceQuadrature::consistent) {
+      // 0 <= A_occluded <= A_whole holds exactly; rounding must not break it (as in
+      // integrate.cl): then 0 <= sum A <= sum F, and ao = 1 - sum A / sum F is in [0, 1].
+      const double whole_a = add(whole, a, nz, cos_phi, sin_phi, theta_n, pi / 2.0, 0.0, infinity);
+      add(occluded, a, nz, cos_phi, sin_phi, theta_n, theta2, 0.0, whole_a);
+    } else {
+      add(occluded, a, nz, cos_phi, sin_phi, theta_n, theta2, -infinity, infinity);
+    }
     for (std::size_t i = 0; i < 3; ++i) {
       const Vec3& b = rnm_basis()[i];
       const double ab = b[0] * cos_phi + b[1] * sin_phi;
@@ -389,7 +399,12 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
   maps.shadowed_normal = {combine(nx, c_scale, occluded.m_x, whole.m_x, w_c),
                           combine(ny, c_scale, occluded.m_y, whole.m_y, w_c),
                           combine(nz, c_scale, occluded.m_z, whole.m_z, w_c)};
-  maps.ao = combine(1.0, dphi / pi, occluded.cosine, whole.cosine, w_ao);
+  // ao: X0 = 1, where the combination is 1 - Q / F in exact arithmetic; that form (the
+  // kernels') keeps 0 <= ao <= 1 in floating point given Q <= F, combine's rounding does not
+  // (Q one ulp below F can leave -1e-19).
+  maps.ao = quadrature == SliceQuadrature::consistent
+                ? 1.0 - w_ao
+                : combine(1.0, dphi / pi, occluded.cosine, whole.cosine, w_ao);
   maps.bent_cosine = normalized_or(maps.shadowed_normal, normal);
   // rnm: consistent, w = w0 (1 - sum O / sum F) by the same D-point sum; subtractive, the
   // whole lobe exactly: w = w0 (1 - dphi sum O / (pi (1 + b_z) / 2)).
