@@ -283,6 +283,21 @@ TEST_F(Service, EveryListedOutputAndEveryFormatAnswers) {
   }
 }
 
+// Invalid UTF-8 in the path once ended the process while its 404 body was serialised.
+TEST_F(Service, InvalidUtf8InThePathIsA404NotACrash) {
+  auto& d = start();
+  auto c = d.client();
+  for (const char* path : {"/%ff", "/v1/jobs/%c3%28", "/v1/jobs/%ff/outputs/ao.exr"}) {
+    auto r = c.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 404) << path;
+    EXPECT_NO_THROW(json::parse(r->body)) << r->body;
+  }
+  auto live = c.Get("/livez");
+  ASSERT_TRUE(live);
+  EXPECT_EQ(live->status, 200);
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();

@@ -31,7 +31,9 @@ struct ApiError {
 
 void send_json(httplib::Response& res, int status, const json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  // Bytes from the request (a path, a filename) may be invalid UTF-8: replaced, never thrown
+  // (a throw here escaped every handler and ended the process).
+  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
 void send_error(httplib::Response& res, const ApiError& e) {
