@@ -291,7 +291,7 @@ TEST_F(Service, InvalidUtf8InThePathIsA404NotACrash) {
     auto r = c.Get(path);
     ASSERT_TRUE(r) << path;
     EXPECT_EQ(r->status, 404) << path;
-    EXPECT_NO_THROW((void)json::parse(r->body)) << r->body;
+    EXPECT_TRUE(json::accept(r->body)) << r->body;
   }
   auto live = c.Get("/livez");
   ASSERT_TRUE(live);
