@@ -34,6 +34,9 @@ PoCL CPU device; the daemon and the load generator share the machine). Loopback 
 | tiny jobs (64², normal only) through the full HTTP path, 4 submitting clients | {r['tiny_jobs_per_second']:.0f} jobs/s ({r['tiny_jobs']} jobs in {r['tiny_seconds']:.2f} s) |
 | `GET /v1/jobs/{{id}}` latency with {r['queued_while_measuring']} jobs queued, p50 | {r['status_p50_ms']:.2f} ms |
 | same, p99 | {r['status_p99_ms']:.2f} ms |
+| 16 clients polling status on kept-alive connections: p50 / p99, rate | {r['keepalive16_p50_ms']:.2f} / {r['keepalive16_p99_ms']:.2f} ms, {r['keepalive16_requests_per_second']:.0f} req/s |
+| the same with a new connection per request (`Connection: close`) | {r['close16_p50_ms']:.2f} / {r['close16_p99_ms']:.2f} ms, {r['close16_requests_per_second']:.0f} req/s |
+| `GET /livez` from a fresh client while {r['trickling_connections']} connections trickle header bytes: p50 / slowest of 20 | {r['trickle_probe_p50_ms']:.2f} / {r['trickle_probe_max_ms']:.2f} ms |
 | end to end {r['e2e_size']}², production, 4 maps: upload ({r['e2e_upload_bytes']/2**20:.1f} MiB) → bake → every EXR fetched ({r['e2e_fetched_bytes']/2**20:.1f} MiB) | {r['e2e_seconds']:.2f} s |
 | of which the engine's stages (as the job reports them) | {r['e2e_bake_stage_seconds']:.2f} s |
 | the same bake one-shot (`hbaked bake`, process start to files written) | {one:.2f} s |

@@ -1,7 +1,11 @@
 // Service benchmark against a running hbaked (bench/service.sh starts it): tiny jobs per second
 // through the full HTTP path, status latency with 1,000 queued jobs, and end-to-end time of a
 // 2048^2 production bake (upload -> every EXR fetched). Prints one JSON object.
+#include <arpa/inet.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 
@@ -135,12 +139,72 @@ int main(int argc, char** argv) {
       result["queued_while_measuring"] = queued;
       result["status_p50_ms"] = percentile(ms, 0.5);
       result["status_p99_ms"] = percentile(ms, 0.99);
+      // 16 clients polling status at once, on kept-alive connections and on a new connection
+      // per request (Connection: close).
+      for (const bool keep : {true, false}) {
+        std::vector<std::vector<double>> per(16);
+        const auto t0 = Clock::now();
+        std::vector<std::thread> threads;
+        for (int t = 0; t < 16; ++t)
+          threads.emplace_back([&, t] {
+            auto k = client();
+            k.set_keep_alive(keep);
+            for (int i = 0; i < 300; ++i) {
+              const auto s0 = Clock::now();
+              auto r = k.Get(
+                  ("/v1/jobs/" + ids[static_cast<std::size_t>(t * 300 + i) % ids.size()]).c_str());
+              per[static_cast<std::size_t>(t)].push_back(1e3 * since(s0));
+              if (!r || r->status != 200) throw std::runtime_error("status request failed");
+            }
+          });
+        for (auto& t : threads) t.join();
+        const double s = since(t0);
+        std::vector<double> all;
+        for (const auto& v : per) all.insert(all.end(), v.begin(), v.end());
+        const std::string key = keep ? "keepalive16" : "close16";
+        result[key + "_requests_per_second"] = static_cast<double>(all.size()) / s;
+        result[key + "_p50_ms"] = percentile(all, 0.5);
+        result[key + "_p99_ms"] = percentile(all, 0.99);
+      }
       c.Delete(("/v1/jobs/" + blocker).c_str());
       for (const auto& id : ids) c.Delete(("/v1/jobs/" + id).c_str());
       wait_final(c, blocker);
     }
 
-    // 3. End to end: upload, bake, fetch every EXR.
+    // 3. A fresh client's request while 200 connections trickle header bytes (slowloris).
+    {
+      std::vector<int> slow;
+      for (int i = 0; i < 200; ++i) {
+        const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+        sockaddr_in a{};
+        a.sin_family = AF_INET;
+        a.sin_port = htons(static_cast<std::uint16_t>(port));
+        a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+        if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+          const std::string begin = "GET /v1/jobs HTTP/1.1\r\nHost: x\r\n";
+          ::send(fd, begin.data(), begin.size(), MSG_NOSIGNAL);
+          slow.push_back(fd);
+        } else {
+          ::close(fd);
+        }
+      }
+      std::vector<double> ms;
+      for (int probe = 0; probe < 20; ++probe) {
+        for (int fd : slow) ::send(fd, "X-A: b\r\n", 8, MSG_NOSIGNAL);
+        auto k = client();
+        const auto t0 = Clock::now();
+        auto r = k.Get("/livez");
+        ms.push_back(1e3 * since(t0));
+        if (!r || r->status != 200) ms.back() = 1e9;  // unanswered
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+      for (int fd : slow) ::close(fd);
+      result["trickling_connections"] = slow.size();
+      result["trickle_probe_p50_ms"] = percentile(ms, 0.5);
+      result["trickle_probe_max_ms"] = percentile(ms, 1.0);
+    }
+
+    // 4. End to end: upload, bake, fetch every EXR.
     {
       auto c = client();
       const std::string image = png16(big, 4);

@@ -9,7 +9,7 @@ packages=(
   libopenimageio-dev openimageio-tools
   libcpp-httplib-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libsqlite3-dev libssl-dev
+  libsqlite3-dev libssl-dev openssl
   python3-numpy python3-matplotlib
 )
 

@@ -61,9 +61,10 @@ add_library(hbake_service STATIC
   service/metrics.cpp
   service/scheduler.cpp
   service/http_api.cpp
+  service/http_front.cpp
   service/service.cpp
   ${_openapi_cpp}
 )
-target_link_libraries(hbake_service PUBLIC hbake_bake PRIVATE PkgConfig::HTTPLIB SQLite::SQLite3
-                      hbake_warnings)
+target_link_libraries(hbake_service PUBLIC hbake_bake PkgConfig::HTTPLIB
+                      PRIVATE SQLite::SQLite3 OpenSSL::SSL hbake_warnings)
 target_link_libraries(hbaked PRIVATE hbake_service)

@@ -74,3 +74,7 @@ target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hba
                            HBAKE_CLIENT="$<TARGET_FILE:hbake>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(service_tests hbaked hbake)
+
+# The HTTP front in process on loopback: deadlines, keep-alive, pipelining, TLS.
+hbake_test(http_front_tests service http_front_test.cpp)
+target_link_libraries(http_front_tests PRIVATE hbake_service)

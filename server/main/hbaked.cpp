@@ -122,6 +122,25 @@ int main(int argc, char** argv) {
       ->add_option("--drain-seconds", serve_opts.drain_seconds,
                    "on SIGTERM, how long running jobs may finish before they are re-queued")
       ->capture_default_str();
+  serve
+      ->add_option("--header-timeout", serve_opts.header_timeout_seconds,
+                   "seconds a request's headers may take to arrive")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
+  serve
+      ->add_option("--idle-timeout", serve_opts.idle_timeout_seconds,
+                   "seconds an idle keep-alive connection stays open")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
+  serve
+      ->add_option("--min-body-rate", serve_opts.min_body_kib_per_second,
+                   "KiB/s below which an upload is cut off (after a 5 s grace; 0: no minimum)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  serve->add_option("--tls-cert", serve_opts.tls_cert, "PEM certificate chain: serve HTTPS")
+      ->check(CLI::ExistingFile);
+  serve->add_option("--tls-key", serve_opts.tls_key, "PEM private key of --tls-cert")
+      ->check(CLI::ExistingFile);
 
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");

@@ -1,6 +1,5 @@
 #include "service/service.hpp"
 
-#include <httplib.h>
 #include <signal.h>
 
 #include <atomic>
@@ -11,6 +10,7 @@
 
 #include "common/error.hpp"
 #include "service/http_api.hpp"
+#include "service/http_front.hpp"
 
 namespace hbake::service {
 
@@ -24,7 +24,7 @@ struct Service::Impl {
   std::atomic<bool> draining{false};
   std::unique_ptr<Scheduler> scheduler;
   std::unique_ptr<ApiContext> ctx;
-  httplib::Server server;
+  std::unique_ptr<HttpFront> front;
   std::string host;
   int port = 0;
   std::atomic<bool> stopped{false};
@@ -76,19 +76,16 @@ void Service::start(bool handle_signals) {
   s.scheduler->start(s.options.devices);
   s.ctx =
       std::make_unique<ApiContext>(s.options, *s.store, s.hub, *s.scheduler, s.metrics, s.draining);
-  // Every SSE stream holds a pool thread for its whole life: size the pool for both.
-  const int pool = s.options.threads + s.options.max_streams;
-  s.server.new_task_queue = [pool] { return new httplib::ThreadPool(pool); };
-  s.server.set_keep_alive_timeout(1);
-  s.server.set_read_timeout(30);
-  s.server.set_write_timeout(30);
-  mount_api(s.server, *s.ctx);
-  if (wanted == 0) {
-    s.port = s.server.bind_to_any_port(s.host);
-  } else {
-    s.port = s.server.bind_to_port(s.host, wanted) ? wanted : -1;
-  }
-  if (s.port <= 0) throw Error(ErrorCode::io, "cannot listen on " + s.options.listen);
+  // Every SSE stream holds a handler thread for its whole life: size the pool for both.
+  FrontLimits limits;
+  limits.header_timeout = std::chrono::seconds(s.options.header_timeout_seconds);
+  limits.idle_timeout = std::chrono::seconds(s.options.idle_timeout_seconds);
+  limits.min_body_bytes_per_second =
+      static_cast<std::size_t>(s.options.min_body_kib_per_second) * 1024;
+  s.front = std::make_unique<HttpFront>(limits, s.options.threads + s.options.max_streams,
+                                        TlsFiles{s.options.tls_cert, s.options.tls_key});
+  mount_api(*s.front, *s.ctx);
+  s.port = s.front->bind(s.host, wanted);
   // The bound port, for tools and tests that asked for port 0.
   const auto port_file = std::filesystem::path(s.options.data_dir) / "hbaked.port";
   if (FILE* f = std::fopen(port_file.c_str(), "w")) {
@@ -116,9 +113,10 @@ void Service::run() {
       }
     });
   }
-  std::fprintf(stderr, "hbaked: listening on http://%s:%d (data in %s)\n", s.host.c_str(), s.port,
+  std::fprintf(stderr, "hbaked: listening on %s://%s:%d (data in %s)\n",
+               s.front->tls() ? "https" : "http", s.host.c_str(), s.port,
                s.options.data_dir.c_str());
-  s.server.listen_after_bind();
+  s.front->serve();
   if (signal_thread.joinable()) {
     // Stopped some other way: wake the signal thread (it drains again, which is a no-op).
     pthread_kill(signal_thread.native_handle(), SIGTERM);
@@ -132,7 +130,7 @@ void Service::stop() {
   s.draining = true;  // new submissions get 503 + Retry-After from here on
   if (s.scheduler) s.scheduler->drain(std::chrono::seconds(s.options.drain_seconds));
   s.hub.shutdown();  // event streams end
-  s.server.stop();
+  if (s.front) s.front->shutdown();
 }
 
 }  // namespace hbake::service

@@ -19,6 +19,10 @@ struct ServeOptions {
   int threads = 8;                                  // request handlers, besides SSE streams
   int max_streams = 32;                             // concurrent SSE subscribers
   int drain_seconds = 10;                           // grace for running jobs on SIGTERM
+  int header_timeout_seconds = 10;                  // a request's headers must arrive within this
+  int idle_timeout_seconds = 5;      // an idle keep-alive connection is closed after this
+  int min_body_kib_per_second = 16;  // a body slower than this (after 5 s) is cut off
+  std::string tls_cert, tls_key;     // PEM files: serve HTTPS
 };
 
 class Service {

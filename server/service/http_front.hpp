@@ -1,0 +1,83 @@
+// The daemon's HTTP front: who holds a thread, and for how long.
+//
+// cpp-httplib 0.11 gives every connection a pool thread from accept to close, so 40 clients
+// trickling header bytes starve the pool and nothing answers, /livez included (issue 10). Here
+// one event thread owns every socket while nothing is to be done: it accepts, runs TLS
+// handshakes, reads request headers without blocking and closes connections that miss a
+// deadline (headers within `header_timeout`, an idle keep-alive connection after
+// `idle_timeout`). Only a connection whose request headers are complete goes to a handler thread,
+// which runs cpp-httplib's request parser, router and response writer on it (Server's protected
+// process_request) and hands the connection back afterwards. A body is read on the handler
+// thread at a minimum average rate after a grace period, so a large Content-Length with a short
+// body is cut off instead of holding the thread. Sockets are TCP_NODELAY: headers and body go as
+// two writes and must not wait for the peer's delayed ACK.
+//
+// Routes are mounted on the front as on any httplib::Server (mount_api).
+#pragma once
+
+#include <httplib.h>
+
+#include <chrono>
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <string_view>
+
+namespace hbake::service {
+
+struct FrontLimits {
+  std::chrono::milliseconds header_timeout{10'000};  // first byte to the end of the headers
+  std::chrono::milliseconds idle_timeout{5'000};     // keep-alive wait for the next request
+  std::chrono::milliseconds write_timeout{30'000};   // without the peer taking a byte
+  std::chrono::milliseconds body_grace{5'000};       // before the minimum rate applies
+  std::size_t min_body_bytes_per_second = 16 * 1024;
+  std::size_t max_header_bytes = 64 * 1024;  // request line and headers together
+  int max_connections = 4096;                // beyond: accepted and closed at once
+  int max_requests_per_connection = 1000;
+};
+
+// PEM files; both empty: plain HTTP.
+struct TlsFiles {
+  std::string cert;  // certificate chain
+  std::string key;   // private key
+};
+
+class HttpFront : public httplib::Server {
+ public:
+  // `handlers`: request threads (each runs one request at a time, an event stream included).
+  // Throws Error(io) when the TLS files cannot be loaded.
+  HttpFront(FrontLimits limits, int handlers, const TlsFiles& tls = {});
+  ~HttpFront() override;
+  HttpFront(const HttpFront&) = delete;
+  HttpFront& operator=(const HttpFront&) = delete;
+
+  // Binds host:port (port 0: a free one) and listens; returns the bound port. Throws Error(io).
+  int bind(const std::string& host, int port);
+  // Serves until shutdown(). In-flight requests finish; after a grace period their I/O fails.
+  void serve();
+  // Any thread, any time (also before serve()).
+  void shutdown();
+  bool tls() const;
+
+  // `bytes` as one connection's input through the router, in this thread; returns every byte the
+  // server wrote back. For the fuzzer and tests: the same parser and routes as the socket path.
+  std::string handle_bytes(std::string_view bytes);
+
+  struct Stats {
+    int open = 0;             // connections the front holds
+    int reading_headers = 0;  // a request begun, headers incomplete
+    int in_handler = 0;       // with a handler thread now
+    long long timed_out = 0;  // closed for missing a deadline, since start
+    long long refused = 0;    // over max_connections, since start
+  };
+  Stats stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// True when every address `host` names is a loopback address (127.0.0.0/8, ::1, "localhost").
+bool is_loopback_host(const std::string& host);
+
+}  // namespace hbake::service
