@@ -140,6 +140,11 @@ ApiClient::ApiClient(ClientOptions options) : options_(std::move(options)) {
   http_->set_read_timeout(options_.request_timeout);
   http_->set_write_timeout(options_.request_timeout);
   if (!options_.token.empty()) http_->set_bearer_token_auth(options_.token);
+  if (!options_.ca_cert.empty()) {
+    if (s.compare(0, scheme_end, "https") != 0)
+      throw ClientError(ErrorKind::usage, "--ca-cert is for https:// servers, not '" + s + "'");
+    http_->set_ca_cert_path(options_.ca_cert.c_str());
+  }
   http_->set_default_headers({{"Accept", "application/json"}, {"User-Agent", "hbake-client"}});
 }
 

@@ -52,6 +52,7 @@ class ClientError : public std::runtime_error {
 struct ClientOptions {
   std::string server = "http://127.0.0.1:8080";  // may carry a path prefix
   std::string token;                             // sent as "Authorization: Bearer <token>"
+  std::string ca_cert;  // PEM file of the CA (or self-signed certificate) an https server uses
   std::chrono::seconds connect_timeout{5};
   std::chrono::seconds request_timeout{120};  // read/write timeout of one call
   // Silence on an event stream longer than this counts as a broken stream (the server sends a

@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
   app.fallthrough();  // global flags work before or after the command
   app.footer(
       "Global options go before or after the command: --server URL (env HBAKE_SERVER),\n"
-      "--token TOKEN (env HBAKE_TOKEN), --json.\n"
+      "--token TOKEN (env HBAKE_TOKEN), --ca-cert FILE (env HBAKE_CA_CERT), --json.\n"
       "Exit codes: 0 done, 1 job failed or server error, 2 usage or request refused (4xx),\n"
       "3 server unreachable, 4 job canceled.");
 
@@ -27,6 +27,11 @@ int main(int argc, char** argv) {
   app.add_option("--token", g.client.token, "bearer token, sent as Authorization: Bearer")
       ->type_name("TOKEN")
       ->envname("HBAKE_TOKEN");
+  app.add_option("--ca-cert", g.client.ca_cert,
+                 "PEM file of the CA an https:// server's certificate is checked against")
+      ->type_name("FILE")
+      ->envname("HBAKE_CA_CERT")
+      ->check(CLI::ExistingFile);
   app.add_flag("--json", g.json, "print the server's JSON on stdout (for scripts)");
 
   SubmitArgs s;

@@ -62,6 +62,7 @@ add_library(hbake_service STATIC
   service/scheduler.cpp
   service/http_api.cpp
   service/http_front.cpp
+  service/auth.cpp
   service/service.cpp
   ${_openapi_cpp}
 )

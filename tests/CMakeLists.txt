@@ -78,3 +78,11 @@ add_dependencies(service_tests hbaked hbake)
 # The HTTP front in process on loopback: deadlines, keep-alive, pipelining, TLS.
 hbake_test(http_front_tests service http_front_test.cpp)
 target_link_libraries(http_front_tests PRIVATE hbake_service)
+
+# Tokens, scopes and tenants: the store directly, then the real daemon with --auth token.
+hbake_test(auth_tests service auth_test.cpp)
+target_link_libraries(auth_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
+target_compile_definitions(auth_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_CLIENT="$<TARGET_FILE:hbake>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(auth_tests hbaked hbake)

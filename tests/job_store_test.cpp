@@ -113,14 +113,45 @@ TEST_F(JobStoreTest, IdempotencyKeyReturnsTheFirstJob) {
   EXPECT_EQ(again.id, "first");
   EXPECT_EQ(again.request_hash, "hash-of-first");
   EXPECT_FALSE(store.get("second"));
-  const auto found = store.find_by_idempotency_key("key-1");
+  const auto found = store.find_by_idempotency_key("key-1", "");
   ASSERT_TRUE(found);
   EXPECT_EQ(found->id, "first");
-  EXPECT_FALSE(store.find_by_idempotency_key("key-2"));
+  EXPECT_FALSE(store.find_by_idempotency_key("key-2", ""));
   // Jobs without a key never collide with each other.
   store.insert_or_get(make_job("no-key-1"));
   store.insert_or_get(make_job("no-key-2"));
-  EXPECT_EQ(store.count(JobState::queued), 3);
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 3);
+}
+
+// Tenants share the queue but not keys, listings or counts.
+TEST_F(JobStoreTest, TenantsHaveTheirOwnKeysListingsAndCounts) {
+  SqliteJobStore store(db().string());
+  JobRecord a = make_job("a1", 50, "any", "same-key");
+  a.tenant = "studio-a";
+  JobRecord b = make_job("b1", 50, "any", "same-key");
+  b.tenant = "studio-b";
+  EXPECT_EQ(store.insert_or_get(a).id, "a1");
+  EXPECT_EQ(store.insert_or_get(b).id, "b1");  // the same key in another tenant: a new job
+  JobRecord a2 = make_job("a2");
+  a2.tenant = "studio-a";
+  store.insert_or_get(a2);
+  EXPECT_EQ(store.get("b1")->tenant, "studio-b");
+  EXPECT_EQ(store.find_by_idempotency_key("same-key", "studio-a")->id, "a1");
+  EXPECT_EQ(store.find_by_idempotency_key("same-key", "studio-b")->id, "b1");
+  EXPECT_FALSE(store.find_by_idempotency_key("same-key", ""));
+  auto ids = [](const std::vector<JobRecord>& v) {
+    std::vector<std::string> out;
+    for (const auto& j : v) out.push_back(j.id);
+    return out;
+  };
+  EXPECT_EQ(ids(store.list(std::nullopt, 10, 0, std::string("studio-a"))),
+            (std::vector<std::string>{"a2", "a1"}));
+  EXPECT_EQ(ids(store.list(std::nullopt, 10, 0, std::nullopt)),
+            (std::vector<std::string>{"a2", "b1", "a1"}));
+  EXPECT_TRUE(store.list(std::nullopt, 10, 0, std::string("nobody")).empty());
+  EXPECT_EQ(store.count(JobState::queued, std::string("studio-a")), 2);
+  EXPECT_EQ(store.count(JobState::queued, std::string("studio-b")), 1);
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 3);
 }
 
 TEST_F(JobStoreTest, AttemptNumbersGrowWithEachClaim) {
@@ -249,19 +280,20 @@ TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByState) {
     for (const auto& j : jobs) out.push_back(j.id);
     return out;
   };
-  const auto page1 = store.list(std::nullopt, 2, 0);
+  const auto page1 = store.list(std::nullopt, 2, 0, std::nullopt);
   EXPECT_EQ(ids(page1), (std::vector<std::string>{"e", "d"}));
-  const auto page2 = store.list(std::nullopt, 2, page1.back().seq);
+  const auto page2 = store.list(std::nullopt, 2, page1.back().seq, std::nullopt);
   EXPECT_EQ(ids(page2), (std::vector<std::string>{"c", "b"}));
-  const auto page3 = store.list(std::nullopt, 2, page2.back().seq);
+  const auto page3 = store.list(std::nullopt, 2, page2.back().seq, std::nullopt);
   EXPECT_EQ(ids(page3), (std::vector<std::string>{"a"}));
-  EXPECT_TRUE(store.list(std::nullopt, 2, page3.back().seq).empty());
+  EXPECT_TRUE(store.list(std::nullopt, 2, page3.back().seq, std::nullopt).empty());
 
   ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // a, the oldest
-  EXPECT_EQ(ids(store.list(JobState::running, 10, 0)), (std::vector<std::string>{"a"}));
-  EXPECT_EQ(ids(store.list(JobState::queued, 10, 0)),
+  EXPECT_EQ(ids(store.list(JobState::running, 10, 0, std::nullopt)),
+            (std::vector<std::string>{"a"}));
+  EXPECT_EQ(ids(store.list(JobState::queued, 10, 0, std::nullopt)),
             (std::vector<std::string>{"e", "d", "c", "b"}));
-  EXPECT_TRUE(store.list(JobState::failed, 10, 0).empty());
+  EXPECT_TRUE(store.list(JobState::failed, 10, 0, std::nullopt).empty());
 }
 
 TEST_F(JobStoreTest, CountsEveryState) {
@@ -279,8 +311,8 @@ TEST_F(JobStoreTest, CountsEveryState) {
   EXPECT_EQ(counts.at(JobState::succeeded), 1);
   EXPECT_EQ(counts.at(JobState::failed), 1);
   EXPECT_EQ(counts.at(JobState::canceled), 1);
-  EXPECT_EQ(store.count(JobState::queued), 2);
-  EXPECT_EQ(store.count(JobState::canceled), 1);
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 2);
+  EXPECT_EQ(store.count(JobState::canceled, std::nullopt), 1);
 }
 
 TEST_F(JobStoreTest, CancelQueuedCancelsOnlyQueuedJobs) {
@@ -355,8 +387,8 @@ TEST_F(JobStoreTest, MigratesTheFirstSchemaKeepingItsJobs) {
   EXPECT_EQ(old->input["filename"], "old.png");
   EXPECT_EQ(old->attempts, 1);
   EXPECT_EQ(old->owner, "");
-  EXPECT_EQ(store.find_by_idempotency_key("k-old")->id, "old-running");
-  EXPECT_EQ(store.count(JobState::queued), 1);
+  EXPECT_EQ(store.find_by_idempotency_key("k-old", "")->id, "old-running");
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 1);
 
   EXPECT_EQ(store.requeue_running(), 1);
   const auto claimed = store.claim_next("host/2/pocl:0", "pocl:0", "cpu");

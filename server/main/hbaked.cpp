@@ -12,6 +12,7 @@
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
+#include "service/auth.hpp"
 #include "service/service.hpp"
 #include "spec_flags.hpp"
 
@@ -83,6 +84,55 @@ int run_devices(bool json) {
   return 0;
 }
 
+struct TokenFlags {
+  std::string data_dir = "./var";
+  std::string name, tenant, scope = "submit", which;
+  bool json = false;
+};
+
+int run_token(const CLI::App& create, const CLI::App& list, const TokenFlags& t) {
+  hbake::service::TokenStore store(t.data_dir);
+  if (create.parsed()) {
+    const auto scope = hbake::service::parse_scope(t.scope);
+    if (!scope)
+      throw hbake::Error(hbake::ErrorCode::invalid_spec,
+                         "--scope is read, submit or admin, not '" + t.scope + "'", "scope");
+    const std::string tenant = t.tenant.empty() ? t.name : t.tenant;
+    const std::string token = store.create(t.name, tenant, *scope);
+    std::cerr << "hbaked: token '" << t.name << "' (tenant " << tenant << ", scope " << t.scope
+              << "); shown once, only its hash is stored:\n";
+    std::cout << token << "\n";
+    return 0;
+  }
+  if (list.parsed()) {
+    const auto tokens = store.list();
+    if (t.json) {
+      nlohmann::json out = nlohmann::json::array();
+      for (const auto& k : tokens)
+        out.push_back({{"id", k.id},
+                       {"name", k.name},
+                       {"tenant", k.tenant},
+                       {"scope", hbake::service::scope_name(k.scope)},
+                       {"created_at", k.created_at},
+                       {"revoked_at", k.revoked_at.empty() ? nlohmann::json(nullptr)
+                                                           : nlohmann::json(k.revoked_at)}});
+      std::cout << out.dump(2) << "\n";
+      return 0;
+    }
+    for (const auto& k : tokens)
+      std::cout << k.id << "\t" << k.name << "\t" << k.tenant << "\t"
+                << hbake::service::scope_name(k.scope) << "\t" << k.created_at << "\t"
+                << (k.revoked_at.empty() ? "valid" : "revoked " + k.revoked_at) << "\n";
+    return 0;
+  }
+  if (!store.revoke(t.which)) {
+    std::cerr << "hbaked: no valid token named or with id '" << t.which << "'\n";
+    return 1;
+  }
+  std::cerr << "hbaked: revoked '" << t.which << "'\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -137,10 +187,51 @@ int main(int argc, char** argv) {
                    "KiB/s below which an upload is cut off (after a 5 s grace; 0: no minimum)")
       ->check(CLI::Range(0, 1 << 20))
       ->capture_default_str();
+  serve
+      ->add_option("--auth", serve_opts.auth,
+                   "none (loopback listen only) or token (every /v1 route needs a bearer token)")
+      ->check(CLI::IsMember({"none", "token"}))
+      ->capture_default_str();
+  serve
+      ->add_option("--tenant-max-queued", serve_opts.tenant_max_queued,
+                   "queued jobs per tenant before 429 (0: no limit)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  serve
+      ->add_option("--tenant-rate", serve_opts.tenant_submissions_per_minute,
+                   "submissions per minute per tenant before 429 (0: no limit)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  serve
+      ->add_option("--max-uploads-in-flight-mb", serve_opts.max_uploads_in_flight_mb,
+                   "request bodies being received at once before 503")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   serve->add_option("--tls-cert", serve_opts.tls_cert, "PEM certificate chain: serve HTTPS")
       ->check(CLI::ExistingFile);
   serve->add_option("--tls-key", serve_opts.tls_key, "PEM private key of --tls-cert")
       ->check(CLI::ExistingFile);
+
+  TokenFlags token_flags;
+  CLI::App* token = app.add_subcommand("token", "bearer tokens for --auth token");
+  token->require_subcommand(1);
+  token->add_option("--data-dir", token_flags.data_dir, "the daemon's data dir")
+      ->capture_default_str();
+  CLI::App* token_create = token->add_subcommand("create", "make a token; prints it once");
+  token_create->add_option("--name", token_flags.name, "a unique name, e.g. the tool or user")
+      ->required();
+  token_create->add_option("--scope", token_flags.scope, "read, submit or admin")
+      ->check(CLI::IsMember({"read", "submit", "admin"}))
+      ->capture_default_str();
+  token_create->add_option("--tenant", token_flags.tenant,
+                           "whose jobs it sees and submits (default: its name)");
+  CLI::App* token_list = token->add_subcommand("list", "every token: id, name, tenant, scope");
+  token_list->add_flag("--json", token_flags.json, "machine-readable output");
+  CLI::App* token_revoke = token->add_subcommand("revoke", "revoke a token by name or id");
+  token_revoke->add_option("TOKEN", token_flags.which, "its name or id (token list)")->required();
+  for (CLI::App* sub : {token_create, token_list, token_revoke})
+    sub->add_option("--data-dir", token_flags.data_dir, "the daemon's data dir")
+        ->capture_default_str();
 
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");
@@ -160,6 +251,7 @@ int main(int argc, char** argv) {
       service.run();
       return 0;
     }
+    if (token->parsed()) return run_token(*token_create, *token_list, token_flags);
     return run_devices(devices_json);
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";

@@ -14,6 +14,7 @@
 #include "common/sha256.hpp"
 #include "io/height_reader.hpp"
 #include "io/map_writer.hpp"
+#include "service/http_front.hpp"
 
 namespace hbake::service {
 namespace {
@@ -80,6 +81,22 @@ auto guarded(ApiContext& ctx, F f) {
   };
 }
 
+// The caller of `req`: with --auth none the anonymous admin; otherwise its bearer token's
+// principal (the pre-routing check has refused requests without a valid one).
+Principal caller(ApiContext& ctx, const httplib::Request& req) {
+  if (!ctx.tokens) return {};
+  const std::string header = req.get_header_value("Authorization");
+  constexpr std::string_view kBearer = "bearer ";
+  if (header.size() > kBearer.size()) {
+    std::string scheme = header.substr(0, kBearer.size());
+    for (char& ch : scheme) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    if (scheme == kBearer)
+      if (auto p = ctx.tokens->authenticate(header.substr(kBearer.size()))) return *p;
+  }
+  throw ApiError{401, "unauthorized",
+                 "this route needs Authorization: Bearer <token> (hbaked token create)", ""};
+}
+
 std::string new_job_id() {
   static thread_local std::mt19937_64 rng{std::random_device{}()};
   static constexpr char kHex[] = "0123456789abcdef";
@@ -89,13 +106,15 @@ std::string new_job_id() {
   return id;
 }
 
-JobRecord must_get(ApiContext& ctx, const std::string& id) {
+// Another tenant's job does not exist for the caller.
+JobRecord must_get(ApiContext& ctx, const std::string& id, const Principal& who) {
   auto job = ctx.store.get(id);
-  if (!job) throw ApiError{404, "not_found", "no job '" + id + "'", ""};
+  if (!job || !who.sees(job->tenant)) throw ApiError{404, "not_found", "no job '" + id + "'", ""};
   return *job;
 }
 
 void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const Principal who = caller(ctx, req);
   if (ctx.draining)
     throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
   if (!req.is_multipart_form_data())
@@ -141,6 +160,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
                {"sha256", input_sha},
                {"width", field.width},
                {"height", field.height}};
+  job.tenant = who.tenant;
   job.idempotency_key = req.get_header_value("Idempotency-Key");
   job.request_hash = sha256_hex(normalised.dump() + "\n" + input_sha);
 
@@ -155,13 +175,19 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     send_json(res, 200, to_api_json(existing));
   };
   if (!job.idempotency_key.empty())
-    if (auto existing = ctx.store.find_by_idempotency_key(job.idempotency_key)) {
+    if (auto existing = ctx.store.find_by_idempotency_key(job.idempotency_key, job.tenant)) {
       answer_existing(*existing);
       return;
     }
-  if (ctx.store.count(JobState::queued) >= ctx.options.max_queue)
+  if (ctx.store.count(JobState::queued, std::nullopt) >= ctx.options.max_queue)
     throw ApiError{429, "queue_full",
                    "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "", 5};
+  if (ctx.limiter.max_queued() > 0 &&
+      ctx.store.count(JobState::queued, job.tenant) >= ctx.limiter.max_queued())
+    throw ApiError{429, "tenant_queue_full",
+                   "tenant '" + job.tenant + "' has " + std::to_string(ctx.limiter.max_queued()) +
+                       " jobs queued, its limit",
+                   "", 10};
 
   // The input is durable before the job is: a crash in between leaves an orphan file, never a
   // job without its input.
@@ -183,6 +209,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
 }
 
 void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const Principal who = caller(ctx, req);
   std::optional<JobState> state;
   if (req.has_param("state")) {
     state = parse_state(req.get_param_value("state"));
@@ -200,7 +227,9 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   }
   if (limit < 1 || limit > 500)
     throw ApiError{422, "invalid_argument", "limit must be in [1, 500]", "limit"};
-  const auto jobs = ctx.store.list(state, limit, before);
+  const auto jobs = ctx.store.list(
+      state, limit, before,
+      who.scope == Scope::admin ? std::nullopt : std::optional<std::string>(who.tenant));
   json list = json::array();
   for (const auto& j : jobs) list.push_back(to_api_json(j));
   json next = nullptr;
@@ -208,9 +237,10 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 
-void cancel_job(ApiContext& ctx, const std::string& id, httplib::Response& res) {
+void cancel_job(ApiContext& ctx, const std::string& id, const Principal& who,
+                httplib::Response& res) {
   for (int attempt = 0; attempt < 3; ++attempt) {
-    JobRecord job = must_get(ctx, id);
+    JobRecord job = must_get(ctx, id, who);
     if (is_final(job.state))
       throw ApiError{409, "conflict", "job " + id + " already " + state_name(job.state), ""};
     if (job.state == JobState::queued) {
@@ -228,12 +258,13 @@ void cancel_job(ApiContext& ctx, const std::string& id, httplib::Response& res) 
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  send_json(res, 200, to_api_json(must_get(ctx, id)));
+  send_json(res, 200, to_api_json(must_get(ctx, id, who)));
 }
 
 // preview.png of a job baked with spec `preview: true` (bake/preview.hpp), as stored.
-void get_preview(ApiContext& ctx, const std::string& id, httplib::Response& res) {
-  const JobRecord job = must_get(ctx, id);
+void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
+                 httplib::Response& res) {
+  const JobRecord job = must_get(ctx, id, who);
   if (job.state != JobState::succeeded)
     throw ApiError{
         409, "conflict",
@@ -256,8 +287,9 @@ void get_preview(ApiContext& ctx, const std::string& id, httplib::Response& res)
 // picks the format too.
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1], name = req.matches[2];
-  if (name == "preview.png") return get_preview(ctx, id, res);
-  const JobRecord job = must_get(ctx, id);
+  const Principal who = caller(ctx, req);
+  if (name == "preview.png") return get_preview(ctx, id, who, res);
+  const JobRecord job = must_get(ctx, id, who);
   const auto dot = name.rfind('.');
   const MapDescriptor* map = dot == std::string::npos ? nullptr : find_map(name.substr(0, dot));
   std::optional<io::FileFormat> target = format_of_file(name);
@@ -300,8 +332,9 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
 
 // SSE: the current state at once, then every change until the job ends; `: keepalive` each
 // second of silence. Never blocks longer than one second, and ends on shutdown.
-void stream_events(ApiContext& ctx, const std::string& id, httplib::Response& res) {
-  const JobRecord job = must_get(ctx, id);
+void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
+                   httplib::Response& res) {
+  const JobRecord job = must_get(ctx, id, who);
   if (ctx.streams.fetch_add(1) >= ctx.options.max_streams) {
     ctx.streams.fetch_sub(1);
     throw ApiError{503, "too_many_streams", "too many event streams open; poll the job instead", "",
@@ -373,19 +406,45 @@ void stream_events(ApiContext& ctx, const std::string& id, httplib::Response& re
 
 const std::vector<Route>& api_routes() {
   static const std::vector<Route> routes = {
-      {"post", "/v1/jobs"},
-      {"get", "/v1/jobs"},
-      {"get", "/v1/jobs/{id}"},
-      {"delete", "/v1/jobs/{id}"},
-      {"get", "/v1/jobs/{id}/events"},
-      {"get", "/v1/jobs/{id}/outputs/{file}"},
-      {"get", "/v1/devices"},
-      {"get", "/v1/openapi.json"},
-      {"get", "/livez"},
-      {"get", "/readyz"},
-      {"get", "/metrics"},
+      {"post", "/v1/jobs", Scope::submit},
+      {"get", "/v1/jobs", Scope::read},
+      {"get", "/v1/jobs/{id}", Scope::read},
+      {"delete", "/v1/jobs/{id}", Scope::submit},
+      {"get", "/v1/jobs/{id}/events", Scope::read},
+      {"get", "/v1/jobs/{id}/outputs/{file}", Scope::read},
+      {"get", "/v1/devices", Scope::read},
+      {"get", "/v1/openapi.json", Scope::read},
+      {"get", "/livez", std::nullopt},
+      {"get", "/readyz", std::nullopt},
+      {"get", "/metrics", Scope::read},
   };
   return routes;
+}
+
+const Route* match_route(const std::string& method_in, const std::string& path) {
+  std::string method = method_in == "HEAD" ? "get" : method_in;
+  for (char& ch : method) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  for (const Route& r : api_routes()) {
+    if (method != r.method) continue;
+    // Segment by segment; a {parameter} matches one non-empty segment.
+    std::string_view t = r.path, p = path;
+    bool same = true;
+    while (same && (!t.empty() || !p.empty())) {
+      if (t.empty() || p.empty() || t[0] != '/' || p[0] != '/') {
+        same = false;
+        break;
+      }
+      t.remove_prefix(1);
+      p.remove_prefix(1);
+      const auto te = std::min(t.find('/'), t.size()), pe = std::min(p.find('/'), p.size());
+      const std::string_view ts = t.substr(0, te), ps = p.substr(0, pe);
+      same = ts.size() > 2 && ts.front() == '{' ? !ps.empty() : ts == ps;
+      t.remove_prefix(te);
+      p.remove_prefix(pe);
+    }
+    if (same) return &r;
+  }
+  return nullptr;
 }
 
 void mount_api(httplib::Server& server, ApiContext& ctx) {
@@ -396,12 +455,57 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
                                                   httplib::Response& res) {
     using R = httplib::Server::HandlerResponse;
     // A refused body is never read: close the connection rather than parse it as a request.
+    const bool body_pending =
+        req.has_header("Transfer-Encoding") ||
+        (req.has_header("Content-Length")
+             ? req.get_header_value("Content-Length") != "0"
+             : req.method == "POST" || req.method == "PUT" || req.method == "PATCH");
     auto refuse = [&](const ApiError& e) {
       send_error(res, e);
-      res.set_header("Connection", "close");
+      if (body_pending) res.set_header("Connection", "close");
       ctx.metrics.count_request(res.status);
       return R::Handled;
     };
+    // Who is asking, before any body is read: 401 without a valid token, 403 without the scope.
+    const Route* route = match_route(req.method, req.path);
+    if (route && route->scope) {
+      Principal who;
+      try {
+        who = caller(ctx, req);
+      } catch (const ApiError& e) {
+        res.set_header("WWW-Authenticate", "Bearer realm=\"hbake\"");
+        return refuse(e);
+      }
+      if (!who.allows(*route->scope))
+        return refuse({403, "forbidden",
+                       std::string("this route needs a token with scope '") +
+                           scope_name(*route->scope) + "'; this one has '" + scope_name(who.scope) +
+                           "'",
+                       ""});
+      if (req.method == "POST" && std::string_view(route->path) == "/v1/jobs") {
+        if (ctx.draining)
+          return refuse(
+              {503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5});
+        // The queue limits, before the body is read (post_job checks them again, atomically
+        // enough: a few over the limit at once is harmless).
+        if (ctx.store.count(JobState::queued, std::nullopt) >= ctx.options.max_queue)
+          return refuse({429, "queue_full",
+                         "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "",
+                         5});
+        if (ctx.limiter.max_queued() > 0 &&
+            ctx.store.count(JobState::queued, who.tenant) >= ctx.limiter.max_queued())
+          return refuse({429, "tenant_queue_full",
+                         "tenant '" + who.tenant + "' has " +
+                             std::to_string(ctx.limiter.max_queued()) + " jobs queued, its limit",
+                         "", 10});
+        if (const int wait = ctx.limiter.take_submission(who.tenant); wait > 0)
+          return refuse({429, "rate_limited",
+                         "tenant '" + who.tenant + "' is over " +
+                             std::to_string(ctx.options.tenant_submissions_per_minute) +
+                             " submissions per minute",
+                         "", wait});
+      }
+    }
     if (req.has_header("Content-Encoding")) {
       return refuse({415, "unsupported_encoding",
                      "request bodies must not be compressed (Content-Encoding: " +
@@ -425,6 +529,18 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
                            std::to_string(ctx.options.max_upload_mb) + " MiB",
                        "height"});
       }
+      // Bodies being received at once are bounded: each reserves its length until its request
+      // is over (answered, refused or cut off).
+      const auto bytes = static_cast<std::int64_t>(length);
+      const std::int64_t limit = std::int64_t{ctx.options.max_uploads_in_flight_mb} << 20;
+      if (ctx.upload_bytes.fetch_add(bytes) + bytes > limit && bytes > 0) {
+        ctx.upload_bytes.fetch_sub(bytes);
+        return refuse({503, "busy",
+                       "uploads of " + std::to_string(ctx.options.max_uploads_in_flight_mb) +
+                           " MiB are being received already; retry shortly",
+                       "", 2});
+      }
+      HttpFront::at_request_end([&ctx, bytes] { ctx.upload_bytes.fetch_sub(bytes); });
     }
     return R::Unhandled;
   });
@@ -435,14 +551,14 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
   server.Get("/v1/jobs",
              guarded(ctx, [&ctx](const auto& req, auto& res) { list_jobs(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
-               send_json(res, 200, to_api_json(must_get(ctx, req.matches[1])));
+               send_json(res, 200, to_api_json(must_get(ctx, req.matches[1], caller(ctx, req))));
              }));
   server.Delete(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
-                  cancel_job(ctx, req.matches[1], res);
+                  cancel_job(ctx, req.matches[1], caller(ctx, req), res);
                 }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/events)",
              guarded(ctx, [&ctx](const auto& req, auto& res) {
-               stream_events(ctx, req.matches[1], res);
+               stream_events(ctx, req.matches[1], caller(ctx, req), res);
              }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([0-9a-zA-Z_.-]+))",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));

@@ -3,9 +3,12 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "service/auth.hpp"
 #include "service/event_hub.hpp"
 #include "service/job_store.hpp"
 #include "service/metrics.hpp"
@@ -20,23 +23,37 @@ namespace hbake::service {
 
 struct ApiContext {
   ApiContext(const ServeOptions& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
-             std::atomic<bool>& d)
-      : options(o), store(s), hub(h), scheduler(sc), metrics(m), draining(d) {}
+             std::atomic<bool>& d, TokenStore* t)
+      : options(o),
+        store(s),
+        hub(h),
+        scheduler(sc),
+        metrics(m),
+        draining(d),
+        tokens(t),
+        limiter(o.tenant_submissions_per_minute, o.tenant_max_queued) {}
   const ServeOptions& options;
   JobStore& store;
   EventHub& hub;
   Scheduler& scheduler;
   Metrics& metrics;
   std::atomic<bool>& draining;
+  TokenStore* tokens;  // null: --auth none (every caller is the anonymous admin)
+  TenantLimiter limiter;
   std::atomic<int> streams{0};
+  std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
 };
 
-// Method and path template of every route, as docs/openapi.json lists them.
+// Method, path template (as docs/openapi.json lists them) and the scope every route needs;
+// nullopt: open to anyone (health checks).
 struct Route {
   const char* method;
   const char* path;
+  std::optional<Scope> scope;
 };
 const std::vector<Route>& api_routes();
+// The route a request's method and path name, or null.
+const Route* match_route(const std::string& method, const std::string& path);
 
 void mount_api(httplib::Server& server, ApiContext& ctx);
 

@@ -287,9 +287,7 @@ struct HttpFront::Impl {
     ConnStream stream(*this, c);
     const bool last = stopping || c.served + 1 >= limits.max_requests_per_connection;
     bool closed_by_client = false;
-    current_connection() = &c;
-    const bool ok = self.process_request(stream, last, closed_by_client, nullptr);
-    current_connection() = nullptr;
+    const bool ok = process(self, stream, c, last, closed_by_client);
     ++c.served;
     return ok && !closed_by_client && !last && !c.close_after;
   }
@@ -297,6 +295,29 @@ struct HttpFront::Impl {
   static Connection*& current_connection() {
     static thread_local Connection* current = nullptr;
     return current;
+  }
+  using Cleanups = std::vector<std::function<void()>>;
+  static Cleanups*& current_cleanups() {
+    static thread_local Cleanups* current = nullptr;
+    return current;
+  }
+  // One request through the library with its request-end callbacks.
+  static bool process(HttpFront& self, httplib::Stream& stream, Connection& c, bool last,
+                      bool& closed_by_client) {
+    Cleanups cleanups;
+    current_connection() = &c;
+    current_cleanups() = &cleanups;
+    bool ok = false;
+    try {
+      ok = self.process_request(stream, last, closed_by_client, nullptr);
+    } catch (...) {
+      // The library catches what handlers throw; anything else ends the connection only.
+      ok = false;
+    }
+    current_connection() = nullptr;
+    current_cleanups() = nullptr;
+    for (auto& f : cleanups) f();
+    return ok;
   }
 
   void handler_loop() {
@@ -681,6 +702,13 @@ void HttpFront::shutdown() {
     const auto w = ::write(impl_->wake_fd, &one, sizeof one);
 }
 
+void HttpFront::at_request_end(std::function<void()> f) {
+  if (Impl::Cleanups* c = Impl::current_cleanups())
+    c->push_back(std::move(f));
+  else
+    f();
+}
+
 HttpFront::Stats HttpFront::stats() const {
   return {impl_->open, impl_->reading, impl_->in_handler, impl_->timed_out, impl_->refused};
 }
@@ -726,16 +754,14 @@ class MemoryStream final : public httplib::Stream {
 
 std::string HttpFront::handle_bytes(std::string_view bytes) {
   MemoryStream stream(bytes);
-  Connection c;  // for the logger's close request
+  Connection c;  // its close request (the logger's) ends the loop
   // "Serving" for the library (see bind) while the bytes run through, if no socket is bound.
   const bool unbound = svr_sock_ == INVALID_SOCKET;
   if (unbound) svr_sock_ = impl_->wake_fd;
-  Impl::current_connection() = &c;
   for (int i = 0; i < impl_->limits.max_requests_per_connection && !stream.exhausted(); ++i) {
     bool closed = false;
-    if (!process_request(stream, false, closed, nullptr) || closed || c.close_after) break;
+    if (!Impl::process(*this, stream, c, false, closed) || closed || c.close_after) break;
   }
-  Impl::current_connection() = nullptr;
   if (unbound) svr_sock_ = INVALID_SOCKET;
   return std::move(stream.out);
 }

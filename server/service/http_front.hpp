@@ -19,6 +19,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -58,6 +59,11 @@ class HttpFront : public httplib::Server {
   // Any thread, any time (also before serve()).
   void shutdown();
   bool tls() const;
+
+  // Runs `f` once the request this thread is serving is over, whatever became of it (answered,
+  // refused, its body cut off). Outside a request, at once. For what a pre-routing check
+  // reserves (upload bytes in flight).
+  static void at_request_end(std::function<void()> f);
 
   // `bytes` as one connection's input through the router, in this thread; returns every byte the
   // server wrote back. For the fuzzer and tests: the same parser and routes as the socket path.

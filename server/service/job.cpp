@@ -54,6 +54,7 @@ nlohmann::json to_api_json(const JobRecord& job) {
              job.eta_seconds < 0 ? nlohmann::json(nullptr) : nlohmann::json(job.eta_seconds)}}},
           {"device", or_null(job.device)},
           {"attempts", job.attempts},
+          {"tenant", job.tenant},
           {"stages", job.stages},
           {"error", job.error},
           {"outputs", outputs}};

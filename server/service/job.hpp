@@ -34,9 +34,10 @@ struct JobRecord {
   int attempts = 0;   // claims so far; the running claim's attempt number
   nlohmann::json stages = nlohmann::json::array();
   nlohmann::json outputs = nlohmann::json::array();
-  nlohmann::json error;  // null, or {code, message, field}
-  std::string idempotency_key;
+  nlohmann::json error;         // null, or {code, message, field}
+  std::string idempotency_key;  // unique within the tenant
   std::string request_hash;
+  std::string tenant;  // the submitter's (auth.hpp); "" with --auth none
 };
 
 // The job as the API shows it; output URLs are relative to the server root.

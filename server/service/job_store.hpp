@@ -27,16 +27,19 @@ class JobStore {
  public:
   virtual ~JobStore() = default;
 
-  // Inserts a queued job (assigns seq). If `job.idempotency_key` is set and a job with that key
-  // exists, inserts nothing and returns the existing record instead.
+  // Inserts a queued job (assigns seq). If `job.idempotency_key` is set and a job of the same
+  // tenant with that key exists, inserts nothing and returns the existing record instead.
   virtual JobRecord insert_or_get(JobRecord job) = 0;
 
   virtual std::optional<JobRecord> get(const std::string& id) = 0;
-  virtual std::optional<JobRecord> find_by_idempotency_key(const std::string& key) = 0;
+  virtual std::optional<JobRecord> find_by_idempotency_key(const std::string& key,
+                                                           const std::string& tenant) = 0;
 
-  // Newest first. `before_seq` (0: from the newest) pages backwards.
+  // Newest first. `before_seq` (0: from the newest) pages backwards; `tenant`: only its jobs
+  // (nullopt: every tenant's).
   virtual std::vector<JobRecord> list(std::optional<JobState> state, int limit,
-                                      std::int64_t before_seq) = 0;
+                                      std::int64_t before_seq,
+                                      const std::optional<std::string>& tenant) = 0;
 
   // The next queued job this device may run (highest priority, then oldest), marked running on
   // `device_id` for `owner` (a worker identity, "host/pid/device") atomically, so two workers
@@ -64,7 +67,7 @@ class JobStore {
   virtual std::optional<JobRecord> cancel_queued(const std::string& id) = 0;
 
   virtual std::map<JobState, std::int64_t> counts() = 0;
-  virtual std::int64_t count(JobState state) = 0;
+  virtual std::int64_t count(JobState state, const std::optional<std::string>& tenant) = 0;
 };
 
 // The daemon's store in `data_dir` (data_dir/jobs.sqlite), created or migrated on open.

@@ -19,6 +19,7 @@ struct Service::Impl {
 
   ServeOptions options;
   std::unique_ptr<JobStore> store;
+  std::unique_ptr<TokenStore> tokens;
   EventHub hub;
   Metrics metrics;
   std::atomic<bool> draining{false};
@@ -54,6 +55,19 @@ void Service::start(bool handle_signals) {
     throw Error(ErrorCode::invalid_spec, "--listen wants host:port, got '" + s.options.listen + "'",
                 "listen");
   s.host = s.options.listen.substr(0, colon);
+  if (s.options.auth != "none" && s.options.auth != "token")
+    throw Error(ErrorCode::invalid_spec, "--auth is none or token, not '" + s.options.auth + "'",
+                "auth");
+  // Without tokens anyone who reaches the port may submit, read and cancel every job: only
+  // this machine may reach it then.
+  if (s.options.auth == "none" && !is_loopback_host(s.host))
+    throw Error(ErrorCode::invalid_spec,
+                "--listen " + s.options.listen +
+                    " is reachable from other machines, and --auth none would let anyone there "
+                    "submit, read and cancel every job: add --auth token (create tokens with "
+                    "'hbaked token create --data-dir " +
+                    s.options.data_dir + " --name NAME --scope submit') or listen on 127.0.0.1",
+                "listen");
   int wanted = 0;
   try {
     wanted = std::stoi(s.options.listen.substr(colon + 1));
@@ -67,6 +81,17 @@ void Service::start(bool handle_signals) {
     throw Error(ErrorCode::io,
                 "cannot create data dir '" + s.options.data_dir + "': " + ec.message());
   s.store = open_job_store(s.options.data_dir);
+  if (s.options.auth == "token") {
+    s.tokens = std::make_unique<TokenStore>(s.options.data_dir);
+    if (s.tokens->count_valid() == 0)
+      std::fprintf(stderr,
+                   "hbaked: --auth token and no token yet: every /v1 request gets 401 until one "
+                   "exists (hbaked token create --data-dir %s --name NAME --scope submit)\n",
+                   s.options.data_dir.c_str());
+    if (s.options.tls_cert.empty() && !is_loopback_host(s.host))
+      std::fprintf(stderr,
+                   "hbaked: warning: tokens travel in clear text without --tls-cert/--tls-key\n");
+  }
   // A crash left these running: run them again (their outputs are written atomically, so a
   // half-written file never stands in for a result).
   if (const int n = s.store->requeue_running(); n > 0)
@@ -74,8 +99,8 @@ void Service::start(bool handle_signals) {
   s.scheduler = std::make_unique<Scheduler>(*s.store, s.hub, s.metrics, s.options.data_dir,
                                             s.options.max_pixels);
   s.scheduler->start(s.options.devices);
-  s.ctx =
-      std::make_unique<ApiContext>(s.options, *s.store, s.hub, *s.scheduler, s.metrics, s.draining);
+  s.ctx = std::make_unique<ApiContext>(s.options, *s.store, s.hub, *s.scheduler, s.metrics,
+                                       s.draining, s.tokens.get());
   // Every SSE stream holds a handler thread for its whole life: size the pool for both.
   FrontLimits limits;
   limits.header_timeout = std::chrono::seconds(s.options.header_timeout_seconds);

@@ -20,9 +20,13 @@ struct ServeOptions {
   int max_streams = 32;                             // concurrent SSE subscribers
   int drain_seconds = 10;                           // grace for running jobs on SIGTERM
   int header_timeout_seconds = 10;                  // a request's headers must arrive within this
-  int idle_timeout_seconds = 5;      // an idle keep-alive connection is closed after this
-  int min_body_kib_per_second = 16;  // a body slower than this (after 5 s) is cut off
-  std::string tls_cert, tls_key;     // PEM files: serve HTTPS
+  int idle_timeout_seconds = 5;           // an idle keep-alive connection is closed after this
+  int min_body_kib_per_second = 16;       // a body slower than this (after 5 s) is cut off
+  std::string tls_cert, tls_key;          // PEM files: serve HTTPS
+  std::string auth = "none";              // none (loopback only) | token (service/auth.hpp)
+  int tenant_max_queued = 0;              // queued jobs per tenant before 429 (0: no limit)
+  int tenant_submissions_per_minute = 0;  // per tenant, before 429 (0: no limit)
+  int max_uploads_in_flight_mb = 1024;    // bodies being received at once, before 503
 };
 
 class Service {

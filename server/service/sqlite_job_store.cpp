@@ -84,7 +84,7 @@ class Transaction {
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
     "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner";
+    "request_hash, owner, tenant";
 
 // Every fenced update matches the job only while it runs under the caller's attempt.
 constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
@@ -112,6 +112,7 @@ JobRecord read_row(const Statement& s) {
   j.idempotency_key = s.text(18);
   j.request_hash = s.text(19);
   j.owner = s.text(20);
+  j.tenant = s.text(21);
   return j;
 }
 
@@ -140,6 +141,10 @@ constexpr const char* kCreateVersion0 =
 constexpr const char* kMigrations[] = {
     // 1: the worker identity holding (or last holding) the claim.
     "ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT ''",
+    // 2: the submitting tenant; an Idempotency-Key is unique within its tenant only.
+    "ALTER TABLE jobs ADD COLUMN tenant TEXT NOT NULL DEFAULT '';"
+    "DROP INDEX IF EXISTS jobs_idem;"
+    "CREATE UNIQUE INDEX jobs_idem_tenant ON jobs(tenant, idem_key)",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -152,8 +157,10 @@ void migrate(sqlite3* db, const std::string& path) {
     throw Error(ErrorCode::io, "job store: '" + path + "' has schema version " +
                                    std::to_string(version) + "; this hbaked reads up to " +
                                    std::to_string(SqliteJobStore::kSchemaVersion));
-  exec(db, kCreateVersion0);
-  exec(db, "CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key)");
+  if (version == 0) {  // the first release's schema, or none yet
+    exec(db, kCreateVersion0);
+    exec(db, "CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key)");
+  }
   exec(db, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(state, priority DESC, seq)");
   for (int v = version; v < SqliteJobStore::kSchemaVersion; ++v) exec(db, kMigrations[v]);
   if (version != SqliteJobStore::kSchemaVersion)
@@ -189,18 +196,21 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
   std::lock_guard lock(mutex_);
   Transaction tx(db_);
   if (!job.idempotency_key.empty()) {
-    Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
-    q.bind(1, job.idempotency_key);
+    Statement q(db_,
+                (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?")
+                    .c_str());
+    q.bind(1, job.idempotency_key).bind(2, job.tenant);
     if (q.step()) return read_row(q);
   }
-  Statement ins(db_,
-                "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
-                "input, idem_key, request_hash) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
+  Statement ins(
+      db_,
+      "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
+      "input, idem_key, request_hash, tenant) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?)");
   ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, job.spec.dump());
   ins.bind(5, job.device_constraint).bind(6, job.input.dump());
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
-  ins.bind(8, job.request_hash);
+  ins.bind(8, job.request_hash).bind(9, job.tenant);
   ins.step();
   job.seq = sqlite3_last_insert_rowid(db_);
   job.state = JobState::queued;
@@ -220,24 +230,30 @@ std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
   return read_row(q);
 }
 
-std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key) {
+std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key,
+                                                                 const std::string& tenant) {
   std::lock_guard lock(mutex_);
-  Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
-  q.bind(1, key);
+  Statement q(
+      db_,
+      (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?").c_str());
+  q.bind(1, key).bind(2, tenant);
   if (!q.step()) return std::nullopt;
   return read_row(q);
 }
 
 std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int limit,
-                                            std::int64_t before_seq) {
+                                            std::int64_t before_seq,
+                                            const std::optional<std::string>& tenant) {
   std::lock_guard lock(mutex_);
   const std::string sql = std::string("SELECT ") + kColumns +
                           " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
-                          " ORDER BY seq DESC LIMIT ?3";
+                          " AND (?4 = 0 OR tenant = ?5) ORDER BY seq DESC LIMIT ?3";
   Statement q(db_, sql.c_str());
   q.bind(1, state ? std::string(state_name(*state)) : std::string())
       .bind(2, before_seq)
-      .bind(3, limit);
+      .bind(3, limit)
+      .bind(4, tenant ? 1 : 0)
+      .bind(5, tenant.value_or(""));
   std::vector<JobRecord> out;
   while (q.step()) out.push_back(read_row(q));
   return out;
@@ -342,10 +358,10 @@ std::map<JobState, std::int64_t> SqliteJobStore::counts() {
   return out;
 }
 
-std::int64_t SqliteJobStore::count(JobState state) {
+std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::string>& tenant) {
   std::lock_guard lock(mutex_);
-  Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?");
-  q.bind(1, std::string(state_name(state)));
+  Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
+  q.bind(1, std::string(state_name(state))).bind(2, tenant ? 1 : 0).bind(3, tenant.value_or(""));
   q.step();
   return q.integer(0);
 }

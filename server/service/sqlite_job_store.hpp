@@ -17,7 +17,7 @@ namespace hbake::service {
 class SqliteJobStore final : public JobStore {
  public:
   // The schema version this build writes (PRAGMA user_version).
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   explicit SqliteJobStore(const std::string& path);
   ~SqliteJobStore() override;
@@ -26,9 +26,10 @@ class SqliteJobStore final : public JobStore {
 
   JobRecord insert_or_get(JobRecord job) override;
   std::optional<JobRecord> get(const std::string& id) override;
-  std::optional<JobRecord> find_by_idempotency_key(const std::string& key) override;
-  std::vector<JobRecord> list(std::optional<JobState> state, int limit,
-                              std::int64_t before_seq) override;
+  std::optional<JobRecord> find_by_idempotency_key(const std::string& key,
+                                                   const std::string& tenant) override;
+  std::vector<JobRecord> list(std::optional<JobState> state, int limit, std::int64_t before_seq,
+                              const std::optional<std::string>& tenant) override;
   std::optional<JobRecord> claim_next(const std::string& owner, const std::string& device_id,
                                       const std::string& device_kind) override;
   bool update_progress(const std::string& id, int attempt, double fraction,
@@ -39,7 +40,7 @@ class SqliteJobStore final : public JobStore {
   int requeue_running() override;
   std::optional<JobRecord> cancel_queued(const std::string& id) override;
   std::map<JobState, std::int64_t> counts() override;
-  std::int64_t count(JobState state) override;
+  std::int64_t count(JobState state, const std::optional<std::string>& tenant) override;
 
  private:
   std::optional<JobRecord> get_locked(const std::string& id);
