@@ -10,7 +10,7 @@ cmake --build --preset fuzz -j"$(nproc)"
 export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}" POCL_MAX_PTHREAD_COUNT=1
 export HBAKE_CACHE_DIR="$PWD/build/fuzz/kernel-cache" POCL_CACHE_DIR="$PWD/build/fuzz/pocl-cache"
 export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
-for target in spec engine; do
+for target in spec engine http; do
   mkdir -p "build/fuzz/corpus/$target"
   echo "fuzz_$target: ${seconds}s"
   log="build/fuzz/fuzz_$target.log"

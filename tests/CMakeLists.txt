@@ -86,3 +86,10 @@ target_compile_definitions(auth_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked
                            HBAKE_CLIENT="$<TARGET_FILE:hbake>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(auth_tests hbaked hbake)
+
+# Hostile bytes in every request field against the real daemon.
+hbake_test(hostile_input_tests service hostile_input_test.cpp)
+target_link_libraries(hostile_input_tests PRIVATE PkgConfig::HTTPLIB)
+target_compile_definitions(hostile_input_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(hostile_input_tests hbaked)

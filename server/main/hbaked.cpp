@@ -156,7 +156,7 @@ int main(int argc, char** argv) {
   serve->add_option("--data-dir", serve_opts.data_dir, "jobs database, inputs and outputs")
       ->capture_default_str();
   std::string devices_list = "all";
-  serve->add_option("--devices", devices_list, "all, or a comma list of device ids/kinds")
+  serve->add_option("--devices", devices_list, "all, a comma list of device ids/kinds, or none (queue only)")
       ->capture_default_str();
   serve->add_option("--max-queue", serve_opts.max_queue, "queued jobs before 429")
       ->capture_default_str();

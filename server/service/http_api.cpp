@@ -2,6 +2,7 @@
 
 #include <httplib.h>
 
+#include <charconv>
 #include <fstream>
 #include <random>
 #include <thread>
@@ -97,6 +98,12 @@ Principal caller(ApiContext& ctx, const httplib::Request& req) {
                  "this route needs Authorization: Bearer <token> (hbaked token create)", ""};
 }
 
+// Request text as valid UTF-8: invalid bytes become U+FFFD.
+std::string as_utf8(const std::string& s) {
+  return json::parse(json(s).dump(-1, ' ', false, json::error_handler_t::replace))
+      .get<std::string>();
+}
+
 std::string new_job_id() {
   static thread_local std::mt19937_64 rng{std::random_device{}()};
   static constexpr char kHex[] = "0123456789abcdef";
@@ -138,7 +145,12 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
                    "device"};
 
   const auto height = req.get_file_value("height");
-  const std::string filename = height.filename.empty() ? "height" : height.filename;
+  // The filename is metadata (and names the format when the bytes do not): kept as UTF-8,
+  // invalid bytes replaced, so every record and answer that shows it serialises.
+  if (height.filename.size() > 255)
+    throw ApiError{422, "invalid_argument", "the height part's filename is over 255 bytes",
+                   "height"};
+  const std::string filename = height.filename.empty() ? "height" : as_utf8(height.filename);
   const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(height.content.data()),
                                          height.content.size());
   io::ReadOptions read;
@@ -162,6 +174,8 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
                {"height", field.height}};
   job.tenant = who.tenant;
   job.idempotency_key = req.get_header_value("Idempotency-Key");
+  if (job.idempotency_key.size() > 255)
+    throw ApiError{422, "invalid_argument", "Idempotency-Key is over 255 bytes", "Idempotency-Key"};
   job.request_hash = sha256_hex(normalised.dump() + "\n" + input_sha);
 
   // Same key, same request: the first job. Same key, another request: refused.
@@ -217,23 +231,28 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
       throw ApiError{422, "invalid_argument",
                      "state must be queued, running, succeeded, failed or canceled", "state"};
   }
-  int limit = 50;
-  std::int64_t before = 0;
-  try {
-    if (req.has_param("limit")) limit = std::stoi(req.get_param_value("limit"));
-    if (req.has_param("page_token")) before = std::stoll(req.get_param_value("page_token"));
-  } catch (const std::exception&) {
-    throw ApiError{422, "invalid_argument", "limit and page_token must be integers", "limit"};
-  }
+  // Whole decimal numbers only ("5x", "-1e9" and "" are refused, not read as a prefix).
+  auto whole = [&](const char* name, std::int64_t fallback) {
+    if (!req.has_param(name)) return fallback;
+    const std::string v = req.get_param_value(name);
+    std::int64_t out = 0;
+    const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), out);
+    if (v.empty() || ec != std::errc() || end != v.data() + v.size() || out < 0)
+      throw ApiError{422, "invalid_argument",
+                     std::string(name) + " must be a whole number, not '" + v + "'", name};
+    return out;
+  };
+  const std::int64_t limit = whole("limit", 50);
+  const std::int64_t before = whole("page_token", 0);
   if (limit < 1 || limit > 500)
     throw ApiError{422, "invalid_argument", "limit must be in [1, 500]", "limit"};
   const auto jobs = ctx.store.list(
-      state, limit, before,
+      state, static_cast<int>(limit), before,
       who.scope == Scope::admin ? std::nullopt : std::optional<std::string>(who.tenant));
   json list = json::array();
   for (const auto& j : jobs) list.push_back(to_api_json(j));
   json next = nullptr;
-  if (static_cast<int>(jobs.size()) == limit) next = std::to_string(jobs.back().seq);
+  if (static_cast<std::int64_t>(jobs.size()) == limit) next = std::to_string(jobs.back().seq);
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 

@@ -52,6 +52,10 @@ std::filesystem::path Scheduler::job_dir(const std::filesystem::path& data_dir,
 
 void Scheduler::start(const std::vector<std::string>& devices) {
   if (devices.empty()) throw Error(ErrorCode::no_device, "no device selected (--devices is empty)");
+  if (devices.size() == 1 && devices[0] == "none") {
+    queue_only_ = true;  // takes submissions; workers elsewhere (or a later daemon) run them
+    return;
+  }
   std::vector<std::string> selectors;
   if (devices.size() == 1 && devices[0] == "all") {
     for (const auto& d : cl::list_devices()) selectors.push_back(d.id);
@@ -109,6 +113,7 @@ void Scheduler::drain(std::chrono::milliseconds grace) {
 
 bool Scheduler::ready() const {
   std::lock_guard lock(mutex_);
+  if (queue_only_) return !stopping_;
   if (workers_.empty() || stopping_) return false;
   for (const auto& w : workers_)
     if (!w->status.ready) return false;
@@ -117,6 +122,7 @@ bool Scheduler::ready() const {
 
 bool Scheduler::can_run(const std::string& constraint) const {
   std::lock_guard lock(mutex_);
+  if (queue_only_) return true;  // no device here to judge by
   for (const auto& w : workers_)
     if (constraint == "any" || constraint == w->status.id || constraint == w->status.kind)
       return true;

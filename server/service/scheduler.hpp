@@ -38,7 +38,8 @@ class Scheduler {
 
   // Opens the devices ({"all"}, or device selectors: ids or kinds) and starts one worker each;
   // each worker builds its kernels with a tiny warm-up bake before it takes jobs (readiness).
-  // Throws Error(no_device) when that leaves no device.
+  // Throws Error(no_device) when that leaves no device. {"none"}: no worker here, every device
+  // constraint accepted: a queue-only daemon whose jobs run wherever workers share its store.
   void start(const std::vector<std::string>& devices);
   void notify();  // a job was queued
   // Sets the cancel token of a running job; false if no worker runs it.
@@ -68,6 +69,7 @@ class Scheduler {
   std::condition_variable wake_;
   std::atomic<bool> stopping_{false};
   std::atomic<bool> requeue_on_cancel_{false};
+  bool queue_only_ = false;
 };
 
 }  // namespace hbake::service

@@ -11,3 +11,9 @@ foreach(target fuzz_spec fuzz_engine)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)
 endforeach()
+
+# Raw request bytes through the daemon's parser and routes, in process.
+add_executable(fuzz_http fuzz_http.cpp)
+target_link_libraries(fuzz_http PRIVATE hbake_service hbake_warnings)
+target_compile_options(fuzz_http PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_http PRIVATE -fsanitize=fuzzer)

@@ -1,0 +1,202 @@
+// Hostile bytes in every field of a request, against the real daemon on loopback: each gets a
+// 4xx with a JSON error body (or is accepted with its text made valid), never a 5xx, a crash or
+// a job folder without a job.
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "daemon_fixture.hpp"
+
+namespace hbake {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
+
+struct Answer {
+  int status = -1;
+  std::string head, body;
+};
+
+// One raw request on its own connection; the first response, split.
+Answer exchange(int port, const std::string& request) {
+  Answer a;
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return a;
+  }
+  timeval tv{15, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  for (std::size_t done = 0; done < request.size();) {
+    const ssize_t n = ::send(fd, request.data() + done, request.size() - done, MSG_NOSIGNAL);
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  std::string in;
+  char buf[8192];
+  for (;;) {
+    const auto end = in.find("\r\n\r\n");
+    if (end != std::string::npos) {
+      const auto cl = in.find("Content-Length: ");
+      const std::size_t length =
+          cl != std::string::npos && cl < end ? std::stoull(in.substr(cl + 16)) : 0;
+      if (in.size() >= end + 4 + length) {
+        a.head = in.substr(0, end);
+        a.body = in.substr(end + 4, length);
+        a.status = std::atoi(in.c_str() + 9);
+        break;
+      }
+    }
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    in.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return a;
+}
+
+std::string multipart_request(const std::string& spec, const std::string& image,
+                              const std::string& filename, const std::string& extra_headers = "",
+                              const std::string& part_name = "height") {
+  const std::string body = "--B0undary\r\nContent-Disposition: form-data; name=\"spec\"\r\n\r\n" +
+                           spec + "\r\n--B0undary\r\nContent-Disposition: form-data; name=\"" +
+                           part_name + "\"; filename=\"" + filename +
+                           "\"\r\nContent-Type: image/png\r\n\r\n" + image + "\r\n--B0undary--\r\n";
+  return "POST /v1/jobs HTTP/1.1\r\nHost: x\r\n" + extra_headers +
+         "Content-Type: multipart/form-data; boundary=B0undary\r\nContent-Length: " +
+         std::to_string(body.size()) + "\r\n\r\n" + body;
+}
+
+class HostileInput : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hbake-hostile-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    daemon_ = std::make_unique<test::Daemon>(dir_ / "var");
+    ASSERT_TRUE(daemon_->wait_live());
+  }
+  void TearDown() override {
+    daemon_.reset();
+    fs::remove_all(dir_);
+  }
+  int job_folders() const {
+    int n = 0;
+    for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir_ / "var" / "jobs")) ++n;
+    return n;
+  }
+  int jobs_listed() {
+    auto c = daemon_->client();
+    auto r = c.Get("/v1/jobs?limit=500");
+    return r && r->status == 200 ? static_cast<int>(json::parse(r->body)["jobs"].size()) : -1;
+  }
+  fs::path dir_;
+  std::unique_ptr<test::Daemon> daemon_;
+};
+
+TEST_F(HostileInput, InvalidUtf8InTheSpecIsA400WithItsReason) {
+  const std::string image = read_file(kRocks);
+  for (const std::string& spec : {std::string("{\"outputs\":[\"ao\"],\"quality\":\"dr\xff"
+                                              "aft\"}"),
+                                  std::string("{\"outputs\":[\"ao\"],\"x\xc3\x28\":1}"),
+                                  std::string("{\"outputs\":[\"a\xe2\x82o\"]}")}) {
+    const Answer a = exchange(daemon_->port(), multipart_request(spec, image, "rocks.png"));
+    EXPECT_EQ(a.status, 400) << a.head;
+    ASSERT_TRUE(json::accept(a.body)) << a.body;
+    EXPECT_EQ(json::parse(a.body)["error"]["field"], "spec");
+  }
+  EXPECT_EQ(job_folders(), 0);
+}
+
+// A filename is metadata: the job is accepted, its filename kept with the bad bytes replaced,
+// and every answer that shows it serialises.
+TEST_F(HostileInput, InvalidUtf8FilenameIsAcceptedAsValidText) {
+  const Answer a = exchange(daemon_->port(),
+                            multipart_request("{\"outputs\":[\"ao\"],\"quality\":\"draft\"}",
+                                              read_file(kRocks), std::string("rocks\xff\xfe.png")));
+  ASSERT_EQ(a.status, 202) << a.head << a.body;
+  const json job = json::parse(a.body);
+  EXPECT_EQ(job["input"]["filename"], "rocks\xef\xbf\xbd\xef\xbf\xbd.png");  // two U+FFFD
+  auto c = daemon_->client();
+  auto listed = c.Get("/v1/jobs");
+  ASSERT_TRUE(listed);
+  EXPECT_EQ(listed->status, 200);
+  EXPECT_TRUE(json::accept(listed->body));
+  EXPECT_EQ(job_folders(), 1);
+  EXPECT_EQ(jobs_listed(), 1);
+}
+
+TEST_F(HostileInput, HostileBytesInEveryFieldGetA4xx) {
+  const std::string image = read_file(kRocks);
+  const std::string ok_spec = "{\"outputs\":[\"ao\"],\"quality\":\"draft\"}";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"path bytes", "GET /v1/jobs/\xff\xfe HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"path escapes", "GET /v1/jobs/%ff%00%c3%28 HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"output name", "GET /v1/jobs/abc/outputs/%ff.exr HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"state", "GET /v1/jobs?state=%ff%fe HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"limit", "GET /v1/jobs?limit=%ff HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"limit huge", "GET /v1/jobs?limit=99999999999999999999 HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"page token", "GET /v1/jobs?page_token=-1e9999 HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"format", "GET /v1/jobs/abc/outputs/ao.exr?format=%ff HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"idempotency key",
+       multipart_request(ok_spec, "not an image", "h.png", "Idempotency-Key: \xff\x80\x01\r\n")},
+      {"idempotency key long",
+       multipart_request(ok_spec, image, "h.png",
+                         "Idempotency-Key: " + std::string(300, 'k') + "\r\n")},
+      {"filename long", multipart_request(ok_spec, image, std::string(300, 'f') + ".png")},
+      {"part name", multipart_request(ok_spec, image, "h.png", "", "he\xffight")},
+      {"boundary",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; "
+       "boundary=\xff\r\nContent-Length: 10\r\n\r\n--\xff\r\n\r\n--"},
+      {"not multipart",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\n"
+       "Content-Length: 4\r\n\r\n\xff\xfe\xfd\xfc"},
+      {"content length", "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: -5\r\n\r\n"},
+      {"content length junk", "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: 1x\r\n\r\n"},
+      {"encoding",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Encoding: \xff\r\n"
+       "Content-Length: 1\r\n\r\nx"},
+      {"spec not object", multipart_request("[\xff]", image, "h.png")},
+      {"spec deep",
+       multipart_request(std::string(5000, '[') + std::string(5000, ']'), image, "h.png")},
+      {"method", "\xff\xfe /v1/jobs HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"version", "GET /v1/jobs HTTP/9.\xff\r\nHost: x\r\n\r\n"},
+  };
+  for (const auto& [what, request] : cases) {
+    const Answer a = exchange(daemon_->port(), request);
+    EXPECT_GE(a.status, 400) << what << ": " << a.head;
+    EXPECT_LT(a.status, 500) << what << ": " << a.head << "\n" << a.body;
+    if (a.head.find("application/json") != std::string::npos) {
+      EXPECT_TRUE(json::accept(a.body)) << what << ": " << a.body;
+    }
+    auto c = daemon_->client();
+    auto live = c.Get("/livez");
+    ASSERT_TRUE(live) << "the daemon died on: " << what;
+  }
+  // Nothing refused left a folder behind.
+  EXPECT_EQ(job_folders(), jobs_listed());
+}
+
+}  // namespace
+}  // namespace hbake
