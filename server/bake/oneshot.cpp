@@ -1,6 +1,7 @@
 #include "bake/oneshot.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -23,8 +24,12 @@
 namespace hbake {
 namespace {
 
+// errno after a failed call -> Error: a full disk or quota is insufficient_storage (the service
+// answers 507), anything else io.
 [[noreturn]] void io_fail(const std::string& what, const std::string& path) {
-  throw Error(ErrorCode::io, what + " '" + path + "': " + std::strerror(errno));
+  const int err = errno;
+  throw Error(err == ENOSPC || err == EDQUOT ? ErrorCode::insufficient_storage : ErrorCode::io,
+              what + " '" + path + "': " + std::strerror(err));
 }
 
 }  // namespace
@@ -110,8 +115,13 @@ void write_file_atomically(const std::string& path, const std::vector<std::byte>
     }
     written += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+  const bool synced = ::fsync(fd) == 0;
+  const int sync_errno = errno;
+  if (const bool closed = ::close(fd) == 0; !synced || !closed) {
+    if (!synced) errno = sync_errno;  // a full disk may show only here
+    const int saved = errno;
     ::unlink(temp.c_str());
+    errno = saved;
     io_fail("cannot flush", temp);
   }
   if (::rename(temp.c_str(), path.c_str()) != 0) {
@@ -119,17 +129,35 @@ void write_file_atomically(const std::string& path, const std::vector<std::byte>
     io_fail("cannot rename into", path);
   }
   // The rename lives in the folder's entries: without this a power cut can lose the new name.
-  std::string folder = std::filesystem::path(path).parent_path().string();
-  if (folder.empty()) folder = ".";
-  const int dir = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dir < 0) io_fail("cannot open folder", folder);
-  if (::fsync(dir) != 0) {
+  sync_directory(std::filesystem::path(path).parent_path());
+}
+
+void sync_directory(const std::filesystem::path& dir) {
+  const std::string folder = dir.empty() ? std::string(".") : dir.string();
+  const int fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) io_fail("cannot open folder", folder);
+  if (::fsync(fd) != 0) {
     const int saved = errno;
-    ::close(dir);
+    ::close(fd);
     errno = saved;
     io_fail("cannot flush folder", folder);
   }
-  ::close(dir);
+  ::close(fd);
+}
+
+void create_directories_durably(const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  if (dir.empty() || fs::is_directory(dir)) return;
+  create_directories_durably(dir.parent_path());
+  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) io_fail("cannot create", dir.string());
+  sync_directory(dir.parent_path());
+}
+
+void remove_all_durably(const std::filesystem::path& path) {
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
+  if (ec) throw Error(ErrorCode::io, "cannot remove '" + path.string() + "': " + ec.message());
+  sync_directory(path.parent_path());
 }
 
 namespace {
@@ -166,10 +194,7 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   const auto files = encode_outputs(baked, request.spec);
   baked.stages.push_back({"encode", seconds_since(t0)});
 
-  std::error_code ec;
-  std::filesystem::create_directories(request.out_dir, ec);
-  if (ec)
-    throw Error(ErrorCode::io, "cannot create '" + request.out_dir.string() + "': " + ec.message());
+  create_directories_durably(request.out_dir);
   t0 = Clock::now();
   for (const auto& f : files) write_file_atomically((request.out_dir / f.file).string(), f.bytes);
   baked.stages.push_back({"write", seconds_since(t0)});

@@ -16,6 +16,8 @@ const char* error_code_name(ErrorCode code) {
       return "non_finite";
     case ErrorCode::io:
       return "io";
+    case ErrorCode::insufficient_storage:
+      return "insufficient_storage";
     case ErrorCode::device:
       return "device";
     case ErrorCode::no_device:

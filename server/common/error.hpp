@@ -14,9 +14,10 @@ enum class ErrorCode {
   image_too_large,    // over the pixel or dimension limit (checked from the header)
   non_finite,         // NaN or Inf in the height data
   io,                 // a file could not be read or written
-  device,             // OpenCL failure
-  no_device,          // no device matches the request
-  canceled,           // the cancel token was set
+  insufficient_storage,  // a write failed for lack of space (ENOSPC, EDQUOT, SQLITE_FULL)
+  device,                // OpenCL failure
+  no_device,             // no device matches the request
+  canceled,              // the cancel token was set
   internal,
 };
 
