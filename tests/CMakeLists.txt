@@ -42,9 +42,10 @@ add_dependencies(cli_tests hbaked)
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 
-# The job store on temporary SQLite files: no device, no daemon.
+# The job store on temporary SQLite files, the data-dir guards and the event hub: no device, no
+# daemon.
 find_package(SQLite3 REQUIRED)
-hbake_test(job_store_tests unit job_store_test.cpp)
+hbake_test(job_store_tests unit job_store_test.cpp event_hub_test.cpp)
 target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
 
 # The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.

@@ -15,8 +15,27 @@ void EventHub::publish(const std::string& id, JobState state, double fraction,
     else
       q.push_back(e);
     while (q.size() > 64) q.pop_front();
+    const auto now = Clock::now();
+    if (is_final(state) && change) finished_.emplace_back(now, id);
+    forget_expired(now);
   }
   changed_.notify_all();
+}
+
+void EventHub::forget_expired(Clock::time_point now) {
+  while (!finished_.empty() &&
+         (finished_.size() > max_finished_ || now - finished_.front().first >= retention_)) {
+    // Only if it is still final: nothing publishes for a job after its end, but be safe.
+    if (auto it = events_.find(finished_.front().second);
+        it != events_.end() && !it->second.empty() && is_final(it->second.back().state))
+      events_.erase(it);
+    finished_.pop_front();
+  }
+}
+
+std::size_t EventHub::size() const {
+  std::lock_guard lock(mutex_);
+  return events_.size();
 }
 
 std::deque<JobEvent> EventHub::wait(const std::string& id, std::uint64_t seen,

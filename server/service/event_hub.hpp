@@ -1,6 +1,11 @@
 // Live job updates for SSE subscribers: the latest state and progress per job, a version number
 // that grows with every change, and a wait with timeout (so a stream can send keepalives and
 // notice shutdown). Subscribers see every state change in order; progress may be coalesced.
+//
+// A finished job's events are kept only for a while (`retention`, and at most `max_finished`
+// finished jobs), for subscribers that are between two waits when the job ends; then the hub
+// forgets the job, so its memory stays bounded however many jobs the daemon has run. A stream
+// that subscribes later reads the final state from the store, as every stream does first.
 #pragma once
 
 #include <chrono>
@@ -27,6 +32,10 @@ struct JobEvent {
 
 class EventHub {
  public:
+  explicit EventHub(std::chrono::milliseconds retention = std::chrono::seconds(30),
+                    std::size_t max_finished = 1024)
+      : retention_(retention), max_finished_(max_finished) {}
+
   void publish(const std::string& id, JobState state, double fraction, const std::string& stage,
                double eta_seconds);
   // Events of job `id` newer than `seen`, waiting up to `timeout` for one; state changes are all
@@ -38,11 +47,19 @@ class EventHub {
   std::uint64_t latest(const std::string& id) const;
   void shutdown();
   bool stopping() const;
+  // How many jobs the hub holds events for.
+  std::size_t size() const;
 
  private:
+  using Clock = std::chrono::steady_clock;
+  void forget_expired(Clock::time_point now);  // under mutex_
+
+  const std::chrono::milliseconds retention_;
+  const std::size_t max_finished_;
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   std::map<std::string, std::deque<JobEvent>> events_;  // per job, bounded (see publish)
+  std::deque<std::pair<Clock::time_point, std::string>> finished_;  // oldest first
   std::uint64_t version_ = 0;
   bool stopping_ = false;
 };
