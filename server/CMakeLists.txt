@@ -56,6 +56,7 @@ add_custom_command(
 add_library(hbake_service STATIC
   service/job.cpp
   service/job_store.cpp
+  service/data_dir.cpp
   service/sqlite_job_store.cpp
   service/event_hub.cpp
   service/metrics.cpp

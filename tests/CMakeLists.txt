@@ -70,7 +70,7 @@ gtest_discover_tests(client_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 # The daemon end to end on loopback (it starts hbaked serve itself).
 hbake_test(service_tests service service_test.cpp)
-target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
+target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_CLIENT="$<TARGET_FILE:hbake>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")

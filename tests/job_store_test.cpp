@@ -6,9 +6,12 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <thread>
 
 #include "common/error.hpp"
+#include "service/data_dir.hpp"
 #include "service/sqlite_job_store.hpp"
 
 namespace hbake::service {
@@ -393,6 +396,159 @@ TEST_F(JobStoreTest, OpenJobStoreUsesTheDataDir) {
   EXPECT_TRUE(fs::exists(dir_ / "jobs.sqlite"));
   SqliteJobStore store(db().string());
   EXPECT_TRUE(store.get("j"));
+}
+
+// A job that did not succeed lists no outputs, whatever its worker passed (issue 10: failed jobs
+// listed partial outputs whose download then answered 409).
+TEST_F(JobStoreTest, OnlyASucceededJobKeepsOutputs) {
+  SqliteJobStore store(db().string());
+  const json outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
+  for (const auto state : {JobState::failed, JobState::canceled, JobState::succeeded}) {
+    const std::string id = std::string("j-") + state_name(state);
+    store.insert_or_get(make_job(id));
+    const auto claimed = store.claim_next("w", "pocl:0", "cpu");
+    ASSERT_TRUE(claimed && claimed->id == id);
+    ASSERT_TRUE(store.finish(id, claimed->attempts, state, json::array(), outputs, nullptr));
+    EXPECT_EQ(store.get(id)->outputs, state == JobState::succeeded ? outputs : json::array())
+        << state_name(state);
+  }
+}
+
+TEST_F(JobStoreTest, RemoveDeletesOnlyFinishedJobs) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("queued"));
+  store.insert_or_get(make_job("running"));
+  store.insert_or_get(make_job("done"));
+  ASSERT_EQ(store.cancel_queued("done")->state, JobState::canceled);
+  ASSERT_EQ(store.claim_next("w", "pocl:0", "cpu")->id, "queued");
+  EXPECT_FALSE(store.remove("queued"));   // running now
+  EXPECT_FALSE(store.remove("running"));  // still queued
+  EXPECT_FALSE(store.remove("nobody"));
+  EXPECT_TRUE(store.remove("done"));
+  EXPECT_FALSE(store.get("done"));
+  EXPECT_FALSE(store.remove("done"));
+  EXPECT_TRUE(store.get("queued"));
+  EXPECT_TRUE(store.get("running"));
+}
+
+TEST_F(JobStoreTest, ListFinishedBeforeIsOldestFirstAndSkipsUnfinished) {
+  SqliteJobStore store(db().string());
+  for (const char* id : {"a", "b", "c", "q"}) store.insert_or_get(make_job(id));
+  for (const char* id : {"b", "a", "c"}) {
+    ASSERT_EQ(store.cancel_queued(id)->state, JobState::canceled);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));  // distinct finished_at
+  }
+  const std::string cutoff = utc_time(std::chrono::system_clock::now() + std::chrono::seconds(1));
+  EXPECT_EQ(store.list_finished_before(cutoff, 10), (std::vector<std::string>{"b", "a", "c"}));
+  EXPECT_EQ(store.list_finished_before(cutoff, 2), (std::vector<std::string>{"b", "a"}));
+  EXPECT_TRUE(store.list_finished_before("2000-01-01T00:00:00.000Z", 10).empty());
+  EXPECT_EQ(store.get("q")->state, JobState::queued);
+}
+
+TEST_F(JobStoreTest, RestoreKeepsTheRecordAsGiven) {
+  SqliteJobStore store(db().string());
+  JobRecord done = make_job("done", 70, "cpu", "key-1");
+  done.state = JobState::succeeded;
+  done.created_at = "2026-01-01T00:00:00.000Z";
+  done.finished_at = "2026-01-01T00:01:00.000Z";
+  done.progress = 1.0;
+  done.stage = "done";
+  done.device = "pocl:0";
+  done.attempts = 1;
+  done.outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
+  done.stages = json::array({{{"name", "decode"}, {"seconds", 0.1}}});
+  store.restore(done);
+  store.restore(make_job("later"));
+  const auto got = store.get("done");
+  ASSERT_TRUE(got);
+  EXPECT_EQ(got->state, JobState::succeeded);
+  EXPECT_EQ(got->priority, 70);
+  EXPECT_EQ(got->device_constraint, "cpu");
+  EXPECT_EQ(got->created_at, done.created_at);
+  EXPECT_EQ(got->finished_at, done.finished_at);
+  EXPECT_EQ(got->outputs, done.outputs);
+  EXPECT_EQ(got->stages, done.stages);
+  EXPECT_EQ(got->stage, "done");
+  EXPECT_EQ(got->device, "pocl:0");
+  EXPECT_EQ(got->request_hash, "hash-of-done");
+  EXPECT_EQ(store.find_by_idempotency_key("key-1")->id, "done");
+  EXPECT_LT(got->seq, store.get("later")->seq);
+  EXPECT_EQ(store.claim_next("w", "pocl:0", "cpu")->id, "later");  // the restored queued one
+}
+
+// A damaged page is found when the store opens, not by every request afterwards.
+TEST_F(JobStoreTest, QuickCheckRefusesADamagedFile) {
+  {
+    SqliteJobStore store(db().string());
+    for (int i = 0; i < 20; ++i) store.insert_or_get(make_job("j" + std::to_string(i)));
+  }
+  ASSERT_FALSE(fs::exists(dir_ / "jobs.sqlite-wal"));  // checkpointed on close
+  {
+    std::fstream f(db(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(4096);  // page 2 (4 KiB pages): a b-tree page of the schema
+    const std::string garbage(4096, '\xa5');
+    f.write(garbage.data(), static_cast<std::streamsize>(garbage.size()));
+  }
+  try {
+    SqliteJobStore store(db().string());
+    FAIL() << "opened a damaged database";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::io);
+    const std::string what = e.what();
+    EXPECT_NE(what.find("is damaged (quick_check"), std::string::npos) << what;
+    EXPECT_NE(what.find("hbaked store recover"), std::string::npos) << what;
+  }
+}
+
+TEST_F(JobStoreTest, HealthReportsAFailingStore) {
+  SqliteJobStore store(db().string());
+  store.insert_or_get(make_job("j"));
+  EXPECT_EQ(store.health(), "");
+  sql(db(), "DROP TABLE jobs");
+  const std::string problem = store.health();
+  EXPECT_NE(problem.find("no such table: jobs"), std::string::npos) << problem;
+  EXPECT_THROW(store.get("j"), Error);
+}
+
+TEST(DataDir, SecondLockOnTheSameDirNamesTheHolder) {
+  const fs::path dir = fs::temp_directory_path() / ("hbake-lock-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  {
+    DataDirLock first(dir);
+    try {
+      DataDirLock second(dir);
+      FAIL() << "locked twice";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find((dir / "hbaked.lock").string()), std::string::npos) << what;
+      EXPECT_NE(what.find("pid " + std::to_string(::getpid())), std::string::npos) << what;
+    }
+  }
+  DataDirLock again(dir);  // released with the first
+  fs::remove_all(dir);
+}
+
+TEST(DataDir, MissingOrEmptyStoreBesideJobFoldersIsRefused) {
+  const fs::path dir = fs::temp_directory_path() / ("hbake-present-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "jobs");
+  EXPECT_NO_THROW(check_store_present(dir));  // a fresh data dir
+  fs::create_directories(dir / "jobs" / "0123456789abcdef");
+  for (bool exists : {false, true}) {
+    if (exists) std::ofstream(dir / "jobs.sqlite").flush();  // 0 bytes
+    try {
+      check_store_present(dir);
+      FAIL() << "accepted a " << (exists ? "empty" : "missing") << " store";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(exists ? "is empty" : "is missing"), std::string::npos) << what;
+      EXPECT_NE(what.find("hbaked store recover --data-dir " + dir.string()), std::string::npos)
+          << what;
+    }
+  }
+  { SqliteJobStore store((dir / "jobs.sqlite").string()); }
+  EXPECT_NO_THROW(check_store_present(dir));  // a real database
+  fs::remove_all(dir);
 }
 
 }  // namespace

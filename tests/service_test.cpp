@@ -17,7 +17,13 @@
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <sqlite3.h>
+#include <sys/mount.h>
 #include <sys/socket.h>
+
+#include <cerrno>
+#include <cstring>
+#include <tuple>
 
 #include "bake/maps.hpp"
 #include "common/sha256.hpp"
@@ -64,7 +70,20 @@ class Service : public ::testing::Test {
   }
   void TearDown() override {
     daemon_.reset();
+    for (const auto& m : mounts_) ::umount2(m.c_str(), MNT_DETACH);
     fs::remove_all(dir_);
+  }
+  // `hbaked ARGS` to the end (at most `seconds`: `timeout` exits 124 past it); exit status and
+  // output.
+  std::pair<int, std::string> hbaked(const std::string& args, int seconds = 60) {
+    const fs::path log = dir_ / "hbaked-command.log";
+    const std::string cmd = "timeout " + std::to_string(seconds) + " " + HBAKE_HBAKED + " " + args +
+                            " > " + log.string() + " 2>&1";
+    const int status = std::system(cmd.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_file(log)};
+  }
+  std::string serve_args() const {
+    return "serve --listen 127.0.0.1:0 --data-dir " + (dir_ / "var").string();
   }
   test::Daemon& start(std::vector<std::string> args = {}, std::string cache = "") {
     daemon_ = std::make_unique<test::Daemon>(dir_ / "var", std::move(args), std::move(cache));
@@ -130,6 +149,7 @@ class Service : public ::testing::Test {
 
   fs::path dir_;
   std::unique_ptr<test::Daemon> daemon_;
+  std::vector<fs::path> mounts_;
 };
 
 // Events of a job's SSE stream, parsed, until the stream ends.
@@ -375,6 +395,10 @@ TEST_F(Service, FullQueueAnswers429WithRetryAfter) {
   auto r = submit({{"outputs", {"normal"}}}, read_file(kRocks));
   expect_error(r, 429, "queue_full", "queue holds 1");
   EXPECT_EQ(r->get_header_value("Retry-After"), "5");
+  // The queue is checked before the image is decoded: bytes that are no image still get 429
+  // (422 invalid_image would mean the decode ran first).
+  expect_error(submit({{"outputs", {"normal"}}}, "this is not an image at all", "notes.png"), 429,
+               "queue_full", "queue holds 1");
 }
 
 // Sends raw bytes on a fresh connection and returns the status line and body.
@@ -709,6 +733,248 @@ TEST_F(Service, PreviewPngIsServedAndMatchesTheOneShot) {
   ASSERT_EQ(wait_final(plain_id)["state"], "succeeded");
   expect_error(c.Get(("/v1/jobs/" + plain_id + "/outputs/preview.png").c_str()), 404, "not_found",
                "preview");
+}
+
+// Two daemons on one data dir once both ran and baked the same job at once: the second now
+// exits non-zero, naming the lock file and the first one's pid.
+TEST_F(Service, SecondDaemonOnTheSameDataDirRefusesNamingTheLock) {
+  auto& d = start();
+  const auto [status, out] = hbaked(serve_args(), 30);
+  EXPECT_EQ(status, 1) << out;  // 124: it ran
+  EXPECT_NE(out.find((dir_ / "var" / "hbaked.lock").string()), std::string::npos) << out;
+  EXPECT_NE(out.find("pid " + std::to_string(d.pid())), std::string::npos) << out;
+  EXPECT_EQ(d.client().Get("/readyz")->status, 200);  // the first one is untouched
+  // The lock goes with the process, even after kill -9.
+  d.kill9();
+  daemon_->start();
+  EXPECT_TRUE(daemon_->wait_ready());
+}
+
+// A damaged page refuses to start (it once started, said ready, and answered 500 to everything).
+TEST_F(Service, DamagedStoreRefusesToStart) {
+  auto& d = start();
+  auto r = submit({{"outputs", {"normal"}}, {"quality", "draft"}}, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202);
+  ASSERT_EQ(wait_final(json::parse(r->body)["id"])["state"], "succeeded");
+  ASSERT_EQ(d.terminate(), 0);
+  const fs::path db = dir_ / "var" / "jobs.sqlite";
+  ASSERT_FALSE(fs::exists(dir_ / "var" / "jobs.sqlite-wal"));  // checkpointed on a clean exit
+  {
+    std::fstream f(db, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(4096);  // page 2
+    const std::string garbage(4096, '\xa5');
+    f.write(garbage.data(), static_cast<std::streamsize>(garbage.size()));
+  }
+  const auto [status, out] = hbaked(serve_args(), 60);
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_NE(out.find("is damaged (quick_check"), std::string::npos) << out;
+  EXPECT_NE(out.find("hbaked store recover"), std::string::npos) << out;
+}
+
+// A lost database beside job folders refuses to start (it once started as an empty queue);
+// `hbaked store recover` rebuilds it: the finished job comes back succeeded with downloadable
+// outputs, the unfinished ones queued with their spec, priority, times and idempotency key.
+TEST_F(Service, LostStoreRefusesToStartUntilRecovered) {
+  auto& d = start();
+  const std::string rocks = read_file(kRocks);
+  auto r = submit({{"outputs", {"normal", "ao"}}, {"quality", "draft"}}, rocks);
+  ASSERT_TRUE(r && r->status == 202);
+  const json done = wait_final(json::parse(r->body)["id"]);
+  ASSERT_EQ(done["state"], "succeeded");
+  const std::string blocker = submit_blocker();
+  ASSERT_TRUE(wait_state(blocker, "running"));
+  const json queued_spec = {{"outputs", {"normal"}}, {"quality", "draft"}, {"priority", 40}};
+  auto q = submit(queued_spec, rocks, "queued.png", {{"Idempotency-Key", "recover-me"}});
+  ASSERT_TRUE(q && q->status == 202);
+  const json queued = json::parse(q->body);
+  d.kill9();
+
+  const fs::path var = dir_ / "var";
+  for (const char* tail : {"-wal", "-shm"}) fs::remove(var / (std::string("jobs.sqlite") + tail));
+  std::ofstream(var / "jobs.sqlite", std::ios::trunc).flush();  // 0 bytes
+  auto [status, out] = hbaked(serve_args(), 60);
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_NE(out.find("is empty"), std::string::npos) << out;
+  EXPECT_NE(out.find("hbaked store recover --data-dir " + var.string()), std::string::npos) << out;
+  fs::remove(var / "jobs.sqlite");
+  std::tie(status, out) = hbaked(serve_args(), 60);
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_NE(out.find("is missing"), std::string::npos) << out;
+
+  std::tie(status, out) = hbaked("store recover --data-dir " + var.string());
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("recovered 3 job(s)"), std::string::npos) << out;
+  EXPECT_NE(out.find("1 succeeded, 2 queued, 0 skipped"), std::string::npos) << out;
+
+  daemon_->start();
+  ASSERT_TRUE(daemon_->wait_ready());
+  auto c = daemon_->client();
+  // Recovering again while the daemon runs: refused by the lock.
+  std::tie(status, out) = hbaked("store recover --data-dir " + var.string());
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_NE(out.find("hbaked.lock"), std::string::npos) << out;
+
+  const json back = get_job(done["id"]);
+  EXPECT_EQ(back["state"], "succeeded");
+  for (const char* key : {"created_at", "spec", "input", "priority"})
+    EXPECT_EQ(back[key], done[key]) << key;
+  ASSERT_EQ(back["outputs"].size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(back["outputs"][i]["sha256"], done["outputs"][i]["sha256"]);
+    auto file = c.Get(back["outputs"][i]["url"].get<std::string>().c_str());
+    ASSERT_TRUE(file);
+    ASSERT_EQ(file->status, 200) << file->body;
+    EXPECT_EQ(sha256_hex(file->body), back["outputs"][i]["sha256"]);
+  }
+  const json again = get_job(queued["id"]);
+  EXPECT_EQ(again["state"], "queued") << again.dump();  // behind the blocker (priority 50)
+  for (const char* key : {"created_at", "spec", "input", "priority"})
+    EXPECT_EQ(again[key], queued[key]) << key;
+  auto replay = submit(queued_spec, rocks, "queued.png", {{"Idempotency-Key", "recover-me"}});
+  ASSERT_TRUE(replay);
+  EXPECT_EQ(replay->status, 200) << replay->body;
+  EXPECT_EQ(json::parse(replay->body)["id"], queued["id"]);
+  c.Delete(("/v1/jobs/" + blocker).c_str());
+  const json baked = wait_final(queued["id"], 120);
+  EXPECT_EQ(baked["state"], "succeeded") << baked.dump();
+  EXPECT_EQ(baked["outputs"].size(), 1u);
+}
+
+// A store that fails while the daemon runs turns /readyz to 503 with the reason (here the jobs
+// table is dropped behind the daemon's back).
+TEST_F(Service, ReadyzIs503WithTheReasonWhileTheStoreFails) {
+  auto& d = start();
+  auto c = d.client();
+  ASSERT_EQ(c.Get("/readyz")->status, 200);
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open((dir_ / "var" / "jobs.sqlite").c_str(), &db), SQLITE_OK);
+    sqlite3_busy_timeout(db, 10000);
+    const int rc = sqlite3_exec(db, "DROP TABLE jobs", nullptr, nullptr, nullptr);
+    sqlite3_close(db);
+    ASSERT_EQ(rc, SQLITE_OK);
+  }
+  auto r = c.Get("/readyz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 503);
+  EXPECT_NE(r->body.find("store failing"), std::string::npos) << r->body;
+  EXPECT_NE(r->body.find("no such table: jobs"), std::string::npos) << r->body;
+  EXPECT_EQ(c.Get("/livez")->status, 200);
+}
+
+// DELETE ?purge=true removes a finished job's record and folder; a queued job is canceled and
+// removed; a running one is refused (409) until it has stopped. Plain DELETE still cancels.
+TEST_F(Service, PurgeRemovesFinishedJobsAndTheirFiles) {
+  auto& d = start();
+  auto c = d.client();
+  auto r = submit({{"outputs", {"normal"}}, {"quality", "draft"}}, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_EQ(wait_final(id)["state"], "succeeded");
+  const fs::path folder = dir_ / "var" / "jobs" / id;
+  ASSERT_TRUE(fs::exists(folder / "out" / "normal.exr"));
+  expect_error(c.Delete(("/v1/jobs/" + id).c_str()), 409, "conflict", "already succeeded");
+  auto p = c.Delete(("/v1/jobs/" + id + "?purge=true").c_str());
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->status, 204) << p->body;
+  expect_error(c.Get(("/v1/jobs/" + id).c_str()), 404, "not_found", "no job");
+  EXPECT_FALSE(fs::exists(folder));
+  expect_error(c.Delete(("/v1/jobs/" + id + "?purge=true").c_str()), 404, "not_found", id);
+
+  const std::string running = submit_blocker();
+  ASSERT_TRUE(wait_state(running, "running"));
+  const std::string queued = submit_blocker();
+  expect_error(c.Delete(("/v1/jobs/" + running + "?purge=true").c_str()), 409, "conflict",
+               "is running");
+  EXPECT_EQ(get_job(running)["state"], "running");
+  EXPECT_TRUE(fs::exists(dir_ / "var" / "jobs" / running / "input"));
+  p = c.Delete(("/v1/jobs/" + queued + "?purge=true").c_str());
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->status, 204) << p->body;
+  EXPECT_FALSE(fs::exists(dir_ / "var" / "jobs" / queued));
+  auto cancel = c.Delete(("/v1/jobs/" + running).c_str());
+  ASSERT_TRUE(cancel && cancel->status == 200);
+  ASSERT_EQ(wait_final(running)["state"], "canceled");
+  p = c.Delete(("/v1/jobs/" + running + "?purge=true").c_str());
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->status, 204) << p->body;
+  EXPECT_FALSE(fs::exists(dir_ / "var" / "jobs" / running));
+  EXPECT_TRUE(json::parse(c.Get("/v1/jobs")->body)["jobs"].empty());
+}
+
+// --retain-hours: finished jobs go with their files once they are older than that.
+TEST_F(Service, RetainHoursPurgesOldFinishedJobs) {
+  auto& d = start({"--retain-hours", "0.001"});  // 3.6 s
+  auto r = submit({{"outputs", {"normal"}}, {"quality", "draft"}}, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_EQ(wait_final(id)["state"], "succeeded");
+  const auto finished = std::chrono::steady_clock::now();
+  const fs::path folder = dir_ / "var" / "jobs" / id;
+  EXPECT_TRUE(fs::exists(folder));
+  auto c = d.client();
+  bool gone = false;
+  for (int i = 0; i < 600 && !gone; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    auto g = c.Get(("/v1/jobs/" + id).c_str());
+    gone = g && g->status == 404;
+  }
+  ASSERT_TRUE(gone) << "not purged within 30 s";
+  EXPECT_GE(std::chrono::steady_clock::now() - finished, std::chrono::milliseconds(3000));
+  EXPECT_FALSE(fs::exists(folder));
+}
+
+// Disk full (a 4 MiB tmpfs as DATA/jobs): a submission answers 507 and leaves no folder; a job
+// whose maps cannot be written fails with insufficient_storage, lists no outputs and leaves no
+// partial files; with space again, jobs bake.
+TEST_F(Service, DiskFullAnswers507AndLeavesNoPartialFiles) {
+  const fs::path jobs = dir_ / "var" / "jobs";
+  fs::create_directories(jobs);
+  if (::mount("tmpfs", jobs.c_str(), "tmpfs", 0, "size=4m") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs (" << std::strerror(errno) << "): needs root";
+  mounts_.push_back(jobs);
+  auto& d = start();
+  auto c = d.client();
+  const std::string blocker = submit_blocker();
+  ASSERT_TRUE(wait_state(blocker, "running"));
+  const json spec = {{"outputs", {"normal", "ao", "shadowed_normal"}},
+                     {"quality", "draft"},
+                     {"format", {{"type", "float"}}}};
+  auto r = submit(spec, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string victim = json::parse(r->body)["id"];
+  {
+    std::ofstream fill(jobs / "filler", std::ios::binary);
+    const std::string chunk(64 << 10, 'x');
+    for (int i = 0; i < 128 && fill; ++i) {
+      fill.write(chunk.data(), static_cast<std::streamsize>(chunk.size()));
+      fill.flush();
+    }
+  }
+  auto entries = [&] {
+    std::set<std::string> names;
+    for (const auto& e : fs::directory_iterator(jobs)) names.insert(e.path().filename());
+    return names;
+  };
+  const auto before = entries();
+  expect_error(submit({{"outputs", {"normal"}}}, read_file(kRocks)), 507, "insufficient_storage",
+               "");
+  EXPECT_EQ(entries(), before);  // no orphan folder
+
+  c.Delete(("/v1/jobs/" + blocker).c_str());
+  const json failed = wait_final(victim, 120);
+  EXPECT_EQ(failed["state"], "failed") << failed.dump();
+  EXPECT_EQ(failed["error"].value("code", ""), "insufficient_storage") << failed.dump();
+  EXPECT_TRUE(failed["outputs"].empty()) << failed.dump();
+  EXPECT_FALSE(fs::exists(jobs / victim / "out"));
+  EXPECT_TRUE(fs::exists(jobs / victim / "input"));
+  expect_error(c.Get(("/v1/jobs/" + victim + "/outputs/normal.exr").c_str()), 409, "conflict",
+               "failed");
+
+  fs::remove(jobs / "filler");
+  auto ok = submit({{"outputs", {"normal"}}, {"quality", "draft"}}, read_file(kRocks));
+  ASSERT_TRUE(ok && ok->status == 202) << (ok ? ok->body : "");
+  EXPECT_EQ(wait_final(json::parse(ok->body)["id"])["state"], "succeeded");
 }
 
 // The committed OpenAPI document lists exactly the routes the server mounts.

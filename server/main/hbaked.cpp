@@ -1,5 +1,6 @@
 // hbaked: the bake daemon's executable. `bake` runs one bake without the service; `devices`
-// lists OpenCL devices. Thin: parse flags, make one call, map the result to an exit code.
+// lists OpenCL devices; `store recover` rebuilds a lost job database from the job folders. Thin:
+// parse flags, make one call, map the result to an exit code.
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -12,6 +13,7 @@
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
+#include "service/data_dir.hpp"
 #include "service/service.hpp"
 #include "spec_flags.hpp"
 
@@ -83,6 +85,17 @@ int run_devices(bool json) {
   return 0;
 }
 
+int run_recover(const std::string& data_dir) {
+  const auto report = hbake::service::recover_store(data_dir);
+  if (!report.moved_aside.empty())
+    std::cout << "moved the old database aside to " << report.moved_aside << "\n";
+  for (const auto& s : report.skipped) std::cout << "skipped " << s << "\n";
+  std::cout << "recovered " << report.succeeded + report.queued << " job(s) into " << data_dir
+            << "/jobs.sqlite: " << report.succeeded << " succeeded, " << report.queued
+            << " queued, " << report.skipped.size() << " skipped\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -123,6 +136,23 @@ int main(int argc, char** argv) {
                    "on SIGTERM, how long running jobs may finish before they are re-queued")
       ->capture_default_str();
 
+  serve
+      ->add_option("--retain-hours", serve_opts.retain_hours,
+                   "purge finished jobs (record and files) this many hours after they finished; "
+                   "0: keep them forever")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+
+  std::string store_dir = "./var";
+  CLI::App* store =
+      app.add_subcommand("store", "maintain a data dir's job store (no daemon on it)");
+  store->require_subcommand(1);
+  CLI::App* recover = store->add_subcommand(
+      "recover",
+      "rebuild DIR/jobs.sqlite from the job folders: jobs with a valid manifest come back "
+      "succeeded, the rest queued; a damaged or empty database is moved aside");
+  recover->add_option("--data-dir", store_dir, "the daemon's data dir")->capture_default_str();
+
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");
   devices->add_flag("--json", devices_json, "machine-readable output");
@@ -141,6 +171,7 @@ int main(int argc, char** argv) {
       service.run();
       return 0;
     }
+    if (recover->parsed()) return run_recover(store_dir);
     return run_devices(devices_json);
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";

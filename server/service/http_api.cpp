@@ -14,6 +14,7 @@
 #include "common/sha256.hpp"
 #include "io/height_reader.hpp"
 #include "io/map_writer.hpp"
+#include "service/data_dir.hpp"
 
 namespace hbake::service {
 namespace {
@@ -58,6 +59,8 @@ ApiError from_error(const Error& e) {
       return {422, "non_finite", e.what(), "height"};
     case ErrorCode::no_device:
       return {503, "no_device", e.what(), "device"};
+    case ErrorCode::insufficient_storage:
+      return {507, "insufficient_storage", e.what(), ""};
     default:
       return {500, "internal", e.what(), ""};
   }
@@ -118,16 +121,12 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     throw ApiError{503, "no_device", "no device here can run device '" + spec.device + "'",
                    "device"};
 
+  // Everything that can refuse the request without its pixels comes first: an idempotent
+  // replay or a full queue never pays for a decode.
   const auto height = req.get_file_value("height");
   const std::string filename = height.filename.empty() ? "height" : height.filename;
   const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(height.content.data()),
                                          height.content.size());
-  io::ReadOptions read;
-  read.channel = spec.channel;
-  read.max_pixels = ctx.options.max_pixels;
-  // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
-  const HeightField field = io::read_height_memory(bytes, filename, read);
-
   const std::string input_sha = sha256_hex(bytes);
   const json normalised = spec.to_json();
   JobRecord job;
@@ -136,13 +135,8 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   job.created_at = utc_now();
   job.spec = normalised;
   job.device_constraint = spec.device;
-  job.input = {{"filename", filename},
-               {"bytes", height.content.size()},
-               {"sha256", input_sha},
-               {"width", field.width},
-               {"height", field.height}};
   job.idempotency_key = req.get_header_value("Idempotency-Key");
-  job.request_hash = sha256_hex(normalised.dump() + "\n" + input_sha);
+  job.request_hash = request_hash(normalised, input_sha);
 
   // Same key, same request: the first job. Same key, another request: refused.
   auto answer_existing = [&](const JobRecord& existing) {
@@ -163,16 +157,31 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     throw ApiError{429, "queue_full",
                    "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "", 5};
 
-  // The input is durable before the job is: a crash in between leaves an orphan file, never a
-  // job without its input.
-  const auto dir = Scheduler::job_dir(ctx.options.data_dir, job.id);
-  std::filesystem::create_directories(dir);
-  write_file_atomically((dir / "input").string(),
-                        std::vector<std::byte>(bytes.begin(), bytes.end()));
-  const JobRecord stored = ctx.store.insert_or_get(job);
+  io::ReadOptions read;
+  read.channel = spec.channel;
+  read.max_pixels = ctx.options.max_pixels;
+  // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
+  const HeightField field = io::read_height_memory(bytes, filename, read);
+  job.input = {{"filename", filename},
+               {"bytes", height.content.size()},
+               {"sha256", input_sha},
+               {"width", field.width},
+               {"height", field.height}};
+
+  // The folder (job.json and the input) is durable before the record is: a crash in between
+  // leaves an orphan folder, never a job without its input. A failed write or insert (a full
+  // disk: 507) leaves no folder.
+  write_job_folder(ctx.options.data_dir, job, bytes);
+  std::optional<JobRecord> inserted;
+  try {
+    inserted = ctx.store.insert_or_get(job);
+  } catch (...) {
+    discard_job_folder(ctx.options.data_dir, job.id);
+    throw;
+  }
+  const JobRecord& stored = *inserted;
   if (stored.id != job.id) {  // the same key arrived twice at once: the other one won
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
+    remove_job_folder(ctx.options.data_dir, job.id);
     answer_existing(stored);
     return;
   }
@@ -208,15 +217,38 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 
+// queued -> canceled at once (published); the record after the attempt, nullopt if unknown.
+std::optional<JobRecord> cancel_if_queued(ApiContext& ctx, const std::string& id) {
+  auto after = ctx.store.cancel_queued(id);
+  if (after && after->state == JobState::canceled)
+    ctx.hub.publish(id, JobState::canceled, 0.0, "", -1);
+  return after;
+}
+
+// DELETE ?purge=true: a finished job's record and files go (204, then 404). A queued job is
+// canceled first, at once; a running one is refused (409): its worker still writes into its
+// folder, so cancel it and purge once it has stopped.
+void purge_job(ApiContext& ctx, const std::string& id, httplib::Response& res) {
+  JobRecord job = must_get(ctx, id);
+  if (job.state == JobState::queued)
+    if (auto after = cancel_if_queued(ctx, id)) job = *after;  // or a worker claimed it meanwhile
+  if (!is_final(job.state))
+    throw ApiError{409, "conflict",
+                   "job " + id + " is " + state_name(job.state) +
+                       ": cancel it (DELETE without purge) and purge it once it has stopped",
+                   ""};
+  if (!purge_finished_job(ctx.store, ctx.options.data_dir, id))
+    throw ApiError{404, "not_found", "no job '" + id + "'", ""};  // purged meanwhile
+  res.status = 204;
+}
+
 void cancel_job(ApiContext& ctx, const std::string& id, httplib::Response& res) {
   for (int attempt = 0; attempt < 3; ++attempt) {
     JobRecord job = must_get(ctx, id);
     if (is_final(job.state))
       throw ApiError{409, "conflict", "job " + id + " already " + state_name(job.state), ""};
     if (job.state == JobState::queued) {
-      auto after = ctx.store.cancel_queued(id);
-      if (after && after->state == JobState::canceled) {
-        ctx.hub.publish(id, JobState::canceled, 0.0, "", -1);
+      if (auto after = cancel_if_queued(ctx, id); after && after->state == JobState::canceled) {
         send_json(res, 200, to_api_json(*after));
         return;
       }
@@ -243,8 +275,7 @@ void get_preview(ApiContext& ctx, const std::string& id, httplib::Response& res)
   if (!listed)
     throw ApiError{404, "not_found",
                    "job " + id + " has no preview (submit it with \"preview\": true)", ""};
-  std::ifstream in(Scheduler::job_dir(ctx.options.data_dir, id) / "out" / "preview.png",
-                   std::ios::binary);
+  std::ifstream in(job_dir(ctx.options.data_dir, id) / "out" / "preview.png", std::ios::binary);
   if (!in) throw ApiError{500, "internal", "preview of job " + id + " is missing", ""};
   res.set_content(std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()},
                   "image/png");
@@ -284,7 +315,7 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     if (o.value("map", "") == map->name) file = o.value("file", "");
   if (file.empty())
     throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
-  const auto path = Scheduler::job_dir(ctx.options.data_dir, id) / "out" / file;
+  const auto path = job_dir(ctx.options.data_dir, id) / "out" / file;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
   std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -344,6 +375,15 @@ void stream_events(ApiContext& ctx, const std::string& id, httplib::Response& re
         }
         const auto events = ctx.hub.wait(id, state->seen, std::chrono::milliseconds(1000));
         if (events.empty()) {
+          // The hub forgets a finished job after a while: the store has its final state (or
+          // no record at all once the job is purged).
+          if (const auto now = ctx.store.get(id); !now || is_final(now->state)) {
+            state->done = true;
+            if (now && !send("state", {{"id", id}, {"state", state_name(now->state)}}))
+              return false;
+            sink.done();
+            return true;
+          }
           const std::string keepalive = ": keepalive\n\n";
           return sink.write(keepalive.data(), keepalive.size());
         }
@@ -438,7 +478,10 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
                send_json(res, 200, to_api_json(must_get(ctx, req.matches[1])));
              }));
   server.Delete(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
-                  cancel_job(ctx, req.matches[1], res);
+                  if (req.has_param("purge") && req.get_param_value("purge") == "true")
+                    purge_job(ctx, req.matches[1], res);
+                  else
+                    cancel_job(ctx, req.matches[1], res);
                 }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/events)",
              guarded(ctx, [&ctx](const auto& req, auto& res) {
@@ -464,9 +507,13 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
   server.Get("/livez",
              guarded(ctx, [](const auto&, auto& res) { res.set_content("ok\n", "text/plain"); }));
   server.Get("/readyz", guarded(ctx, [&ctx](const auto&, auto& res) {
-               const bool ready = ctx.scheduler.ready() && !ctx.draining;
+               const std::string store_problem = ctx.store.health();
+               const bool ready = ctx.scheduler.ready() && !ctx.draining && store_problem.empty();
                res.status = ready ? 200 : 503;
-               res.set_content(ready ? "ready\n" : (ctx.draining ? "draining\n" : "starting\n"),
+               res.set_content(ready                    ? "ready\n"
+                               : ctx.draining           ? "draining\n"
+                               : !store_problem.empty() ? "store failing: " + store_problem + "\n"
+                                                        : "starting\n",
                                "text/plain");
              }));
   server.Get("/metrics", guarded(ctx, [&ctx](const auto&, auto& res) {

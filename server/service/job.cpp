@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <ctime>
 
+#include "common/sha256.hpp"
+
 namespace hbake::service {
 
 const char* state_name(JobState s) {
@@ -60,7 +62,14 @@ nlohmann::json to_api_json(const JobRecord& job) {
 }
 
 std::string utc_now() {
-  const auto now = std::chrono::system_clock::now();
+  return utc_time(std::chrono::system_clock::now());
+}
+
+std::string request_hash(const nlohmann::json& normalised_spec, const std::string& input_sha256) {
+  return sha256_hex(normalised_spec.dump() + "\n" + input_sha256);
+}
+
+std::string utc_time(std::chrono::system_clock::time_point now) {
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
   const auto ms =
       std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;

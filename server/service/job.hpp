@@ -1,6 +1,7 @@
 // A job record as the store keeps it and the API shows it (docs/api.md).
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -42,7 +43,11 @@ struct JobRecord {
 // The job as the API shows it; output URLs are relative to the server root.
 nlohmann::json to_api_json(const JobRecord& job);
 
-// Current UTC time as "2026-12-13T23:10:00.123Z".
+// Current UTC time as "2026-12-13T23:10:00.123Z"; utc_time: any time point, the same way.
 std::string utc_now();
+std::string utc_time(std::chrono::system_clock::time_point t);
+
+// What Idempotency-Key compares: the normalised spec and the input's SHA-256.
+std::string request_hash(const nlohmann::json& normalised_spec, const std::string& input_sha256);
 
 }  // namespace hbake::service

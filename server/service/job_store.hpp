@@ -8,7 +8,8 @@
 // has lost the job: it drops it and records nothing.
 //
 // Error contract: Error(io) when the store itself fails, naming the backend call and message;
-// Error(internal) when finish() is asked for a state that is not final.
+// Error(insufficient_storage) when it fails for lack of disk space; Error(internal) when finish()
+// is asked for a state that is not final.
 #pragma once
 
 #include <cstdint>
@@ -50,6 +51,7 @@ class JobStore {
   [[nodiscard]] virtual bool update_progress(const std::string& id, int attempt, double fraction,
                                              const std::string& stage, double eta_seconds) = 0;
   // Final state with its stages, outputs and error; succeeded also sets progress 1, stage "done".
+  // Only a succeeded job keeps `outputs`: any other final state records none.
   [[nodiscard]] virtual bool finish(const std::string& id, int attempt, JobState state,
                                     const nlohmann::json& stages, const nlohmann::json& outputs,
                                     const nlohmann::json& error) = 0;
@@ -65,6 +67,19 @@ class JobStore {
 
   virtual std::map<JobState, std::int64_t> counts() = 0;
   virtual std::int64_t count(JobState state) = 0;
+
+  // Inserts a record as given (state, times, outputs; seq assigned in call order): how
+  // `hbaked store recover` rebuilds the store from the job folders.
+  virtual void restore(const JobRecord& job) = 0;
+  // Deletes a finished job's record; false, changing nothing, when the id is unknown or the job
+  // is queued or running.
+  [[nodiscard]] virtual bool remove(const std::string& id) = 0;
+  // Ids of finished jobs whose finished_at (ISO 8601 UTC, as utc_now) is before `cutoff`,
+  // oldest first, at most `limit`.
+  virtual std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) = 0;
+  // Empty while the store answers; otherwise why not (a failing probe, or a store error in the
+  // last few seconds). /readyz reports it.
+  virtual std::string health() = 0;
 };
 
 // The daemon's store in `data_dir` (data_dir/jobs.sqlite), created or migrated on open.

@@ -9,6 +9,7 @@
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
+#include "service/data_dir.hpp"
 
 namespace hbake::service {
 
@@ -43,11 +44,6 @@ Scheduler::Scheduler(JobStore& store, EventHub& hub, Metrics& metrics,
 
 Scheduler::~Scheduler() {
   drain(std::chrono::milliseconds(0));
-}
-
-std::filesystem::path Scheduler::job_dir(const std::filesystem::path& data_dir,
-                                         const std::string& id) {
-  return data_dir / "jobs" / id;
 }
 
 void Scheduler::start(const std::vector<std::string>& devices) {
@@ -239,6 +235,9 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
         for (const auto& s : stage_times) metrics_.observe_stage(s.stage, s.seconds);
         metrics_.count_job_finished(final_state);
         hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+        // Partial maps of a failed or canceled bake (a full disk midway) are not outputs.
+        if (final_state != JobState::succeeded)
+          remove_all_durably(job_dir(data_dir_, job.id) / "out");
       }
     }
     if (lost)

@@ -3,7 +3,8 @@
 // A worker claims a job, runs the bake pipeline (bake/oneshot.hpp) with progress pushed to the
 // event hub (and persisted at a coarse interval), and records the final state under its claim's
 // attempt; a refused attempt (the job was re-queued meanwhile) is dropped, recording nothing.
-// Nothing escapes a worker: every error becomes the job's error.
+// Nothing escapes a worker: every error becomes the job's error. A job that ends in any state but
+// succeeded lists no outputs, and whatever files its bake wrote are removed.
 #pragma once
 
 #include <atomic>
@@ -49,9 +50,6 @@ class Scheduler {
   bool ready() const;
   bool can_run(const std::string& constraint) const;
   std::vector<DeviceStatus> devices() const;
-
-  static std::filesystem::path job_dir(const std::filesystem::path& data_dir,
-                                       const std::string& id);
 
  private:
   struct Worker;

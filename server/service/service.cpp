@@ -9,7 +9,9 @@
 #include <filesystem>
 #include <thread>
 
+#include "bake/oneshot.hpp"
 #include "common/error.hpp"
+#include "service/data_dir.hpp"
 #include "service/http_api.hpp"
 
 namespace hbake::service {
@@ -18,7 +20,9 @@ struct Service::Impl {
   explicit Impl(ServeOptions o) : options(std::move(o)) {}
 
   ServeOptions options;
+  std::unique_ptr<DataDirLock> lock;  // first in, last out: held while anything uses the dir
   std::unique_ptr<JobStore> store;
+  std::unique_ptr<RetentionSweeper> sweeper;
   EventHub hub;
   Metrics metrics;
   std::atomic<bool> draining{false};
@@ -61,12 +65,11 @@ void Service::start(bool handle_signals) {
     throw Error(ErrorCode::invalid_spec, "--listen: bad port in '" + s.options.listen + "'",
                 "listen");
   }
-  std::error_code ec;
-  std::filesystem::create_directories(std::filesystem::path(s.options.data_dir) / "jobs", ec);
-  if (ec)
-    throw Error(ErrorCode::io,
-                "cannot create data dir '" + s.options.data_dir + "': " + ec.message());
-  s.store = open_job_store(s.options.data_dir);
+  const std::filesystem::path data_dir(s.options.data_dir);
+  create_directories_durably(data_dir / "jobs");
+  s.lock = std::make_unique<DataDirLock>(data_dir);
+  check_store_present(data_dir);
+  s.store = open_job_store(data_dir);
   // A crash left these running: run them again (their outputs are written atomically, so a
   // half-written file never stands in for a result).
   if (const int n = s.store->requeue_running(); n > 0)
@@ -74,6 +77,10 @@ void Service::start(bool handle_signals) {
   s.scheduler = std::make_unique<Scheduler>(*s.store, s.hub, s.metrics, s.options.data_dir,
                                             s.options.max_pixels);
   s.scheduler->start(s.options.devices);
+  if (s.options.retain_hours > 0)
+    s.sweeper = std::make_unique<RetentionSweeper>(
+        *s.store, data_dir,
+        std::chrono::milliseconds(static_cast<std::int64_t>(s.options.retain_hours * 3.6e6)));
   s.ctx =
       std::make_unique<ApiContext>(s.options, *s.store, s.hub, *s.scheduler, s.metrics, s.draining);
   // Every SSE stream holds a pool thread for its whole life: size the pool for both.
@@ -130,6 +137,7 @@ void Service::stop() {
   Impl& s = *impl_;
   if (s.stopped.exchange(true)) return;
   s.draining = true;  // new submissions get 503 + Retry-After from here on
+  s.sweeper.reset();
   if (s.scheduler) s.scheduler->drain(std::chrono::seconds(s.options.drain_seconds));
   s.hub.shutdown();  // event streams end
   s.server.stop();

@@ -19,6 +19,7 @@ struct ServeOptions {
   int threads = 8;                                  // request handlers, besides SSE streams
   int max_streams = 32;                             // concurrent SSE subscribers
   int drain_seconds = 10;                           // grace for running jobs on SIGTERM
+  double retain_hours = 0;  // finished jobs older than this are purged with their files; 0: never
 };
 
 class Service {
@@ -26,7 +27,9 @@ class Service {
   explicit Service(ServeOptions options);
   ~Service();
 
-  // Opens the store (re-queueing jobs a crash left running), starts the workers and binds the
+  // Locks the data dir (DATA/hbaked.lock: a second daemon on it fails, naming the holder's pid),
+  // opens the store (refusing a damaged one, or a missing or empty one beside job folders, see
+  // data_dir.hpp; re-queueing jobs a crash left running), starts the workers and binds the
   // socket. Throws Error on failure. After it returns, port() is the bound port.
   // `handle_signals`: SIGTERM/SIGINT drain the daemon; they are blocked here, before any thread
   // starts, so every thread inherits the mask and only run()'s signal thread receives them.

@@ -9,8 +9,14 @@
 namespace hbake::service {
 namespace {
 
+// A full disk (SQLITE_FULL) is insufficient_storage, so a submission answers 507; the rest io.
+ErrorCode code_of(int rc) {
+  return (rc & 0xff) == SQLITE_FULL ? ErrorCode::insufficient_storage : ErrorCode::io;
+}
+
 [[noreturn]] void fail(sqlite3* db, const std::string& what) {
-  throw Error(ErrorCode::io, "job store: " + what + ": " + (db ? sqlite3_errmsg(db) : "no db"));
+  throw Error(db ? code_of(sqlite3_errcode(db)) : ErrorCode::io,
+              "job store: " + what + ": " + (db ? sqlite3_errmsg(db) : "no db"));
 }
 
 // A prepared statement that finalizes itself.
@@ -57,10 +63,10 @@ class Statement {
 
 void exec(sqlite3* db, const char* sql) {
   char* err = nullptr;
-  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+  if (const int rc = sqlite3_exec(db, sql, nullptr, nullptr, &err); rc != SQLITE_OK) {
     std::string msg = err ? err : "?";
     sqlite3_free(err);
-    throw Error(ErrorCode::io, std::string("job store: ") + sql + ": " + msg);
+    throw Error(code_of(rc), std::string("job store: ") + sql + ": " + msg);
   }
 }
 
@@ -161,7 +167,44 @@ void migrate(sqlite3* db, const std::string& path) {
   tx.commit();
 }
 
+// PRAGMA quick_check: "ok", or the problems it found (or the error it stopped at).
+void check_integrity(sqlite3* db, const std::string& path) {
+  std::string problems;
+  try {
+    Statement q(db, "PRAGMA quick_check(5)");
+    while (q.step())
+      if (const std::string row = q.text(0); row != "ok")
+        problems += (problems.empty() ? "" : "; ") + row;
+  } catch (const Error& e) {
+    problems = e.what();
+  }
+  if (!problems.empty())
+    throw Error(ErrorCode::io, "job store: '" + path + "' is damaged (quick_check: " + problems +
+                                   "); move it aside and rebuild it from the job folders with "
+                                   "`hbaked store recover`");
+}
+
+void bind_record(Statement& ins, const JobRecord& job) {
+  ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, job.spec.dump());
+  ins.bind(5, job.device_constraint).bind(6, job.input.dump());
+  // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
+  if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
+  ins.bind(8, job.request_hash);
+}
+
 }  // namespace
+
+template <class F>
+auto SqliteJobStore::locked(F f) {
+  std::lock_guard lock(mutex_);
+  try {
+    return f();
+  } catch (const Error& e) {
+    last_error_ = e.what();
+    last_error_at_ = std::chrono::steady_clock::now();
+    throw;
+  }
+}
 
 SqliteJobStore::SqliteJobStore(const std::string& path) {
   if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr) !=
@@ -174,6 +217,7 @@ SqliteJobStore::SqliteJobStore(const std::string& path) {
     sqlite3_busy_timeout(db_, 5000);
     exec(db_, "PRAGMA journal_mode=WAL");
     exec(db_, "PRAGMA synchronous=FULL");
+    check_integrity(db_, path);
     migrate(db_, path);
   } catch (...) {
     sqlite3_close(db_);
@@ -186,31 +230,28 @@ SqliteJobStore::~SqliteJobStore() {
 }
 
 JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
-  std::lock_guard lock(mutex_);
-  Transaction tx(db_);
-  if (!job.idempotency_key.empty()) {
-    Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
-    q.bind(1, job.idempotency_key);
-    if (q.step()) return read_row(q);
-  }
-  Statement ins(db_,
-                "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
-                "input, idem_key, request_hash) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
-  ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, job.spec.dump());
-  ins.bind(5, job.device_constraint).bind(6, job.input.dump());
-  // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
-  if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
-  ins.bind(8, job.request_hash);
-  ins.step();
-  job.seq = sqlite3_last_insert_rowid(db_);
-  job.state = JobState::queued;
-  tx.commit();
-  return job;
+  return locked([&] {
+    Transaction tx(db_);
+    if (!job.idempotency_key.empty()) {
+      Statement q(db_,
+                  (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
+      q.bind(1, job.idempotency_key);
+      if (q.step()) return read_row(q);
+    }
+    Statement ins(db_,
+                  "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
+                  "input, idem_key, request_hash) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?)");
+    bind_record(ins, job);
+    ins.step();
+    job.seq = sqlite3_last_insert_rowid(db_);
+    job.state = JobState::queued;
+    tx.commit();
+    return job;
+  });
 }
 
 std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  return get_locked(id);
+  return locked([&] { return get_locked(id); });
 }
 
 std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
@@ -221,66 +262,70 @@ std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
 }
 
 std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key) {
-  std::lock_guard lock(mutex_);
-  Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
-  q.bind(1, key);
-  if (!q.step()) return std::nullopt;
-  return read_row(q);
+  return locked([&]() -> std::optional<JobRecord> {
+    Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ?").c_str());
+    q.bind(1, key);
+    if (!q.step()) return std::nullopt;
+    return read_row(q);
+  });
 }
 
 std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int limit,
                                             std::int64_t before_seq) {
-  std::lock_guard lock(mutex_);
-  const std::string sql = std::string("SELECT ") + kColumns +
-                          " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
-                          " ORDER BY seq DESC LIMIT ?3";
-  Statement q(db_, sql.c_str());
-  q.bind(1, state ? std::string(state_name(*state)) : std::string())
-      .bind(2, before_seq)
-      .bind(3, limit);
-  std::vector<JobRecord> out;
-  while (q.step()) out.push_back(read_row(q));
-  return out;
+  return locked([&] {
+    const std::string sql = std::string("SELECT ") + kColumns +
+                            " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
+                            " ORDER BY seq DESC LIMIT ?3";
+    Statement q(db_, sql.c_str());
+    q.bind(1, state ? std::string(state_name(*state)) : std::string())
+        .bind(2, before_seq)
+        .bind(3, limit);
+    std::vector<JobRecord> out;
+    while (q.step()) out.push_back(read_row(q));
+    return out;
+  });
 }
 
 std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
                                                     const std::string& device_id,
                                                     const std::string& device_kind) {
-  std::lock_guard lock(mutex_);
-  Transaction tx(db_);
-  Statement q(db_, (std::string("SELECT ") + kColumns +
-                    " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
-                    " ORDER BY priority DESC, seq ASC LIMIT 1")
-                       .c_str());
-  q.bind(1, device_id).bind(2, device_kind);
-  if (!q.step()) return std::nullopt;
-  JobRecord job = read_row(q);
-  job.state = JobState::running;
-  job.device = device_id;
-  job.owner = owner;
-  job.attempts += 1;
-  job.started_at = utc_now();
-  job.progress = 0.0;
-  job.stage.clear();
-  job.eta_seconds = -1;
-  Statement up(db_,
-               "UPDATE jobs SET state = 'running', device = ?, owner = ?, attempts = ?,"
-               " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
-  up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
-  up.bind(5, job.id);
-  up.step();
-  tx.commit();
-  return job;
+  return locked([&]() -> std::optional<JobRecord> {
+    Transaction tx(db_);
+    Statement q(db_, (std::string("SELECT ") + kColumns +
+                      " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
+                      " ORDER BY priority DESC, seq ASC LIMIT 1")
+                         .c_str());
+    q.bind(1, device_id).bind(2, device_kind);
+    if (!q.step()) return std::nullopt;
+    JobRecord job = read_row(q);
+    job.state = JobState::running;
+    job.device = device_id;
+    job.owner = owner;
+    job.attempts += 1;
+    job.started_at = utc_now();
+    job.progress = 0.0;
+    job.stage.clear();
+    job.eta_seconds = -1;
+    Statement up(db_,
+                 "UPDATE jobs SET state = 'running', device = ?, owner = ?, attempts = ?,"
+                 " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
+    up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
+    up.bind(5, job.id);
+    up.step();
+    tx.commit();
+    return job;
+  });
 }
 
 bool SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
                                      const std::string& stage, double eta_seconds) {
-  std::lock_guard lock(mutex_);
-  Statement up(db_,
-               (std::string("UPDATE jobs SET progress = ?, stage = ?, eta = ?") + kFence).c_str());
-  up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
-  up.step();
-  return sqlite3_changes(db_) == 1;
+  return locked([&] {
+    Statement up(
+        db_, (std::string("UPDATE jobs SET progress = ?, stage = ?, eta = ?") + kFence).c_str());
+    up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
+    up.step();
+    return sqlite3_changes(db_) == 1;
+  });
 }
 
 bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
@@ -289,65 +334,130 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
   if (!is_final(state))
     throw Error(ErrorCode::internal,
                 std::string("job store: finish() wants a final state, not ") + state_name(state));
-  std::lock_guard lock(mutex_);
-  const bool succeeded = state == JobState::succeeded;
-  Statement up(db_, (std::string("UPDATE jobs SET state = ?, finished_at = ?, stages = ?,"
-                                 " outputs = ?, error = ?, eta = -1") +
-                     (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence)
-                        .c_str());
-  up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
-  up.bind(4, outputs.dump()).bind(5, error.dump()).bind(6, id).bind(7, attempt);
-  up.step();
-  return sqlite3_changes(db_) == 1;
+  return locked([&] {
+    const bool succeeded = state == JobState::succeeded;
+    Statement up(db_, (std::string("UPDATE jobs SET state = ?, finished_at = ?, stages = ?,"
+                                   " outputs = ?, error = ?, eta = -1") +
+                       (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence)
+                          .c_str());
+    up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
+    // A job that did not succeed has no outputs, whatever it wrote before it stopped.
+    up.bind(4, succeeded ? outputs.dump() : std::string("[]")).bind(5, error.dump());
+    up.bind(6, id).bind(7, attempt);
+    up.step();
+    return sqlite3_changes(db_) == 1;
+  });
 }
 
 bool SqliteJobStore::requeue(const std::string& id, int attempt) {
-  std::lock_guard lock(mutex_);
-  Statement up(db_, (std::string("UPDATE jobs SET state = 'queued', owner = '', progress = 0,"
-                                 " stage = '', eta = -1") +
-                     kFence)
-                        .c_str());
-  up.bind(1, id).bind(2, attempt);
-  up.step();
-  return sqlite3_changes(db_) == 1;
+  return locked([&] {
+    Statement up(db_, (std::string("UPDATE jobs SET state = 'queued', owner = '', progress = 0,"
+                                   " stage = '', eta = -1") +
+                       kFence)
+                          .c_str());
+    up.bind(1, id).bind(2, attempt);
+    up.step();
+    return sqlite3_changes(db_) == 1;
+  });
 }
 
 int SqliteJobStore::requeue_running() {
-  std::lock_guard lock(mutex_);
-  exec(db_,
-       "UPDATE jobs SET state = 'queued', owner = '', progress = 0, stage = '', eta = -1"
-       " WHERE state = 'running'");
-  return sqlite3_changes(db_);
+  return locked([&] {
+    exec(db_,
+         "UPDATE jobs SET state = 'queued', owner = '', progress = 0, stage = '', eta = -1"
+         " WHERE state = 'running'");
+    return sqlite3_changes(db_);
+  });
 }
 
 std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  Statement up(db_,
-               "UPDATE jobs SET state = 'canceled', finished_at = ? WHERE id = ? AND"
-               " state = 'queued'");
-  up.bind(1, utc_now()).bind(2, id);
-  up.step();
-  return get_locked(id);
+  return locked([&] {
+    Statement up(db_,
+                 "UPDATE jobs SET state = 'canceled', finished_at = ? WHERE id = ? AND"
+                 " state = 'queued'");
+    up.bind(1, utc_now()).bind(2, id);
+    up.step();
+    return get_locked(id);
+  });
 }
 
 std::map<JobState, std::int64_t> SqliteJobStore::counts() {
-  std::lock_guard lock(mutex_);
-  std::map<JobState, std::int64_t> out;
-  for (JobState s : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
-                     JobState::canceled})
-    out[s] = 0;
-  Statement q(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
-  while (q.step())
-    if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
-  return out;
+  return locked([&] {
+    std::map<JobState, std::int64_t> out;
+    for (JobState s : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
+                       JobState::canceled})
+      out[s] = 0;
+    Statement q(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+    while (q.step())
+      if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
+    return out;
+  });
 }
 
 std::int64_t SqliteJobStore::count(JobState state) {
+  return locked([&] {
+    Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?");
+    q.bind(1, std::string(state_name(state)));
+    q.step();
+    return q.integer(0);
+  });
+}
+
+void SqliteJobStore::restore(const JobRecord& job) {
+  locked([&] {
+    Statement ins(
+        db_,
+        "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
+        " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
+        " device, attempts, stages, outputs, error, owner)"
+        " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
+        " ?18, ?19)");
+    bind_record(ins, job);
+    ins.bind(9, std::string(state_name(job.state))).bind(10, job.started_at);
+    ins.bind(11, job.finished_at).bind(12, job.progress).bind(13, job.stage).bind(14, job.device);
+    ins.bind(15, job.attempts).bind(16, job.stages.dump()).bind(17, job.outputs.dump());
+    ins.bind(18, job.error.dump()).bind(19, job.owner);
+    ins.step();
+  });
+}
+
+bool SqliteJobStore::remove(const std::string& id) {
+  return locked([&] {
+    Statement del(db_,
+                  "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
+    del.bind(1, id);
+    del.step();
+    return sqlite3_changes(db_) == 1;
+  });
+}
+
+std::vector<std::string> SqliteJobStore::list_finished_before(const std::string& cutoff,
+                                                              int limit) {
+  return locked([&] {
+    Statement q(db_,
+                "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
+                " finished_at < ? ORDER BY finished_at LIMIT ?");
+    q.bind(1, cutoff).bind(2, limit);
+    std::vector<std::string> ids;
+    while (q.step()) ids.push_back(q.text(0));
+    return ids;
+  });
+}
+
+std::string SqliteJobStore::health() {
+  try {
+    // Cheap: the schema and the first page of the jobs table.
+    locked([&] {
+      Statement q(db_, "SELECT COUNT(*) FROM (SELECT 1 FROM jobs LIMIT 1)");
+      q.step();
+    });
+  } catch (const Error& e) {
+    return e.what();
+  }
   std::lock_guard lock(mutex_);
-  Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?");
-  q.bind(1, std::string(state_name(state)));
-  q.step();
-  return q.integer(0);
+  if (!last_error_.empty() && std::chrono::steady_clock::now() - last_error_at_ < kErrorMemory)
+    return "last store call failed: " + last_error_;
+  return "";
 }
 
 }  // namespace hbake::service

@@ -4,8 +4,11 @@
 //
 // The schema is versioned with PRAGMA user_version and migrated on open, so a database written by
 // an older hbaked opens with its jobs; one written by a newer hbaked is refused (Error(io)).
+// Opening runs PRAGMA quick_check: a damaged file is refused (Error(io), naming what the check
+// found) rather than served as a broken queue.
 #pragma once
 
+#include <chrono>
 #include <mutex>
 
 #include "service/job_store.hpp"
@@ -40,12 +43,24 @@ class SqliteJobStore final : public JobStore {
   std::optional<JobRecord> cancel_queued(const std::string& id) override;
   std::map<JobState, std::int64_t> counts() override;
   std::int64_t count(JobState state) override;
+  void restore(const JobRecord& job) override;
+  bool remove(const std::string& id) override;
+  std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) override;
+  std::string health() override;
+
+  // How long a failed store call keeps health() reporting it.
+  static constexpr std::chrono::seconds kErrorMemory{10};
 
  private:
   std::optional<JobRecord> get_locked(const std::string& id);
+  // Runs `f` under the mutex; an Error it throws is remembered for health() and rethrown.
+  template <class F>
+  auto locked(F f);
 
   std::mutex mutex_;
   sqlite3* db_ = nullptr;
+  std::string last_error_;
+  std::chrono::steady_clock::time_point last_error_at_;
 };
 
 }  // namespace hbake::service
