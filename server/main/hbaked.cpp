@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
       ->add_option("--retain-hours", serve_opts.retain_hours,
                    "purge finished jobs (record and files) this many hours after they finished; "
                    "0: keep them forever")
-      ->check(CLI::NonNegativeNumber)
+      ->check(CLI::Range(0.0, 1e6))
       ->capture_default_str();
 
   std::string store_dir = "./var";
