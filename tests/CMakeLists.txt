@@ -42,9 +42,10 @@ add_dependencies(cli_tests hbaked)
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 
-# The job store on temporary SQLite files: no device, no daemon.
+# The job store on temporary SQLite files, the data-dir guards and the event hub: no device, no
+# daemon.
 find_package(SQLite3 REQUIRED)
-hbake_test(job_store_tests unit job_store_test.cpp)
+hbake_test(job_store_tests unit job_store_test.cpp event_hub_test.cpp)
 target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
 
 # The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.
@@ -69,7 +70,7 @@ gtest_discover_tests(client_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 # The daemon end to end on loopback (it starts hbaked serve itself).
 hbake_test(service_tests service service_test.cpp)
-target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
+target_link_libraries(service_tests PRIVATE hbake_service PkgConfig::HTTPLIB SQLite::SQLite3)
 target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_CLIENT="$<TARGET_FILE:hbake>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")

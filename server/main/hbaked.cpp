@@ -1,5 +1,6 @@
 // hbaked: the bake daemon's executable. `bake` runs one bake without the service; `devices`
-// lists OpenCL devices. Thin: parse flags, make one call, map the result to an exit code.
+// lists OpenCL devices; `store recover` rebuilds a lost job database from the job folders. Thin:
+// parse flags, make one call, map the result to an exit code.
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -13,6 +14,7 @@
 #include "cl/devices.hpp"
 #include "common/error.hpp"
 #include "service/auth.hpp"
+#include "service/data_dir.hpp"
 #include "service/service.hpp"
 #include "spec_flags.hpp"
 
@@ -133,6 +135,17 @@ int run_token(const CLI::App& create, const CLI::App& list, const TokenFlags& t)
   return 0;
 }
 
+int run_recover(const std::string& data_dir) {
+  const auto report = hbake::service::recover_store(data_dir);
+  if (!report.moved_aside.empty())
+    std::cout << "moved the old database aside to " << report.moved_aside << "\n";
+  for (const auto& s : report.skipped) std::cout << "skipped " << s << "\n";
+  std::cout << "recovered " << report.succeeded + report.queued << " job(s) into " << data_dir
+            << "/jobs.sqlite: " << report.succeeded << " succeeded, " << report.queued
+            << " queued, " << report.skipped.size() << " skipped\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -156,7 +169,9 @@ int main(int argc, char** argv) {
   serve->add_option("--data-dir", serve_opts.data_dir, "jobs database, inputs and outputs")
       ->capture_default_str();
   std::string devices_list = "all";
-  serve->add_option("--devices", devices_list, "all, a comma list of device ids/kinds, or none (queue only)")
+  serve
+      ->add_option("--devices", devices_list,
+                   "all, a comma list of device ids/kinds, or none (queue only)")
       ->capture_default_str();
   serve->add_option("--max-queue", serve_opts.max_queue, "queued jobs before 429")
       ->capture_default_str();
@@ -233,6 +248,23 @@ int main(int argc, char** argv) {
     sub->add_option("--data-dir", token_flags.data_dir, "the daemon's data dir")
         ->capture_default_str();
 
+  serve
+      ->add_option("--retain-hours", serve_opts.retain_hours,
+                   "purge finished jobs (record and files) this many hours after they finished; "
+                   "0: keep them forever")
+      ->check(CLI::Range(0.0, 1e6))
+      ->capture_default_str();
+
+  std::string store_dir = "./var";
+  CLI::App* store =
+      app.add_subcommand("store", "maintain a data dir's job store (no daemon on it)");
+  store->require_subcommand(1);
+  CLI::App* recover = store->add_subcommand(
+      "recover",
+      "rebuild DIR/jobs.sqlite from the job folders: jobs with a valid manifest come back "
+      "succeeded, the rest queued; a damaged or empty database is moved aside");
+  recover->add_option("--data-dir", store_dir, "the daemon's data dir")->capture_default_str();
+
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");
   devices->add_flag("--json", devices_json, "machine-readable output");
@@ -252,6 +284,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (token->parsed()) return run_token(*token_create, *token_list, token_flags);
+    if (recover->parsed()) return run_recover(store_dir);
     return run_devices(devices_json);
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";
