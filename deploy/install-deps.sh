@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev
   python3-numpy python3-matplotlib
+  python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
 )
 
 missing=()
