@@ -36,7 +36,7 @@ def plan(n: int, rng: random.Random):
         size = rng.choice(CHAOS_SIZES)
         seed = rng.choice(CHAOS_SEEDS)
         spec_name = rng.choice(sorted(hbload.SPECS))
-        spec = dict(hbload.SPECS[spec_name], priority=rng.choice(hbload.PRIORITIES))
+        spec = hbload.with_priority(spec_name, rng.choice(hbload.PRIORITIES))
         jobs.append({"i": i, "size": size, "seed": seed, "spec_name": spec_name, "spec": spec})
     return jobs
 

@@ -108,7 +108,20 @@ LOCUST_KINDS = (
     JobKind("large", 1024, (7,), ("draft_sn_ao",), 4),
     JobKind("huge", 2048, (8,), ("draft_sn_ao",), 1),
 )
-PRIORITIES = (0, 10, 50, 50, 50, 90, 100)
+PRIORITIES = (0, 50, 50, 100)  # each distinct value costs a one-shot bake per input+spec
+
+
+def with_priority(spec_name: str, priority: int) -> dict:
+    return dict(SPECS[spec_name], priority=priority)
+
+
+def combos(kinds=LOCUST_KINDS):
+    """Every (size, seed, spec) a run over `kinds` can submit: what to one-shot beforehand."""
+    for k in kinds:
+        for seed in k.seeds:
+            for s in k.specs:
+                for p in sorted(set(PRIORITIES)):
+                    yield k.size, seed, with_priority(s, p)
 
 
 def input_name(size: int, seed: int) -> str:
@@ -149,9 +162,10 @@ class Catalogue:
 
     @staticmethod
     def bake_key(spec: dict) -> dict:
-        # Priority orders the queue; it is not part of what is baked (checked: the files of one
-        # input+spec at priorities 0 and 100 are the same bytes), so one one-shot per spec.
-        return {k: v for k, v in spec.items() if k != "priority"}
+        # The whole spec, priority included: the EXR header carries the normalised spec, so the
+        # same bake at priorities 0 and 100 gives different bytes (checked). The input's file
+        # name is not in the files (checked), only its bytes count.
+        return dict(spec)
 
     def expected(self, name: str, data: bytes, spec: dict) -> Expected:
         key_spec = self.bake_key(spec)
@@ -390,11 +404,9 @@ if __name__ == "__main__":
     # `python3 hbload.py prepare CACHE_DIR HBAKED`: bake the expected hashes of the Locust mix.
     if len(sys.argv) == 4 and sys.argv[1] == "prepare":
         cat = Catalogue(Path(sys.argv[2]), Path(sys.argv[3]))
-        for k in LOCUST_KINDS:
-            for seed in k.seeds:
-                name, data = cat.input(k.size, seed)
-                for s in k.specs:
-                    cat.expected(name, data, SPECS[s])
+        for size, seed, spec in combos():
+            name, data = cat.input(size, seed)
+            cat.expected(name, data, spec)
         print("prepared", cat.dir)
     else:
         print(__doc__)

@@ -117,12 +117,10 @@ def _on_request(request_type, name, response_time, response_length, response=Non
 @events.init.add_listener
 def _on_init(environment, **kw):
     # One-shot reference bakes before any traffic (cached across runs).
-    for k in KINDS:
-        for seed in k.seeds:
-            name, data = catalogue.input(k.size, seed)
-            if ONESHOT:
-                for s in k.specs:
-                    catalogue.expected(name, data, hbload.SPECS[s])
+    for size, seed, spec in hbload.combos(KINDS):
+        name, data = catalogue.input(size, seed)
+        if ONESHOT:
+            catalogue.expected(name, data, spec)
 
 
 @events.test_start.add_listener
@@ -204,7 +202,7 @@ class BakeUser(HttpUser):
         kind = self.rng.choices(KINDS, WEIGHTS)[0]
         seed = self.rng.choice(kind.seeds)
         spec_name = self.rng.choice(kind.specs)
-        spec = dict(hbload.SPECS[spec_name], priority=self.rng.choice(hbload.PRIORITIES))
+        spec = hbload.with_priority(spec_name, self.rng.choice(hbload.PRIORITIES))
         name, data = catalogue.input(kind.size, seed)
         expected = catalogue.expected(name, data, spec).files if ONESHOT else {}
         key = uuid.uuid4().hex
