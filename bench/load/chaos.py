@@ -25,8 +25,9 @@ import requests
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import hbload  # noqa: E402
 
-# Small and varied: 64² to 512², every spec in the catalogue, all priorities.
-CHAOS_SIZES = (64, 64, 128, 128, 256, 256, 512)
+# Small and varied, and enough work (about two minutes on 2 cores) that the kills land while
+# jobs run: 128² to 1024², every spec in the catalogue, all priorities.
+CHAOS_SIZES = (128, 256, 512, 512, 1024)
 CHAOS_SEEDS = (11, 12, 13)
 
 
@@ -63,9 +64,9 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=100)
     ap.add_argument("--kills", type=int, default=20)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--min-delay", type=float, default=0.3,
+    ap.add_argument("--min-delay", type=float, default=0.5,
                     help="seconds after the daemon is ready before the next kill, at least")
-    ap.add_argument("--max-delay", type=float, default=2.5, help="... and at most")
+    ap.add_argument("--max-delay", type=float, default=3.0, help="... and at most")
     ap.add_argument("--time-limit", type=float, default=1500, help="whole run, seconds")
     a = ap.parse_args()
     t_begin = time.monotonic()

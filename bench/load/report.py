@@ -125,7 +125,9 @@ def main() -> int:
           f"after submission) | **{loc['lost']}** |")
         w(f"| **checksum mismatches** (listing or one-shot) | **{loc['mismatches']}** |")
         w(f"| failed or canceled | {loc['failed_or_canceled']} |")
-        w(f"| jobs/s (final within the {loc['duration_s'] / 60:.0f}-minute window) | "
+        win = loc["duration_s"]
+        win = f"{win / 60:.0f}-minute" if win >= 120 else f"{win:.0f}-second"
+        w(f"| jobs/s (final within the {win} window) | "
           f"{loc['jobs_per_s']:.2f} ({loc['final_in_window']} jobs) |")
         w(f"| jobs finished after the window (users' last jobs) | "
           f"{loc.get('final_after_window', 0)} |")
@@ -165,7 +167,7 @@ def main() -> int:
     if chaos:
         w("## Chaos: kill -9 during 100 queued jobs\n")
         w(f"`/usr/bin/python3 bench/load/chaos.py --jobs {chaos['jobs']} --kills "
-          f"{chaos['kills_planned']} --seed {chaos['seed']}`: {chaos['jobs']} jobs (64² to 512², "
+          f"{chaos['kills_planned']} --seed {chaos['seed']}`: {chaos['jobs']} jobs (128² to 1024², "
           f"every spec, all priorities) queued on a fresh daemon, then `kill -9` at a seeded "
           f"random {chaos['delay_range_s'][0]}–{chaos['delay_range_s'][1]} s after each restart, "
           "the daemon restarted on the same data dir each time; then every job's outputs are "
