@@ -111,7 +111,10 @@ def _on_request(request_type, name, response_time, response_length, response=Non
     if status is not None and status >= 400:
         ledger.errors[(f"{request_type} {name}", str(status))] += 1
     elif exception is not None and not (status and status < 400):
-        ledger.errors[(f"{request_type} {name}", type(exception).__name__)] += 1
+        # no HTTP status: name the transport error (Locust reports it as status 0)
+        cause = getattr(response, "error", None) if status == 0 else None
+        ledger.errors[(f"{request_type} {name}",
+                       f"no response ({type(cause or exception).__name__})")] += 1
 
 
 @events.init.add_listener
@@ -247,7 +250,8 @@ class BakeUser(HttpUser):
                                 break
                     r.success()
                 else:
-                    r.failure(f"events: {r.status_code}")
+                    # status 0: no response at all; r.error names the exception
+                    r.failure(f"events: {r.status_code} {r.error!r}"[:300])
         except Exception as e:  # a broken stream: fall back to polling
             fire(env, "SSE", "events stream broken", t0, exc=e)
         if final:

@@ -227,7 +227,7 @@ def main() -> int:
     if (R / "locust_rss.csv").exists() or (R / "leak_samples.csv").exists():
         if plot(R, a.plot):
             w(f"![daemon RSS over time]({a.plot.name})\n")
-    notes = R / "notes.md"
+    notes = Path(__file__).resolve().parent / "notes.md"
     if notes.exists():
         w(notes.read_text())
     a.doc.write_text("\n".join(L).rstrip() + "\n")
