@@ -4,7 +4,7 @@ they run (restarting it on the same data dir each time), then check that every j
 that each output is byte-identical (SHA-256) to a one-shot bake of the same input and spec.
 
     /usr/bin/python3 bench/load/chaos.py --out build/load-results [--jobs 100] [--kills 20]
-        [--seed 7] [--min-delay 0.3] [--max-delay 2.5] [--time-limit 1500]
+        [--seed 7] [--min-delay 0.5] [--max-delay 7.5] [--time-limit 1500]
 
 Loopback only: it starts its own daemon (`hbaked serve --listen 127.0.0.1:0`) on a fresh data
 dir and kills it on exit. Writes OUT/chaos.json; exit code 0 only when N/N jobs are identical.
@@ -66,7 +66,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--min-delay", type=float, default=0.5,
                     help="seconds after the daemon is ready before the next kill, at least")
-    ap.add_argument("--max-delay", type=float, default=3.0, help="... and at most")
+    ap.add_argument("--max-delay", type=float, default=7.5, help="... and at most")
     ap.add_argument("--time-limit", type=float, default=1500, help="whole run, seconds")
     a = ap.parse_args()
     t_begin = time.monotonic()
@@ -111,10 +111,14 @@ def main() -> int:
             time.sleep(delay)
             try:
                 before = dict(states(d.url))
+                running = [x["job"] for x in
+                           requests.get(d.url + "/v1/devices", timeout=10).json()["devices"]
+                           if x.get("job")]
             except requests.RequestException as e:
-                before = {"error": str(e)}
+                before, running = {"error": str(e)}, []
             d.kill9()
-            entry = {"kill": k + 1, "delay_s": round(delay, 3), "states_before": before}
+            entry = {"kill": k + 1, "delay_s": round(delay, 3), "states_before": before,
+                     "running": running}
             for attempt in range(3):
                 try:
                     entry["restart_s"] = round(d.start(), 3)
@@ -174,6 +178,7 @@ def main() -> int:
             "kills_with_work_pending": sum(
                 1 for e in result["kills"]
                 if e["states_before"].get("queued", 0) + e["states_before"].get("running", 0)),
+            "distinct_jobs_hit": len({j for e in result["kills"] for j in e["running"]}),
             "daemon_starts": d.starts,
             "oneshot_s": oneshot_s,
             "seconds": time.monotonic() - t_begin,

@@ -179,6 +179,8 @@ def main() -> int:
           f"**{chaos.get('identical')}/{chaos['jobs']}**{'' if ok else ' (FAILED)'} |")
         w(f"| kills | {chaos.get('kills_done')} ({chaos.get('kills_with_work_pending')} "
           "with jobs queued or running) |")
+        if "distinct_jobs_hit" in chaos:
+            w(f"| distinct jobs running at a kill | {chaos['distinct_jobs_hit']} |")
         w(f"| jobs listed at the end | {chaos.get('jobs_listed')} |")
         w(f"| attempts per job (histogram) | "
           f"{', '.join(f'{k}: {v}' for k, v in chaos.get('attempts_histogram', {}).items())} |")
@@ -195,10 +197,12 @@ def main() -> int:
             w("")
         w("<details><summary>each kill: delay after ready, job states just before it</summary>"
           "\n")
-        w("| kill | delay (s) | states before | restart (s) |\n|---:|---:|---|---:|")
+        w("| kill | delay (s) | states before | running | restart (s) |\n"
+          "|---:|---:|---|---|---:|")
         for k in chaos["kills"]:
             st = ", ".join(f"{s} {n}" for s, n in sorted(k["states_before"].items()))
-            w(f"| {k['kill']} | {k['delay_s']} | {st} | {k.get('restart_s', '-')} |")
+            run = ", ".join(f"`{j}`" for j in k.get("running", [])) or "-"
+            w(f"| {k['kill']} | {k['delay_s']} | {st} | {run} | {k.get('restart_s', '-')} |")
         w("\n</details>\n")
 
     if leak:

@@ -4,19 +4,20 @@
 #   bash bench/load/run.sh [--build] [--duration 10m] [--users 8] [--spawn-rate 1]
 #        [--chaos-jobs 100] [--chaos-kills 20] [--seed 7]
 #        [--leak-jobs 20000] [--leak-parallel 4] [--leak-time-limit 1500]
-#        [--skip-locust] [--skip-chaos] [--skip-leak] [--results DIR] [--no-report]
+#        [--skip-locust] [--skip-chaos] [--skip-leak] [--results DIR] [--no-report] [--keep-data]
 #
 # (a) Locust headless for --duration against a fresh daemon, (b) chaos (kill -9 during N jobs),
 # (c) the leak benchmark, then bench/load/report.py writes docs/load.md from the results folder
 # (default build/load-results; a skipped step keeps its previous result there). Builds nothing
-# unless --build is given. Every daemon it starts listens on 127.0.0.1 and is stopped on exit.
+# unless --build is given. Every daemon it starts listens on 127.0.0.1 and is stopped on exit;
+# its data dir is removed after its step unless --keep-data (the Locust one grows ~2 GB in 10 min).
 # To load a deployment of your own, run Locust directly (bench/load/locustfile.py lists its knobs).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 build=0 duration=10m users=8 spawn_rate=1 chaos_jobs=100 chaos_kills=20 seed=7
 leak_jobs=20000 leak_parallel=4 leak_time_limit=1500
-skip_locust=0 skip_chaos=0 skip_leak=0 report=1
+skip_locust=0 skip_chaos=0 skip_leak=0 report=1 keep_data=0
 results=build/load-results
 argv="$*"
 while [ $# -gt 0 ]; do
@@ -36,6 +37,7 @@ while [ $# -gt 0 ]; do
     --skip-leak) skip_leak=1 ;;
     --results) results=$2; shift ;;
     --no-report) report=0 ;;
+    --keep-data) keep_data=1 ;;
     -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     *) echo "run.sh: unknown argument $1" >&2; exit 2 ;;
   esac
@@ -114,10 +116,11 @@ if [ "$skip_locust" = 0 ]; then
   locust_rc=$?
   set -e
   tail -n 40 "$results/locust.log"
-  kill -TERM "$daemon"; wait "$daemon"; daemon_rc=$?; daemon=""
+  kill -TERM "$daemon"; daemon_rc=0; wait "$daemon" || daemon_rc=$?; daemon=""
   kill "$sampler" 2>/dev/null || true; sampler=""
   echo "{\"locust_rc\": $locust_rc, \"daemon_rc\": $daemon_rc}" > "$results/locust.rc.json"
   finish locust
+  [ "$keep_data" = 1 ] || rm -rf "$data"
 fi
 
 if [ "$skip_chaos" = 0 ]; then
@@ -126,6 +129,7 @@ if [ "$skip_chaos" = 0 ]; then
   $py bench/load/chaos.py --hbaked "$hbaked" --out "$results" --cache "$cache" \
     --jobs "$chaos_jobs" --kills "$chaos_kills" --seed "$seed" || echo "chaos: FAILED (see $results/chaos.json)"
   finish chaos
+  [ "$keep_data" = 1 ] || rm -rf "$results/chaos-data"
 fi
 
 if [ "$skip_leak" = 0 ]; then
@@ -134,6 +138,7 @@ if [ "$skip_leak" = 0 ]; then
   $py bench/load/leak.py --hbaked "$hbaked" --out "$results" --jobs "$leak_jobs" \
     --parallel "$leak_parallel" --time-limit "$leak_time_limit" || echo "leak: jobs failed (see $results/leak.json)"
   finish leak
+  [ "$keep_data" = 1 ] || rm -rf "$results/leak-data"
 fi
 
 if [ "$report" = 1 ]; then
