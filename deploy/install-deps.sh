@@ -10,7 +10,7 @@ packages=(
   libcpp-httplib-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl
-  python3-numpy python3-matplotlib
+  python3-numpy python3-matplotlib python3-venv
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
 )
 
@@ -21,14 +21,26 @@ for p in "${packages[@]}"; do
   fi
 done
 
-if [ "${#missing[@]}" -eq 0 ]; then
-  echo "install-deps: all ${#packages[@]} packages present"
-  exit 0
-fi
-
-echo "install-deps: installing ${missing[*]}"
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+if [ "${#missing[@]}" -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+else
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# Python tools Debian does not package, from PyPI into their own venv ($HBAKE_TOOLS): schemathesis
+# (the API fuzz test, tests/schemathesis.sh), pinned.
+tools=${HBAKE_TOOLS:-/opt/hbake/tools}
+schemathesis_version=4.32.5
+if "$tools/bin/pip" show schemathesis 2>/dev/null | grep -qx "Version: $schemathesis_version"; then
+  echo "install-deps: schemathesis $schemathesis_version present in $tools"
+else
+  echo "install-deps: installing schemathesis $schemathesis_version into $tools"
+  $SUDO /usr/bin/python3 -m venv "$tools"
+  $SUDO "$tools/bin/pip" install -q --disable-pip-version-check \
+    "schemathesis==$schemathesis_version"
+fi

@@ -94,3 +94,11 @@ target_link_libraries(hostile_input_tests PRIVATE PkgConfig::HTTPLIB)
 target_compile_definitions(hostile_input_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(hostile_input_tests hbaked)
+
+# Schemathesis against a live daemon (--auth token), cases from the OpenAPI document: no 5xx, and
+# every status, content type, header and body as documented. Bounded: 20 examples per operation.
+add_test(NAME Schemathesis.LiveDaemonConformsToItsOpenApi
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/schemathesis.sh $<TARGET_FILE:hbaked> 20)
+set_tests_properties(Schemathesis.LiveDaemonConformsToItsOpenApi PROPERTIES
+  LABELS service TIMEOUT 600
+  ENVIRONMENT "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")

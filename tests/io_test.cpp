@@ -484,6 +484,17 @@ TEST(HeightReader, ContentPicksTheDecoderNotTheName) {
   }
 }
 
+// A GIF signature with nothing of a GIF after it once escaped the reader as std::length_error from
+// inside OpenImageIO (a 500 from the daemon, found by fuzz_http).
+TEST(HeightReader, TruncatedGifIsAnInvalidImage) {
+  const std::string text = "GIF89a not really";
+  Bytes gif(text.size());
+  for (std::size_t i = 0; i < text.size(); ++i) gif[i] = static_cast<std::byte>(text[i]);
+  for (const char* name : {"x.png", "x.gif", ""})
+    error_of([&] { read_height_memory(gif, name); }, ErrorCode::invalid_image);
+  error_of([&] { decode_map(gif, "x.gif"); }, ErrorCode::invalid_image);
+}
+
 TEST(HeightReader, EmptyAndZeroSizeAreInvalid) {
   EXPECT_NE(error_of([] { read_height_memory({}, "empty.png"); }, ErrorCode::invalid_image)
                 .find("empty.png"),

@@ -375,7 +375,21 @@ ChannelChoice choose_channel(const OIIO::ImageSpec& s, const std::string& want,
            ", " + std::to_string(y) + ")");
 }
 
-HeightField decode_height(fs::IOProxy& proxy, const std::string& name, const ReadOptions& options) {
+// OpenImageIO's readers may throw the standard library's exceptions on hostile bytes (a GIF
+// header that is not one: std::length_error from inside the plugin); those are bad images too.
+template <class F>
+auto decoding(const std::string& name, F f) {
+  try {
+    return f();
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(ErrorCode::invalid_image, name, std::string("could not be decoded (") + e.what() + ")");
+  }
+}
+
+HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
+                                    const ReadOptions& options) {
   OpenImage img = open_image(proxy, name, options.max_pixels, options.max_dimension);
   const OIIO::ImageSpec& s = img.spec;
   const ChannelChoice choice = choose_channel(s, options.channel, name);
@@ -409,6 +423,31 @@ HeightField decode_height(fs::IOProxy& proxy, const std::string& name, const Rea
   return field;
 }
 
+HeightField decode_height(fs::IOProxy& proxy, const std::string& name, const ReadOptions& options) {
+  return decoding(name, [&] { return decode_height_unguarded(proxy, name, options); });
+}
+
+MapImage decode_map_unguarded(fs::IOProxy& proxy, const std::string& name_hint) {
+  const ReadOptions limits;
+  OpenImage img = open_image(proxy, name_hint, limits.max_pixels, limits.max_dimension);
+  const OIIO::ImageSpec& s = img.spec;
+
+  MapImage map;
+  map.name = std::filesystem::path(name_hint).stem().string();
+  map.width = s.width;
+  map.height = s.height;
+  map.channel_names = s.channelnames;
+  const std::size_t row = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.nchannels);
+  map.pixels.reserve(row * static_cast<std::size_t>(s.height));
+  read_rows(img, name_hint, 0, s.nchannels,
+            [&](std::size_t n, const float* v) { map.pixels.insert(map.pixels.end(), v, v + n); });
+  img.in->close();
+  for (const OIIO::ParamValue& p : s.extra_attribs) {
+    if (p.type() == OIIO::TypeString) map.attributes[p.name().string()] = p.get_string();
+  }
+  return map;
+}
+
 struct FileCloser {
   void operator()(std::FILE* f) const { std::fclose(f); }
 };
@@ -438,23 +477,7 @@ HeightField read_height_memory(std::span<const std::byte> data, const std::strin
 // Lives here, next to the rest of the decoding, although map_writer.hpp declares it.
 MapImage decode_map(std::span<const std::byte> data, const std::string& name_hint) {
   fs::IOMemReader proxy(data.data(), data.size());
-  const ReadOptions limits;
-  OpenImage img = open_image(proxy, name_hint, limits.max_pixels, limits.max_dimension);
-  const OIIO::ImageSpec& s = img.spec;
-
-  MapImage map;
-  map.name = std::filesystem::path(name_hint).stem().string();
-  map.width = s.width;
-  map.height = s.height;
-  map.channel_names = s.channelnames;
-  const std::size_t row = static_cast<std::size_t>(s.width) * static_cast<std::size_t>(s.nchannels);
-  map.pixels.reserve(row * static_cast<std::size_t>(s.height));
-  read_rows(img, name_hint, 0, s.nchannels,
-            [&](std::size_t n, const float* v) { map.pixels.insert(map.pixels.end(), v, v + n); });
-  img.in->close();
-  for (const OIIO::ParamValue& p : s.extra_attribs) {
-    if (p.type() == OIIO::TypeString) map.attributes[p.name().string()] = p.get_string();
-  }
+  MapImage map = decoding(name_hint, [&] { return decode_map_unguarded(proxy, name_hint); });
   // TIFF: the attributes encode_map packed into ImageDescription as a JSON object.
   const auto desc = map.attributes.find("ImageDescription");
   if (desc != map.attributes.end()) {
