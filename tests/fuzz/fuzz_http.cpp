@@ -84,6 +84,8 @@ void check(const std::string& out) {
     std::size_t length = 0;
     if (const auto cl = head.find("Content-Length: "); cl != std::string::npos)
       length = std::strtoull(head.c_str() + cl + 16, nullptr, 10);
+    // A HEAD answer declares its length and sends no body: the next answer (or nothing) follows.
+    if (pos == out.size() || out.compare(pos, 9, "HTTP/1.1 ") == 0) continue;
     if (pos + length > out.size()) std::abort();
     if (head.find("Content-Type: application/json") != std::string::npos &&
         !nlohmann::json::accept(out.substr(pos, length)))
