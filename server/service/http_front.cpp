@@ -320,6 +320,33 @@ struct HttpFront::Impl {
     return ok;
   }
 
+  // On a kept-alive connection the next request often follows within a moment (a client
+  // polling status): wait that moment here and serve it on this thread, instead of two hand-offs
+  // through the event thread. True when the next request's headers are complete in c.buf.
+  static constexpr int kLingerMs = 2;
+  bool next_request_soon(Connection& c) {
+    if (headers_end(c.buf, c.pos, c.scanned) != std::string::npos) return true;  // pipelined
+    if (!c.ssl || SSL_pending(c.ssl) == 0) {
+      pollfd p{c.fd, POLLIN, 0};
+      if (::poll(&p, 1, kLingerMs) <= 0) return false;
+    }
+    char chunk[16384];
+    for (;;) {
+      const ssize_t r = raw_read(c, chunk, sizeof chunk);
+      if (r > 0) {
+        c.buf.append(chunk, static_cast<std::size_t>(r));
+        if (c.buffered() > limits.max_header_bytes) return false;  // the gate answers 431
+        continue;
+      }
+      if (r == 0 || r == -2) {
+        c.close_after = true;
+        return false;
+      }
+      break;  // would block
+    }
+    return !c.wants_write && headers_end(c.buf, c.pos, c.scanned) != std::string::npos;
+  }
+
   void handler_loop() {
     for (;;) {
       Connection* c = nullptr;
@@ -331,7 +358,8 @@ struct HttpFront::Impl {
         work.pop_front();
       }
       in_handler++;
-      const bool keep = run_request(*c);
+      bool keep = run_request(*c);
+      while (keep && !stopping && next_request_soon(*c)) keep = run_request(*c);
       in_handler--;
       c->close_after = c->close_after || !keep;
       {
