@@ -481,6 +481,18 @@ const std::vector<Route>& api_routes() {
   return routes;
 }
 
+std::string allowed_methods(const std::string& path) {
+  std::string out;
+  for (const char* m : {"get", "post", "delete"})
+    if (match_route(m, path)) {
+      std::string upper = m;
+      for (char& ch : upper) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+      out += (out.empty() ? "" : ", ") + upper;
+      if (upper == "GET") out += ", HEAD";
+    }
+  return out;
+}
+
 const Route* match_route(const std::string& method_in, const std::string& path) {
   std::string method = method_in == "HEAD" ? "get" : method_in;
   for (char& ch : method) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
@@ -507,103 +519,123 @@ const Route* match_route(const std::string& method_in, const std::string& path) 
   return nullptr;
 }
 
+namespace {
+
+// The checks made from the request line and headers alone, before any body is read: who is
+// asking, the submission limits, the body's size and encoding. Handled: answered (and refused).
+httplib::Server::HandlerResponse pre_route(ApiContext& ctx, std::size_t max_body,
+                                           const httplib::Request& req, httplib::Response& res) {
+  using R = httplib::Server::HandlerResponse;
+  // A refused body is never read: close the connection rather than parse it as a request.
+  const bool body_pending =
+      req.has_header("Transfer-Encoding") ||
+      (req.has_header("Content-Length")
+           ? req.get_header_value("Content-Length") != "0"
+           : req.method == "POST" || req.method == "PUT" || req.method == "PATCH");
+  auto refuse = [&](const ApiError& e) {
+    send_error(res, e);
+    if (body_pending) res.set_header("Connection", "close");
+    ctx.metrics.count_request(res.status);
+    return R::Handled;
+  };
+  // Who is asking, before any body is read: 401 without a valid token, 403 without the scope.
+  const Route* route = match_route(req.method, req.path);
+  if (route && route->scope) {
+    Principal who;
+    try {
+      who = caller(ctx, req);
+    } catch (const ApiError& e) {
+      res.set_header("WWW-Authenticate", "Bearer realm=\"hbake\"");
+      return refuse(e);
+    }
+    if (!who.allows(*route->scope))
+      return refuse({403, "forbidden",
+                     std::string("this route needs a token with scope '") +
+                         scope_name(*route->scope) + "'; this one has '" + scope_name(who.scope) +
+                         "'",
+                     ""});
+    if (req.method == "POST" && std::string_view(route->path) == "/v1/jobs") {
+      if (ctx.draining)
+        return refuse(
+            {503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5});
+      // The queue limits, before the body is read (post_job checks them again, atomically
+      // enough: a few over the limit at once is harmless).
+      if (ctx.store.count(JobState::queued, std::nullopt) >= ctx.options.max_queue)
+        return refuse({429, "queue_full",
+                       "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "",
+                       5});
+      if (ctx.limiter.max_queued() > 0 &&
+          ctx.store.count(JobState::queued, who.tenant) >= ctx.limiter.max_queued())
+        return refuse({429, "tenant_queue_full",
+                       "tenant '" + who.tenant + "' has " +
+                           std::to_string(ctx.limiter.max_queued()) + " jobs queued, its limit",
+                       "", 10});
+      if (const int wait = ctx.limiter.take_submission(who.tenant); wait > 0)
+        return refuse({429, "rate_limited",
+                       "tenant '" + who.tenant + "' is over " +
+                           std::to_string(ctx.options.tenant_submissions_per_minute) +
+                           " submissions per minute",
+                       "", wait});
+    }
+  }
+  if (req.has_header("Content-Encoding")) {
+    return refuse({415, "unsupported_encoding",
+                   "request bodies must not be compressed (Content-Encoding: " +
+                       req.get_header_value("Content-Encoding") + ")",
+                   ""});
+  }
+  if (req.method == "POST" || req.method == "PUT" || req.method == "PATCH") {
+    if (!req.has_header("Content-Length")) {
+      return refuse({411, "length_required",
+                     "a request body needs Content-Length (chunked uploads are refused)", ""});
+    }
+    std::size_t length = 0;
+    try {
+      length = std::stoull(req.get_header_value("Content-Length"));
+    } catch (const std::exception&) {
+      length = max_body + 1;
+    }
+    if (length > max_body) {
+      return refuse({413, "too_large",
+                     "the body is " + std::to_string(length) + " bytes; the limit is " +
+                         std::to_string(ctx.options.max_upload_mb) + " MiB",
+                     "height"});
+    }
+    // Bodies being received at once are bounded: each reserves its length until its request
+    // is over (answered, refused or cut off).
+    const auto bytes = static_cast<std::int64_t>(length);
+    const std::int64_t limit = std::int64_t{ctx.options.max_uploads_in_flight_mb} << 20;
+    if (ctx.upload_bytes.fetch_add(bytes) + bytes > limit && bytes > 0) {
+      ctx.upload_bytes.fetch_sub(bytes);
+      return refuse({503, "busy",
+                     "uploads of " + std::to_string(ctx.options.max_uploads_in_flight_mb) +
+                         " MiB are being received already; retry shortly",
+                     "", 2});
+    }
+    HttpFront::at_request_end([&ctx, bytes] { ctx.upload_bytes.fetch_sub(bytes); });
+  }
+  return R::Unhandled;
+}
+
+}  // namespace
+
 void mount_api(httplib::Server& server, ApiContext& ctx) {
   const std::size_t max_body = static_cast<std::size_t>(ctx.options.max_upload_mb) << 20;
   // Limits checked before the body is read: cpp-httplib 0.11's own limit only reads
   // Content-Length, and lets chunked and compressed bodies through (STACK.md).
-  server.set_pre_routing_handler([&ctx, max_body](const httplib::Request& req,
-                                                  httplib::Response& res) {
-    using R = httplib::Server::HandlerResponse;
-    // A refused body is never read: close the connection rather than parse it as a request.
-    const bool body_pending =
-        req.has_header("Transfer-Encoding") ||
-        (req.has_header("Content-Length")
-             ? req.get_header_value("Content-Length") != "0"
-             : req.method == "POST" || req.method == "PUT" || req.method == "PATCH");
-    auto refuse = [&](const ApiError& e) {
-      send_error(res, e);
-      if (body_pending) res.set_header("Connection", "close");
-      ctx.metrics.count_request(res.status);
-      return R::Handled;
-    };
-    // Who is asking, before any body is read: 401 without a valid token, 403 without the scope.
-    const Route* route = match_route(req.method, req.path);
-    if (route && route->scope) {
-      Principal who;
-      try {
-        who = caller(ctx, req);
-      } catch (const ApiError& e) {
-        res.set_header("WWW-Authenticate", "Bearer realm=\"hbake\"");
-        return refuse(e);
-      }
-      if (!who.allows(*route->scope))
-        return refuse({403, "forbidden",
-                       std::string("this route needs a token with scope '") +
-                           scope_name(*route->scope) + "'; this one has '" + scope_name(who.scope) +
-                           "'",
-                       ""});
-      if (req.method == "POST" && std::string_view(route->path) == "/v1/jobs") {
-        if (ctx.draining)
-          return refuse(
-              {503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5});
-        // The queue limits, before the body is read (post_job checks them again, atomically
-        // enough: a few over the limit at once is harmless).
-        if (ctx.store.count(JobState::queued, std::nullopt) >= ctx.options.max_queue)
-          return refuse({429, "queue_full",
-                         "the queue holds " + std::to_string(ctx.options.max_queue) + " jobs", "",
-                         5});
-        if (ctx.limiter.max_queued() > 0 &&
-            ctx.store.count(JobState::queued, who.tenant) >= ctx.limiter.max_queued())
-          return refuse({429, "tenant_queue_full",
-                         "tenant '" + who.tenant + "' has " +
-                             std::to_string(ctx.limiter.max_queued()) + " jobs queued, its limit",
-                         "", 10});
-        if (const int wait = ctx.limiter.take_submission(who.tenant); wait > 0)
-          return refuse({429, "rate_limited",
-                         "tenant '" + who.tenant + "' is over " +
-                             std::to_string(ctx.options.tenant_submissions_per_minute) +
-                             " submissions per minute",
-                         "", wait});
-      }
-    }
-    if (req.has_header("Content-Encoding")) {
-      return refuse({415, "unsupported_encoding",
-                     "request bodies must not be compressed (Content-Encoding: " +
-                         req.get_header_value("Content-Encoding") + ")",
-                     ""});
-    }
-    if (req.method == "POST" || req.method == "PUT" || req.method == "PATCH") {
-      if (!req.has_header("Content-Length")) {
-        return refuse({411, "length_required",
-                       "a request body needs Content-Length (chunked uploads are refused)", ""});
-      }
-      std::size_t length = 0;
-      try {
-        length = std::stoull(req.get_header_value("Content-Length"));
-      } catch (const std::exception&) {
-        length = max_body + 1;
-      }
-      if (length > max_body) {
-        return refuse({413, "too_large",
-                       "the body is " + std::to_string(length) + " bytes; the limit is " +
-                           std::to_string(ctx.options.max_upload_mb) + " MiB",
-                       "height"});
-      }
-      // Bodies being received at once are bounded: each reserves its length until its request
-      // is over (answered, refused or cut off).
-      const auto bytes = static_cast<std::int64_t>(length);
-      const std::int64_t limit = std::int64_t{ctx.options.max_uploads_in_flight_mb} << 20;
-      if (ctx.upload_bytes.fetch_add(bytes) + bytes > limit && bytes > 0) {
-        ctx.upload_bytes.fetch_sub(bytes);
-        return refuse({503, "busy",
-                       "uploads of " + std::to_string(ctx.options.max_uploads_in_flight_mb) +
-                           " MiB are being received already; retry shortly",
-                       "", 2});
-      }
-      HttpFront::at_request_end([&ctx, bytes] { ctx.upload_bytes.fetch_sub(bytes); });
-    }
-    return R::Unhandled;
-  });
+  server.set_pre_routing_handler(
+      [&ctx, max_body](const httplib::Request& req, httplib::Response& res) {
+        try {
+          return pre_route(ctx, max_body, req, res);
+        } catch (const Error& e) {  // the store or the token store failing
+          send_error(res, from_error(e));
+        } catch (const std::exception& e) {
+          send_error(res, {500, "internal", e.what(), ""});
+        }
+        res.set_header("Connection", "close");
+        ctx.metrics.count_request(res.status);
+        return httplib::Server::HandlerResponse::Handled;
+      });
   server.set_payload_max_length(max_body + (1 << 20));
 
   server.Post("/v1/jobs",
@@ -658,9 +690,15 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.set_error_handler([&ctx](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;  // a handler already answered
-    if (res.status == 404)
+    if (res.status == 404 && !allowed_methods(req.path).empty()) {
+      // A path the API has, with a method it does not take there.
+      res.set_header("Allow", allowed_methods(req.path));
+      send_error(res,
+                 {405, "method_not_allowed",
+                  req.method + " " + req.path + ": allowed are " + allowed_methods(req.path), ""});
+    } else if (res.status == 404) {
       send_error(res, {404, "not_found", "no route " + req.method + " " + req.path, ""});
-    else if (res.status == 413)
+    } else if (res.status == 413)
       send_error(res, {413, "too_large", "the body is over the limit", ""});
     else if (res.status == 400)
       send_error(res, {400, "malformed_request", "the request could not be read", ""});

@@ -54,6 +54,8 @@ struct Route {
 const std::vector<Route>& api_routes();
 // The route a request's method and path name, or null.
 const Route* match_route(const std::string& method, const std::string& path);
+// The methods the API takes on `path` ("GET, HEAD, POST"), empty for a path it does not have.
+std::string allowed_methods(const std::string& path);
 
 void mount_api(httplib::Server& server, ApiContext& ctx);
 

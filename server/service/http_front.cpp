@@ -386,8 +386,8 @@ struct HttpFront::Impl {
       if (c.handshaken) SSL_shutdown(c.ssl);  // best effort close_notify, non-blocking
       SSL_free(c.ssl);
     }
+    open--;  // before the close: a peer that sees its connection end sees it counted
     ::close(c.fd);
-    open--;
     connections.erase(c.fd);  // destroys c
   }
 
