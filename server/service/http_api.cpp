@@ -690,7 +690,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.set_error_handler([&ctx](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;  // a handler already answered
-    if (res.status == 404 && !allowed_methods(req.path).empty()) {
+    if (res.status == 404 && !allowed_methods(req.path).empty() &&
+        !match_route(req.method, req.path)) {
       // A path the API has, with a method it does not take there.
       res.set_header("Allow", allowed_methods(req.path));
       send_error(res,
