@@ -147,6 +147,24 @@ TEST_F(HostileInput, InvalidUtf8FilenameIsAcceptedAsValidText) {
   EXPECT_EQ(jobs_listed(), 1);
 }
 
+// A path the API has, asked with a method it does not take there: 405 with Allow, not 404.
+TEST_F(HostileInput, AnotherMethodOnAKnownPathIs405WithAllow) {
+  const Answer patch =
+      exchange(daemon_->port(), "PATCH /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+  EXPECT_EQ(patch.status, 405) << patch.head;
+  EXPECT_NE(patch.head.find("Allow: GET, HEAD, POST"), std::string::npos) << patch.head;
+  EXPECT_EQ(json::parse(patch.body)["error"]["code"], "method_not_allowed");
+  const Answer put = exchange(daemon_->port(),
+                              "PUT /v1/jobs/abc HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+  EXPECT_EQ(put.status, 405) << put.head;
+  EXPECT_NE(put.head.find("Allow: GET, HEAD, DELETE"), std::string::npos) << put.head;
+  // A known method with an id the routes do not take stays 404.
+  const Answer bad_id = exchange(daemon_->port(), "GET /v1/jobs/a~b HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_EQ(bad_id.status, 404) << bad_id.head;
+  const Answer nowhere = exchange(daemon_->port(), "PATCH /nowhere HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_EQ(nowhere.status, 404) << nowhere.head;
+}
+
 TEST_F(HostileInput, HostileBytesInEveryFieldGetA4xx) {
   const std::string image = read_file(kRocks);
   const std::string ok_spec = "{\"outputs\":[\"ao\"],\"quality\":\"draft\"}";
