@@ -161,7 +161,8 @@ TEST_F(HostileInput, AnotherMethodOnAKnownPathIs405WithAllow) {
   // A known method with an id the routes do not take stays 404.
   const Answer bad_id = exchange(daemon_->port(), "GET /v1/jobs/a~b HTTP/1.1\r\nHost: x\r\n\r\n");
   EXPECT_EQ(bad_id.status, 404) << bad_id.head;
-  const Answer nowhere = exchange(daemon_->port(), "PATCH /nowhere HTTP/1.1\r\nHost: x\r\n\r\n");
+  const Answer nowhere =
+      exchange(daemon_->port(), "PATCH /nowhere HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
   EXPECT_EQ(nowhere.status, 404) << nowhere.head;
 }
 
