@@ -28,10 +28,7 @@ using namespace std::chrono_literals;
 
 const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
 
-std::string read_file(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using test::read_file;
 
 struct Shell {
   int status = -1;

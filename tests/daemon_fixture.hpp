@@ -21,6 +21,12 @@ namespace hbake::test {
 
 namespace fs = std::filesystem;
 
+// A whole file's bytes (empty if it cannot be read).
+inline std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
 class Daemon {
  public:
   explicit Daemon(fs::path data_dir, std::vector<std::string> extra_args = {},
