@@ -15,19 +15,23 @@ port=$(cat "$data/var/hbaked.port")
 for _ in $(seq 1 300); do curl -fs "http://127.0.0.1:$port/readyz" >/dev/null && break; sleep 0.1; done
 result=$(./build/release/bench/hbake_service_bench --port "$port" --write-big-input "$data/big.png")
 # Status polling as an event-driven client sees it (wrk, 2 threads, 16 connections, 8 s), kept
-# alive and with a new connection per request, on one succeeded job.
+# alive and with a new connection per request, on one succeeded job; then the poll that sends its
+# ETag back (304s), and the list of one job, which reads, parses and writes the record every time
+# (what a GET of a job costs when its record has just changed: the cached body does not apply).
 job=$(curl -fs "http://127.0.0.1:$port/v1/jobs?state=succeeded&limit=1" |
   /usr/bin/python3 -c 'import json, sys; print(json.load(sys.stdin)["jobs"][0]["id"])')
-wrk_line() {  # requests/s, p50 ms, p99 ms
-  wrk -t2 -c16 -d8s --latency "$@" "http://127.0.0.1:$port/v1/jobs/$job" | /usr/bin/python3 -c '
+etag=$(curl -fsI "http://127.0.0.1:$port/v1/jobs/$job" | tr -d '\r' | sed -n 's/^[Ee][Tt][Aa][Gg]: //p')
+wrk_line() {  # PATH [wrk args]: requests/s, p50 ms, p99 ms
+  local path=$1; shift
+  wrk -t2 -c16 -d8s --latency "$@" "http://127.0.0.1:$port$path" | /usr/bin/python3 -c '
 import re, sys
 t = sys.stdin.read()
 ms = lambda p: (lambda v, u: float(v) * {"us": 1e-3, "ms": 1, "s": 1e3}[u])(*re.search(p + r"%\s+([\d.]+)(us|ms|s)", t).groups())
 print(re.search(r"Requests/sec:\s+([\d.]+)", t).group(1), ms("50"), ms("99"))'
 }
-read -r wrk_keep_rps wrk_keep_p50 wrk_keep_p99 < <(wrk_line)
-read -r wrk_close_rps wrk_close_p50 wrk_close_p99 < <(wrk_line -H "Connection: close")
-export WRK="$wrk_keep_rps $wrk_keep_p50 $wrk_keep_p99 $wrk_close_rps $wrk_close_p50 $wrk_close_p99"
+WRK="$(wrk_line "/v1/jobs/$job") $(wrk_line "/v1/jobs/$job" -H "Connection: close")"
+WRK="$WRK $(wrk_line "/v1/jobs/$job" -H "If-None-Match: $etag")"
+export WRK="$WRK $(wrk_line "/v1/jobs?state=succeeded&limit=1")"
 # The same 2048^2 bake one-shot, same input and spec, for the service's cost.
 input="$data/big.png"
 start=$(date +%s%N)
@@ -37,7 +41,7 @@ oneshot=$(( ($(date +%s%N) - start) / 1000000 ))
 RESULT="$result" ONESHOT_MS="$oneshot" /usr/bin/python3 - <<'PY'
 import json, os, datetime
 r = json.loads(os.environ["RESULT"]); one = float(os.environ["ONESHOT_MS"]) / 1000
-kr, k50, k99, cr, c50, c99 = (float(x) for x in os.environ["WRK"].split())
+kr, k50, k99, cr, c50, c99, nr, n50, n99, lr, l50, l99 = (float(x) for x in os.environ["WRK"].split())
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
 out = f"""# Service benchmarks
 
@@ -54,6 +58,8 @@ PoCL CPU device; the daemon and the load generator share the machine; load avera
 | the same with a new connection per request (`Connection: close`) | {r['close16_p50_ms']:.2f} / {r['close16_p99_ms']:.2f} ms, {r['close16_requests_per_second']:.0f} req/s |
 | `wrk -t2 -c16` on `GET /v1/jobs/{{id}}`, kept alive: p50 / p99, rate | {k50:.2f} / {k99:.2f} ms, {kr:.0f} req/s |
 | the same, `Connection: close` | {c50:.2f} / {c99:.2f} ms, {cr:.0f} req/s |
+| the same kept alive, sending the ETag back (`If-None-Match`: 304, no body) | {n50:.2f} / {n99:.2f} ms, {nr:.0f} req/s |
+| `wrk -t2 -c16` on `GET /v1/jobs?state=succeeded&limit=1` (the record read, parsed and written every time) | {l50:.2f} / {l99:.2f} ms, {lr:.0f} req/s |
 | `GET /livez` from a fresh client while {r['trickling_connections']} connections trickle header bytes: p50 / slowest of 20 | {r['trickle_probe_p50_ms']:.2f} / {r['trickle_probe_max_ms']:.2f} ms |
 | end to end {r['e2e_size']}², production, 4 maps: upload ({r['e2e_upload_bytes']/2**20:.1f} MiB) → bake → every EXR fetched ({r['e2e_fetched_bytes']/2**20:.1f} MiB) | {r['e2e_seconds']:.2f} s |
 | of which the engine's stages (as the job reports them) | {r['e2e_bake_stage_seconds']:.2f} s |
@@ -63,6 +69,10 @@ PoCL CPU device; the daemon and the load generator share the machine; load avera
 Every submission is decoded in full (a bad image is refused at once, never half-way in a
 worker) and its input and job record are fsynced before the 202: that, and SQLite's
 `synchronous=FULL`, bound the tiny-job rate, by design (no accepted job is lost to a crash).
+
+A status poll of a job reads only its ETag from the store (`SELECT seq, rev, tenant`, a prepared
+statement) and answers 304 or the body kept for that ETag; the body is built again only after the
+record changed. The list line shows the full cost of building it.
 """
 open("docs/service-benchmarks.md", "w").write(out)
 print(out)

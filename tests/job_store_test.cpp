@@ -508,6 +508,59 @@ TEST_F(JobStoreTest, RestoreKeepsTheRecordAsGiven) {
   EXPECT_EQ(store.claim_next("w", "pocl:0", "cpu")->id, "later");  // the restored queued one
 }
 
+// Every change the store makes to a record raises its revision (the API's ETag), and the
+// revision agrees with the record read after it; a record removed and restored under the same id
+// is told apart by its seq.
+TEST_F(JobStoreTest, EveryChangeRaisesTheRevision) {
+  SqliteJobStore store(db().string());
+  EXPECT_FALSE(store.revision("nope"));
+  JobRecord in = make_job("a");
+  in.tenant = "studio";
+  store.insert_or_get(in);
+  store.insert_or_get(make_job("b"));
+  std::vector<std::int64_t> seen;
+  auto step = [&](const char* what) {
+    const auto r = store.revision("a");
+    ASSERT_TRUE(r) << what;
+    const auto got = store.get("a");
+    EXPECT_EQ(r->rev, got->revision) << what;
+    EXPECT_EQ(r->seq, got->seq) << what;
+    EXPECT_EQ(r->tenant, "studio") << what;
+    if (!seen.empty()) {
+      EXPECT_GT(r->rev, seen.back()) << what;
+    }
+    seen.push_back(r->rev);
+  };
+  step("inserted");
+  const int attempt = store.claim_next("w", "pocl:0", "cpu")->attempts;
+  step("claimed");
+  ASSERT_TRUE(store.update_progress("a", attempt, 0.5, "integrate", 3.0));
+  step("progress");
+  ASSERT_TRUE(store.requeue("a", attempt));
+  step("requeued");
+  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
+  step("claimed again");
+  EXPECT_EQ(store.requeue_running(), 1);
+  step("requeued at startup");
+  store.cancel_queued("a");
+  step("canceled");
+  const auto before = store.revision("b")->rev;
+  ASSERT_FALSE(store.update_progress("b", 7, 0.5, "x", 1.0));  // refused: no change, no raise
+  EXPECT_EQ(store.revision("b")->rev, before);
+  const int b_attempt = store.claim_next("w", "pocl:0", "cpu")->attempts;
+  ASSERT_TRUE(store.finish("b", b_attempt, JobState::succeeded, json::array(), json::array(),
+                           nullptr));
+  EXPECT_GT(store.revision("b")->rev, before);
+
+  const auto old = *store.revision("a");
+  const JobRecord a = *store.get("a");
+  ASSERT_TRUE(store.remove("a"));
+  EXPECT_FALSE(store.revision("a"));
+  store.restore(a);
+  EXPECT_NE(job_etag(store.revision("a")->seq, store.revision("a")->rev),
+            job_etag(old.seq, old.rev));
+}
+
 // A damaged page is found when the store opens, not by every request afterwards.
 TEST_F(JobStoreTest, QuickCheckRefusesADamagedFile) {
   {

@@ -315,6 +315,64 @@ TEST_F(Service, InvalidUtf8InThePathIsA404NotACrash) {
   EXPECT_EQ(live->status, 200);
 }
 
+// A poller that sends back the job's ETag gets 304 until the job changes, then the new record
+// with a new ETag; every change (claimed, progress, canceled) gives a new one.
+TEST_F(Service, JobEtagAnswers304UntilTheJobChanges) {
+  auto& d = start();
+  const std::string running = submit_blocker();
+  const std::string queued = submit_blocker();
+  auto c = d.client();
+  const std::string path = "/v1/jobs/" + queued;
+  auto first = c.Get(path.c_str());
+  ASSERT_TRUE(first && first->status == 200);
+  const std::string etag = first->get_header_value("ETag");
+  ASSERT_FALSE(etag.empty());
+  EXPECT_EQ(etag.front(), '"');
+  EXPECT_EQ(json::parse(first->body)["state"], "queued");
+  for (const std::string& header : {etag, "W/" + etag, "\"x\", " + etag, std::string("*")}) {
+    auto again = c.Get(path.c_str(), {{"If-None-Match", header}});
+    ASSERT_TRUE(again) << header;
+    EXPECT_EQ(again->status, 304) << header;
+    EXPECT_TRUE(again->body.empty()) << header;
+    EXPECT_EQ(again->get_header_value("ETag"), etag) << header;
+  }
+  auto other = c.Get(path.c_str(), {{"If-None-Match", "\"1.999999\""}});
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 200);
+  EXPECT_EQ(other->body, first->body);
+
+  ASSERT_TRUE(c.Delete(path.c_str()));
+  auto after = c.Get(path.c_str(), {{"If-None-Match", etag}});
+  ASSERT_TRUE(after);
+  EXPECT_EQ(after->status, 200);
+  EXPECT_EQ(json::parse(after->body)["state"], "canceled");
+  EXPECT_NE(after->get_header_value("ETag"), etag);
+
+  // The running job's ETag moves with its progress, and each body is the record at that ETag.
+  ASSERT_TRUE(wait_state(running, "running"));
+  std::string last = c.Get(("/v1/jobs/" + running).c_str())->get_header_value("ETag");
+  double fraction = -1;
+  int changes = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (changes < 2 && std::chrono::steady_clock::now() < deadline) {
+    auto r = c.Get(("/v1/jobs/" + running).c_str(), {{"If-None-Match", last}});
+    ASSERT_TRUE(r);
+    if (r->status == 200) {
+      const double now = json::parse(r->body)["progress"]["fraction"];
+      EXPECT_NE(r->get_header_value("ETag"), last);
+      EXPECT_GE(now, fraction);
+      fraction = now;
+      last = r->get_header_value("ETag");
+      ++changes;
+    } else {
+      EXPECT_EQ(r->status, 304);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_EQ(changes, 2);
+  ASSERT_TRUE(c.Delete(("/v1/jobs/" + running).c_str()));
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();

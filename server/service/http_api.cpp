@@ -32,11 +32,15 @@ struct ApiError {
   int retry_after = 0;  // seconds, 0: no Retry-After header
 };
 
+// Bytes from the request (a path, a filename) may be invalid UTF-8: replaced, never thrown
+// (a throw here escaped every handler and ended the process).
+std::string dump_json(const json& body) {
+  return body.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
 void send_json(httplib::Response& res, int status, const json& body) {
   res.status = status;
-  // Bytes from the request (a path, a filename) may be invalid UTF-8: replaced, never thrown
-  // (a throw here escaped every handler and ended the process).
-  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
+  res.set_content(dump_json(body), "application/json");
 }
 
 void send_error(httplib::Response& res, const ApiError& e) {
@@ -120,7 +124,50 @@ std::string new_job_id() {
 JobRecord must_get(ApiContext& ctx, const std::string& id, const Principal& who) {
   auto job = ctx.store.get(id);
   if (!job || !who.sees(job->tenant)) throw ApiError{404, "not_found", "no job '" + id + "'", ""};
-  return *job;
+  return std::move(*job);
+}
+
+// If-None-Match (RFC 9110 13.1.2): "*" or a list of entity tags, compared weakly.
+bool none_match(const std::string& header, const std::string& etag) {
+  std::size_t pos = 0;
+  while (pos < header.size()) {
+    std::size_t end = header.find(',', pos);
+    if (end == std::string::npos) end = header.size();
+    std::string tag = header.substr(pos, end - pos);
+    const auto first = tag.find_first_not_of(" \t");
+    const auto last = tag.find_last_not_of(" \t");
+    tag = first == std::string::npos ? "" : tag.substr(first, last - first + 1);
+    if (tag.rfind("W/", 0) == 0) tag.erase(0, 2);
+    if (tag == "*" || tag == etag) return true;
+    pos = end + 1;
+  }
+  return false;
+}
+
+// GET /v1/jobs/{id}: the job's ETag first (a small query); 304 when the caller has that version,
+// the cached body when one is kept for it, else the record read, shown and kept.
+void get_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const Principal who = caller(ctx, req);
+  const std::string id = req.matches[1];
+  const auto rev = ctx.store.revision(id);
+  if (!rev || !who.sees(rev->tenant)) throw ApiError{404, "not_found", "no job '" + id + "'", ""};
+  std::string etag = job_etag(rev->seq, rev->rev);
+  res.set_header("Cache-Control", "no-cache");  // a client may keep it, but must revalidate
+  if (req.has_header("If-None-Match") && none_match(req.get_header_value("If-None-Match"), etag)) {
+    res.set_header("ETag", etag);
+    res.status = 304;
+    return;
+  }
+  JobBodyCache::Body body = ctx.job_bodies.find(id, etag);
+  if (!body) {
+    JobRecord job = must_get(ctx, id, who);  // perhaps changed since: its own ETag goes with it
+    etag = job_etag(job.seq, job.revision);
+    body = std::make_shared<const std::string>(dump_json(to_api_json(std::move(job))));
+    ctx.job_bodies.put(id, etag, body);
+  }
+  res.set_header("ETag", etag);
+  res.status = 200;
+  res.set_content(*body, "application/json");
 }
 
 void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
@@ -288,6 +335,7 @@ void purge_job(ApiContext& ctx, const std::string& id, const Principal& who,
                    ""};
   if (!purge_finished_job(ctx.store, ctx.options.data_dir, id))
     throw ApiError{404, "not_found", "no job '" + id + "'", ""};  // purged meanwhile
+  ctx.job_bodies.erase(id);
   res.status = 204;
 }
 
@@ -642,9 +690,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
               guarded(ctx, [&ctx](const auto& req, auto& res) { post_job(ctx, req, res); }));
   server.Get("/v1/jobs",
              guarded(ctx, [&ctx](const auto& req, auto& res) { list_jobs(ctx, req, res); }));
-  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
-               send_json(res, 200, to_api_json(must_get(ctx, req.matches[1], caller(ctx, req))));
-             }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+))",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_job(ctx, req, res); }));
   server.Delete(R"(/v1/jobs/([0-9a-zA-Z_-]+))", guarded(ctx, [&ctx](const auto& req, auto& res) {
                   const Principal who = caller(ctx, req);
                   if (req.has_param("purge") && req.get_param_value("purge") == "true")
@@ -705,6 +752,23 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
       send_error(res, {400, "malformed_request", "the request could not be read", ""});
     ctx.metrics.count_request(res.status);
   });
+}
+
+JobBodyCache::Body JobBodyCache::find(const std::string& id, const std::string& etag) {
+  std::lock_guard lock(mutex_);
+  const auto it = bodies_.find(id);
+  return it != bodies_.end() && it->second.first == etag ? it->second.second : nullptr;
+}
+
+void JobBodyCache::put(const std::string& id, const std::string& etag, Body body) {
+  std::lock_guard lock(mutex_);
+  if (bodies_.size() >= kCapacity && !bodies_.count(id)) bodies_.erase(bodies_.begin());
+  bodies_[id] = {etag, std::move(body)};
+}
+
+void JobBodyCache::erase(const std::string& id) {
+  std::lock_guard lock(mutex_);
+  bodies_.erase(id);
 }
 
 }  // namespace hbake::service

@@ -4,8 +4,11 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "service/auth.hpp"
@@ -20,6 +23,22 @@ class Server;
 }
 
 namespace hbake::service {
+
+// Serialised bodies of GET /v1/jobs/{id} by job and ETag, so a poll of a job that has not changed
+// costs one small store query and no JSON work. Bounded; safe from every handler thread.
+class JobBodyCache {
+ public:
+  using Body = std::shared_ptr<const std::string>;
+  Body find(const std::string& id, const std::string& etag);
+  void put(const std::string& id, const std::string& etag, Body body);
+  void erase(const std::string& id);
+
+  static constexpr std::size_t kCapacity = 1024;
+
+ private:
+  std::mutex mutex_;
+  std::unordered_map<std::string, std::pair<std::string, Body>> bodies_;  // id -> (etag, body)
+};
 
 struct ApiContext {
   ApiContext(const ServeOptions& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
@@ -42,6 +61,7 @@ struct ApiContext {
   TenantLimiter limiter;
   std::atomic<int> streams{0};
   std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
+  JobBodyCache job_bodies;
 };
 
 // Method, path template (as docs/openapi.json lists them) and the scope every route needs;

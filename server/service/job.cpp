@@ -31,24 +31,22 @@ std::optional<JobState> parse_state(const std::string& s) {
   return std::nullopt;
 }
 
-nlohmann::json to_api_json(const JobRecord& job) {
-  auto or_null = [](const std::string& s) {
-    return s.empty() ? nlohmann::json(nullptr) : nlohmann::json(s);
+nlohmann::json to_api_json(JobRecord job) {
+  auto or_null = [](std::string& s) {
+    return s.empty() ? nlohmann::json(nullptr) : nlohmann::json(std::move(s));
   };
-  nlohmann::json outputs = nlohmann::json::array();
-  for (const auto& o : job.outputs) {
-    nlohmann::json out = o;
-    out["url"] = "/v1/jobs/" + job.id + "/outputs/" + o.value("file", std::string());
-    outputs.push_back(out);
-  }
-  return {{"id", job.id},
+  for (auto& o : job.outputs)
+    if (o.is_object())
+      o["url"] = "/v1/jobs/" + job.id + "/outputs/" + o.value("file", std::string());
+  // Moved, not copied: this runs for every status poll.
+  return {{"id", std::move(job.id)},
           {"state", state_name(job.state)},
           {"priority", job.priority},
-          {"created_at", job.created_at},
+          {"created_at", std::move(job.created_at)},
           {"started_at", or_null(job.started_at)},
           {"finished_at", or_null(job.finished_at)},
-          {"spec", job.spec},
-          {"input", job.input},
+          {"spec", std::move(job.spec)},
+          {"input", std::move(job.input)},
           {"progress",
            {{"fraction", job.progress},
             {"stage", or_null(job.stage)},
@@ -56,10 +54,14 @@ nlohmann::json to_api_json(const JobRecord& job) {
              job.eta_seconds < 0 ? nlohmann::json(nullptr) : nlohmann::json(job.eta_seconds)}}},
           {"device", or_null(job.device)},
           {"attempts", job.attempts},
-          {"tenant", job.tenant},
-          {"stages", job.stages},
-          {"error", job.error},
-          {"outputs", outputs}};
+          {"tenant", std::move(job.tenant)},
+          {"stages", std::move(job.stages)},
+          {"error", std::move(job.error)},
+          {"outputs", std::move(job.outputs)}};
+}
+
+std::string job_etag(std::int64_t seq, std::int64_t rev) {
+  return "\"" + std::to_string(seq) + "." + std::to_string(rev) + "\"";
 }
 
 std::string utc_now() {

@@ -38,11 +38,21 @@ struct JobRecord {
   nlohmann::json error;         // null, or {code, message, field}
   std::string idempotency_key;  // unique within the tenant
   std::string request_hash;
-  std::string tenant;  // the submitter's (auth.hpp); "" with --auth none
+  std::string tenant;         // the submitter's (auth.hpp); "" with --auth none
+  std::int64_t revision = 0;  // raised by every change the store makes to the record
 };
 
+// A record's identity and version, as JobStore::revision gives it.
+struct JobRevision {
+  std::int64_t seq = 0, rev = 0;
+  std::string tenant;
+};
+
+// The job's ETag: a quoted "seq.rev", changing whenever the record does.
+std::string job_etag(std::int64_t seq, std::int64_t rev);
+
 // The job as the API shows it; output URLs are relative to the server root.
-nlohmann::json to_api_json(const JobRecord& job);
+nlohmann::json to_api_json(JobRecord job);
 
 // Current UTC time as "2026-12-13T23:10:00.123Z"; utc_time: any time point, the same way.
 std::string utc_now();

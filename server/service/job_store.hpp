@@ -33,6 +33,10 @@ class JobStore {
   virtual JobRecord insert_or_get(JobRecord job) = 0;
 
   virtual std::optional<JobRecord> get(const std::string& id) = 0;
+  // Which version of the record the store holds (cheaper than get): the API's ETag, and the key
+  // of its cache of job bodies. Every change to a record raises `rev`; `seq` tells a record
+  // restored under an old id from the one that had it before.
+  virtual std::optional<JobRevision> revision(const std::string& id) = 0;
   virtual std::optional<JobRecord> find_by_idempotency_key(const std::string& key,
                                                            const std::string& tenant) = 0;
 

@@ -19,13 +19,32 @@ ErrorCode code_of(int rc) {
               "job store: " + what + ": " + (db ? sqlite3_errmsg(db) : "no db"));
 }
 
-// A prepared statement that finalizes itself.
+// A prepared statement: one of its own, finalized at the end of its scope, or one taken from the
+// store's cache (prepared once per SQL text; reset and unbound at the end of its scope, so it
+// holds no read transaction and no stale binding). Only ever used under the store's mutex.
 class Statement {
  public:
   Statement(sqlite3* db, const char* sql) : db_(db) {
     if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK) fail(db, sql);
   }
-  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(sqlite3* db, SqliteJobStore::StatementCache& cache, const std::string& sql)
+      : db_(db), cached_(true) {
+    sqlite3_stmt*& slot = cache[sql];
+    if (!slot && sqlite3_prepare_v3(db, sql.c_str(), -1, SQLITE_PREPARE_PERSISTENT, &slot,
+                                    nullptr) != SQLITE_OK) {
+      cache.erase(sql);
+      fail(db, sql);
+    }
+    stmt_ = slot;
+  }
+  ~Statement() {
+    if (!cached_) {
+      sqlite3_finalize(stmt_);
+      return;
+    }
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+  }
   Statement(const Statement&) = delete;
   Statement& operator=(const Statement&) = delete;
 
@@ -59,6 +78,7 @@ class Statement {
  private:
   sqlite3* db_;
   sqlite3_stmt* stmt_ = nullptr;
+  bool cached_ = false;
 };
 
 void exec(sqlite3* db, const char* sql) {
@@ -90,13 +110,30 @@ class Transaction {
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
     "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner, tenant";
+    "request_hash, owner, tenant, rev";
 
 // Every fenced update matches the job only while it runs under the caller's attempt.
 constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
 
-JobRecord read_row(const Statement& s) {
-  JobRecord j;
+// A row as read under the mutex: the JSON columns still text, parsed once the lock is released
+// (parsing them is most of a status poll's time in the store).
+struct RawRow {
+  JobRecord job;
+  std::string spec, input, stages, outputs, error;
+
+  JobRecord parse() && {
+    job.spec = nlohmann::json::parse(spec);
+    job.input = nlohmann::json::parse(input);
+    job.stages = nlohmann::json::parse(stages);
+    job.outputs = nlohmann::json::parse(outputs);
+    job.error = nlohmann::json::parse(error);
+    return std::move(job);
+  }
+};
+
+RawRow read_raw(const Statement& s) {
+  RawRow r;
+  JobRecord& j = r.job;
   j.id = s.text(0);
   j.state = parse_state(s.text(1)).value_or(JobState::failed);
   j.priority = static_cast<int>(s.integer(2));
@@ -104,22 +141,27 @@ JobRecord read_row(const Statement& s) {
   j.created_at = s.text(4);
   j.started_at = s.text(5);
   j.finished_at = s.text(6);
-  j.spec = nlohmann::json::parse(s.text(7));
+  r.spec = s.text(7);
   j.device_constraint = s.text(8);
-  j.input = nlohmann::json::parse(s.text(9));
+  r.input = s.text(9);
   j.progress = s.real(10);
   j.stage = s.text(11);
   j.eta_seconds = s.real(12);
   j.device = s.text(13);
   j.attempts = static_cast<int>(s.integer(14));
-  j.stages = nlohmann::json::parse(s.text(15));
-  j.outputs = nlohmann::json::parse(s.text(16));
-  j.error = nlohmann::json::parse(s.text(17));
+  r.stages = s.text(15);
+  r.outputs = s.text(16);
+  r.error = s.text(17);
   j.idempotency_key = s.text(18);
   j.request_hash = s.text(19);
   j.owner = s.text(20);
   j.tenant = s.text(21);
-  return j;
+  j.revision = s.integer(22);
+  return r;
+}
+
+JobRecord read_row(const Statement& s) {
+  return read_raw(s).parse();
 }
 
 int user_version(sqlite3* db) {
@@ -151,6 +193,8 @@ constexpr const char* kMigrations[] = {
     "ALTER TABLE jobs ADD COLUMN tenant TEXT NOT NULL DEFAULT '';"
     "DROP INDEX IF EXISTS jobs_idem;"
     "CREATE UNIQUE INDEX jobs_idem_tenant ON jobs(tenant, idem_key)",
+    // 3: bumped by every change to the row, so a reader can tell a record it has already seen.
+    "ALTER TABLE jobs ADD COLUMN rev INTEGER NOT NULL DEFAULT 0",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -233,6 +277,7 @@ SqliteJobStore::SqliteJobStore(const std::string& path) {
 }
 
 SqliteJobStore::~SqliteJobStore() {
+  for (auto& [sql, stmt] : stmts_) sqlite3_finalize(stmt);
   sqlite3_close(db_);
 }
 
@@ -241,12 +286,12 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
     Transaction tx(db_);
     if (!job.idempotency_key.empty()) {
       Statement q(
-          db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?")
-                   .c_str());
+          db_, stmts_,
+          (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
       q.bind(1, job.idempotency_key).bind(2, job.tenant);
       if (q.step()) return read_row(q);
     }
-    Statement ins(db_,
+    Statement ins(db_, stmts_,
                   "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
                   "input, idem_key, request_hash, tenant)"
                   " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20)");
@@ -260,45 +305,67 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
 }
 
 std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
-  return locked([&] { return get_locked(id); });
+  auto row = locked([&]() -> std::optional<RawRow> {
+    Statement q(db_, stmts_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
+    q.bind(1, id);
+    if (!q.step()) return std::nullopt;
+    return read_raw(q);
+  });
+  if (!row) return std::nullopt;
+  return std::move(*row).parse();
 }
 
 std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
-  Statement q(db_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?").c_str());
+  Statement q(db_, stmts_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
   q.bind(1, id);
   if (!q.step()) return std::nullopt;
   return read_row(q);
 }
 
+std::optional<JobRevision> SqliteJobStore::revision(const std::string& id) {
+  return locked([&]() -> std::optional<JobRevision> {
+    Statement q(db_, stmts_, "SELECT seq, rev, tenant FROM jobs WHERE id = ?");
+    q.bind(1, id);
+    if (!q.step()) return std::nullopt;
+    return JobRevision{q.integer(0), q.integer(1), q.text(2)};
+  });
+}
+
 std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key,
                                                                  const std::string& tenant) {
-  return locked([&]() -> std::optional<JobRecord> {
-    Statement q(db_,
-                (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?")
-                    .c_str());
+  auto row = locked([&]() -> std::optional<RawRow> {
+    Statement q(
+        db_, stmts_,
+        (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
     q.bind(1, key).bind(2, tenant);
     if (!q.step()) return std::nullopt;
-    return read_row(q);
+    return read_raw(q);
   });
+  if (!row) return std::nullopt;
+  return std::move(*row).parse();
 }
 
 std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int limit,
                                             std::int64_t before_seq,
                                             const std::optional<std::string>& tenant) {
-  return locked([&] {
+  auto rows = locked([&] {
     const std::string sql = std::string("SELECT ") + kColumns +
                             " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
                             " AND (?4 = 0 OR tenant = ?5) ORDER BY seq DESC LIMIT ?3";
-    Statement q(db_, sql.c_str());
+    Statement q(db_, stmts_, sql);
     q.bind(1, state ? std::string(state_name(*state)) : std::string())
         .bind(2, before_seq)
         .bind(3, limit)
         .bind(4, tenant ? 1 : 0)
         .bind(5, tenant.value_or(""));
-    std::vector<JobRecord> out;
-    while (q.step()) out.push_back(read_row(q));
-    return out;
+    std::vector<RawRow> rows;
+    while (q.step()) rows.push_back(read_raw(q));
+    return rows;
   });
+  std::vector<JobRecord> out;
+  out.reserve(rows.size());
+  for (auto& r : rows) out.push_back(std::move(r).parse());
+  return out;
 }
 
 std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
@@ -306,10 +373,10 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
                                                     const std::string& device_kind) {
   return locked([&]() -> std::optional<JobRecord> {
     Transaction tx(db_);
-    Statement q(db_, (std::string("SELECT ") + kColumns +
-                      " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
-                      " ORDER BY priority DESC, seq ASC LIMIT 1")
-                         .c_str());
+    Statement q(db_, stmts_,
+                (std::string("SELECT ") + kColumns +
+                 " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
+                 " ORDER BY priority DESC, seq ASC LIMIT 1"));
     q.bind(1, device_id).bind(2, device_kind);
     if (!q.step()) return std::nullopt;
     JobRecord job = read_row(q);
@@ -321,9 +388,10 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     job.progress = 0.0;
     job.stage.clear();
     job.eta_seconds = -1;
-    Statement up(db_,
-                 "UPDATE jobs SET state = 'running', device = ?, owner = ?, attempts = ?,"
-                 " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
+    Statement up(
+        db_, stmts_,
+        "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
+        " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
     up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
     up.bind(5, job.id);
     up.step();
@@ -336,7 +404,8 @@ bool SqliteJobStore::update_progress(const std::string& id, int attempt, double 
                                      const std::string& stage, double eta_seconds) {
   return locked([&] {
     Statement up(
-        db_, (std::string("UPDATE jobs SET progress = ?, stage = ?, eta = ?") + kFence).c_str());
+        db_, stmts_,
+        (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") + kFence));
     up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
     up.step();
     return sqlite3_changes(db_) == 1;
@@ -351,10 +420,11 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
                 std::string("job store: finish() wants a final state, not ") + state_name(state));
   return locked([&] {
     const bool succeeded = state == JobState::succeeded;
-    Statement up(db_, (std::string("UPDATE jobs SET state = ?, finished_at = ?, stages = ?,"
-                                   " outputs = ?, error = ?, eta = -1") +
-                       (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence)
-                          .c_str());
+    Statement up(
+        db_, stmts_,
+        (std::string("UPDATE jobs SET rev = rev + 1, state = ?, finished_at = ?, stages = ?,"
+                     " outputs = ?, error = ?, eta = -1") +
+         (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence));
     up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
     // A job that did not succeed has no outputs, whatever it wrote before it stopped.
     up.bind(4, succeeded ? outputs.dump() : std::string("[]")).bind(5, error.dump());
@@ -366,10 +436,11 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
 
 bool SqliteJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
-    Statement up(db_, (std::string("UPDATE jobs SET state = 'queued', owner = '', progress = 0,"
-                                   " stage = '', eta = -1") +
-                       kFence)
-                          .c_str());
+    Statement up(
+        db_, stmts_,
+        (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', progress = 0,"
+                     " stage = '', eta = -1") +
+         kFence));
     up.bind(1, id).bind(2, attempt);
     up.step();
     return sqlite3_changes(db_) == 1;
@@ -379,7 +450,8 @@ bool SqliteJobStore::requeue(const std::string& id, int attempt) {
 int SqliteJobStore::requeue_running() {
   return locked([&] {
     exec(db_,
-         "UPDATE jobs SET state = 'queued', owner = '', progress = 0, stage = '', eta = -1"
+         "UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', progress = 0, stage = '', "
+         "eta = -1"
          " WHERE state = 'running'");
     return sqlite3_changes(db_);
   });
@@ -387,9 +459,10 @@ int SqliteJobStore::requeue_running() {
 
 std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
   return locked([&] {
-    Statement up(db_,
-                 "UPDATE jobs SET state = 'canceled', finished_at = ? WHERE id = ? AND"
-                 " state = 'queued'");
+    Statement up(
+        db_, stmts_,
+        "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = ? WHERE id = ? AND"
+        " state = 'queued'");
     up.bind(1, utc_now()).bind(2, id);
     up.step();
     return get_locked(id);
@@ -402,7 +475,7 @@ std::map<JobState, std::int64_t> SqliteJobStore::counts() {
     for (JobState s : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
                        JobState::canceled})
       out[s] = 0;
-    Statement q(db_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+    Statement q(db_, stmts_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
     while (q.step())
       if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
     return out;
@@ -411,7 +484,8 @@ std::map<JobState, std::int64_t> SqliteJobStore::counts() {
 
 std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::string>& tenant) {
   return locked([&] {
-    Statement q(db_, "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
+    Statement q(db_, stmts_,
+                "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
     q.bind(1, std::string(state_name(state))).bind(2, tenant ? 1 : 0).bind(3, tenant.value_or(""));
     q.step();
     return q.integer(0);
@@ -421,7 +495,7 @@ std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::stri
 void SqliteJobStore::restore(const JobRecord& job) {
   locked([&] {
     Statement ins(
-        db_,
+        db_, stmts_,
         "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
         " device, attempts, stages, outputs, error, owner, tenant)"
@@ -438,7 +512,7 @@ void SqliteJobStore::restore(const JobRecord& job) {
 
 bool SqliteJobStore::remove(const std::string& id) {
   return locked([&] {
-    Statement del(db_,
+    Statement del(db_, stmts_,
                   "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
     del.bind(1, id);
     del.step();
@@ -449,7 +523,7 @@ bool SqliteJobStore::remove(const std::string& id) {
 std::vector<std::string> SqliteJobStore::list_finished_before(const std::string& cutoff,
                                                               int limit) {
   return locked([&] {
-    Statement q(db_,
+    Statement q(db_, stmts_,
                 "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
                 " finished_at < ? ORDER BY finished_at LIMIT ?");
     q.bind(1, cutoff).bind(2, limit);
@@ -463,7 +537,7 @@ std::string SqliteJobStore::health() {
   try {
     // Cheap: the schema and the first page of the jobs table.
     locked([&] {
-      Statement q(db_, "SELECT COUNT(*) FROM (SELECT 1 FROM jobs LIMIT 1)");
+      Statement q(db_, stmts_, "SELECT COUNT(*) FROM (SELECT 1 FROM jobs LIMIT 1)");
       q.step();
     });
   } catch (const Error& e) {
