@@ -16,6 +16,7 @@ target_link_libraries(hbake_cl PUBLIC hbake_common hbake_kernels OpenCL::OpenCL
 
 add_library(hbake_bake STATIC
   bake/spec.cpp
+  bake/scene.cpp
   bake/maps.cpp
   bake/map_file.cpp
   bake/planner.cpp

@@ -198,6 +198,11 @@ HorizonSettings preset_horizon(Quality q) {
   return h;
 }
 
+bool BakeSpec::uses_scene_projection() const {
+  return scene && wants(MapKind::shadowed_normal) && scene->has_ranges() &&
+         !scene->whole_hemisphere();
+}
+
 bool BakeSpec::wants(MapKind kind) const {
   return std::find(outputs.begin(), outputs.end(), kind) != outputs.end();
 }
@@ -206,7 +211,8 @@ BakeSpec parse_spec(const json& j) {
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "",
                       {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "rnm",
-                       "curvature", "preview", "format", "channel", "priority", "device"});
+                       "curvature", "preview", "format", "channel", "priority", "device",
+                       "scene"});
   BakeSpec spec;
   if (j.contains("outputs")) {
     const json& o = j["outputs"];
@@ -221,6 +227,21 @@ BakeSpec parse_spec(const json& j) {
         fail("outputs[" + std::to_string(i) + "]",
              std::string("'") + map_name(kind) + "' is listed twice");
       spec.outputs.push_back(kind);
+    }
+  }
+  if (j.contains("scene") && !j["scene"].is_null()) {
+    spec.scene = parse_scene(j["scene"], "scene");
+    if (spec.scene->interreflection && spec.scene->interreflection->bounces > 0)
+      fail("scene.interreflection",
+           "interreflection (METHOD 7) is not in this build yet; leave it out, or bounces 0");
+    if (!j.contains("outputs")) {
+      // The scene decides: light ranges -> shadowed_normal, a sky -> ao.
+      spec.outputs.clear();
+      if (spec.scene->has_ranges()) spec.outputs.push_back(MapKind::shadowed_normal);
+      if (spec.scene->sky) spec.outputs.push_back(MapKind::ao);
+      if (spec.outputs.empty())
+        fail("outputs", "a scene of fixed lights only needs their shadow map, which this build "
+                        "does not bake yet; list the outputs");
     }
   }
   if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);
@@ -281,6 +302,8 @@ BakeSpec parse_spec(const json& j) {
                                 std::to_string(channels) +
                                 " (use exr, or horizon.map_azimuths <= 4)");
     }
+  // A singular fit is refused now, naming the scene, not by the bake.
+  if (spec.uses_scene_projection()) scene_projection(*spec.scene, spec.horizon.directions);
   if (spec.horizon.algorithm == Algorithm::sweep && spec.horizon.max_distance)
     fail("horizon.max_distance",
          "the sweep finds horizons at unlimited range; use algorithm 'march' for a radius");
@@ -290,7 +313,7 @@ BakeSpec parse_spec(const json& j) {
 nlohmann::json BakeSpec::to_json() const {
   json outs = json::array();
   for (MapKind k : outputs) outs.push_back(map_name(k));
-  return json{
+  json out{
       {"outputs", outs},
       {"depth", depth},
       {"borders", name_of(kBorders, borders)},
@@ -314,6 +337,10 @@ nlohmann::json BakeSpec::to_json() const {
       {"channel", channel},
       {"priority", priority},
       {"device", device}};
+  // Only when there is one: a spec without a scene normalises as before it existed, so the
+  // request hashes (Idempotency-Key) of jobs stored earlier still match.
+  if (scene) out["scene"] = scene_to_json(*scene);
+  return out;
 }
 
 }  // namespace hbake

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bake/maps.hpp"
+#include "bake/scene.hpp"
 #include "common/height_field.hpp"
 #include "io/map_writer.hpp"
 
@@ -60,8 +61,12 @@ struct BakeSpec {
   std::string channel = "auto";  // which channel of the height image (io::ReadOptions)
   int priority = 50;
   std::string device = "any";
+  // The lights the maps will see (METHOD 9); none: the whole hemisphere, the seed's projection.
+  std::optional<Scene> scene;
 
   bool wants(MapKind kind) const;
+  // shadowed_normal is fitted over the scene's light domain (not the seed's hemisphere).
+  bool uses_scene_projection() const;
   nlohmann::json to_json() const;  // normalised: every field explicit, presets expanded
 };
 
