@@ -78,7 +78,28 @@ void add_spec_flags(CLI::App& app, SpecFlags& f) {
   add_optional(app, "--device", f.device, "D", "any (default) | cpu | gpu | a device id");
   add_optional(app, "--priority", f.priority, "N",
                "0-100, higher runs first in the service's queue (default 50)");
+  add_optional(app, "--scene", f.scene_file, "FILE",
+               "scene: a JSON file of the lights the maps will see (METHOD 9: light ranges, "
+               "fixed lights, sky); with --outputs omitted the scene picks the maps");
 }
+
+namespace {
+
+// The JSON object in a file (`what`: "spec" or "scene", for the message). Throws SpecFileError.
+json read_json_object(const std::string& path, const std::string& what) {
+  std::ifstream in(path);
+  if (!in) throw SpecFileError("cannot open " + what + " file '" + path + "'");
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw SpecFileError(what + " file '" + path + "' is not valid JSON: " + e.what());
+  }
+  if (!j.is_object()) throw SpecFileError(what + " file '" + path + "' must hold a JSON object");
+  return j;
+}
+
+}  // namespace
 
 json apply_spec_flags(json base, const SpecFlags& f) {
   json j = base.is_object() ? std::move(base) : json::object();
@@ -101,20 +122,12 @@ json apply_spec_flags(json base, const SpecFlags& f) {
   if (f.channel) j["channel"] = *f.channel;
   if (f.device) j["device"] = *f.device;
   if (f.priority) j["priority"] = *f.priority;
+  if (f.scene_file) j["scene"] = read_json_object(*f.scene_file, "scene");
   return j;
 }
 
 json read_spec_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw SpecFileError("cannot open spec file '" + path + "'");
-  json j;
-  try {
-    j = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw SpecFileError("spec file '" + path + "' is not valid JSON: " + e.what());
-  }
-  if (!j.is_object()) throw SpecFileError("spec file '" + path + "' must hold a JSON object");
-  return j;
+  return read_json_object(path, "spec");
 }
 
 json spec_from_flags(const SpecFlags& f) {

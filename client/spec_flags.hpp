@@ -42,6 +42,7 @@ struct SpecFlags {
   std::optional<std::string> channel;         // --channel -> channel
   std::optional<std::string> device;          // --device -> device
   std::optional<int> priority;                // --priority -> priority
+  std::optional<std::string> scene_file;      // --scene FILE -> scene: the file's JSON object
 };
 
 // Adds every spec flag to `command`; parsing fills `flags`.

@@ -43,13 +43,26 @@ inline float rnm_visible(float occluded, float inv_whole) {
   return clamp(1.0f - occluded * inv_whole, 0.0f, 1.0f);
 }
 
+// Row-major 3x3 times a vector.
+inline float3 mat3_apply(const float m[9], float3 v) {
+  return (float3)(m[0] * v.x + m[1] * v.y + m[2] * v.z, m[3] * v.x + m[4] * v.y + m[5] * v.z,
+                  m[6] * v.x + m[7] * v.y + m[8] * v.z);
+}
+
 // Arguments: the normals, the accumulators in the host's accumulator-table order (c, ao,
-// bent_uniform, rnm), then one output per finalize map in map-table order (maps.cpp: normal,
-// shadowed_normal, ao, bent_normal, rnm).
-__kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, __global const float* nx,
-                            __global const float* ny, __global const float* nz,
-                            __global const float* acc_c, __global const float* acc_ao,
-                            __global const float* acc_bent, __global const float* acc_rnm,
+// bent_uniform, rnm, scene_c) and the scene bands (unused here: the integration kernels' tail),
+// then one output per finalize map in map-table order (maps.cpp: normal, shadowed_normal, ao,
+// bent_normal, rnm).
+// With a scene (WANT_C_SCENE, METHOD 9): shadowed_normal = N - A (N - c) - C O, c the seed's
+// shadowed normal as above, O the band-weighted occluded sums; unoccluded, c = N and O = 0, so
+// it is N bit for bit. bent_normal (cosine) stays normalize(c): the mean visible direction of
+// the whole hemisphere, whatever the scene.
+__kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, HbSceneFinalize sf,
+                            __global const float* nx, __global const float* ny,
+                            __global const float* nz, __global const float* acc_c,
+                            __global const float* acc_ao, __global const float* acc_bent,
+                            __global const float* acc_rnm, __global const float* acc_scene,
+                            __global const HbSceneBand* scene_bands,
                             __global float* out_normal, __global float* out_c,
                             __global float* out_ao, __global float* out_bent,
                             __global float* out_rnm) {
@@ -66,7 +79,15 @@ __kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, __global c
       consistent(n, f.c_scale, load3(acc_c, p, plane), load3(acc_c, p + 3 * plane, plane), n);
 #endif
 #ifdef OUT_SHADOWED_NORMAL
+#if defined(WANT_C_SCENE)
+  const float3 fit =
+      n - mat3_apply(sf.a, n - c) - mat3_apply(sf.c, load3(acc_scene, p, plane));
+  store3(out_c, o, fit, f.y_sign);
+#elif defined(WANT_C)
   store3(out_c, o, c, f.y_sign);
+#else
+  store3(out_c, o, n, f.y_sign);  // no texel can shadow a light of the scene (planner: no_shadow)
+#endif
 #endif
 #ifdef OUT_AO
   out_ao[o] = 1.0f - occluded_fraction(acc_ao[p], acc_ao[p + plane]);

@@ -1,7 +1,9 @@
 // Horizon by march (METHOD 3): along azimuth d, sample the bilinear surface at t_1 < t_2 < ...
 // (first step <= 1 texel, growing geometrically to the search radius) and keep the highest slope
 // (H(p + t d) - H(p)) / t. Exact early exit: no sample beyond t can have a slope above
-// (h_max - H(p)) / t, so a lane is done once that bound is <= its best slope.
+// (h_max - H(p)) / t, so a lane is done once that bound is <= its best slope. With a scene whose
+// lights all stand above search_slope (METHOD 9), once it is <= that too: the result is then
+// exact wherever the horizon rises above the lowest light, and a lower bound elsewhere.
 //
 // LANES adjacent texels of one row march together: their samples sit at the same fractional
 // position, so one set of bilinear weights serves all lanes and the four corner loads are
@@ -55,7 +57,7 @@ inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int
     const float inv_t = 1.0f / t;
     const floatL slope = select((floatL)(-INFINITY), (h - h0) * inv_t, valid);
     best = fmax(best, slope);
-    if (!ANYL(bound_num * inv_t > best)) break;
+    if (!ANYL(bound_num * inv_t > fmax(best, g.search_slope))) break;
   }
   return best;
 }

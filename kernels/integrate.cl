@@ -22,6 +22,7 @@ typedef struct {
   floatL ux, uy, uz;     // sum of (Ur cos phi, Ur sin phi, Uz) occluded: uniform bent normal
   floatL fux, fuy, fuz;  // the same over the whole front half
   floatL r0, r1, r2;     // rnm: occluded part of each basis lobe (above z = 0)
+  floatL sx, sy, sz;     // scene: band-weighted occluded (omega . N) omega (METHOD 9)
 } SliceSums;             // planes in the accumulators: HB_ACC_*_PLANES (shared/hbake_params.h)
 
 inline void slice_sums_clear(SliceSums* s) {
@@ -29,6 +30,7 @@ inline void slice_sums_clear(SliceSums* s) {
   s->ao = s->fao = (floatL)(0.0f);
   s->ux = s->uy = s->uz = s->fux = s->fuy = s->fuz = (floatL)(0.0f);
   s->r0 = s->r1 = s->r2 = (floatL)(0.0f);
+  s->sx = s->sy = s->sz = (floatL)(0.0f);
 }
 
 // 1 - s accurately for s in [-1, 1] given c = sqrt(1 - s^2) >= 0.
@@ -125,9 +127,10 @@ inline floatL rnm_occluded(floatL s2, floatL c2, floatL theta2, float a) {
 }
 
 // Adds one azimuth's occluded integrals. (nx, ny, nz): unit normal; slope: tan(theta_h)
-// (-INFINITY when the search found no sample); (cos_phi, sin_phi): the azimuth.
+// (-INFINITY when the search found no sample); (cos_phi, sin_phi): the azimuth; bands: this
+// azimuth's HB_SCENE_BANDS scene bands (read only with WANT_C_SCENE).
 inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, floatL slope,
-                            float cos_phi, float sin_phi) {
+                            float cos_phi, float sin_phi, __global const HbSceneBand* bands) {
   const floatL a = nx * cos_phi + ny * sin_phi;
   const floatL inv_r = 1.0f / sqrt(a * a + nz * nz);
   const floatL s1 = -a * inv_r, c1 = nz * inv_r;  // theta_N: where the tangent plane crosses
@@ -171,6 +174,27 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   sum->fuy += f.ur * sin_phi;
   sum->fuz += f.uz;
 #endif
+#ifdef WANT_C_SCENE
+  // Scene-aware projection (METHOD 9): the occluded interval [theta1, theta2] cut to each of
+  // this azimuth's elevation bands (comparing sines: every angle lies in [-90, 90] degrees),
+  // weighted. Unoccluded, theta2 = theta1 and every cut is empty: exactly 0.
+  for (int b = 0; b < HB_SCENE_BANDS; ++b) {
+    const HbSceneBand band = bands[b];
+    if (band.weight == 0.0f) break;
+    const intL above = band.s0 > s1;
+    const floatL sl = select(s1, (floatL)(band.s0), above);
+    const floatL cl = select(c1, (floatL)(band.c0), above);
+    const intL below = band.s1 < s2;
+    const floatL sh0 = select(s2, (floatL)(band.s1), below);
+    const floatL ch0 = select(c2, (floatL)(band.c1), below);
+    const intL cut = sh0 > sl;
+    const ThetaIntegrals i = theta_integrals(sl, cl, select(sl, sh0, cut), select(cl, ch0, cut));
+    const floatL mr = a * i.p + nz * i.q;
+    sum->sx += band.weight * (mr * cos_phi);
+    sum->sy += band.weight * (mr * sin_phi);
+    sum->sz += band.weight * (a * i.q + nz * i.tz);
+  }
+#endif
 #ifdef WANT_RNM
   const floatL theta2 = copysign(atan2_upper(fabs(s2), c2), s2);
   sum->r0 += rnm_occluded(s2, c2, theta2, RNM_B0X * cos_phi);
@@ -193,7 +217,7 @@ inline void add_planes(__global float* acc, int i, int plane, floatL v) {
 // Adds a work-item's sums into the planar accumulators (read-modify-write once per launch).
 inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global float* acc_c,
                             __global float* acc_ao, __global float* acc_bent,
-                            __global float* acc_rnm) {
+                            __global float* acc_rnm, __global float* acc_scene) {
 #ifdef WANT_C
   add_planes(acc_c, i, 0, sum->cx);
   add_planes(acc_c, i, plane, sum->cy);
@@ -213,6 +237,11 @@ inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global flo
   add_planes(acc_bent, i, 3 * plane, sum->fux);
   add_planes(acc_bent, i, 4 * plane, sum->fuy);
   add_planes(acc_bent, i, 5 * plane, sum->fuz);
+#endif
+#ifdef WANT_C_SCENE
+  add_planes(acc_scene, i, 0, sum->sx);
+  add_planes(acc_scene, i, plane, sum->sy);
+  add_planes(acc_scene, i, 2 * plane, sum->sz);
 #endif
 #ifdef WANT_RNM
   add_planes(acc_rnm, i, 0, sum->r0);

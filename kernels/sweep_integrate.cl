@@ -8,7 +8,8 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
                               __global const float* heights, __global const float* nx,
                               __global const float* ny, __global const float* nz,
                               __global float* acc_c, __global float* acc_ao,
-                              __global float* acc_bent, __global float* acc_rnm) {
+                              __global float* acc_bent, __global float* acc_rnm,
+                              __global float* acc_scene, __global const HbSceneBand* scene_bands) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
   if (row >= g.height) return;
@@ -20,9 +21,10 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
     const HbSweepDirection d = dirs[k];
     const floatL slope = sweep_texel_slope(g, d, sl, slots + 2 * (k - chunk.dir_begin) * sl.plane,
                                            heights, col0, row);
-    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
+    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
+                    scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {
-      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm);
+      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm, acc_scene);
       slice_sums_clear(&sum);
     }
   }

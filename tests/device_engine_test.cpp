@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <stdexcept>
 
 #include "bake/engine.hpp"
 #include "bake/kernel_set.hpp"
@@ -48,6 +49,64 @@ TEST(Engine, NormalOnlyBakeRunsNoHorizonKernel) {
   EXPECT_EQ(out.chunks, 0);
   ASSERT_EQ(out.maps.size(), 1u);
   EXPECT_EQ(out.maps[0].name, "normal");
+}
+
+const MapImage& map_of(const BakeOutput& out, const std::string& name) {
+  for (const auto& m : out.maps)
+    if (m.name == name) return m;
+  throw std::runtime_error("no map " + name);
+}
+
+BakeSpec with_scene(BakeSpec s, const nlohmann::json& scene) {
+  s.scene = parse_scene(scene, "scene");
+  return s;
+}
+
+// METHOD 9: lights all above the map's steepest slope cannot be shadowed: the plan skips the
+// horizon stage, no kernel of it is launched, and shadowed_normal is the normal bit for bit.
+TEST(Engine, SceneThatNothingCanShadowLaunchesNoHorizonKernel) {
+  Engine engine;
+  const BakeSpec s = with_scene(spec_with({MapKind::shadowed_normal, MapKind::normal}),
+                                {{"lights", {{{"type", "directional"}, {"elevation", {50, 90}}}}}});
+  BakeSpec low = s;
+  low.depth = 0.002;  // bumps at 48 texels: steepest slope well below tan 50
+  const auto out = engine.bake(test::bumps(48, 32), low);
+  EXPECT_FALSE(ran(out, "horizon_integrate"));
+  EXPECT_EQ(out.chunks, 0);
+  EXPECT_EQ(map_of(out, "shadowed_normal").pixels, map_of(out, "normal").pixels);
+  // Deeper, the same scene needs the search.
+  BakeSpec deep = s;
+  deep.depth = 0.3;
+  const auto searched = engine.bake(test::bumps(48, 32), deep);
+  EXPECT_TRUE(ran(searched, "horizon_integrate"));
+  EXPECT_GT(searched.chunks, 0);
+  EXPECT_NE(map_of(searched, "shadowed_normal").pixels, map_of(searched, "normal").pixels);
+}
+
+// The scene-aware fit leaves an unoccluded texel its normal exactly (a tilted plane, clamp),
+// and a scene covering the whole hemisphere is the seed's bake bit for bit, for both device
+// algorithms.
+TEST(Engine, SceneFitKeepsUnoccludedNormalsAndTheWholeHemisphereIsTheSeed) {
+  Engine engine;
+  for (Algorithm a : {Algorithm::march, Algorithm::sweep}) {
+    BakeSpec s = spec_with({MapKind::shadowed_normal, MapKind::normal}, Borders::clamp);
+    s.horizon.algorithm = a;
+    const BakeSpec band = with_scene(
+        s,
+        {{"lights", {{{"type", "directional"}, {"elevation", {25, 70}}, {"azimuth", {90, 270}}}}}});
+    ASSERT_TRUE(band.uses_scene_projection());
+    const auto out = engine.bake(test::plane(40, 24, 0.1f, 0.004f, -0.003f), band);
+    const auto& c = map_of(out, "shadowed_normal").pixels;
+    const auto& n = map_of(out, "normal").pixels;
+    for (std::size_t i = 0; i < c.size(); ++i) ASSERT_EQ(c[i], n[i]) << i;
+
+    const BakeSpec whole = with_scene(
+        s, {{"lights", {{{"type", "directional"}, {"elevation", {0, 90}}, {"weight", 2}}}}});
+    EXPECT_FALSE(whole.uses_scene_projection());
+    const auto noise = test::noise(40, 24, 7);
+    EXPECT_EQ(map_of(engine.bake(noise, whole), "shadowed_normal").pixels,
+              map_of(engine.bake(noise, s), "shadowed_normal").pixels);
+  }
 }
 
 TEST(Engine, MapsComeBackInTheOrderRequested) {

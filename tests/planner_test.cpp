@@ -1,8 +1,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
 
 #include "bake/planner.hpp"
+#include "test_maps.hpp"
 
 namespace hbake {
 namespace {
@@ -68,6 +72,112 @@ TEST(Planner, RnmShadowedIntegratesClassicNeedsOnlyNormals) {
   EXPECT_FALSE(classic.horizon_integrate);
   EXPECT_TRUE(classic.normals);
   EXPECT_TRUE(has(classic, "finalize"));
+}
+
+BakeSpec scene_spec(const nlohmann::json& scene, const nlohmann::json& extra = {}) {
+  nlohmann::json j = {{"scene", scene}};
+  if (extra.is_object())
+    for (const auto& [k, v] : extra.items()) j[k] = v;
+  return parse_spec(j);
+}
+
+const nlohmann::json kBand = {
+    {"lights", {{{"type", "directional"}, {"elevation", {25, 70}}, {"azimuth", {90, 270}}}}}};
+
+const StageDecision& decision(const Plan& p, const std::string& name) {
+  for (const auto& d : p.decisions)
+    if (d.name == name) return d;
+  throw std::runtime_error("no decision for " + name);
+}
+
+// A map whose steepest slope stays below the lowest light needs no horizon search, and the plan
+// says why with the numbers; one slope above it keeps the search.
+TEST(Planner, NoShadowPossibleSkipsTheHorizonStageAndSaysWhy) {
+  const BakeSpec s = scene_spec(kBand);
+  const Plan skip = plan_bake(s, SurfaceFacts{0.31});
+  EXPECT_TRUE(skip.no_shadow);
+  EXPECT_FALSE(skip.horizon_integrate);
+  EXPECT_FALSE(has(skip, "horizon_integrate"));
+  EXPECT_TRUE(has(skip, "finalize"));
+  const StageDecision& d = decision(skip, "horizon_integrate");
+  EXPECT_FALSE(d.runs);
+  EXPECT_NE(d.reason.find("steepest slope 0.31 < tan 25° = 0.466"), std::string::npos) << d.reason;
+
+  const Plan search = plan_bake(s, SurfaceFacts{0.47});
+  EXPECT_FALSE(search.no_shadow);
+  EXPECT_TRUE(search.horizon_integrate);
+  EXPECT_TRUE(search.accumulates(Accumulator::scene_c));
+  // Without the map's facts the planner cannot know: it searches.
+  EXPECT_TRUE(plan_bake(s).horizon_integrate);
+}
+
+// A sky, interreflection or a map that needs the hemisphere (ao) keeps the full search.
+TEST(Planner, SkyOrHemisphereMapsKeepTheFullSearch) {
+  nlohmann::json with_sky = kBand;
+  with_sky["lights"].push_back({{"type", "sky"}, {"weight", 0.3}});
+  const Plan sky = plan_bake(scene_spec(with_sky), SurfaceFacts{0.01});
+  EXPECT_FALSE(sky.no_shadow);
+  EXPECT_TRUE(sky.accumulates(Accumulator::ao));  // the sky picks ao
+  EXPECT_EQ(sky.search_slope, -INFINITY);
+  const Plan ao =
+      plan_bake(scene_spec(kBand, {{"outputs", {"shadowed_normal", "ao"}}}), SurfaceFacts{0.01});
+  EXPECT_FALSE(ao.no_shadow);
+  EXPECT_NE(decision(ao, "horizon_integrate").reason.find("ao need the whole hemisphere"),
+            std::string::npos)
+      << decision(ao, "horizon_integrate").reason;
+}
+
+// The march stops at the lowest light's slope; the reason names the bound.
+TEST(Planner, MarchSearchIsBoundedByTheLowestLight) {
+  const Plan p =
+      plan_bake(scene_spec(kBand, {{"horizon", {{"algorithm", "march"}}}}), SurfaceFacts{5.0});
+  EXPECT_NEAR(p.search_slope, std::tan(25.0 * std::numbers::pi / 180.0), 1e-12);
+  EXPECT_NE(decision(p, "horizon_integrate").reason.find("bounded search"), std::string::npos);
+  EXPECT_EQ(plan_bake(with({MapKind::shadowed_normal})).search_slope, -INFINITY);
+}
+
+// The steepest slope of the bilinear surface, in texel units: a one-texel spike and a cliff
+// across the wrap seam are found; across the seam only with wrap.
+TEST(Planner, SurfaceFactsFindSpikesAndCliffsAcrossTheSeam) {
+  const HeightField flat = test::flat(16, 16);
+  EXPECT_EQ(surface_facts(flat, 0.05, Borders::wrap).max_slope, 0.0);
+  HeightField spike = test::flat(16, 16, 0.0f);
+  spike.values[5 * 16 + 7] = 1.0f;
+  // A corner of a cell touching the spike: both edges rise by depth * width = 0.8.
+  EXPECT_NEAR(surface_facts(spike, 0.05, Borders::clamp).max_slope, std::hypot(0.8, 0.8), 1e-9);
+  // A ramp 0..15/16 along x: 1/16 per texel inside, a drop of 15/16 across the seam.
+  const HeightField ramp = test::plane(16, 8, 0.0f, 1.0f / 16.0f, 0.0f);
+  const double inside = surface_facts(ramp, 0.05, Borders::clamp).max_slope;
+  const double seam = surface_facts(ramp, 0.05, Borders::wrap).max_slope;
+  EXPECT_NEAR(inside, 0.05, 1e-6);
+  EXPECT_GT(seam, 10 * inside);
+  // The cliff at the seam (0.75) keeps the search for a sun at 30 degrees (tan 0.577) under
+  // wrap; without the seam (clamp) the ramp cannot shadow it.
+  const BakeSpec s = scene_spec({{"lights", {{{"type", "directional"}, {"elevation", 30}}}}});
+  EXPECT_FALSE(plan_bake(s, surface_facts(ramp, 0.05, Borders::wrap)).no_shadow);
+  EXPECT_TRUE(plan_bake(s, surface_facts(ramp, 0.05, Borders::clamp)).no_shadow);
+}
+
+// explain_plan: every stage considered, with the cost model's seconds and bytes, summing to
+// the totals.
+TEST(Planner, ExplanationListsEveryStageWithItsCost) {
+  const BakeSpec s = scene_spec(kBand, {{"outputs", {"shadowed_normal", "normal"}}});
+  const Plan p = plan_bake(s, SurfaceFacts{2.0});
+  const nlohmann::json j = explain_plan(s, p, 256, 128);
+  ASSERT_EQ(j["effects"].size(), 1u);
+  EXPECT_EQ(j["effects"][0]["name"], "light_range");
+  EXPECT_NE(j["effects"][0]["detail"].get<std::string>().find("elevation 25°–70°"),
+            std::string::npos)
+      << j["effects"][0];
+  double seconds = 0;
+  for (const auto& st : j["stages"]) {
+    for (const char* key : {"name", "runs", "reason", "seconds", "bytes"})
+      EXPECT_TRUE(st.contains(key)) << st;
+    EXPECT_FALSE(st["reason"].get<std::string>().empty()) << st;
+    seconds += st["seconds"].get<double>();
+  }
+  EXPECT_NEAR(seconds, j["seconds"].get<double>(), 1e-9);
+  EXPECT_GT(j["bytes"].get<std::uint64_t>(), 0u);
 }
 
 }  // namespace

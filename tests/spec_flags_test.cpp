@@ -66,6 +66,25 @@ TEST(SpecFlags, EveryFlagSetsItsField) {
                         {"priority", 80}}));
 }
 
+// --scene FILE puts the file's object under "scene" as it is (the server validates it); a file
+// that is not a JSON object is an error naming the scene file.
+TEST(SpecFlags, SceneFileBecomesTheSpecsScene) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("hbake-scene-flag-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const json scene = {{"lights", {{{"type", "directional"}, {"elevation", {25, 70}}}}}};
+  std::ofstream((dir / "scene.json").string()) << scene.dump();
+  std::ofstream((dir / "bad.json").string()) << "[1, 2]";
+  EXPECT_EQ(spec_for("--scene " + (dir / "scene.json").string())["scene"], scene);
+  try {
+    spec_for("--scene " + (dir / "bad.json").string());
+    ADD_FAILURE() << "no error for a scene file holding an array";
+  } catch (const hbake::cli::SpecFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("scene file"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(SpecFlags, FlagsOverrideTheBaseAndKeepTheRest) {
   const json base = {{"outputs", {"normal"}}, {"depth", 0.08},
                      {"borders", "wrap"},     {"horizon", {{"steps", 64}}},
@@ -184,7 +203,8 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
           "--spec",           "--outputs",    "--depth",   "--borders",        "--quality",
           "--algorithm",      "--directions", "--steps",   "--max-distance",   "--horizon-azimuths",
           "--normal-y",       "--format",     "--file",    "--bent-weighting", "--curvature-radius",
-          "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority"}));
+          "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority",
+          "--scene"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
   const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
   for (const auto& flag : spec) {

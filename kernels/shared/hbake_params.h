@@ -24,7 +24,9 @@ typedef struct {
   hb_int padded_stride;
   hb_int wrap;    /* 1: wrap borders, 0: clamp */
   hb_float h_max; /* highest height in the map, texel units (exact early-exit bound) */
-  hb_int reserved;
+  /* March: a lane may stop once nothing farther can rise above max(best, search_slope) (METHOD
+   * 9 bounded search: tan of the scene's lowest light; -INFINITY: no bound, exact horizons). */
+  hb_float search_slope;
 } HbGrid;
 
 /* One chunk of a horizon launch: a band of rows and a range of directions. */
@@ -74,9 +76,28 @@ typedef struct {
 #define HB_ACC_AO_PLANES 2
 #define HB_ACC_BENT_PLANES 6
 #define HB_ACC_RNM_PLANES 3 /* occluded part of each RNM basis lobe */
+#define HB_ACC_SCENE_PLANES 3 /* scene-aware projection: band-weighted occluded (omega.N) omega */
 /* Directions whose slice sums are added to the accumulators together; launches cover whole
  * groups, so chunking never changes the order of float additions. */
 #define HB_DIR_GROUP 8
+
+/* Scene-aware projection (METHOD 9, bake/scene.hpp): per integration direction, HB_SCENE_BANDS
+ * elevation bands of the light domain, ascending, with their weights; the first band of weight 0
+ * ends the list. */
+#define HB_SCENE_BANDS 8
+typedef struct {
+  hb_float s0, c0; /* sin, cos of the band's lowest elevation */
+  hb_float s1, c1; /* and of its highest */
+  hb_float weight; /* (w - base) x the fraction of the slice it covers; 0: no more bands */
+  hb_float reserved[3];
+} HbSceneBand;
+
+/* finalize.cl with a scene: c = N - A (N - c_seed) - C O, A and C row-major 3x3 (scene.hpp). */
+typedef struct {
+  hb_float a[9];
+  hb_float c[9];
+  hb_float reserved[2];
+} HbSceneFinalize;
 
 /* Sweep (horizon_sweep.cl): lines run along the rows of a "walk frame" B, which is the height
  * map itself for steep azimuths (|sin| > |cos|) and its transpose otherwise, so that the LANES

@@ -23,7 +23,11 @@ constexpr Coefficients kReference{};
 
 CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
                            double device_speed) {
-  const Plan plan = plan_bake(spec);
+  return estimate_cost(spec, plan_bake(spec), width, height, lanes, device_speed);
+}
+
+CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height, int lanes,
+                           double device_speed) {
   const double texels = static_cast<double>(width) * height;
   const HorizonSettings& h = spec.horizon;
   const Coefficients& k = kReference;
@@ -72,6 +76,57 @@ CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lane
   e.device_bytes = dev;
   e.host_bytes = host + outputs;
   return e;
+}
+
+std::vector<StageCost> stage_costs(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                   int lanes) {
+  const CostEstimate e = estimate_cost(spec, plan, width, height, lanes);
+  const double texels = static_cast<double>(width) * height;
+  const HorizonSettings& h = spec.horizon;
+  const HorizonAlgorithm& algorithm = horizon_algorithm(h.algorithm);
+  const double per_direction = texels * algorithm.seconds_per_texel_direction(spec, width, height);
+  const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
+  const std::uint64_t plane = stride * height * sizeof(float);
+  const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
+  // The per-texel work (upload, normals, finalize, readback) in equal shares, as estimate_cost
+  // charges it in one term.
+  const bool per_texel = plan.normals || plan.horizon_map || !plan.surface_maps.empty();
+  const double share = per_texel ? texels * kReference.per_texel / 4 : 0.0;
+  std::uint64_t accumulators = 0;
+  for (Accumulator a : plan.accumulators) accumulators += accumulator_info(a).planes * plane;
+  std::vector<StageCost> out;
+  for (const std::string& stage : plan.stages) {
+    StageCost c{stage};
+    if (stage == "reference") {
+      c.seconds = e.seconds;
+    } else if (stage == "upload") {
+      c.seconds = share;
+      c.bytes = (width + 2 * (lanes + 1)) * static_cast<std::uint64_t>(height) * sizeof(float);
+    } else if (stage == "build") {
+      c.seconds = kReference.fixed;
+    } else if (stage == "normals") {
+      c.seconds = share;
+      c.bytes = 3 * plane;
+    } else if (stage == "horizon_integrate") {
+      c.seconds = per_direction * h.directions;
+      c.bytes = accumulators + algorithm.device_bytes(spec, plan, width, height, lanes);
+    } else if (stage == "horizon_map") {
+      c.seconds = per_direction * h.map_azimuths;
+      c.bytes = n * sizeof(float) * static_cast<std::uint64_t>(h.map_azimuths);
+    } else if (stage == "finalize") {
+      c.seconds = share;
+      for (MapKind m : spec.outputs)
+        if (map_info(m).source == MapSource::finalize)
+          c.bytes += n * sizeof(float) * map_info(m).channels(spec).size();
+    } else if (stage == "readback") {
+      c.seconds = plan.normals ? share : 3 * share;  // without normals and finalize: their shares
+    } else if (const MapDescriptor* m = find_map(stage); m && m->surface) {
+      c.seconds = texels * m->surface->samples_per_texel(spec) * m->surface->seconds_per_texel;
+      c.bytes = n * sizeof(float) * m->channels(spec).size();
+    }
+    out.push_back(c);
+  }
+  return out;
 }
 
 double calibrated_eta(const CostEstimate& estimate, double elapsed, double fraction) {

@@ -7,7 +7,10 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <vector>
 
+#include "bake/planner.hpp"
 #include "bake/spec.hpp"
 
 namespace hbake {
@@ -24,6 +27,19 @@ struct CostEstimate {
 // second on the reference machine (1 = reference).
 CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
                            double device_speed = 1.0);
+// The same for a given plan (one made with the map's SurfaceFacts may skip stages).
+CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height,
+                           int lanes = 16, double device_speed = 1.0);
+
+// The estimate stage by stage (reference machine): each of plan.stages with its seconds and the
+// device memory it adds; the seconds sum to estimate_cost's.
+struct StageCost {
+  std::string name;
+  double seconds = 0.0;
+  std::uint64_t bytes = 0;
+};
+std::vector<StageCost> stage_costs(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                   int lanes = 16);
 
 // Remaining seconds once a fraction of the bake is done after `elapsed` seconds: the model's
 // estimate rescaled by what the device has shown so far (blended toward the measured rate as

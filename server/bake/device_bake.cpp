@@ -17,7 +17,8 @@ namespace hbake {
 static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
               sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
               sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16 &&
-              sizeof(HbRnmFinalize) == 16 && sizeof(HbSurfaceParams) == 64);
+              sizeof(HbRnmFinalize) == 16 && sizeof(HbSurfaceParams) == 64 &&
+              sizeof(HbSceneBand) == 32 && sizeof(HbSceneFinalize) == 80);
 
 namespace {
 
@@ -69,9 +70,10 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
                        const ProgressCallback& progress, const CancelToken* cancel)
     : ctx_(device, spec, plan, options),
       progress_(progress),
-      estimate_(estimate_cost(spec, width, height, lanes)) {
+      estimate_(estimate_cost(spec, plan, width, height, lanes)) {
   ctx_.lanes = lanes;
   ctx_.grid = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
+  ctx_.grid.search_slope = static_cast<float>(plan.search_slope);
   ctx_.cancel = cancel;
   ctx_.create = [this](std::size_t bytes) {
     device_bytes_ += bytes;
@@ -130,6 +132,27 @@ void DeviceBake::allocate_planes() {
   ctx_.acc.clear();
   for (const AccumulatorInfo& a : accumulator_table())
     ctx_.acc.push_back(planes(ctx_.plan.accumulates(a.id), a.planes));
+  // The scene's bands per direction (one zero band when there is no scene projection).
+  std::vector<HbSceneBand> bands(1, HbSceneBand{});
+  if (ctx_.plan.accumulates(Accumulator::scene_c)) {
+    const int d = ctx_.spec.horizon.directions;
+    scene_ = scene_projection(*ctx_.spec.scene, d);
+    bands.assign(static_cast<std::size_t>(d) * HB_SCENE_BANDS, HbSceneBand{});
+    for (int k = 0; k < d; ++k) {
+      const auto& in = scene_->bands[static_cast<std::size_t>(k)];
+      if (in.size() >= HB_SCENE_BANDS)
+        throw Error(ErrorCode::internal, "scene: more elevation bands than HB_SCENE_BANDS");
+      for (std::size_t b = 0; b < in.size(); ++b)
+        bands[k * HB_SCENE_BANDS + b] = {static_cast<float>(std::sin(in[b].elevation0)),
+                                         static_cast<float>(std::cos(in[b].elevation0)),
+                                         static_cast<float>(std::sin(in[b].elevation1)),
+                                         static_cast<float>(std::cos(in[b].elevation1)),
+                                         static_cast<float>(in[b].weight),
+                                         {0.0f, 0.0f, 0.0f}};
+    }
+  }
+  ctx_.scene_bands = ctx_.create(bands.size() * sizeof(HbSceneBand));
+  ctx_.device.write(ctx_.scene_bands, bands.data(), bands.size() * sizeof(HbSceneBand));
 }
 
 void DeviceBake::build(bool from_slopes) {
@@ -198,6 +221,8 @@ void DeviceBake::horizon_map() {
 
 void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int directions) {
   if (!ctx_.plan.horizon_integrate) return;
+  if (scene_ && directions != ctx_.spec.horizon.directions)
+    throw Error(ErrorCode::internal, "scene bands are laid out for the spec's directions");
   std::optional<double> radius;
   if (ctx_.spec.horizon.max_distance) radius = *ctx_.spec.horizon.max_distance * ctx_.grid.width;
   const auto dirs = march_directions(directions, 0.5, ctx_.grid.width, ctx_.grid.height,
@@ -215,10 +240,11 @@ void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int dir
   HbMarchChunk chunk{};
   chunk.rows = ctx_.grid.height;
   chunk.dir_end = directions;
-  ctx_.device.launch(k_slopes_.bind(ctx_.grid, chunk, d_dirs, d_slopes, ctx_.nx, ctx_.ny, ctx_.nz,
-                                    ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3]),
-                     {static_cast<std::size_t>(ctx_.grid.stride / ctx_.lanes),
-                      static_cast<std::size_t>(ctx_.grid.height)});
+  ctx_.device.launch(
+      k_slopes_.bind(ctx_.grid, chunk, d_dirs, d_slopes, ctx_.nx, ctx_.ny, ctx_.nz, ctx_.acc[0],
+                     ctx_.acc[1], ctx_.acc[2], ctx_.acc[3], ctx_.acc[4], ctx_.scene_bands),
+      {static_cast<std::size_t>(ctx_.grid.stride / ctx_.lanes),
+       static_cast<std::size_t>(ctx_.grid.height)});
   end_stage("integrate");
 }
 
@@ -243,12 +269,18 @@ BakeOutput DeviceBake::finish(int directions) {
     const HbFinalize f{static_cast<float>(3.0 * dphi / (2.0 * std::numbers::pi)),
                        static_cast<float>(dphi / std::numbers::pi), static_cast<float>(dphi),
                        ctx_.spec.format.normal_y_down ? -1.0f : 1.0f};
+    HbSceneFinalize sf{};
+    if (scene_)
+      for (int i = 0; i < 9; ++i) {
+        sf.a[i] = static_cast<float>(scene_->a[static_cast<std::size_t>(i)]);
+        sf.c[i] = static_cast<float>(scene_->c[static_cast<std::size_t>(i)]);
+      }
     ctx_.device.launch(
-        k_finalize_.bind(ctx_.grid, f,
-                         rnm_finalize(directions, ctx_.plan.accumulates(Accumulator::rnm)), ctx_.nx,
-                         ctx_.ny, ctx_.nz, ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3],
-                         outputs[0].second, outputs[1].second, outputs[2].second, outputs[3].second,
-                         outputs[4].second),
+        k_finalize_.bind(
+            ctx_.grid, f, rnm_finalize(directions, ctx_.plan.accumulates(Accumulator::rnm)), sf,
+            ctx_.nx, ctx_.ny, ctx_.nz, ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3],
+            ctx_.acc[4], ctx_.scene_bands, outputs[0].second, outputs[1].second, outputs[2].second,
+            outputs[3].second, outputs[4].second),
         texel_range());
     end_stage("finalize");
   }

@@ -7,12 +7,14 @@
 #include <array>
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "bake/engine.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/kernel_set.hpp"
+#include "bake/scene.hpp"
 
 namespace hbake {
 
@@ -57,6 +59,7 @@ class DeviceBake {
   std::size_t plane_ = 0, texels_ = 0;
   std::uint64_t device_bytes_ = 0;
   cl::Buffer horizon_;
+  std::optional<SceneProjection> scene_;  // with a scene projection (plan: scene_c)
   kernels::Normals k_normals_;
   kernels::Finalize k_finalize_;
   kernels::IntegrateSlopes k_slopes_;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace hbake::layout {
@@ -14,6 +15,7 @@ HbGrid make_grid(int width, int height, int lanes, bool wrap) {
   g.guard = lanes + 1;
   g.padded_stride = width + 2 * g.guard;
   g.wrap = wrap ? 1 : 0;
+  g.search_slope = -std::numeric_limits<float>::infinity();
   return g;
 }
 

@@ -51,7 +51,7 @@ CostEstimate Engine::estimate(const BakeSpec& spec, int width, int height) const
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
                         const ProgressCallback& progress, const CancelToken* cancel) {
   check_heights(field, spec.depth);  // METHOD 8: NaN/Inf and overflowing heights are errors
-  const Plan plan = plan_bake(spec);
+  const Plan plan = plan_bake(spec, surface_facts(field, spec.depth, spec.borders));
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
   if (!plan.on_device) return bake_exact(field, spec, plan, progress, cancel);
 

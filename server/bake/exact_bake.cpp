@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 #include "bake/horizon_pass.hpp"
@@ -79,14 +80,21 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
     rnm->pixels[3 * i + 2] = static_cast<float>(ysign > 0 ? v[2] : v[1]);
   };
   const reference::PreparedMap map(field, opt);  // once: per-texel calls would redo it
+  std::optional<SceneProjection> scene;
+  if (plan.accumulates(Accumulator::scene_c)) scene = scene_projection(*spec.scene, opt.directions);
   auto worker = [&] {
     for (int row; !stop && (row = rows.next.fetch_add(1)) < h;) {
       for (int col = 0; col < w; ++col) {
         const std::size_t i = static_cast<std::size_t>(row) * w + col;
         if (plan.horizon_integrate) {
-          const reference::TexelMaps t = reference::bake_texel(map, col, row);
+          const std::vector<double> slopes = reference::horizon_slopes(map, col, row);
+          const reference::Vec3 n = reference::normal_at(map, col, row);
+          const reference::TexelMaps t =
+              reference::integrate_slices(n, slopes, map.options().quadrature);
           put3(normal, i, t.normal);
-          put3(c, i, t.shadowed_normal);
+          put3(c, i,
+               scene ? reference::scene_fit(n, t.shadowed_normal, slopes, *scene)
+                     : t.shadowed_normal);
           if (ao) ao->pixels[i] = static_cast<float>(t.ao);
           put3(bent, i,
                spec.bent_weighting == BentWeighting::cosine ? t.bent_cosine : t.bent_uniform);
@@ -94,6 +102,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
         } else if (plan.normals) {
           const reference::Vec3 n = reference::normal_at(map, col, row);
           put3(normal, i, n);
+          put3(c, i, n);  // plan.no_shadow: no texel can shadow a light of the scene
           put_rnm(i, reference::rnm_classic(n));
         }
         for (int j = 0; horizon && j < k; ++j) {

@@ -35,6 +35,7 @@ struct PassContext {
   cl::Buffer heights;                // padded rows (device_layout.hpp)
   cl::Buffer nx, ny, nz;             // planar normals
   std::vector<cl::Buffer> acc;       // accumulators, accumulator_table() order
+  cl::Buffer scene_bands;            // HB_SCENE_BANDS HbSceneBand per direction (scene.hpp)
   std::function<cl::Buffer(std::size_t bytes)> create;  // counted allocation
   // Progress over the horizon work: `directions_done` of this stage's `stage` directions.
   std::function<void(double directions_done, const std::string& stage)> progress;

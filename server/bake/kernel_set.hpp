@@ -41,8 +41,8 @@ class Typed {
 };
 
 // The normals, then the accumulators in accumulator-table order (maps.hpp: c, ao, bent_uniform,
-// rnm) — the tail every integration kernel shares (integrate.cl).
-#define HB_ACCUMULATOR_ARGS Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer
+// rnm, scene_c), then the scene bands — the tail every integration kernel shares (integrate.cl).
+#define HB_ACCUMULATOR_ARGS Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer
 
 // normals.cl: grid, heights -> nx, ny, nz.
 using Normals = Typed<HbGrid, Buffer, Buffer, Buffer, Buffer>;
@@ -63,8 +63,8 @@ using SweepHorizonMap =
     Typed<HbGrid, HbSlotLayout, HbSweepDirection, int, int, int, Buffer, Buffer, Buffer>;
 // finalize.cl: grid, constants, rnm constants, normals + accumulators, then one output per
 // finalize map in map-table order (normal, shadowed_normal, ao, bent_normal, rnm).
-using Finalize = Typed<HbGrid, HbFinalize, HbRnmFinalize, HB_ACCUMULATOR_ARGS, Buffer, Buffer,
-                       Buffer, Buffer, Buffer>;
+using Finalize = Typed<HbGrid, HbFinalize, HbRnmFinalize, HbSceneFinalize, HB_ACCUMULATOR_ARGS,
+                       Buffer, Buffer, Buffer, Buffer, Buffer>;
 // A surface map's kernel (maps.hpp SurfaceKernel): grid, heights, parameters -> map.
 using Surface = Typed<HbGrid, Buffer, HbSurfaceParams, Buffer>;
 

@@ -25,7 +25,9 @@ std::vector<std::string> horizon_channels(const BakeSpec& s) {
 std::vector<Accumulator> none(const BakeSpec&) {
   return {};
 }
-std::vector<Accumulator> needs_c(const BakeSpec&) {
+// shadowed_normal: the seed's c, and with a scene its fit over the light domain (METHOD 9).
+std::vector<Accumulator> needs_c(const BakeSpec& spec) {
+  if (spec.uses_scene_projection()) return {Accumulator::c, Accumulator::scene_c};
   return {Accumulator::c};
 }
 std::vector<Accumulator> needs_ao(const BakeSpec&) {
@@ -170,6 +172,7 @@ const std::vector<AccumulatorInfo>& accumulator_table() {
       {Accumulator::ao, "-DWANT_AO", HB_ACC_AO_PLANES},
       {Accumulator::bent_uniform, "-DWANT_BENT_UNIFORM", HB_ACC_BENT_PLANES},
       {Accumulator::rnm, "-DWANT_RNM", HB_ACC_RNM_PLANES},
+      {Accumulator::scene_c, "-DWANT_C_SCENE", HB_ACC_SCENE_PLANES},
   };
   return table;
 }

@@ -36,7 +36,8 @@ enum class MapSource {
 };
 
 // The slice integrals the horizon pass accumulates (integrate.cl), with their planes per texel.
-enum class Accumulator { c, ao, bent_uniform, rnm };
+// scene_c: the scene-aware projection's band-weighted occluded integrals (METHOD 9).
+enum class Accumulator { c, ao, bent_uniform, rnm, scene_c };
 struct AccumulatorInfo {
   Accumulator id;
   const char* option;  // the kernels' build option, "-DWANT_C"

@@ -43,7 +43,7 @@ class MarchPass final : public HorizonPass {
     cl::Buffer dirs = upload_directions(ctx, d, 0.5);
     run_chunks(ctx, d, "horizon_integrate", [&](const HbMarchChunk& chunk) -> cl::Kernel& {
       return integrate_.bind(ctx.grid, chunk, dirs, ctx.heights, ctx.nx, ctx.ny, ctx.nz, ctx.acc[0],
-                             ctx.acc[1], ctx.acc[2], ctx.acc[3]);
+                             ctx.acc[1], ctx.acc[2], ctx.acc[3], ctx.acc[4], ctx.scene_bands);
     });
   }
 

@@ -1,43 +1,228 @@
 #include "bake/planner.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "bake/cost_model.hpp"
 
 namespace hbake {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+std::string degrees(double radians) {
+  return fmt("%g", std::round(radians * 180.0 / kPi * 100.0) / 100.0) + "°";
+}
+
+std::string names(const std::vector<MapKind>& maps) {
+  std::string out;
+  for (MapKind m : maps) out += (out.empty() ? "" : ", ") + std::string(map_name(m));
+  return out;
+}
+
+std::string light_detail(const DirectionalLight& l) {
+  const std::string e = l.elevation0 == l.elevation1
+                            ? "elevation " + degrees(l.elevation0)
+                            : "elevation " + degrees(l.elevation0) + "–" + degrees(l.elevation1);
+  const std::string a = l.full_azimuth ? "every azimuth"
+                        : l.azimuth0 == l.azimuth1
+                            ? "azimuth " + degrees(l.azimuth0)
+                            : "azimuth " + degrees(l.azimuth0) + "–" + degrees(l.azimuth1);
+  return e + ", " + a + ", weight " + fmt("%g", l.weight);
+}
+
+// Outputs that need the whole hemisphere's horizons, whatever the scene's lights (ao, bent
+// normals, rnm, the horizon map): every output with a horizon source but shadowed_normal.
+std::vector<MapKind> hemisphere_maps(const BakeSpec& spec) {
+  std::vector<MapKind> out;
+  for (MapKind kind : spec.outputs) {
+    const MapDescriptor& d = map_info(kind);
+    if (kind == MapKind::shadowed_normal) continue;
+    if (!d.accumulators(spec).empty() || d.source == MapSource::horizons) out.push_back(kind);
+  }
+  return out;
+}
+
+}  // namespace
 
 bool Plan::accumulates(Accumulator a) const {
   return std::find(accumulators.begin(), accumulators.end(), a) != accumulators.end();
 }
 
-Plan plan_bake(const BakeSpec& spec) {
+SurfaceFacts surface_facts(const HeightField& field, double depth, Borders borders) {
+  const int w = field.width, h = field.height;
+  const double scale = depth * w;  // METHOD 2: texel units
+  auto at = [&](int c, int r) {
+    if (borders == Borders::wrap) {
+      c = (c % w + w) % w;
+      r = (r % h + h) % h;
+    }
+    return static_cast<double>(field.values[static_cast<std::size_t>(r) * w + c]) * scale;
+  };
+  // Every cell's corners (with wrap, the cells across the seams too): the gradient there is
+  // the two edge differences from that corner.
+  const int cells_x = borders == Borders::wrap ? w : w - 1;
+  const int cells_y = borders == Borders::wrap ? h : h - 1;
+  double steepest = 0.0;
+  for (int r = 0; r < cells_y; ++r)
+    for (int c = 0; c < cells_x; ++c) {
+      const double h00 = at(c, r), h10 = at(c + 1, r), h01 = at(c, r + 1), h11 = at(c + 1, r + 1);
+      const double top = h10 - h00, bottom = h11 - h01, left = h01 - h00, right = h11 - h10;
+      steepest = std::max({steepest, std::hypot(top, left), std::hypot(top, right),
+                           std::hypot(bottom, left), std::hypot(bottom, right)});
+    }
+  // A one-texel-wide (or high) clamp map has cells only along the other axis.
+  if (borders == Borders::clamp && (w == 1 || h == 1))
+    for (int i = 0; i + 1 < std::max(w, h); ++i)
+      steepest = std::max(
+          steepest, w == 1 ? std::abs(at(0, i + 1) - at(0, i)) : std::abs(at(i + 1, 0) - at(i, 0)));
+  return {steepest};
+}
+
+Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   Plan p;
   std::vector<Accumulator> wanted;
+  std::vector<MapKind> need_normals;
   for (MapKind kind : spec.outputs) {
     const MapDescriptor& d = map_info(kind);
     for (Accumulator a : d.accumulators(spec)) wanted.push_back(a);
-    p.normals = p.normals || d.needs_normals;
+    if (d.needs_normals) need_normals.push_back(kind);
     p.horizon_map = p.horizon_map || d.source == MapSource::horizons;
     if (d.source == MapSource::surface) p.surface_maps.push_back(kind);
   }
+
+  // The effects the scene calls for.
+  const Scene* scene = spec.scene ? &*spec.scene : nullptr;
+  if (!scene) {
+    p.effects.push_back({"hemisphere", "no scene: light from every direction above the surface"});
+  } else {
+    for (const auto& l : scene->lights)
+      p.effects.push_back(
+          l.fixed() ? std::pair<std::string, std::string>{"fixed_light", light_detail(l)}
+                    : std::pair<std::string, std::string>{"light_range", light_detail(l)});
+    if (scene->sky) p.effects.push_back({"sky", "weight " + fmt("%g", *scene->sky)});
+  }
+
+  // METHOD 9: the scene's lowest light decides whether a shadow is possible at all, and how
+  // far a march must look.
+  const std::vector<MapKind> hemisphere = hemisphere_maps(spec);
+  const bool only_directional = scene && !scene->sky && !scene->interreflection &&
+                                !scene->lights.empty() && hemisphere.empty();
+  const double e_min = scene ? scene->min_elevation() : 0.0;
+  std::string horizon_reason;
+  if (only_directional && e_min > 0.0 && facts && facts->max_slope < std::tan(e_min) &&
+      spec.wants(MapKind::shadowed_normal)) {
+    p.no_shadow = true;
+    wanted.clear();
+    horizon_reason = "no texel can shadow a light at or above " + degrees(e_min) +
+                     ": steepest slope " + fmt("%.3g", facts->max_slope) + " < tan " +
+                     degrees(e_min) + " = " + fmt("%.3g", std::tan(e_min)) +
+                     "; shadowed_normal is the normal (closed form)";
+  }
+  if (only_directional && e_min > 0.0 && !p.no_shadow) p.search_slope = std::tan(e_min);
+
   for (const AccumulatorInfo& a : accumulator_table())
     if (std::find(wanted.begin(), wanted.end(), a.id) != wanted.end())
       p.accumulators.push_back(a.id);
   p.horizon_integrate = !p.accumulators.empty();
-  p.normals = p.normals || p.horizon_integrate;
+  p.normals = !need_normals.empty() || p.horizon_integrate;
 
+  if (horizon_reason.empty()) {
+    std::vector<MapKind> users;
+    for (MapKind kind : spec.outputs)
+      if (!map_info(kind).accumulators(spec).empty()) users.push_back(kind);
+    if (!p.horizon_integrate) {
+      horizon_reason = "no output integrates horizons (" + names(spec.outputs) + ")";
+    } else {
+      horizon_reason = std::to_string(spec.horizon.directions) + " azimuths, " +
+                       algorithm_name(spec.horizon.algorithm) + ", for " + names(users);
+      if (spec.uses_scene_projection())
+        horizon_reason +=
+            "; shadowed_normal fitted to the scene's light ranges, the rest of the "
+            "hemisphere at weight " +
+            fmt("%g", scene->base_weight());
+      else if (scene && spec.wants(MapKind::shadowed_normal))
+        horizon_reason += scene->has_ranges()
+                              ? "; the lights cover the whole hemisphere: the seed's projection"
+                              : "; no light range: shadowed_normal is the seed's hemisphere "
+                                "projection";
+      if (!scene)
+        horizon_reason += "; every direction of the hemisphere (no scene)";
+      else if (!hemisphere.empty())
+        horizon_reason += "; " + names(hemisphere) + " need the whole hemisphere's horizons";
+      else if (scene->sky)
+        horizon_reason += "; the sky needs the whole hemisphere's horizons";
+      if (p.search_slope > -INFINITY)
+        horizon_reason += spec.horizon.algorithm == Algorithm::march
+                              ? "; bounded search: every light is at or above " + degrees(e_min) +
+                                    ", so a march stops once nothing farther can rise above tan " +
+                                    degrees(e_min) + " = " + fmt("%.3g", p.search_slope)
+                              : "; every light is at or above " + degrees(e_min) + " (the " +
+                                    std::string(algorithm_name(spec.horizon.algorithm)) +
+                                    " finds every horizon at the same cost whatever the bound)";
+    }
+  }
+
+  auto decide = [&](const std::string& name, bool runs, std::string reason) {
+    p.decisions.push_back({name, runs, std::move(reason)});
+    if (runs) p.stages.push_back(name);
+  };
   if (spec.horizon.algorithm == Algorithm::exact) {
     p.on_device = false;
-    p.stages = {"reference"};
+    decide("reference", true,
+           "exact horizons in double precision on the CPU (algorithm exact); " + horizon_reason);
     return p;
   }
-  p.stages.push_back("upload");
-  p.stages.push_back("build");
-  if (p.normals) p.stages.push_back("normals");
-  if (p.horizon_integrate) p.stages.push_back("horizon_integrate");
-  if (p.horizon_map) p.stages.push_back("horizon_map");
-  for (MapKind k : p.surface_maps) p.stages.push_back(map_name(k));
-  if (p.normals) p.stages.push_back("finalize");
-  p.stages.push_back("readback");
+  decide("upload", true, "the heights to the device");
+  decide("build", true, "the kernels for this output set (cached per device)");
+  decide("normals", p.normals,
+         p.normals ? "for " + (need_normals.empty() ? std::string("the integration")
+                                                    : names(need_normals))
+                   : "no output needs normals");
+  decide("horizon_integrate", p.horizon_integrate, horizon_reason);
+  decide("horizon_map", p.horizon_map,
+         p.horizon_map ? std::to_string(spec.horizon.map_azimuths) + " azimuths for the horizon map"
+                       : "no horizon map requested");
+  for (MapKind k : p.surface_maps) decide(map_name(k), true, "its own kernel over the heights");
+  decide("finalize", p.normals,
+         p.normals ? "the maps from the normals and the integrals" : "no finalize map requested");
+  decide("readback", true, "the maps from the device");
   return p;
+}
+
+nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
+                            int lanes) {
+  const std::vector<StageCost> costs = stage_costs(spec, plan, width, height, lanes);
+  const CostEstimate total = estimate_cost(spec, plan, width, height, lanes);
+  nlohmann::json effects = nlohmann::json::array();
+  for (const auto& [name, detail] : plan.effects)
+    effects.push_back({{"name", name}, {"detail", detail}});
+  nlohmann::json stages = nlohmann::json::array();
+  for (const StageDecision& d : plan.decisions) {
+    double seconds = 0.0;
+    std::uint64_t bytes = 0;
+    for (const StageCost& c : costs)
+      if (c.name == d.name) {
+        seconds = c.seconds;
+        bytes = c.bytes;
+      }
+    stages.push_back({{"name", d.name},
+                      {"runs", d.runs},
+                      {"reason", d.reason},
+                      {"seconds", seconds},
+                      {"bytes", bytes}});
+  }
+  return {{"effects", effects},
+          {"stages", stages},
+          {"seconds", total.seconds},
+          {"bytes", total.device_bytes + total.host_bytes}};
 }
 
 }  // namespace hbake

@@ -422,6 +422,48 @@ TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizo
   return maps;
 }
 
+Vec3 scene_fit(const Vec3& normal, const Vec3& c_seed, const std::vector<double>& horizon_slopes,
+               const SceneProjection& projection) {
+  const int directions = static_cast<int>(horizon_slopes.size());
+  if (projection.bands.size() != horizon_slopes.size())
+    throw Error(ErrorCode::internal, "reference: scene bands for another number of directions");
+  const double nx = normal[0], ny = normal[1], nz = normal[2];
+  Vec3 o{0.0, 0.0, 0.0};
+  for (int k = 0; k < directions; ++k) {
+    const double phi = 2.0 * pi * (k + 0.5) / directions;
+    const double cos_phi = std::cos(phi), sin_phi = std::sin(phi);
+    const double a = nx * cos_phi + ny * sin_phi;
+    const double theta_n = std::atan2(-a, nz);
+    const double theta2 = std::max(theta_n, std::atan(horizon_slopes[static_cast<std::size_t>(k)]));
+    for (const SceneBand& band : projection.bands[static_cast<std::size_t>(k)]) {
+      const double t1 = std::max(theta_n, band.elevation0);
+      const double t2 = std::min(theta2, band.elevation1);
+      if (!(t2 > t1)) continue;
+      // int (a cos + n_z sin) (cos cos phi, cos sin phi, sin) cos over [t1, t2].
+      const double s1 = std::sin(t1), c1 = std::cos(t1), s2 = std::sin(t2), c2 = std::cos(t2);
+      const double cos3 = (s2 - s2 * s2 * s2 / 3.0) - (s1 - s1 * s1 * s1 / 3.0);
+      const double sin_cos2 = (c1 * c1 * c1 - c2 * c2 * c2) / 3.0;
+      const double sin2_cos = (s2 * s2 * s2 - s1 * s1 * s1) / 3.0;
+      const double mr = a * cos3 + nz * sin_cos2;
+      o[0] += band.weight * mr * cos_phi;
+      o[1] += band.weight * mr * sin_phi;
+      o[2] += band.weight * (a * sin_cos2 + nz * sin2_cos);
+    }
+  }
+  const Vec3 d = {nx - c_seed[0], ny - c_seed[1], nz - c_seed[2]};
+  Vec3 c{};
+  for (int i = 0; i < 3; ++i) {
+    double v = normal[static_cast<std::size_t>(i)];
+    for (int j = 0; j < 3; ++j) {
+      const auto ij = static_cast<std::size_t>(3 * i + j);
+      v -= projection.a[ij] * d[static_cast<std::size_t>(j)] +
+           projection.c[ij] * o[static_cast<std::size_t>(j)];
+    }
+    c[static_cast<std::size_t>(i)] = v;
+  }
+  return c;
+}
+
 TexelMaps bake_texel(const HeightField& field, const Options& options, int col, int row) {
   return bake_texel(PreparedMap(field, options), col, row);
 }

@@ -13,6 +13,7 @@
 #include <optional>
 #include <vector>
 
+#include "bake/scene.hpp"
 #include "common/height_field.hpp"
 
 namespace hbake::reference {
@@ -84,6 +85,13 @@ double rnm_lobe_integral();
 // horizon slopes tan(theta_h) at azimuths phi_k = 2 pi (k + 1/2) / D, k = 0..D-1.
 TexelMaps integrate_slices(const Vec3& normal, const std::vector<double>& horizon_slopes,
                            SliceQuadrature quadrature = SliceQuadrature::consistent);
+
+// The scene-aware shadowed normal (METHOD 9, scene.hpp SceneProjection for the same D as the
+// slopes): c = N - A (N - c_seed) - C O, O summing over the azimuths and each azimuth's bands
+// the integral of (omega.N) omega cos(theta) over the band cut to the occluded interval
+// [theta_N, max(theta_N, theta_h)], times the band's weight.
+Vec3 scene_fit(const Vec3& normal, const Vec3& c_seed, const std::vector<double>& horizon_slopes,
+               const SceneProjection& projection);
 
 // All maps at one texel: normal, exact horizons for D azimuths, integrate_slices.
 TexelMaps bake_texel(const HeightField& field, const Options& options, int col, int row);

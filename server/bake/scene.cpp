@@ -86,8 +86,8 @@ DirectionalLight parse_directional(const json& l, const std::string& field) {
 std::array<double, 9> box_moments(double t0, double t1, double p0, double p1) {
   const double s0 = std::sin(t0), s1 = std::sin(t1), c0 = std::cos(t0), c1 = std::cos(t1);
   const double cos3 = (s1 - s1 * s1 * s1 / 3) - (s0 - s0 * s0 * s0 / 3);  // int cos^3
-  const double sin_cos2 = (c0 * c0 * c0 - c1 * c1 * c1) / 3;             // int sin cos^2
-  const double sin2_cos = (s1 * s1 * s1 - s0 * s0 * s0) / 3;             // int sin^2 cos
+  const double sin_cos2 = (c0 * c0 * c0 - c1 * c1 * c1) / 3;              // int sin cos^2
+  const double sin2_cos = (s1 * s1 * s1 - s0 * s0 * s0) / 3;              // int sin^2 cos
   const double dp = p1 - p0;
   const double s2 = (std::sin(2 * p1) - std::sin(2 * p0)) / 4;
   const double cc = dp / 2 + s2, ss = dp / 2 - s2;
@@ -106,15 +106,9 @@ bool invert3(const std::array<double, 9>& m, std::array<double, 9>& inv) {
   double scale = 0;
   for (double v : m) scale = std::max(scale, std::abs(v));
   if (!(std::abs(det) > 1e-12 * scale * scale * scale)) return false;
-  inv = {c00 / det,
-         (m[2] * m[7] - m[1] * m[8]) / det,
-         (m[1] * m[5] - m[2] * m[4]) / det,
-         c01 / det,
-         (m[0] * m[8] - m[2] * m[6]) / det,
-         (m[2] * m[3] - m[0] * m[5]) / det,
-         c02 / det,
-         (m[1] * m[6] - m[0] * m[7]) / det,
-         (m[0] * m[4] - m[1] * m[3]) / det};
+  inv = {c00 / det, (m[2] * m[7] - m[1] * m[8]) / det, (m[1] * m[5] - m[2] * m[4]) / det,
+         c01 / det, (m[0] * m[8] - m[2] * m[6]) / det, (m[2] * m[3] - m[0] * m[5]) / det,
+         c02 / det, (m[1] * m[6] - m[0] * m[7]) / det, (m[0] * m[4] - m[1] * m[3]) / det};
   return true;
 }
 
@@ -279,9 +273,10 @@ SceneProjection scene_projection(const Scene& scene, int directions) {
       }
   std::array<double, 9> inv{};
   if (!invert3(p.m, inv))
-    fail("scene", "the light ranges have no extent (every range is a line or a point) and "
-                  "epsilon is 0: nothing to fit a shadowed normal to; give a range some width, "
-                  "or epsilon > 0");
+    fail("scene",
+         "the light ranges have no extent (every range is a line or a point) and "
+         "epsilon is 0: nothing to fit a shadowed normal to; give a range some width, "
+         "or epsilon > 0");
   for (int i = 0; i < 9; ++i) {
     p.a[i] = base * 2 * kPi / 3 * inv[i];
     p.c[i] = 2 * kPi / directions * inv[i];

@@ -66,9 +66,9 @@ struct SceneBand {
   double weight;                  // (w - base) x the fraction of the slice's width it covers
 };
 struct SceneProjection {
-  std::array<double, 9> m{};  // M, row-major
-  std::array<double, 9> a{};  // A
-  std::array<double, 9> c{};  // C
+  std::array<double, 9> m{};                  // M, row-major
+  std::array<double, 9> a{};                  // A
+  std::array<double, 9> c{};                  // C
   std::vector<std::vector<SceneBand>> bands;  // per azimuth k, ascending, weight > 0
 };
 // Throws Error(invalid_spec, field "scene") when M is singular (a domain without extent and

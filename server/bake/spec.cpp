@@ -211,8 +211,7 @@ BakeSpec parse_spec(const json& j) {
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "",
                       {"outputs", "depth", "borders", "quality", "horizon", "bent_normal", "rnm",
-                       "curvature", "preview", "format", "channel", "priority", "device",
-                       "scene"});
+                       "curvature", "preview", "format", "channel", "priority", "device", "scene"});
   BakeSpec spec;
   if (j.contains("outputs")) {
     const json& o = j["outputs"];
@@ -240,8 +239,9 @@ BakeSpec parse_spec(const json& j) {
       if (spec.scene->has_ranges()) spec.outputs.push_back(MapKind::shadowed_normal);
       if (spec.scene->sky) spec.outputs.push_back(MapKind::ao);
       if (spec.outputs.empty())
-        fail("outputs", "a scene of fixed lights only needs their shadow map, which this build "
-                        "does not bake yet; list the outputs");
+        fail("outputs",
+             "a scene of fixed lights only needs their shadow map, which this build "
+             "does not bake yet; list the outputs");
     }
   }
   if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);
@@ -313,30 +313,29 @@ BakeSpec parse_spec(const json& j) {
 nlohmann::json BakeSpec::to_json() const {
   json outs = json::array();
   for (MapKind k : outputs) outs.push_back(map_name(k));
-  json out{
-      {"outputs", outs},
-      {"depth", depth},
-      {"borders", name_of(kBorders, borders)},
-      {"quality", quality_name(quality)},
-      {"horizon",
-       {{"algorithm", algorithm_name(horizon.algorithm)},
-        {"directions", horizon.directions},
-        {"steps", horizon.steps},
-        {"max_distance", horizon.max_distance ? json(*horizon.max_distance) : json(nullptr)},
-        {"map_azimuths", horizon.map_azimuths}}},
-      {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
-      {"rnm", {{"shadowed", rnm_shadowed}}},
-      {"curvature", {{"radius", curvature_radius}}},
-      {"preview", preview},
-      {"format",
-       {{"file", name_of(kFiles, format.file)},
-        {"type", name_of(kTypes, format.type)},
-        {"normal_y", format.normal_y_down ? "-Y" : "+Y"},
-        {"encoding", format.offset_encoding ? "offset" : "signed"},
-        {"compression", format.compression}}},
-      {"channel", channel},
-      {"priority", priority},
-      {"device", device}};
+  json out{{"outputs", outs},
+           {"depth", depth},
+           {"borders", name_of(kBorders, borders)},
+           {"quality", quality_name(quality)},
+           {"horizon",
+            {{"algorithm", algorithm_name(horizon.algorithm)},
+             {"directions", horizon.directions},
+             {"steps", horizon.steps},
+             {"max_distance", horizon.max_distance ? json(*horizon.max_distance) : json(nullptr)},
+             {"map_azimuths", horizon.map_azimuths}}},
+           {"bent_normal", {{"weighting", name_of(kWeightings, bent_weighting)}}},
+           {"rnm", {{"shadowed", rnm_shadowed}}},
+           {"curvature", {{"radius", curvature_radius}}},
+           {"preview", preview},
+           {"format",
+            {{"file", name_of(kFiles, format.file)},
+             {"type", name_of(kTypes, format.type)},
+             {"normal_y", format.normal_y_down ? "-Y" : "+Y"},
+             {"encoding", format.offset_encoding ? "offset" : "signed"},
+             {"compression", format.compression}}},
+           {"channel", channel},
+           {"priority", priority},
+           {"device", device}};
   // Only when there is one: a spec without a scene normalises as before it existed, so the
   // request hashes (Idempotency-Key) of jobs stored earlier still match.
   if (scene) out["scene"] = scene_to_json(*scene);

@@ -111,9 +111,9 @@ class SweepPass final : public HorizonPass {
         chunk.rows = band;
         chunk.dir_begin = d0;
         chunk.dir_end = d1;
-        cl::Kernel& k =
-            integrate_.bind(ctx.grid, chunk, z_.slots, d_dirs, slots_, ctx.heights, ctx.nx, ctx.ny,
-                            ctx.nz, ctx.acc[0], ctx.acc[1], ctx.acc[2], ctx.acc[3]);
+        cl::Kernel& k = integrate_.bind(ctx.grid, chunk, z_.slots, d_dirs, slots_, ctx.heights,
+                                        ctx.nx, ctx.ny, ctx.nz, ctx.acc[0], ctx.acc[1], ctx.acc[2],
+                                        ctx.acc[3], ctx.acc[4], ctx.scene_bands);
         last = ctx.device.launch(k, {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
                                      static_cast<std::size_t>(band)});
         ++ctx.chunks;
