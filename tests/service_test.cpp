@@ -373,6 +373,46 @@ TEST_F(Service, JobEtagAnswers304UntilTheJobChanges) {
   ASSERT_TRUE(c.Delete(("/v1/jobs/" + running).c_str()));
 }
 
+// POST /v1/plans takes a job's body and answers what it would run and why, baking nothing; the
+// job resource carries the same plan. A high sun over a low-relief map skips the horizon stage.
+TEST_F(Service, PlansExplainWithoutBakingAndJobsCarryTheirPlan) {
+  auto& d = start();
+  auto c = d.client();
+  const std::string image = png16_of(test::bumps(64, 64));
+  const json scene = {{"lights", {{{"type", "directional"}, {"elevation", {50, 90}}}}}};
+  auto plan_of = [&](const json& spec) {
+    httplib::MultipartFormDataItems items = {{"spec", spec.dump(), "", "application/json"},
+                                             {"height", image, "bumps.png", "image/png"}};
+    return c.Post("/v1/plans", items);
+  };
+  auto low = plan_of({{"scene", scene}, {"depth", 0.001}});
+  ASSERT_TRUE(low);
+  ASSERT_EQ(low->status, 200) << low->body;
+  const json p = json::parse(low->body);
+  bool skipped = false;
+  for (const auto& st : p["stages"])
+    if (st["name"] == "horizon_integrate") {
+      skipped = !st["runs"].get<bool>();
+      EXPECT_NE(st["reason"].get<std::string>().find("no texel can shadow"), std::string::npos)
+          << st;
+    }
+  EXPECT_TRUE(skipped) << p.dump(2);
+  EXPECT_EQ(p["effects"][0]["name"], "light_range");
+  EXPECT_GT(p["seconds"].get<double>(), 0.0);
+  auto bad = plan_of({{"scene", {{"lights", {{{"type", "lamp"}}}}}}});
+  expect_error(bad, 422, "invalid_spec", "lamp", "scene.lights[0].type");
+  // Nothing was queued or stored.
+  EXPECT_EQ(json::parse(c.Get("/v1/jobs")->body)["jobs"].size(), 0u);
+
+  auto r = submit({{"scene", scene}, {"depth", 0.001}}, image, "bumps.png");
+  ASSERT_TRUE(r && r->status == 202);
+  const json job = json::parse(r->body);
+  EXPECT_EQ(job["plan"], p);
+  const json done = wait_final(job["id"]);
+  EXPECT_EQ(done["state"], "succeeded");
+  EXPECT_EQ(done["plan"], p);
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();

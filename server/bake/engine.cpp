@@ -53,7 +53,11 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   check_heights(field, spec.depth);  // METHOD 8: NaN/Inf and overflowing heights are errors
   const Plan plan = plan_bake(spec, surface_facts(field, spec.depth, spec.borders));
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
-  if (!plan.on_device) return bake_exact(field, spec, plan, progress, cancel);
+  if (!plan.on_device) {
+    BakeOutput out = bake_exact(field, spec, plan, progress, cancel);
+    out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);
+    return out;
+  }
 
   DeviceBake run(device_, options_, lanes_, spec, plan, field.width, field.height, progress,
                  cancel);
@@ -63,7 +67,9 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   run.surface_maps();
   run.horizon_integrate();
   run.horizon_map();
-  return run.finish(spec.horizon.directions);
+  BakeOutput out = run.finish(spec.horizon.directions);
+  out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);
+  return out;
 }
 
 // What the test-only entry points need of an engine.

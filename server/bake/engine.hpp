@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "bake/cost_model.hpp"
 #include "bake/planner.hpp"
 #include "bake/spec.hpp"
@@ -53,6 +55,7 @@ struct BakeOutput {
   int lanes = 1;
   int chunks = 0;                  // horizon launches enqueued
   std::uint64_t device_bytes = 0;  // device buffers allocated by the bake, in all
+  nlohmann::json plan;             // explain_plan of what ran (planner.hpp)
 };
 
 struct EngineOptions {

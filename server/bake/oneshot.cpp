@@ -92,6 +92,7 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
       {"input", input},
       {"stages", stages},
       {"chunks", baked.chunks},
+      {"plan", baked.plan},
       {"seconds", total},
       {"outputs", outputs}};
 }

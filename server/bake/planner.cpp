@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "bake/cost_model.hpp"
+#include "bake/height_check.hpp"
 
 namespace hbake {
 namespace {
@@ -223,6 +224,16 @@ nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, i
           {"stages", stages},
           {"seconds", total.seconds},
           {"bytes", total.device_bytes + total.host_bytes}};
+}
+
+}  // namespace hbake
+
+namespace hbake {
+
+nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, int lanes) {
+  check_heights(field, spec.depth);
+  return explain_plan(spec, plan_bake(spec, surface_facts(field, spec.depth, spec.borders)),
+                      field.width, field.height, lanes);
 }
 
 }  // namespace hbake

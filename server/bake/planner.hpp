@@ -68,5 +68,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts = 
 //  "seconds", "bytes"} with the cost model's time (reference machine) and device memory.
 nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
                             int lanes = 16);
+// The plan for baking `field` with `spec`, explained, without baking: what `hbaked plan` and
+// POST /v1/plans answer. Error(non_finite) for NaN/Inf heights, as a bake would refuse them.
+nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, int lanes = 16);
 
 }  // namespace hbake

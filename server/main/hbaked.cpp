@@ -10,9 +10,11 @@
 
 #include "bake/engine.hpp"
 #include "bake/oneshot.hpp"
+#include "bake/planner.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
+#include "io/height_reader.hpp"
 #include "service/auth.hpp"
 #include "service/data_dir.hpp"
 #include "service/service.hpp"
@@ -27,17 +29,21 @@ struct BakeFlags {
   bool quiet = false;
 };
 
+hbake::BakeSpec spec_of(const hbake::cli::SpecFlags& flags) {
+  try {
+    // One parse_spec call validates the result, so flags and files share every check and message.
+    return hbake::parse_spec(hbake::cli::spec_from_flags(flags));
+  } catch (const hbake::cli::SpecFileError& e) {
+    throw hbake::Error(hbake::ErrorCode::invalid_spec, e.what(), "spec");
+  }
+}
+
 int run_bake(const BakeFlags& f) {
   hbake::PipelineRequest req;
   req.height_path = f.height;
   req.out_dir = f.out;
   req.input = {{"file", f.height}};
-  try {
-    // One parse_spec call validates the result, so flags and files share every check and message.
-    req.spec = hbake::parse_spec(hbake::cli::spec_from_flags(f.spec));
-  } catch (const hbake::cli::SpecFileError& e) {
-    throw hbake::Error(hbake::ErrorCode::invalid_spec, e.what(), "spec");
-  }
+  req.spec = spec_of(f.spec);
   hbake::Engine engine(req.spec.device, hbake::EngineOptions{f.lanes, 0});
   const bool tty = !f.quiet && ::isatty(STDERR_FILENO);
   hbake::ProgressCallback progress;
@@ -59,6 +65,17 @@ int run_bake(const BakeFlags& f) {
     for (const auto& o : manifest["outputs"]) std::cout << " " << o["file"].get<std::string>();
     std::cout << " -> " << f.out << "\n";
   }
+  return 0;
+}
+
+// `hbaked plan HEIGHT [flags]`: what a bake would run and why, with its cost, as JSON; nothing
+// is baked and no device is opened.
+int run_plan(const BakeFlags& f) {
+  const hbake::BakeSpec spec = spec_of(f.spec);
+  hbake::io::ReadOptions read;
+  read.channel = spec.channel;
+  const hbake::HeightField field = hbake::io::read_height_file(f.height, read);
+  std::cout << hbake::plan_for(field, spec).dump(2) << "\n";
   return 0;
 }
 
@@ -161,6 +178,12 @@ int main(int argc, char** argv) {
   bake->add_option("--lanes", f.lanes,
                    "texels per work-item: 1,2,4,8,16 (default: CPU vector width; GPUs 1)");
   bake->add_flag("--quiet,-q", f.quiet, "print nothing on success");
+
+  BakeFlags plan_flags;
+  CLI::App* plan = app.add_subcommand(
+      "plan", "what a bake of HEIGHT would run and why, with its cost (JSON; nothing is baked)");
+  plan->add_option("height", plan_flags.height, "height map (PNG, TIFF, EXR, ...)")->required();
+  hbake::cli::add_spec_flags(*plan, plan_flags.spec);
 
   hbake::service::ServeOptions serve_opts;
   CLI::App* serve = app.add_subcommand("serve", "run the bake daemon (HTTP API, durable queue)");
@@ -276,6 +299,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (bake->parsed()) return run_bake(f);
+    if (plan->parsed()) return run_plan(plan_flags);
     if (serve->parsed()) {
       serve_opts.devices = hbake::cli::split_list(devices_list);
       hbake::service::Service service(serve_opts);

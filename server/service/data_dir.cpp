@@ -98,6 +98,7 @@ std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) 
       job.idempotency_key = saved->value("idempotency_key", std::string());
       job.request_hash = saved->value("request_hash", std::string());
       job.tenant = saved->value("tenant", std::string());
+      job.plan = saved->value("plan", nlohmann::json());
     } catch (const json::exception& e) {
       return std::string("job.json is incomplete: ") + e.what();
     }
@@ -207,7 +208,8 @@ void write_job_folder(const fs::path& data_dir, const JobRecord& job,
                       {"input", job.input},
                       {"idempotency_key", job.idempotency_key},
                       {"request_hash", job.request_hash},
-                      {"tenant", job.tenant}};
+                      {"tenant", job.tenant},
+                      {"plan", job.plan}};
   try {
     create_directories_durably(dir);
     write_file_atomically((dir / "job.json").string(),

@@ -10,6 +10,7 @@
 #include "bake/map_file.hpp"
 #include "bake/maps.hpp"
 #include "bake/oneshot.hpp"
+#include "bake/planner.hpp"
 #include "bake/spec.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
@@ -170,13 +171,18 @@ void get_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& re
   res.set_content(*body, "application/json");
 }
 
-void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
-  const Principal who = caller(ctx, req);
-  if (ctx.draining)
-    throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
+// The multipart body POST /v1/jobs and POST /v1/plans share: parts 'spec' (JSON text, optional)
+// and 'height' (the image, with a filename), the spec validated.
+struct Submission {
+  BakeSpec spec;
+  std::string filename;  // the height part's, as valid UTF-8 ("height" when it has none)
+  std::string_view content;
+};
+
+Submission read_submission(const httplib::Request& req, const std::string& route) {
   if (!req.is_multipart_form_data())
     throw ApiError{400, "malformed_request",
-                   "POST /v1/jobs wants multipart/form-data with parts 'spec' and 'height'", ""};
+                   route + " wants multipart/form-data with parts 'spec' and 'height'", ""};
   if (!req.has_file("height"))
     throw ApiError{400, "malformed_request", "the 'height' part (the image) is missing", "height"};
   json spec_json = json::object();
@@ -189,22 +195,47 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
                      "spec"};
     }
   }
-  const BakeSpec spec = parse_spec(spec_json);
+  Submission sub{parse_spec(spec_json), "", {}};
+  const auto& height = req.files.find("height")->second;
+  // The filename is metadata (and names the format when the bytes do not): kept as UTF-8,
+  // invalid bytes replaced, so every record and answer that shows it serialises.
+  if (height.filename.size() > 255)
+    throw ApiError{422, "invalid_argument", "the height part's filename is over 255 bytes",
+                   "height"};
+  sub.filename = height.filename.empty() ? "height" : as_utf8(height.filename);
+  sub.content = height.content;
+  return sub;
+}
+
+// POST /v1/plans: what a job with this body would run and why, with its cost; nothing baked,
+// nothing stored (the image is decoded: the map's slopes decide what can be skipped).
+void post_plan(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  caller(ctx, req);
+  const Submission sub = read_submission(req, "POST /v1/plans");
+  io::ReadOptions read;
+  read.channel = sub.spec.channel;
+  read.max_pixels = ctx.options.max_pixels;
+  const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(sub.content.data()),
+                                         sub.content.size());
+  const HeightField field = io::read_height_memory(bytes, sub.filename, read);
+  send_json(res, 200, plan_for(field, sub.spec));
+}
+
+void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const Principal who = caller(ctx, req);
+  if (ctx.draining)
+    throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
+  const Submission sub = read_submission(req, "POST /v1/jobs");
+  const BakeSpec& spec = sub.spec;
   if (!ctx.scheduler.can_run(spec.device))
     throw ApiError{503, "no_device", "no device here can run device '" + spec.device + "'",
                    "device"};
 
   // Everything that can refuse the request without its pixels comes first: an idempotent
   // replay or a full queue never pays for a decode.
-  const auto height = req.get_file_value("height");
-  // The filename is metadata (and names the format when the bytes do not): kept as UTF-8,
-  // invalid bytes replaced, so every record and answer that shows it serialises.
-  if (height.filename.size() > 255)
-    throw ApiError{422, "invalid_argument", "the height part's filename is over 255 bytes",
-                   "height"};
-  const std::string filename = height.filename.empty() ? "height" : as_utf8(height.filename);
-  const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(height.content.data()),
-                                         height.content.size());
+  const std::string& filename = sub.filename;
+  const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(sub.content.data()),
+                                         sub.content.size());
   const std::string input_sha = sha256_hex(bytes);
   const json normalised = spec.to_json();
   JobRecord job;
@@ -250,10 +281,11 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
   const HeightField field = io::read_height_memory(bytes, filename, read);
   job.input = {{"filename", filename},
-               {"bytes", height.content.size()},
+               {"bytes", sub.content.size()},
                {"sha256", input_sha},
                {"width", field.width},
                {"height", field.height}};
+  job.plan = plan_for(field, spec);
 
   // The folder (job.json and the input) is durable before the record is: a crash in between
   // leaves an orphan folder, never a job without its input. A failed write or insert (a full
@@ -515,6 +547,7 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
 const std::vector<Route>& api_routes() {
   static const std::vector<Route> routes = {
       {"post", "/v1/jobs", Scope::submit},
+      {"post", "/v1/plans", Scope::submit},
       {"get", "/v1/jobs", Scope::read},
       {"get", "/v1/jobs/{id}", Scope::read},
       {"delete", "/v1/jobs/{id}", Scope::submit},
@@ -688,6 +721,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
 
   server.Post("/v1/jobs",
               guarded(ctx, [&ctx](const auto& req, auto& res) { post_job(ctx, req, res); }));
+  server.Post("/v1/plans",
+              guarded(ctx, [&ctx](const auto& req, auto& res) { post_plan(ctx, req, res); }));
   server.Get("/v1/jobs",
              guarded(ctx, [&ctx](const auto& req, auto& res) { list_jobs(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+))",

@@ -57,6 +57,7 @@ nlohmann::json to_api_json(JobRecord job) {
           {"tenant", std::move(job.tenant)},
           {"stages", std::move(job.stages)},
           {"error", std::move(job.error)},
+          {"plan", std::move(job.plan)},
           {"outputs", std::move(job.outputs)}};
 }
 

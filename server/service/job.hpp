@@ -39,6 +39,7 @@ struct JobRecord {
   std::string idempotency_key;  // unique within the tenant
   std::string request_hash;
   std::string tenant;         // the submitter's (auth.hpp); "" with --auth none
+  nlohmann::json plan;        // explain_plan at submission (planner.hpp); null if unknown
   std::int64_t revision = 0;  // raised by every change the store makes to the record
 };
 

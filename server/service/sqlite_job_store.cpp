@@ -110,7 +110,7 @@ class Transaction {
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
     "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner, tenant, rev";
+    "request_hash, owner, tenant, rev, plan";
 
 // Every fenced update matches the job only while it runs under the caller's attempt.
 constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
@@ -119,7 +119,7 @@ constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'runn
 // (parsing them is most of a status poll's time in the store).
 struct RawRow {
   JobRecord job;
-  std::string spec, input, stages, outputs, error;
+  std::string spec, input, stages, outputs, error, plan;
 
   JobRecord parse() && {
     job.spec = nlohmann::json::parse(spec);
@@ -127,6 +127,7 @@ struct RawRow {
     job.stages = nlohmann::json::parse(stages);
     job.outputs = nlohmann::json::parse(outputs);
     job.error = nlohmann::json::parse(error);
+    job.plan = nlohmann::json::parse(plan);
     return std::move(job);
   }
 };
@@ -157,6 +158,7 @@ RawRow read_raw(const Statement& s) {
   j.owner = s.text(20);
   j.tenant = s.text(21);
   j.revision = s.integer(22);
+  r.plan = s.text(23);
   return r;
 }
 
@@ -195,6 +197,8 @@ constexpr const char* kMigrations[] = {
     "CREATE UNIQUE INDEX jobs_idem_tenant ON jobs(tenant, idem_key)",
     // 3: bumped by every change to the row, so a reader can tell a record it has already seen.
     "ALTER TABLE jobs ADD COLUMN rev INTEGER NOT NULL DEFAULT 0",
+    // 4: the plan the planner explained at submission.
+    "ALTER TABLE jobs ADD COLUMN plan TEXT NOT NULL DEFAULT 'null'",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -240,7 +244,7 @@ void bind_record(Statement& ins, const JobRecord& job) {
   ins.bind(5, job.device_constraint).bind(6, job.input.dump());
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
-  ins.bind(8, job.request_hash).bind(20, job.tenant);
+  ins.bind(8, job.request_hash).bind(20, job.tenant).bind(21, job.plan.dump());
 }
 
 }  // namespace
@@ -293,8 +297,8 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
     }
     Statement ins(db_, stmts_,
                   "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
-                  "input, idem_key, request_hash, tenant)"
-                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20)");
+                  "input, idem_key, request_hash, tenant, plan)"
+                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21)");
     bind_record(ins, job);
     ins.step();
     job.seq = sqlite3_last_insert_rowid(db_);
@@ -498,9 +502,9 @@ void SqliteJobStore::restore(const JobRecord& job) {
         db_, stmts_,
         "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
-        " device, attempts, stages, outputs, error, owner, tenant)"
+        " device, attempts, stages, outputs, error, owner, tenant, plan)"
         " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
-        " ?18, ?19, ?20)");
+        " ?18, ?19, ?20, ?21)");
     bind_record(ins, job);
     ins.bind(9, std::string(state_name(job.state))).bind(10, job.started_at);
     ins.bind(11, job.finished_at).bind(12, job.progress).bind(13, job.stage).bind(14, job.device);

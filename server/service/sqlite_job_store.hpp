@@ -23,7 +23,7 @@ namespace hbake::service {
 class SqliteJobStore final : public JobStore {
  public:
   // The schema version this build writes (PRAGMA user_version).
-  static constexpr int kSchemaVersion = 3;
+  static constexpr int kSchemaVersion = 4;
 
   explicit SqliteJobStore(const std::string& path);
   ~SqliteJobStore() override;
