@@ -26,12 +26,14 @@ hbake_test(unit_tests unit
   render_test.cpp
   maps_test.cpp
   device_layout_test.cpp
+  scene_spec_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp
   device_reference_test.cpp
   device_engine_test.cpp
   curvature_test.cpp
+  scene_bake_test.cpp
 )
 hbake_test(device_sweep_tests device device_sweep_test.cpp)
 hbake_test(cli_tests device cli_test.cpp)
