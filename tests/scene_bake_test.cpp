@@ -15,6 +15,7 @@
 
 #include "bake/engine.hpp"
 #include "bake/monte_carlo.hpp"
+#include "bake/planner.hpp"
 #include "bake/reference.hpp"
 #include "bake/spec.hpp"
 #include "map_checks.hpp"
@@ -261,6 +262,10 @@ TEST(SceneBake, SkyAndFixedLightsAreNotPartOfTheFit) {
            {scene_of({json{{"type", "sky"}}}), scene_of({json{{"type", "sky"}, {"weight", 3}}}),
             scene_of({fixed, fixed2}), scene_of({fixed, json{{"type", "sky"}, {"weight", 0.5}}})})
         EXPECT_LE(test::map_error(c_of(scene), seed.pixels).max, 2e-6) << scene.dump();
+      // A march bounded by the lowest light (METHOD 9) searches farther once a fixed light sits
+      // lower than every range, which moves the base term (weight epsilon): by design, so the
+      // march is left out of this comparison.
+      if (a.algorithm == Algorithm::march) continue;
       for (const json& scene : {sun_band(), mixed()}) {
         json with_fixed = scene;
         for (const json& l : {fixed, fixed2, fixed3}) with_fixed["lights"].push_back(l);
@@ -305,6 +310,11 @@ Comparison compare_with_fit(Engine& engine, const FitCase& k, const json& spec,
   opt.depth = k.depth;
   const auto texels = sample_texels(k.field.width, k.field.height, 6);
   const auto fits = brute_fits(k.field, opt, texels, test::oracle_scene(scene), azimuths);
+  // METHOD 9, no shadow possible: when the map's steepest slope cannot reach the scene's lowest
+  // light, nothing searches for horizons and c is the normal, exact for every light of the scene
+  // (the fit's epsilon term then assumes nothing is shadowed either).
+  const bool no_shadow =
+      plan_bake(parse_spec(with_scene), surface_facts(k.field, k.depth, k.borders)).no_shadow;
   Comparison cmp;
   for (std::size_t i = 0; i < texels.size(); ++i) {
     EXPECT_EQ(fits[i].monotonicity_violations, 0);
@@ -312,8 +322,11 @@ Comparison compare_with_fit(Engine& engine, const FitCase& k, const json& spec,
         static_cast<std::size_t>(texels[i].second) * k.field.width + texels[i].first;
     const Vec3 c = vec_at(map_named(with, "shadowed_normal"), t);
     const Vec3 c0 = vec_at(map_named(without, "shadowed_normal"), t);
+    const Vec3 expected =
+        no_shadow ? reference::normal_at(k.field, opt, texels[i].first, texels[i].second)
+                  : fits[i].c;
     for (int a = 0; a < 3; ++a) {
-      const double d = std::abs(c[a] - fits[i].c[a]), d0 = std::abs(c0[a] - fits[i].seed[a]);
+      const double d = std::abs(c[a] - expected[a]), d0 = std::abs(c0[a] - fits[i].seed[a]);
       cmp.max = std::max(cmp.max, d);
       cmp.rms += d * d;
       cmp.seed_max = std::max(cmp.seed_max, d0);
@@ -323,9 +336,9 @@ Comparison compare_with_fit(Engine& engine, const FitCase& k, const json& spec,
   }
   cmp.rms = std::sqrt(cmp.rms / (3.0 * texels.size()));
   cmp.seed_rms = std::sqrt(cmp.seed_rms / (3.0 * texels.size()));
-  std::printf("%-14s %-60.60s max %.2e rms %.2e (no scene: max %.2e rms %.2e; moves c %.3f)\n",
+  std::printf("%-14s %-60.60s max %.2e rms %.2e (no scene: max %.2e rms %.2e; moves c %.3f)%s\n",
               k.name.c_str(), scene.dump().c_str(), cmp.max, cmp.rms, cmp.seed_max, cmp.seed_rms,
-              cmp.moved);
+              cmp.moved, no_shadow ? " [no shadow possible: c = N]" : "");
   return cmp;
 }
 

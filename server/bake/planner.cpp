@@ -127,7 +127,11 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
                      degrees(e_min) + " = " + fmt("%.3g", std::tan(e_min)) +
                      "; shadowed_normal is the normal (closed form)";
   }
-  if (only_directional && e_min > 0.0 && !p.no_shadow) p.search_slope = std::tan(e_min);
+  // Bounded only where shadowed_normal is fitted to light ranges: there the horizons below the
+  // lowest light feed only the base term (weight epsilon), as lower bounds. A scene without
+  // ranges keeps the seed's projection, from exact horizons.
+  if (only_directional && e_min > 0.0 && !p.no_shadow && spec.uses_scene_projection())
+    p.search_slope = std::tan(e_min);
 
   for (const AccumulatorInfo& a : accumulator_table())
     if (std::find(wanted.begin(), wanted.end(), a.id) != wanted.end())
