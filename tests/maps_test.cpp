@@ -97,6 +97,11 @@ TEST(MapFile, EveryMapConvertsBetweenEveryFormat) {
   for (const MapDescriptor& d : map_table()) {
     BakeSpec spec;
     spec.horizon.map_azimuths = 4;  // fits a 16-bit file
+    spec.scene = parse_scene(       // two fixed lights: the shadow map's channels
+        {{"lights",
+          {{{"type", "directional"}, {"elevation", 30}, {"azimuth", 10}},
+           {{"type", "directional"}, {"elevation", 50}, {"azimuth", 200}}}}},
+        "scene");
     spec.format.type = io::PixelType::float32;
     const float lo = d.encoding == MapEncoding::unit ? 0.0f : -1.0f;
     const float hi = d.kind == MapKind::curvature ? 0.3f : 1.0f;

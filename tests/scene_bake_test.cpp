@@ -9,11 +9,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "bake/engine.hpp"
+#include "common/error.hpp"
 #include "bake/monte_carlo.hpp"
 #include "bake/planner.hpp"
 #include "bake/reference.hpp"
@@ -484,6 +486,99 @@ INSTANTIATE_TEST_SUITE_P(Algorithms, SceneShading,
                          ::testing::Values(ShadingCase{"exact", Algorithm::exact, 256},
                                            ShadingCase{"sweep", Algorithm::sweep, 32}),
                          [](const auto& info) { return info.param.name; });
+
+// --- fixed lights: the shadow map -------------------------------------------------------------
+
+// The visible fraction of a disk by counting points of a fine grid over it (independent of the
+// closed-form segment area the engine uses): centre elevation e, radius r, horizon h, radians.
+double disk_fraction_by_counting(double e, double r, double h) {
+  if (r == 0) return e > h ? 1.0 : 0.0;
+  int inside = 0, above = 0;
+  const int n = 400;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double x = -1 + (i + 0.5) * 2.0 / n, y = -1 + (j + 0.5) * 2.0 / n;
+      if (x * x + y * y > 1) continue;
+      ++inside;
+      if (e + r * y > h) ++above;
+    }
+  return static_cast<double>(above) / inside;
+}
+
+const json kSuns = scene_of(
+    {directional(20, 135),
+     json{{"type", "directional"}, {"elevation", 35}, {"azimuth", 300}, {"sun_radius", 2}}});
+
+// The exact path's shadow map is, per fixed light, the fraction of its disk above the
+// reference's exact horizon toward the light's azimuth (channels in the order listed).
+TEST(SceneShadow, ExactPathIsTheExactHorizonAtEachLightsAzimuth) {
+  Engine engine;
+  const double deg = std::numbers::pi / 180;
+  for (Borders b : {Borders::wrap, Borders::clamp}) {
+    const HeightField f = test::noise(24, 20, 9);
+    const auto out = bake(engine, f, spec_json(Algorithm::exact, 64, b, 0.08, kSuns, {"shadow"}));
+    const MapImage& m = map_named(out, "shadow");
+    ASSERT_EQ(m.channel_names, (std::vector<std::string>{"s00", "s01"}));
+    reference::Options opt;
+    opt.borders = b;
+    opt.depth = 0.08;
+    const double lights[2][3] = {{20 * deg, 135 * deg, 0.27 * deg}, {35 * deg, 300 * deg, 2 * deg}};
+    double lit = 0, worst = 0;
+    for (int row = 0; row < f.height; ++row)
+      for (int col = 0; col < f.width; ++col)
+        for (int l = 0; l < 2; ++l) {
+          const double h = std::atan(reference::horizon_slope(f, opt, col, row, lights[l][1]));
+          const double expected = disk_fraction_by_counting(lights[l][0], lights[l][2], h);
+          const double got = m.pixels[(static_cast<std::size_t>(row) * f.width + col) * 2 + l];
+          worst = std::max(worst, std::abs(got - expected));
+          lit += expected;
+        }
+    EXPECT_LT(worst, 2e-3) << border_name(b);  // the counting grid's resolution
+    EXPECT_GT(lit, 0.2 * 2 * f.width * f.height) << "some light must be seen";
+    EXPECT_LT(lit, 0.98 * 2 * f.width * f.height) << "and some shadowed";
+  }
+}
+
+// The device passes against the exact path: the same visibility but where the horizon lies within
+// a disk's width of the light (the sweep's and the march's horizons differ from the exact ones
+// there), on few texels. Measured on this noise (48x40, depth 0.08): sweep mean 0.012-0.013 and
+// under 2 % of texel-lights off by more than 0.5; march (256 steps) mean 0.04.
+TEST(SceneShadow, DeviceAlgorithmsAgreeWithTheExactPath) {
+  Engine engine;
+  const HeightField f = test::noise(48, 40, 3);
+  for (Borders b : {Borders::wrap, Borders::clamp}) {
+    const auto exact = bake(engine, f, spec_json(Algorithm::exact, 64, b, 0.08, kSuns, {"shadow"}));
+    for (Algorithm a : {Algorithm::sweep, Algorithm::march}) {
+      json spec = spec_json(a, 32, b, 0.08, kSuns, {"shadow"});
+      if (a == Algorithm::march) spec["horizon"]["steps"] = 256;
+      const auto out = bake(engine, f, spec);
+      const auto err = test::map_error(map_named(out, "shadow"), map_named(exact, "shadow").pixels);
+      std::size_t off = 0;
+      const auto& p = map_named(out, "shadow").pixels;
+      const auto& q = map_named(exact, "shadow").pixels;
+      for (std::size_t i = 0; i < p.size(); ++i) off += std::abs(p[i] - q[i]) > 0.5 ? 1 : 0;
+      SCOPED_TRACE(std::string(border_name(b)) + " " + algorithm_name(a));
+      EXPECT_LT(err.mean, a == Algorithm::sweep ? 0.02 : 0.05);
+      EXPECT_LT(static_cast<double>(off) / p.size(), a == Algorithm::sweep ? 0.02 : 0.06);
+    }
+  }
+}
+
+// Lights above every slope of the map: no horizon is searched, and every light is wholly seen.
+// A shadow map without fixed lights is refused naming the output.
+TEST(SceneShadow, UnshadowableLightsAreWhollySeenWithoutASearch) {
+  Engine engine;
+  const auto out = bake(engine, test::bumps(32, 32),
+                        spec_json(Algorithm::sweep, 32, Borders::wrap, 0.001, kSuns, {"shadow"}));
+  EXPECT_EQ(out.chunks, 0);
+  for (float v : map_named(out, "shadow").pixels) ASSERT_EQ(v, 1.0f);
+  try {
+    parse_spec({{"outputs", {"normal", "shadow"}}});
+    ADD_FAILURE() << "a shadow map without a scene was accepted";
+  } catch (const hbake::Error& e) {
+    EXPECT_EQ(e.field(), "outputs[1]");
+  }
+}
 
 }  // namespace
 }  // namespace hbake

@@ -87,7 +87,7 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
   out_.lanes = lanes;
   plane_ = static_cast<std::size_t>(ctx_.grid.stride) * height;
   texels_ = static_cast<std::size_t>(width) * height;
-  if (plan.horizon_integrate || plan.horizon_map) {
+  if (plan.horizon_integrate || plan.horizon_map || plan.light_shadows) {
     const HorizonAlgorithm& a = horizon_algorithm(spec.horizon.algorithm);
     if (!a.make_pass)
       throw Error(ErrorCode::internal,
@@ -219,6 +219,33 @@ void DeviceBake::horizon_map() {
   end_stage("horizon_map");
 }
 
+void DeviceBake::light_shadows() {
+  if (!ctx_.spec.wants(MapKind::shadow)) return;
+  const auto lights = ctx_.spec.scene->fixed_lights();
+  MapImage m = make_map(MapKind::shadow, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
+  const std::size_t n = lights.size();
+  if (!ctx_.plan.light_shadows) {  // no_shadow: every light is wholly visible
+    std::fill(m.pixels.begin(), m.pixels.end(), 1.0f);
+    produced_.push_back(std::move(m));
+    return;
+  }
+  report(progress_at(0, "shadow"), "shadow");
+  cl::Buffer out = ctx_.create(texels_ * sizeof(float));
+  std::vector<float> sines(texels_);
+  for (std::size_t l = 0; l < n; ++l) {
+    const DirectionalLight& light = *lights[l];
+    pass_->horizon_toward(ctx_, out, light.azimuth0);
+    ctx_.device.read(out, sines.data(), texels_ * sizeof(float));
+    for (std::size_t i = 0; i < texels_; ++i) {
+      const double horizon = std::asin(std::clamp(static_cast<double>(sines[i]), -1.0, 1.0));
+      m.pixels[i * n + l] =
+          static_cast<float>(disk_visible_fraction(light.elevation0, light.sun_radius, horizon));
+    }
+  }
+  produced_.push_back(std::move(m));
+  end_stage("shadow");
+}
+
 void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int directions) {
   if (!ctx_.plan.horizon_integrate) return;
   if (scene_ && directions != ctx_.spec.horizon.directions)
@@ -308,8 +335,9 @@ BakeOutput DeviceBake::finish(int directions) {
 double DeviceBake::progress_at(double done, const std::string& stage) const {
   const int d = ctx_.plan.horizon_integrate ? ctx_.spec.horizon.directions : 0;
   const int k = ctx_.plan.horizon_map ? ctx_.spec.horizon.map_azimuths : 0;
-  const double base = stage == "horizon_map" ? d : 0.0;
-  return 0.05 + 0.9 * (d + k > 0 ? (base + done) / (d + k) : 1.0);
+  const int l = ctx_.plan.light_shadows ? 1 : 0;  // each light's horizons: about one azimuth
+  const double base = stage == "horizon_map" ? d : stage == "shadow" ? d + k : 0.0;
+  return 0.05 + 0.9 * (d + k + l > 0 ? std::min(1.0, (base + done) / (d + k + l)) : 1.0);
 }
 
 void DeviceBake::report(double fraction, const std::string& stage) {

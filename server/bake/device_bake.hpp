@@ -37,7 +37,9 @@ class DeviceBake {
   void normals();
   void surface_maps();
   void horizon_integrate();  // the pass's integrate(), stage "horizon_integrate"
-  void horizon_map();        // the pass's horizon_map(), stage "horizon_map"
+  void horizon_map();
+  // Stage shadow: each fixed light's visibility (the shadow map), from the pass's horizons.
+  void light_shadows();  // the pass's horizon_map(), stage "horizon_map"
   // D planes of tan(theta_h) (dense width x height each), integrated in one launch.
   void integrate_from_slopes(const std::vector<float>& slopes, int directions);
   // Accumulated integrals -> maps, read back in spec order.

@@ -67,6 +67,7 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   run.surface_maps();
   run.horizon_integrate();
   run.horizon_map();
+  run.light_shadows();
   BakeOutput out = run.finish(spec.horizon.directions);
   out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);
   return out;

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <thread>
@@ -63,6 +64,9 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   MapImage* bent = wanted(MapKind::bent_normal);
   MapImage* horizon = wanted(MapKind::horizon);
   MapImage* rnm = wanted(MapKind::rnm);
+  MapImage* shadow = wanted(MapKind::shadow);
+  const std::vector<const DirectionalLight*> lights =
+      shadow ? spec.scene->fixed_lights() : std::vector<const DirectionalLight*>{};
 
   RowCounter rows;
   std::atomic<bool> stop{false};
@@ -104,6 +108,14 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
           put3(normal, i, n);
           put3(c, i, n);  // plan.no_shadow: no texel can shadow a light of the scene
           put_rnm(i, reference::rnm_classic(n));
+        }
+        for (std::size_t l = 0; l < lights.size(); ++l) {
+          // plan.no_shadow: every light is wholly visible.
+          const double slope = plan.light_shadows
+                                   ? reference::horizon_slope(map, col, row, lights[l]->azimuth0)
+                                   : -std::numeric_limits<double>::infinity();
+          shadow->pixels[i * lights.size() + l] = static_cast<float>(disk_visible_fraction(
+              lights[l]->elevation0, lights[l]->sun_radius, std::atan(slope)));
         }
         for (int j = 0; horizon && j < k; ++j) {
           const double s = reference::horizon_slope(map, col, row, 2.0 * std::numbers::pi * j / k);

@@ -57,6 +57,9 @@ class HorizonPass {
   // Stage horizon_map: `out` (texels x K floats, interleaved) gets sin(theta_h) toward
   // phi_j = 2 pi j / K, -1 where there is no sample — from the same horizons as integrate().
   virtual void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) = 0;
+  // Stage shadow: `out` (texels floats, dense rows) gets sin(theta_h) toward `azimuth` (radians,
+  // counter-clockwise from +x), -1 where there is no sample: one fixed light's horizons.
+  virtual void horizon_toward(PassContext& ctx, cl::Buffer& out, double azimuth) = 0;
 };
 
 struct HorizonAlgorithm {

@@ -1,6 +1,7 @@
 #include "bake/map_file.hpp"
 
 #include <cstdio>
+#include <numbers>
 
 #include "common/error.hpp"
 #include "common/sha256.hpp"
@@ -53,6 +54,23 @@ EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec,
     m.attributes["hbake:horizon_meaning"] =
         "channel hNN: sin(horizon elevation) toward the azimuth listed in hbake:horizon_azimuths "
         "(degrees, counter-clockwise from +x, +y up the image)";
+  }
+  if (d->source == MapSource::lights && spec.scene) {
+    // Channel sNN: fixed light NN, its direction and disk.
+    std::string list;
+    for (const DirectionalLight* l : spec.scene->fixed_lights()) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "%s%.6g,%.6g,%.6g", list.empty() ? "" : ";",
+                    l->elevation0 * 180.0 / std::numbers::pi,
+                    l->azimuth0 * 180.0 / std::numbers::pi,
+                    l->sun_radius * 180.0 / std::numbers::pi);
+      list += buf;
+    }
+    m.attributes["hbake:shadow_lights"] = list;
+    m.attributes["hbake:shadow_meaning"] =
+        "channel sNN: the fraction of fixed light NN's disk above the horizon; hbake:shadow_lights "
+        "lists elevation,azimuth,sun_radius per light (degrees, azimuth counter-clockwise from "
+        "+x, +y up the image)";
   }
   io::WriteOptions w;
   w.format = spec.format.file;

@@ -22,6 +22,10 @@ std::vector<std::string> horizon_channels(const BakeSpec& s) {
   return horizon_channel_names(s.horizon.map_azimuths);
 }
 
+std::vector<std::string> shadow_channels(const BakeSpec& s) {
+  return shadow_channel_names(s.scene ? static_cast<int>(s.scene->fixed_lights().size()) : 0);
+}
+
 std::vector<Accumulator> none(const BakeSpec&) {
   return {};
 }
@@ -217,6 +221,10 @@ const std::vector<MapDescriptor>& map_table() {
        "curvature.radius",
        MapSource::surface, MapEncoding::signed_scaled, grey, none, false, no_option, false,
        &kCurvature, "hbake:k_max"},
+      {MapKind::shadow, "shadow",
+       "visibility of each fixed light of the scene: the fraction of its disk above the horizon",
+       MapSource::lights, MapEncoding::unit, shadow_channels, none, false, no_option, false,
+       nullptr, nullptr},
   };
   return table;
 }
@@ -261,6 +269,16 @@ MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height) {
   m.is_signed = d.encoding != MapEncoding::unit;
   m.pixels.assign(static_cast<std::size_t>(width) * height * m.channel_names.size(), 0.0f);
   return m;
+}
+
+std::vector<std::string> shadow_channel_names(int lights) {
+  std::vector<std::string> names;
+  for (int i = 0; i < lights; ++i) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "s%02d", i);
+    names.emplace_back(buf);
+  }
+  return names;
 }
 
 std::vector<std::string> horizon_channel_names(int azimuths) {

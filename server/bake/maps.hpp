@@ -18,7 +18,7 @@ namespace hbake {
 
 struct BakeSpec;
 
-enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon, rnm, curvature };
+enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon, rnm, curvature, shadow };
 
 // How a map's values are stored where a file (or format.encoding "offset") cannot hold signed
 // floats: 16-bit PNG/TIFF always, EXR on request.
@@ -33,6 +33,7 @@ enum class MapSource {
   finalize,  // finalize.cl, from the normals and the accumulated slice integrals
   horizons,  // the job's horizon pass, one channel per azimuth
   surface,   // its own kernel over the heights (surface_kernel), e.g. curvature
+  lights,    // the horizon pass toward each fixed light of the scene (shadow)
 };
 
 // The slice integrals the horizon pass accumulates (integrate.cl), with their planes per texel.
@@ -92,6 +93,8 @@ std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> 
 // A zero-filled map of this kind and size with the descriptor's channels.
 MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height);
 
+// Shadow map channel i: fixed light i of the scene, in the order listed: s00, s01, ...
+std::vector<std::string> shadow_channel_names(int lights);
 // Horizon map channel j: azimuth 360 j / K degrees; names zero-padded so that the sorted order
 // (EXR sorts channels by name) is azimuth order: h00, h01, ..., h31.
 std::vector<std::string> horizon_channel_names(int azimuths);

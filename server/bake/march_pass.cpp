@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <numbers>
 #include <optional>
 
 #include "bake/horizon_pass.hpp"
@@ -32,7 +33,7 @@ class MarchPass final : public HorizonPass {
       integrate_ =
           kernels::build<kernels::MarchIntegrate>(ctx.device, kernels::kMarchIntegrate, options);
     // The horizon map needs no accumulator or output options: one program for every bake.
-    if (ctx.plan.horizon_map)
+    if (ctx.plan.horizon_map || ctx.plan.light_shadows)
       map_ = kernels::build<kernels::MarchHorizonMap>(
           ctx.device, kernels::kMarchHorizonMap,
           "-DLANES=" + std::to_string(ctx.lanes) + rnm_basis_options());
@@ -51,6 +52,15 @@ class MarchPass final : public HorizonPass {
     cl::Buffer dirs = upload_directions(ctx, azimuths, 0.0);
     run_chunks(ctx, azimuths, "horizon_map", [&](HbMarchChunk chunk) -> cl::Kernel& {
       chunk.out_channels = azimuths;
+      return map_.bind(ctx.grid, chunk, dirs, ctx.heights, out);
+    });
+  }
+
+  void horizon_toward(PassContext& ctx, cl::Buffer& out, double azimuth) override {
+    // One direction at 2 pi (0 + phase) / 1 = azimuth.
+    cl::Buffer dirs = upload_directions(ctx, 1, azimuth / (2.0 * std::numbers::pi));
+    run_chunks(ctx, 1, "shadow", [&](HbMarchChunk chunk) -> cl::Kernel& {
+      chunk.out_channels = 1;
       return map_.bind(ctx.grid, chunk, dirs, ctx.heights, out);
     });
   }
@@ -123,7 +133,8 @@ std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int, int, int)
   // Direction tables only: horizons live in registers.
   return sizeof(HbDirection) *
          static_cast<std::uint64_t>((plan.horizon_integrate ? spec.horizon.directions : 0) +
-                                    (plan.horizon_map ? spec.horizon.map_azimuths : 0));
+                                    (plan.horizon_map ? spec.horizon.map_azimuths : 0) +
+                                    (plan.light_shadows ? 1 : 0));
 }
 
 }  // namespace

@@ -96,6 +96,7 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
     for (Accumulator a : d.accumulators(spec)) wanted.push_back(a);
     if (d.needs_normals) need_normals.push_back(kind);
     p.horizon_map = p.horizon_map || d.source == MapSource::horizons;
+    p.light_shadows = p.light_shadows || d.source == MapSource::lights;
     if (d.source == MapSource::surface) p.surface_maps.push_back(kind);
   }
 
@@ -119,13 +120,14 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   const double e_min = scene ? scene->min_elevation() : 0.0;
   std::string horizon_reason;
   if (only_directional && e_min > 0.0 && facts && facts->max_slope < std::tan(e_min) &&
-      spec.wants(MapKind::shadowed_normal)) {
+      (spec.wants(MapKind::shadowed_normal) || spec.wants(MapKind::shadow))) {
     p.no_shadow = true;
+    p.light_shadows = false;  // every light is wholly visible: the shadow map is 1
     wanted.clear();
     horizon_reason = "no texel can shadow a light at or above " + degrees(e_min) +
                      ": steepest slope " + fmt("%.3g", facts->max_slope) + " < tan " +
                      degrees(e_min) + " = " + fmt("%.3g", std::tan(e_min)) +
-                     "; shadowed_normal is the normal (closed form)";
+                     "; shadowed_normal is the normal, shadow is 1 (closed form)";
   }
   // Bounded only where shadowed_normal is fitted to light ranges: there the horizons below the
   // lowest light feed only the base term (weight epsilon), as lower bounds. A scene without
@@ -195,6 +197,13 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   decide("horizon_map", p.horizon_map,
          p.horizon_map ? std::to_string(spec.horizon.map_azimuths) + " azimuths for the horizon map"
                        : "no horizon map requested");
+  if (spec.wants(MapKind::shadow)) {
+    const std::size_t n = scene->fixed_lights().size();
+    decide("shadow", p.light_shadows,
+           p.light_shadows ? "the horizon toward each of " + std::to_string(n) + " fixed light" +
+                                 (n == 1 ? "" : "s") + ", and the fraction of its disk above it"
+                           : horizon_reason);
+  }
   for (MapKind k : p.surface_maps) decide(map_name(k), true, "its own kernel over the heights");
   decide("finalize", p.normals,
          p.normals ? "the maps from the normals and the integrals" : "no finalize map requested");

@@ -41,6 +41,7 @@ struct Plan {
   bool normals = false;
   bool horizon_integrate = false;  // the horizon pass with the slice integration
   bool horizon_map = false;        // the horizon pass writing the horizon map
+  bool light_shadows = false;      // the horizon pass toward each fixed light (shadow map)
   // What the integration accumulates (only what some output needs), in table order.
   std::vector<Accumulator> accumulators;
   // Maps with their own kernel over the heights (MapSource::surface), in spec order.

@@ -131,8 +131,24 @@ bool Scene::has_ranges() const {
 
 double Scene::min_elevation() const {
   double e = kPi / 2;
-  for (const auto& l : lights) e = std::min(e, l.elevation0);
+  for (const auto& l : lights)
+    e = std::min(e, l.fixed() ? std::max(0.0, l.elevation0 - l.sun_radius) : l.elevation0);
   return e;
+}
+
+std::vector<const DirectionalLight*> Scene::fixed_lights() const {
+  std::vector<const DirectionalLight*> out;
+  for (const auto& l : lights)
+    if (l.fixed()) out.push_back(&l);
+  return out;
+}
+
+double disk_visible_fraction(double elevation, double radius, double horizon) {
+  if (!(radius > 0)) return elevation > horizon ? 1.0 : 0.0;
+  // The part of the unit disk above y = -d, d = (elevation - horizon) / radius: the segment area
+  // acos(-d) + d sqrt(1 - d^2) over pi.
+  const double d = std::clamp((elevation - horizon) / radius, -1.0, 1.0);
+  return std::clamp((std::acos(-d) + d * std::sqrt(1.0 - d * d)) / kPi, 0.0, 1.0);
 }
 
 bool Scene::whole_hemisphere() const {

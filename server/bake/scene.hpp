@@ -42,7 +42,10 @@ struct Scene {
   // Highest weight outside every range: epsilon, or the sky's weight when it is higher.
   double base_weight() const { return sky ? std::max(epsilon, *sky) : epsilon; }
   bool has_ranges() const;
-  // The lowest elevation of any directional light (range or fixed); pi/2 with none.
+  // The fixed lights, in the order listed (the shadow map's channels).
+  std::vector<const DirectionalLight*> fixed_lights() const;
+  // The lowest elevation of any directional light (a range's lowest, a fixed light's disk's
+  // lowest edge); pi/2 with none.
   double min_elevation() const;
   // True when the ranges cover the whole hemisphere with one weight and there is no other
   // weight: the projection is then the seed's (METHOD 9: no scene = the upper hemisphere).
@@ -74,6 +77,11 @@ struct SceneProjection {
 // Throws Error(invalid_spec, field "scene") when M is singular (a domain without extent and
 // no weight outside it).
 SceneProjection scene_projection(const Scene& scene, int directions);
+
+// The fraction of a sun's disk (centre at `elevation`, angular radius `radius`, radians) above a
+// horizon at `horizon` elevation, the horizon taken as level across the disk; radius 0: 1 when
+// the centre is above it, else 0.
+double disk_visible_fraction(double elevation, double radius, double horizon);
 
 // The most bands any azimuth can have (kernels: HB_SCENE_BANDS slots per direction).
 int max_scene_bands();

@@ -234,14 +234,11 @@ BakeSpec parse_spec(const json& j) {
       fail("scene.interreflection",
            "interreflection (METHOD 7) is not in this build yet; leave it out, or bounces 0");
     if (!j.contains("outputs")) {
-      // The scene decides: light ranges -> shadowed_normal, a sky -> ao.
+      // The scene decides: light ranges -> shadowed_normal, fixed lights -> shadow, a sky -> ao.
       spec.outputs.clear();
       if (spec.scene->has_ranges()) spec.outputs.push_back(MapKind::shadowed_normal);
+      if (!spec.scene->fixed_lights().empty()) spec.outputs.push_back(MapKind::shadow);
       if (spec.scene->sky) spec.outputs.push_back(MapKind::ao);
-      if (spec.outputs.empty())
-        fail("outputs",
-             "a scene of fixed lights only needs their shadow map, which this build "
-             "does not bake yet; list the outputs");
     }
   }
   if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);
@@ -302,6 +299,11 @@ BakeSpec parse_spec(const json& j) {
                                 std::to_string(channels) +
                                 " (use exr, or horizon.map_azimuths <= 4)");
     }
+  for (std::size_t i = 0; i < spec.outputs.size(); ++i)
+    if (spec.outputs[i] == MapKind::shadow && (!spec.scene || spec.scene->fixed_lights().empty()))
+      fail("outputs[" + std::to_string(i) + "]",
+           "'shadow' is the visibility of the scene's fixed lights: give the spec a scene with "
+           "at least one (a directional light with one elevation and one azimuth)");
   // A singular fit is refused now, naming the scene, not by the bake.
   if (spec.uses_scene_projection()) scene_projection(*spec.scene, spec.horizon.directions);
   if (spec.horizon.algorithm == Algorithm::sweep && spec.horizon.max_distance)

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <numbers>
 #include <optional>
 
 #include "bake/device_layout.hpp"
@@ -83,7 +84,7 @@ class SweepPass final : public HorizonPass {
     if (ctx.plan.horizon_integrate)
       integrate_ = kernels::build<kernels::SweepIntegrate>(ctx.device, kernels::kSweepIntegrate,
                                                            sweep_options);
-    if (ctx.plan.horizon_map)
+    if (ctx.plan.horizon_map || ctx.plan.light_shadows)
       map_ = kernels::build<kernels::SweepHorizonMap>(ctx.device, kernels::kSweepHorizonMap,
                                                       sweep_options);
   }
@@ -126,11 +127,17 @@ class SweepPass final : public HorizonPass {
   }
 
   void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) override {
-    map_into(ctx, out, azimuths, 0.0, false);
+    map_into(ctx, out, azimuths, 0.0, false, "horizon_map");
+  }
+
+  void horizon_toward(PassContext& ctx, cl::Buffer& out, double azimuth) override {
+    // One azimuth at 2 pi (0 + phase) / 1.
+    map_into(ctx, out, 1, azimuth / (2.0 * std::numbers::pi), false, "shadow");
   }
 
   // raw: tan(theta_h) instead of sin, azimuths 2 pi (j + phase) / K.
-  void map_into(PassContext& ctx, cl::Buffer& out, int azimuths, double phase, bool raw) {
+  void map_into(PassContext& ctx, cl::Buffer& out, int azimuths, double phase, bool raw,
+                const std::string& stage) {
     const auto table = layout::sweep_directions(azimuths, phase);
     const std::array<std::size_t, 2> range = {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
                                               static_cast<std::size_t>(ctx.grid.height)};
@@ -144,7 +151,7 @@ class SweepPass final : public HorizonPass {
                   range)
           .wait();
       ++ctx.chunks;
-      ctx.progress(j + 1, "horizon_map");
+      ctx.progress(j + 1, stage);
     }
   }
 
@@ -197,7 +204,7 @@ double sweep_seconds(const BakeSpec& spec, int width, int height) {
 
 std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
                           int lanes) {
-  if (!plan.horizon_integrate && !plan.horizon_map) return 0;
+  if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
   const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   const HbGrid t = layout::transposed(g);
   const Sizing z = sizing(width, height, g.wrap != 0, lanes, spec.horizon.directions, 0);
@@ -218,7 +225,7 @@ void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer&
                        double phase) {
   SweepPass pass;
   pass.prepare(ctx, options);
-  pass.map_into(ctx, out, azimuths, phase, true);
+  pass.map_into(ctx, out, azimuths, phase, true, "horizon_map");
 }
 
 const HorizonAlgorithm& sweep_algorithm() {
