@@ -73,12 +73,13 @@ Answer exchange(int port, const std::string& request) {
 
 std::string multipart_request(const std::string& spec, const std::string& image,
                               const std::string& filename, const std::string& extra_headers = "",
-                              const std::string& part_name = "height") {
+                              const std::string& part_name = "height",
+                              const std::string& path = "/v1/jobs") {
   const std::string body = "--B0undary\r\nContent-Disposition: form-data; name=\"spec\"\r\n\r\n" +
                            spec + "\r\n--B0undary\r\nContent-Disposition: form-data; name=\"" +
                            part_name + "\"; filename=\"" + filename +
                            "\"\r\nContent-Type: image/png\r\n\r\n" + image + "\r\n--B0undary--\r\n";
-  return "POST /v1/jobs HTTP/1.1\r\nHost: x\r\n" + extra_headers +
+  return "POST " + path + " HTTP/1.1\r\nHost: x\r\n" + extra_headers +
          "Content-Type: multipart/form-data; boundary=B0undary\r\nContent-Length: " +
          std::to_string(body.size()) + "\r\n\r\n" + body;
 }
@@ -197,6 +198,21 @@ TEST_F(HostileInput, HostileBytesInEveryFieldGetA4xx) {
       {"spec deep",
        multipart_request(std::string(5000, '[') + std::string(5000, ']'), image, "h.png")},
       {"method", "\xff\xfe /v1/jobs HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"scene light type",
+       multipart_request("{\"scene\":{\"lights\":[{\"type\":\"\xff\"}]}}", image, "h.png")},
+      {"scene numbers",
+       multipart_request("{\"scene\":{\"lights\":[{\"type\":\"directional\",\"elevation\":"
+                         "[1e308,-1e308],\"azimuth\":[\"a\",null]}],\"epsilon\":-0}}",
+                         image, "h.png")},
+      {"scene deep",
+       multipart_request("{\"scene\":" + std::string(3000, '[') + std::string(3000, ']') + "}",
+                         image, "h.png")},
+      {"plan spec bytes", multipart_request("{\"outputs\":[\"\xff\xfe\"]}", image, "h.png", "",
+                                            "height", "/v1/plans")},
+      {"plan image",
+       multipart_request(ok_spec, "\x89PNG\r\n\x1a\n\xff\xff", "h.png", "", "height", "/v1/plans")},
+      {"plan shadow without lights",
+       multipart_request("{\"outputs\":[\"shadow\"]}", image, "h.png", "", "height", "/v1/plans")},
       {"version", "GET /v1/jobs HTTP/9.\xff\r\nHost: x\r\n\r\n"},
   };
   for (const auto& [what, request] : cases) {
