@@ -413,6 +413,37 @@ TEST_F(Service, PlansExplainWithoutBakingAndJobsCarryTheirPlan) {
   EXPECT_EQ(done["plan"], p);
 }
 
+// A scene job through the service: the scene picks its maps (a sun band, two fixed suns), the
+// shadow map lists one channel per fixed light, and every format of it answers.
+TEST_F(Service, SceneJobBakesItsMapsAndTheShadowMapConverts) {
+  auto& d = start();
+  auto c = d.client();
+  const json scene = {
+      {"lights",
+       {{{"type", "directional"}, {"elevation", {25, 70}}, {"azimuth", {90, 270}}},
+        {{"type", "directional"}, {"elevation", 30}, {"azimuth", 45}},
+        {{"type", "directional"}, {"elevation", 50}, {"azimuth", 200}, {"sun_radius", 1}}}}};
+  auto r = submit({{"scene", scene}, {"quality", "draft"}}, read_file(kRocks), "rocks.png");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no response");
+  const json done = wait_final(json::parse(r->body)["id"]);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  std::vector<std::string> maps;
+  for (const auto& o : done["outputs"]) maps.push_back(o["map"]);
+  EXPECT_EQ(maps, (std::vector<std::string>{"shadowed_normal", "shadow"}));
+  for (const char* ext : {".exr", ".png", ".tif"}) {
+    auto got =
+        c.Get(("/v1/jobs/" + done["id"].get<std::string>() + "/outputs/shadow" + ext).c_str());
+    ASSERT_TRUE(got);
+    ASSERT_EQ(got->status, 200) << ext << " " << got->body;
+    const MapImage m = io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())),
+                                      std::string("shadow") + ext);
+    EXPECT_EQ(m.channels(), 2) << ext;
+    double lit = 0;
+    for (float v : m.pixels) lit += v;
+    EXPECT_GT(lit, 0.5 * m.pixels.size()) << ext;  // rocks under suns at 30 and 50 degrees
+  }
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();
