@@ -155,9 +155,12 @@ std::string ApiClient::url(const std::string& api_path) const {
 }
 
 json ApiClient::submit(const SubmitRequest& request) {
-  const httplib::MultipartFormDataItems items = {
+  httplib::MultipartFormDataItems items = {
       {"spec", request.spec.dump(), "", "application/json"},
       {"height", request.height_bytes, request.height_filename, "application/octet-stream"}};
+  if (!request.albedo_filename.empty())
+    items.push_back(
+        {"albedo", request.albedo_bytes, request.albedo_filename, "application/octet-stream"});
   httplib::Headers headers;
   if (!request.idempotency_key.empty()) headers.emplace("Idempotency-Key", request.idempotency_key);
   return parse_body(http_->Post(url("/v1/jobs"), headers, items), options_.server);

@@ -64,6 +64,9 @@ struct SubmitRequest {
   json spec = json::object();
   std::string height_filename;  // sent as the `height` part's filename
   std::string height_bytes;
+  // The `albedo` part (scene.interreflection.albedo "map"); empty filename: not sent.
+  std::string albedo_filename;
+  std::string albedo_bytes;
   std::string idempotency_key;  // empty: no Idempotency-Key header
 };
 

@@ -87,6 +87,10 @@ int Commands::submit(const SubmitArgs& args) {
   }
   req.height_bytes = read_file_bytes(args.height);
   req.height_filename = std::filesystem::path(args.height).filename().string();
+  if (args.spec.albedo_file) {
+    req.albedo_bytes = read_file_bytes(*args.spec.albedo_file);
+    req.albedo_filename = std::filesystem::path(*args.spec.albedo_file).filename().string();
+  }
   req.idempotency_key = args.idempotency_key;
   const json job = api_.submit(req);
   const std::string id = str(job, "id");

@@ -81,6 +81,10 @@ void add_spec_flags(CLI::App& app, SpecFlags& f) {
   add_optional(app, "--scene", f.scene_file, "FILE",
                "scene: a JSON file of the lights the maps will see (METHOD 9: light ranges, "
                "fixed lights, sky); with --outputs omitted the scene picks the maps");
+  add_optional(app, "--albedo", f.albedo_file, "FILE",
+               "albedo image for interreflection (scene.interreflection.albedo \"map\"): one "
+               "channel (RGB: Rec. 709 luminance) in [0, 1], used as stored (linear), the height "
+               "map's size");
 }
 
 namespace {

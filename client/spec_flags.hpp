@@ -43,6 +43,10 @@ struct SpecFlags {
   std::optional<std::string> device;          // --device -> device
   std::optional<int> priority;                // --priority -> priority
   std::optional<std::string> scene_file;      // --scene FILE -> scene: the file's JSON object
+  // --albedo FILE: the job's albedo image (scene.interreflection.albedo "map"); not a spec
+  // field: `hbaked bake` reads it beside the height map, `hbake submit` uploads it as part
+  // 'albedo'.
+  std::optional<std::string> albedo_file;
 };
 
 // Adds every spec flag to `command`; parsing fills `flags`.

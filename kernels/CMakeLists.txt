@@ -12,6 +12,7 @@ set(HBAKE_KERNEL_FILES
   horizon_sweep.cl
   sweep_integrate.cl
   finalize.cl
+  bounce.cl
   curvature.cl
 )
 set(_inputs "")

@@ -11,6 +11,7 @@ typedef int intL;
 #define VLOADL(p) (*(p))
 #define VSTOREL(v, p) (*(p) = (v))
 #define ANYL(m) (m)
+#define ALLL(m) (m)
 #define LANE_IOTA 0.0f
 #else
 #define HB_CAT_(a, b) a##b
@@ -20,6 +21,7 @@ typedef HB_CAT(int, LANES) intL;
 #define VLOADL(p) HB_CAT(vload, LANES)(0, (p))
 #define VSTOREL(v, p) HB_CAT(vstore, LANES)((v), 0, (p))
 #define ANYL(m) any(m)
+#define ALLL(m) all(m)
 #if LANES == 2
 #define LANE_IOTA ((float2)(0.0f, 1.0f))
 #elif LANES == 4

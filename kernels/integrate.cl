@@ -126,25 +126,46 @@ inline floatL rnm_occluded(floatL s2, floatL c2, floatL theta2, float a) {
   return select((floatL)(0.0f), fmax(a * ur + RNM_BZ * uz, 0.0f), occluded);
 }
 
-// Adds one azimuth's occluded integrals. (nx, ny, nz): unit normal; slope: tan(theta_h)
-// (-INFINITY when the search found no sample); (cos_phi, sin_phi): the azimuth; bands: this
-// azimuth's HB_SCENE_BANDS scene bands (read only with WANT_C_SCENE).
-inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, floatL slope,
-                            float cos_phi, float sin_phi, __global const HbSceneBand* bands) {
-  const floatL a = nx * cos_phi + ny * sin_phi;
-  const floatL inv_r = 1.0f / sqrt(a * a + nz * nz);
-  const floatL s1 = -a * inv_r, c1 = nz * inv_r;  // theta_N: where the tangent plane crosses
+// One azimuth's occluded interval [theta1, theta2] = [theta_N, max(theta_N, theta_h)] as
+// (sin, cos) pairs, and a = N . (cos phi, sin phi, 0). (nx, ny, nz): unit normal; slope:
+// tan(theta_h) (-INFINITY when the search found no sample).
+typedef struct {
+  floatL a, s1, c1, s2, c2;
+} SliceInterval;
 
+inline SliceInterval slice_interval(floatL nx, floatL ny, floatL nz, floatL slope, float cos_phi,
+                                    float sin_phi) {
+  SliceInterval v;
+  v.a = nx * cos_phi + ny * sin_phi;
+  const floatL inv_r = 1.0f / sqrt(v.a * v.a + nz * nz);
+  v.s1 = -v.a * inv_r;  // theta_N: where the tangent plane crosses
+  v.c1 = nz * inv_r;
   // Occluded iff theta_h > theta_N  <=>  slope * c1 > s1 (c1 > 0 on a height field).
-  const intL occluded = slope * c1 > s1;
+  const intL occluded = slope * v.c1 > v.s1;
   // (sin, cos) of atan(slope) without squaring a slope above 1: t * t overflows for slopes
   // over 1.8e19 (and +inf gave inf * 0 = NaN); through r = 1 / t they reach (1, 0) cleanly.
   const floatL t = select((floatL)(0.0f), slope, occluded);
   const intL steep = fabs(t) > 1.0f;
   const floatL r = select(t, 1.0f / t, steep);  // |r| <= 1
   const floatL inv_h = 1.0f / sqrt(1.0f + r * r);
-  const floatL s2 = select(s1, select(r * inv_h, copysign(inv_h, t), steep), occluded);
-  const floatL c2 = select(c1, select(inv_h, fabs(r) * inv_h, steep), occluded);
+  v.s2 = select(v.s1, select(r * inv_h, copysign(inv_h, t), steep), occluded);
+  v.c2 = select(v.c1, select(inv_h, fabs(r) * inv_h, steep), occluded);
+  return v;
+}
+
+// A of METHOD 4: the cosine-weighted solid angle of the slice's occluded interval,
+// int (omega . N) cos(theta) d theta over [theta1, theta2] (>= 0; exactly 0 unoccluded).
+inline floatL occluded_cosine(SliceInterval v, floatL nz) {
+  const ThetaIntegrals o = theta_integrals(v.s1, v.c1, v.s2, v.c2);
+  return fmax(v.a * o.ur + nz * o.uz, 0.0f);
+}
+
+// Adds one azimuth's occluded integrals (slice_interval's arguments); bands: this azimuth's
+// HB_SCENE_BANDS scene bands (read only with WANT_C_SCENE).
+inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, floatL slope,
+                            float cos_phi, float sin_phi, __global const HbSceneBand* bands) {
+  const SliceInterval v = slice_interval(nx, ny, nz, slope, cos_phi, sin_phi);
+  const floatL a = v.a, s1 = v.s1, c1 = v.c1, s2 = v.s2, c2 = v.c2;
 
   // Occluded part [theta1, theta2] and whole front half [theta1, 90 degrees].
   const ThetaIntegrals o = theta_integrals(s1, c1, s2, c2);

@@ -5,6 +5,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "bake/cost_model.hpp"
 #include "bake/planner.hpp"
 #include "test_maps.hpp"
 
@@ -122,9 +123,43 @@ TEST(Planner, SkyOrHemisphereMapsKeepTheFullSearch) {
   const Plan ao =
       plan_bake(scene_spec(kBand, {{"outputs", {"shadowed_normal", "ao"}}}), SurfaceFacts{0.01});
   EXPECT_FALSE(ao.no_shadow);
-  EXPECT_NE(decision(ao, "horizon_integrate").reason.find("ao need the whole hemisphere"),
+  EXPECT_NE(decision(ao, "horizon_integrate").reason.find("ao needs the whole hemisphere"),
             std::string::npos)
       << decision(ao, "horizon_integrate").reason;
+}
+
+// Interreflection (METHOD 7) keeps the full search even on a map that could not shadow the band
+// (the bounce needs every occluder), runs after finalize with its cost, and says where it goes.
+TEST(Planner, InterreflectionRunsABounceStageAfterFinalize) {
+  nlohmann::json bounce = kBand;
+  bounce["interreflection"] = {{"bounces", 2}, {"albedo", 0.4}};
+  const Plan p = plan_bake(scene_spec(bounce), SurfaceFacts{0.01});
+  EXPECT_FALSE(p.no_shadow);
+  EXPECT_EQ(p.search_slope, -INFINITY);
+  EXPECT_EQ(p.bounces, 2);
+  EXPECT_TRUE(p.bounce_c);
+  EXPECT_FALSE(p.bounce_ao);
+  const auto finalize = std::find(p.stages.begin(), p.stages.end(), "finalize");
+  ASSERT_NE(finalize, p.stages.end());
+  EXPECT_EQ(*(finalize + 1), "bounce");
+  EXPECT_NE(decision(p, "bounce").reason.find("2 bounces into shadowed_normal"), std::string::npos)
+      << decision(p, "bounce").reason;
+  EXPECT_NE(
+      std::find(p.effects.begin(), p.effects.end(),
+                std::pair<std::string, std::string>{"interreflection", "2 bounces, albedo 0.4"}),
+      p.effects.end());
+  const auto costs = stage_costs(scene_spec(bounce), p, 512, 512);
+  for (const StageCost& c : costs)
+    if (c.name == "bounce") {
+      EXPECT_GT(c.seconds, 0.0);
+      EXPECT_GE(c.bytes, 5ull * 512 * 512 * 4);
+    }
+  // bounces 0: the stage is listed, does not run, and says why.
+  bounce["interreflection"]["bounces"] = 0;
+  const Plan none = plan_bake(scene_spec(bounce), SurfaceFacts{5.0});
+  EXPECT_EQ(none.bounces, 0);
+  EXPECT_FALSE(has(none, "bounce"));
+  EXPECT_EQ(decision(none, "bounce").reason, "scene.interreflection.bounces is 0");
 }
 
 // The march stops at the lowest light's slope; the reason names the bound.

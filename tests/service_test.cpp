@@ -444,6 +444,63 @@ TEST_F(Service, SceneJobBakesItsMapsAndTheShadowMapConverts) {
   }
 }
 
+// Interreflection with an albedo image: the 'albedo' part is stored with the job, feeds the
+// bounce, enters the idempotency hash, and every way to get it wrong is refused at submission.
+TEST_F(Service, AlbedoPartFeedsTheBounceAndIsCheckedAtSubmission) {
+  auto& d = start();
+  auto c = d.client();
+  const json scene = {{"lights", {{{"type", "directional"}, {"elevation", {0, 90}}}}},
+                      {"interreflection", {{"bounces", 1}, {"albedo", "map"}, {"ao", true}}}};
+  const json spec = {{"scene", scene}, {"quality", "draft"}, {"format", {{"type", "float"}}}};
+  const std::string rocks = read_file(kRocks);
+  auto with_albedo = [&](const json& sp, const std::string& albedo,
+                         const httplib::Headers& headers = {}) {
+    httplib::MultipartFormDataItems items = {{"spec", sp.dump(), "", "application/json"},
+                                             {"height", rocks, "rocks.png", "image/png"},
+                                             {"albedo", albedo, "albedo.png", "image/png"}};
+    return c.Post("/v1/jobs", headers, items);
+  };
+  const std::string white = png16_of(test::flat(256, 256, 1.0f));
+  const std::string black = png16_of(test::flat(256, 256, 0.0f));
+  std::map<std::string, std::vector<float>> ao;
+  for (const auto& [name, image] : {std::pair{"white", white}, std::pair{"black", black}}) {
+    auto r = with_albedo(spec, image, {{"Idempotency-Key", std::string("albedo-") + name}});
+    ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no response");
+    const json job = json::parse(r->body);
+    EXPECT_EQ(job["input"]["albedo"]["filename"], "albedo.png");
+    const json done = wait_final(job["id"]);
+    ASSERT_EQ(done["state"], "succeeded") << done.dump();
+    auto got = c.Get(("/v1/jobs/" + done["id"].get<std::string>() + "/outputs/ao.exr").c_str());
+    ASSERT_TRUE(got && got->status == 200);
+    ao[name] =
+        io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())), "ao.exr")
+            .pixels;
+  }
+  double gain = 0;
+  for (std::size_t i = 0; i < ao["white"].size(); ++i) {
+    ASSERT_GE(ao["white"][i], ao["black"][i]);
+    gain += ao["white"][i] - ao["black"][i];
+  }
+  EXPECT_GT(gain, 0.0);  // a white surround bounces light; a black one none
+  // The same key with another albedo is another request.
+  expect_error(with_albedo(spec, white, {{"Idempotency-Key", "albedo-black"}}), 422,
+               "idempotency_mismatch", "different request");
+  // "map" without the part, the part without "map", the wrong size, values over 1.
+  expect_error(submit(spec, rocks, "rocks.png"), 422, "invalid_spec", "send the albedo image",
+               "scene.interreflection.albedo");
+  json number = spec;
+  number["scene"]["interreflection"]["albedo"] = 0.5;
+  expect_error(with_albedo(number, white), 422, "invalid_spec", "albedo is not",
+               "scene.interreflection.albedo");
+  expect_error(with_albedo(spec, png16_of(test::flat(64, 64, 0.5f))), 422, "invalid_image",
+               "the height map is 256x256", "albedo");
+  expect_error(with_albedo(spec, "not an image"), 422, "invalid_image", "albedo", "albedo");
+  // Nothing of the refused submissions was queued.
+  auto list = c.Get("/v1/jobs?limit=100");
+  ASSERT_TRUE(list && list->status == 200);
+  EXPECT_EQ(json::parse(list->body)["jobs"].size(), 2u);
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();

@@ -85,6 +85,18 @@ TEST(SpecFlags, SceneFileBecomesTheSpecsScene) {
   std::filesystem::remove_all(dir);
 }
 
+// --albedo FILE is an input beside the height map, not a spec field: the spec is unchanged and
+// the path is kept for the caller (hbaked reads it, hbake uploads it as part 'albedo').
+TEST(SpecFlags, AlbedoIsAnInputNotASpecField) {
+  CLI::App app{"test"};
+  SpecFlags flags;
+  hbake::cli::add_spec_flags(app, flags);
+  app.parse("--albedo stone_albedo.png --depth 0.1", false);
+  ASSERT_TRUE(flags.albedo_file.has_value());
+  EXPECT_EQ(*flags.albedo_file, "stone_albedo.png");
+  EXPECT_EQ(hbake::cli::apply_spec_flags(json::object(), flags), (json{{"depth", 0.1}}));
+}
+
 TEST(SpecFlags, FlagsOverrideTheBaseAndKeepTheRest) {
   const json base = {{"outputs", {"normal"}}, {"depth", 0.08},
                      {"borders", "wrap"},     {"horizon", {{"steps", 64}}},
@@ -204,7 +216,7 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
           "--algorithm",      "--directions", "--steps",   "--max-distance",   "--horizon-azimuths",
           "--normal-y",       "--format",     "--file",    "--bent-weighting", "--curvature-radius",
           "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority",
-          "--scene"}));
+          "--scene",          "--albedo"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
   const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
   for (const auto& flag : spec) {

@@ -99,6 +99,18 @@ typedef struct {
   hb_float reserved[2];
 } HbSceneFinalize;
 
+/* Interreflection (bounce.cl, METHOD 7): one bounce adds the gathered sums to the bounce-0
+ * maps; albedo_map 0: every texel reflects `albedo`, 1: the albedo plane. */
+typedef struct {
+  hb_int cap_c;    /* 1: hold |c| <= 1 (the seed's projection; a scene fit may exceed 1) */
+  hb_float y_sign; /* the maps' y as stored (normal_y), as HbFinalize */
+  hb_float albedo;
+  hb_int albedo_map;
+  hb_int want_c; /* gather and apply shadowed_normal */
+  hb_int want_ao;
+  hb_int reserved[2];
+} HbBounce;
+
 /* Sweep (horizon_sweep.cl): lines run along the rows of a "walk frame" B, which is the height
  * map itself for steep azimuths (|sin| > |cos|) and its transpose otherwise, so that the LANES
  * adjacent lines of a work-item always read adjacent memory. Line j passes B-column

@@ -19,6 +19,30 @@ struct Coefficients {
 };
 constexpr Coefficients kReference{};
 
+// METHOD 7's bounces: each one a march over the spec's directions, a second march per slice up
+// to its point (bounce.cl march_reach) and a gather: about kBounceMarches marches.
+double bounce_seconds(const BakeSpec& spec, const Plan& plan, int width, int height) {
+  if (plan.bounces == 0) return 0.0;
+  const double texels = static_cast<double>(width) * height;
+  const HorizonAlgorithm& march = spec.horizon.algorithm == Algorithm::exact
+                                      ? horizon_algorithm(Algorithm::exact)
+                                      : horizon_algorithm(Algorithm::march);
+  constexpr double kBounceMarches = 2.0;
+  return kBounceMarches * plan.bounces * texels * spec.horizon.directions *
+         march.seconds_per_texel_direction(spec, width, height);
+}
+
+// Its buffers: the gathered sums (5 planes), the bounce-0 maps kept as the base, directions.
+std::uint64_t bounce_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                           int lanes) {
+  if (plan.bounces == 0) return 0;
+  const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
+  const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
+  return 5 * stride * height * sizeof(float) + (plan.bounce_c ? 3 : 0) * n * sizeof(float) +
+         (plan.bounce_ao ? 1 : 0) * n * sizeof(float) +
+         sizeof(HbDirection) * static_cast<std::uint64_t>(spec.horizon.directions);
+}
+
 }  // namespace
 
 CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
@@ -45,7 +69,7 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   e.seconds = k.fixed +
               (plan.normals || plan.horizon_map || !plan.surface_maps.empty() ? texels * k.per_texel
                                                                               : 0.0) +
-              e.horizon_seconds + surface_seconds;
+              e.horizon_seconds + surface_seconds + bounce_seconds(spec, plan, width, height);
   e.seconds *= device_speed;
   e.horizon_seconds *= device_speed;
 
@@ -71,7 +95,7 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   // 4-byte placeholders for unused kernel arguments, then the pass's own buffers.
   dev += 4 * 16;
   const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
-  dev += pass;
+  dev += pass + bounce_bytes(spec, plan, width, height, lanes);
   host += pass;  // its layouts are built on the host first
   e.device_bytes = dev;
   e.host_bytes = host + outputs;
@@ -118,6 +142,9 @@ std::vector<StageCost> stage_costs(const BakeSpec& spec, const Plan& plan, int w
       for (MapKind m : spec.outputs)
         if (map_info(m).source == MapSource::finalize)
           c.bytes += n * sizeof(float) * map_info(m).channels(spec).size();
+    } else if (stage == "bounce") {
+      c.seconds = bounce_seconds(spec, plan, width, height);
+      c.bytes = bounce_bytes(spec, plan, width, height, lanes);
     } else if (stage == "readback") {
       c.seconds = plan.normals ? share : 3 * share;  // without normals and finalize: their shares
     } else if (const MapDescriptor* m = find_map(stage); m && m->surface) {

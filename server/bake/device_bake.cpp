@@ -173,6 +173,13 @@ void DeviceBake::build(bool from_slopes) {
   } else if (pass_) {
     pass_->prepare(ctx_, opts);
   }
+  if (ctx_.plan.bounces > 0) {
+    // One program for every bake: nothing in it depends on the output set.
+    const std::string bounce_opts = "-DLANES=" + std::to_string(ctx_.lanes) + rnm_basis_options();
+    k_bounce_gather_ =
+        kernels::build<kernels::BounceGather>(dev, kernels::kBounceGather, bounce_opts);
+    k_bounce_apply_ = kernels::build<kernels::BounceApply>(dev, kernels::kBounceApply, bounce_opts);
+  }
   end_stage("build");
 }
 
@@ -275,10 +282,10 @@ void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int dir
   end_stage("integrate");
 }
 
-BakeOutput DeviceBake::finish(int directions) {
+void DeviceBake::finalize(int directions) {
   // finalize.cl's outputs: one per finalize map in map-table order (a 4-byte placeholder where a
   // map is not wanted).
-  std::vector<std::pair<MapKind, cl::Buffer>> outputs;
+  std::vector<std::pair<MapKind, cl::Buffer>>& outputs = outputs_;
   for (const MapDescriptor& d : map_table()) {
     if (d.source != MapSource::finalize) continue;
     const bool want = ctx_.spec.wants(d.kind);
@@ -290,7 +297,7 @@ BakeOutput DeviceBake::finish(int directions) {
                                          std::to_string(outputs.size()) + " finalize maps");
   if (ctx_.plan.normals) {
     ctx_.check_cancel();
-    report(0.96, "finalize");
+    report(ctx_.plan.bounces > 0 ? progress_at(0, "bounce") : 0.96, "finalize");
     // Per-direction constants summed once, in double (METHOD 8).
     const double dphi = 2.0 * std::numbers::pi / directions;
     const HbFinalize f{static_cast<float>(3.0 * dphi / (2.0 * std::numbers::pi)),
@@ -311,8 +318,67 @@ BakeOutput DeviceBake::finish(int directions) {
         texel_range());
     end_stage("finalize");
   }
+}
+
+// The bounce's march samples per direction, against the spec's horizon.steps.
+constexpr int kBounceStepFactor = 2;
+
+void DeviceBake::bounce(const HeightField* albedo) {
+  const Plan& plan = ctx_.plan;
+  if (plan.bounces == 0) return;
+  const Interreflection& ir = *ctx_.spec.scene->interreflection;
+  auto output = [&](MapKind kind) -> cl::Buffer& {
+    for (auto& [k, b] : outputs_)
+      if (k == kind) return b;
+    throw Error(ErrorCode::internal, "bounce: finalize wrote no " + std::string(map_name(kind)));
+  };
+  cl::Buffer& c = output(MapKind::shadowed_normal);
+  cl::Buffer& ao = output(MapKind::ao);
+  const int d = ctx_.spec.horizon.directions;
+  HbBounce b{};
+  b.y_sign = ctx_.spec.format.normal_y_down ? -1.0f : 1.0f;
+  b.albedo = static_cast<float>(ir.albedo);
+  b.want_c = plan.bounce_c ? 1 : 0;
+  b.want_ao = plan.bounce_ao ? 1 : 0;
+  b.cap_c = ctx_.spec.uses_scene_projection() ? 0 : 1;
+  cl::Buffer rho = ctx_.create(ir.albedo_map ? texels_ * sizeof(float) : 4);
+  if (ir.albedo_map) {
+    if (!albedo || albedo->values.size() != texels_)
+      throw Error(ErrorCode::internal, "bounce: no albedo map of the bake's size");
+    ctx_.device.write(rho, albedo->values.data(), texels_ * sizeof(float));
+    b.albedo_map = 1;
+  }
+  // The bounce-0 maps stay as the base every bounce adds to.
+  auto copy_of = [&](cl::Buffer& from, bool wanted, std::size_t floats) {
+    cl::Buffer to = ctx_.create(wanted ? floats * sizeof(float) : 4);
+    if (wanted) ctx_.device.copy(from, to, floats * sizeof(float));
+    return to;
+  };
+  cl::Buffer c_base = copy_of(c, plan.bounce_c, 3 * texels_);
+  cl::Buffer ao_base = copy_of(ao, plan.bounce_ao, texels_);
+  cl::Buffer sums = ctx_.create(5 * plane_ * sizeof(float));  // bounce.cl: c, ao, sum W
+  const int steps = kBounceStepFactor * ctx_.spec.horizon.steps;
+  cl::Buffer dirs = upload_march_directions(ctx_, d, 0.5, steps);
+  for (int n = 0; n < plan.bounces; ++n) {
+    ctx_.check_cancel();
+    ctx_.device.fill_zero(sums);
+    run_march_chunks(
+        ctx_, d, "bounce",
+        [&](const HbMarchChunk& chunk) -> cl::Kernel& {
+          return k_bounce_gather_.bind(ctx_.grid, chunk, dirs, ctx_.heights, ctx_.nx, ctx_.ny,
+                                       ctx_.nz, b, c, ao, rho, sums);
+        },
+        steps);
+    ctx_.device.launch(k_bounce_apply_.bind(ctx_.grid, b, sums, c_base, ao_base, c, ao),
+                       texel_range());
+    bounces_done_ = n + 1;
+  }
+  end_stage("bounce");
+}
+
+BakeOutput DeviceBake::finish() {
   report(0.98, "readback");
-  for (auto& [kind, buffer] : outputs) {
+  for (auto& [kind, buffer] : outputs_) {
     if (!ctx_.spec.wants(kind)) continue;
     MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
     ctx_.device.read(buffer, m.pixels.data(), m.pixels.size() * sizeof(float));
@@ -336,8 +402,13 @@ double DeviceBake::progress_at(double done, const std::string& stage) const {
   const int d = ctx_.plan.horizon_integrate ? ctx_.spec.horizon.directions : 0;
   const int k = ctx_.plan.horizon_map ? ctx_.spec.horizon.map_azimuths : 0;
   const int l = ctx_.plan.light_shadows ? 1 : 0;  // each light's horizons: about one azimuth
-  const double base = stage == "horizon_map" ? d : stage == "shadow" ? d + k : 0.0;
-  return 0.05 + 0.9 * (d + k + l > 0 ? std::min(1.0, (base + done) / (d + k + l)) : 1.0);
+  const int b = ctx_.plan.bounces * ctx_.spec.horizon.directions;  // each bounce: a march
+  const double base = stage == "horizon_map" ? d
+                      : stage == "shadow"    ? d + k
+                      : stage == "bounce" ? d + k + l + bounces_done_ * ctx_.spec.horizon.directions
+                                          : 0.0;
+  const int total = d + k + l + b;
+  return 0.05 + 0.9 * (total > 0 ? std::min(1.0, (base + done) / total) : 1.0);
 }
 
 void DeviceBake::report(double fraction, const std::string& stage) {

@@ -42,8 +42,13 @@ class DeviceBake {
   void light_shadows();  // the pass's horizon_map(), stage "horizon_map"
   // D planes of tan(theta_h) (dense width x height each), integrated in one launch.
   void integrate_from_slopes(const std::vector<float>& slopes, int directions);
-  // Accumulated integrals -> maps, read back in spec order.
-  BakeOutput finish(int directions);
+  // Accumulated integrals -> the finalize maps (on the device); stage "finalize".
+  void finalize(int directions);
+  // METHOD 7: the plan's bounces of interreflection added to the finalized shadowed_normal (and
+  // ao); stage "bounce". albedo: the job's albedo image (spec albedo "map"), else nullptr.
+  void bounce(const HeightField* albedo);
+  // The maps read back, in spec order.
+  BakeOutput finish();
 
   PassContext& context() { return ctx_; }
   std::string options() const;  // the bake's build options (program_options)
@@ -60,12 +65,16 @@ class DeviceBake {
   std::unique_ptr<HorizonPass> pass_;
   std::size_t plane_ = 0, texels_ = 0;
   std::uint64_t device_bytes_ = 0;
+  int bounces_done_ = 0;  // progress within stage "bounce"
   cl::Buffer horizon_;
   std::optional<SceneProjection> scene_;  // with a scene projection (plan: scene_c)
   kernels::Normals k_normals_;
   kernels::Finalize k_finalize_;
   kernels::IntegrateSlopes k_slopes_;
-  std::vector<kernels::Surface> k_surface_;  // plan.surface_maps order
+  kernels::BounceGather k_bounce_gather_;
+  kernels::BounceApply k_bounce_apply_;
+  std::vector<std::pair<MapKind, cl::Buffer>> outputs_;  // finalize.cl's, map-table order
+  std::vector<kernels::Surface> k_surface_;              // plan.surface_maps order
   std::vector<MapImage> produced_;
   BakeOutput out_;
   using Clock = std::chrono::steady_clock;

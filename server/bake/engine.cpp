@@ -49,12 +49,14 @@ CostEstimate Engine::estimate(const BakeSpec& spec, int width, int height) const
 }
 
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
-                        const ProgressCallback& progress, const CancelToken* cancel) {
+                        const ProgressCallback& progress, const CancelToken* cancel,
+                        const HeightField* albedo) {
   check_heights(field, spec.depth);  // METHOD 8: NaN/Inf and overflowing heights are errors
+  check_albedo(field, albedo, spec);
   const Plan plan = plan_bake(spec, surface_facts(field, spec.depth, spec.borders));
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
   if (!plan.on_device) {
-    BakeOutput out = bake_exact(field, spec, plan, progress, cancel);
+    BakeOutput out = bake_exact(field, spec, plan, progress, cancel, albedo);
     out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);
     return out;
   }
@@ -68,7 +70,9 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
   run.horizon_integrate();
   run.horizon_map();
   run.light_shadows();
-  BakeOutput out = run.finish(spec.horizon.directions);
+  run.finalize(spec.horizon.directions);
+  run.bounce(albedo);
+  BakeOutput out = run.finish();
   out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);
   return out;
 }
@@ -119,12 +123,14 @@ std::vector<MapImage> integrate_horizons(Engine& engine, int width, int height,
       std::remove_if(s.outputs.begin(), s.outputs.end(),
                      [](MapKind k) { return map_info(k).source != MapSource::finalize; }),
       s.outputs.end());
+  if (s.scene) s.scene->interreflection.reset();  // bounces need heights to find q_k
   const Plan plan = plan_bake(s);
   DeviceBake run = EngineInternals::bake_for(engine, s, plan, width, height);
   run.upload_normals(normals);
   run.build(true);
   run.integrate_from_slopes(slopes, directions);
-  return run.finish(directions).maps;
+  run.finalize(directions);
+  return run.finish().maps;
 }
 
 }  // namespace testing

@@ -76,8 +76,11 @@ class Engine {
  public:
   explicit Engine(const std::string& device_selector = "any", EngineOptions options = {});
 
+  // albedo: the job's albedo image (METHOD 7, scene.interreflection.albedo "map"), one channel
+  // in [0, 1], the height map's size (check_albedo); nullptr when the spec does not use one.
   BakeOutput bake(const HeightField& field, const BakeSpec& spec,
-                  const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr);
+                  const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr,
+                  const HeightField* albedo = nullptr);
 
   // Time and memory of a bake before it runs (cost_model.hpp) for this engine's lane width;
   // the time is the reference machine's (device_speed 1).

@@ -40,7 +40,8 @@ struct RowCounter {
 }  // namespace
 
 BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan& plan,
-                      const ProgressCallback& progress, const CancelToken* cancel) {
+                      const ProgressCallback& progress, const CancelToken* cancel,
+                      const HeightField* albedo) {
   const auto t0 = Clock::now();
   reference::Options opt;
   opt.borders = spec.borders;
@@ -139,10 +140,37 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
   }
   check_cancel(cancel);
 
+  const double reference_seconds = seconds_since(t0);
+  const auto bounce_t0 = Clock::now();
+  if (plan.bounces > 0) {  // METHOD 7, after every texel's bounce-0 maps
+    if (progress) progress({1.0, "bounce"});
+    const Interreflection& ir = *spec.scene->interreflection;
+    std::vector<double> rho{ir.albedo};
+    if (ir.albedo_map) {
+      if (!albedo) throw Error(ErrorCode::internal, "exact bake: no albedo map");
+      rho.assign(albedo->values.begin(), albedo->values.end());
+    }
+    const std::size_t texels = static_cast<std::size_t>(w) * h;
+    std::vector<reference::Vec3> cv(texels, {0, 0, 0});
+    std::vector<double> aov(texels, 0.0);
+    for (std::size_t i = 0; i < texels; ++i) {
+      if (plan.bounce_c)
+        cv[i] = {c->pixels[3 * i], ysign * c->pixels[3 * i + 1], c->pixels[3 * i + 2]};
+      if (plan.bounce_ao) aov[i] = ao->pixels[i];
+    }
+    reference::add_bounces(map, plan.bounces, rho, cv, plan.bounce_ao ? &aov : nullptr);
+    for (std::size_t i = 0; i < texels; ++i) {
+      if (plan.bounce_c) put3(c, i, cv[i]);
+      if (plan.bounce_ao) ao->pixels[i] = static_cast<float>(aov[i]);
+    }
+    check_cancel(cancel);
+  }
+
   BakeOutput out;
   out.device_id = "cpu-reference";
   out.device_name = "CPU reference (double precision, exact horizons)";
-  out.stages.push_back({"reference", seconds_since(t0)});
+  out.stages.push_back({"reference", reference_seconds});
+  if (plan.bounces > 0) out.stages.push_back({"bounce", seconds_since(bounce_t0)});
   // Surface maps: their own double-precision reference (maps.hpp SurfaceKernel).
   for (MapKind kind : plan.surface_maps)
     map_info(kind).surface->reference(field, spec, wanted(kind)->pixels.data());

@@ -33,4 +33,36 @@ void check_heights(const HeightField& field, double depth) {
   }
 }
 
+void check_albedo(const HeightField& heights, const HeightField* albedo, const BakeSpec& spec) {
+  const bool wanted =
+      spec.scene && spec.scene->interreflection && spec.scene->interreflection->albedo_map;
+  if (wanted && !albedo)
+    throw Error(ErrorCode::invalid_spec,
+                "scene.interreflection.albedo is \"map\": send the albedo image with the job "
+                "(multipart part 'albedo', --albedo FILE)",
+                "scene.interreflection.albedo");
+  if (!albedo) return;
+  if (!wanted)
+    throw Error(ErrorCode::invalid_spec,
+                "an albedo image was sent but scene.interreflection.albedo is not \"map\"",
+                "scene.interreflection.albedo");
+  if (albedo->width != heights.width || albedo->height != heights.height ||
+      albedo->values.size() != static_cast<std::size_t>(albedo->width) * albedo->height)
+    throw Error(ErrorCode::invalid_image,
+                "albedo image is " + std::to_string(albedo->width) + "x" +
+                    std::to_string(albedo->height) + "; the height map is " +
+                    std::to_string(heights.width) + "x" + std::to_string(heights.height),
+                "albedo");
+  for (std::size_t i = 0; i < albedo->values.size(); ++i) {
+    const float v = albedo->values[i];
+    if (!(v >= 0.0f && v <= 1.0f))
+      throw Error(ErrorCode::invalid_image,
+                  "albedo " + std::to_string(v) + " at texel (" +
+                      std::to_string(i % static_cast<std::size_t>(albedo->width)) + ", " +
+                      std::to_string(i / static_cast<std::size_t>(albedo->width)) +
+                      ") is not in [0, 1]",
+                  "albedo");
+  }
+}
+
 }  // namespace hbake

@@ -74,6 +74,14 @@ struct HorizonAlgorithm {
   std::unique_ptr<HorizonPass> (*make_pass)();
 };
 
+// The march's direction table (phase: azimuths 2 pi (j + phase) / count) and chunk schedule
+// (row bands x whole direction groups, two launches in flight, cancel checked before each),
+// for every kernel that marches (march_pass.cpp; the bounce gather, device_bake.cpp).
+// steps: samples per direction (0: the spec's horizon.steps); both calls of one pass agree.
+cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps = 0);
+void run_march_chunks(PassContext& ctx, int directions, const std::string& stage,
+                      const std::function<cl::Kernel&(const HbMarchChunk&)>& bind, int steps = 0);
+
 const HorizonAlgorithm& horizon_algorithm(Algorithm a);
 // Each algorithm's entry, defined beside its pass (march_pass.cpp, sweep_pass.cpp, exact_bake.cpp).
 const HorizonAlgorithm& march_algorithm();
@@ -90,6 +98,7 @@ void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer&
 
 // The exact algorithm: METHOD 6's reference (exact horizons, double precision) on the CPU.
 BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan& plan,
-                      const ProgressCallback& progress, const CancelToken* cancel);
+                      const ProgressCallback& progress, const CancelToken* cancel,
+                      const HeightField* albedo = nullptr);
 
 }  // namespace hbake

@@ -65,6 +65,12 @@ using SweepHorizonMap =
 // finalize map in map-table order (normal, shadowed_normal, ao, bent_normal, rnm).
 using Finalize = Typed<HbGrid, HbFinalize, HbRnmFinalize, HbSceneFinalize, HB_ACCUMULATOR_ARGS,
                        Buffer, Buffer, Buffer, Buffer, Buffer>;
+// bounce.cl: grid, chunk, directions, heights, normals, constants, previous c and ao, albedo
+// -> gathered sums.
+using BounceGather = Typed<HbGrid, HbMarchChunk, Buffer, Buffer, Buffer, Buffer, Buffer, HbBounce,
+                           Buffer, Buffer, Buffer, Buffer>;
+// bounce.cl: grid, constants, sums, base c and ao -> c and ao.
+using BounceApply = Typed<HbGrid, HbBounce, Buffer, Buffer, Buffer, Buffer, Buffer>;
 // A surface map's kernel (maps.hpp SurfaceKernel): grid, heights, parameters -> map.
 using Surface = Typed<HbGrid, Buffer, HbSurfaceParams, Buffer>;
 
@@ -97,6 +103,12 @@ inline const Source kSweepIntegrate{
 inline const Source kSweepHorizonMap{
     {"shared/hbake_params.h", "common.cl", "integrate.cl", "sweep_layout.cl", "sweep_integrate.cl"},
     "sweep_horizon_map"};
+inline const Source kBounceGather{
+    {"shared/hbake_params.h", "common.cl", "integrate.cl", "horizon_march.cl", "bounce.cl"},
+    "bounce_gather"};
+inline const Source kBounceApply{
+    {"shared/hbake_params.h", "common.cl", "integrate.cl", "horizon_march.cl", "bounce.cl"},
+    "bounce_apply"};
 inline Source surface_source(const char* file, const char* entry) {
   return {{"shared/hbake_params.h", "common.cl", file}, entry};
 }

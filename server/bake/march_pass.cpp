@@ -41,16 +41,16 @@ class MarchPass final : public HorizonPass {
 
   void integrate(PassContext& ctx) override {
     const int d = ctx.spec.horizon.directions;
-    cl::Buffer dirs = upload_directions(ctx, d, 0.5);
-    run_chunks(ctx, d, "horizon_integrate", [&](const HbMarchChunk& chunk) -> cl::Kernel& {
+    cl::Buffer dirs = upload_march_directions(ctx, d, 0.5);
+    run_march_chunks(ctx, d, "horizon_integrate", [&](const HbMarchChunk& chunk) -> cl::Kernel& {
       return integrate_.bind(ctx.grid, chunk, dirs, ctx.heights, ctx.nx, ctx.ny, ctx.nz, ctx.acc[0],
                              ctx.acc[1], ctx.acc[2], ctx.acc[3], ctx.acc[4], ctx.scene_bands);
     });
   }
 
   void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) override {
-    cl::Buffer dirs = upload_directions(ctx, azimuths, 0.0);
-    run_chunks(ctx, azimuths, "horizon_map", [&](HbMarchChunk chunk) -> cl::Kernel& {
+    cl::Buffer dirs = upload_march_directions(ctx, azimuths, 0.0);
+    run_march_chunks(ctx, azimuths, "horizon_map", [&](HbMarchChunk chunk) -> cl::Kernel& {
       chunk.out_channels = azimuths;
       return map_.bind(ctx.grid, chunk, dirs, ctx.heights, out);
     });
@@ -58,67 +58,14 @@ class MarchPass final : public HorizonPass {
 
   void horizon_toward(PassContext& ctx, cl::Buffer& out, double azimuth) override {
     // One direction at 2 pi (0 + phase) / 1 = azimuth.
-    cl::Buffer dirs = upload_directions(ctx, 1, azimuth / (2.0 * std::numbers::pi));
-    run_chunks(ctx, 1, "shadow", [&](HbMarchChunk chunk) -> cl::Kernel& {
+    cl::Buffer dirs = upload_march_directions(ctx, 1, azimuth / (2.0 * std::numbers::pi));
+    run_march_chunks(ctx, 1, "shadow", [&](HbMarchChunk chunk) -> cl::Kernel& {
       chunk.out_channels = 1;
       return map_.bind(ctx.grid, chunk, dirs, ctx.heights, out);
     });
   }
 
  private:
-  static cl::Buffer upload_directions(PassContext& ctx, int count, double phase) {
-    const auto dirs =
-        march_directions(count, phase, ctx.grid.width, ctx.grid.height, ctx.spec.borders,
-                         radius_texels(ctx.spec, ctx.grid.width), ctx.spec.horizon.steps);
-    cl::Buffer b = ctx.create(dirs.size() * sizeof(HbDirection));
-    ctx.device.write(b, dirs.data(), dirs.size() * sizeof(HbDirection));
-    return b;
-  }
-
-  // Whole direction groups per launch: the accumulation order, hence every bit of the result,
-  // does not depend on the chunk size (HB_DIR_GROUP, integrate.cl).
-  template <class Bind>
-  static void run_chunks(PassContext& ctx, int directions, const std::string& stage, Bind bind) {
-    const int h = ctx.grid.height, steps = ctx.spec.horizon.steps;
-    const std::int64_t row_cost = std::int64_t{ctx.grid.width} * steps;
-    const std::int64_t samples = ctx.options.chunk_samples;
-    const int dir_batch = static_cast<int>(std::min<std::int64_t>(
-        directions,
-        std::max<std::int64_t>(HB_DIR_GROUP, samples / row_cost / HB_DIR_GROUP * HB_DIR_GROUP)));
-    const int band =
-        static_cast<int>(std::clamp<std::int64_t>(samples / (row_cost * dir_batch), 1, h));
-    const bool start_at_zero = ctx.spec.borders == Borders::wrap && !ctx.spec.horizon.max_distance;
-    std::deque<std::pair<cl::Event, double>> in_flight;
-    auto retire = [&] {
-      in_flight.front().first.wait();
-      ctx.progress(in_flight.front().second, stage);
-      in_flight.pop_front();
-    };
-    const std::int64_t total_chunks =
-        ((h + band - 1) / band) * std::int64_t{(directions + dir_batch - 1) / dir_batch};
-    std::int64_t launched = 0;
-    for (int d0 = 0; d0 < directions; d0 += dir_batch) {
-      for (int r0 = 0; r0 < h; r0 += band) {
-        ctx.check_cancel();
-        HbMarchChunk chunk{};
-        chunk.row_begin = r0;
-        chunk.rows = band;
-        chunk.dir_begin = d0;
-        chunk.dir_end = std::min(directions, d0 + dir_batch);
-        chunk.steps = steps;
-        chunk.start_at_zero = start_at_zero ? 1 : 0;
-        cl::Event ev =
-            ctx.device.launch(bind(chunk), {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
-                                            static_cast<std::size_t>(band)});
-        ++launched;
-        ++ctx.chunks;
-        in_flight.emplace_back(ev, directions * static_cast<double>(launched) / total_chunks);
-        if (in_flight.size() > 2) retire();
-      }
-    }
-    while (!in_flight.empty()) retire();
-  }
-
   kernels::MarchIntegrate integrate_;
   kernels::MarchHorizonMap map_;
 };
@@ -138,6 +85,60 @@ std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int, int, int)
 }
 
 }  // namespace
+
+cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps) {
+  const auto dirs = march_directions(count, phase, ctx.grid.width, ctx.grid.height,
+                                     ctx.spec.borders, radius_texels(ctx.spec, ctx.grid.width),
+                                     steps > 0 ? steps : ctx.spec.horizon.steps);
+  cl::Buffer b = ctx.create(dirs.size() * sizeof(HbDirection));
+  ctx.device.write(b, dirs.data(), dirs.size() * sizeof(HbDirection));
+  return b;
+}
+
+// Whole direction groups per launch: the accumulation order, hence every bit of the result,
+// does not depend on the chunk size (HB_DIR_GROUP, integrate.cl).
+void run_march_chunks(PassContext& ctx, int directions, const std::string& stage,
+                      const std::function<cl::Kernel&(const HbMarchChunk&)>& bind,
+                      int march_steps) {
+  const int h = ctx.grid.height, steps = march_steps > 0 ? march_steps : ctx.spec.horizon.steps;
+  const std::int64_t row_cost = std::int64_t{ctx.grid.width} * steps;
+  const std::int64_t samples = ctx.options.chunk_samples;
+  const int dir_batch = static_cast<int>(std::min<std::int64_t>(
+      directions,
+      std::max<std::int64_t>(HB_DIR_GROUP, samples / row_cost / HB_DIR_GROUP * HB_DIR_GROUP)));
+  const int band =
+      static_cast<int>(std::clamp<std::int64_t>(samples / (row_cost * dir_batch), 1, h));
+  const bool start_at_zero = ctx.spec.borders == Borders::wrap && !ctx.spec.horizon.max_distance;
+  std::deque<std::pair<cl::Event, double>> in_flight;
+  auto retire = [&] {
+    in_flight.front().first.wait();
+    ctx.progress(in_flight.front().second, stage);
+    in_flight.pop_front();
+  };
+  const std::int64_t total_chunks =
+      ((h + band - 1) / band) * std::int64_t{(directions + dir_batch - 1) / dir_batch};
+  std::int64_t launched = 0;
+  for (int d0 = 0; d0 < directions; d0 += dir_batch) {
+    for (int r0 = 0; r0 < h; r0 += band) {
+      ctx.check_cancel();
+      HbMarchChunk chunk{};
+      chunk.row_begin = r0;
+      chunk.rows = band;
+      chunk.dir_begin = d0;
+      chunk.dir_end = std::min(directions, d0 + dir_batch);
+      chunk.steps = steps;
+      chunk.start_at_zero = start_at_zero ? 1 : 0;
+      cl::Event ev = ctx.device.launch(
+          bind(chunk),
+          {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes), static_cast<std::size_t>(band)});
+      ++launched;
+      ++ctx.chunks;
+      in_flight.emplace_back(ev, directions * static_cast<double>(launched) / total_chunks);
+      if (in_flight.size() > 2) retire();
+    }
+  }
+  while (!in_flight.empty()) retire();
+}
 
 std::unique_ptr<HorizonPass> make_march_pass() {
   return std::make_unique<MarchPass>();

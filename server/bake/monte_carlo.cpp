@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <vector>
@@ -80,9 +81,25 @@ struct Terrain {
   }
 };
 
+// The first root in [0, length] of f(x) = alpha x^2 + beta x + gamma, given that f > 0 somewhere
+// there and f(0) = gamma <= 0 (the ray is above the surface where the piece starts).
+double first_crossing(double alpha, double beta, double gamma, double length) {
+  if (gamma >= 0.0) return 0.0;
+  if (alpha == 0.0) return std::clamp(-gamma / beta, 0.0, length);
+  const double disc = std::max(0.0, beta * beta - 4.0 * alpha * gamma);
+  // Both roots without cancellation; the smallest one in range.
+  const double q = -0.5 * (beta + std::copysign(std::sqrt(disc), beta));
+  double best = length;
+  for (const double r : {q / alpha, q != 0.0 ? gamma / q : length})
+    if (r >= 0.0 && r <= length) best = std::min(best, r);
+  return best;
+}
+
+// hit: where a blocked ray first meets the surface, as a horizontal distance (texels).
 bool blocked_on(const Terrain& terrain, const reference::Options& options, int col, int row,
-                const Vec3& omega) {
+                const Vec3& omega, double* hit = nullptr) {
   const double horizontal = std::hypot(omega[0], omega[1]);
+  if (hit) *hit = 0.0;
   if (horizontal == 0.0) return omega[2] <= 0.0;  // straight up escapes; straight down is inside
   // Parameter s = horizontal distance in texels. Grid motion per unit s, and ray rise per unit s.
   const double du = omega[0] / horizontal;
@@ -94,8 +111,9 @@ bool blocked_on(const Terrain& terrain, const reference::Options& options, int c
   if (options.max_distance && std::isfinite(*options.max_distance)) {
     s_end = *options.max_distance;
   } else if (terrain.borders == Borders::wrap) {
-    // A ray that does not climb sinks below the lowest point of the endless tiled surface.
-    if (rise <= 0.0) return true;
+    // A ray that does not climb sinks below the lowest point of the endless tiled surface; its
+    // hit point, when asked for, is found by the walk below (within the cap).
+    if (rise <= 0.0 && !hit) return true;
     s_end = 64.0 * std::max(terrain.width, terrain.height);  // the same safety cap as the reference
   }
   // Above the highest sample the ray can no longer meet the surface.
@@ -138,7 +156,11 @@ bool blocked_on(const Terrain& terrain, const reference::Options& options, int c
       const double length = s_b - s_a;
       if (s_a == 0.0) {
         // The ray starts on the surface (f(0) = 0 exactly), so look at f(x)/x = alpha x + beta.
-        if (beta > 0.0 || alpha * length + beta > 0.0) return true;
+        if (beta > 0.0 || alpha * length + beta > 0.0) {
+          // Below the surface at once, or where alpha x + beta turns positive.
+          if (hit) *hit = beta > 0.0 ? 0.0 : std::clamp(-beta / alpha, 0.0, length);
+          return true;
+        }
       } else {
         const double gamma =
             (h00 + (h10 - h00) * fu + (h01 - h00) * fv + k * fu * fv) - (h0 + rise * s_a);
@@ -149,10 +171,18 @@ bool blocked_on(const Terrain& terrain, const reference::Options& options, int c
             top = std::max(top, gamma - beta * beta / (4.0 * alpha));
           }
         }
-        if (top > 0.0) return true;
+        if (top > 0.0) {
+          if (hit) *hit = s_a + first_crossing(alpha, beta, gamma, length);
+          return true;
+        }
       }
     }
     s_a = s_b;
+  }
+  if (hit && terrain.borders == Borders::wrap &&
+      !(options.max_distance && std::isfinite(*options.max_distance)) && rise <= 0.0) {
+    *hit = -1.0;  // blocked (it never climbs), but not within the cap: no hit point
+    return true;
   }
   return false;
 }
@@ -164,6 +194,20 @@ void frame_around(const Vec3& n, Vec3& t, Vec3& b) {
   const double c = n[0] * n[1] * a;
   t = {1.0 + sign * n[0] * n[0] * a, sign * c, -sign * n[0]};
   b = {c, sign + n[1] * n[1] * a, -n[1]};
+}
+
+// A direction cosine-distributed about n (frame t, b, n): uniform on the unit disc, lifted to
+// the hemisphere.
+Vec3 cosine_ray(Random& random, const Vec3& n, const Vec3& t, const Vec3& b) {
+  const double u1 = random.uniform();
+  const double u2 = random.uniform();
+  const double radius = std::sqrt(u1);
+  const double angle = 2.0 * std::numbers::pi * u2;
+  const double x = radius * std::cos(angle);
+  const double y = radius * std::sin(angle);
+  const double z = std::sqrt(1.0 - u1);
+  return {x * t[0] + y * b[0] + z * n[0], x * t[1] + y * b[1] + z * n[1],
+          x * t[2] + y * b[2] + z * n[2]};
 }
 
 void check_texel(const HeightField& field, int col, int row) {
@@ -201,16 +245,7 @@ Estimate estimate_texel(const HeightField& field, const reference::Options& opti
   double sum[4] = {0, 0, 0, 0};  // V omega_x, V omega_y, V omega_z, V
   double sum_squares[4] = {0, 0, 0, 0};
   for (int r = 0; r < rays; ++r) {
-    // Cosine-distributed about n: uniform on the unit disc, lifted to the hemisphere.
-    const double u1 = random.uniform();
-    const double u2 = random.uniform();
-    const double radius = std::sqrt(u1);
-    const double angle = 2.0 * std::numbers::pi * u2;
-    const double x = radius * std::cos(angle);
-    const double y = radius * std::sin(angle);
-    const double z = std::sqrt(1.0 - u1);
-    const Vec3 omega = {x * t[0] + y * b[0] + z * n[0], x * t[1] + y * b[1] + z * n[1],
-                        x * t[2] + y * b[2] + z * n[2]};
+    const Vec3 omega = cosine_ray(random, n, t, b);
     if (blocked_on(terrain, options, col, row, omega)) continue;
     for (int c = 0; c < 3; ++c) {
       sum[c] += omega[c];
@@ -234,6 +269,47 @@ Estimate estimate_texel(const HeightField& field, const reference::Options& opti
   }
   mean_and_error(3, 1.0, estimate.ao, estimate.ao_stderr);
   return estimate;
+}
+
+Estimate bounce_term(const HeightField& field, const reference::Options& options, int col, int row,
+                     int rays, std::uint64_t seed, double albedo,
+                     const std::function<reference::Vec3(double x, double y)>& c0_at,
+                     const std::function<double(double x, double y)>& ao0_at) {
+  check_texel(field, col, row);
+  check_range(options);
+  if (rays < 2) throw Error(ErrorCode::internal, "monte_carlo: need at least 2 rays");
+  const Terrain terrain(field, options);
+  const Vec3 n = reference::normal_at(field, options, col, row);
+  Vec3 t, b;
+  frame_around(n, t, b);
+  Random random(seed);
+  double sum[4] = {0, 0, 0, 0}, sum_squares[4] = {0, 0, 0, 0};
+  for (int r = 0; r < rays; ++r) {
+    const Vec3 omega = cosine_ray(random, n, t, b);
+    double s = 0.0;
+    if (!blocked_on(terrain, options, col, row, omega, &s)) continue;
+    if (s < 0.0) s = 0.0;  // blocked far beyond the cap: the texel's own values stand in
+    const double horizontal = std::hypot(omega[0], omega[1]);
+    const double qx = col + (horizontal > 0 ? s * omega[0] / horizontal : 0.0);
+    const double qy = row - (horizontal > 0 ? s * omega[1] / horizontal : 0.0);
+    const Vec3 c0 = c0_at(qx, qy);
+    const double v[4] = {albedo * c0[0], albedo * c0[1], albedo * c0[2], albedo * ao0_at(qx, qy)};
+    for (int c = 0; c < 4; ++c) {
+      sum[c] += v[c];
+      sum_squares[c] += v[c] * v[c];
+    }
+  }
+  // (rho / pi) int_occluded f(q) (omega . N) d omega = E[blocked x rho f(q)] over rays with the
+  // cosine density (omega . N) / pi.
+  Estimate e;
+  auto mean_and_error = [&](int c, double& mean, double& error) {
+    const double m = sum[c] / rays;
+    mean = m;
+    error = std::sqrt(std::max(0.0, (sum_squares[c] - rays * m * m) / (rays - 1)) / rays);
+  };
+  for (int c = 0; c < 3; ++c) mean_and_error(c, e.shadowed_normal[c], e.shadowed_normal_stderr[c]);
+  mean_and_error(3, e.ao, e.ao_stderr);
+  return e;
 }
 
 }  // namespace hbake::monte_carlo

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 
 #include "bake/reference.hpp"
 
@@ -26,5 +27,17 @@ Estimate estimate_texel(const HeightField& field, const reference::Options& opti
 // (tangent space) meets the surface before leaving the search range.
 bool ray_blocked(const HeightField& field, const reference::Options& options, int col, int row,
                  const reference::Vec3& omega);
+
+// METHOD 7's one bounce without horizons, the independent check of the bounce pass: the term
+// (rho / pi) int_occluded f(q(omega)) (omega . N) d omega with cosine-distributed rays about N,
+// q(omega) the exact first hit of each blocked ray on the bilinear surface (not a slice's
+// horizon point), f = c0_at (shadowed_normal, tangent frame) and ao0_at at q in texel
+// coordinates (x = column, y = row; the caller's lookup of the bounce-0 maps). Returns the
+// term for c in shadowed_normal and for ao in ao, with standard errors. Rays that sink into a
+// wrap map without climbing have no hit point: Error(internal).
+Estimate bounce_term(const HeightField& field, const reference::Options& options, int col, int row,
+                     int rays, std::uint64_t seed, double albedo,
+                     const std::function<reference::Vec3(double x, double y)>& c0_at,
+                     const std::function<double(double x, double y)>& ao0_at);
 
 }  // namespace hbake::monte_carlo

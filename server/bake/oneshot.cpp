@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <optional>
 #include <span>
 #include <thread>
 
@@ -163,16 +164,18 @@ void remove_all_durably(const std::filesystem::path& path) {
 
 namespace {
 
-HeightField read_height(const PipelineRequest& r) {
+// A single-channel image: the height map (its spec channel) or the albedo ("auto": RGB ->
+// Rec. 709 luminance), from a file or from stored upload bytes named `name`.
+HeightField read_image(const std::filesystem::path& path, const std::string& name,
+                       const std::string& channel, std::int64_t max_pixels, const char* what) {
   io::ReadOptions read;
-  read.channel = r.spec.channel;
-  read.max_pixels = r.max_pixels;
-  if (r.height_name.empty()) return io::read_height_file(r.height_path.string(), read);
-  std::ifstream in(r.height_path, std::ios::binary);
-  if (!in) io_fail("cannot open height map", r.height_path.string());
+  read.channel = channel;
+  read.max_pixels = max_pixels;
+  if (name.empty()) return io::read_height_file(path.string(), read);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) io_fail(std::string("cannot open ") + what, path.string());
   const std::string chars{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), r.height_name,
-                                read);
+  return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), name, read);
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -185,10 +188,16 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
                             const ProgressCallback& progress, const CancelToken* cancel) {
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
-  const HeightField field = read_height(request);
+  const HeightField field = read_image(request.height_path, request.height_name,
+                                       request.spec.channel, request.max_pixels, "height map");
+  std::optional<HeightField> albedo;
+  if (!request.albedo_path.empty())
+    albedo = read_image(request.albedo_path, request.albedo_name, "auto", request.max_pixels,
+                        "albedo image");
   const double read_seconds = seconds_since(t0);
 
-  BakeOutput baked = engine.bake(field, request.spec, progress, cancel);
+  BakeOutput baked =
+      engine.bake(field, request.spec, progress, cancel, albedo ? &*albedo : nullptr);
   baked.stages.insert(baked.stages.begin(), {"decode", read_seconds});
 
   t0 = Clock::now();

@@ -46,7 +46,11 @@ struct PipelineRequest {
   // decoder and names the image in errors. Empty: height_path itself.
   std::string height_name;
   std::int64_t max_pixels = std::int64_t{1} << 28;  // io::ReadOptions::max_pixels
-  std::filesystem::path out_dir;                    // created if missing
+  // The albedo image (scene.interreflection.albedo "map"), empty: none; albedo_name as
+  // height_name.
+  std::filesystem::path albedo_path;
+  std::string albedo_name;
+  std::filesystem::path out_dir;  // created if missing
   BakeSpec spec;
   // The manifest's "input" (file name, size, hash: what the caller knows); the decoded width and
   // height are set in it.

@@ -110,6 +110,11 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
           l.fixed() ? std::pair<std::string, std::string>{"fixed_light", light_detail(l)}
                     : std::pair<std::string, std::string>{"light_range", light_detail(l)});
     if (scene->sky) p.effects.push_back({"sky", "weight " + fmt("%g", *scene->sky)});
+    if (const auto& ir = scene->interreflection; ir && ir->bounces > 0)
+      p.effects.push_back(
+          {"interreflection",
+           std::to_string(ir->bounces) + (ir->bounces == 1 ? " bounce" : " bounces") + ", albedo " +
+               (ir->albedo_map ? std::string("from the albedo map") : fmt("%g", ir->albedo))});
   }
 
   // METHOD 9: the scene's lowest light decides whether a shadow is possible at all, and how
@@ -141,6 +146,33 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   p.horizon_integrate = !p.accumulators.empty();
   p.normals = !need_normals.empty() || p.horizon_integrate;
 
+  // METHOD 7: the bounces add to shadowed_normal, and to ao where the scene asks.
+  std::string bounce_reason;
+  if (scene && scene->interreflection) {
+    const Interreflection& ir = *scene->interreflection;
+    p.bounce_c = ir.bounces > 0 && spec.wants(MapKind::shadowed_normal);
+    p.bounce_ao = ir.bounces > 0 && ir.ao && spec.wants(MapKind::ao);
+    if (p.bounce_c || p.bounce_ao) p.bounces = ir.bounces;
+    std::vector<MapKind> into;
+    if (p.bounce_c) into.push_back(MapKind::shadowed_normal);
+    if (p.bounce_ao) into.push_back(MapKind::ao);
+    if (ir.bounces == 0)
+      bounce_reason = "scene.interreflection.bounces is 0";
+    else if (into.empty())
+      bounce_reason = std::string("no output takes bounce light (shadowed_normal, or ao with ") +
+                      "interreflection.ao)";
+    else
+      bounce_reason =
+          std::to_string(ir.bounces) + (ir.bounces == 1 ? " bounce" : " bounces") + " into " +
+          names(into) +
+          ": each occluded slice sees its horizon point, which re-emits albedo x "
+          "its own response (METHOD 7); " +
+          (spec.horizon.algorithm == Algorithm::exact
+               ? std::string("the exact horizon walk finds the points")
+               : "a march per bounce (" + std::to_string(spec.horizon.directions) + " azimuths, " +
+                     std::to_string(spec.horizon.steps) + " steps) finds the points");
+  }
+
   if (horizon_reason.empty()) {
     std::vector<MapKind> users;
     for (MapKind kind : spec.outputs)
@@ -163,7 +195,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
       if (!scene)
         horizon_reason += "; every direction of the hemisphere (no scene)";
       else if (!hemisphere.empty())
-        horizon_reason += "; " + names(hemisphere) + " need the whole hemisphere's horizons";
+        horizon_reason += "; " + names(hemisphere) + (hemisphere.size() == 1 ? " needs" : " need") +
+                          " the whole hemisphere's horizons";
       else if (scene->sky)
         horizon_reason += "; the sky needs the whole hemisphere's horizons";
       if (p.search_slope > -INFINITY)
@@ -184,7 +217,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   if (spec.horizon.algorithm == Algorithm::exact) {
     p.on_device = false;
     decide("reference", true,
-           "exact horizons in double precision on the CPU (algorithm exact); " + horizon_reason);
+           "exact horizons in double precision on the CPU (algorithm exact); " + horizon_reason +
+               (p.bounces > 0 ? "; then " + bounce_reason : std::string()));
     return p;
   }
   decide("upload", true, "the heights to the device");
@@ -207,6 +241,7 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   for (MapKind k : p.surface_maps) decide(map_name(k), true, "its own kernel over the heights");
   decide("finalize", p.normals,
          p.normals ? "the maps from the normals and the integrals" : "no finalize map requested");
+  if (!bounce_reason.empty()) decide("bounce", p.bounces > 0, bounce_reason);
   decide("readback", true, "the maps from the device");
   return p;
 }
@@ -243,8 +278,10 @@ nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, i
 
 namespace hbake {
 
-nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, int lanes) {
+nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, const HeightField* albedo,
+                        int lanes) {
   check_heights(field, spec.depth);
+  check_albedo(field, albedo, spec);
   return explain_plan(spec, plan_bake(spec, surface_facts(field, spec.depth, spec.borders)),
                       field.width, field.height, lanes);
 }

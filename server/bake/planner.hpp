@@ -53,6 +53,10 @@ struct Plan {
   // once nothing farther can rise above it (tan of the lowest light; -inf: exact horizons).
   bool no_shadow = false;
   double search_slope = -INFINITY;
+  // METHOD 7: bounces of interreflection after finalize (0: none), and the maps they add to.
+  int bounces = 0;
+  bool bounce_c = false;   // shadowed_normal
+  bool bounce_ao = false;  // ao (scene.interreflection.ao)
   // The effects the scene calls for ({name, detail}) and every stage considered, in run order.
   std::vector<std::pair<std::string, std::string>> effects;
   std::vector<StageDecision> decisions;
@@ -70,7 +74,9 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts = 
 nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
                             int lanes = 16);
 // The plan for baking `field` with `spec`, explained, without baking: what `hbaked plan` and
-// POST /v1/plans answer. Error(non_finite) for NaN/Inf heights, as a bake would refuse them.
-nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, int lanes = 16);
+// POST /v1/plans answer. Error(non_finite) for NaN/Inf heights, as a bake would refuse them, and
+// check_albedo's errors for the albedo image (nullptr: none sent).
+nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec,
+                        const HeightField* albedo = nullptr, int lanes = 16);
 
 }  // namespace hbake

@@ -73,13 +73,20 @@ bool limited_range(const Options& options) {
   return options.max_distance && std::isfinite(*options.max_distance);
 }
 
-double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
+double walk_horizon(const PreparedMap& map, int col, int row, double phi, double* where = nullptr) {
   const Options& options = map.options();
   const double du = direction_component(std::cos(phi));   // columns per unit t
   const double dv = direction_component(-std::sin(phi));  // rows per unit t
   const double h0 = map.at(col, row);
 
   double best = -infinity;
+  double best_t = 0.0;  // where the best slope was found (0: the start value or the tangent at p)
+  auto raise = [&](double slope, double t) {
+    if (slope > best) {
+      best = slope;
+      best_t = t;
+    }
+  };
   double t_end = infinity;
   if (limited_range(options)) {
     t_end = *options.max_distance;
@@ -94,7 +101,10 @@ double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
     if (dv > 0) t_end = std::min(t_end, (map.height() - 1 - row) / dv);
     if (dv < 0) t_end = std::min(t_end, row / -dv);
   }
-  if (!(t_end > 0.0)) return best;  // no sample (clamp pointing out at the border, or R <= 0)
+  if (!(t_end > 0.0)) {  // no sample (clamp pointing out at the border, or R <= 0)
+    if (where) *where = 0.0;
+    return best;
+  }
 
   // The ray starts at a cell corner; the first cell is the one in the direction of travel.
   long long i = du < 0 ? col - 1 : col;
@@ -126,7 +136,7 @@ double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
     const double top = std::max({cell.h00, cell.h10, cell.h01, cell.h11});
     const bool can_rise = t_a == 0.0 || (top - h0) / t_a > best || (top - h0) / t_b > best;
     if (can_rise) {
-      best = std::max(best, (height_at(t_b) - h0) / t_b);
+      raise((height_at(t_b) - h0) / t_b, t_b);
 
       // Along the ray the bilinear patch is q(t) = A t^2 + B t + C.
       const double e_u = cell.h10 - cell.h00;
@@ -138,7 +148,7 @@ double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
         // its supremum on (0, t_b] is the larger end: the limit B at 0+ (the directional
         // derivative) or the value at t_b, taken above.
         const double quad_b = e_u * du + e_v * dv + k * (a_u * dv + a_v * du);
-        best = std::max(best, quad_b);
+        raise(quad_b, 0.0);
       } else if (quad_a != 0.0) {
         // d/dt (q - H0)/t = 0  <=>  A t^2 = C - H0: the only interior candidate.
         const double quad_c = cell.h00 + e_u * a_u + e_v * a_v + k * a_u * a_v;
@@ -146,7 +156,7 @@ double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
         if (ratio > 0.0) {
           const double t_star = std::sqrt(ratio);
           if (t_star > t_a && t_star < t_b) {
-            best = std::max(best, (height_at(t_star) - h0) / t_star);
+            raise((height_at(t_star) - h0) / t_star, t_star);
           }
         }
       }
@@ -163,6 +173,7 @@ double walk_horizon(const PreparedMap& map, int col, int row, double phi) {
     }
     t_a = t_b;
   }
+  if (where) *where = best_t;
   return best;
 }
 
@@ -252,6 +263,129 @@ Vec3 normal_at(const PreparedMap& map, int col, int row) {
 double horizon_slope(const PreparedMap& map, int col, int row, double phi) {
   check_texel(map, col, row);
   return walk_horizon(map, col, row, phi);
+}
+
+HorizonPoint horizon_point(const PreparedMap& map, int col, int row, double phi) {
+  check_texel(map, col, row);
+  HorizonPoint h;
+  h.slope = walk_horizon(map, col, row, phi, &h.distance);
+  return h;
+}
+
+double occluded_cosine(const Vec3& n, double slope, double phi) {
+  const double a = n[0] * std::cos(phi) + n[1] * std::sin(phi);
+  const double theta1 = std::atan2(-a, n[2]);
+  const double theta2 = std::max(theta1, std::atan(slope));  // -inf slope: -pi/2
+  const double s1 = std::sin(theta1), s2 = std::sin(theta2);
+  return a * ((theta2 - theta1) / 2 + (std::sin(2 * theta2) - std::sin(2 * theta1)) / 4) +
+         n[2] * (s2 * s2 - s1 * s1) / 2;
+}
+
+void add_bounces(const PreparedMap& map, int bounces, const std::vector<double>& albedo,
+                 std::vector<Vec3>& c, std::vector<double>* ao) {
+  const int w = map.width(), h = map.height(), d = map.options().directions;
+  const std::size_t texels = static_cast<std::size_t>(w) * h;
+  if (c.size() != texels || (ao && ao->size() != texels) ||
+      (albedo.size() != 1 && albedo.size() != texels) || d < 1)
+    throw Error(ErrorCode::internal, "reference::add_bounces: inconsistent sizes");
+  const bool wrap = map.options().borders == Borders::wrap;
+  // Bilinear at texel coordinates (x, y) of a per-texel quantity, with the border rule.
+  auto sample = [&](auto value, double x, double y) {
+    const double fx = std::floor(x), fy = std::floor(y);
+    const double wx = x - fx, wy = y - fy;
+    auto at = [&](long long col, long long row) {
+      col = wrap ? ((col % w) + w) % w : std::clamp<long long>(col, 0, w - 1);
+      row = wrap ? ((row % h) + h) % h : std::clamp<long long>(row, 0, h - 1);
+      return value(static_cast<std::size_t>(row) * w + static_cast<std::size_t>(col));
+    };
+    const auto i = static_cast<long long>(fx), j = static_cast<long long>(fy);
+    const auto top = at(i, j) * (1 - wx) + at(i + 1, j) * wx;
+    const auto bottom = at(i, j + 1) * (1 - wx) + at(i + 1, j + 1) * wx;
+    return top * (1 - wy) + bottom * wy;
+  };
+  auto rho = [&](double x, double y) {
+    return albedo.size() == 1 ? albedo[0] : sample([&](std::size_t i) { return albedo[i]; }, x, y);
+  };
+  // The distance at which the ray from (col, row) toward phi at slope `target` first meets the
+  // surface, searched up to `limit` (steps of 1/8 texel, growing slowly far out; the crossing
+  // interpolated linearly between samples); `fallback` when it does not within the limit.
+  auto first_reach = [&](int col, int row, double phi, double target, double limit,
+                         double fallback) {
+    const double du = direction_component(std::cos(phi)), dv = direction_component(-std::sin(phi));
+    const double h0 = map.at(col, row);
+    auto height = [&](double x, double y) {
+      const double fx = std::floor(x), fy = std::floor(y);
+      const auto i = static_cast<long long>(fx), j = static_cast<long long>(fy);
+      const double wx = x - fx, wy = y - fy;
+      return (map.at(i, j) * (1 - wx) + map.at(i + 1, j) * wx) * (1 - wy) +
+             (map.at(i, j + 1) * (1 - wx) + map.at(i + 1, j + 1) * wx) * wy;
+    };
+    double t_prev = 0.0, f_prev = 0.0;  // f = H - h0 - target t, 0 at p
+    for (double t = 0.125; t <= limit + 1e-9; t += 0.125 + t / 128) {
+      const double x = col + t * du, y = row + t * dv;
+      if (!wrap && (x < -1e-9 || x > w - 1 + 1e-9 || y < -1e-9 || y > h - 1 + 1e-9)) break;
+      const double f = height(x, y) - h0 - target * t;
+      if (f >= 0.0) return f_prev < 0.0 ? t_prev + (t - t_prev) * f_prev / (f_prev - f) : t_prev;
+      t_prev = t;
+      f_prev = f;
+    }
+    return fallback;
+  };
+  // The front half's cosine-weighted solid angle of one slice, [theta_N, pi/2] (the consistent
+  // quadrature's denominator, as the ao of integrate_slices).
+  auto front = [](const Vec3& n, double phi) {
+    const double a = n[0] * std::cos(phi) + n[1] * std::sin(phi);
+    const double theta1 = std::atan2(-a, n[2]);
+    const double s1 = std::sin(theta1);
+    return std::max(0.0, a * ((std::numbers::pi / 2 - theta1) / 2 - std::sin(2 * theta1) / 4) +
+                             n[2] * (1 - s1 * s1) / 2);
+  };
+  const double cap = 64.0 * std::max(w, h);
+  // Each bounce walks every texel's D horizons again (A_k and q_k, the same each time) rather
+  // than keep D points per texel; rows are shared by the hardware threads.
+  const double dphi = 2.0 * std::numbers::pi / d;
+  const std::vector<Vec3> c0 = c;
+  const std::vector<double> ao0 = ao ? *ao : std::vector<double>{};
+  for (int b = 0; b < bounces; ++b) {
+    const std::vector<Vec3> prev = c;
+    const std::vector<double> prev_ao = ao ? *ao : std::vector<double>{};
+    std::atomic<int> next_row{0};
+    auto worker = [&] {
+      for (int row; (row = next_row.fetch_add(1)) < h;)
+        for (int col = 0; col < w; ++col) {
+          const std::size_t i = static_cast<std::size_t>(row) * w + col;
+          const Vec3 n = normal_at(map, col, row);
+          Vec3 sum{0, 0, 0};
+          double sum_ao = 0.0, whole = 0.0;
+          for (int k = 0; k < d; ++k) {
+            const double phi = dphi * (k + 0.5);
+            double t_h = 0.0;
+            const double slope = walk_horizon(map, col, row, phi, &t_h);
+            whole += front(n, phi);
+            const double a = occluded_cosine(n, slope, phi);
+            if (!(a > 0.0)) continue;
+            // The middle direction of the occluded interval, and the point it meets.
+            const double ca = n[0] * std::cos(phi) + n[1] * std::sin(phi);
+            const double theta1 = std::atan2(-ca, n[2]);
+            const double theta_m = 0.5 * (theta1 + std::max(theta1, std::atan(slope)));
+            const double t =
+                first_reach(col, row, phi, std::tan(theta_m), t_h > 0.0 ? t_h : cap, t_h);
+            const double x = col + t * direction_component(std::cos(phi));
+            const double y = row - t * direction_component(std::sin(phi));
+            const double weight = a * rho(x, y);
+            for (int j = 0; j < 3; ++j)
+              sum[j] += weight * sample([&](std::size_t q) { return prev[q][j]; }, x, y);
+            if (ao) sum_ao += weight * sample([&](std::size_t q) { return prev_ao[q]; }, x, y);
+          }
+          const double k = whole > 0.0 ? 1.0 / whole : 0.0;
+          for (int j = 0; j < 3; ++j) c[i][j] = c0[i][j] + k * sum[j];
+          if (ao) (*ao)[i] = ao0[i] + k * sum_ao;
+        }
+    };
+    std::vector<std::jthread> pool;
+    for (unsigned t = 0; t < std::max(1u, std::thread::hardware_concurrency()); ++t)
+      pool.emplace_back(worker);
+  }
 }
 
 std::vector<double> horizon_slopes(const PreparedMap& map, int col, int row) {

@@ -124,6 +124,31 @@ class PreparedMap {
 
 Vec3 normal_at(const PreparedMap& map, int col, int row);
 double horizon_slope(const PreparedMap& map, int col, int row, double phi);
+
+// The exact horizon toward phi and the point that makes it: tan(theta_h) as horizon_slope, and
+// the distance t (texels) along (cos phi, sin phi) of the surface point q = p + t d whose slope
+// it is (0 where the horizon is the tangent at p itself, or the start value 0 of wrap).
+struct HorizonPoint {
+  double slope = 0.0;
+  double distance = 0.0;
+};
+HorizonPoint horizon_point(const PreparedMap& map, int col, int row, double phi);
+
+// A of METHOD 4 for one azimuth: the cosine-weighted solid angle of the occluded interval
+// [theta_N, max(theta_N, theta_h)], the integral of (omega.N) cos(theta) d theta over it.
+double occluded_cosine(const Vec3& normal, double slope, double phi);
+
+// METHOD 7, `bounces` bounces of interreflection for every texel (row-major), at the options'
+// D azimuths from the exact horizons:
+//   c <- c0 + sum_k A_k rho(q_k) c(q_k) / sum_k W_k,   ao likewise with ao(q_k),
+// A_k = occluded_cosine, W_k the same over the slice's whole front half (the consistent
+// quadrature; in the limit sum W_k dphi = pi), q_k the point the slice's middle occluded
+// direction (elevation (theta_N + max(theta_N, theta_h)) / 2) meets (docs/method.md,
+// "Interreflection"), c(q), ao(q), rho(q) bilinear with the border rule. c: the bounce-0 shadowed
+// normals (tangent frame, +y up), replaced; ao: the same for ao, or nullptr. albedo: one value per
+// texel, or one value for all.
+void add_bounces(const PreparedMap& map, int bounces, const std::vector<double>& albedo,
+                 std::vector<Vec3>& c, std::vector<double>* ao);
 std::vector<double> horizon_slopes(const PreparedMap& map, int col, int row);
 TexelMaps bake_texel(const PreparedMap& map, int col, int row);
 

@@ -197,7 +197,7 @@ Scene parse_scene(const json& j, const std::string& field) {
     const json& r = j["interreflection"];
     const std::string f = field + ".interreflection";
     if (!r.is_object()) fail(f, "must be an object");
-    reject_unknown(r, f, {"bounces", "albedo"});
+    reject_unknown(r, f, {"bounces", "albedo", "ao"});
     Interreflection ir;
     if (r.contains("bounces")) {
       if (!r["bounces"].is_number_integer()) fail(f + ".bounces", "must be an integer");
@@ -205,7 +205,19 @@ Scene parse_scene(const json& j, const std::string& field) {
       if (b < 0 || b > 4) fail(f + ".bounces", "must be in [0, 4], got " + std::to_string(b));
       ir.bounces = static_cast<int>(b);
     }
-    if (r.contains("albedo")) ir.albedo = number(r["albedo"], f + ".albedo", 0.0, 1.0);
+    if (r.contains("albedo")) {
+      if (r["albedo"].is_string()) {
+        if (r["albedo"].get<std::string>() != "map")
+          fail(f + ".albedo", "must be a number in [0, 1] or \"map\" (the job's albedo image)");
+        ir.albedo_map = true;
+      } else {
+        ir.albedo = number(r["albedo"], f + ".albedo", 0.0, 1.0);
+      }
+    }
+    if (r.contains("ao")) {
+      if (!r["ao"].is_boolean()) fail(f + ".ao", "must be true or false");
+      ir.ao = r["ao"].get<bool>();
+    }
     scene.interreflection = ir;
   }
   return scene;
@@ -232,8 +244,11 @@ json scene_to_json(const Scene& scene) {
   if (scene.sky) lights.push_back({{"type", "sky"}, {"weight", *scene.sky}});
   json out = {{"lights", lights}, {"epsilon", scene.epsilon}};
   if (scene.interreflection)
-    out["interreflection"] = {{"bounces", scene.interreflection->bounces},
-                              {"albedo", scene.interreflection->albedo}};
+    out["interreflection"] = {
+        {"bounces", scene.interreflection->bounces},
+        {"albedo",
+         scene.interreflection->albedo_map ? json("map") : json(scene.interreflection->albedo)},
+        {"ao", scene.interreflection->ao}};
   return out;
 }
 

@@ -28,9 +28,12 @@ struct DirectionalLight {
   bool contains_azimuth(double phi) const;
 };
 
+// METHOD 7: light bounced between texels, folded into shadowed_normal (and into ao when `ao`).
 struct Interreflection {
   int bounces = 1;
-  double albedo = 0.5;
+  double albedo = 0.5;      // every texel's, unless albedo_map
+  bool albedo_map = false;  // spec "albedo": "map": the job's albedo image (one per texel)
+  bool ao = false;          // ao becomes the irradiance under a uniform sky with the bounces
 };
 
 struct Scene {

@@ -230,15 +230,13 @@ BakeSpec parse_spec(const json& j) {
   }
   if (j.contains("scene") && !j["scene"].is_null()) {
     spec.scene = parse_scene(j["scene"], "scene");
-    if (spec.scene->interreflection && spec.scene->interreflection->bounces > 0)
-      fail("scene.interreflection",
-           "interreflection (METHOD 7) is not in this build yet; leave it out, or bounces 0");
     if (!j.contains("outputs")) {
       // The scene decides: light ranges -> shadowed_normal, fixed lights -> shadow, a sky -> ao.
       spec.outputs.clear();
       if (spec.scene->has_ranges()) spec.outputs.push_back(MapKind::shadowed_normal);
       if (!spec.scene->fixed_lights().empty()) spec.outputs.push_back(MapKind::shadow);
-      if (spec.scene->sky) spec.outputs.push_back(MapKind::ao);
+      const auto& ir = spec.scene->interreflection;
+      if (spec.scene->sky || (ir && ir->bounces > 0 && ir->ao)) spec.outputs.push_back(MapKind::ao);
     }
   }
   if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);

@@ -179,6 +179,16 @@ void Device::fill_zero(Buffer& buffer) {
   }
 }
 
+void Device::copy(const Buffer& from, Buffer& to, std::size_t bytes) {
+  if (bytes > from.bytes_ || bytes > to.bytes_)
+    throw Error(ErrorCode::internal, "device copy larger than its buffers");
+  try {
+    impl_->queue.enqueueCopyBuffer(from.impl_->buffer, to.impl_->buffer, 0, 0, bytes);
+  } catch (const ::cl::Error& e) {
+    throw_device_error(e, "copying a buffer");
+  }
+}
+
 Kernel Device::kernel(const std::string& source, const std::string& options,
                       const std::string& kernel_name) {
   ::cl::Program program;

@@ -88,6 +88,8 @@ class Device {
   void write(Buffer& buffer, const void* data, std::size_t bytes);
   void read(const Buffer& buffer, void* data, std::size_t bytes);
   void fill_zero(Buffer& buffer);
+  // The first `bytes` of `from` into `to`, on the device (enqueued in order with the kernels).
+  void copy(const Buffer& from, Buffer& to, std::size_t bytes);
 
   // Builds `source` with `options` (plus -cl-std=CL1.2) once per device, through the on-disk
   // binary cache (program_cache.hpp), and returns a fresh kernel object for `kernel_name`.

@@ -2,6 +2,7 @@
 // lists OpenCL devices; `store recover` rebuilds a lost job database from the job folders. Thin:
 // parse flags, make one call, map the result to an exit code.
 #include <unistd.h>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 
@@ -43,6 +44,10 @@ int run_bake(const BakeFlags& f) {
   req.height_path = f.height;
   req.out_dir = f.out;
   req.input = {{"file", f.height}};
+  if (f.spec.albedo_file) {
+    req.albedo_path = *f.spec.albedo_file;
+    req.input["albedo"] = {{"file", *f.spec.albedo_file}};
+  }
   req.spec = spec_of(f.spec);
   hbake::Engine engine(req.spec.device, hbake::EngineOptions{f.lanes, 0});
   const bool tty = !f.quiet && ::isatty(STDERR_FILENO);
@@ -75,7 +80,9 @@ int run_plan(const BakeFlags& f) {
   hbake::io::ReadOptions read;
   read.channel = spec.channel;
   const hbake::HeightField field = hbake::io::read_height_file(f.height, read);
-  std::cout << hbake::plan_for(field, spec).dump(2) << "\n";
+  std::optional<hbake::HeightField> albedo;
+  if (f.spec.albedo_file) albedo = hbake::io::read_height_file(*f.spec.albedo_file);
+  std::cout << hbake::plan_for(field, spec, albedo ? &*albedo : nullptr).dump(2) << "\n";
   return 0;
 }
 

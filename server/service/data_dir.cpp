@@ -85,6 +85,10 @@ std::optional<json> verified_outputs(const fs::path& out_dir, const json& manife
 std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) {
   const std::string id = folder.filename().string();
   if (!fs::is_regular_file(folder / "input")) return std::string("no input file");
+  if (const auto saved = read_json(folder / "job.json"); saved && saved->contains("input") &&
+                                                         (*saved)["input"].contains("albedo") &&
+                                                         !fs::is_regular_file(folder / "albedo"))
+    return std::string("no albedo file");
   const auto manifest = read_json(folder / "out" / "manifest.json");
   JobRecord job;
   job.id = id;
@@ -110,7 +114,7 @@ std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) 
     job.device_constraint = spec.value("device", std::string("any"));
     job.input = (*manifest)["input"];
     job.created_at = utc_time(mtime(folder / "input"));
-    job.request_hash = request_hash(spec, job.input.value("sha256", std::string()));
+    job.request_hash = request_hash(spec, inputs_digest(job.input));
   } else {
     return std::string("no job.json and no manifest: its spec is not on disk");
   }
@@ -198,7 +202,8 @@ fs::path job_dir(const fs::path& data_dir, const std::string& id) {
 }
 
 void write_job_folder(const fs::path& data_dir, const JobRecord& job,
-                      std::span<const std::byte> input) {
+                      std::span<const std::byte> input,
+                      std::optional<std::span<const std::byte>> albedo) {
   const fs::path dir = job_dir(data_dir, job.id);
   const json saved = {{"id", job.id},
                       {"created_at", job.created_at},
@@ -216,6 +221,9 @@ void write_job_folder(const fs::path& data_dir, const JobRecord& job,
                           text_bytes(saved.dump(2, ' ', false, json::error_handler_t::replace)));
     write_file_atomically((dir / "input").string(),
                           std::vector<std::byte>(input.begin(), input.end()));
+    if (albedo)
+      write_file_atomically((dir / "albedo").string(),
+                            std::vector<std::byte>(albedo->begin(), albedo->end()));
   } catch (...) {
     discard_job_folder(data_dir, job.id);
     throw;

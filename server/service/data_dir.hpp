@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <string>
 #include <thread>
@@ -37,11 +38,12 @@ class DataDirLock {
 
 std::filesystem::path job_dir(const std::filesystem::path& data_dir, const std::string& id);
 
-// DATA/jobs/<id>/ with job.json and input, each written atomically, the folder durably. On any
-// error nothing of the folder remains, and the error is rethrown (Error(insufficient_storage)
-// on a full disk).
+// DATA/jobs/<id>/ with job.json, input and (when the job has one) albedo, each written
+// atomically, the folder durably. On any error nothing of the folder remains, and the error is
+// rethrown (Error(insufficient_storage) on a full disk).
 void write_job_folder(const std::filesystem::path& data_dir, const JobRecord& job,
-                      std::span<const std::byte> input);
+                      std::span<const std::byte> input,
+                      std::optional<std::span<const std::byte>> albedo = std::nullopt);
 // Removes DATA/jobs/<id>/ and syncs DATA/jobs (no error when it is already gone).
 void remove_job_folder(const std::filesystem::path& data_dir, const std::string& id);
 // The same after a failed submission, while another error is on its way: never throws, logs

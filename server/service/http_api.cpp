@@ -53,17 +53,19 @@ void send_error(httplib::Response& res, const ApiError& e) {
 
 // hbake::Error from the engine, spec parser or image decoder -> HTTP (docs/api.md).
 ApiError from_error(const Error& e) {
+  // An image error names its part: the albedo's say so, every other is the height's.
+  const std::string image = e.field() == "albedo" ? "albedo" : "height";
   switch (e.code()) {
     case ErrorCode::invalid_spec:
       return {422, "invalid_spec", e.what(), e.field()};
     case ErrorCode::invalid_image:
-      return {422, "invalid_image", e.what(), "height"};
+      return {422, "invalid_image", e.what(), image};
     case ErrorCode::unsupported_image:
-      return {415, "unsupported_image", e.what(), "height"};
+      return {415, "unsupported_image", e.what(), image};
     case ErrorCode::image_too_large:
-      return {413, "too_large", e.what(), "height"};
+      return {413, "too_large", e.what(), image};
     case ErrorCode::non_finite:
-      return {422, "non_finite", e.what(), "height"};
+      return {422, "non_finite", e.what(), image};
     case ErrorCode::no_device:
       return {503, "no_device", e.what(), "device"};
     case ErrorCode::insufficient_storage:
@@ -177,6 +179,14 @@ struct Submission {
   BakeSpec spec;
   std::string filename;  // the height part's, as valid UTF-8 ("height" when it has none)
   std::string_view content;
+  // The optional 'albedo' part (scene.interreflection.albedo "map").
+  std::string albedo_filename;
+  std::optional<std::string_view> albedo;
+
+  std::span<const std::byte> height_bytes() const { return as_bytes_of(content); }
+  static std::span<const std::byte> as_bytes_of(std::string_view v) {
+    return {reinterpret_cast<const std::byte*>(v.data()), v.size()};
+  }
 };
 
 Submission read_submission(const httplib::Request& req, const std::string& route) {
@@ -195,16 +205,32 @@ Submission read_submission(const httplib::Request& req, const std::string& route
                      "spec"};
     }
   }
-  Submission sub{parse_spec(spec_json), "", {}};
-  const auto& height = req.files.find("height")->second;
-  // The filename is metadata (and names the format when the bytes do not): kept as UTF-8,
-  // invalid bytes replaced, so every record and answer that shows it serialises.
-  if (height.filename.size() > 255)
-    throw ApiError{422, "invalid_argument", "the height part's filename is over 255 bytes",
-                   "height"};
-  sub.filename = height.filename.empty() ? "height" : as_utf8(height.filename);
-  sub.content = height.content;
+  Submission sub{parse_spec(spec_json), "", {}, "", std::nullopt};
+  // An image part's filename is metadata (and names the format when the bytes do not): kept as
+  // UTF-8, invalid bytes replaced, so every record and answer that shows it serialises.
+  auto image_part = [&](const std::string& part, std::string& filename) {
+    const auto& file = req.files.find(part)->second;
+    if (file.filename.size() > 255)
+      throw ApiError{422, "invalid_argument", "the " + part + " part's filename is over 255 bytes",
+                     part};
+    filename = file.filename.empty() ? part : as_utf8(file.filename);
+    return std::string_view(file.content);
+  };
+  sub.content = image_part("height", sub.filename);
+  if (req.has_file("albedo")) sub.albedo = image_part("albedo", sub.albedo_filename);
   return sub;
+}
+
+// The albedo part decoded (one channel: RGB as Rec. 709 luminance), or nothing without one.
+std::optional<HeightField> read_albedo(const ApiContext& ctx, const Submission& sub) {
+  if (!sub.albedo) return std::nullopt;
+  io::ReadOptions read;
+  read.max_pixels = ctx.options.max_pixels;
+  try {
+    return io::read_height_memory(Submission::as_bytes_of(*sub.albedo), sub.albedo_filename, read);
+  } catch (const Error& e) {  // name the part, not the height's field
+    throw Error(e.code(), std::string("albedo: ") + e.what(), "albedo");
+  }
 }
 
 // POST /v1/plans: what a job with this body would run and why, with its cost; nothing baked,
@@ -218,7 +244,8 @@ void post_plan(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(sub.content.data()),
                                          sub.content.size());
   const HeightField field = io::read_height_memory(bytes, sub.filename, read);
-  send_json(res, 200, plan_for(field, sub.spec));
+  const std::optional<HeightField> albedo = read_albedo(ctx, sub);
+  send_json(res, 200, plan_for(field, sub.spec, albedo ? &*albedo : nullptr));
 }
 
 void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
@@ -237,6 +264,11 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   const std::span<const std::byte> bytes(reinterpret_cast<const std::byte*>(sub.content.data()),
                                          sub.content.size());
   const std::string input_sha = sha256_hex(bytes);
+  json input = {{"filename", filename}, {"bytes", sub.content.size()}, {"sha256", input_sha}};
+  if (sub.albedo)
+    input["albedo"] = {{"filename", sub.albedo_filename},
+                       {"bytes", sub.albedo->size()},
+                       {"sha256", sha256_hex(Submission::as_bytes_of(*sub.albedo))}};
   const json normalised = spec.to_json();
   JobRecord job;
   job.id = new_job_id();
@@ -248,7 +280,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   job.idempotency_key = req.get_header_value("Idempotency-Key");
   if (job.idempotency_key.size() > 255)
     throw ApiError{422, "invalid_argument", "Idempotency-Key is over 255 bytes", "Idempotency-Key"};
-  job.request_hash = request_hash(normalised, input_sha);
+  job.request_hash = request_hash(normalised, inputs_digest(input));
 
   // Same key, same request: the first job. Same key, another request: refused.
   auto answer_existing = [&](const JobRecord& existing) {
@@ -280,17 +312,18 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   read.max_pixels = ctx.options.max_pixels;
   // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
   const HeightField field = io::read_height_memory(bytes, filename, read);
-  job.input = {{"filename", filename},
-               {"bytes", sub.content.size()},
-               {"sha256", input_sha},
-               {"width", field.width},
-               {"height", field.height}};
-  job.plan = plan_for(field, spec);
+  const std::optional<HeightField> albedo = read_albedo(ctx, sub);
+  job.input = input;
+  job.input["width"] = field.width;
+  job.input["height"] = field.height;
+  job.plan = plan_for(field, spec, albedo ? &*albedo : nullptr);  // check_albedo refuses here
 
   // The folder (job.json and the input) is durable before the record is: a crash in between
   // leaves an orphan folder, never a job without its input. A failed write or insert (a full
   // disk: 507) leaves no folder.
-  write_job_folder(ctx.options.data_dir, job, bytes);
+  std::optional<std::span<const std::byte>> albedo_bytes;
+  if (sub.albedo) albedo_bytes = Submission::as_bytes_of(*sub.albedo);
+  write_job_folder(ctx.options.data_dir, job, bytes, albedo_bytes);
   std::optional<JobRecord> inserted;
   try {
     inserted = ctx.store.insert_or_get(job);

@@ -73,6 +73,13 @@ std::string request_hash(const nlohmann::json& normalised_spec, const std::strin
   return sha256_hex(normalised_spec.dump() + "\n" + input_sha256);
 }
 
+std::string inputs_digest(const nlohmann::json& input) {
+  std::string d = input.value("sha256", std::string());
+  if (input.contains("albedo") && input["albedo"].is_object())
+    d += "\nalbedo " + input["albedo"].value("sha256", std::string());
+  return d;
+}
+
 std::string utc_time(std::chrono::system_clock::time_point now) {
   const std::time_t t = std::chrono::system_clock::to_time_t(now);
   const auto ms =

@@ -209,6 +209,10 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     const auto dir = job_dir(data_dir_, job.id);
     req.height_path = dir / "input";
     req.height_name = job.input.value("filename", std::string("height"));
+    if (job.input.contains("albedo") && job.input["albedo"].is_object()) {
+      req.albedo_path = dir / "albedo";
+      req.albedo_name = job.input["albedo"].value("filename", std::string("albedo"));
+    }
     req.max_pixels = max_pixels_;
     req.out_dir = dir / "out";
     req.spec = parse_spec(job.spec);
