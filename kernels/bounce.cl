@@ -102,7 +102,8 @@ __kernel void bounce_gather(HbGrid g, HbMarchChunk chunk, __global const HbDirec
 }
 
 // out = base + acc / sum W, for the maps the bounce applies to (the stored y sign kept).
-__kernel void bounce_apply(HbGrid g, HbBounce b, __global const float* acc,
+__kernel void bounce_apply(HbGrid g, HbBounce b, __global const float* nx, __global const float* ny,
+                           __global const float* nz, __global const float* acc,
                            __global const float* c_base, __global const float* ao_base,
                            __global float* c_out, __global float* ao_out) {
   const int col = get_global_id(0), row = get_global_id(1);
@@ -111,17 +112,25 @@ __kernel void bounce_apply(HbGrid g, HbBounce b, __global const float* acc,
   const int o = row * g.width + col;
   const float whole = acc[p + 4 * plane];
   const float k = whole > 0.0f ? 1.0f / whole : 0.0f;
-  // ao <= 1 and, for the seed's projection, |c| <= 1 hold for the true response (METHOD 1; a
-  // white surround gives at most the unoccluded light); the gather's horizons may differ from
-  // the bake's by a step (the sweep's against the march's), so the sums are held to those
-  // bounds. A scene fit is not bounded by 1 (docs/method.md) and is left as it is.
+  // ao <= 1 and, for the seed's projection, |c| <= 1 and c . N >= 0 hold for the true response
+  // (METHOD 1; a white surround gives at most the unoccluded light). The bounce's sums take
+  // each occluder's response as linear in L, and the gather's horizons may differ from the
+  // bake's by a step, so the result is held to those bounds: a negative part along N (steep
+  // facing walls) is removed, then the length capped. A scene fit is not bounded by 1
+  // (docs/method.md) and is left as it is.
   if (b.want_c) {
-    float3 c = (float3)(c_base[3 * o], c_base[3 * o + 1], c_base[3 * o + 2]) +
-               k * (float3)(acc[p], b.y_sign * acc[p + plane], acc[p + 2 * plane]);
-    const float len = length(c);
-    if (b.cap_c && len > 1.0f) c /= len;
+    // In the tangent frame (the stored y carries y_sign).
+    float3 c = (float3)(c_base[3 * o], b.y_sign * c_base[3 * o + 1], c_base[3 * o + 2]) +
+               k * (float3)(acc[p], acc[p + plane], acc[p + 2 * plane]);
+    if (b.cap_c) {
+      const float3 n = (float3)(nx[p], ny[p], nz[p]);
+      const float along = dot(c, n);
+      if (along < 0.0f) c -= along * n;
+      const float len = length(c);
+      if (len > 1.0f) c /= len;
+    }
     c_out[3 * o] = c.x;
-    c_out[3 * o + 1] = c.y;
+    c_out[3 * o + 1] = b.y_sign * c.y;
     c_out[3 * o + 2] = c.z;
   }
   if (b.want_ao) ao_out[o] = fmin(ao_base[o] + k * acc[p + 3 * plane], 1.0f);

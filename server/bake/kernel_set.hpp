@@ -69,8 +69,9 @@ using Finalize = Typed<HbGrid, HbFinalize, HbRnmFinalize, HbSceneFinalize, HB_AC
 // -> gathered sums.
 using BounceGather = Typed<HbGrid, HbMarchChunk, Buffer, Buffer, Buffer, Buffer, Buffer, HbBounce,
                            Buffer, Buffer, Buffer, Buffer>;
-// bounce.cl: grid, constants, sums, base c and ao -> c and ao.
-using BounceApply = Typed<HbGrid, HbBounce, Buffer, Buffer, Buffer, Buffer, Buffer>;
+// bounce.cl: grid, constants, normals, sums, base c and ao -> c and ao.
+using BounceApply =
+    Typed<HbGrid, HbBounce, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer>;
 // A surface map's kernel (maps.hpp SurfaceKernel): grid, heights, parameters -> map.
 using Surface = Typed<HbGrid, Buffer, HbSurfaceParams, Buffer>;
 

@@ -44,6 +44,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       // D = 1; docs/numerics.md, open items).
       {"horizon", {{"directions", 4 + in.next() % 40}, {"steps", 1 + in.next() % 80}}}};
   if (mode & 4) spec_json["horizon"]["max_distance"] = 0.01 + in.next() / 64.0;
+  if (mode & 16)  // interreflection (METHOD 7): 1-4 bounces of any albedo into c and ao
+    spec_json["scene"] = {
+        {"lights", {{{"type", "directional"}, {"elevation", {0, 90}}}}},
+        {"interreflection",
+         {{"bounces", 1 + (mode >> 5) % 4}, {"albedo", in.next() / 255.0}, {"ao", true}}}};
   const hbake::BakeSpec spec = hbake::parse_spec(spec_json);
 
   hbake::HeightField f;
