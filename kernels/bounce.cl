@@ -65,7 +65,8 @@ __kernel void bounce_gather(HbGrid g, HbMarchChunk chunk, __global const HbDirec
     const HbDirection d = dirs[k];
     floatL t_h;
     const floatL slope =
-        march_horizon(g, heights, col0, row, h0, d, chunk.steps, chunk.start_at_zero, &t_h);
+        march_horizon(g, heights, col0, row, h0, d, chunk.steps, chunk.start_at_zero,
+                      (floatL)(INFINITY), &t_h);
     const SliceInterval v = slice_interval(n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
     const floatL weight = occluded_cosine(v, n_z);
     const ThetaIntegrals f = theta_integrals(v.s1, v.c1, (floatL)(1.0f), (floatL)(0.0f));
@@ -112,12 +113,13 @@ __kernel void bounce_apply(HbGrid g, HbBounce b, __global const float* nx, __glo
   const int o = row * g.width + col;
   const float whole = acc[p + 4 * plane];
   const float k = whole > 0.0f ? 1.0f / whole : 0.0f;
-  // ao <= 1 and, for the seed's projection, |c| <= 1 and c . N >= 0 hold for the true response
-  // (METHOD 1; a white surround gives at most the unoccluded light). The bounce's sums take
-  // each occluder's response as linear in L, and the gather's horizons may differ from the
-  // bake's by a step, so the result is held to those bounds: a negative part along N (steep
-  // facing walls) is removed, then the length capped. A scene fit is not bounded by 1
-  // (docs/method.md) and is left as it is.
+  // ao <= 1 (a white surround gives at most the unoccluded light) and, for the seed's
+  // projection, c . N >= 0 (the projection of a response that is never negative) hold for the
+  // true response. The bounce's sums take each occluder's response as linear in L, which breaks
+  // c . N >= 0 on steep facing walls, and the gather's horizons may differ from the bake's by a
+  // step, so the result is held to those bounds: a negative part along N is removed. |c| is
+  // not bounded by 1 with bounce light (an occluder lit from below the texel's horizon adds
+  // light its own normal never saw; docs/method.md), and a scene fit is left as it is.
   if (b.want_c) {
     // In the tangent frame (the stored y carries y_sign).
     float3 c = (float3)(c_base[3 * o], b.y_sign * c_base[3 * o + 1], c_base[3 * o + 2]) +
@@ -126,8 +128,6 @@ __kernel void bounce_apply(HbGrid g, HbBounce b, __global const float* nx, __glo
       const float3 n = (float3)(nx[p], ny[p], nz[p]);
       const float along = dot(c, n);
       if (along < 0.0f) c -= along * n;
-      const float len = length(c);
-      if (len > 1.0f) c /= len;
     }
     c_out[3 * o] = c.x;
     c_out[3 * o + 1] = b.y_sign * c.y;

@@ -52,9 +52,12 @@ inline bool march_sample(HbGrid g, __global const float* heights, int col0, int 
 
 // Returns tan(theta_h) per lane; -INFINITY where no sample lies inside the map (clamp).
 // *where: the distance t (texels) of the sample that gave it, the horizon point q = p + t d
-// (0 where the slope is the start value: no sample rose above it).
+// (0 where the slope is the start value: no sample rose above it). limit: per lane, the
+// distance beyond which nothing can rise above search_slope (METHOD 9 bounded search, the
+// max-pyramid bound of search_bound.hpp; INFINITY: none).
 inline floatL march_horizon(HbGrid g, __global const float* heights, int col0, int row, floatL h0,
-                            HbDirection d, int steps, int start_at_zero, floatL* where) {
+                            HbDirection d, int steps, int start_at_zero, floatL limit,
+                            floatL* where) {
   floatL best = start_at_zero ? (floatL)(0.0f) : (floatL)(-INFINITY);
   floatL at = (floatL)(0.0f);
   const floatL bound_num = g.h_max - h0;
@@ -70,7 +73,7 @@ inline floatL march_horizon(HbGrid g, __global const float* heights, int col0, i
     const floatL slope = select((floatL)(-INFINITY), (h - h0) * inv_t, valid);
     at = select(at, (floatL)(t), slope > best);
     best = fmax(best, slope);
-    if (!ANYL(bound_num * inv_t > fmax(best, g.search_slope))) break;
+    if (!ANYL((bound_num * inv_t > fmax(best, g.search_slope)) & ((floatL)(t) < limit))) break;
   }
   *where = at;
   return best;
@@ -108,7 +111,8 @@ inline floatL march_reach(HbGrid g, __global const float* heights, int col0, int
 inline floatL march_slope(HbGrid g, __global const float* heights, int col0, int row, floatL h0,
                           HbDirection d, int steps, int start_at_zero) {
   floatL unused;
-  return march_horizon(g, heights, col0, row, h0, d, steps, start_at_zero, &unused);
+  return march_horizon(g, heights, col0, row, h0, d, steps, start_at_zero, (floatL)(INFINITY),
+                       &unused);
 }
 
 // Horizon map: sin(theta_h) for directions [dir_begin, dir_end) of the horizon-map set, written

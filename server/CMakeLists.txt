@@ -28,6 +28,7 @@ add_library(hbake_bake STATIC
   bake/exact_bake.cpp
   bake/height_check.cpp
   bake/march_schedule.cpp
+  bake/search_bound.cpp
   bake/reference.cpp
   bake/monte_carlo.cpp
   bake/oneshot.cpp

@@ -27,6 +27,7 @@ hbake_test(unit_tests unit
   maps_test.cpp
   device_layout_test.cpp
   scene_spec_test.cpp
+  search_bound_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp

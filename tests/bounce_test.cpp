@@ -107,11 +107,11 @@ TEST_F(BounceTest, MoreAlbedoAndMoreBouncesGiveMoreLight) {
     for (std::size_t t = 0; t < n; ++t) {
       // ao gathers non-negative terms: exactly monotone; c_z up to float rounding.
       ASSERT_GE(ao1[t], ao0[t]) << "step " << i << " texel " << t;
-      // (c is held to |c| <= 1, which may shorten a nearly unoccluded texel's z by a hair.)
-      ASSERT_GE(c1[3 * t + 2], c0[3 * t + 2] - 1e-3f) << "step " << i << " texel " << t;
-      // Energy: never above the unoccluded response.
+      // (c is held to c . N >= 0, which may move a texel's z by a hair.)
+      ASSERT_GE(c1[3 * t + 2], c0[3 * t + 2] - 1e-4f) << "step " << i << " texel " << t;
+      // Energy: never above the unoccluded light (|c| may exceed 1 with bounce light: see
+      // docs/method.md).
       ASSERT_LE(ao1[t], 1.0f);
-      ASSERT_LE(std::hypot(c1[3 * t], c1[3 * t + 1], c1[3 * t + 2]), 1.0 + 1e-6);
       gain += ao1[t] - ao0[t];
     }
     EXPECT_GT(gain / n, 1e-3) << "step " << i << " adds light on average";
@@ -239,14 +239,13 @@ TEST_F(BounceTest, DeviceBounceMatchesTheReference) {
     HeightField field;
     double depth;
     // rms(device term - reference term) / rms(reference term), measured (sweep / march, one and
-    // two bounces): groove 1.3 / 1.4 % and 4.3 / 4.6 %. White noise is the worst case for a
+    // two bounces): groove 1.2 / 0.8 % and 1.1 / 0.8 %. White noise is the worst case for a
     // sampled search (the march's points land up to a step from the exact ones, and c changes
-    // completely within a texel): 21 / 28 % and 26 / 37 %, where the march bake's own bounce-0
-    // error on this map is already 2.5e-2 (a third of the term).
+    // completely within a texel): 15 / 8 % and 18 / 8 %.
     double tolerance;
   };
-  const std::vector<Case> cases = {{"vgroove", vgroove(32, 24), 0.5, 0.06},
-                                   {"noise", test::noise(32, 28, 21), 0.05, 0.45}};
+  const std::vector<Case> cases = {{"vgroove", vgroove(32, 24), 0.5, 0.03},
+                                   {"noise", test::noise(32, 28, 21), 0.05, 0.25}};
   for (const Case& c : cases) {
     for (int bounces : {1, 2}) {
       for (const std::string algorithm : {"sweep", "march"}) {

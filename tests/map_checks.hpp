@@ -32,7 +32,9 @@ inline std::string short_number(double v) {
 constexpr double kVectorSlack = 2e-6;
 
 // Bounds of the maps a bake returned (any subset of normal, shadowed_normal, ao, bent_normal).
-inline ::testing::AssertionResult maps_are_sound(const std::vector<MapImage>& maps) {
+// max_c: the bound on |c|, 1 (METHOD 1) unless the bake adds bounce light (docs/method.md).
+inline ::testing::AssertionResult maps_are_sound(const std::vector<MapImage>& maps,
+                                                 double max_c = 1.0) {
   for (const auto& m : maps)
     for (std::size_t i = 0; i < m.pixels.size(); ++i)
       if (!std::isfinite(m.pixels[i]))
@@ -53,7 +55,7 @@ inline ::testing::AssertionResult maps_are_sound(const std::vector<MapImage>& ma
     if (c) {
       const float* v = &c->pixels[3 * i];
       const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-      if (len > 1.0 + kVectorSlack)
+      if (len > max_c + kVectorSlack)
         return ::testing::AssertionFailure() << "shadowed_normal " << i << ": |c| = " << len;
       if (n) {
         const float* nn = &n->pixels[3 * i];

@@ -15,11 +15,11 @@
 #include <vector>
 
 #include "bake/engine.hpp"
-#include "common/error.hpp"
 #include "bake/monte_carlo.hpp"
 #include "bake/planner.hpp"
 #include "bake/reference.hpp"
 #include "bake/spec.hpp"
+#include "common/error.hpp"
 #include "map_checks.hpp"
 #include "scene_oracle.hpp"
 #include "test_maps.hpp"
@@ -577,6 +577,26 @@ TEST(SceneShadow, UnshadowableLightsAreWhollySeenWithoutASearch) {
     ADD_FAILURE() << "a shadow map without a scene was accepted";
   } catch (const hbake::Error& e) {
     EXPECT_EQ(e.field(), "outputs[1]");
+  }
+}
+
+// The march's local search bound (search_bound.hpp) changes where each search ends, never a
+// horizon at or above the lowest light: with epsilon 0 the fit reads only those, so the maps are
+// bit for bit those of the global bound alone, and the march does less work.
+TEST(SceneBake, LocalSearchBoundKeepsEveryHorizonAboveTheLowestLight) {
+  const HeightField f = test::make_field(96, 80, [](int c, int r) {
+    const double d = std::hypot(c - 70.0, r - 20.0);
+    return static_cast<float>(0.1 * test::noise(96, 80, 5).at(c, r) + std::max(0.0, 1.0 - d / 6.0));
+  });
+  for (Borders borders : {Borders::wrap, Borders::clamp}) {
+    SCOPED_TRACE(border_name(borders));
+    const json spec = spec_json(Algorithm::march, 32, borders, 0.15,
+                                scene_of({directional({25, 70}, {90, 270})}, {{"epsilon", 0}}));
+    EngineOptions global_only;
+    global_only.local_search_bound = false;
+    Engine local("cpu"), global("cpu", global_only);
+    const BakeOutput a = bake(local, f, spec), b = bake(global, f, spec);
+    EXPECT_EQ(map_named(a, "shadowed_normal").pixels, map_named(b, "shadowed_normal").pixels);
   }
 }
 

@@ -38,7 +38,7 @@ typedef struct {
   hb_int steps;         /* march samples per direction */
   hb_int start_at_zero; /* wrap + unlimited range: horizon slope starts at 0 (METHOD 3) */
   hb_int out_channels;  /* horizon map: channels per texel in the output */
-  hb_int reserved;
+  hb_int bounded;       /* 1: the search ends at each texel's local bound (search_bound.hpp) */
 } HbMarchChunk;
 
 /* One azimuth: tangent direction (cos, sin) and the march step schedule
@@ -102,7 +102,7 @@ typedef struct {
 /* Interreflection (bounce.cl, METHOD 7): one bounce adds the gathered sums to the bounce-0
  * maps; albedo_map 0: every texel reflects `albedo`, 1: the albedo plane. */
 typedef struct {
-  hb_int cap_c;    /* 1: hold |c| <= 1 (the seed's projection; a scene fit may exceed 1) */
+  hb_int cap_c;    /* 1: hold c . N >= 0 (the seed's projection; a scene fit is left as is) */
   hb_float y_sign; /* the maps' y as stored (normal_y), as HbFinalize */
   hb_float albedo;
   hb_int albedo_map;

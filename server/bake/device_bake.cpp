@@ -369,9 +369,9 @@ void DeviceBake::bounce(const HeightField* albedo) {
                                        ctx_.nz, b, c, ao, rho, sums);
         },
         steps);
-    ctx_.device.launch(k_bounce_apply_.bind(ctx_.grid, b, ctx_.nx, ctx_.ny, ctx_.nz, sums, c_base,
-                                             ao_base, c, ao),
-                       texel_range());
+    ctx_.device.launch(
+        k_bounce_apply_.bind(ctx_.grid, b, ctx_.nx, ctx_.ny, ctx_.nz, sums, c_base, ao_base, c, ao),
+        texel_range());
     bounces_done_ = n + 1;
   }
   end_stage("bounce");

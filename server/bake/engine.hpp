@@ -70,6 +70,10 @@ struct EngineOptions {
   // horizon point seen from the texel, 3 both lines' points seen from the texel, interpolated
   // (default: the most accurate, docs/accuracy.md).
   int sweep_sampling = 3;
+  // March with a scene's bounded search (METHOD 9): end each texel's search at its own bound
+  // from a max-pyramid (search_bound.hpp) as well as at the global one. false: the global bound
+  // only (tests and benchmarks compare the two).
+  bool local_search_bound = true;
 };
 
 class Engine {

@@ -159,7 +159,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
       if (plan.bounce_ao) aov[i] = ao->pixels[i];
     }
     reference::add_bounces(map, plan.bounces, rho, cv, plan.bounce_ao ? &aov : nullptr);
-    // The bounds bounce.cl holds (ao <= 1; with the seed's projection c . N >= 0, |c| <= 1).
+    // The bounds bounce.cl holds (ao <= 1; with the seed's projection c . N >= 0).
     const bool hold_c = !spec.uses_scene_projection();
     for (std::size_t i = 0; i < texels; ++i) {
       if (plan.bounce_c) {
@@ -170,9 +170,6 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
           const double along = v[0] * nrm[0] + v[1] * nrm[1] + v[2] * nrm[2];
           if (along < 0.0)
             for (int j = 0; j < 3; ++j) v[j] -= along * nrm[j];
-          const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-          if (len > 1.0)
-            for (double& x : v) x /= len;
         }
         put3(c, i, v);
       }

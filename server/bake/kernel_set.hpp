@@ -46,8 +46,9 @@ class Typed {
 
 // normals.cl: grid, heights -> nx, ny, nz.
 using Normals = Typed<HbGrid, Buffer, Buffer, Buffer, Buffer>;
-// march_integrate.cl: grid, chunk, directions, heights, normals + accumulators.
-using MarchIntegrate = Typed<HbGrid, HbMarchChunk, Buffer, Buffer, HB_ACCUMULATOR_ARGS>;
+// march_integrate.cl: grid, chunk, directions, heights, local search limits, normals +
+// accumulators.
+using MarchIntegrate = Typed<HbGrid, HbMarchChunk, Buffer, Buffer, Buffer, HB_ACCUMULATOR_ARGS>;
 // integrate_slopes.cl: grid, chunk, directions, slope planes, normals + accumulators.
 using IntegrateSlopes = Typed<HbGrid, HbMarchChunk, Buffer, Buffer, HB_ACCUMULATOR_ARGS>;
 // horizon_march.cl: grid, chunk, directions, heights -> horizon map.

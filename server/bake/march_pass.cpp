@@ -9,10 +9,12 @@
 #include <numbers>
 #include <optional>
 
+#include "bake/device_layout.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/kernel_set.hpp"
 #include "bake/march_schedule.hpp"
 #include "bake/rnm_basis.hpp"
+#include "bake/search_bound.hpp"
 
 namespace hbake {
 namespace {
@@ -42,9 +44,22 @@ class MarchPass final : public HorizonPass {
   void integrate(PassContext& ctx) override {
     const int d = ctx.spec.horizon.directions;
     cl::Buffer dirs = upload_march_directions(ctx, d, 0.5);
-    run_march_chunks(ctx, d, "horizon_integrate", [&](const HbMarchChunk& chunk) -> cl::Kernel& {
-      return integrate_.bind(ctx.grid, chunk, dirs, ctx.heights, ctx.nx, ctx.ny, ctx.nz, ctx.acc[0],
-                             ctx.acc[1], ctx.acc[2], ctx.acc[3], ctx.acc[4], ctx.scene_bands);
+    // METHOD 9 bounded search: each texel's own bound from the max-pyramid (search_bound.hpp).
+    const bool bounded = ctx.plan.search_slope > -INFINITY && ctx.options.local_search_bound;
+    cl::Buffer limits = ctx.create(
+        bounded ? static_cast<std::size_t>(ctx.grid.stride) * ctx.grid.height * sizeof(float) : 4);
+    if (bounded) {
+      const std::vector<float> dense =
+          local_search_limits(ctx.texel_heights, ctx.grid.width, ctx.grid.height,
+                              ctx.grid.wrap != 0, ctx.plan.search_slope);
+      const std::vector<float> planar = layout::planar(dense, 1, 0, ctx.grid);
+      ctx.device.write(limits, planar.data(), planar.size() * sizeof(float));
+    }
+    run_march_chunks(ctx, d, "horizon_integrate", [&](HbMarchChunk chunk) -> cl::Kernel& {
+      chunk.bounded = bounded ? 1 : 0;
+      return integrate_.bind(ctx.grid, chunk, dirs, ctx.heights, limits, ctx.nx, ctx.ny, ctx.nz,
+                             ctx.acc[0], ctx.acc[1], ctx.acc[2], ctx.acc[3], ctx.acc[4],
+                             ctx.scene_bands);
     });
   }
 
@@ -76,12 +91,17 @@ double march_seconds(const BakeSpec& spec, int width, int height) {
          std::pow(scale, kSizeExponent);
 }
 
-std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int, int, int) {
-  // Direction tables only: horizons live in registers.
-  return sizeof(HbDirection) *
-         static_cast<std::uint64_t>((plan.horizon_integrate ? spec.horizon.directions : 0) +
-                                    (plan.horizon_map ? spec.horizon.map_azimuths : 0) +
-                                    (plan.light_shadows ? 1 : 0));
+std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                          int lanes) {
+  // Direction tables (horizons live in registers) and, with a bounded search, one plane of
+  // per-texel limits.
+  const std::uint64_t stride = (static_cast<std::uint64_t>(width) + lanes - 1) / lanes * lanes;
+  const std::uint64_t limits =
+      plan.horizon_integrate && plan.search_slope > -INFINITY ? stride * height * sizeof(float) : 0;
+  return limits + sizeof(HbDirection) * static_cast<std::uint64_t>(
+                                            (plan.horizon_integrate ? spec.horizon.directions : 0) +
+                                            (plan.horizon_map ? spec.horizon.map_azimuths : 0) +
+                                            (plan.light_shadows ? 1 : 0));
 }
 
 }  // namespace

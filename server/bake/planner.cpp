@@ -203,7 +203,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
         horizon_reason += spec.horizon.algorithm == Algorithm::march
                               ? "; bounded search: every light is at or above " + degrees(e_min) +
                                     ", so a march stops once nothing farther can rise above tan " +
-                                    degrees(e_min) + " = " + fmt("%.3g", p.search_slope)
+                                    degrees(e_min) + " = " + fmt("%.3g", p.search_slope) +
+                                    " (each texel's own bound from a max-pyramid of the heights)"
                               : "; every light is at or above " + degrees(e_min) + " (the " +
                                     std::string(algorithm_name(spec.horizon.algorithm)) +
                                     " finds every horizon at the same cost whatever the bound)";

@@ -67,7 +67,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     const hbake::BakeOutput out = engine->bake(f, spec);
-    const auto sound = hbake::test::maps_are_sound(out.maps);
+    // Each bounce adds at most (1 - ao) |c| of the last: |c| <= 1 + bounces.
+    const int bounces =
+        spec.scene && spec.scene->interreflection ? spec.scene->interreflection->bounces : 0;
+    const auto sound = hbake::test::maps_are_sound(out.maps, 1.0 + bounces);
     if (!sound) {
       std::fprintf(stderr, "unsound maps: %s\ninput:", sound.message());
       for (std::size_t i = 0; i < size; ++i) std::fprintf(stderr, " %02x", data[i]);
