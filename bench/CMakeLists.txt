@@ -14,3 +14,6 @@ target_link_libraries(hbake_comparison PRIVATE hbake_bake CLI11::CLI11 hbake_war
 
 add_executable(hbake_bench_encode bench_encode.cpp)
 target_link_libraries(hbake_bench_encode PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+
+add_executable(hbake_scenes scenes.cpp)
+target_link_libraries(hbake_scenes PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)

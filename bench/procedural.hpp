@@ -2,9 +2,11 @@
 // a function of (u, v) in [0,1)^2 at texel centres. Deterministic: same arguments, same map.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 
 #include "common/height_field.hpp"
 
@@ -51,6 +53,38 @@ HeightField sample_map(int n, F&& value) {
       f.values[static_cast<std::size_t>(r) * n + c] =
           static_cast<float>(value((c + 0.5) / n, (r + 0.5) / n));
   return f;
+}
+
+// The accuracy map set (bench/accuracy.cpp, bench/scenes.cpp), defined on the unit square
+// (resolution independent, all tileable): smooth bumps, multi-octave noise, sharp cliffs,
+// narrow grooves, single spikes. Unknown kinds are flat (0).
+inline double accuracy_map_value(const std::string& kind, double u, double v) {
+  constexpr double kPi = 3.14159265358979323846;
+  if (kind == "bumps")
+    return 0.5 + 0.25 * std::sin(2 * kPi * 2 * u) * std::cos(2 * kPi * 3 * v) +
+           0.15 * std::cos(2 * kPi * (u + 2 * v));
+  if (kind == "noise") return value_noise(u, v, 4, 6);
+  if (kind == "cliffs") return std::floor(5.0 * value_noise(u, v, 4, 2)) / 5.0;  // terraces
+  if (kind == "grooves") {
+    // Narrow V grooves (1/40 of the width) along a few lines, on a gentle slope.
+    double depth = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double d = std::abs(std::remainder(u * (k + 1) + v * (2 - k) + 0.1 * k, 1.0 / 2));
+      depth = std::max(depth, std::max(0.0, 1.0 - d * 40.0));
+    }
+    return 0.6 - 0.5 * depth + 0.05 * std::sin(2 * kPi * u);
+  }
+  if (kind == "spikes") {
+    // Single-texel-wide spikes (a few per map) on flat ground: 1/64 of the width.
+    double h = 0.1;
+    for (int k = 0; k < 5; ++k) {
+      const double cu = hash01(k, 1, 9), cv = hash01(k, 2, 9);
+      const double du = std::remainder(u - cu, 1.0), dv = std::remainder(v - cv, 1.0);
+      if (std::abs(du) < 0.5 / 64 && std::abs(dv) < 0.5 / 64) h = 1.0;
+    }
+    return h;
+  }
+  return 0.0;
 }
 
 }  // namespace hbake::bench

@@ -1,0 +1,712 @@
+// Scenes (METHOD 9) measured (bench/scenes.sh renders docs/scenes.md and docs/scenes.png).
+// For each scene of the list, on the accuracy map set (bench/procedural.hpp) at each
+// --sizes: what the planner ran (the plan's stages, with runs and reason), the time of the whole
+// Engine::bake and of its horizon_integrate stage (median of --repeat, every spec baked once per
+// round, rounds interleaved so that drift in the machine's load hits every spec alike) and the
+// device memory, beside the hemisphere-everything bake (shadowed_normal, ao, bent_normal, rnm,
+// no scene) and a normal-only bake measured in the same run; and the shading error under the
+// scene's own lights against the ground truth V(L) max(0, L.N), V from the reference's exact
+// horizon at L's azimuth (render::ground_truth_texel), for the scene-aware bake and for the
+// no-scene bake, on a fixed random sample of --texels texels per map (the same texels for every
+// bake). Writes results.json and a few float32 render crops into --out.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bake/engine.hpp"
+#include "bake/planner.hpp"
+#include "bake/reference.hpp"
+#include "bake/render.hpp"
+#include "bake/spec.hpp"
+#include "common/error.hpp"
+#include "procedural.hpp"
+
+namespace {
+
+using hbake::HeightField;
+using hbake::MapImage;
+using hbake::render::Vec3;
+using json = nlohmann::json;
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string loadavg() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+// ---- the specs --------------------------------------------------------------------------
+
+json directional(json elevation, json azimuth = nullptr) {
+  json l = {{"type", "directional"}, {"elevation", std::move(elevation)}};
+  if (!azimuth.is_null()) l["azimuth"] = std::move(azimuth);
+  return l;
+}
+
+struct SpecDef {
+  std::string id;
+  json spec;
+};
+
+json base_spec(const std::string& algorithm, int directions, int steps, double depth) {
+  json h = {{"algorithm", algorithm}, {"directions", directions}};
+  if (algorithm == "march") h["steps"] = steps;
+  return {{"quality", "custom"}, {"depth", depth}, {"borders", "wrap"}, {"horizon", h}};
+}
+
+json sun_band_scene(double epsilon) {
+  return {{"lights", {directional({25, 70}, {90, 270})}}, {"epsilon", epsilon}};
+}
+json high_sun_scene() {
+  return {{"lights", {directional({50, 90})}}};
+}
+json sun_sky_scene() {
+  return {{"lights", {directional(40, 135), json{{"type", "sky"}, {"weight", 0.3}}}}};
+}
+json bounce_scene() {
+  return {{"lights", {directional({0, 90})}},
+          {"interreflection", {{"bounces", 1}, {"albedo", 0.6}}}};
+}
+
+// The sweep specs every map is baked with (suffix "_march": the same with the march).
+std::vector<SpecDef> specs_for(const std::string& algorithm, int directions, int steps,
+                               double depth) {
+  const json b = base_spec(algorithm, directions, steps, depth);
+  auto with = [&](json extra) {
+    json s = b;
+    for (auto& [k, v] : extra.items()) s[k] = v;
+    return s;
+  };
+  return {
+      {"everything", with({{"outputs", {"shadowed_normal", "ao", "bent_normal", "rnm"}}})},
+      {"normal_only", with({{"outputs", {"normal"}}})},
+      {"hemisphere", with({{"outputs", {"shadowed_normal"}}})},
+      {"sun_band", with({{"scene", sun_band_scene(0.01)}})},
+      {"sun_band_eps05", with({{"scene", sun_band_scene(0.05)}})},
+      {"high_sun", with({{"scene", high_sun_scene()}})},
+      {"sun_sky", with({{"scene", sun_sky_scene()}, {"outputs", {"shadowed_normal", "ao"}}})},
+      {"sun_sky_noscene", with({{"outputs", {"shadowed_normal", "ao"}}})},
+  };
+}
+
+// Specs baked for their maps' errors only at the largest sizes (--untimed-from): once, untimed.
+bool untimed(const std::string& id) {
+  return id == "sun_band_eps05" || id == "sun_sky_noscene";
+}
+
+const MapImage* find(const std::vector<MapImage>& maps, const std::string& name) {
+  for (const auto& m : maps)
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+// ---- the lights ---------------------------------------------------------------------------
+
+// A grid uniform in solid angle: nz rows uniform in sin(elevation) over [e0, e1], na azimuths
+// uniform over [a0, a0 + span], at cell midpoints (degrees in, unit vectors out).
+struct LightSet {
+  std::string id;
+  std::vector<Vec3> lights;
+  std::vector<std::array<double, 2>> angles;  // elevation, azimuth (degrees)
+};
+LightSet grid(const std::string& id, double e0, double e1, double a0, double span, int nz,
+              int na) {
+  LightSet s{id, {}, {}};
+  const double z0 = std::sin(e0 * kDeg), z1 = std::sin(e1 * kDeg);
+  for (int i = 0; i < nz; ++i)
+    for (int j = 0; j < na; ++j) {
+      const double e = std::asin(z0 + (i + 0.5) / nz * (z1 - z0));
+      const double a = (a0 + (j + 0.5) / na * span) * kDeg;
+      s.lights.push_back(hbake::render::light_direction(e, a));
+      s.angles.push_back({e / kDeg, a / kDeg});
+    }
+  return s;
+}
+bool in_sun_band(const std::array<double, 2>& ea) {
+  const double a = std::fmod(ea[1] + 360.0, 360.0);
+  return ea[0] >= 25 && ea[0] <= 70 && a >= 90 && a <= 270;
+}
+
+// ---- samples ------------------------------------------------------------------------------
+
+std::uint64_t splitmix(std::uint64_t& s) {
+  std::uint64_t z = (s += 0x9e3779b97f4a7c15ull);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+struct Texel {
+  int col, row;
+};
+std::vector<Texel> sample_texels(int n, int count, std::uint64_t seed) {
+  std::vector<Texel> t;
+  if (static_cast<long long>(count) >= static_cast<long long>(n) * n) {
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) t.push_back({c, r});
+    return t;
+  }
+  for (int i = 0; i < count; ++i)
+    t.push_back({static_cast<int>(splitmix(seed) % static_cast<std::uint64_t>(n)),
+                 static_cast<int>(splitmix(seed) % static_cast<std::uint64_t>(n))});
+  return t;
+}
+
+// A 3-channel map (or 1-channel) at the sample texels.
+std::vector<Vec3> take3(const MapImage& m, const std::vector<Texel>& ts) {
+  std::vector<Vec3> out;
+  for (const Texel& t : ts) {
+    const std::size_t i = (static_cast<std::size_t>(t.row) * m.width + t.col) * 3;
+    out.push_back({m.pixels[i], m.pixels[i + 1], m.pixels[i + 2]});
+  }
+  return out;
+}
+std::vector<double> take1(const MapImage& m, const std::vector<Texel>& ts) {
+  std::vector<double> out;
+  for (const Texel& t : ts) out.push_back(m.pixels[static_cast<std::size_t>(t.row) * m.width + t.col]);
+  return out;
+}
+
+double dot(const Vec3& a, const Vec3& b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+double max_abs_diff(const MapImage& a, const MapImage& b) {
+  if (a.pixels.size() != b.pixels.size()) return INFINITY;
+  double d = 0;
+  for (std::size_t i = 0; i < a.pixels.size(); ++i)
+    d = std::max(d, static_cast<double>(std::abs(a.pixels[i] - b.pixels[i])));
+  return d;
+}
+
+void write_f32(const std::filesystem::path& p, const std::vector<float>& v) {
+  std::ofstream o(p, std::ios::binary);
+  o.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * 4));
+}
+
+template <class F>
+void parallel_for(std::size_t n, unsigned threads, F&& f) {
+  std::atomic<std::size_t> next{0};
+  std::vector<std::jthread> pool;
+  for (unsigned t = 0; t < std::max(1u, threads); ++t)
+    pool.emplace_back([&] {
+      for (std::size_t i; (i = next++) < n;) f(i);
+    });
+}
+
+struct Run {
+  std::vector<double> total, horizon;
+  std::map<std::string, std::vector<double>> stages;
+  json plan;
+  std::uint64_t device_bytes = 0;
+  std::string device;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hbake scenes: what each scene runs, costs and gains"};
+  std::vector<int> sizes = {1024, 2048};
+  // The accuracy set at --depth, and the same noise with four times the relief (name@depth).
+  std::vector<std::string> kinds = {"bumps", "noise", "cliffs", "grooves", "spikes"};
+  // Maps outside the accuracy set, baked at --extra-sizes only (runtime).
+  std::vector<std::string> extra_maps = {"noise@0.2"};
+  std::vector<int> extra_sizes = {1024};
+  std::vector<std::string> march_maps = {"noise@0.2"};
+  std::vector<int> march_sizes = {1024};
+  int untimed_from = 1024;
+  int repeat = 3, texels = 4096, directions = 32, march_steps = 64, sky_directions = 256;
+  int sky_texels = 64, check_texels = 8, sky_check_texels = 2;
+  int nz = 6, na = 16, render_crop = 256, render_size = 1024;
+  double depth = 0.05;
+  std::string render_map = "noise@0.2", out_dir = "scenes-out";
+  app.add_option("--sizes", sizes, "map sizes (square)")->delimiter(',');
+  app.add_option("--maps", kinds, "maps of the accuracy set (name or name@depth)")->delimiter(',');
+  app.add_option("--extra-maps", extra_maps, "more maps (name@depth), at --extra-sizes only")
+      ->delimiter(',');
+  app.add_option("--extra-sizes", extra_sizes, "sizes of the extra maps")->delimiter(',');
+  app.add_option("--march-maps", march_maps, "maps also baked with the march")->delimiter(',');
+  app.add_option("--march-sizes", march_sizes, "sizes at which those are")->delimiter(',');
+  app.add_option("--untimed-from", untimed_from,
+                 "from this size on, bake the error-only specs (epsilon 0.05, scene 4's no-scene "
+                 "twin) once, untimed");
+  app.add_option("--repeat", repeat, "timed bakes per spec (median)");
+  app.add_option("--texels", texels, "sampled texels per map for the shading error");
+  app.add_option("--directions", directions, "bake directions");
+  app.add_option("--march-steps", march_steps, "steps of the march variants");
+  app.add_option("--sky-directions", sky_directions, "reference D for the sky's ao truth");
+  app.add_option("--sky-texels", sky_texels, "sampled texels for the sky's ao truth");
+  app.add_option("--check-texels", check_texels, "texels where the bounded truth is checked");
+  app.add_option("--sky-check-texels", sky_check_texels, "texels where the sky truth is checked");
+  app.add_option("--rows", nz, "light rows (uniform in sin elevation) per light set");
+  app.add_option("--azimuths", na, "light azimuths per light set");
+  app.add_option("--depth", depth, "height 1.0 = depth x width");
+  app.add_option("--render-map", render_map, "map of the render crops");
+  app.add_option("--render-size", render_size, "size of the render crops' map");
+  app.add_option("--render-crop", render_crop, "crop of the renders (top-left, N x N)");
+  app.add_option("--out", out_dir, "output folder");
+  CLI11_PARSE(app, argc, argv);
+  std::filesystem::create_directories(out_dir);
+  const unsigned threads = std::max(1u, std::thread::hardware_concurrency());
+
+  try {
+    const auto t_all = Clock::now();
+    hbake::Engine engine;
+    json results = {
+        {"machine",
+         {{"device", engine.device_info().name},
+          {"hardware_concurrency", threads},
+          {"pocl_max_pthread_count",
+           std::getenv("POCL_MAX_PTHREAD_COUNT") ? std::getenv("POCL_MAX_PTHREAD_COUNT") : ""},
+          {"lanes", engine.lanes()},
+          {"loadavg_start", loadavg()}}},
+        {"settings",
+         {{"sizes", sizes},
+          {"maps", kinds},
+          {"extra_maps", extra_maps},
+          {"extra_sizes", extra_sizes},
+          {"march_maps", march_maps},
+          {"march_sizes", march_sizes},
+          {"untimed_from", untimed_from},
+          {"repeat", repeat},
+          {"texels", texels},
+          {"directions", directions},
+          {"march_steps", march_steps},
+          {"sky_directions", sky_directions},
+          {"sky_texels", sky_texels},
+          {"check_texels", check_texels},
+          {"sky_check_texels", sky_check_texels},
+          {"light_rows", nz},
+          {"light_azimuths", na},
+          {"depth", depth},
+          {"borders", "wrap"}}},
+        {"runs", json::array()}};
+
+    // The specs, per depth (a map may carry its own: "noise@0.2").
+    struct SpecSet {
+      std::vector<SpecDef> sweep, march;
+      std::map<std::string, hbake::BakeSpec> parsed;
+    };
+    std::map<double, SpecSet> spec_sets;
+    auto specs_at = [&](double d) -> const SpecSet& {
+      auto it = spec_sets.find(d);
+      if (it != spec_sets.end()) return it->second;
+      SpecSet set;
+      set.sweep = specs_for("sweep", directions, march_steps, d);
+      for (const SpecDef& sd : specs_for("march", directions, march_steps, d))
+        if (sd.id == "hemisphere" || sd.id == "sun_band" || sd.id == "high_sun")
+          set.march.push_back({sd.id + "_march", sd.spec});
+      for (const auto* list : {&set.sweep, &set.march})
+        for (const SpecDef& sd : *list) set.parsed.emplace(sd.id, hbake::parse_spec(sd.spec));
+      return spec_sets.emplace(d, std::move(set)).first->second;
+    };
+    {
+      json specs_json = json::object();
+      const SpecSet& set = specs_at(depth);
+      for (const auto* list : {&set.sweep, &set.march})
+        for (const SpecDef& sd : *list) specs_json[sd.id] = sd.spec;
+      results["specs"] = specs_json;
+    }
+
+    // Scene 5: one bounce. The spec parser refuses it in this build; record its words.
+    {
+      json s = base_spec("sweep", directions, march_steps, depth);
+      s["scene"] = bounce_scene();
+      json r = {{"spec", s}};
+      try {
+        hbake::parse_spec(s);
+        r["accepted"] = true;
+      } catch (const hbake::Error& e) {
+        r["accepted"] = false;
+        r["code"] = hbake::error_code_name(e.code());
+        r["field"] = e.field();
+        r["message"] = e.what();
+      }
+      results["bounce"] = r;
+      std::cerr << "scenes: bounce spec " << r.dump() << "\n";
+    }
+
+    // The light sets.
+    const LightSet hemi = grid("hemisphere", 0, 90, 0, 360, nz, na);
+    const LightSet band = grid("sun_band", 25, 70, 90, 180, nz, na);
+    const LightSet high = grid("high_sun", 50, 90, 0, 360, nz, na);
+    const LightSet fixed = {"fixed_sun", {hbake::render::light_direction(40 * kDeg, 135 * kDeg)},
+                            {{40.0, 135.0}}};
+    std::vector<std::size_t> outside;  // hemisphere lights outside the sun band
+    for (std::size_t i = 0; i < hemi.lights.size(); ++i)
+      if (!in_sun_band(hemi.angles[i])) outside.push_back(i);
+    const std::vector<const LightSet*> sets = {&hemi, &band, &high, &fixed};
+    results["light_sets"] = {
+        {"hemisphere", {{"lights", hemi.lights.size()}, {"domain", "elevation 0-90, azimuth 0-360"}}},
+        {"sun_band", {{"lights", band.lights.size()}, {"domain", "elevation 25-70, azimuth 90-270"}}},
+        {"sun_band_outside",
+         {{"lights", outside.size()},
+          {"domain", "the hemisphere set's lights outside the sun band"}}},
+        {"high_sun", {{"lights", high.lights.size()}, {"domain", "elevation 50-90, azimuth 0-360"}}},
+        {"fixed_sun", {{"lights", 1}, {"domain", "elevation 40, azimuth 135 (point light)"}}}};
+
+    // The march's kernels (size-independent): built once on a small map.
+    {
+      const HeightField f = hbake::bench::sample_map(
+          64, [&](double u, double v) { return hbake::bench::accuracy_map_value("spikes", u, v); });
+      for (const SpecDef& sd : specs_at(depth).march) engine.bake(f, specs_at(depth).parsed.at(sd.id));
+    }
+    for (int n : sizes) {
+      // Warm-up: every spec once at this size (the sweep's kernels are built per map size and
+      // cached per device), on the spikes map, whose slopes reach every scene's lights, so that
+      // no plan skips the kernels; not timed.
+      {
+        const auto t0 = Clock::now();
+        const HeightField f = hbake::bench::sample_map(
+            n, [&](double u, double v) { return hbake::bench::accuracy_map_value("spikes", u, v); });
+        // The sweep's timed specs only: the march's kernels do not depend on the size.
+        for (const SpecDef& sd : specs_at(depth).sweep)
+          if (!(n >= untimed_from && untimed(sd.id))) engine.bake(f, specs_at(depth).parsed.at(sd.id));
+        results["warmup_s"][std::to_string(n)] = since(t0);
+        std::cerr << "scenes: " << n << "² warm-up " << since(t0) << " s\n";
+      }
+      std::vector<std::string> entries = kinds;
+      if (std::find(extra_sizes.begin(), extra_sizes.end(), n) != extra_sizes.end())
+        entries.insert(entries.end(), extra_maps.begin(), extra_maps.end());
+      for (const std::string& entry : entries) {
+        const auto t_map = Clock::now();
+        // "kind" or "kind@depth".
+        const std::string kind = entry.substr(0, entry.find('@'));
+        const double map_depth =
+            entry.find('@') == std::string::npos ? depth : std::stod(entry.substr(entry.find('@') + 1));
+        const SpecSet& set = specs_at(map_depth);
+        const HeightField f = hbake::bench::sample_map(
+            n, [&](double u, double v) { return hbake::bench::accuracy_map_value(kind, u, v); });
+        const hbake::SurfaceFacts facts = hbake::surface_facts(f, map_depth, hbake::Borders::wrap);
+        const std::vector<Texel> ts = sample_texels(n, texels, 0x5ce7e5ull + n);
+        const bool with_march =
+            std::find(march_maps.begin(), march_maps.end(), entry) != march_maps.end() &&
+            std::find(march_sizes.begin(), march_sizes.end(), n) != march_sizes.end();
+        std::vector<const SpecDef*> todo;
+        for (const SpecDef& sd : set.sweep) todo.push_back(&sd);
+        if (with_march)
+          for (const SpecDef& sd : set.march) todo.push_back(&sd);
+
+        // Timed bakes, rounds interleaved. Round 0 keeps what the errors and checks need.
+        std::map<std::string, Run> runs;
+        std::map<std::string, std::vector<Vec3>> c_samples;
+        std::vector<Vec3> normal_samples;
+        std::map<std::string, std::vector<double>> ao_samples;
+        std::map<std::string, MapImage> keep;  // whole maps for the identity checks / renders
+        const bool renders = entry == render_map && n == render_size;
+        for (int round = 0; round < repeat; ++round)
+          for (const SpecDef* s : todo) {
+            if (round > 0 && n >= untimed_from && untimed(s->id)) continue;
+            const auto t0 = Clock::now();
+            hbake::BakeOutput out = engine.bake(f, set.parsed.at(s->id));
+            const double t = since(t0);
+            Run& r = runs[s->id];
+            r.total.push_back(t);
+            double hi = 0.0;
+            for (const auto& st : out.stages) {
+              r.stages[st.stage].push_back(st.seconds);
+              if (st.stage == "horizon_integrate") hi = st.seconds;
+            }
+            r.horizon.push_back(hi);
+            if (round > 0) continue;
+            r.plan = out.plan;
+            r.device_bytes = out.device_bytes;
+            r.device = out.device_name;
+            if (const MapImage* c = find(out.maps, "shadowed_normal"))
+              c_samples[s->id] = take3(*c, ts);
+            if (const MapImage* a = find(out.maps, "ao")) ao_samples[s->id] = take1(*a, ts);
+            if (const MapImage* nm = find(out.maps, "normal")) normal_samples = take3(*nm, ts);
+            const std::vector<std::string> kept = {"everything", "hemisphere", "sun_band",
+                                                   "high_sun",   "sun_sky",    "sun_sky_noscene",
+                                                   "normal_only"};
+            if (std::find(kept.begin(), kept.end(), s->id) != kept.end())
+              for (auto& m : out.maps) keep[s->id + "/" + m.name] = std::move(m);
+          }
+
+        // Identity checks on whole maps (max |difference| over every texel and channel).
+        json checks = json::object();
+        auto check = [&](const std::string& name, const std::string& a, const std::string& b) {
+          if (keep.count(a) && keep.count(b)) checks[name] = max_abs_diff(keep.at(a), keep.at(b));
+        };
+        check("hemisphere_c_vs_everything_c", "hemisphere/shadowed_normal",
+              "everything/shadowed_normal");
+        check("sun_sky_c_vs_noscene_c", "sun_sky/shadowed_normal",
+              "sun_sky_noscene/shadowed_normal");
+        check("sun_sky_ao_vs_noscene_ao", "sun_sky/ao", "sun_sky_noscene/ao");
+        check("sun_sky_ao_vs_everything_ao", "sun_sky/ao", "everything/ao");
+        check("high_sun_c_vs_normal", "high_sun/shadowed_normal", "normal_only/normal");
+        check("sun_band_c_vs_normal", "sun_band/shadowed_normal", "normal_only/normal");
+        const double t_bakes = since(t_map);
+        std::cerr << "scenes: " << n << "² " << entry << " bakes " << t_bakes << " s, load "
+                  << loadavg() << "\n";
+
+        // Ground truth at the sample texels: every light of every set, and the sky's ao.
+        // V(L) from the reference's exact horizon at L's azimuth (render::ground_truth_texel),
+        // searched out to R = (H_max - H_min) / tan(elevation) + 1 texels: farther than that no
+        // point can rise above the light (METHOD 9's bound), so V is exact (checked below
+        // against the unlimited search on --check-texels texels).
+        const auto t_truth = Clock::now();
+        hbake::reference::Options opt;
+        opt.borders = hbake::Borders::wrap;
+        opt.depth = map_depth;
+        opt.directions = sky_directions;
+        const hbake::reference::PreparedMap prepared(f, opt);
+        const auto [lo_it, hi_it] = std::minmax_element(f.values.begin(), f.values.end());
+        const double relief = (static_cast<double>(*hi_it) - *lo_it) * map_depth * n;
+        auto radius_for = [&](const Vec3& l) {
+          const double horizontal = std::hypot(l[0], l[1]);
+          return horizontal > 0 ? relief * horizontal / l[2] + 1.0 : 1.0;
+        };
+        auto bounded_map = [&](double r) {
+          hbake::reference::Options o = opt;
+          o.max_distance = r;
+          return std::make_unique<hbake::reference::PreparedMap>(f, o);
+        };
+        // Lights grouped by radius (one prepared map at a time: 32 MB each at 2048²).
+        std::map<double, std::vector<std::pair<std::size_t, std::size_t>>> by_radius;
+        for (std::size_t si = 0; si < sets.size(); ++si)
+          for (std::size_t li = 0; li < sets[si]->lights.size(); ++li)
+            by_radius[radius_for(sets[si]->lights[li])].push_back({si, li});
+        std::vector<std::vector<std::vector<double>>> truth(sets.size());  // [set][light][texel]
+        for (std::size_t si = 0; si < sets.size(); ++si)
+          truth[si].assign(sets[si]->lights.size(), std::vector<double>(ts.size()));
+        for (const auto& [r, lights] : by_radius) {
+          const auto bm = bounded_map(r);
+          parallel_for(ts.size(), threads, [&](std::size_t k) {
+            for (const auto& [si, li] : lights)
+              truth[si][li][k] = hbake::render::ground_truth_texel(*bm, ts[k].col, ts[k].row,
+                                                                   sets[si]->lights[li]);
+          });
+        }
+        const double t_lights = since(t_truth);
+        // The bound against the unlimited search, every light, the first --check-texels texels.
+        const auto t_check = Clock::now();
+        const std::size_t n_check = std::min<std::size_t>(static_cast<std::size_t>(check_texels), ts.size());
+        std::atomic<long long> mismatches{0};
+        parallel_for(n_check, threads, [&](std::size_t k) {
+          for (std::size_t si = 0; si < sets.size(); ++si)
+            for (std::size_t li = 0; li < sets[si]->lights.size(); ++li)
+              if (hbake::render::ground_truth_texel(prepared, ts[k].col, ts[k].row,
+                                                    sets[si]->lights[li]) != truth[si][li][k])
+                ++mismatches;
+        });
+        checks["truth_bounded_vs_unlimited_mismatches"] = mismatches.load();
+        checks["truth_checked_pairs"] = n_check * (hemi.lights.size() + band.lights.size() +
+                                                   high.lights.size() + fixed.lights.size());
+        const double t_check_s = since(t_check);
+        // The sky's truth: the reference's ao (D = --sky-directions, exact horizons) at the first
+        // --sky-texels sample texels, searched out to 256 x the relief: a horizon beyond that has
+        // a slope under 1/256, so the ao can miss at most about (2/pi) |N_xy| / 256 < 0.0025.
+        // Checked against the unlimited search on the first --sky-check-texels of them.
+        const auto t_sky = Clock::now();
+        const std::size_t n_sky = std::min<std::size_t>(static_cast<std::size_t>(sky_texels), ts.size());
+        std::vector<double> ao_truth(n_sky);
+        {
+          const auto sky_map = bounded_map(256.0 * relief + 1.0);
+          parallel_for(n_sky, threads, [&](std::size_t k) {
+            ao_truth[k] = hbake::reference::bake_texel(*sky_map, ts[k].col, ts[k].row).ao;
+          });
+        }
+        {
+          const std::size_t n_sc = std::min<std::size_t>(static_cast<std::size_t>(sky_check_texels), n_sky);
+          std::vector<double> d(n_sc);
+          parallel_for(n_sc, threads, [&](std::size_t k) {
+            d[k] = std::abs(hbake::reference::bake_texel(prepared, ts[k].col, ts[k].row).ao -
+                            ao_truth[k]);
+          });
+          checks["sky_truth_bounded_vs_unlimited_max"] = d.empty() ? 0.0 : *std::max_element(d.begin(), d.end());
+          checks["sky_truth_checked_texels"] = n_sc;
+        }
+        const double t_sky_s = since(t_sky);
+
+        // RMS shading errors: [light set][bake] over the set's lights x the sample texels.
+        auto rms_over = [&](const std::vector<Vec3>& c, std::size_t si,
+                            const std::vector<std::size_t>* subset) {
+          double sq = 0;
+          std::size_t cnt = 0;
+          const auto& L = sets[si]->lights;
+          auto one = [&](std::size_t li) {
+            for (std::size_t k = 0; k < c.size(); ++k) {
+              const double e = std::max(0.0, dot(L[li], c[k])) - truth[si][li][k];
+              sq += e * e;
+              ++cnt;
+            }
+          };
+          if (subset)
+            for (std::size_t li : *subset) one(li);
+          else
+            for (std::size_t li = 0; li < L.size(); ++li) one(li);
+          return cnt ? std::sqrt(sq / cnt) : 0.0;
+        };
+        std::map<std::string, std::vector<Vec3>> vecs = c_samples;
+        if (!normal_samples.empty()) vecs["classic_normal"] = normal_samples;
+        json errors = json::object();
+        for (const auto& [id, c] : vecs) {
+          errors["hemisphere"][id] = rms_over(c, 0, nullptr);
+          errors["sun_band"][id] = rms_over(c, 1, nullptr);
+          errors["sun_band_outside"][id] = rms_over(c, 0, &outside);
+          errors["high_sun"][id] = rms_over(c, 2, nullptr);
+          errors["fixed_sun"][id] = rms_over(c, 3, nullptr);
+        }
+        // The sky (weight 0.3): its shading is 0.3 ao (the baked ao; the truth: the reference's
+        // ao, cosine-weighted visibility); the scene's whole shading is the sun's term plus it.
+        for (const auto& [id, ao] : ao_samples) {
+          double sq = 0, sq_all = 0;
+          for (std::size_t k = 0; k < n_sky; ++k) {
+            const double e = 0.3 * (ao[k] - ao_truth[k]);
+            sq += e * e;
+            const Vec3& c = c_samples.at(id)[k];
+            const double sun = std::max(0.0, dot(fixed.lights[0], c)) - truth[3][0][k];
+            sq_all += (sun + e) * (sun + e);
+          }
+          errors["sky"][id] = std::sqrt(sq / static_cast<double>(n_sky));
+          errors["sun_sky"][id] = std::sqrt(sq_all / static_cast<double>(n_sky));
+        }
+        // The classic normal map under the sun + sky: max(0, L.N) + 0.3 (no occlusion at all).
+        if (!normal_samples.empty()) {
+          double sq = 0, sq_all = 0;
+          for (std::size_t k = 0; k < n_sky; ++k) {
+            const double e = 0.3 * (1.0 - ao_truth[k]);
+            sq += e * e;
+            const double sun =
+                std::max(0.0, dot(fixed.lights[0], normal_samples[k])) - truth[3][0][k];
+            sq_all += (sun + e) * (sun + e);
+          }
+          errors["sky"]["classic_normal"] = std::sqrt(sq / static_cast<double>(n_sky));
+          errors["sun_sky"]["classic_normal"] = std::sqrt(sq_all / static_cast<double>(n_sky));
+        }
+        // Share of (light, texel) pairs in shadow, per set: how much the set's lights see shadow.
+        json shadowed = json::object();
+        for (std::size_t si = 0; si < sets.size(); ++si) {
+          std::size_t dark = 0, total = 0;
+          for (std::size_t li = 0; li < sets[si]->lights.size(); ++li)
+            for (std::size_t k = 0; k < ts.size(); ++k) {
+              const Vec3 nn = hbake::reference::normal_at(prepared, ts[k].col, ts[k].row);
+              if (dot(sets[si]->lights[li], nn) > 0 && truth[si][li][k] == 0.0) ++dark;
+              ++total;
+            }
+          shadowed[sets[si]->id] = static_cast<double>(dark) / static_cast<double>(total);
+        }
+
+        // Render crops for the picture: one in-band light, truth and three bakes.
+        if (renders) {
+          const Vec3 l = hbake::render::light_direction(35 * kDeg, 200 * kDeg);
+          const auto bm = bounded_map(radius_for(l));
+          const int m = std::min(render_crop, n);
+          std::vector<float> t(static_cast<std::size_t>(m) * m);
+          parallel_for(static_cast<std::size_t>(m), threads, [&](std::size_t r) {
+            for (int c = 0; c < m; ++c)
+              t[r * m + c] = static_cast<float>(
+                  hbake::render::ground_truth_texel(*bm, c, static_cast<int>(r), l));
+          });
+          const std::filesystem::path dir(out_dir);
+          write_f32(dir / "render_ground_truth.f32", t);
+          write_f32(dir / "render_height.f32", [&] {
+            std::vector<float> h(static_cast<std::size_t>(m) * m);
+            for (int r = 0; r < m; ++r)
+              for (int c = 0; c < m; ++c)
+                h[static_cast<std::size_t>(r) * m + c] = f.at(c, r);
+            return h;
+          }());
+          for (const auto& [name, src] :
+               {std::pair<std::string, std::string>{"classic_normal", "normal_only/normal"},
+                {"hemisphere", "hemisphere/shadowed_normal"},
+                {"sun_band", "sun_band/shadowed_normal"}}) {
+            const MapImage& img = keep.at(src);
+            std::vector<float> s(static_cast<std::size_t>(m) * m);
+            for (int r = 0; r < m; ++r)
+              for (int c = 0; c < m; ++c) {
+                const std::size_t i = (static_cast<std::size_t>(r) * n + c) * 3;
+                s[static_cast<std::size_t>(r) * m + c] = static_cast<float>(std::max(
+                    0.0, l[0] * img.pixels[i] + l[1] * img.pixels[i + 1] + l[2] * img.pixels[i + 2]));
+              }
+            write_f32(dir / ("render_" + name + ".f32"), s);
+          }
+          results["render"] = {{"map", entry}, {"size", n}, {"crop", m},
+                               {"elevation", 35}, {"azimuth", 200}};
+        }
+
+        json bakes = json::object();
+        for (const auto& [id, r] : runs) {
+          const bool timed = !(n >= untimed_from && untimed(id));
+          json stages = json::object();
+          for (const auto& [name, v] : r.stages) stages[name] = median(v);
+          bakes[id] = {{"timed", timed},
+                       {"total_s", r.total},
+                       {"median_s", median(r.total)},
+                       {"horizon_integrate_s", r.horizon},
+                       {"median_horizon_integrate_s", median(r.horizon)},
+                       {"stage_median_s", stages},
+                       {"build_max_s", r.stages.count("build") ? *std::max_element(
+                                                                   r.stages.at("build").begin(),
+                                                                   r.stages.at("build").end())
+                                                             : 0.0},
+                       {"device_bytes", r.device_bytes},
+                       {"device", r.device},
+                       {"plan", r.plan}};
+        }
+        json row = {{"size", n},
+                    {"map", entry},
+                    {"kind", kind},
+                    {"depth", map_depth},
+                    {"relief_texels", relief},
+                    {"sky_texels", n_sky},
+                    {"max_slope", facts.max_slope},
+                    {"texels", ts.size()},
+                    {"bakes", bakes},
+                    {"errors", errors},
+                    {"shadowed_fraction", shadowed},
+                    {"checks", checks},
+                    {"seconds",
+                     {{"bakes", t_bakes},
+                      {"truth_lights", t_lights},
+                      {"truth_check", t_check_s},
+                      {"truth_sky", t_sky_s}}},
+                    {"loadavg", loadavg()}};
+        results["runs"].push_back(row);
+        std::cerr << "scenes: " << n << "² " << entry << " truth " << t_lights << " s + sky "
+                  << t_sky_s << " s; in-band rms hemisphere "
+                  << errors["sun_band"].value("hemisphere", 0.0) << " sun_band "
+                  << errors["sun_band"].value("sun_band", 0.0) << "\n";
+        // Flush as we go: a long run leaves what it has.
+        std::ofstream(std::filesystem::path(out_dir) / "results.json") << results.dump(1) << "\n";
+      }
+    }
+    results["machine"]["loadavg_end"] = loadavg();
+    results["seconds"] = since(t_all);
+    std::ofstream(std::filesystem::path(out_dir) / "results.json") << results.dump(1) << "\n";
+    std::cerr << "scenes: wrote " << out_dir << "/results.json in " << since(t_all) << " s\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hbake_scenes: error: " << e.what() << "\n";
+    return 1;
+  }
+}
