@@ -8,7 +8,10 @@
 // scene's own lights against the ground truth V(L) max(0, L.N), V from the reference's exact
 // horizon at L's azimuth (render::ground_truth_texel), for the scene-aware bake and for the
 // no-scene bake, on a fixed random sample of --texels texels per map (the same texels for every
-// bake). Writes results.json and a few float32 render crops into --out.
+// bake). Scene 4's fixed sun: its shadow map against the fraction of the sun's disk (the spec's
+// sun_radius) above the reference's exact horizon toward it, and its shading. Scene 5 (one
+// bounce): the spec parser's refusal, or, where it accepts it, the bake like the others and
+// |c_bounce - c_no_bounce|. Writes results.json and a few float32 render crops into --out.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -31,6 +34,7 @@
 #include "bake/planner.hpp"
 #include "bake/reference.hpp"
 #include "bake/render.hpp"
+#include "bake/scene.hpp"
 #include "bake/spec.hpp"
 #include "common/error.hpp"
 #include "procedural.hpp"
@@ -97,24 +101,32 @@ json bounce_scene() {
 }
 
 // The sweep specs every map is baked with (suffix "_march": the same with the march).
+// with_bounce: scene 5 too (only where the spec parser accepts interreflection with bounces).
 std::vector<SpecDef> specs_for(const std::string& algorithm, int directions, int steps,
-                               double depth) {
+                               double depth, bool with_bounce) {
   const json b = base_spec(algorithm, directions, steps, depth);
   auto with = [&](json extra) {
     json s = b;
     for (auto& [k, v] : extra.items()) s[k] = v;
     return s;
   };
-  return {
+  // Scene 4: what the scene picks itself (shadow for the fixed sun, ao for the sky), the normal
+  // the shadow map is decoded with (shadow x max(0, L.N)), and shadowed_normal to set beside the
+  // no-scene bake's.
+  std::vector<SpecDef> specs = {
       {"everything", with({{"outputs", {"shadowed_normal", "ao", "bent_normal", "rnm"}}})},
       {"normal_only", with({{"outputs", {"normal"}}})},
       {"hemisphere", with({{"outputs", {"shadowed_normal"}}})},
       {"sun_band", with({{"scene", sun_band_scene(0.01)}})},
       {"sun_band_eps05", with({{"scene", sun_band_scene(0.05)}})},
       {"high_sun", with({{"scene", high_sun_scene()}})},
-      {"sun_sky", with({{"scene", sun_sky_scene()}, {"outputs", {"shadowed_normal", "ao"}}})},
+      {"sun_sky", with({{"scene", sun_sky_scene()},
+                        {"outputs", {"shadowed_normal", "ao", "shadow", "normal"}}})},
       {"sun_sky_noscene", with({{"outputs", {"shadowed_normal", "ao"}}})},
   };
+  // Scene 5: the outputs the scene picks (its range: shadowed_normal).
+  if (with_bounce) specs.push_back({"bounce", with({{"scene", bounce_scene()}})});
+  return specs;
 }
 
 // Specs baked for their maps' errors only at the largest sizes (--untimed-from): once, untimed.
@@ -137,8 +149,7 @@ struct LightSet {
   std::vector<Vec3> lights;
   std::vector<std::array<double, 2>> angles;  // elevation, azimuth (degrees)
 };
-LightSet grid(const std::string& id, double e0, double e1, double a0, double span, int nz,
-              int na) {
+LightSet grid(const std::string& id, double e0, double e1, double a0, double span, int nz, int na) {
   LightSet s{id, {}, {}};
   const double z0 = std::sin(e0 * kDeg), z1 = std::sin(e1 * kDeg);
   for (int i = 0; i < nz; ++i)
@@ -191,7 +202,8 @@ std::vector<Vec3> take3(const MapImage& m, const std::vector<Texel>& ts) {
 }
 std::vector<double> take1(const MapImage& m, const std::vector<Texel>& ts) {
   std::vector<double> out;
-  for (const Texel& t : ts) out.push_back(m.pixels[static_cast<std::size_t>(t.row) * m.width + t.col]);
+  for (const Texel& t : ts)
+    out.push_back(m.pixels[static_cast<std::size_t>(t.row) * m.width + t.col]);
   return out;
 }
 
@@ -310,6 +322,40 @@ int main(int argc, char** argv) {
           {"borders", "wrap"}}},
         {"runs", json::array()}};
 
+    // Scene 5: one bounce. The spec parser refuses interreflection with bounces > 0 for now:
+    // record its words. Where it accepts it, the scene is baked like the others (one bake on a
+    // small map first: a refusal by the engine is recorded the same way, and then not baked).
+    bool bounce_bakes = false;
+    {
+      json s = base_spec("sweep", directions, march_steps, depth);
+      s["scene"] = bounce_scene();
+      json r = {{"spec", s}};
+      try {
+        const hbake::BakeSpec parsed = hbake::parse_spec(s);
+        r["accepted"] = true;
+        const HeightField f = hbake::bench::sample_map(64, [&](double u, double v) {
+          return hbake::bench::accuracy_map_value("spikes", u, v);
+        });
+        try {
+          const hbake::BakeOutput out = engine.bake(f, parsed);
+          r["plan"] = out.plan;
+          bounce_bakes = true;
+        } catch (const hbake::Error& e) {
+          r["bake_error"] = {{"code", hbake::error_code_name(e.code())},
+                             {"field", e.field()},
+                             {"message", e.what()}};
+        }
+      } catch (const hbake::Error& e) {
+        r["accepted"] = false;
+        r["code"] = hbake::error_code_name(e.code());
+        r["field"] = e.field();
+        r["message"] = e.what();
+      }
+      r["baked"] = bounce_bakes;
+      results["bounce"] = r;
+      std::cerr << "scenes: bounce spec " << r.dump() << "\n";
+    }
+
     // The specs, per depth (a map may carry its own: "noise@0.2").
     struct SpecSet {
       std::vector<SpecDef> sweep, march;
@@ -320,8 +366,8 @@ int main(int argc, char** argv) {
       auto it = spec_sets.find(d);
       if (it != spec_sets.end()) return it->second;
       SpecSet set;
-      set.sweep = specs_for("sweep", directions, march_steps, d);
-      for (const SpecDef& sd : specs_for("march", directions, march_steps, d))
+      set.sweep = specs_for("sweep", directions, march_steps, d, bounce_bakes);
+      for (const SpecDef& sd : specs_for("march", directions, march_steps, d, false))
         if (sd.id == "hemisphere" || sd.id == "sun_band" || sd.id == "high_sun")
           set.march.push_back({sd.id + "_march", sd.spec});
       for (const auto* list : {&set.sweep, &set.march})
@@ -336,48 +382,42 @@ int main(int argc, char** argv) {
       results["specs"] = specs_json;
     }
 
-    // Scene 5: one bounce. The spec parser refuses it in this build; record its words.
-    {
-      json s = base_spec("sweep", directions, march_steps, depth);
-      s["scene"] = bounce_scene();
-      json r = {{"spec", s}};
-      try {
-        hbake::parse_spec(s);
-        r["accepted"] = true;
-      } catch (const hbake::Error& e) {
-        r["accepted"] = false;
-        r["code"] = hbake::error_code_name(e.code());
-        r["field"] = e.field();
-        r["message"] = e.what();
-      }
-      results["bounce"] = r;
-      std::cerr << "scenes: bounce spec " << r.dump() << "\n";
-    }
-
     // The light sets.
     const LightSet hemi = grid("hemisphere", 0, 90, 0, 360, nz, na);
     const LightSet band = grid("sun_band", 25, 70, 90, 180, nz, na);
     const LightSet high = grid("high_sun", 50, 90, 0, 360, nz, na);
-    const LightSet fixed = {"fixed_sun", {hbake::render::light_direction(40 * kDeg, 135 * kDeg)},
-                            {{40.0, 135.0}}};
+    // Scene 4's fixed sun, as the spec parsed it (sun_radius: the spec's default, 0.27 degrees):
+    // its truth is the fraction of that disk above the exact horizon (see below).
+    const hbake::DirectionalLight sun =
+        *specs_at(depth).parsed.at("sun_sky").scene->fixed_lights()[0];
+    const Vec3 sun_dir = hbake::render::light_direction(sun.elevation0, sun.azimuth0);
     std::vector<std::size_t> outside;  // hemisphere lights outside the sun band
     for (std::size_t i = 0; i < hemi.lights.size(); ++i)
       if (!in_sun_band(hemi.angles[i])) outside.push_back(i);
-    const std::vector<const LightSet*> sets = {&hemi, &band, &high, &fixed};
+    const std::vector<const LightSet*> sets = {&hemi, &band, &high};
     results["light_sets"] = {
-        {"hemisphere", {{"lights", hemi.lights.size()}, {"domain", "elevation 0-90, azimuth 0-360"}}},
-        {"sun_band", {{"lights", band.lights.size()}, {"domain", "elevation 25-70, azimuth 90-270"}}},
+        {"hemisphere",
+         {{"lights", hemi.lights.size()}, {"domain", "elevation 0-90, azimuth 0-360"}}},
+        {"sun_band",
+         {{"lights", band.lights.size()}, {"domain", "elevation 25-70, azimuth 90-270"}}},
         {"sun_band_outside",
          {{"lights", outside.size()},
           {"domain", "the hemisphere set's lights outside the sun band"}}},
-        {"high_sun", {{"lights", high.lights.size()}, {"domain", "elevation 50-90, azimuth 0-360"}}},
-        {"fixed_sun", {{"lights", 1}, {"domain", "elevation 40, azimuth 135 (point light)"}}}};
+        {"high_sun",
+         {{"lights", high.lights.size()}, {"domain", "elevation 50-90, azimuth 0-360"}}},
+        {"fixed_sun",
+         {{"lights", 1},
+          {"elevation", sun.elevation0 / kDeg},
+          {"azimuth", sun.azimuth0 / kDeg},
+          {"sun_radius", sun.sun_radius / kDeg},
+          {"domain", "the fixed sun: the fraction of its disk above the exact horizon"}}}};
 
     // The march's kernels (size-independent): built once on a small map.
     {
       const HeightField f = hbake::bench::sample_map(
           64, [&](double u, double v) { return hbake::bench::accuracy_map_value("spikes", u, v); });
-      for (const SpecDef& sd : specs_at(depth).march) engine.bake(f, specs_at(depth).parsed.at(sd.id));
+      for (const SpecDef& sd : specs_at(depth).march)
+        engine.bake(f, specs_at(depth).parsed.at(sd.id));
     }
     for (int n : sizes) {
       // Warm-up: every spec once at this size (the sweep's kernels are built per map size and
@@ -385,11 +425,13 @@ int main(int argc, char** argv) {
       // no plan skips the kernels; not timed.
       {
         const auto t0 = Clock::now();
-        const HeightField f = hbake::bench::sample_map(
-            n, [&](double u, double v) { return hbake::bench::accuracy_map_value("spikes", u, v); });
+        const HeightField f = hbake::bench::sample_map(n, [&](double u, double v) {
+          return hbake::bench::accuracy_map_value("spikes", u, v);
+        });
         // The sweep's timed specs only: the march's kernels do not depend on the size.
         for (const SpecDef& sd : specs_at(depth).sweep)
-          if (!(n >= untimed_from && untimed(sd.id))) engine.bake(f, specs_at(depth).parsed.at(sd.id));
+          if (!(n >= untimed_from && untimed(sd.id)))
+            engine.bake(f, specs_at(depth).parsed.at(sd.id));
         results["warmup_s"][std::to_string(n)] = since(t0);
         std::cerr << "scenes: " << n << "² warm-up " << since(t0) << " s\n";
       }
@@ -400,8 +442,9 @@ int main(int argc, char** argv) {
         const auto t_map = Clock::now();
         // "kind" or "kind@depth".
         const std::string kind = entry.substr(0, entry.find('@'));
-        const double map_depth =
-            entry.find('@') == std::string::npos ? depth : std::stod(entry.substr(entry.find('@') + 1));
+        const double map_depth = entry.find('@') == std::string::npos
+                                     ? depth
+                                     : std::stod(entry.substr(entry.find('@') + 1));
         const SpecSet& set = specs_at(map_depth);
         const HeightField f = hbake::bench::sample_map(
             n, [&](double u, double v) { return hbake::bench::accuracy_map_value(kind, u, v); });
@@ -418,8 +461,9 @@ int main(int argc, char** argv) {
         // Timed bakes, rounds interleaved. Round 0 keeps what the errors and checks need.
         std::map<std::string, Run> runs;
         std::map<std::string, std::vector<Vec3>> c_samples;
-        std::vector<Vec3> normal_samples;
+        std::map<std::string, std::vector<Vec3>> normal_by_id;
         std::map<std::string, std::vector<double>> ao_samples;
+        std::vector<double> shadow_samples;    // scene 4's shadow map (one channel: its one sun)
         std::map<std::string, MapImage> keep;  // whole maps for the identity checks / renders
         const bool renders = entry == render_map && n == render_size;
         for (int round = 0; round < repeat; ++round)
@@ -443,10 +487,11 @@ int main(int argc, char** argv) {
             if (const MapImage* c = find(out.maps, "shadowed_normal"))
               c_samples[s->id] = take3(*c, ts);
             if (const MapImage* a = find(out.maps, "ao")) ao_samples[s->id] = take1(*a, ts);
-            if (const MapImage* nm = find(out.maps, "normal")) normal_samples = take3(*nm, ts);
-            const std::vector<std::string> kept = {"everything", "hemisphere", "sun_band",
-                                                   "high_sun",   "sun_sky",    "sun_sky_noscene",
-                                                   "normal_only"};
+            if (const MapImage* nm = find(out.maps, "normal")) normal_by_id[s->id] = take3(*nm, ts);
+            if (const MapImage* sh = find(out.maps, "shadow")) shadow_samples = take1(*sh, ts);
+            const std::vector<std::string> kept = {"everything",  "hemisphere", "sun_band",
+                                                   "high_sun",    "sun_sky",    "sun_sky_noscene",
+                                                   "normal_only", "bounce"};
             if (std::find(kept.begin(), kept.end(), s->id) != kept.end())
               for (auto& m : out.maps) keep[s->id + "/" + m.name] = std::move(m);
           }
@@ -462,6 +507,7 @@ int main(int argc, char** argv) {
               "sun_sky_noscene/shadowed_normal");
         check("sun_sky_ao_vs_noscene_ao", "sun_sky/ao", "sun_sky_noscene/ao");
         check("sun_sky_ao_vs_everything_ao", "sun_sky/ao", "everything/ao");
+        check("sun_sky_normal_vs_normal_only", "sun_sky/normal", "normal_only/normal");
         check("high_sun_c_vs_normal", "high_sun/shadowed_normal", "normal_only/normal");
         check("sun_band_c_vs_normal", "sun_band/shadowed_normal", "normal_only/normal");
         const double t_bakes = since(t_map);
@@ -498,18 +544,41 @@ int main(int argc, char** argv) {
         std::vector<std::vector<std::vector<double>>> truth(sets.size());  // [set][light][texel]
         for (std::size_t si = 0; si < sets.size(); ++si)
           truth[si].assign(sets[si]->lights.size(), std::vector<double>(ts.size()));
-        for (const auto& [r, lights] : by_radius) {
+        for (const auto& [r, group] : by_radius) {
           const auto bm = bounded_map(r);
+          const auto& lights = group;  // a lambda may not capture a structured binding (clang)
           parallel_for(ts.size(), threads, [&](std::size_t k) {
             for (const auto& [si, li] : lights)
               truth[si][li][k] = hbake::render::ground_truth_texel(*bm, ts[k].col, ts[k].row,
                                                                    sets[si]->lights[li]);
           });
         }
+        // Scene 4's sun: the fraction of its disk (centre at its elevation, radius sun_radius)
+        // above the reference's exact horizon toward its azimuth, by the formula the shadow map
+        // bakes (disk_visible_fraction), searched out to the bound of the disk's lowest edge
+        // (farther, nothing rises above any of the disk); the point sun (radius 0) from the same
+        // horizon. The truth of its shading: that fraction x max(0, L.N), L the disk's centre.
+        const double sun_low = std::max(1e-6, sun.elevation0 - sun.sun_radius);
+        std::vector<double> sun_vis(ts.size()), sun_point(ts.size()), sun_truth(ts.size());
+        auto sun_horizon = [&](const hbake::reference::PreparedMap& m, const Texel& t) {
+          return std::atan(hbake::reference::horizon_slope(m, t.col, t.row, sun.azimuth0));
+        };
+        {
+          const auto bm =
+              bounded_map(radius_for(hbake::render::light_direction(sun_low, sun.azimuth0)));
+          parallel_for(ts.size(), threads, [&](std::size_t k) {
+            const double h = sun_horizon(*bm, ts[k]);
+            sun_vis[k] = hbake::disk_visible_fraction(sun.elevation0, sun.sun_radius, h);
+            sun_point[k] = hbake::disk_visible_fraction(sun.elevation0, 0.0, h);
+            const Vec3 nn = hbake::reference::normal_at(prepared, ts[k].col, ts[k].row);
+            sun_truth[k] = sun_vis[k] * std::max(0.0, dot(sun_dir, nn));
+          });
+        }
         const double t_lights = since(t_truth);
         // The bound against the unlimited search, every light, the first --check-texels texels.
         const auto t_check = Clock::now();
-        const std::size_t n_check = std::min<std::size_t>(static_cast<std::size_t>(check_texels), ts.size());
+        const std::size_t n_check =
+            std::min<std::size_t>(static_cast<std::size_t>(check_texels), ts.size());
         std::atomic<long long> mismatches{0};
         parallel_for(n_check, threads, [&](std::size_t k) {
           for (std::size_t si = 0; si < sets.size(); ++si)
@@ -519,15 +588,26 @@ int main(int argc, char** argv) {
                 ++mismatches;
         });
         checks["truth_bounded_vs_unlimited_mismatches"] = mismatches.load();
-        checks["truth_checked_pairs"] = n_check * (hemi.lights.size() + band.lights.size() +
-                                                   high.lights.size() + fixed.lights.size());
+        checks["truth_checked_pairs"] =
+            n_check * (hemi.lights.size() + band.lights.size() + high.lights.size());
+        {
+          std::vector<double> d(n_check);
+          parallel_for(n_check, threads, [&](std::size_t k) {
+            d[k] = std::abs(hbake::disk_visible_fraction(sun.elevation0, sun.sun_radius,
+                                                         sun_horizon(prepared, ts[k])) -
+                            sun_vis[k]);
+          });
+          checks["sun_truth_bounded_vs_unlimited_max"] =
+              d.empty() ? 0.0 : *std::max_element(d.begin(), d.end());
+        }
         const double t_check_s = since(t_check);
         // The sky's truth: the reference's ao (D = --sky-directions, exact horizons) at the first
         // --sky-texels sample texels, searched out to 256 x the relief: a horizon beyond that has
         // a slope under 1/256, so the ao can miss at most about (2/pi) |N_xy| / 256 < 0.0025.
         // Checked against the unlimited search on the first --sky-check-texels of them.
         const auto t_sky = Clock::now();
-        const std::size_t n_sky = std::min<std::size_t>(static_cast<std::size_t>(sky_texels), ts.size());
+        const std::size_t n_sky =
+            std::min<std::size_t>(static_cast<std::size_t>(sky_texels), ts.size());
         std::vector<double> ao_truth(n_sky);
         {
           const auto sky_map = bounded_map(256.0 * relief + 1.0);
@@ -536,13 +616,15 @@ int main(int argc, char** argv) {
           });
         }
         {
-          const std::size_t n_sc = std::min<std::size_t>(static_cast<std::size_t>(sky_check_texels), n_sky);
+          const std::size_t n_sc =
+              std::min<std::size_t>(static_cast<std::size_t>(sky_check_texels), n_sky);
           std::vector<double> d(n_sc);
           parallel_for(n_sc, threads, [&](std::size_t k) {
             d[k] = std::abs(hbake::reference::bake_texel(prepared, ts[k].col, ts[k].row).ao -
                             ao_truth[k]);
           });
-          checks["sky_truth_bounded_vs_unlimited_max"] = d.empty() ? 0.0 : *std::max_element(d.begin(), d.end());
+          checks["sky_truth_bounded_vs_unlimited_max"] =
+              d.empty() ? 0.0 : *std::max_element(d.begin(), d.end());
           checks["sky_truth_checked_texels"] = n_sc;
         }
         const double t_sky_s = since(t_sky);
@@ -566,42 +648,103 @@ int main(int argc, char** argv) {
             for (std::size_t li = 0; li < L.size(); ++li) one(li);
           return cnt ? std::sqrt(sq / cnt) : 0.0;
         };
+        // The bakes' c (scene 5's bounce left out: no light set's truth has its bounce light).
         std::map<std::string, std::vector<Vec3>> vecs = c_samples;
-        if (!normal_samples.empty()) vecs["classic_normal"] = normal_samples;
+        vecs.erase("bounce");
+        const std::vector<Vec3>* classic =
+            normal_by_id.count("normal_only") ? &normal_by_id.at("normal_only") : nullptr;
+        if (classic) vecs["classic_normal"] = *classic;
+        // The fixed sun's shading error over the sample texels: shade(k) - sun_truth[k].
+        auto rms_sun = [&](auto shade) {
+          double sq = 0;
+          for (std::size_t k = 0; k < ts.size(); ++k) {
+            const double e = shade(k) - sun_truth[k];
+            sq += e * e;
+          }
+          return ts.empty() ? 0.0 : std::sqrt(sq / static_cast<double>(ts.size()));
+        };
         json errors = json::object();
-        for (const auto& [id, c] : vecs) {
+        for (const auto& [id, cv] : vecs) {
+          const std::vector<Vec3>& c = cv;  // captured below (not a structured binding)
           errors["hemisphere"][id] = rms_over(c, 0, nullptr);
           errors["sun_band"][id] = rms_over(c, 1, nullptr);
           errors["sun_band_outside"][id] = rms_over(c, 0, &outside);
           errors["high_sun"][id] = rms_over(c, 2, nullptr);
-          errors["fixed_sun"][id] = rms_over(c, 3, nullptr);
+          errors["fixed_sun"][id] =
+              rms_sun([&](std::size_t k) { return std::max(0.0, dot(sun_dir, c[k])); });
+        }
+        // Scene 4's shadow map: its values s against the disk's visible fraction (every sample
+        // texel, facing the sun or not), and its shading s max(0, L.N) with the same bake's normal.
+        const std::vector<Vec3>* sun_normal =
+            normal_by_id.count("sun_sky") ? &normal_by_id.at("sun_sky") : nullptr;
+        auto shadow_shade = [&](std::size_t k) {
+          return shadow_samples[k] * std::max(0.0, dot(sun_dir, (*sun_normal)[k]));
+        };
+        if (!shadow_samples.empty() && sun_normal) {
+          double sq = 0, sq_point = 0, sum = 0, worst = 0;
+          std::size_t flipped = 0, partial = 0;
+          for (std::size_t k = 0; k < ts.size(); ++k) {
+            const double e = shadow_samples[k] - sun_vis[k];
+            sq += e * e;
+            sum += e;
+            worst = std::max(worst, std::abs(e));
+            flipped += std::abs(e) > 0.5;
+            partial += sun_vis[k] > 0.0 && sun_vis[k] < 1.0;
+            const double ep = shadow_samples[k] - sun_point[k];
+            sq_point += ep * ep;
+          }
+          const double cnt = static_cast<double>(std::max<std::size_t>(1, ts.size()));
+          errors["shadow_map"] = {{"rms", std::sqrt(sq / cnt)},
+                                  {"max_abs", worst},
+                                  {"mean", sum / cnt},
+                                  {"flipped_fraction", static_cast<double>(flipped) / cnt},
+                                  {"truth_partial_fraction", static_cast<double>(partial) / cnt},
+                                  {"rms_vs_point_sun", std::sqrt(sq_point / cnt)},
+                                  {"texels", ts.size()}};
+          errors["fixed_sun"]["shadow_map"] = rms_sun(shadow_shade);
         }
         // The sky (weight 0.3): its shading is 0.3 ao (the baked ao; the truth: the reference's
-        // ao, cosine-weighted visibility); the scene's whole shading is the sun's term plus it.
-        for (const auto& [id, ao] : ao_samples) {
+        // ao, cosine-weighted visibility); the scene's whole shading is the sun's term plus it:
+        // max(0, L.c) for each bake with ao, and for scene 4's bake also s max(0, L.N).
+        auto sky_errors = [&](const std::string& id, const std::vector<double>& ao,
+                              auto sun_shade) {
           double sq = 0, sq_all = 0;
           for (std::size_t k = 0; k < n_sky; ++k) {
             const double e = 0.3 * (ao[k] - ao_truth[k]);
             sq += e * e;
-            const Vec3& c = c_samples.at(id)[k];
-            const double sun = std::max(0.0, dot(fixed.lights[0], c)) - truth[3][0][k];
-            sq_all += (sun + e) * (sun + e);
+            const double sun_e = sun_shade(k) - sun_truth[k];
+            sq_all += (sun_e + e) * (sun_e + e);
           }
-          errors["sky"][id] = std::sqrt(sq / static_cast<double>(n_sky));
-          errors["sun_sky"][id] = std::sqrt(sq_all / static_cast<double>(n_sky));
+          errors["sky"][id] = n_sky ? std::sqrt(sq / static_cast<double>(n_sky)) : 0.0;
+          errors["sun_sky"][id] = n_sky ? std::sqrt(sq_all / static_cast<double>(n_sky)) : 0.0;
+        };
+        for (const auto& [id, ao] : ao_samples) {
+          const std::vector<Vec3>& c = c_samples.at(id);
+          sky_errors(id, ao, [&](std::size_t k) { return std::max(0.0, dot(sun_dir, c[k])); });
         }
+        if (!shadow_samples.empty() && sun_normal && ao_samples.count("sun_sky"))
+          sky_errors("shadow_map", ao_samples.at("sun_sky"), shadow_shade);
         // The classic normal map under the sun + sky: max(0, L.N) + 0.3 (no occlusion at all).
-        if (!normal_samples.empty()) {
-          double sq = 0, sq_all = 0;
-          for (std::size_t k = 0; k < n_sky; ++k) {
-            const double e = 0.3 * (1.0 - ao_truth[k]);
-            sq += e * e;
-            const double sun =
-                std::max(0.0, dot(fixed.lights[0], normal_samples[k])) - truth[3][0][k];
-            sq_all += (sun + e) * (sun + e);
+        if (classic)
+          sky_errors("classic_normal", std::vector<double>(n_sky, 1.0),
+                     [&](std::size_t k) { return std::max(0.0, dot(sun_dir, (*classic)[k])); });
+        // Scene 5: what the bounce adds to c, |c_bounce - c_no_bounce| over the sample texels,
+        // c_no_bounce from scene 1's bake (the same scene without interreflection is the seed's
+        // projection bit for bit, METHOD 9).
+        if (c_samples.count("bounce") && c_samples.count("hemisphere")) {
+          const std::vector<Vec3>& cb = c_samples.at("bounce");
+          const std::vector<Vec3>& ch = c_samples.at("hemisphere");
+          double sum = 0, worst = 0;
+          for (std::size_t k = 0; k < cb.size(); ++k) {
+            const Vec3 d = {cb[k][0] - ch[k][0], cb[k][1] - ch[k][1], cb[k][2] - ch[k][2]};
+            const double len = std::sqrt(dot(d, d));
+            sum += len;
+            worst = std::max(worst, len);
           }
-          errors["sky"]["classic_normal"] = std::sqrt(sq / static_cast<double>(n_sky));
-          errors["sun_sky"]["classic_normal"] = std::sqrt(sq_all / static_cast<double>(n_sky));
+          errors["bounce_effect"] = {
+              {"mean", cb.empty() ? 0.0 : sum / static_cast<double>(cb.size())},
+              {"max", worst},
+              {"texels", cb.size()}};
         }
         // Share of (light, texel) pairs in shadow, per set: how much the set's lights see shadow.
         json shadowed = json::object();
@@ -614,6 +757,18 @@ int main(int argc, char** argv) {
               ++total;
             }
           shadowed[sets[si]->id] = static_cast<double>(dark) / static_cast<double>(total);
+        }
+        // The fixed sun: facing it and none of its disk seen; and the texels that see part of it.
+        {
+          std::size_t dark = 0, partial = 0;
+          for (std::size_t k = 0; k < ts.size(); ++k) {
+            const Vec3 nn = hbake::reference::normal_at(prepared, ts[k].col, ts[k].row);
+            dark += dot(sun_dir, nn) > 0 && sun_vis[k] == 0.0;
+            partial += sun_vis[k] > 0.0 && sun_vis[k] < 1.0;
+          }
+          const double cnt = static_cast<double>(std::max<std::size_t>(1, ts.size()));
+          shadowed["fixed_sun"] = static_cast<double>(dark) / cnt;
+          shadowed["fixed_sun_partial"] = static_cast<double>(partial) / cnt;
         }
 
         // Render crops for the picture: one in-band light, truth and three bakes.
@@ -632,8 +787,7 @@ int main(int argc, char** argv) {
           write_f32(dir / "render_height.f32", [&] {
             std::vector<float> h(static_cast<std::size_t>(m) * m);
             for (int r = 0; r < m; ++r)
-              for (int c = 0; c < m; ++c)
-                h[static_cast<std::size_t>(r) * m + c] = f.at(c, r);
+              for (int c = 0; c < m; ++c) h[static_cast<std::size_t>(r) * m + c] = f.at(c, r);
             return h;
           }());
           for (const auto& [name, src] :
@@ -646,12 +800,13 @@ int main(int argc, char** argv) {
               for (int c = 0; c < m; ++c) {
                 const std::size_t i = (static_cast<std::size_t>(r) * n + c) * 3;
                 s[static_cast<std::size_t>(r) * m + c] = static_cast<float>(std::max(
-                    0.0, l[0] * img.pixels[i] + l[1] * img.pixels[i + 1] + l[2] * img.pixels[i + 2]));
+                    0.0,
+                    l[0] * img.pixels[i] + l[1] * img.pixels[i + 1] + l[2] * img.pixels[i + 2]));
               }
             write_f32(dir / ("render_" + name + ".f32"), s);
           }
-          results["render"] = {{"map", entry}, {"size", n}, {"crop", m},
-                               {"elevation", 35}, {"azimuth", 200}};
+          results["render"] = {
+              {"map", entry}, {"size", n}, {"crop", m}, {"elevation", 35}, {"azimuth", 200}};
         }
 
         json bakes = json::object();
@@ -665,10 +820,10 @@ int main(int argc, char** argv) {
                        {"horizon_integrate_s", r.horizon},
                        {"median_horizon_integrate_s", median(r.horizon)},
                        {"stage_median_s", stages},
-                       {"build_max_s", r.stages.count("build") ? *std::max_element(
-                                                                   r.stages.at("build").begin(),
-                                                                   r.stages.at("build").end())
-                                                             : 0.0},
+                       {"build_max_s", r.stages.count("build")
+                                           ? *std::max_element(r.stages.at("build").begin(),
+                                                               r.stages.at("build").end())
+                                           : 0.0},
                        {"device_bytes", r.device_bytes},
                        {"device", r.device},
                        {"plan", r.plan}};
@@ -695,7 +850,9 @@ int main(int argc, char** argv) {
         std::cerr << "scenes: " << n << "² " << entry << " truth " << t_lights << " s + sky "
                   << t_sky_s << " s; in-band rms hemisphere "
                   << errors["sun_band"].value("hemisphere", 0.0) << " sun_band "
-                  << errors["sun_band"].value("sun_band", 0.0) << "\n";
+                  << errors["sun_band"].value("sun_band", 0.0) << "; shadow map rms "
+                  << (errors.contains("shadow_map") ? errors["shadow_map"].value("rms", 0.0) : -1.0)
+                  << "\n";
         // Flush as we go: a long run leaves what it has.
         std::ofstream(std::filesystem::path(out_dir) / "results.json") << results.dump(1) << "\n";
       }

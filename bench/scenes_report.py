@@ -21,6 +21,7 @@ SCENES = [
     ("high_sun", "3", "high sun: elevation 50–90°, every azimuth", "high_sun", "high_sun"),
     ("sun_sky", "4", "fixed sun (elevation 40°, azimuth 135°) + sky (weight 0.3)", "sun_sky",
      "sun_sky"),
+    # Scene 5's bake: "bounce" where the spec parser accepted it and it was baked (main()).
     ("bounce", "5", "hemisphere + one bounce, albedo 0.6", None, None),
 ]
 BASELINES = [("everything", "hemisphere-everything (shadowed_normal, ao, bent_normal, rnm)"),
@@ -30,7 +31,7 @@ LIGHT_SETS = {
     "sun_band": "the band's grid",
     "sun_band_outside": "the hemisphere grid's lights outside the band",
     "high_sun": "the high-sun grid",
-    "fixed_sun": "the fixed sun",
+    "fixed_sun": "the fixed sun (its disk)",
     "sky": "the sky alone (0.3 ao)",
     "sun_sky": "sun + sky",
 }
@@ -72,10 +73,25 @@ def pooled(values):
     return math.sqrt(sum(v * v for v in values) / len(values)) if values else None
 
 
+def bounce_baked(r):
+    return bool(r["bounce"].get("baked")) and all("bounce" in x["bakes"] for x in r["runs"])
+
+
+def scenes_of(r):
+    # SCENES with scene 5's bake filled in where it was baked.
+    return [(sid, num, title, "bounce" if sid == "bounce" and bounce_baked(r) else bake, lset)
+            for sid, num, title, bake, lset in SCENES]
+
+
 def main(out_dir, md_path, png_path):
     with open(os.path.join(out_dir, "results.json")) as f:
         r = json.load(f)
     runs = r["runs"]
+    scenes = scenes_of(r)
+    bounce = r["bounce"]
+    baked5 = bounce_baked(r)
+    sun = r.get("light_sets", {}).get("fixed_sun", {})
+    sun_radius = sun.get("sun_radius", 0.27)
     st = r["settings"]
     mach = r["machine"]
     sizes = sorted({x["size"] for x in runs})
@@ -115,7 +131,9 @@ def main(out_dir, md_path, png_path):
              + f"; at {', '.join(f'{n}²' for n in sizes)}. `clamp` borders were not measured.")
     L.append(f"- **Bakes**: `quality: custom`, the sweep at D = {st['directions']} (the production "
              "preset's setting); the outputs each scene picks (a range → `shadowed_normal`), "
-             "`shadowed_normal, ao` listed explicitly for scene 4. Time: the whole "
+             "scene 4's listed explicitly (`shadowed_normal, ao, shadow, normal`, see below)"
+             + ("; scene 5 the scene's own (`shadowed_normal`)" if baked5 else "")
+             + ". Time: the whole "
              "`Engine::bake` call (wall clock: plan, upload, build cache lookup, kernels, "
              "readback) and its `horizon_integrate` stage (`BakeOutput::stages`), median of "
              f"{st['repeat']}; each round bakes every spec once, so load drift hits all alike; "
@@ -134,7 +152,12 @@ def main(out_dir, md_path, png_path):
              f"scene's domain, {st['light_rows']} rows uniform in sin(elevation) × "
              f"{st['light_azimuths']} azimuths at cell midpoints ({nl} lights per domain): the "
              "hemisphere 0–90° × 0–360°, the band 25–70° × 90–270°, the high sun 50–90° × 0–360°; "
-             "scene 4: the fixed sun as a point light (its 0.27° disk ignored) plus a uniform sky "
+             f"scene 4: the fixed sun as a disk of radius {sun_radius:g}° (the spec's default "
+             "`sun_radius`), whose truth is `f · max(0, L·N)` with L the disk's centre and f the "
+             "fraction of the disk above the reference's exact horizon toward the sun's azimuth "
+             "(`disk_visible_fraction`, the formula the `shadow` map bakes, the horizon searched "
+             "out to the same bound for the disk's lowest edge; checked against the unlimited "
+             "search on the same texels as the grids' lights), plus a uniform sky "
              "of weight 0.3, whose shading is `0.3 · ao` from the baked ao and whose truth is "
              f"`0.3 ·` the reference's ao (D = {st['sky_directions']}, exact horizons, on the first "
              f"{st['sky_texels']} sample texels, searched out to 256 × the relief: checked against "
@@ -146,30 +169,41 @@ def main(out_dir, md_path, png_path):
     L.append("## The scenes\n")
     L.append("| # | scene | spec `scene` | outputs |")
     L.append("|---|---|---|---|")
-    for sid, num, title, bake, _ in SCENES:
-        if sid == "bounce":
-            b = r["bounce"]
-            L.append(f"| {num} | {title} | `{json.dumps(b['spec']['scene'], ensure_ascii=False)}` | "
-                     f"refused: **not in this build** |")
+    for sid, num, title, bake, _ in scenes:
+        if sid == "bounce" and bake is None:
+            why = ("refused by the spec parser" if not bounce["accepted"] else
+                   "accepted, but the bake failed" if "bake_error" in bounce else "not baked")
+            L.append(f"| {num} | {title} | `{json.dumps(bounce['spec']['scene'], ensure_ascii=False)}` | "
+                     f"**{why}** |")
             continue
         spec = r["specs"][bake]
         sc = json.dumps(spec["scene"], ensure_ascii=False) if "scene" in spec else "(none)"
         outs = ", ".join(spec["outputs"]) if "outputs" in spec else "(the scene's: shadowed_normal)"
         L.append(f"| {num} | {title} | `{sc}` | {outs} |")
     L.append("")
-    b = r["bounce"]
-    if not b["accepted"]:
+    if not bounce["accepted"]:
         L.append(f"Scene 5 is refused by the spec parser, so it has no numbers in this page: "
-                 f"`{b['code']}` on `{b['field']}`: “{b['message']}”. Interreflection (METHOD 7) "
-                 "is not implemented yet.\n")
+                 f"`{bounce['code']}` on `{bounce['field']}`: “{bounce['message']}”.\n")
+    elif not baked5:
+        e = bounce.get("bake_error", {})
+        L.append("Scene 5 is accepted by the spec parser but was not baked: "
+                 + (f"the bake answered `{e.get('code')}` on `{e.get('field')}`: “{e.get('message')}”"
+                    if e else "it is missing from some maps' results") + ".\n")
     else:
-        L.append("Scene 5 was **accepted** by the spec parser (unexpected): it was not baked here.\n")
+        L.append("Scene 5 is accepted by the spec parser and baked like the others (plan, time, "
+                 "device memory below). There is no ground truth for the bounce light here: its "
+                 "section measures only what the bounce adds to c, |c_bounce − c_no_bounce| on the "
+                 "sample texels, c_no_bounce from scene 1's bake (the same lights without "
+                 "interreflection give the seed's projection bit for bit, METHOD 9).\n")
     L.append("Scene 4's fixed sun is not part of the `shadowed_normal` fit (fixed lights have no "
-             "extent; METHOD 9 gives them their own `shadow` map, which this build does not bake "
-             "yet), and its sky's weight 0.3 is the base weight of a scene with no range: the "
-             "projection is then the seed's, so scene 4 bakes exactly the maps of the no-scene bake "
-             "with the same outputs (checked below). Its outputs must be listed: a scene of fixed "
-             "lights and a sky would otherwise pick only `ao`.\n")
+             "extent); it gets its own `shadow` map (METHOD 9: one channel per fixed light, the "
+             "fraction of the sun's disk above the texel's horizon toward its azimuth), decoded as "
+             "`s · max(0, L·N)`. Its sky's weight 0.3 is the base weight of a scene with no range: "
+             "the projection is then the seed's, so scene 4's `shadowed_normal` and `ao` are "
+             "exactly the no-scene bake's (checked below). With outputs omitted the scene would "
+             "pick `shadow` (the fixed sun) and `ao` (the sky); `normal` is listed because the "
+             "shadow map is decoded with it, and `shadowed_normal` to set beside the no-scene "
+             "bake's c.\n")
 
     # ---- plans ----
     L.append("## What ran\n")
@@ -178,7 +212,7 @@ def main(out_dir, md_path, png_path):
     L.append(f"The plan of each bake on `{labels[ref_map]}` at {ref_size}² (`BakeOutput::plan`, "
              "`explain_plan`): every stage considered, whether it ran, and why.\n")
     for sid, num, title, bake, _ in [("everything", "", "hemisphere-everything", "everything", None),
-                                      ("normal_only", "", "normal only", "normal_only", None)] + SCENES:
+                                      ("normal_only", "", "normal only", "normal_only", None)] + scenes:
         if bake is None:
             continue
         x = run_of[(ref_size, ref_map)]["bakes"][bake]
@@ -207,11 +241,15 @@ def main(out_dir, md_path, png_path):
     rows = [("everything", "hemisphere-everything"), ("normal_only", "normal only"),
             ("hemisphere", "1 hemisphere (shadowed_normal)"), ("sun_band", "2 sun band, ε 0.01"),
             ("sun_band_eps05", "2′ sun band, ε 0.05"), ("high_sun", "3 high sun"),
-            ("sun_sky", "4 sun + sky"), ("sun_sky_noscene", "4, no scene, same outputs")]
+            ("sun_sky", "4 sun + sky (with shadow, normal)"),
+            ("sun_sky_noscene", "4, no scene: shadowed_normal, ao")]
+    if baked5:
+        rows.append(("bounce", "5 hemisphere + one bounce"))
     L.append("## Time and device memory\n")
     L.append("Each cell: median time of the whole `Engine::bake`, and in brackets its ratio to the "
-             "hemisphere-everything bake of the same map in the same run. Scene 5: not in this "
-             "build." + (f" From {st['untimed_from']}² on, ε 0.05 and scene 4's no-scene twin are "
+             "hemisphere-everything bake of the same map in the same run."
+             + ("" if baked5 else " Scene 5: not baked (see above).")
+             + (f" From {st['untimed_from']}² on, ε 0.05 and scene 4's no-scene twin are "
                          "baked once for their errors and not timed (to keep the run short)."
                          if any(n >= st.get("untimed_from", 1 << 30) for n in sizes) else "")
              + "\n")
@@ -246,6 +284,32 @@ def main(out_dir, md_path, png_path):
                 cells.append(secs(x["median_horizon_integrate_s"])
                              if stage(x, "horizon_integrate")["runs"] else "skipped")
             L.append(f"| {title} | " + " | ".join(cells) + " |")
+        L.append("")
+        # The scenes' own stages: scene 4's `shadow` (the horizon toward the fixed sun and its
+        # disk's visible fraction), scene 5's `bounce` where the plan lists one.
+        own = [("sun_sky", "shadow", "4: `shadow` (the horizon toward the fixed sun)")]
+        if baked5:
+            own.append(("bounce", "bounce", "5: `bounce`"))
+        own_rows = []
+        for bid, sname, title in own:
+            cells = []
+            for m in maps_at(n):
+                x = run_of[(n, m)]["bakes"][bid]
+                st_ = stage(x, sname)
+                if st_ is None:
+                    cells.append("not in the plan")
+                elif not st_["runs"]:
+                    cells.append("skipped")
+                elif sname not in x["stage_median_s"]:
+                    cells.append("ran, not timed")
+                else:
+                    t = x["stage_median_s"][sname]
+                    cells.append(f"{secs(t)} ({100 * t / x['median_s']:.1f} % of the bake)")
+            own_rows.append(f"| {title} | " + " | ".join(cells) + " |")
+        L.append(f"### {n}², the scenes' own stages\n")
+        L.append("| stage | " + " | ".join(labels[m] for m in maps_at(n)) + " |")
+        L.append("|---|" + "---|" * len(maps_at(n)))
+        L.extend(own_rows)
         L.append("")
     L.append("Device memory is a list where maps differ (a skipped horizon search allocates no "
              "accumulators).\n")
@@ -314,8 +378,8 @@ def main(out_dir, md_path, png_path):
              "projection, the same map the hemisphere-everything bake writes); *classic normal*: "
              "`max(0, L·N)`. *shadowed*: the share of (light, texel) pairs facing the light but in "
              "shadow. *pooled* rows: RMS over the accuracy set's maps.\n")
-    for sid, num, title, bake, lset in SCENES:
-        if bake is None or sid == "sun_sky":
+    for sid, num, title, bake, lset in scenes:
+        if bake is None or lset is None or sid == "sun_sky":
             continue
         L.append(f"### {num}. {title}\n")
         L.append("| map | size | scene-aware | no scene | classic normal | scene-aware / no scene | shadowed |")
@@ -339,22 +403,70 @@ def main(out_dir, md_path, png_path):
                          f"{pa / pb:.2f} | |")
         L.append("")
     L.append("### 4. fixed sun + sky\n")
-    L.append("The fixed sun alone (all sample texels), the sky alone and the two together (the "
-             f"first {st['sky_texels']} sample texels). The scene-aware bake is the no-scene bake "
-             "here (see Checks).\n")
-    L.append("| map | size | sun: scene 4 bake | sun: classic normal | sky: 0.3 ao | sky: classic (0.3) | "
-             "sun + sky: scene 4 bake | sun + sky: classic normal | shadowed (sun) |")
+    L.append(f"**The `shadow` map** against the exact visibility of the sun's disk (radius "
+             f"{sun_radius:g}°): s − f over all {st['texels']} sample texels per map, facing the "
+             "sun or not (visibility, not shading). *flipped*: |s − f| > 0.5 (a texel lit where it "
+             "is dark or the reverse); *partly seen*: texels whose truth is strictly between 0 and "
+             "1 (the horizon crosses the disk); *vs a point sun*: the same RMS against the point "
+             "sun's 0/1 visibility from the same horizon (what ignoring the disk would read); "
+             "*shadowed*: facing the sun, none of its disk seen. The `shadow` stage's time is in "
+             "the tables above.\n")
+    L.append("| map | size | RMS | max | mean | flipped | partly seen | RMS vs a point sun | shadowed |")
     L.append("|---|---|---|---|---|---|---|---|---|")
     for n in sizes:
+        pool = []
         for m in maps_at(n):
             x = run_of[(n, m)]
-            e = x["errors"]
-            L.append(f"| {labels[m]} | {n}² | {f3(e['fixed_sun']['sun_sky'])} | "
-                     f"{f3(e['fixed_sun']['classic_normal'])} | {f3(e['sky']['sun_sky'])} | "
-                     f"{f3(e['sky']['classic_normal'])} | {f3(e['sun_sky']['sun_sky'])} | "
-                     f"{f3(e['sun_sky']['classic_normal'])} | "
-                     f"{100 * x['shadowed_fraction']['fixed_sun']:.2f} % |")
+            sm = x["errors"].get("shadow_map")
+            sf = x["shadowed_fraction"]
+            if sm is None:
+                L.append(f"| {labels[m]} | {n}² | no shadow map | | | | | | "
+                         f"{100 * sf['fixed_sun']:.2f} % |")
+                continue
+            if m in acc_maps:
+                pool.append(sm["rms"])
+            L.append(f"| {labels[m]} | {n}² | {f3(sm['rms'])} | {f3(sm['max_abs'])} | "
+                     f"{'0' if sm['mean'] == 0 else format(sm['mean'], '+.1e')} | {100 * sm['flipped_fraction']:.2f} % | "
+                     f"{100 * sm['truth_partial_fraction']:.2f} % | {f3(sm['rms_vs_point_sun'])} | "
+                     f"{100 * sf['fixed_sun']:.2f} % |")
+        if pool:
+            L.append(f"| *pooled* | {n}² | {f3(pooled(pool))} | | | | | | |")
     L.append("")
+    L.append("**Shading**: the fixed sun alone (all sample texels), the sky alone and the two "
+             f"together (the first {st['sky_texels']} sample texels). *shadow*: scene 4's "
+             "`s · max(0, L·N)` with its own `normal`; *c*: scene 4's `max(0, L·c)`, its "
+             "`shadowed_normal`, which is the no-scene bake's (see Checks); *classic*: "
+             "`max(0, L·N)`, no shadow. The sky: `0.3 ao` (scene 4's ao) or the classic 0.3; "
+             "sun + sky adds the two.\n")
+    L.append("| map | size | sun: shadow | sun: c | sun: classic | sky: 0.3 ao | sky: classic (0.3) | "
+             "sun + sky: shadow + 0.3 ao | sun + sky: c + 0.3 ao | sun + sky: classic |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    for n in sizes:
+        for m in maps_at(n):
+            e = run_of[(n, m)]["errors"]
+            L.append(f"| {labels[m]} | {n}² | {f3(e['fixed_sun'].get('shadow_map'))} | "
+                     f"{f3(e['fixed_sun']['sun_sky'])} | {f3(e['fixed_sun']['classic_normal'])} | "
+                     f"{f3(e['sky']['sun_sky'])} | {f3(e['sky']['classic_normal'])} | "
+                     f"{f3(e['sun_sky'].get('shadow_map'))} | {f3(e['sun_sky']['sun_sky'])} | "
+                     f"{f3(e['sun_sky']['classic_normal'])} |")
+    L.append("")
+
+    # ---- scene 5 ----
+    L.append("### 5. hemisphere + one bounce, albedo 0.6\n")
+    if baked5:
+        L.append("What the bounce adds to c: |c_bounce − c_no_bounce| (the length of the vector "
+                 "difference) over the sample texels, c_no_bounce from scene 1's bake. No shading "
+                 "error: the ground truth here has no bounce light.\n")
+        L.append("| map | size | mean | max |")
+        L.append("|---|---|---|---|")
+        for n in sizes:
+            for m in maps_at(n):
+                be = run_of[(n, m)]["errors"].get("bounce_effect")
+                L.append(f"| {labels[m]} | {n}² | " +
+                         (f"{f3(be['mean'])} | {f3(be['max'])} |" if be else "– | – |"))
+        L.append("")
+    else:
+        L.append("Not baked (see The scenes): no numbers.\n")
 
     # ---- epsilon ----
     L.append("## Sun band: ε (`scene.epsilon`)\n")
@@ -385,10 +497,13 @@ def main(out_dir, md_path, png_path):
     names = [("hemisphere_c_vs_everything_c", "1's c vs hemisphere-everything's c"),
              ("sun_sky_c_vs_noscene_c", "4's c vs the no-scene bake's"),
              ("sun_sky_ao_vs_noscene_ao", "4's ao vs the no-scene bake's"),
+             ("sun_sky_normal_vs_normal_only", "4's normal vs the normal-only bake's"),
              ("high_sun_c_vs_normal", "3's c vs the normal map"),
              ("sun_band_c_vs_normal", "2's c vs the normal map"),
              ("truth_bounded_vs_unlimited_mismatches", "truth: bounded vs unlimited search, mismatches"),
-             ("sky_truth_bounded_vs_unlimited_max", "sky truth: bounded vs unlimited, max |Δao|")]
+             ("sky_truth_bounded_vs_unlimited_max", "sky truth: bounded vs unlimited, max \\|Δao\\|"),
+             ("sun_truth_bounded_vs_unlimited_max",
+              f"sun truth: bounded vs unlimited, max \\|Δf\\| ({st['check_texels']} texels)")]
     L.append("| map | size | " + " | ".join(t for _, t in names) + " |")
     L.append("|---|---|" + "---|" * len(names))
     for n in sizes:
@@ -419,6 +534,8 @@ def main(out_dir, md_path, png_path):
         return out
 
     def span(v):
+        if len(v) == 1:
+            return f"{v[0]:.2f}×"
         return f"{min(v):.2f}–{max(v):.2f}× (median {statistics.median(v):.2f}×)"
 
     run_e = ratio_list("sun_band", "everything", True)
@@ -526,36 +643,112 @@ def main(out_dir, md_path, png_path):
     for n in sizes:
         for m in acc_maps:
             oh.append(run_of[(n, m)]["errors"]["sun_band_outside"]["hemisphere"])
-    exp.append(f"- **ε** (pooled over the accuracy set and both sizes): in the band {f3(pooled(e1))} "
+    exp.append("- **ε** (pooled over the accuracy set " + (
+                   "and both sizes" if len(sizes) == 2 else "at " + ", ".join(f"{n}²" for n in sizes))
+               + f"): in the band {f3(pooled(e1))} "
                f"at ε 0.01 vs {f3(pooled(e5))} at ε 0.05 ({100 * (pooled(e5) / pooled(e1) - 1):+.0f} %); "
                f"outside it {f3(pooled(o1))} vs {f3(pooled(o5))} "
                f"({100 * (pooled(o5) / pooled(o1) - 1):+.0f} %), where the no-scene bake has "
                f"{f3(pooled(oh))}. A larger ε buys more outside the band than it costs inside; "
                "0.01 is the better default only if lights really stay in the domain.")
+    # 5. scene 4's shadow map
+    sm_cases = [(n, m, run_of[(n, m)]) for n in sizes for m in maps_at(n)
+                if "shadow_map" in run_of[(n, m)]["errors"]]
+    if sm_cases:
+        seen = [(n, m) for n, m, x in sm_cases
+                if x["shadowed_fraction"]["fixed_sun"] > 0 or
+                x["shadowed_fraction"].get("fixed_sun_partial", 0) > 0 or
+                x["errors"]["shadow_map"]["max_abs"] > 0]
+        worst = max(sm_cases, key=lambda c: c[2]["errors"]["shadow_map"]["rms"])
+        flipped = max(x["errors"]["shadow_map"]["flipped_fraction"] for *_, x in sm_cases)
+        pool_s = [x["errors"]["shadow_map"]["rms"] for n, m, x in sm_cases if n == big and m in acc_maps]
+
+        def sun_pool(key, group="fixed_sun"):
+            v = [run_of[(big, m)]["errors"][group].get(key) for m in acc_maps if (big, m) in run_of]
+            v = [a for a in v if a is not None]
+            return pooled(v)
+        shares = [x["stage_median_s"]["shadow"] / x["median_s"]
+                  for *_, y in sm_cases for x in [y["bakes"]["sun_sky"]]
+                  if "shadow" in x["stage_median_s"]]
+        times = [x["stage_median_s"]["shadow"] for *_, y in sm_cases for x in [y["bakes"]["sun_sky"]]
+                 if "shadow" in x["stage_median_s"]]
+        text = (f"- **Scene 4's `shadow` map** (the fixed sun, disk radius {sun_radius:g}°): against "
+                "the exact visibility of the disk, RMS "
+                + (f"{f3(pooled(pool_s))} pooled over the accuracy set at {big}², " if pool_s else "")
+                + f"worst {f3(worst[2]['errors']['shadow_map']['rms'])} ({labels[worst[1]]} "
+                f"{worst[0]}²), at most {100 * flipped:.2f} % of the sample texels flipped. ")
+        if seen:
+            text += ("The sun is shadowed or partly seen on " + ", ".join(
+                f"{labels[m]} {n}²" for n, m in seen)
+                + ("; elsewhere nothing shadows it and the map is 1, exact. "
+                   if len(seen) < len(sm_cases) else ". "))
+        else:
+            text += ("On these maps no sample texel has the sun even partly hidden: the map is 1 "
+                     "there and exact, which tests little beyond the plumbing. ")
+        text += (f"Shading the sun (pooled over the accuracy set at {big}²): `s · max(0, L·N)` "
+                 f"{f3(sun_pool('shadow_map'))}, `max(0, L·c)` {f3(sun_pool('sun_sky'))}, classic "
+                 f"{f3(sun_pool('classic_normal'))}; sun + sky: {f3(sun_pool('shadow_map', 'sun_sky'))} "
+                 f"with the shadow map and ao, {f3(sun_pool('classic_normal', 'sun_sky'))} classic.")
+        if times:
+            text += (" The `shadow` stage takes " + (
+                secs(times[0]) + f", {100 * shares[0]:.1f} %" if len(times) == 1 else
+                f"{secs(min(times))}–{secs(max(times))}, {100 * min(shares):.1f}–{100 * max(shares):.1f} %")
+                + " of scene 4's bake.")
+        exp.append(text)
+    # 6. scene 5
+    if baked5:
+        tr = [run_of[(n, m)]["bakes"]["bounce"]["median_s"] / run_of[(n, m)]["bakes"]["hemisphere"]["median_s"]
+              for n in sizes for m in maps_at(n)]
+        mr = [run_of[(n, m)]["bakes"]["bounce"]["device_bytes"] /
+              max(1, run_of[(n, m)]["bakes"]["hemisphere"]["device_bytes"])
+              for n in sizes for m in maps_at(n)]
+        be = [run_of[(n, m)]["errors"]["bounce_effect"] for n in sizes for m in maps_at(n)
+              if "bounce_effect" in run_of[(n, m)]["errors"]]
+        text = (f"- **Scene 5 (one bounce)**: baked; whole bake {span(tr)} scene 1's "
+                f"(`shadowed_normal`, no bounce), device memory {span(mr)} it")
+        if be:
+            means = sorted(b["mean"] for b in be)
+            text += ("; it moves c by " + (f3(means[0]) if len(means) == 1 else
+                                           f"{f3(means[0])}–{f3(means[-1])}")
+                     + f" on average over the sample texels, at most {f3(max(b['max'] for b in be))}")
+        exp.append(text + ". Its accuracy is not measured here (no bounce in the ground truth).")
+    else:
+        exp.append("- **Scene 5 (one bounce)**: " + ("refused by the spec parser" if not bounce["accepted"]
+                                                     else "accepted but not baked")
+                   + "; not measured.")
     # Surprises: where the classic normal map beats the scene-aware bake under the scene's own
     # lights (the fit is least squares over the domain and the rest of the hemisphere at ε,
-    # unclamped; a map that is almost never shadowed in the domain is served best by N).
+    # unclamped; a map that is almost never shadowed in the domain is served best by N). Scene 4:
+    # its sun as the shadow map shades it.
     beats = []
-    for sid, num, title, bake, lset in SCENES:
-        if bake is None or sid == "sun_band_eps05":
+    for sid, num, title, bake, lset in scenes:
+        if bake is None or lset is None or sid == "sun_band_eps05":
             continue
+        key = "shadow_map" if sid == "sun_sky" else bake
         for n in sizes:
             for m in maps_at(n):
                 e = run_of[(n, m)]["errors"][lset if sid != "sun_sky" else "fixed_sun"]
-                if e["classic_normal"] < e[bake] - 1e-6:
-                    beats.append(f"{num} {labels[m]} {n}² ({f3(e['classic_normal'])} vs {f3(e[bake])})")
+                if e.get(key) is not None and e["classic_normal"] < e[key] - 1e-6:
+                    beats.append(f"{num} {labels[m]} {n}² ({f3(e['classic_normal'])} vs {f3(e[key])})")
     if beats:
         exp.append("- **Not in the issue, but measured**: the classic normal map `max(0, L·N)` "
                    "shades a scene's own lights better than its scene-aware bake in these cases "
-                   "(scene, map, size: classic vs scene-aware; scene 4: the sun alone): "
+                   "(scene, map, size: classic vs scene-aware; scene 4: the sun alone, with its "
+                   "shadow map): "
                    + "; ".join(beats) + ". Scene 1 is the seed's known behaviour on maps that are rarely shadowed "
                    "(docs/comparison.md: the classic map is exact wherever nothing occludes). For "
                    "scenes 2 and 3 they are maps whose domain is (almost) never shadowed while the "
                    "rest of the hemisphere is: the ε-weighted rest bends c away from N, which is "
-                   "then the best answer. For scene 4 the fixed sun is not in the fit at all and c "
-                   "is the hemisphere's: on every rarely shadowed map it shades the sun several "
-                   "times worse than N; the fixed light's `shadow` map (METHOD 9, not in this "
-                   "build) is what this scene needs.")
+                   "then the best answer.")
+    # Scene 4's c against N: the fixed sun is not in the fit, c is the hemisphere's.
+    c_worse = [(n, m) for n in sizes for m in maps_at(n)
+               if run_of[(n, m)]["errors"]["fixed_sun"]["classic_normal"] <
+               run_of[(n, m)]["errors"]["fixed_sun"]["sun_sky"] - 1e-6]
+    if c_worse:
+        exp.append("- Scene 4's `shadowed_normal` is the hemisphere's c (the fixed sun is not in "
+                   "the fit): it shades the sun worse than the classic N on " + ", ".join(
+                       f"{labels[m]} {n}²" for n, m in c_worse) + "; the sun's shading belongs to "
+                   "the shadow map, `s · max(0, L·N)`.")
 
     L.extend(exp)
     L.append("")
@@ -587,6 +780,9 @@ def picture(out_dir, r, run_of, maps, labels, sizes, png_path):
     bakes = [("normal_only", "normal only"), ("hemisphere", "1 hemisphere"),
              ("sun_band", "2 band ε.01"), ("sun_band_eps05", "2′ band ε.05"),
              ("high_sun", "3 high sun"), ("sun_sky", "4 sun+sky")]
+    baked5 = bounce_baked(r)
+    if baked5:
+        bakes.append(("bounce", "5 bounce"))
     w = 0.8 / len(maps)
     for i, m in enumerate(maps):
         x = run_of[(big, m)]["bakes"]
@@ -596,7 +792,8 @@ def picture(out_dir, r, run_of, maps, labels, sizes, png_path):
     ax.set_xticks(np.arange(len(bakes)))
     ax.set_xticklabels([t for _, t in bakes], fontsize=8)
     ax.set_ylabel(f"bake time / hemisphere-everything ({big}²)")
-    ax.set_title(f"Time (median of {r['settings']['repeat']}); scene 5 not in this build", fontsize=9)
+    ax.set_title(f"Time (median of {r['settings']['repeat']})"
+                 + ("" if baked5 else "; scene 5 not baked"), fontsize=9)
     ax.legend(fontsize=7)
 
     ax2 = fig.add_subplot(gs[0, 3:])
