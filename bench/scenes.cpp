@@ -252,9 +252,10 @@ int main(int argc, char** argv) {
   // Maps outside the accuracy set, baked at --extra-sizes only (runtime).
   std::vector<std::string> extra_maps = {"noise@0.2"};
   std::vector<int> extra_sizes = {1024};
-  std::vector<std::string> march_maps = {"noise@0.2"};
+  std::vector<std::string> march_maps = {"noise@0.2", "cliffs", "spikes"};
   std::vector<int> march_sizes = {1024};
   int untimed_from = 1024;
+  int bounce_max_size = 1024;  // scene 5 (a march per bounce) only up to this size
   int repeat = 3, texels = 4096, directions = 32, march_steps = 64, sky_directions = 256;
   int sky_texels = 64, check_texels = 8, sky_check_texels = 2;
   int nz = 6, na = 16, render_crop = 256, render_size = 1024;
@@ -271,6 +272,7 @@ int main(int argc, char** argv) {
                  "from this size on, bake the error-only specs (epsilon 0.05, scene 4's no-scene "
                  "twin) once, untimed");
   app.add_option("--repeat", repeat, "timed bakes per spec (median)");
+  app.add_option("--bounce-max-size", bounce_max_size, "largest size scene 5 is baked at");
   app.add_option("--texels", texels, "sampled texels per map for the shading error");
   app.add_option("--directions", directions, "bake directions");
   app.add_option("--march-steps", march_steps, "steps of the march variants");
@@ -292,6 +294,14 @@ int main(int argc, char** argv) {
   try {
     const auto t_all = Clock::now();
     hbake::Engine engine;
+    // The same device with the march's global search bound only (no max-pyramid): specs whose
+    // id ends in "_global" bake with it, to measure what the local bound saves.
+    hbake::EngineOptions global_only;
+    global_only.local_search_bound = false;
+    hbake::Engine global_engine("any", global_only);
+    auto engine_for = [&](const std::string& id) -> hbake::Engine& {
+      return id.size() > 7 && id.compare(id.size() - 7, 7, "_global") == 0 ? global_engine : engine;
+    };
     json results = {
         {"machine",
          {{"device", engine.device_info().name},
@@ -308,6 +318,7 @@ int main(int argc, char** argv) {
           {"march_maps", march_maps},
           {"march_sizes", march_sizes},
           {"untimed_from", untimed_from},
+          {"bounce_max_size", bounce_max_size},
           {"repeat", repeat},
           {"texels", texels},
           {"directions", directions},
@@ -368,8 +379,10 @@ int main(int argc, char** argv) {
       SpecSet set;
       set.sweep = specs_for("sweep", directions, march_steps, d, bounce_bakes);
       for (const SpecDef& sd : specs_for("march", directions, march_steps, d, false))
-        if (sd.id == "hemisphere" || sd.id == "sun_band" || sd.id == "high_sun")
+        if (sd.id == "hemisphere" || sd.id == "sun_band" || sd.id == "high_sun") {
           set.march.push_back({sd.id + "_march", sd.spec});
+          if (sd.id == "sun_band") set.march.push_back({sd.id + "_march_global", sd.spec});
+        }
       for (const auto* list : {&set.sweep, &set.march})
         for (const SpecDef& sd : *list) set.parsed.emplace(sd.id, hbake::parse_spec(sd.spec));
       return spec_sets.emplace(d, std::move(set)).first->second;
@@ -417,7 +430,7 @@ int main(int argc, char** argv) {
       const HeightField f = hbake::bench::sample_map(
           64, [&](double u, double v) { return hbake::bench::accuracy_map_value("spikes", u, v); });
       for (const SpecDef& sd : specs_at(depth).march)
-        engine.bake(f, specs_at(depth).parsed.at(sd.id));
+        engine_for(sd.id).bake(f, specs_at(depth).parsed.at(sd.id));
     }
     for (int n : sizes) {
       // Warm-up: every spec once at this size (the sweep's kernels are built per map size and
@@ -430,8 +443,8 @@ int main(int argc, char** argv) {
         });
         // The sweep's timed specs only: the march's kernels do not depend on the size.
         for (const SpecDef& sd : specs_at(depth).sweep)
-          if (!(n >= untimed_from && untimed(sd.id)))
-            engine.bake(f, specs_at(depth).parsed.at(sd.id));
+          if (!(n >= untimed_from && untimed(sd.id)) && (sd.id != "bounce" || n <= bounce_max_size))
+            engine_for(sd.id).bake(f, specs_at(depth).parsed.at(sd.id));
         results["warmup_s"][std::to_string(n)] = since(t0);
         std::cerr << "scenes: " << n << "² warm-up " << since(t0) << " s\n";
       }
@@ -454,7 +467,8 @@ int main(int argc, char** argv) {
             std::find(march_maps.begin(), march_maps.end(), entry) != march_maps.end() &&
             std::find(march_sizes.begin(), march_sizes.end(), n) != march_sizes.end();
         std::vector<const SpecDef*> todo;
-        for (const SpecDef& sd : set.sweep) todo.push_back(&sd);
+        for (const SpecDef& sd : set.sweep)
+          if (sd.id != "bounce" || n <= bounce_max_size) todo.push_back(&sd);
         if (with_march)
           for (const SpecDef& sd : set.march) todo.push_back(&sd);
 
@@ -470,7 +484,7 @@ int main(int argc, char** argv) {
           for (const SpecDef* s : todo) {
             if (round > 0 && n >= untimed_from && untimed(s->id)) continue;
             const auto t0 = Clock::now();
-            hbake::BakeOutput out = engine.bake(f, set.parsed.at(s->id));
+            hbake::BakeOutput out = engine_for(s->id).bake(f, set.parsed.at(s->id));
             const double t = since(t0);
             Run& r = runs[s->id];
             r.total.push_back(t);

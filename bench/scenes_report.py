@@ -74,7 +74,20 @@ def pooled(values):
 
 
 def bounce_baked(r):
-    return bool(r["bounce"].get("baked")) and all("bounce" in x["bakes"] for x in r["runs"])
+    return bool(r["bounce"].get("baked")) and any("bounce" in x["bakes"] for x in r["runs"])
+
+
+def fill_unbaked_bounce(r):
+    """Scene 5 is baked up to --bounce-max-size only: larger runs get an untimed stand-in."""
+    for x in r["runs"]:
+        b = x["bakes"]
+        if "bounce" not in b and "hemisphere" in b:
+            b["bounce"] = {"timed": False, "median_s": float("nan"),
+                           "median_horizon_integrate_s": float("nan"),
+                           "device_bytes": b["hemisphere"]["device_bytes"],
+                           "stage_median_s": {},
+                           "plan": {"stages": [{"name": "horizon_integrate", "runs": False}]},
+                           "not_baked": True}
 
 
 def scenes_of(r):
@@ -86,6 +99,7 @@ def scenes_of(r):
 def main(out_dir, md_path, png_path):
     with open(os.path.join(out_dir, "results.json")) as f:
         r = json.load(f)
+    fill_unbaked_bounce(r)
     runs = r["runs"]
     scenes = scenes_of(r)
     bounce = r["bounce"]
@@ -296,7 +310,9 @@ def main(out_dir, md_path, png_path):
             for m in maps_at(n):
                 x = run_of[(n, m)]["bakes"][bid]
                 st_ = stage(x, sname)
-                if st_ is None:
+                if x.get("not_baked"):
+                    cells.append(f"not baked above {st.get('bounce_max_size', 0)}²")
+                elif st_ is None:
                     cells.append("not in the plan")
                 elif not st_["runs"]:
                     cells.append("skipped")
@@ -319,7 +335,7 @@ def main(out_dir, md_path, png_path):
     for (n, m), run in run_of.items():
         for bid, x in run["bakes"].items():
             if "build" in x["stage_median_s"] and stage(x, "horizon_integrate")["runs"] and \
-                    not bid.endswith("_march"):
+                    "_march" not in bid:
                 builds.setdefault(n, []).append(x["stage_median_s"]["build"])
     if builds:
         L.append("The `build` stage of every bake that runs the sweep takes " + ", ".join(
@@ -345,7 +361,9 @@ def main(out_dir, md_path, png_path):
                                             else "–" for m in maps) + " |")
     L.append("")
 
-    march_rows = [("hemisphere_march", "1 hemisphere"), ("sun_band_march", "2 sun band"),
+    march_rows = [("hemisphere_march", "1 hemisphere"),
+                  ("sun_band_march_global", "2 sun band, global bound only"),
+                  ("sun_band_march", "2 sun band, local bound (max-pyramid)"),
                   ("high_sun_march", "3 high sun")]
     march_cases = [(m, n) for m in maps for n in sizes
                    if (n, m) in run_of and "hemisphere_march" in run_of[(n, m)]["bakes"]]
@@ -353,7 +371,9 @@ def main(out_dir, md_path, png_path):
         L.append("### The bounded march\n")
         L.append(f"The sweep costs the same whatever the bound; the march (D = {st['directions']}, "
                  f"{st['march_steps']} steps, full range) stops once nothing farther can rise above "
-                 "tan of the lowest light. Median whole-bake time and `horizon_integrate`, and the "
+                 "tan of the lowest light: the global bound (H_max − H(p)) / tan e, and each texel's "
+                 "own bound from a max-pyramid (search_bound.cpp; the two give the same horizons for "
+                 "every light of the scene). Median whole-bake time and `horizon_integrate`, and the "
                  "ratio of the stage to the hemisphere march of the same map:\n")
         L.append("| map | size | " + " | ".join(t for _, t in march_rows) + " |")
         L.append("|---|---|" + "---|" * len(march_rows))
@@ -363,7 +383,9 @@ def main(out_dir, md_path, png_path):
                 h0 = x["hemisphere_march"]["median_horizon_integrate_s"]
                 cells = []
                 for bid, _ in march_rows:
-                    if stage(x[bid], "horizon_integrate")["runs"]:
+                    if bid not in x:
+                        cells.append("not measured")
+                    elif stage(x[bid], "horizon_integrate")["runs"]:
                         hi = x[bid]["median_horizon_integrate_s"]
                         cells.append(f"{secs(x[bid]['median_s'])}; stage {secs(hi)} ({hi / h0:.2f}×)")
                     else:
@@ -698,10 +720,12 @@ def main(out_dir, md_path, png_path):
     # 6. scene 5
     if baked5:
         tr = [run_of[(n, m)]["bakes"]["bounce"]["median_s"] / run_of[(n, m)]["bakes"]["hemisphere"]["median_s"]
-              for n in sizes for m in maps_at(n)]
+              for n in sizes for m in maps_at(n)
+              if not run_of[(n, m)]["bakes"]["bounce"].get("not_baked")]
         mr = [run_of[(n, m)]["bakes"]["bounce"]["device_bytes"] /
               max(1, run_of[(n, m)]["bakes"]["hemisphere"]["device_bytes"])
-              for n in sizes for m in maps_at(n)]
+              for n in sizes for m in maps_at(n)
+              if not run_of[(n, m)]["bakes"]["bounce"].get("not_baked")]
         be = [run_of[(n, m)]["errors"]["bounce_effect"] for n in sizes for m in maps_at(n)
               if "bounce_effect" in run_of[(n, m)]["errors"]]
         text = (f"- **Scene 5 (one bounce)**: baked; whole bake {span(tr)} scene 1's "
