@@ -320,9 +320,6 @@ void DeviceBake::finalize(int directions) {
   }
 }
 
-// The bounce's march samples per direction, against the spec's horizon.steps.
-constexpr int kBounceStepFactor = 2;
-
 void DeviceBake::bounce(const HeightField* albedo) {
   const Plan& plan = ctx_.plan;
   if (plan.bounces == 0) return;
@@ -357,7 +354,7 @@ void DeviceBake::bounce(const HeightField* albedo) {
   cl::Buffer c_base = copy_of(c, plan.bounce_c, 3 * texels_);
   cl::Buffer ao_base = copy_of(ao, plan.bounce_ao, texels_);
   cl::Buffer sums = ctx_.create(5 * plane_ * sizeof(float));  // bounce.cl: c, ao, sum W
-  const int steps = kBounceStepFactor * ctx_.spec.horizon.steps;
+  const int steps = plan.bounce_steps;
   cl::Buffer dirs = upload_march_directions(ctx_, d, 0.5, steps);
   for (int n = 0; n < plan.bounces; ++n) {
     ctx_.check_cancel();

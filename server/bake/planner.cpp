@@ -153,6 +153,7 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
     p.bounce_c = ir.bounces > 0 && spec.wants(MapKind::shadowed_normal);
     p.bounce_ao = ir.bounces > 0 && ir.ao && spec.wants(MapKind::ao);
     if (p.bounce_c || p.bounce_ao) p.bounces = ir.bounces;
+    p.bounce_steps = kBounceStepFactor * spec.horizon.steps;
     std::vector<MapKind> into;
     if (p.bounce_c) into.push_back(MapKind::shadowed_normal);
     if (p.bounce_ao) into.push_back(MapKind::ao);
@@ -165,12 +166,12 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
       bounce_reason =
           std::to_string(ir.bounces) + (ir.bounces == 1 ? " bounce" : " bounces") + " into " +
           names(into) +
-          ": each occluded slice sees its horizon point, which re-emits albedo x "
-          "its own response (METHOD 7); " +
+          ": each occluded slice takes light from the point its middle occluded direction "
+          "meets, which re-emits albedo x its own response (METHOD 7); " +
           (spec.horizon.algorithm == Algorithm::exact
                ? std::string("the exact horizon walk finds the points")
-               : "a march per bounce (" + std::to_string(spec.horizon.directions) + " azimuths, " +
-                     std::to_string(spec.horizon.steps) + " steps) finds the points");
+               : "per bounce a march (" + std::to_string(spec.horizon.directions) + " azimuths, " +
+                     std::to_string(p.bounce_steps) + " steps) finds the horizons and the points");
   }
 
   if (horizon_reason.empty()) {

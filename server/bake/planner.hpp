@@ -36,6 +36,8 @@ struct StageDecision {
   std::string reason;
 };
 
+inline constexpr int kBounceStepFactor = 2;
+
 struct Plan {
   bool on_device = true;  // false: the exact CPU reference path (algorithm "exact")
   bool normals = false;
@@ -57,6 +59,9 @@ struct Plan {
   int bounces = 0;
   bool bounce_c = false;   // shadowed_normal
   bool bounce_ao = false;  // ao (scene.interreflection.ao)
+  // The bounce's march samples per direction: kBounceStepFactor x horizon.steps (its points
+  // need a finer schedule than a horizon; docs/method.md "Interreflection").
+  int bounce_steps = 0;
   // The effects the scene calls for ({name, detail}) and every stage considered, in run order.
   std::vector<std::pair<std::string, std::string>> effects;
   std::vector<StageDecision> decisions;
