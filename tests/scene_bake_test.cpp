@@ -580,24 +580,38 @@ TEST(SceneShadow, UnshadowableLightsAreWhollySeenWithoutASearch) {
   }
 }
 
-// The march's local search bound (search_bound.hpp) changes where each search ends, never a
-// horizon at or above the lowest light: with epsilon 0 the fit reads only those, so the maps are
-// bit for bit those of the global bound alone, and the march does less work.
-TEST(SceneBake, LocalSearchBoundKeepsEveryHorizonAboveTheLowestLight) {
-  const HeightField f = test::make_field(96, 80, [](int c, int r) {
+// The bounded search (METHOD 9) changes where each search ends, never a horizon at or above the
+// lowest light: with epsilon 0 the fit reads only those, so the march bounded by the global
+// bound, by each texel's local one (search_bound.hpp) and not bounded at all (a fixed light on
+// the horizon turns the bound off and, with epsilon 0, changes nothing else: fixed lights are
+// not part of the fit) give the same maps bit for bit, on a map with a tall peak, on noise and
+// on terraces, both borders.
+TEST(SceneBake, BoundedSearchKeepsEveryHorizonAboveTheLowestLight) {
+  const HeightField peak = test::make_field(96, 80, [](int c, int r) {
     const double d = std::hypot(c - 70.0, r - 20.0);
     return static_cast<float>(0.1 * test::noise(96, 80, 5).at(c, r) + std::max(0.0, 1.0 - d / 6.0));
   });
-  for (Borders borders : {Borders::wrap, Borders::clamp}) {
-    SCOPED_TRACE(border_name(borders));
-    const json spec = spec_json(Algorithm::march, 32, borders, 0.15,
-                                scene_of({directional({25, 70}, {90, 270})}, {{"epsilon", 0}}));
-    EngineOptions global_only;
-    global_only.local_search_bound = false;
-    Engine local("cpu"), global("cpu", global_only);
-    const BakeOutput a = bake(local, f, spec), b = bake(global, f, spec);
-    EXPECT_EQ(map_named(a, "shadowed_normal").pixels, map_named(b, "shadowed_normal").pixels);
-  }
+  const HeightField terraces = test::make_field(
+      64, 64, [](int c, int r) { return static_cast<float>((c / 16 + r / 21) % 3) / 2.0f; });
+  EngineOptions global_only;
+  global_only.local_search_bound = false;
+  Engine local("cpu"), global("cpu", global_only);
+  const json band = directional({25, 70}, {90, 270});
+  const std::vector<std::pair<std::string, HeightField>> maps = {
+      {"peak", peak}, {"noise", test::noise(64, 48, 8)}, {"terraces", terraces}};
+  for (const auto& [name, f] : maps)
+    for (Borders borders : {Borders::wrap, Borders::clamp}) {
+      SCOPED_TRACE(name + " " + border_name(borders));
+      const json bounded =
+          spec_json(Algorithm::march, 32, borders, 0.15, scene_of({band}, {{"epsilon", 0}}));
+      const json full = spec_json(Algorithm::march, 32, borders, 0.15,
+                                  scene_of({band, directional(0, 0)}, {{"epsilon", 0}}));
+      ASSERT_GT(plan_bake(parse_spec(bounded)).search_slope, 0.4);
+      ASSERT_EQ(plan_bake(parse_spec(full)).search_slope, -INFINITY);
+      const auto a = map_named(bake(local, f, bounded), "shadowed_normal").pixels;
+      EXPECT_EQ(a, map_named(bake(global, f, bounded), "shadowed_normal").pixels);
+      EXPECT_EQ(a, map_named(bake(local, f, full), "shadowed_normal").pixels);
+    }
 }
 
 }  // namespace

@@ -120,7 +120,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   // METHOD 9: the scene's lowest light decides whether a shadow is possible at all, and how
   // far a march must look.
   const std::vector<MapKind> hemisphere = hemisphere_maps(spec);
-  const bool only_directional = scene && !scene->sky && !scene->interreflection &&
+  const bool bounce = scene && scene->interreflection && scene->interreflection->bounces > 0;
+  const bool only_directional = scene && !scene->sky && !bounce &&
                                 !scene->lights.empty() && hemisphere.empty();
   const double e_min = scene ? scene->min_elevation() : 0.0;
   std::string horizon_reason;
