@@ -3,8 +3,8 @@
 # docs/scenes.md (and the hemisphere-everything and normal-only bakes beside them, same run),
 # times them (median of 3), and measures the shading error under each scene's own lights against
 # exact-horizon ground truth at a fixed sample of texels (scene 4's shadow map: against the
-# exact visibility of the sun's disk); rewrites docs/scenes.md and docs/scenes.png. About 20
-# minutes on 2 cores. BUILD_DIR selects the build (default
+# exact visibility of the sun's disk); rewrites docs/scenes.md and docs/scenes.png. About 15
+# minutes per size on 2 cores (--sizes 1024 for one). BUILD_DIR selects the build (default
 # build/release); extra arguments go to hbake_scenes (e.g. --sizes 256 --maps noise for a smoke
 # test, with SCENES_MD=/tmp/scenes.md SCENES_PNG=/tmp/scenes.png to leave docs/ alone).
 set -euo pipefail
