@@ -19,17 +19,21 @@ struct Coefficients {
 };
 constexpr Coefficients kReference{};
 
-// METHOD 7's bounces: each one a march over the spec's directions, a second march per slice up
-// to its point (bounce.cl march_reach) and a gather: about kBounceMarches marches.
+// METHOD 7's bounces: each one a full-range march over the spec's directions at
+// plan.bounce_steps samples, a second march per slice up to its point (bounce.cl march_reach)
+// and a gather. Per texel x direction x sample, fitted to docs/scenes.md (1024², D = 32, 128
+// samples: the bounce stage took 24-34 s on the six maps, 6-8e-9 s per sample); the exact path
+// walks the exact horizons again per bounce (its own per texel x direction cost, twice).
+constexpr double kBounceSecondsPerSample = 7e-9;
 double bounce_seconds(const BakeSpec& spec, const Plan& plan, int width, int height) {
   if (plan.bounces == 0) return 0.0;
   const double texels = static_cast<double>(width) * height;
-  const HorizonAlgorithm& march = spec.horizon.algorithm == Algorithm::exact
-                                      ? horizon_algorithm(Algorithm::exact)
-                                      : horizon_algorithm(Algorithm::march);
-  constexpr double kBounceMarches = 2.0;
-  return kBounceMarches * plan.bounces * texels * spec.horizon.directions *
-         march.seconds_per_texel_direction(spec, width, height);
+  const double per_direction =
+      spec.horizon.algorithm == Algorithm::exact
+          ? 2.0 *
+                horizon_algorithm(Algorithm::exact).seconds_per_texel_direction(spec, width, height)
+          : kBounceSecondsPerSample * plan.bounce_steps;
+  return plan.bounces * texels * spec.horizon.directions * per_direction;
 }
 
 // Its buffers: the gathered sums (5 planes), the bounce-0 maps kept as the base, directions.
