@@ -94,10 +94,11 @@ double march_seconds(const BakeSpec& spec, int width, int height) {
 std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
                           int lanes) {
   // Direction tables (horizons live in registers) and, with a bounded search, one plane of
-  // per-texel limits.
+  // per-texel limits (else its 4-byte placeholder).
   const std::uint64_t stride = (static_cast<std::uint64_t>(width) + lanes - 1) / lanes * lanes;
-  const std::uint64_t limits =
-      plan.horizon_integrate && plan.search_slope > -INFINITY ? stride * height * sizeof(float) : 0;
+  const std::uint64_t limits = !plan.horizon_integrate         ? 0
+                               : plan.search_slope > -INFINITY ? stride * height * sizeof(float)
+                                                               : 4;
   return limits + sizeof(HbDirection) * static_cast<std::uint64_t>(
                                             (plan.horizon_integrate ? spec.horizon.directions : 0) +
                                             (plan.horizon_map ? spec.horizon.map_azimuths : 0) +
