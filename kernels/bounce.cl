@@ -64,9 +64,8 @@ __kernel void bounce_gather(HbGrid g, HbMarchChunk chunk, __global const HbDirec
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const HbDirection d = dirs[k];
     floatL t_h;
-    const floatL slope =
-        march_horizon(g, heights, col0, row, h0, d, chunk.steps, chunk.start_at_zero,
-                      (floatL)(INFINITY), &t_h);
+    const floatL slope = march_horizon(g, heights, col0, row, h0, d, chunk.steps,
+                                       chunk.start_at_zero, (floatL)(INFINITY), &t_h);
     const SliceInterval v = slice_interval(n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi);
     const floatL weight = occluded_cosine(v, n_z);
     const ThetaIntegrals f = theta_integrals(v.s1, v.c1, (floatL)(1.0f), (floatL)(0.0f));

@@ -4,11 +4,11 @@
 // search_limit (planar, stride g.stride): each texel's local search bound when chunk.bounded.
 __kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
                               __global const float* heights, __global const float* search_limit,
-                              __global const float* nx,
-                              __global const float* ny, __global const float* nz,
-                              __global float* acc_c, __global float* acc_ao,
-                              __global float* acc_bent, __global float* acc_rnm,
-                              __global float* acc_scene, __global const HbSceneBand* scene_bands) {
+                              __global const float* nx, __global const float* ny,
+                              __global const float* nz, __global float* acc_c,
+                              __global float* acc_ao, __global float* acc_bent,
+                              __global float* acc_rnm, __global float* acc_scene,
+                              __global const HbSceneBand* scene_bands) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
   if (row >= g.height) return;

@@ -75,7 +75,7 @@ typedef struct {
 #define HB_ACC_C_PLANES 6
 #define HB_ACC_AO_PLANES 2
 #define HB_ACC_BENT_PLANES 6
-#define HB_ACC_RNM_PLANES 3 /* occluded part of each RNM basis lobe */
+#define HB_ACC_RNM_PLANES 3   /* occluded part of each RNM basis lobe */
 #define HB_ACC_SCENE_PLANES 3 /* scene-aware projection: band-weighted occluded (omega.N) omega */
 /* Directions whose slice sums are added to the accumulators together; launches cover whole
  * groups, so chunking never changes the order of float additions. */

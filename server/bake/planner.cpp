@@ -121,8 +121,8 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   // far a march must look.
   const std::vector<MapKind> hemisphere = hemisphere_maps(spec);
   const bool bounce = scene && scene->interreflection && scene->interreflection->bounces > 0;
-  const bool only_directional = scene && !scene->sky && !bounce &&
-                                !scene->lights.empty() && hemisphere.empty();
+  const bool only_directional =
+      scene && !scene->sky && !bounce && !scene->lights.empty() && hemisphere.empty();
   const double e_min = scene ? scene->min_elevation() : 0.0;
   std::string horizon_reason;
   if (only_directional && e_min > 0.0 && facts && facts->max_slope < std::tan(e_min) &&
