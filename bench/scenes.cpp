@@ -10,8 +10,10 @@
 // no-scene bake, on a fixed random sample of --texels texels per map (the same texels for every
 // bake). Scene 4's fixed sun: its shadow map against the fraction of the sun's disk (the spec's
 // sun_radius) above the reference's exact horizon toward it, and its shading. Scene 5 (one
-// bounce): the spec parser's refusal, or, where it accepts it, the bake like the others and
-// |c_bounce - c_no_bounce|. Writes results.json and a few float32 render crops into --out.
+// bounce, up to --bounce-max-size): the bake like the others, its shading error under the
+// hemisphere's lights against a truth with the bounce light in it (a Monte-Carlo one bounce from
+// exact first hits, on --bounce-texels texels), and |c_bounce - c_no_bounce|. Writes
+// results.json and a few float32 render crops into --out.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -28,9 +30,11 @@
 #include <numbers>
 #include <string>
 #include <thread>
+#include <unordered_map>
 #include <vector>
 
 #include "bake/engine.hpp"
+#include "bake/monte_carlo.hpp"
 #include "bake/planner.hpp"
 #include "bake/reference.hpp"
 #include "bake/render.hpp"
@@ -258,6 +262,7 @@ int main(int argc, char** argv) {
   int bounce_max_size = 1024;  // scene 5 (a march per bounce) only up to this size
   int repeat = 3, texels = 4096, directions = 32, march_steps = 64, sky_directions = 256;
   int sky_texels = 64, check_texels = 8, sky_check_texels = 2;
+  int bounce_texels = 256, bounce_rays = 512;
   int nz = 6, na = 16, render_crop = 256, render_size = 1024;
   double depth = 0.05;
   std::string render_map = "noise@0.2", out_dir = "scenes-out";
@@ -280,6 +285,8 @@ int main(int argc, char** argv) {
   app.add_option("--sky-texels", sky_texels, "sampled texels for the sky's ao truth");
   app.add_option("--check-texels", check_texels, "texels where the bounded truth is checked");
   app.add_option("--sky-check-texels", sky_check_texels, "texels where the sky truth is checked");
+  app.add_option("--bounce-texels", bounce_texels, "sampled texels for scene 5's bounce truth");
+  app.add_option("--bounce-rays", bounce_rays, "Monte-Carlo rays per texel of that truth");
   app.add_option("--rows", nz, "light rows (uniform in sin elevation) per light set");
   app.add_option("--azimuths", na, "light azimuths per light set");
   app.add_option("--depth", depth, "height 1.0 = depth x width");
@@ -759,6 +766,149 @@ int main(int argc, char** argv) {
               {"mean", cb.empty() ? 0.0 : sum / static_cast<double>(cb.size())},
               {"max", worst},
               {"texels", cb.size()}};
+        }
+        // Scene 5's truth: the hemisphere's lights with one bounce at albedo 0.6, on the first
+        // --bounce-texels sample texels. The direct term is the grid's truth above; the bounce
+        // term (rho / pi) int_occluded direct(q(omega), L) (omega . N) d omega by Monte Carlo
+        // (monte_carlo::trace_hits: --bounce-rays cosine-distributed rays from p, q each blocked
+        // ray's exact first hit on the bilinear surface, no horizons), direct(q, L) = V(q, L)
+        // max(0, L . N_q) bilinearly interpolated from the exact truth at q's four texels
+        // (render::ground_truth_texel, searched out to the bound of the lowest light).
+        if (c_samples.count("bounce")) {
+          const auto t_b = Clock::now();
+          const double rho = 0.6;
+          const std::size_t n_b =
+              std::min<std::size_t>(static_cast<std::size_t>(bounce_texels), ts.size());
+          const std::vector<Vec3>& L = hemi.lights;
+          double r_max = 0;
+          for (const Vec3& l : L) r_max = std::max(r_max, radius_for(l));
+          const auto bm = bounded_map(r_max);
+          std::vector<std::vector<std::array<double, 2>>> hits(n_b);
+          hbake::reference::Options mc = opt;
+          mc.max_distance.reset();
+          parallel_for(n_b, threads, [&](std::size_t k) {
+            hbake::monte_carlo::trace_hits(f, mc, ts[k].col, ts[k].row, bounce_rays, 0x5ce5e + k,
+                                           [&](double qx, double qy) {
+                                             hits[k].push_back({qx, qy});
+                                           });
+          });
+          auto wrapped = [n](long long i) { return static_cast<int>(((i % n) + n) % n); };
+          std::unordered_map<long long, std::size_t> slot;
+          std::vector<Texel> needed;
+          for (const auto& hk : hits)
+            for (const auto& q : hk)
+              for (int dy = 0; dy < 2; ++dy)
+                for (int dx = 0; dx < 2; ++dx) {
+                  const int c = wrapped(static_cast<long long>(std::floor(q[0])) + dx);
+                  const int r = wrapped(static_cast<long long>(std::floor(q[1])) + dy);
+                  if (slot.emplace(static_cast<long long>(r) * n + c, needed.size()).second)
+                    needed.push_back({c, r});
+                }
+          // One horizon search per azimuth of the grid serves its rows: V = L_z > slope |L_xy|,
+          // ground_truth_texel's test, with the search of the grid's lowest light.
+          std::map<double, std::vector<std::size_t>> by_azimuth;
+          for (std::size_t li = 0; li < L.size(); ++li)
+            by_azimuth[hemi.angles[li][1]].push_back(li);
+          std::vector<float> direct(needed.size() * L.size());
+          parallel_for(needed.size(), threads, [&](std::size_t i) {
+            const Texel t = needed[i];
+            const Vec3 nn = hbake::reference::normal_at(prepared, t.col, t.row);
+            for (const auto& group : by_azimuth) {
+              const double slope =
+                  hbake::reference::horizon_slope(*bm, t.col, t.row, group.first * kDeg);
+              for (std::size_t li : group.second) {
+                const double lambert = std::max(0.0, dot(L[li], nn));
+                const bool seen = L[li][2] > slope * std::hypot(L[li][0], L[li][1]);
+                direct[i * L.size() + li] = static_cast<float>(seen ? lambert : 0.0);
+              }
+            }
+          });
+          // That against ground_truth_texel with the unlimited search, every light, on the first
+          // --check-texels hit texels.
+          std::atomic<long long> direct_mismatch{0};
+          const std::size_t n_dc =
+              std::min<std::size_t>(static_cast<std::size_t>(check_texels), needed.size());
+          parallel_for(n_dc, threads, [&](std::size_t i) {
+            for (std::size_t li = 0; li < L.size(); ++li)
+              if (static_cast<float>(hbake::render::ground_truth_texel(
+                      prepared, needed[i].col, needed[i].row, L[li])) != direct[i * L.size() + li])
+                ++direct_mismatch;
+          });
+          checks["bounce_direct_vs_unlimited_mismatches"] = direct_mismatch.load();
+          checks["bounce_direct_checked_pairs"] = n_dc * L.size();
+          // bounce[li][k] and its standard error over the rays.
+          std::vector<std::vector<double>> bounce(L.size(), std::vector<double>(n_b));
+          std::vector<std::vector<double>> bounce_se(L.size(), std::vector<double>(n_b));
+          parallel_for(n_b, threads, [&](std::size_t k) {
+            std::vector<double> sum(L.size()), sq(L.size());
+            for (const auto& q : hits[k]) {
+              const double x0 = std::floor(q[0]), y0 = std::floor(q[1]);
+              const double fx = q[0] - x0, fy = q[1] - y0;
+              std::size_t at[4];
+              double w[4];
+              for (int j = 0; j < 4; ++j) {
+                const int dx = j & 1, dy = j >> 1;
+                const int c = wrapped(static_cast<long long>(x0) + dx);
+                const int r = wrapped(static_cast<long long>(y0) + dy);
+                at[j] = slot.at(static_cast<long long>(r) * n + c) * L.size();
+                w[j] = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
+              }
+              for (std::size_t li = 0; li < L.size(); ++li) {
+                double v = 0;
+                for (int j = 0; j < 4; ++j) v += w[j] * direct[at[j] + li];
+                v *= rho;
+                sum[li] += v;
+                sq[li] += v * v;
+              }
+            }
+            const double m = bounce_rays;
+            for (std::size_t li = 0; li < L.size(); ++li) {
+              const double mean = sum[li] / m;
+              bounce[li][k] = mean;
+              bounce_se[li][k] = std::sqrt(std::max(0.0, (sq[li] - m * mean * mean) / (m - 1)) / m);
+            }
+          });
+          double se_sq = 0, b_sum = 0, b_sq = 0;
+          const double pairs = static_cast<double>(L.size() * std::max<std::size_t>(1, n_b));
+          for (std::size_t li = 0; li < L.size(); ++li)
+            for (std::size_t k = 0; k < n_b; ++k) {
+              se_sq += bounce_se[li][k] * bounce_se[li][k];
+              b_sum += bounce[li][k];
+              b_sq += bounce[li][k] * bounce[li][k];
+            }
+          // RMS of max(0, L.c) - truth over the hemisphere's lights x those texels, with and
+          // without the bounce in the truth.
+          auto rms5 = [&](const std::vector<Vec3>& c, bool with_bounce) {
+            double sq_e = 0;
+            for (std::size_t li = 0; li < L.size(); ++li)
+              for (std::size_t k = 0; k < n_b; ++k) {
+                const double t = truth[0][li][k] + (with_bounce ? bounce[li][k] : 0.0);
+                const double e = std::max(0.0, dot(L[li], c[k])) - t;
+                sq_e += e * e;
+              }
+            return std::sqrt(sq_e / pairs);
+          };
+          json b5 = json::object();
+          for (const auto& [id, cv] : c_samples)
+            if (id == "bounce" || id == "hemisphere") {
+              b5["with_bounce"][id] = rms5(cv, true);
+              b5["direct_only"][id] = rms5(cv, false);
+            }
+          if (classic) {
+            b5["with_bounce"]["classic_normal"] = rms5(*classic, true);
+            b5["direct_only"]["classic_normal"] = rms5(*classic, false);
+          }
+          b5["texels"] = n_b;
+          b5["rays"] = bounce_rays;
+          b5["albedo"] = rho;
+          b5["lights"] = L.size();
+          b5["bounce_mean"] = b_sum / pairs;
+          b5["bounce_rms"] = std::sqrt(b_sq / pairs);
+          b5["truth_stderr_rms"] = std::sqrt(se_sq / pairs);
+          b5["hit_texels"] = needed.size();
+          b5["seconds"] = since(t_b);
+          errors["bounce_scene"] = b5;
+          std::cerr << "scenes: " << n << "² " << entry << " bounce truth " << b5.dump() << "\n";
         }
         // Share of (light, texel) pairs in shadow, per set: how much the set's lights see shadow.
         json shadowed = json::object();

@@ -205,10 +205,12 @@ def main(out_dir, md_path, png_path):
                     if e else "it is missing from some maps' results") + ".\n")
     else:
         L.append("Scene 5 is accepted by the spec parser and baked like the others (plan, time, "
-                 "device memory below). There is no ground truth for the bounce light here: its "
-                 "section measures only what the bounce adds to c, |c_bounce − c_no_bounce| on the "
-                 "sample texels, c_no_bounce from scene 1's bake (the same lights without "
-                 "interreflection give the seed's projection bit for bit, METHOD 9).\n")
+                 "device memory below). Its shading error is measured against a ground truth with "
+                 "the bounce light in it, under the hemisphere grid's lights, on the first "
+                 "sample texels (see its section); and what the bounce adds to c, "
+                 "|c_bounce − c_no_bounce| on every sample texel, c_no_bounce from scene 1's bake "
+                 "(the same lights without interreflection give the seed's projection bit for bit, "
+                 "METHOD 9).\n")
     L.append("Scene 4's fixed sun is not part of the `shadowed_normal` fit (fixed lights have no "
              "extent); it gets its own `shadow` map (METHOD 9: one channel per fixed light, the "
              "fraction of the sun's disk above the texel's horizon toward its azimuth), decoded as "
@@ -476,9 +478,41 @@ def main(out_dir, md_path, png_path):
     # ---- scene 5 ----
     L.append("### 5. hemisphere + one bounce, albedo 0.6\n")
     if baked5:
+        b5s = [run_of[(n, m)]["errors"]["bounce_scene"] for n in sizes for m in maps_at(n)
+               if "bounce_scene" in run_of[(n, m)]["errors"]]
+        if b5s:
+            b0 = b5s[0]
+            L.append(f"Shading error under the hemisphere grid's {b0['lights']} lights, RMS of "
+                     f"`max(0, L·c)` − truth over those lights × the first {b0['texels']} sample "
+                     f"texels, against two truths: **with the bounce** — the direct truth above plus "
+                     f"(ρ/π) ∫ direct(q(ω), L) (ω·N) dω over the occluded directions, ρ = "
+                     f"{b0['albedo']}, by Monte Carlo ({b0['rays']} cosine-distributed rays from "
+                     "each texel, q the exact first hit of each blocked ray on the bilinear surface "
+                     "(`monte_carlo::trace_hits`, no horizons), direct(q, L) = V(q, L) max(0, L·N_q) "
+                     "interpolated bilinearly from the exact truth at q's four texels); and the "
+                     "**direct only** truth of scene 1. `bounce` is scene 5's bake, `hemisphere` "
+                     "scene 1's, `classic normal` the normal map. The Monte-Carlo noise of the truth "
+                     "(RMS standard error) and the size of the bounce term in the truth (mean, RMS) "
+                     "are given beside them.\n")
+            L.append("| map | size | with bounce: `bounce` | with bounce: `hemisphere` | "
+                     "with bounce: classic normal | direct only: `bounce` | direct only: "
+                     "`hemisphere` | bounce term mean / RMS | truth noise |")
+            L.append("|---|---|---|---|---|---|---|---|---|")
+            for n in sizes:
+                for m in maps_at(n):
+                    b = run_of[(n, m)]["errors"].get("bounce_scene")
+                    if not b:
+                        L.append(f"| {labels[m]} | {n}² | " + "– | " * 7)
+                        continue
+                    w, d = b["with_bounce"], b["direct_only"]
+                    L.append(f"| {labels[m]} | {n}² | **{f3(w.get('bounce'))}** | "
+                             f"{f3(w.get('hemisphere'))} | {f3(w.get('classic_normal'))} | "
+                             f"{f3(d.get('bounce'))} | {f3(d.get('hemisphere'))} | "
+                             f"{f3(b['bounce_mean'])} / {f3(b['bounce_rms'])} | "
+                             f"{f3(b['truth_stderr_rms'])} |")
+            L.append("")
         L.append("What the bounce adds to c: |c_bounce − c_no_bounce| (the length of the vector "
-                 "difference) over the sample texels, c_no_bounce from scene 1's bake. No shading "
-                 "error: the ground truth here has no bounce light.\n")
+                 "difference) over every sample texel, c_no_bounce from scene 1's bake.\n")
         L.append("| map | size | mean | max |")
         L.append("|---|---|---|---|")
         for n in sizes:
@@ -525,7 +559,9 @@ def main(out_dir, md_path, png_path):
              ("truth_bounded_vs_unlimited_mismatches", "truth: bounded vs unlimited search, mismatches"),
              ("sky_truth_bounded_vs_unlimited_max", "sky truth: bounded vs unlimited, max \\|Δao\\|"),
              ("sun_truth_bounded_vs_unlimited_max",
-              f"sun truth: bounded vs unlimited, max \\|Δf\\| ({st['check_texels']} texels)")]
+              f"sun truth: bounded vs unlimited, max \\|Δf\\| ({st['check_texels']} texels)"),
+             ("bounce_direct_vs_unlimited_mismatches",
+              "5's truth at hit texels: bounded vs unlimited, mismatches")]
     L.append("| map | size | " + " | ".join(t for _, t in names) + " |")
     L.append("|---|---|" + "---|" * len(names))
     for n in sizes:
@@ -735,7 +771,20 @@ def main(out_dir, md_path, png_path):
             text += ("; it moves c by " + (f3(means[0]) if len(means) == 1 else
                                            f"{f3(means[0])}–{f3(means[-1])}")
                      + f" on average over the sample texels, at most {f3(max(b['max'] for b in be))}")
-        exp.append(text + ". Its accuracy is not measured here (no bounce in the ground truth).")
+        b5s = [run_of[(n, m)]["errors"]["bounce_scene"] for n in sizes for m in maps_at(n)
+               if "bounce_scene" in run_of[(n, m)]["errors"]]
+        if b5s:
+            def pooled5(key, bake):
+                return math.sqrt(sum(b[key][bake] ** 2 for b in b5s) / len(b5s))
+            text += (f". Under the hemisphere with the bounce light in the truth, pooled RMS over "
+                     f"the maps: **{f3(pooled5('with_bounce', 'bounce'))}** for scene 5's bake vs "
+                     f"{f3(pooled5('with_bounce', 'hemisphere'))} for scene 1's (no bounce) and "
+                     f"{f3(pooled5('with_bounce', 'classic_normal'))} for the classic normal map; "
+                     f"against the direct-only truth scene 5's bake is "
+                     f"{f3(pooled5('direct_only', 'bounce'))} vs scene 1's "
+                     f"{f3(pooled5('direct_only', 'hemisphere'))} (it adds light a scene without "
+                     "bounces does not have). Per map in its section")
+        exp.append(text + ".")
     else:
         exp.append("- **Scene 5 (one bounce)**: " + ("refused by the spec parser" if not bounce["accepted"]
                                                      else "accepted but not baked")

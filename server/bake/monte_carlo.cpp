@@ -271,34 +271,41 @@ Estimate estimate_texel(const HeightField& field, const reference::Options& opti
   return estimate;
 }
 
-Estimate bounce_term(const HeightField& field, const reference::Options& options, int col, int row,
-                     int rays, std::uint64_t seed, double albedo,
-                     const std::function<reference::Vec3(double x, double y)>& c0_at,
-                     const std::function<double(double x, double y)>& ao0_at) {
+void trace_hits(const HeightField& field, const reference::Options& options, int col, int row,
+                int rays, std::uint64_t seed,
+                const std::function<void(double qx, double qy)>& hit) {
   check_texel(field, col, row);
   check_range(options);
-  if (rays < 2) throw Error(ErrorCode::internal, "monte_carlo: need at least 2 rays");
   const Terrain terrain(field, options);
   const Vec3 n = reference::normal_at(field, options, col, row);
   Vec3 t, b;
   frame_around(n, t, b);
   Random random(seed);
-  double sum[4] = {0, 0, 0, 0}, sum_squares[4] = {0, 0, 0, 0};
   for (int r = 0; r < rays; ++r) {
     const Vec3 omega = cosine_ray(random, n, t, b);
     double s = 0.0;
     if (!blocked_on(terrain, options, col, row, omega, &s)) continue;
     if (s < 0.0) s = 0.0;  // blocked far beyond the cap: the texel's own values stand in
     const double horizontal = std::hypot(omega[0], omega[1]);
-    const double qx = col + (horizontal > 0 ? s * omega[0] / horizontal : 0.0);
-    const double qy = row - (horizontal > 0 ? s * omega[1] / horizontal : 0.0);
+    hit(col + (horizontal > 0 ? s * omega[0] / horizontal : 0.0),
+        row - (horizontal > 0 ? s * omega[1] / horizontal : 0.0));
+  }
+}
+
+Estimate bounce_term(const HeightField& field, const reference::Options& options, int col, int row,
+                     int rays, std::uint64_t seed, double albedo,
+                     const std::function<reference::Vec3(double x, double y)>& c0_at,
+                     const std::function<double(double x, double y)>& ao0_at) {
+  if (rays < 2) throw Error(ErrorCode::internal, "monte_carlo: need at least 2 rays");
+  double sum[4] = {0, 0, 0, 0}, sum_squares[4] = {0, 0, 0, 0};
+  trace_hits(field, options, col, row, rays, seed, [&](double qx, double qy) {
     const Vec3 c0 = c0_at(qx, qy);
     const double v[4] = {albedo * c0[0], albedo * c0[1], albedo * c0[2], albedo * ao0_at(qx, qy)};
     for (int c = 0; c < 4; ++c) {
       sum[c] += v[c];
       sum_squares[c] += v[c] * v[c];
     }
-  }
+  });
   // (rho / pi) int_occluded f(q) (omega . N) d omega = E[blocked x rho f(q)] over rays with the
   // cosine density (omega . N) / pi.
   Estimate e;

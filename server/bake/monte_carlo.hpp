@@ -28,6 +28,14 @@ Estimate estimate_texel(const HeightField& field, const reference::Options& opti
 bool ray_blocked(const HeightField& field, const reference::Options& options, int col, int row,
                  const reference::Vec3& omega);
 
+// The cosine-distributed rays about N from the surface point at texel (col,row) that the
+// bounce estimates below use (the same rays for the same seed): hit(qx, qy) is called for each
+// ray that meets the surface, q its exact first hit on the bilinear surface in texel
+// coordinates (x = column, y = row; not wrapped); rays that escape are not reported. A ray
+// blocked beyond the search cap reports the texel itself. Callers divide by `rays`.
+void trace_hits(const HeightField& field, const reference::Options& options, int col, int row,
+                int rays, std::uint64_t seed, const std::function<void(double qx, double qy)>& hit);
+
 // METHOD 7's one bounce without horizons, the independent check of the bounce pass: the term
 // (rho / pi) int_occluded f(q(omega)) (omega . N) d omega with cosine-distributed rays about N,
 // q(omega) the exact first hit of each blocked ray on the bilinear surface (not a slice's
