@@ -12,6 +12,7 @@ packages=(
   libsqlite3-dev libssl-dev openssl
   python3-numpy python3-matplotlib python3-venv wrk
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
+  python3-pytest                    # client/python tests (ctest label studio)
 )
 
 missing=()

@@ -106,3 +106,14 @@ add_test(NAME Schemathesis.LiveDaemonConformsToItsOpenApi
 set_tests_properties(Schemathesis.LiveDaemonConformsToItsOpenApi PROPERTIES
   LABELS service TIMEOUT 600
   ENVIRONMENT "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")
+
+# The Python client (client/python, standard library only) with pytest against a live daemon it
+# starts on loopback: routes and fields vs /v1/openapi.json, submit/wait/download, errors, tokens,
+# stream refusal -> polling, and batch resume after the client is killed.
+add_test(NAME PythonClient.PytestAgainstALiveDaemon
+         COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider
+                 ${CMAKE_SOURCE_DIR}/client/python/tests
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}/client/python)
+set_tests_properties(PythonClient.PytestAgainstALiveDaemon PROPERTIES
+  LABELS studio TIMEOUT 900
+  ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>;HBAKE_EXAMPLES=${CMAKE_SOURCE_DIR}/examples;HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;PYTHONDONTWRITEBYTECODE=1")

@@ -1,0 +1,275 @@
+"""The Python client against a real hbaked on loopback (conftest.py starts it)."""
+import hashlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+import hbake
+from hbake.client import ROUTES
+
+from conftest import EXAMPLES, HBAKED, png16
+
+SMALL = {"outputs": ["shadowed_normal", "ao"], "depth": 0.05, "quality": "draft"}
+
+
+def rocks() -> Path:
+    return EXAMPLES / "rocks.png"
+
+
+def rocks_spec() -> dict:
+    return json.loads((EXAMPLES / "rocks.json").read_text())
+
+
+def bumps(seed: int, size: int = 64) -> bytes:
+    """A small tileable height map, different for each seed."""
+    import math
+    return png16(size, size, lambda x, y: 0.5 + 0.25 * math.sin(2 * math.pi * (x * (seed % 3 + 1))
+                                                                / size)
+                 * math.cos(2 * math.pi * (y + seed) / size))
+
+
+# ---- the contract -------------------------------------------------------------------------------
+
+def test_every_route_and_field_the_client_uses_is_in_the_daemons_openapi(daemon):
+    api = hbake.Client(daemon.url).openapi()
+    for name, (method, path) in ROUTES.items():
+        assert path in api["paths"], f"{name}: {path} is not in /v1/openapi.json"
+        assert method.lower() in api["paths"][path], f"{name}: {method} {path} is not documented"
+    schemas = api["components"]["schemas"]
+    job = schemas["Job"]["properties"]
+    # What hbake.Job reads.
+    for f in ("id", "state", "progress", "outputs", "error", "plan"):
+        assert f in job, f"Job.{f}"
+    for f in ("fraction", "stage", "eta_seconds"):
+        assert f in job["progress"]["properties"], f"Job.progress.{f}"
+    for f in ("map", "file", "sha256", "url"):
+        assert f in job["outputs"]["items"]["properties"], f"Job.outputs[].{f}"
+    for f in ("code", "message", "field"):
+        assert f in job["error"]["properties"], f"Job.error.{f}"
+        assert f in schemas["Error"]["properties"]["error"]["properties"], f"Error.error.{f}"
+    listing = api["paths"]["/v1/jobs"]["get"]["responses"]["200"]["content"]["application/json"]
+    props = listing["schema"]["properties"]
+    assert "jobs" in props and "next_page_token" in props
+    params = {p["name"] for p in api["paths"]["/v1/jobs"]["get"]["parameters"]}
+    assert {"state", "limit", "page_token"} <= params
+
+
+# ---- submit, wait, download ---------------------------------------------------------------------
+
+def test_submit_waits_with_progress_and_downloads_checked_maps(daemon, tmp_path):
+    client = hbake.Client(daemon.url)
+    seen = []
+    job = client.submit(rocks(), rocks_spec())
+    assert job.state in ("queued", "running", "succeeded")
+    job.wait(on_progress=lambda j: seen.append((j.state, j.fraction, j.stage)), timeout=300)
+    assert job.state == "succeeded", job.error
+    assert seen, "on_progress was never called"
+    fractions = [f for s, f, _ in seen if s == "running"]
+    assert fractions == sorted(fractions), "progress went backwards"
+    assert job.fraction == 1.0 and job.stage == "done"
+    paths = job.download(tmp_path / "out")
+    assert sorted(p.name for p in paths) == sorted(o["file"] for o in job.outputs)
+    assert {o["map"] for o in job.outputs} == set(rocks_spec()["outputs"])
+    for o, p in zip(job.outputs, paths):
+        assert hashlib.sha256(p.read_bytes()).hexdigest() == o["sha256"]
+        with urllib.request.urlopen(daemon.url + o["url"]) as r:
+            assert r.read() == p.read_bytes()
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".part")]
+    # Only some maps, and a conversion.
+    only = job.download(tmp_path / "ao", maps=["ao"], format="png")
+    assert [p.name for p in only] == ["ao.png"]
+    assert only[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(hbake.HbakeError) as e:
+        job.download(tmp_path / "x", maps=["curvature"])
+    assert e.value.status == 404 and e.value.field == "maps"
+
+
+def test_bytes_input_events_listing_and_devices(daemon):
+    client = hbake.Client(daemon.url)
+    job = client.submit(bumps(1), SMALL)
+    events = list(job.events(timeout=60))
+    assert events and events[-1] == ("state", {"id": job.id, "state": "succeeded"})
+    assert all(kind in ("state", "progress") for kind, _ in events)
+    assert client.job(job.id).state == "succeeded"
+    assert job.id in [j.id for j in client.jobs(state="succeeded")]
+    assert [j.id for j in client.jobs(limit=1)] == [client.jobs()[0].id]
+    devices = client.devices()
+    assert devices and {"id", "name", "kind", "state"} <= set(devices[0])
+
+
+def test_plan_bakes_nothing_and_explains_itself(daemon):
+    client = hbake.Client(daemon.url)
+    before = len(client.jobs())
+    plan = client.plan(bumps(2), {"outputs": ["shadowed_normal"], "depth": 0.01,
+                                  "scene": {"lights": [{"type": "directional",
+                                                        "elevation": [60, 90]}]}})
+    stages = {s["name"]: s for s in plan["stages"]}
+    assert stages["horizon_integrate"]["runs"] is False
+    assert "tan 60" in stages["horizon_integrate"]["reason"]
+    assert plan["seconds"] > 0 and plan["bytes"] > 0
+    assert len(client.jobs()) == before
+
+
+# ---- errors -------------------------------------------------------------------------------------
+
+def test_refusals_raise_with_status_code_and_field(daemon, tmp_path):
+    client = hbake.Client(daemon.url)
+    with pytest.raises(hbake.HbakeError) as e:
+        client.submit(bumps(3), {"outputs": ["ao"], "borders": "mirror"})
+    assert (e.value.status, e.value.code, e.value.field) == (422, "invalid_spec", "borders")
+    with pytest.raises(hbake.HbakeError) as e:
+        client.submit(b"not an image at all", SMALL)
+    assert e.value.status in (415, 422) and e.value.field == "height"
+    with pytest.raises(hbake.HbakeError) as e:
+        client.job("0000000000000000")
+    assert (e.value.status, e.value.code) == (404, "not_found")
+    done = client.submit(bumps(4), SMALL).wait(timeout=120)
+    with pytest.raises(hbake.HbakeError) as e:
+        done.cancel()
+    assert (e.value.status, e.value.code) == (409, "conflict")
+    with pytest.raises(hbake.HbakeError) as e:
+        hbake.Client("ftp://example")
+    assert e.value.field == "url"
+    # Nothing listens on a port we just closed.
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    with pytest.raises(hbake.ServerUnreachable):
+        hbake.Client(f"http://127.0.0.1:{port}", timeout=2).devices()
+
+
+def test_idempotency_key_returns_the_first_job_and_refuses_another_body(daemon):
+    client = hbake.Client(daemon.url)
+    key = "py-" + os.urandom(8).hex()
+    a = client.submit(bumps(5), SMALL, idempotency_key=key)
+    b = client.submit(bumps(5), SMALL, idempotency_key=key)
+    assert a.id == b.id
+    with pytest.raises(hbake.HbakeError) as e:
+        client.submit(bumps(6), SMALL, idempotency_key=key)
+    assert (e.value.status, e.value.code) == (422, "idempotency_mismatch")
+    a.wait(timeout=120)
+
+
+def test_cancel_of_a_queued_job_and_no_maps_from_it(make_daemon, tmp_path):
+    d = make_daemon("--devices", "none")  # queue only: jobs stay queued
+    client = hbake.Client(d.url)
+    job = client.submit(bumps(7), SMALL)
+    assert job.state == "queued"
+    job.cancel()
+    assert job.state == "canceled"
+    assert job.wait(timeout=10).state == "canceled"
+    with pytest.raises(hbake.JobNotSucceeded):
+        job.download(tmp_path / "none")
+    with pytest.raises(TimeoutError):
+        client.submit(bumps(8), SMALL).wait(timeout=1.5)
+
+
+def test_wait_polls_when_the_daemon_refuses_another_event_stream(make_daemon):
+    d = make_daemon("--max-streams", "1")
+    client = hbake.Client(d.url)
+    blocker = client.submit(bumps(9, 512), {"outputs": ["ao"], "quality": "production"})
+    held = blocker.events(timeout=60)
+    next(held)  # the one stream the daemon allows is open
+    job = client.submit(bumps(10), SMALL)
+    with pytest.raises(hbake.HbakeError) as e:
+        next(job.events())
+    assert (e.value.status, e.value.code) == (503, "too_many_streams")
+    assert job.wait(timeout=300, poll_interval=0.2).state == "succeeded"
+    held.close()
+    blocker.wait(timeout=300)
+
+
+def test_bearer_token(make_daemon, tmp_path):
+    d = make_daemon("--auth", "token")
+    out = subprocess.run([HBAKED, "token", "create", "--data-dir", str(d.data_dir), "--name",
+                          "py", "--scope", "submit"], check=True, capture_output=True, text=True)
+    token = next(w for w in out.stdout.split() if w.startswith("hbk_"))
+    with pytest.raises(hbake.HbakeError) as e:
+        hbake.Client(d.url).devices()
+    assert (e.value.status, e.value.code) == (401, "unauthorized")
+    with pytest.raises(hbake.HbakeError) as e:
+        hbake.Client(d.url, token="hbk_" + "0" * 48).devices()
+    assert e.value.status == 401
+    client = hbake.Client(d.url, token=token)
+    job = client.submit(bumps(11), SMALL).wait(timeout=120)
+    assert job.state == "succeeded"
+    assert len(job.download(tmp_path / "t")) == 2
+
+
+# ---- batch --------------------------------------------------------------------------------------
+
+BATCH_SCRIPT = textwrap.dedent("""
+    import json, sys
+    sys.path.insert(0, sys.argv[1])
+    import hbake
+    items = hbake.Client(sys.argv[2]).submit_many(sys.argv[5:], json.loads(sys.argv[3]),
+                                                  sys.argv[4], jobs=2)
+    print(json.dumps([{"name": i.name, "state": i.state, "cached": i.cached, "job": i.job_id,
+                       "error": i.error} for i in items]))
+""")
+
+
+def test_submit_many_resumes_after_the_client_is_killed(daemon, tmp_path):
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    names = [f"m{i:02d}" for i in range(10)]
+    for i, n in enumerate(names):
+        (maps / f"{n}.png").write_bytes(bumps(100 + i, 96))
+    out = tmp_path / "out"
+    spec = {"outputs": ["shadowed_normal", "ao"], "depth": 0.05, "quality": "production"}
+    args = [sys.executable, "-c", BATCH_SCRIPT, str(Path(hbake.__file__).parents[1]), daemon.url,
+            json.dumps(spec), str(out)] + [str(maps / f"{n}.png") for n in names]
+    client = hbake.Client(daemon.url)
+    before = {j.id for j in client.jobs()}
+    # Kill the batch once some items are complete and some are not.
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        done = list(out.glob("*/hbake-batch.json")) if out.exists() else []
+        if len(done) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    finished_before = {p.parent.name for p in out.glob("*/hbake-batch.json")}
+    assert 3 <= len(finished_before) < len(names), finished_before
+    # Run it again: everything ends succeeded, the finished items are not asked for again, and
+    # no map was baked twice (the daemon holds one job per map).
+    rerun = subprocess.run(args, capture_output=True, text=True, timeout=300, check=True)
+    items = json.loads(rerun.stdout)
+    assert [i["state"] for i in items] == ["succeeded"] * len(names), items
+    assert {i["name"] for i in items if i["cached"]} == finished_before
+    new_jobs = [j for j in client.jobs() if j.id not in before]
+    assert len(new_jobs) == len(names), [j.id for j in new_jobs]
+    for n in names:
+        record = json.loads((out / n / "hbake-batch.json").read_text())
+        for f in record["files"]:
+            assert hashlib.sha256((out / n / f["file"]).read_bytes()).hexdigest() == f["sha256"]
+    # A third run touches nothing.
+    third = json.loads(subprocess.run(args, capture_output=True, text=True, timeout=120,
+                                      check=True).stdout)
+    assert all(i["cached"] for i in third)
+
+
+def test_submit_many_reports_each_failure_and_goes_on(daemon, tmp_path):
+    good, bad = tmp_path / "good.png", tmp_path / "bad.png"
+    good.write_bytes(bumps(12))
+    bad.write_bytes(b"\x89PNG truncated")
+    updates = []
+    items = hbake.Client(daemon.url).submit_many([bad, good], SMALL, tmp_path / "out", jobs=2,
+                                                 on_update=updates.append)
+    assert [i.name for i in items] == ["bad", "good"]
+    assert items[0].state == "error" and "height" in items[0].error
+    assert items[1].state == "succeeded" and len(items[1].files) == 2
+    assert updates
