@@ -18,6 +18,7 @@ add_library(hbake_client STATIC
   job_watch.cpp
   fetch.cpp
   commands.cpp
+  batch.cpp
 )
 target_include_directories(hbake_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json hbake_spec_flags

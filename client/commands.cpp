@@ -1,10 +1,13 @@
 #include "commands.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <sstream>
 
+#include "batch.hpp"
 #include "fetch.hpp"
 
 namespace hbake::client {
@@ -75,6 +78,14 @@ int run_guarded(std::ostream& err, const std::function<int()>& command) {
   }
 }
 
+bool is_batch(const SubmitArgs& args) {
+  if (args.heights.size() != 1 || args.jobs > 0) return true;
+  std::error_code ec;
+  const std::string& h = args.heights[0];
+  return std::filesystem::is_directory(h, ec) ||
+         (h.find_first_of("*?[") != std::string::npos && !std::filesystem::exists(h, ec));
+}
+
 Commands::Commands(GlobalOptions options, Console console)
     : options_(std::move(options)), console_(console), api_(options_.client) {}
 
@@ -85,8 +96,10 @@ int Commands::submit(const SubmitArgs& args) {
   } catch (const cli::SpecFileError& e) {
     throw ClientError(ErrorKind::usage, e.what());
   }
-  req.height_bytes = read_file_bytes(args.height);
-  req.height_filename = std::filesystem::path(args.height).filename().string();
+  if (is_batch(args)) return batch(args, req.spec);
+  const std::string& height = args.heights.at(0);
+  req.height_bytes = read_file_bytes(height);
+  req.height_filename = std::filesystem::path(height).filename().string();
   if (args.spec.albedo_file) {
     req.albedo_bytes = read_file_bytes(*args.spec.albedo_file);
     req.albedo_filename = std::filesystem::path(*args.spec.albedo_file).filename().string();
@@ -104,6 +117,104 @@ int Commands::submit(const SubmitArgs& args) {
   }
   if (!options_.json) console_.out << id << "\n" << std::flush;
   return watch(id, args.out_dir);
+}
+
+int Commands::batch(const SubmitArgs& args, const json& spec) {
+  if (args.out_dir.empty())
+    throw ClientError(ErrorKind::usage,
+                      "--out: a batch needs --out DIR (each map into DIR/<name>/)");
+  if (!args.idempotency_key.empty())
+    throw ClientError(
+        ErrorKind::usage,
+        "--idempotency-key: a batch derives one key per map (its SHA-256 and the spec)");
+  if (args.spec.albedo_file)
+    throw ClientError(ErrorKind::usage,
+                      "--albedo: one albedo image cannot serve a batch of height maps; submit "
+                      "maps with albedo images one at a time");
+  const auto files = expand_batch_inputs(args.heights);
+  BatchOptions options{args.out_dir, args.jobs > 0 ? args.jobs : 4, options_.wait};
+  std::ostream& err = console_.err;
+  std::size_t finished = 0, bad = 0;
+  std::map<std::string, int> running;  // name -> percent, of the items in flight
+  const std::size_t total = files.size();
+  std::size_t width = 4;
+  for (const auto& n : batch_names(files)) width = std::max(width, n.size());
+  // The overall bar (terminal only), with the items in flight.
+  auto bar = [&] {
+    const int cells = 30;
+    const int full = total ? static_cast<int>(cells * finished / total) : cells;
+    err << "\r[" << std::string(static_cast<std::size_t>(full), '#')
+        << std::string(static_cast<std::size_t>(cells - full), '.') << "] " << finished << "/"
+        << total << " done" << (bad ? ", " + std::to_string(bad) + " not succeeded" : "");
+    for (const auto& [name, pct] : running) err << "  " << name << " " << pct << "%";
+    err << "\x1b[K" << std::flush;
+  };
+  // One line per item when it ends; in between only the bar moves.
+  auto on_update = [&](const BatchItem& item) {
+    const bool final =
+        item.cached || item.state == "error" || (is_final_state(item.state) && item.seconds > 0);
+    if (!final) {
+      const int pct = item.progress.fraction ? static_cast<int>(*item.progress.fraction * 100) : 0;
+      const auto it = running.find(item.name);
+      if (item.state == "running" && (it == running.end() || it->second != pct)) {
+        running[item.name] = pct;
+        if (console_.err_is_tty) bar();
+      }
+      return;
+    }
+    running.erase(item.name);
+    ++finished;
+    bad += item.state != "succeeded";
+    std::string line = item.cached
+                           ? "succeeded (already in " + (options.out_dir / item.name).string() + ")"
+                           : item.state;
+    if (!item.cached) {
+      char secs[32];
+      std::snprintf(secs, sizeof secs, " %.1f s", item.seconds);
+      line += secs;
+    }
+    if (!item.job_id.empty()) line += "  job " + item.job_id;
+    if (!item.error.empty()) line += ": " + item.error;
+    std::string name = item.name;
+    name.resize(width, ' ');
+    if (console_.err_is_tty) err << "\r\x1b[K";
+    err << name << "  " << line << "\n";
+    if (console_.err_is_tty)
+      bar();
+    else
+      err << "batch: " << finished << "/" << total << " done"
+          << (bad ? ", " + std::to_string(bad) + " not succeeded" : "") << "\n";
+  };
+  const auto items = run_batch(options_.client, files, spec, options, on_update);
+  if (console_.err_is_tty) err << "\n";
+  bool all_ok = true;
+  if (options_.json) {
+    json out = json::array();
+    for (const auto& i : items) {
+      out.push_back({{"name", i.name},
+                     {"file", i.file.string()},
+                     {"state", i.state},
+                     {"job", i.job_id.empty() ? json() : json(i.job_id)},
+                     {"seconds", i.seconds},
+                     {"cached", i.cached},
+                     {"error", i.error.empty() ? json() : json(i.error)}});
+      all_ok = all_ok && i.state == "succeeded";
+    }
+    console_.out << out.dump(2) << "\n";
+  } else {
+    char row[512];
+    std::snprintf(row, sizeof row, "%-*s  %-10s %8s  %s\n", static_cast<int>(width), "NAME",
+                  "STATE", "SECONDS", "ERROR");
+    console_.out << row;
+    for (const auto& i : items) {
+      std::snprintf(row, sizeof row, "%-*s  %-10s %8.1f  %s\n", static_cast<int>(width),
+                    i.name.c_str(), (i.cached ? "done" : i.state).c_str(), i.seconds,
+                    i.error.c_str());
+      console_.out << row;
+      all_ok = all_ok && i.state == "succeeded";
+    }
+  }
+  return all_ok ? kExitOk : kExitFailed;
 }
 
 int Commands::watch(const std::string& id, const std::string& out_dir) {

@@ -5,6 +5,7 @@
 #include <functional>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "api_client.hpp"
 #include "job_watch.hpp"
@@ -34,11 +35,12 @@ struct GlobalOptions {
 };
 
 struct SubmitArgs {
-  std::string height;
-  cli::SpecFlags spec;  // --spec FILE and the flags laid over it
+  std::vector<std::string> heights;  // one file; several, a folder or a pattern: a batch
+  cli::SpecFlags spec;               // --spec FILE and the flags laid over it
   std::string idempotency_key;
   bool wait = false;
-  std::string out_dir;  // with wait: fetch the outputs here
+  std::string out_dir;  // with wait: fetch the outputs here; a batch: DIR/<name>/
+  int jobs = 0;         // a batch's jobs in flight (0: not given; 4)
 };
 
 struct FetchArgs {
@@ -47,11 +49,15 @@ struct FetchArgs {
   std::string format;
 };
 
+// A submit of several files, a folder, a pattern that names no file itself, or with --jobs:
+// a batch (client/batch.hpp).
+bool is_batch(const SubmitArgs& args);
+
 class Commands {
  public:
   Commands(GlobalOptions options, Console console);
 
-  int submit(const SubmitArgs& args);
+  int submit(const SubmitArgs& args);  // one map, or a batch (client/batch.hpp)
   int status(const std::string& id);
   int watch(const std::string& id, const std::string& out_dir = {});
   int fetch(const FetchArgs& args);
@@ -61,6 +67,7 @@ class Commands {
 
  private:
   int finish(const json& job, const std::string& out_dir);  // exit code from a final job
+  int batch(const SubmitArgs& args, const json& spec);
 
   GlobalOptions options_;
   Console console_;

@@ -27,5 +27,6 @@ void write_file_atomically(const std::filesystem::path& path, const std::string&
 
 // Lowercase hex SHA-256 of a file's contents.
 std::string sha256_file(const std::filesystem::path& path);
+std::string sha256_bytes(const std::string& bytes);
 
 }  // namespace hbake::client

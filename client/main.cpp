@@ -36,15 +36,24 @@ int main(int argc, char** argv) {
 
   SubmitArgs s;
   CLI::App* submit = app.add_subcommand("submit", "submit a height map as a bake job");
-  submit->add_option("HEIGHT", s.height, "height map file (PNG, TIFF, EXR, ...)")->required();
+  submit
+      ->add_option("HEIGHT", s.heights,
+                   "height map file (PNG, TIFF, EXR, ...); several files, a folder or a quoted "
+                   "pattern make a batch: each into --out DIR/<name>/, resumable")
+      ->required();
   hbake::cli::add_spec_flags(*submit, s.spec);
   submit
       ->add_option("--idempotency-key", s.idempotency_key,
                    "resubmitting with the same key returns the first job")
       ->type_name("KEY");
   submit->add_flag("--wait", s.wait, "follow the job to its end; exit code from its state");
-  submit->add_option("--out", s.out_dir, "with --wait: fetch the outputs and job.json into DIR")
+  submit
+      ->add_option("--out", s.out_dir,
+                   "with --wait: fetch the outputs and job.json into DIR; a batch: DIR/<name>/")
       ->type_name("DIR");
+  submit->add_option("--jobs", s.jobs, "a batch's jobs in flight (default 4; makes a batch)")
+      ->check(CLI::PositiveNumber)
+      ->type_name("N");
 
   std::string id;
   CLI::App* status = app.add_subcommand("status", "show a job");
@@ -83,7 +92,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
-  if (!s.wait && !s.out_dir.empty()) {
+  if (submit->parsed() && !is_batch(s) && !s.wait && !s.out_dir.empty()) {
     std::cerr << "hbake: error: --out: needs --wait (or use `hbake fetch ID --out DIR`)\n";
     return kExitUsage;
   }

@@ -19,6 +19,7 @@
 #include <thread>
 
 #include "api_client.hpp"
+#include "batch.hpp"
 #include "commands.hpp"
 #include "fetch.hpp"
 #include "job_watch.hpp"
@@ -316,7 +317,7 @@ TEST(ClientApi, SubmitSendsMultipartSpecAndHeightWithHeaders) {
   std::ostringstream out, err;
   hc::Commands c(g, hc::Console{out, err, false});
   hc::SubmitArgs a;
-  a.height = (dir.path() / "rocks.png").string();
+  a.heights = {(dir.path() / "rocks.png").string()};
   a.spec.spec_file = (dir.path() / "spec.json").string();
   a.spec.depth = 0.1;
   a.spec.borders = "clamp";
@@ -542,6 +543,49 @@ CliRun run_hbake(const std::string& args, const std::string& env = "") {
   r.err = read_text(err_file);
   fs::remove(err_file);
   return r;
+}
+
+TEST(ClientBatch, InputsExpandFoldersAndPatternsOnceEachInOrder) {
+  TempDir dir;
+  fs::create_directories(dir.path() / "maps");
+  for (const char* f : {"b.png", "a.PNG", "c.exr", "readme.txt", "d.tif"})
+    std::ofstream(dir.path() / "maps" / f) << "x";
+  const std::string maps = (dir.path() / "maps").string();
+  std::vector<std::string> got;
+  for (const auto& p : hc::expand_batch_inputs({maps})) got.push_back(p.filename().string());
+  EXPECT_EQ(got, (std::vector<std::string>{"a.PNG", "b.png", "c.exr", "d.tif"}));
+  // A pattern, then a file already named: each file once, in first-seen order.
+  got.clear();
+  for (const auto& p :
+       hc::expand_batch_inputs({maps + "/[bc].*", maps + "/b.png", maps + "/d.tif"}))
+    got.push_back(p.filename().string());
+  EXPECT_EQ(got, (std::vector<std::string>{"b.png", "c.exr", "d.tif"}));
+  EXPECT_THROW(hc::expand_batch_inputs({maps + "/*.jpg"}), hc::ClientError);
+  EXPECT_THROW(hc::expand_batch_inputs({maps + "/missing.png"}), hc::ClientError);
+  fs::create_directories(dir.path() / "empty");
+  EXPECT_THROW(hc::expand_batch_inputs({(dir.path() / "empty").string()}), hc::ClientError);
+}
+
+TEST(ClientBatch, NamesAreStemsWithRepeatsNumbered) {
+  EXPECT_EQ(hc::batch_names({"x/rock.png", "y/rock.exr", "z/moss.png", "w/rock.tif"}),
+            (std::vector<std::string>{"rock", "rock-2", "moss", "rock-3"}));
+}
+
+TEST(ClientBatch, KeyFollowsTheBytesAndTheSpecNotItsKeyOrder) {
+  const json a = json::parse(R"({"outputs": ["ao"], "depth": 0.05})");
+  const json b = json::parse(R"({"depth": 0.05, "outputs": ["ao"]})");
+  const std::string k = hc::batch_key("height bytes", a);
+  EXPECT_EQ(k.rfind("hbake-batch-", 0), 0u);
+  EXPECT_EQ(k.size(), std::string("hbake-batch-").size() + 64);
+  EXPECT_EQ(k, hc::batch_key("height bytes", b));
+  EXPECT_NE(k, hc::batch_key("height bytez", a));
+  EXPECT_NE(k, hc::batch_key("height bytes", json::parse(R"({"outputs": ["ao"], "depth": 0.06})")));
+  // The Python client's key for the same bytes and spec: hbake.batch_key(b"height bytes",
+  // {"outputs": ["ao"], "depth": 0.05}) in client/python gives this, so both clients' batches
+  // find each other's jobs.
+  EXPECT_EQ(k, "hbake-batch-2769b0b3dd1b5748ed777431aeaf13e46ffaf7e4a64b76dc09826f335af74ce8");
+  EXPECT_EQ(k, "hbake-batch-" + hc::sha256_bytes(hc::sha256_bytes("height bytes") + "\n" +
+                                                 R"({"depth":0.05,"outputs":["ao"]})"));
 }
 
 TEST(ClientCli, HelpListsEveryCommandAndTheExitCodes) {

@@ -100,6 +100,35 @@ def make_daemon(tmp_path):
         d.stop()
 
 
+def bumps(seed: int, size: int = 64) -> bytes:
+    """A small tileable height map, different for each seed."""
+    import math
+    return png16(size, size, lambda x, y: 0.5 + 0.25 * math.sin(2 * math.pi * x * (seed % 3 + 1)
+                                                                / size)
+                 * math.cos(2 * math.pi * (y + seed) / size))
+
+
+def write_maps(folder: Path, prefix: str, count: int, seed: int, size: int = 96) -> list:
+    """count maps FOLDER/<prefix>NN.png; returns their names (stems), sorted."""
+    folder.mkdir(parents=True, exist_ok=True)
+    names = [f"{prefix}{i:02d}" for i in range(count)]
+    for i, n in enumerate(names):
+        (folder / f"{n}.png").write_bytes(bumps(seed + i, size))
+    return names
+
+
+def kill_when_some_finished(proc: subprocess.Popen, out: Path, at_least: int = 3,
+                            timeout: float = 240) -> set:
+    """SIGKILLs a batch client once `at_least` of its items left their record in OUT/<name>/;
+    returns the names of the items finished by then."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and len(list(out.glob("*/hbake-batch.json"))) < at_least:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return {p.parent.name for p in out.glob("*/hbake-batch.json")}
+
+
 def png16(width: int, height: int, value) -> bytes:
     """A 16-bit grayscale PNG of value(x, y) in [0, 1] (standard library only)."""
     rows = bytearray()

@@ -2,13 +2,10 @@
 import hashlib
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
 import textwrap
-import threading
-import time
 import urllib.request
 from pathlib import Path
 
@@ -17,7 +14,7 @@ import pytest
 import hbake
 from hbake.client import ROUTES
 
-from conftest import EXAMPLES, HBAKED, png16
+from conftest import EXAMPLES, HBAKED, bumps, kill_when_some_finished, write_maps
 
 SMALL = {"outputs": ["shadowed_normal", "ao"], "depth": 0.05, "quality": "draft"}
 
@@ -28,14 +25,6 @@ def rocks() -> Path:
 
 def rocks_spec() -> dict:
     return json.loads((EXAMPLES / "rocks.json").read_text())
-
-
-def bumps(seed: int, size: int = 64) -> bytes:
-    """A small tileable height map, different for each seed."""
-    import math
-    return png16(size, size, lambda x, y: 0.5 + 0.25 * math.sin(2 * math.pi * (x * (seed % 3 + 1))
-                                                                / size)
-                 * math.cos(2 * math.pi * (y + seed) / size))
 
 
 # ---- the contract -------------------------------------------------------------------------------
@@ -222,10 +211,7 @@ BATCH_SCRIPT = textwrap.dedent("""
 
 def test_submit_many_resumes_after_the_client_is_killed(daemon, tmp_path):
     maps = tmp_path / "maps"
-    maps.mkdir()
-    names = [f"m{i:02d}" for i in range(10)]
-    for i, n in enumerate(names):
-        (maps / f"{n}.png").write_bytes(bumps(100 + i, 96))
+    names = write_maps(maps, "m", 10, seed=100)
     out = tmp_path / "out"
     spec = {"outputs": ["shadowed_normal", "ao"], "depth": 0.05, "quality": "production"}
     args = [sys.executable, "-c", BATCH_SCRIPT, str(Path(hbake.__file__).parents[1]), daemon.url,
@@ -233,16 +219,7 @@ def test_submit_many_resumes_after_the_client_is_killed(daemon, tmp_path):
     client = hbake.Client(daemon.url)
     before = {j.id for j in client.jobs()}
     # Kill the batch once some items are complete and some are not.
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        done = list(out.glob("*/hbake-batch.json")) if out.exists() else []
-        if len(done) >= 3:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    finished_before = {p.parent.name for p in out.glob("*/hbake-batch.json")}
+    finished_before = kill_when_some_finished(subprocess.Popen(args, stdout=subprocess.PIPE), out)
     assert 3 <= len(finished_before) < len(names), finished_before
     # Run it again: everything ends succeeded, the finished items are not asked for again, and
     # no map was baked twice (the daemon holds one job per map).

@@ -1,0 +1,209 @@
+#include "batch.hpp"
+
+#include <glob.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "fetch.hpp"
+
+namespace hbake::client {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+bool is_image_file(const fs::path& p) {
+  static const std::set<std::string> kExtensions = {".png",  ".tif", ".tiff", ".exr", ".jpg",
+                                                    ".jpeg", ".pfm", ".hdr",  ".pgm", ".ppm",
+                                                    ".bmp",  ".tga", ".dpx",  ".sgi"};
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return kExtensions.count(ext) > 0;
+}
+
+bool is_pattern(const std::string& s) {
+  return s.find_first_of("*?[") != std::string::npos;
+}
+
+std::string read_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  if (!in) throw ClientError(ErrorKind::usage, "cannot open height map '" + p.string() + "'");
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// The item is complete in `folder`: its record has this key and every file it lists is there
+// with the recorded SHA-256.
+bool already_done(const fs::path& folder, const std::string& key) {
+  std::ifstream in(folder / kBatchRecord);
+  if (!in) return false;
+  const json record = json::parse(in, nullptr, false);
+  if (record.is_discarded() || !record.is_object() || record.value("key", "") != key ||
+      !record.contains("files") || !record["files"].is_array())
+    return false;
+  try {
+    for (const json& f : record["files"]) {
+      const std::string file = f.value("file", "");
+      if (file.empty() || file.find('/') != std::string::npos ||
+          sha256_file(folder / file) != f.value("sha256", ""))
+        return false;
+    }
+  } catch (const ClientError&) {
+    return false;  // a listed file is gone
+  } catch (const json::exception&) {
+    return false;
+  }
+  return true;
+}
+
+void write_record(const fs::path& folder, const std::string& key, const json& job) {
+  json files = json::array();
+  for (const json& o : job.value("outputs", json::array()))
+    files.push_back({{"file", o.value("file", "")}, {"sha256", o.value("sha256", "")}});
+  write_file_atomically(
+      folder / kBatchRecord,
+      json{{"key", key}, {"job", job.value("id", "")}, {"files", files}}.dump(1) + "\n");
+}
+
+}  // namespace
+
+std::vector<fs::path> expand_batch_inputs(const std::vector<std::string>& inputs) {
+  std::vector<fs::path> out;
+  std::set<fs::path> seen;
+  auto add = [&](const fs::path& p) {
+    const fs::path key = fs::weakly_canonical(p);
+    if (seen.insert(key).second) out.push_back(p);
+  };
+  for (const std::string& in : inputs) {
+    std::error_code ec;
+    if (fs::is_directory(in, ec)) {
+      std::vector<fs::path> files;
+      for (const auto& e : fs::directory_iterator(in, ec))
+        if (e.is_regular_file(ec) && is_image_file(e.path())) files.push_back(e.path());
+      if (ec)
+        throw ClientError(ErrorKind::usage, "cannot list folder '" + in + "': " + ec.message());
+      if (files.empty())
+        throw ClientError(ErrorKind::usage, "folder '" + in + "' holds no image files");
+      std::sort(files.begin(), files.end());
+      for (const auto& f : files) add(f);
+    } else if (fs::is_regular_file(in, ec)) {
+      add(in);
+    } else if (is_pattern(in)) {
+      glob_t g{};
+      const int rc = ::glob(in.c_str(), 0, nullptr, &g);
+      std::vector<fs::path> files;
+      for (std::size_t i = 0; rc == 0 && i < g.gl_pathc; ++i)
+        if (fs::is_regular_file(g.gl_pathv[i], ec)) files.emplace_back(g.gl_pathv[i]);
+      ::globfree(&g);
+      if (files.empty()) throw ClientError(ErrorKind::usage, "'" + in + "' matches no file");
+      for (const auto& f : files) add(f);
+    } else {
+      throw ClientError(ErrorKind::usage, "no such file or folder '" + in + "'");
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> batch_names(const std::vector<fs::path>& files) {
+  std::map<std::string, int> count;
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    std::string base = files[i].stem().string();
+    if (base.empty() || base == "." || base == "..") base = "item" + std::to_string(i + 1);
+    const int n = ++count[base];
+    out.push_back(n == 1 ? base : base + "-" + std::to_string(n));
+  }
+  return out;
+}
+
+std::string batch_key(const std::string& height_bytes, const json& spec) {
+  // nlohmann's dump() of an object is compact with its keys sorted (std::map).
+  return "hbake-batch-" + sha256_bytes(sha256_bytes(height_bytes) + "\n" + spec.dump());
+}
+
+std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<fs::path>& files,
+                                 const json& spec, const BatchOptions& options,
+                                 const std::function<void(const BatchItem&)>& on_update) {
+  if (options.jobs < 1) throw ClientError(ErrorKind::usage, "--jobs: must be at least 1");
+  std::vector<BatchItem> items;
+  const auto names = batch_names(files);
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    BatchItem item;
+    item.file = files[i];
+    item.name = names[i];
+    items.push_back(std::move(item));
+  }
+  std::mutex mu;
+  auto report = [&](const BatchItem& item) {
+    if (!on_update) return;
+    const std::lock_guard<std::mutex> lock(mu);
+    on_update(item);
+  };
+  std::atomic<std::size_t> next{0};
+  auto worker = [&] {
+    std::unique_ptr<ApiClient> api;
+    for (std::size_t i = next++; i < items.size(); i = next++) {
+      BatchItem& item = items[i];
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        if (!api) api = std::make_unique<ApiClient>(client);
+        SubmitRequest req;
+        req.spec = spec;
+        req.height_bytes = read_bytes(item.file);
+        req.height_filename = item.file.filename().string();
+        req.idempotency_key = batch_key(req.height_bytes, spec);
+        const fs::path folder = options.out_dir / item.name;
+        if (already_done(folder, req.idempotency_key)) {
+          item.state = "succeeded";
+          item.cached = true;
+        } else {
+          const json submitted = api->submit(req);
+          item.job_id = submitted.value("id", "");
+          if (item.job_id.empty())
+            throw ClientError(ErrorKind::protocol, "the server's job has no id");
+          const json job = wait_for_job(*api, item.job_id, options.wait, [&](const JobView& v) {
+            item.progress = v;
+            item.state = v.state;
+            report(item);
+          });
+          item.state = job.value("state", "");
+          if (item.state == "succeeded") {
+            fetch_outputs(*api, job, FetchOptions{folder, ""});
+            write_record(folder, req.idempotency_key, job);
+          } else {
+            const json err = job.value("error", json());
+            item.error = err.is_object() && err.contains("message") && err["message"].is_string()
+                             ? err["message"].get<std::string>()
+                             : "the job was " + item.state;
+          }
+        }
+      } catch (const ClientError& e) {
+        item.state = "error";
+        item.error = e.field().empty() || e.message().rfind(e.field() + ":", 0) == 0
+                         ? e.message()
+                         : e.field() + ": " + e.message();
+      } catch (const std::exception& e) {
+        item.state = "error";
+        item.error = e.what();
+      }
+      item.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      report(item);
+    }
+  };
+  const int n =
+      std::min<int>(options.jobs, static_cast<int>(std::max<std::size_t>(1, items.size())));
+  std::vector<std::thread> threads;
+  for (int t = 0; t < n; ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  return items;
+}
+
+}  // namespace hbake::client
