@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -112,6 +113,49 @@ TEST_F(Cli, PreviewAndRnmFlags) {
   EXPECT_EQ(png.height, 256);
   // Classic rnm needs no horizons.
   for (const auto& s : manifest["stages"]) EXPECT_NE(s["name"], "horizon_integrate");
+}
+
+// `hbaked render`: max(0, L.c) of the baked file, whatever frame and format it was stored in.
+TEST_F(Cli, RenderShadesTheBakedMapsInAnyFrameAndFormat) {
+  const std::string plus = (dir_ / "plus").string(), minus = (dir_ / "minus").string();
+  ASSERT_EQ(
+      run("bake " + example_ + " --outputs shadowed_normal,normal -q --format float --out " + plus)
+          .status,
+      0);
+  ASSERT_EQ(run("bake " + example_ +
+                " --outputs shadowed_normal,normal -q --normal-y=-Y --file png16 --out " + minus)
+                .status,
+            0);
+  const Outcome a = run("render " + plus + " --light 30,135 --out " + (dir_ / "a.exr").string());
+  ASSERT_EQ(a.status, 0) << a.output;
+  ASSERT_EQ(run("render " + minus + " --light 30,135 --out " + (dir_ / "b.exr").string()).status,
+            0);
+  const auto lit_a = hbake::io::decode_map(read_bytes(dir_ / "a.exr"), "a.exr");
+  const auto lit_b = hbake::io::decode_map(read_bytes(dir_ / "b.exr"), "b.exr");
+  const auto c = hbake::io::decode_map(read_bytes(dir_ / "plus" / "shadowed_normal.exr"), "c.exr");
+  ASSERT_EQ(lit_a.channels(), 1);
+  ASSERT_EQ(lit_a.width, 256);
+  ASSERT_EQ(lit_b.pixels.size(), lit_a.pixels.size());
+  const double deg = 3.14159265358979323846 / 180.0;
+  const double l[3] = {std::cos(30 * deg) * std::cos(135 * deg),
+                       std::cos(30 * deg) * std::sin(135 * deg), std::sin(30 * deg)};
+  double worst_formula = 0, worst_frames = 0, lit_sum = 0;
+  for (std::size_t i = 0; i < lit_a.pixels.size(); ++i) {
+    const double expect = std::max(
+        0.0, l[0] * c.pixels[3 * i] + l[1] * c.pixels[3 * i + 1] + l[2] * c.pixels[3 * i + 2]);
+    worst_formula = std::max(worst_formula, std::abs(lit_a.pixels[i] - expect));
+    worst_frames = std::max(worst_frames, std::abs(double(lit_a.pixels[i]) - lit_b.pixels[i]));
+    lit_sum += lit_a.pixels[i];
+  }
+  EXPECT_LT(worst_formula, 1e-6);
+  EXPECT_LT(worst_frames, 2e-4);  // the -Y PNG16's quantisation; a wrong y flip is ~0.5
+  EXPECT_GT(lit_sum / static_cast<double>(lit_a.pixels.size()), 0.2);
+  // What the method needs and is not there, and a light outside the hemisphere.
+  const Outcome missing =
+      run("render " + plus + " --light 30,0 --method rnm --out " + (dir_ / "x.exr").string());
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.output.find("no rnm map"), std::string::npos) << missing.output;
+  EXPECT_EQ(run("render " + plus + " --light 95,0 --out " + (dir_ / "x.exr").string()).status, 2);
 }
 
 TEST_F(Cli, MissingInputIsOneClearLine) {

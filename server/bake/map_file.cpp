@@ -1,8 +1,12 @@
 #include "bake/map_file.hpp"
 
+#include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 
+#include "bake/render.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 #include "io/map_writer.hpp"
@@ -93,6 +97,84 @@ EncodedFile convert_map_file(std::span<const std::byte> stored, const std::strin
   baked.attributes.clear();
   spec.format.file = target;
   return encode_map_file(baked, spec, device == decoded.attributes.end() ? "" : device->second);
+}
+
+MapImage read_map_file(const std::filesystem::path& path, MapKind kind) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorCode::io, "cannot read '" + path.string() + "'", "file");
+  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const auto* data = reinterpret_cast<const std::byte*>(text.data());
+  const MapImage decoded = io::decode_map({data, text.size()}, path.filename().string());
+  MapImage baked = from_file_values(decoded, kind);
+  baked.attributes = decoded.attributes;
+  const auto y = decoded.attributes.find("hbake:normal_y");
+  if (map_info(kind).y_is_vector && y != decoded.attributes.end() && y->second == "-Y" &&
+      baked.channels() >= 2)
+    for (std::size_t i = 1; i < baked.pixels.size();
+         i += static_cast<std::size_t>(baked.channels()))
+      baked.pixels[i] = -baked.pixels[i];
+  return baked;
+}
+
+MapImage render_map_files(const std::filesystem::path& dir, render::Method method,
+                          double elevation_deg, double azimuth_deg) {
+  if (method == render::Method::ground_truth)
+    throw Error(ErrorCode::invalid_spec, "method: ground_truth needs the height map, not maps",
+                "method");
+  if (!(elevation_deg >= 0.0 && elevation_deg <= 90.0) || !std::isfinite(azimuth_deg))
+    throw Error(ErrorCode::invalid_spec,
+                "light: elevation must be 0-90 degrees and the azimuth a number", "light");
+  // The maps the method reads, each from the first of DIR/<map>.exr, .png, .tif that exists.
+  std::vector<MapImage> maps;
+  auto load = [&](MapKind kind) {
+    const MapDescriptor& d = map_info(kind);
+    for (io::FileFormat f : {io::FileFormat::exr, io::FileFormat::png16, io::FileFormat::tiff16}) {
+      const std::filesystem::path p = dir / map_file_name(d, f);
+      if (std::filesystem::exists(p)) {
+        maps.push_back(read_map_file(p, kind));
+        return;
+      }
+    }
+    throw Error(ErrorCode::io,
+                std::string("no ") + d.name + " map (.exr, .png or .tif) in '" + dir.string() +
+                    "': the " + render::method_name(method) + " render reads it",
+                "maps");
+  };
+  render::MethodMaps mm;
+  std::vector<std::pair<MapKind, const MapImage**>> need;
+  switch (method) {
+    case render::Method::classic_normal:
+      need = {{MapKind::normal, &mm.normal}};
+      break;
+    case render::Method::shadowed_normal:
+      need = {{MapKind::shadowed_normal, &mm.shadowed_normal}};
+      break;
+    case render::Method::bent_normal:
+      need = {{MapKind::bent_normal, &mm.bent_normal}, {MapKind::ao, &mm.ao}};
+      break;
+    case render::Method::rnm:
+      need = {{MapKind::rnm, &mm.rnm}};
+      break;
+    case render::Method::ground_truth:
+      break;
+  }
+  maps.reserve(need.size());
+  for (const auto& [kind, slot] : need) load(kind);
+  for (std::size_t i = 0; i < need.size(); ++i) *need[i].second = &maps[i];
+  const double deg = std::numbers::pi / 180.0;
+  const auto lit =
+      render::shade(method, mm, render::light_direction(elevation_deg * deg, azimuth_deg * deg));
+  MapImage out;
+  out.name = "lit";
+  out.width = maps.front().width;
+  out.height = maps.front().height;
+  out.channel_names = {"Y"};
+  out.pixels = lit;
+  char light[64];
+  std::snprintf(light, sizeof light, "%g %g", elevation_deg, azimuth_deg);
+  out.attributes["hbake:render_method"] = render::method_name(method);
+  out.attributes["hbake:light_elevation_azimuth_deg"] = light;
+  return out;
 }
 
 }  // namespace hbake

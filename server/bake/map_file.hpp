@@ -5,12 +5,14 @@
 #pragma once
 
 #include <cstddef>
+#include <filesystem>
 #include <optional>
 #include <span>
 #include <string>
 #include <vector>
 
 #include "bake/maps.hpp"
+#include "bake/render.hpp"
 #include "bake/spec.hpp"
 
 namespace hbake {
@@ -38,5 +40,19 @@ EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec, const s
 // spec with format.file = target. Error(invalid_image) for a file that is not such a map.
 EncodedFile convert_map_file(std::span<const std::byte> stored, const std::string& stored_name,
                              MapKind kind, BakeSpec spec, io::FileFormat target);
+
+// A baked map read back from its file (EXR, PNG16, TIFF16, as encode_map_file wrote it): the
+// values as baked (from_file_values), in the +Y frame whatever the file's hbake:normal_y (vector
+// maps' y negated back for "-Y"), the header kept in attributes. Error(invalid_image) for a file
+// that is not such a map, Error(io) when it cannot be read.
+MapImage read_map_file(const std::filesystem::path& path, MapKind kind);
+
+// The lit render (render::shade, METHOD 5) of the maps a bake wrote into `dir` (DIR/<map>.exr,
+// .png or .tif, as read_map_file reads them) under a distant light at that elevation and azimuth
+// (degrees, tangent frame): one channel "Y", row-major, the method and light in its attributes.
+// Error(io, field "maps") naming a missing map; Error(invalid_spec) for ground_truth or a light
+// outside elevation 0-90.
+MapImage render_map_files(const std::filesystem::path& dir, render::Method method,
+                          double elevation_deg, double azimuth_deg);
 
 }  // namespace hbake

@@ -7,15 +7,18 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 
 #include "bake/engine.hpp"
+#include "bake/map_file.hpp"
 #include "bake/oneshot.hpp"
 #include "bake/planner.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"
 #include "io/height_reader.hpp"
+#include "io/map_writer.hpp"
 #include "service/auth.hpp"
 #include "service/data_dir.hpp"
 #include "service/service.hpp"
@@ -295,6 +298,29 @@ int main(int argc, char** argv) {
       "succeeded, the rest queued; a damaged or empty database is moved aside");
   recover->add_option("--data-dir", store_dir, "the daemon's data dir")->capture_default_str();
 
+  struct {
+    std::string dir, out, method = "shadowed_normal";
+    std::vector<double> light;
+  } render_flags;
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "the lit render of baked maps under one light (METHOD 5), as a float EXR");
+  render_cmd
+      ->add_option("maps", render_flags.dir, "folder of a bake's maps (DIR/<map>.exr, .png, .tif)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  render_cmd
+      ->add_option("--light", render_flags.light, "elevation,azimuth in degrees (tangent frame)")
+      ->required()
+      ->delimiter(',')
+      ->expected(2);
+  render_cmd
+      ->add_option("--method", render_flags.method,
+                   "shadowed_normal (max(0, L.c)) | normal | bent_normal (with ao) | rnm")
+      ->check(CLI::IsMember({"shadowed_normal", "normal", "bent_normal", "rnm"}))
+      ->capture_default_str();
+  render_cmd->add_option("--out,-o", render_flags.out, "the EXR to write (one channel Y, float)")
+      ->required();
+
   bool devices_json = false;
   CLI::App* devices = app.add_subcommand("devices", "list OpenCL devices");
   devices->add_flag("--json", devices_json, "machine-readable output");
@@ -316,6 +342,24 @@ int main(int argc, char** argv) {
     }
     if (token->parsed()) return run_token(*token_create, *token_list, token_flags);
     if (recover->parsed()) return run_recover(store_dir);
+    if (render_cmd->parsed()) {
+      using hbake::render::Method;
+      const std::string& m = render_flags.method;
+      const Method method = m == "normal"        ? Method::classic_normal
+                            : m == "bent_normal" ? Method::bent_normal
+                            : m == "rnm"         ? Method::rnm
+                                                 : Method::shadowed_normal;
+      const hbake::MapImage lit = hbake::render_map_files(
+          render_flags.dir, method, render_flags.light.at(0), render_flags.light.at(1));
+      const auto bytes = hbake::io::encode_map(
+          lit, {hbake::io::FileFormat::exr, hbake::io::PixelType::float32, "zip"});
+      std::ofstream out(render_flags.out, std::ios::binary | std::ios::trunc);
+      out.write(reinterpret_cast<const char*>(bytes.data()),
+                static_cast<std::streamsize>(bytes.size()));
+      out.close();
+      if (!out) throw hbake::Error(hbake::ErrorCode::io, "cannot write '" + render_flags.out + "'");
+      return 0;
+    }
     return run_devices(devices_json);
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";
