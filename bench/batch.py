@@ -28,7 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "client" / "python"))
 sys.path.insert(0, str(REPO / "client" / "python" / "tests"))
 import hbake  # noqa: E402
-from conftest import Daemon, png16  # noqa: E402
+from conftest import png16  # noqa: E402
+from daemon import Daemon  # noqa: E402
 
 SPEC = {"outputs": ["shadowed_normal", "ao", "normal"], "depth": 0.05, "quality": "production"}
 
@@ -58,9 +59,7 @@ def main() -> None:
     a = ap.parse_args()
     build = Path(a.build_dir).resolve()
     hbaked, client_bin = build / "server" / "hbaked", build / "client" / "hbake"
-    os.environ["HBAKED"] = str(hbaked)
-    import conftest
-    conftest.HBAKED = str(hbaked)
+    os.environ["HBAKED"] = str(hbaked)  # the daemon the Daemon helper starts
     work = Path(tempfile.mkdtemp(prefix="hbake-batch-"))
     spec_file = work / "spec.json"
     import json

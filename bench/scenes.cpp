@@ -260,6 +260,7 @@ int main(int argc, char** argv) {
   std::vector<int> march_sizes = {1024};
   int untimed_from = 1024;
   int bounce_max_size = 1024;  // scene 5 (a march per bounce) only up to this size
+  int bounce_repeat = -1;      // scene 5's timed bakes (-1: --repeat)
   int repeat = 3, texels = 4096, directions = 32, march_steps = 64, sky_directions = 256;
   int sky_texels = 64, check_texels = 8, sky_check_texels = 2;
   int bounce_texels = 256, bounce_rays = 512;
@@ -278,6 +279,8 @@ int main(int argc, char** argv) {
                  "twin) once, untimed");
   app.add_option("--repeat", repeat, "timed bakes per spec (median)");
   app.add_option("--bounce-max-size", bounce_max_size, "largest size scene 5 is baked at");
+  app.add_option("--bounce-repeat", bounce_repeat,
+                 "timed bakes of scene 5 per map (its rounds come first; default --repeat)");
   app.add_option("--texels", texels, "sampled texels per map for the shading error");
   app.add_option("--directions", directions, "bake directions");
   app.add_option("--march-steps", march_steps, "steps of the march variants");
@@ -326,6 +329,7 @@ int main(int argc, char** argv) {
           {"march_sizes", march_sizes},
           {"untimed_from", untimed_from},
           {"bounce_max_size", bounce_max_size},
+          {"bounce_repeat", bounce_repeat >= 1 ? std::min(bounce_repeat, repeat) : repeat},
           {"repeat", repeat},
           {"texels", texels},
           {"directions", directions},
@@ -490,6 +494,7 @@ int main(int argc, char** argv) {
         for (int round = 0; round < repeat; ++round)
           for (const SpecDef* s : todo) {
             if (round > 0 && n >= untimed_from && untimed(s->id)) continue;
+            if (s->id == "bounce" && bounce_repeat >= 1 && round >= bounce_repeat) continue;
             const auto t0 = Clock::now();
             hbake::BakeOutput out = engine_for(s->id).bake(f, set.parsed.at(s->id));
             const double t = since(t0);

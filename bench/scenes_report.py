@@ -150,7 +150,12 @@ def main(out_dir, md_path, png_path):
              + ". Time: the whole "
              "`Engine::bake` call (wall clock: plan, upload, build cache lookup, kernels, "
              "readback) and its `horizon_integrate` stage (`BakeOutput::stages`), median of "
-             f"{st['repeat']}; each round bakes every spec once, so load drift hits all alike; "
+             f"{st['repeat']}"
+             + (f" (scene 5: {st['bounce_repeat']} timed bake{'s' if st['bounce_repeat'] > 1 else ''}"
+                f" per map, in the first round{'s' if st['bounce_repeat'] > 1 else ''}, to keep "
+                "the run short)" if baked5 and st.get("bounce_repeat", st["repeat"]) < st["repeat"]
+                else "")
+             + "; each round bakes every spec once, so load drift hits all alike; "
              "a warm-up bake of every spec per size (kernel builds) is not counted. Device "
              "memory: `BakeOutput::device_bytes`.")
     nl = st["light_rows"] * st["light_azimuths"]
@@ -502,7 +507,9 @@ def main(out_dir, md_path, png_path):
                 for m in maps_at(n):
                     b = run_of[(n, m)]["errors"].get("bounce_scene")
                     if not b:
-                        L.append(f"| {labels[m]} | {n}² | " + "– | " * 7)
+                        why = (f"not baked above {st.get('bounce_max_size', 0)}²"
+                               if n > st.get("bounce_max_size", n) else "–")
+                        L.append(f"| {labels[m]} | {n}² | {why} |" + " – |" * 6)
                         continue
                     w, d = b["with_bounce"], b["direct_only"]
                     L.append(f"| {labels[m]} | {n}² | **{f3(w.get('bounce'))}** | "

@@ -13,6 +13,7 @@ packages=(
   python3-numpy python3-matplotlib python3-venv wrk
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
   python3-pytest                    # client/python tests (ctest label studio)
+  blender                           # the Blender add-on test (tests/blender, label studio; 3.4)
 )
 
 missing=()

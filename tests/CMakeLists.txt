@@ -117,3 +117,21 @@ add_test(NAME PythonClient.PytestAgainstALiveDaemon
 set_tests_properties(PythonClient.PytestAgainstALiveDaemon PROPERTIES
   LABELS studio TIMEOUT 900
   ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>;HBAKE_CLIENT=$<TARGET_FILE:hbake>;HBAKE_EXAMPLES=${CMAKE_SOURCE_DIR}/examples;HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;PYTHONDONTWRITEBYTECODE=1")
+
+# The Blender add-on inside Blender (3.4, Debian): installed from its zip, a bake through its
+# Submit operator against a live daemon, the loaded images vs the fetched EXRs, Cancel, and a
+# Cycles render of its node group vs `hbaked render` of the same light. Blender's user folders go
+# to the build tree, never the user's home.
+find_program(BLENDER_EXECUTABLE blender)
+if(BLENDER_EXECUTABLE)
+  add_test(NAME BlenderAddon.BakesThroughTheDaemonAndItsNodeGroupMatchesHbakesRender
+           COMMAND ${BLENDER_EXECUTABLE} -b --factory-startup --python-exit-code 1
+                   --python ${CMAKE_CURRENT_SOURCE_DIR}/blender/test_addon.py
+                   -- ${CMAKE_BINARY_DIR}/blender-test)
+  set_tests_properties(BlenderAddon.BakesThroughTheDaemonAndItsNodeGroupMatchesHbakesRender
+    PROPERTIES LABELS studio TIMEOUT 600
+    ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>;HBAKE_EXAMPLES=${CMAKE_SOURCE_DIR}/examples;HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;BLENDER_USER_SCRIPTS=${CMAKE_BINARY_DIR}/blender-user/scripts;BLENDER_USER_CONFIG=${CMAKE_BINARY_DIR}/blender-user/config;PYTHONDONTWRITEBYTECODE=1")
+else()
+  message(WARNING "blender not found: the Blender add-on test is not registered "
+                  "(deploy/install-deps.sh installs it)")
+endif()
