@@ -185,6 +185,12 @@ json ApiClient::cancel(const std::string& id) {
   return parse_body(http_->Delete(url(job_path(id))), options_.server);
 }
 
+void ApiClient::purge(const std::string& id) {
+  const auto r = http_->Delete(url(job_path(id) + "?purge=true"));
+  if (!r) throw_transport(r.error(), options_.server);
+  if (r->status != 204 && r->status != 404) throw_http(r->status, r->body, r->headers);
+}
+
 json ApiClient::devices() {
   return parse_body(http_->Get(url("/v1/devices")), options_.server);
 }

@@ -91,6 +91,7 @@ class ApiClient {
   json job(const std::string& id);            // GET /v1/jobs/{id}
   json list(const ListQuery& query);          // GET /v1/jobs
   json cancel(const std::string& id);         // DELETE /v1/jobs/{id}
+  void purge(const std::string& id);          // DELETE /v1/jobs/{id}?purge=true (204)
   json devices();                             // GET /v1/devices
 
   // GET /v1/jobs/{id}/events, handing raw bytes to `on_chunk`. Returns normally when the server

@@ -46,8 +46,9 @@ bool already_done(const fs::path& folder, const std::string& key) {
   std::ifstream in(folder / kBatchRecord);
   if (!in) return false;
   const json record = json::parse(in, nullptr, false);
-  if (record.is_discarded() || !record.is_object() || record.value("key", "") != key ||
-      !record.contains("files") || !record["files"].is_array())
+  if (record.is_discarded() || !record.is_object() || !record.contains("key") ||
+      !record["key"].is_string() || record["key"] != key || !record.contains("files") ||
+      !record["files"].is_array())
     return false;
   try {
     for (const json& f : record["files"]) {
@@ -71,6 +72,21 @@ void write_record(const fs::path& folder, const std::string& key, const json& jo
   write_file_atomically(
       folder / kBatchRecord,
       json{{"key", key}, {"job", job.value("id", "")}, {"files", files}}.dump(1) + "\n");
+}
+
+// POST /v1/jobs, waiting out 429 and 503 answers (queue full, rate limited, draining, busy) as
+// Retry-After says (1 s when it does not), at most 30 times.
+json submit_with_retry(ApiClient& api, const SubmitRequest& req) {
+  for (int attempt = 1;; ++attempt) {
+    try {
+      return api.submit(req);
+    } catch (const ClientError& e) {
+      const bool busy = e.kind() == ErrorKind::http && (e.status() == 429 || e.status() == 503);
+      if (!busy || attempt >= 30) throw;
+      std::this_thread::sleep_for(
+          std::chrono::seconds(std::clamp(e.retry_after_s().value_or(1), 1, 30)));
+    }
+  }
 }
 
 }  // namespace
@@ -113,13 +129,21 @@ std::vector<fs::path> expand_batch_inputs(const std::vector<std::string>& inputs
 }
 
 std::vector<std::string> batch_names(const std::vector<fs::path>& files) {
-  std::map<std::string, int> count;
+  // Unique even ignoring case (two folders that differ in case are one on some file systems).
+  auto folded = [](std::string s) {
+    std::transform(s.begin(), s.end(), s.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return s;
+  };
+  std::set<std::string> taken;
   std::vector<std::string> out;
   for (std::size_t i = 0; i < files.size(); ++i) {
     std::string base = files[i].stem().string();
     if (base.empty() || base == "." || base == "..") base = "item" + std::to_string(i + 1);
-    const int n = ++count[base];
-    out.push_back(n == 1 ? base : base + "-" + std::to_string(n));
+    std::string name = base;
+    for (int n = 2; taken.count(folded(name)); ++n) name = base + "-" + std::to_string(n);
+    taken.insert(folded(name));
+    out.push_back(name);
   }
   return out;
 }
@@ -165,7 +189,14 @@ std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<
           item.state = "succeeded";
           item.cached = true;
         } else {
-          const json submitted = api->submit(req);
+          json submitted = submit_with_retry(*api, req);
+          // The key finds the job of an earlier run in any state: one that failed or was
+          // canceled is removed and baked again (the batch is re-run to get its maps).
+          const std::string earlier = submitted.value("state", "");
+          if (earlier == "failed" || earlier == "canceled") {
+            api->purge(submitted.value("id", ""));
+            submitted = submit_with_retry(*api, req);
+          }
           item.job_id = submitted.value("id", "");
           if (item.job_id.empty())
             throw ClientError(ErrorKind::protocol, "the server's job has no id");

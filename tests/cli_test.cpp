@@ -118,14 +118,15 @@ TEST_F(Cli, PreviewAndRnmFlags) {
 // `hbaked render`: max(0, L.c) of the baked file, whatever frame and format it was stored in.
 TEST_F(Cli, RenderShadesTheBakedMapsInAnyFrameAndFormat) {
   const std::string plus = (dir_ / "plus").string(), minus = (dir_ / "minus").string();
-  ASSERT_EQ(
-      run("bake " + example_ + " --outputs shadowed_normal,normal -q --format float --out " + plus)
-          .status,
-      0);
   ASSERT_EQ(run("bake " + example_ +
-                " --outputs shadowed_normal,normal -q --normal-y=-Y --file png16 --out " + minus)
+                " --outputs shadowed_normal,normal,rnm -q --format float --out " + plus)
                 .status,
             0);
+  ASSERT_EQ(
+      run("bake " + example_ +
+          " --outputs shadowed_normal,normal,rnm -q --normal-y=-Y --file png16 --out " + minus)
+          .status,
+      0);
   const Outcome a = run("render " + plus + " --light 30,135 --out " + (dir_ / "a.exr").string());
   ASSERT_EQ(a.status, 0) << a.output;
   ASSERT_EQ(run("render " + minus + " --light 30,135 --out " + (dir_ / "b.exr").string()).status,
@@ -150,11 +151,23 @@ TEST_F(Cli, RenderShadesTheBakedMapsInAnyFrameAndFormat) {
   EXPECT_LT(worst_formula, 1e-6);
   EXPECT_LT(worst_frames, 2e-4);  // the -Y PNG16's quantisation; a wrong y flip is ~0.5
   EXPECT_GT(lit_sum / static_cast<double>(lit_a.pixels.size()), 0.2);
+  // The rnm render too: the -Y bake stores the mirrored basis's weights swapped.
+  for (const char* d : {"plus", "minus"})
+    ASSERT_EQ(run("render " + (dir_ / d).string() + " --light 30,135 --method rnm --out " +
+                  (dir_ / (std::string(d) + "_rnm.exr")).string())
+                  .status,
+              0);
+  const auto rnm_a = hbake::io::decode_map(read_bytes(dir_ / "plus_rnm.exr"), "a.exr");
+  const auto rnm_b = hbake::io::decode_map(read_bytes(dir_ / "minus_rnm.exr"), "b.exr");
+  double worst_rnm = 0;
+  for (std::size_t i = 0; i < rnm_a.pixels.size(); ++i)
+    worst_rnm = std::max(worst_rnm, std::abs(double(rnm_a.pixels[i]) - rnm_b.pixels[i]));
+  EXPECT_LT(worst_rnm, 1e-3);
   // What the method needs and is not there, and a light outside the hemisphere.
-  const Outcome missing =
-      run("render " + plus + " --light 30,0 --method rnm --out " + (dir_ / "x.exr").string());
+  const Outcome missing = run("render " + plus + " --light 30,0 --method bent_normal --out " +
+                              (dir_ / "x.exr").string());
   EXPECT_EQ(missing.status, 1);
-  EXPECT_NE(missing.output.find("no rnm map"), std::string::npos) << missing.output;
+  EXPECT_NE(missing.output.find("no bent_normal map"), std::string::npos) << missing.output;
   EXPECT_EQ(run("render " + plus + " --light 95,0 --out " + (dir_ / "x.exr").string()).status, 2);
 }
 

@@ -569,6 +569,10 @@ TEST(ClientBatch, InputsExpandFoldersAndPatternsOnceEachInOrder) {
 TEST(ClientBatch, NamesAreStemsWithRepeatsNumbered) {
   EXPECT_EQ(hc::batch_names({"x/rock.png", "y/rock.exr", "z/moss.png", "w/rock.tif"}),
             (std::vector<std::string>{"rock", "rock-2", "moss", "rock-3"}));
+  // Unique whatever the stems (a stem may look like a suffixed one) and ignoring case; the same
+  // names as the Python client's submit_many.
+  EXPECT_EQ(hc::batch_names({"x/a.png", "y/a.tif", "z/a-2.png", "Rock.png", "rock.exr"}),
+            (std::vector<std::string>{"a", "a-2", "a-2-2", "Rock", "rock-2"}));
 }
 
 TEST(ClientBatch, KeyFollowsTheBytesAndTheSpecNotItsKeyOrder) {

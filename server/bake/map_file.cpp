@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iterator>
 #include <numbers>
+#include <utility>
 
 #include "bake/render.hpp"
 #include "common/error.hpp"
@@ -106,13 +107,20 @@ MapImage read_map_file(const std::filesystem::path& path, MapKind kind) {
   const auto* data = reinterpret_cast<const std::byte*>(text.data());
   const MapImage decoded = io::decode_map({data, text.size()}, path.filename().string());
   MapImage baked = from_file_values(decoded, kind);
-  baked.attributes = decoded.attributes;
+  // The header as stored, less what described the file's encoding (now undone).
+  for (const auto& [k, v] : decoded.attributes)
+    if (k != "hbake:encoding") baked.attributes.emplace(k, v);
   const auto y = decoded.attributes.find("hbake:normal_y");
-  if (map_info(kind).y_is_vector && y != decoded.attributes.end() && y->second == "-Y" &&
-      baked.channels() >= 2)
-    for (std::size_t i = 1; i < baked.pixels.size();
-         i += static_cast<std::size_t>(baked.channels()))
-      baked.pixels[i] = -baked.pixels[i];
+  if (y != decoded.attributes.end() && y->second == "-Y") {
+    const auto n = static_cast<std::size_t>(baked.channels());
+    if (map_info(kind).y_is_vector && n >= 2) {
+      for (std::size_t i = 1; i < baked.pixels.size(); i += n) baked.pixels[i] = -baked.pixels[i];
+    } else if (kind == MapKind::rnm && n == 3) {
+      // -Y mirrors the rnm basis: the bake swaps weights 1 and 2 (finalize.cl); swap them back.
+      for (std::size_t i = 0; i + 2 < baked.pixels.size(); i += n)
+        std::swap(baked.pixels[i + 1], baked.pixels[i + 2]);
+    }
+  }
   return baked;
 }
 
@@ -160,7 +168,14 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
   }
   maps.reserve(need.size());
   for (const auto& [kind, slot] : need) load(kind);
-  for (std::size_t i = 0; i < need.size(); ++i) *need[i].second = &maps[i];
+  for (std::size_t i = 0; i < need.size(); ++i) {
+    if (maps[i].width != maps[0].width || maps[i].height != maps[0].height)
+      throw Error(ErrorCode::invalid_image,
+                  std::string("the ") + map_info(need[i].first).name + " map in '" + dir.string() +
+                      "' is not the size of the " + map_info(need[0].first).name + " map",
+                  "maps");
+    *need[i].second = &maps[i];
+  }
   const double deg = std::numbers::pi / 180.0;
   const auto lit =
       render::shade(method, mm, render::light_direction(elevation_deg * deg, azimuth_deg * deg));

@@ -130,8 +130,13 @@ def main():
         light = job.data["spec"]["scene"]["lights"][0]
         check(abs(light["elevation"][0] - 10) < 0.01 and abs(light["elevation"][1] - 50) < 0.01,
               f"the scene's elevation range is the sun's 30 +- 20 degrees: {light['elevation']}")
-        check(abs(light["azimuth"][0] - 115) < 0.01 and abs(light["azimuth"][1] - 155) < 0.01,
-              f"the scene's azimuth range is the sun's 135 +- 20 degrees: {light['azimuth']}")
+        # The cone of 20 degrees about the sun spans asin(sin 20 / cos 30) = 23.26 degrees of
+        # azimuth either side at the sun's elevation.
+        half = math.degrees(math.asin(math.sin(math.radians(20)) / math.cos(math.radians(30))))
+        check(abs(light["azimuth"][0] - (135 - half)) < 0.01
+              and abs(light["azimuth"][1] - (135 + half)) < 0.01,
+              f"the scene's azimuth range is the sun's 135 +- {half:.2f} degrees: "
+              f"{light['azimuth']}")
 
         # Loaded images = the fetched EXRs (oiiotool's reading), Non-Color.
         task = hbake_blender.TASK["current"]
@@ -203,6 +208,18 @@ def main():
         check(figures["render_max_abs"] <= MAX_ABS and figures["render_rms"] <= MAX_RMS,
               f"Cycles vs hbaked render: max |diff| {figures['render_max_abs']:.2g} <= {MAX_ABS}, "
               f"RMS {figures['render_rms']:.2g} <= {MAX_RMS}")
+
+        # A second bake replaces the nodes the first added, and a sun at the zenith's cone
+        # takes every azimuth.
+        count = len([x for x in material.node_tree.nodes if x.name.startswith("hbake ")])
+        sun.rotation_quaternion = Vector((0.1, 0.0, 1.0)).normalized().to_track_quat("Z", "Y")
+        bpy.context.view_layer.update()
+        check(bpy.ops.hbake.submit() == {"FINISHED"} and s.state == "succeeded", "a second bake")
+        again = len([x for x in material.node_tree.nodes if x.name.startswith("hbake ")])
+        check(again == count, f"the second bake replaced the material's hbake nodes ({again})")
+        light2 = client_pkg.Client(daemon.url).job(s.job_id).data["spec"]["scene"]["lights"][0]
+        check(light2.get("azimuth", [0, 360]) == [0, 360] and light2["elevation"][1] == 90,
+              f"a sun within the spread of the zenith: every azimuth ({light2})")
 
         # Cancel: a daemon without devices keeps the job queued until the cancel lands.
         qdata = out / "queued"

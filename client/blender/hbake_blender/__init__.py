@@ -98,18 +98,29 @@ def sun_direction(sun) -> tuple:
 
 
 def scene_of(settings) -> dict:
-    """METHOD 9's scene for the preset: the sun's elevation and azimuth, plus or minus the
-    spread (elevation clipped to 0-90 degrees)."""
-    if settings.preset != "SUN" or settings.sun is None:
+    """METHOD 9's scene for the preset: every direction within the spread of the sun lamp's,
+    bounded by an elevation range (clipped to 0-90 degrees) and an azimuth range of half-width
+    asin(sin s / cos e) (the cone's extent in azimuth at the sun's elevation e), or every
+    azimuth when the cone reaches the zenith. Raises ValueError for a sun below the horizon by
+    more than the spread."""
+    if settings.preset != "SUN":
         return {}
+    if settings.sun is None:
+        raise ValueError("the Sun lamp range preset needs a sun lamp")
     x, y, z = sun_direction(settings.sun)
     elevation = math.degrees(math.asin(max(-1.0, min(1.0, z))))
-    azimuth = math.degrees(math.atan2(y, x)) % 360.0
     s = math.degrees(settings.spread)
     lo, hi = max(0.0, elevation - s), min(90.0, elevation + s)
+    if hi <= 0.0:
+        raise ValueError(f"the sun lamp is {-elevation:.1f} degrees below the horizon")
     light = {"type": "directional", "elevation": [round(lo, 3), round(hi, 3)]}
-    if s < 180.0:
-        light["azimuth"] = [round((azimuth - s) % 360.0, 3), round((azimuth + s) % 360.0, 3)]
+    if elevation + s < 90.0:
+        azimuth = math.degrees(math.atan2(y, x)) % 360.0
+        ratio = math.sin(math.radians(s)) / max(1e-9, math.cos(math.radians(elevation)))
+        half = 180.0 if ratio >= 1.0 else math.degrees(math.asin(ratio))
+        if half < 180.0:
+            light["azimuth"] = [round((azimuth - half) % 360.0, 3),
+                                round((azimuth + half) % 360.0, 3)]
     return {"lights": [light]}
 
 
@@ -151,6 +162,7 @@ class Task:
         self.job = None
         self.files = []
         self.done = False
+        self.cancel_requested = False
         self.thread = threading.Thread(target=self._run, daemon=True)
 
     def start(self):
@@ -160,6 +172,8 @@ class Task:
         try:
             job = self.client.submit(self.height, self.spec)
             self.job = job
+            if self.cancel_requested:  # Cancel was pressed during the upload
+                self._cancel(job)
             self.events.put(("progress", job.id, job.state, job.stage, job.fraction, None))
             job.wait(on_progress=lambda j: self.events.put(
                 ("progress", j.id, j.state, j.stage, j.fraction, j.eta_seconds)))
@@ -175,6 +189,7 @@ class Task:
             self.events.put(("end", "error", f"{e.__class__.__name__}: {e}", []))
 
     def cancel(self):
+        self.cancel_requested = True
         job = self.job
         if job is not None and not job.done:
             threading.Thread(target=self._cancel, args=(job,), daemon=True).start()
@@ -205,13 +220,18 @@ class Task:
             else:
                 _, state, message, files = event
                 settings.state, settings.message = state, message
-                if state == "succeeded":
-                    settings.fraction = 1.0
-                    self.files = load_maps(files)
-                    if settings.material is not None:
-                        add_node_group(settings.material, settings.sun, self.files)
-                set_status(context, None)
-                self.done = True
+                try:
+                    if state == "succeeded":
+                        settings.fraction = 1.0
+                        self.files = load_maps(files)
+                        if settings.material is not None:
+                            add_node_group(settings.material, settings.sun, self.files)
+                except Exception as e:  # noqa: BLE001 - the task ends whatever happens
+                    settings.state = "error"
+                    settings.message = f"loading the maps: {e.__class__.__name__}: {e}"
+                finally:
+                    set_status(context, None)
+                    self.done = True
         for area in (context.screen.areas if context.screen else []):
             area.tag_redraw()
         return self.done
@@ -248,9 +268,14 @@ def node_group():
     if group is not None:
         return group
     group = bpy.data.node_groups.new(NODE_GROUP, "ShaderNodeTree")
-    group.inputs.new("NodeSocketColor", "Shadowed Normal")
-    group.inputs.new("NodeSocketVector", "Light Direction")
-    group.outputs.new("NodeSocketFloat", "Shading")
+    if hasattr(group, "interface"):  # Blender 4.0 and newer
+        group.interface.new_socket("Shadowed Normal", in_out="INPUT", socket_type="NodeSocketColor")
+        group.interface.new_socket("Light Direction", in_out="INPUT", socket_type="NodeSocketVector")
+        group.interface.new_socket("Shading", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    else:
+        group.inputs.new("NodeSocketColor", "Shadowed Normal")
+        group.inputs.new("NodeSocketVector", "Light Direction")
+        group.outputs.new("NodeSocketFloat", "Shading")
     n = group.nodes
     gin, gout = n.new("NodeGroupInput"), n.new("NodeGroupOutput")
     dot = n.new("ShaderNodeVectorMath")
@@ -278,6 +303,9 @@ def add_node_group(material, sun, images):
     if c_image is None:
         return
     n = tree.nodes
+    # A bake again replaces what an earlier one added (its nodes are named "hbake ...").
+    for old in [x for x in n if x.name.startswith("hbake ")]:
+        n.remove(old)
     tex = n.new("ShaderNodeTexImage")
     tex.name = tex.label = "hbake shadowed_normal"
     tex.image = c_image

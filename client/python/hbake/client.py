@@ -4,6 +4,7 @@ Standard library only (urllib, json, hashlib, threading), so the module loads in
 that Blender, Houdini, Maya, Nuke or Substance bundle (3.9 or newer).
 """
 import hashlib
+import http.client
 import json
 import os
 import socket
@@ -151,16 +152,16 @@ class Client:
             raise _error_from(e.code, payload, e.headers) from None
         except urllib.error.URLError as e:
             raise ServerUnreachable(f"cannot reach {self.url}: {e.reason}") from None
-        except (ConnectionError, socket.timeout, TimeoutError) as e:
-            raise ServerUnreachable(f"no answer from {self.url}: {e}") from None
+        except (ConnectionError, socket.timeout, TimeoutError, http.client.HTTPException) as e:
+            raise ServerUnreachable(f"no answer from {self.url}: {e!r}") from None
 
     def _json(self, method: str, path: str, body: Optional[bytes] = None,
               headers: Optional[Dict[str, str]] = None) -> Tuple[int, Any, Any]:
         resp = self._open(method, path, body, headers)
         try:
             data = resp.read()
-        except (ConnectionError, socket.timeout, TimeoutError, OSError) as e:
-            raise ServerUnreachable(f"connection to {self.url} broke: {e}") from None
+        except (OSError, http.client.HTTPException) as e:
+            raise ServerUnreachable(f"connection to {self.url} broke: {e!r}") from None
         finally:
             resp.close()
         status = resp.status if hasattr(resp, "status") else resp.code
@@ -277,8 +278,13 @@ class Client:
                     item.files = sorted(p for p in folder.iterdir()
                                         if p.is_file() and p.name != _BATCH_RECORD)
                     return
-                job = self.submit(content if item.path is None else item.path, spec,
-                                  idempotency_key=key)
+                height = content if item.path is None else item.path
+                job = _submit_with_retry(self, height, spec, key)
+                # The key finds an earlier run's job in any state: one that failed or was
+                # canceled is removed and baked again (the batch is re-run to get its maps).
+                if job.state in ("failed", "canceled"):
+                    job.purge()
+                    job = _submit_with_retry(self, height, spec, key)
                 item.job_id, item.state = job.id, job.state
                 report(item)
 
@@ -297,7 +303,7 @@ class Client:
                 item.fraction = 1.0
             except HbakeError as e:
                 item.state, item.error = "error", str(e)
-            except OSError as e:
+            except Exception as e:  # noqa: BLE001 - one item's failure must not lose the batch
                 item.state, item.error = "error", f"{e.__class__.__name__}: {e}"
             finally:
                 item.seconds = time.monotonic() - start
@@ -312,15 +318,41 @@ _BATCH_RECORD = "hbake-batch.json"
 
 
 def _batch_names(heights: Iterable[ImageInput]) -> List[Tuple[ImageInput, str]]:
-    """Each input with its folder name (the file's stem; duplicates get ``-2``, ``-3``...)."""
-    seen: Dict[str, int] = {}
+    """Each input with its folder name: the file's stem, made unique ignoring case (``-2``,
+    ``-3``... appended until it is), as the C++ client's batch_names."""
+    taken = set()
     out = []
     for i, h in enumerate(heights):
         base = f"item{i + 1}" if isinstance(h, (bytes, bytearray)) else Path(os.fspath(h)).stem
-        base = base or f"item{i + 1}"
-        seen[base] = seen.get(base, 0) + 1
-        out.append((h, base if seen[base] == 1 else f"{base}-{seen[base]}"))
+        if base in ("", ".", ".."):
+            base = f"item{i + 1}"
+        name, n = base, 2
+        while name.lower() in taken:
+            name, n = f"{base}-{n}", n + 1
+        taken.add(name.lower())
+        out.append((h, name))
     return out
+
+
+def _safe_file_name(name: str) -> str:
+    """An output file name from the server, as a name inside the download folder only."""
+    if name in ("", ".", "..") or "/" in name or "\\" in name or "\x00" in name:
+        raise HbakeError(f"the server named an output file {name!r}", 0, "protocol")
+    return name
+
+
+def _submit_with_retry(client: "Client", height: ImageInput, spec: Dict[str, Any], key: str,
+                       attempts: int = 30) -> "Job":
+    """submit(), waiting out 429 and 503 answers (queue full, rate limited, draining, busy) as
+    Retry-After says (1 s when it does not)."""
+    for attempt in range(1, attempts + 1):
+        try:
+            return client.submit(height, spec, idempotency_key=key)
+        except HbakeError as e:
+            if e.status not in (429, 503) or attempt == attempts:
+                raise
+            time.sleep(min(30.0, max(1.0, e.retry_after or 1.0)))
+    raise AssertionError("unreachable")
 
 
 def _sha256_file(path: Path) -> str:
@@ -338,13 +370,14 @@ def _batch_done(folder: Path, key: str) -> bool:
         record = json.loads((folder / _BATCH_RECORD).read_text())
         if record.get("key") != key:
             return False
-        return all(_sha256_file(folder / f["file"]) == f["sha256"] for f in record["files"])
-    except (OSError, ValueError, KeyError, TypeError):
+        return all(_sha256_file(folder / _safe_file_name(f["file"])) == f["sha256"]
+                   for f in record["files"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, HbakeError):
         return False
 
 
 def _batch_record(folder: Path, key: str, job: "Job") -> None:
-    files = [{"file": o["file"], "sha256": o["sha256"]} for o in job.outputs]
+    files = [{"file": o.get("file", ""), "sha256": o.get("sha256", "")} for o in job.outputs]
     _atomic_write(folder / _BATCH_RECORD,
                   json.dumps({"key": key, "job": job.id, "files": files}, indent=1).encode())
 
@@ -450,6 +483,16 @@ class Job:
         self.data = self.client._json(*_route("cancel", id=self.id))[1]
         return self
 
+    def purge(self) -> None:
+        """DELETE /v1/jobs/{id}?purge=true: the job's record, upload and maps removed (a running
+        job is refused with 409: cancel it first)."""
+        method, path = _route("cancel", id=self.id)
+        try:
+            self.client._json(method, path + "?purge=true")
+        except HbakeError as e:
+            if e.status != 404:
+                raise
+
     def events(self, timeout: Optional[float] = None) -> Iterator[Tuple[str, Dict[str, Any]]]:
         """GET /v1/jobs/{id}/events: (event, data) pairs — ``("state", {"id", "state"})`` and
         ``("progress", {"fraction", "stage", "eta_seconds"})`` — until the job's final state.
@@ -468,8 +511,8 @@ class Job:
             while True:
                 try:
                     raw = resp.readline()
-                except (ConnectionError, socket.timeout, TimeoutError, OSError) as e:
-                    raise ServerUnreachable(f"event stream broke: {e}") from None
+                except (OSError, http.client.HTTPException) as e:
+                    raise ServerUnreachable(f"event stream broke: {e!r}") from None
                 if not raw:
                     return
                 if deadline is not None and time.monotonic() > deadline:
@@ -493,11 +536,13 @@ class Job:
             resp.close()
 
     def wait(self, on_progress: Optional[Callable[["Job"], None]] = None,
-             timeout: Optional[float] = None, poll_interval: float = 0.5) -> "Job":
+             timeout: Optional[float] = None, poll_interval: float = 0.5,
+             unreachable_timeout: float = 60.0) -> "Job":
         """Follows the job to its final state and returns it (with its outputs or error; a
         failed job does not raise). on_progress(job) is called on every change of state or
         progress. Follows the event stream, and polls (If-None-Match) when the stream is refused
-        (too many streams) or breaks. `timeout`: seconds, then TimeoutError."""
+        (too many streams) or breaks. `timeout`: seconds, then TimeoutError; a daemon
+        unreachable for `unreachable_timeout` seconds in a row: ServerUnreachable."""
         deadline = None if timeout is None else time.monotonic() + timeout
 
         def left() -> Optional[float]:
@@ -534,12 +579,16 @@ class Job:
                 else:
                     raise
         # The final record (outputs, error), or polling until there is one.
+        lost_since = None
         while True:
             try:
                 if self.refresh():
                     notify()
+                lost_since = None
             except ServerUnreachable:
-                pass
+                lost_since = lost_since or time.monotonic()
+                if time.monotonic() - lost_since > unreachable_timeout:
+                    raise
             if self.done:
                 return self
             remaining = left()
@@ -572,7 +621,7 @@ class Job:
         for o in self.outputs:
             if wanted is not None and o["map"] not in wanted:
                 continue
-            name = o["file"]
+            name = _safe_file_name(o.get("file", ""))
             url = o["url"]
             check = o.get("sha256")
             if format is not None and not name.endswith("." + format):
@@ -587,18 +636,24 @@ class Job:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
         try:
             digest = hashlib.sha256()
+            received = 0
             with os.fdopen(fd, "wb") as f:
                 while True:
                     try:
                         block = resp.read(_CHUNK)
-                    except (ConnectionError, socket.timeout, TimeoutError, OSError) as e:
-                        raise ServerUnreachable(f"download of {url} broke: {e}") from None
+                    except (OSError, http.client.HTTPException) as e:
+                        raise ServerUnreachable(f"download of {url} broke: {e!r}") from None
                     if not block:
                         break
                     digest.update(block)
                     f.write(block)
+                    received += len(block)
                 f.flush()
                 os.fsync(f.fileno())
+            expected = resp.headers.get("Content-Length")
+            if expected is not None and expected.isdigit() and int(expected) != received:
+                raise ServerUnreachable(f"download of {url} ended after {received} of {expected} "
+                                        "bytes")
             if sha256 and digest.hexdigest() != sha256:
                 raise HbakeError(f"{url}: SHA-256 {digest.hexdigest()} is not the listed "
                                  f"{sha256}", 0, "checksum_mismatch")

@@ -70,3 +70,22 @@ def test_cli_batch_says_what_failed_and_exits_1(daemon, tmp_path):
                               str(tmp_path / "none*.png"), "--out", str(tmp_path / "o")],
                              capture_output=True, text=True, timeout=30)
     assert nothing.returncode == 2 and "matches no file" in nothing.stderr
+
+
+def test_cli_batch_bakes_again_a_map_whose_earlier_job_was_canceled(daemon, tmp_path):
+    maps = tmp_path / "maps"
+    names = write_maps(maps, "big", 1, seed=500, size=1024)
+    height = maps / f"{names[0]}.png"
+    client = hbake.Client(daemon.url)
+    # The key `hbake submit` derives for this file and spec (--outputs ao --quality production
+    # normalises to the same JSON as this dict).
+    spec = {"outputs": ["ao"], "quality": "production"}
+    first = client.submit(height, spec, idempotency_key=hbake.batch_key(height.read_bytes(), spec))
+    first.cancel()
+    assert first.wait(timeout=120).state == "canceled"
+    run = subprocess.run([HBAKE, "--server", daemon.url, "submit", str(maps), "--outputs", "ao",
+                          "--quality", "production", "--out", str(tmp_path / "out"), "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    item = json.loads(run.stdout)[0]
+    assert item["state"] == "succeeded" and item["job"] != first.id

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 import hbake
-from hbake.client import ROUTES
+from hbake.client import ROUTES, _batch_names
 
 from conftest import EXAMPLES, HBAKED, bumps, kill_when_some_finished, write_maps
 
@@ -250,3 +250,25 @@ def test_submit_many_reports_each_failure_and_goes_on(daemon, tmp_path):
     assert items[0].state == "error" and "height" in items[0].error
     assert items[1].state == "succeeded" and len(items[1].files) == 2
     assert updates
+
+
+def test_batch_folder_names_are_unique_ignoring_case():
+    names = [n for _, n in _batch_names(["x/a.png", "y/a.tif", "z/a-2.png", "Rock.png",
+                                         "rock.exr", b"bytes"])]
+    assert names == ["a", "a-2", "a-2-2", "Rock", "rock-2", "item6"]
+
+
+def test_submit_many_bakes_again_a_map_whose_earlier_job_was_canceled(daemon, tmp_path):
+    height = tmp_path / "big.png"
+    height.write_bytes(bumps(400, 1024))
+    spec = {"outputs": ["shadowed_normal", "ao"], "quality": "production"}
+    client = hbake.Client(daemon.url)
+    first = client.submit(height, spec, idempotency_key=hbake.batch_key(height.read_bytes(), spec))
+    first.cancel()
+    assert first.wait(timeout=120).state == "canceled"
+    items = client.submit_many([height], spec, tmp_path / "out")
+    assert items[0].state == "succeeded", items[0].error
+    assert items[0].job_id != first.id
+    with pytest.raises(hbake.HbakeError) as e:
+        client.job(first.id)
+    assert e.value.status == 404  # the canceled job was purged, not kept beside the new one
