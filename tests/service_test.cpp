@@ -271,6 +271,18 @@ TEST_F(Service, EveryListedOutputAndEveryFormatAnswers) {
       ASSERT_TRUE(stored);
       ASSERT_EQ(stored->status, 200) << file << " " << o["url"] << " " << stored->body;
       EXPECT_EQ(sha256_hex(stored->body), o["sha256"]);
+      // The stored bytes' SHA-256 is their ETag: a caller holding it gets 304 and no body; a
+      // range of them is answered 206 with exactly those bytes.
+      const std::string etag = "\"" + o["sha256"].get<std::string>() + "\"";
+      EXPECT_EQ(stored->get_header_value("ETag"), etag);
+      auto again = c.Get(o["url"].get<std::string>().c_str(), {{"If-None-Match", etag}});
+      ASSERT_TRUE(again);
+      EXPECT_EQ(again->status, 304);
+      EXPECT_TRUE(again->body.empty());
+      auto part = c.Get(o["url"].get<std::string>().c_str(), {{"Range", "bytes=10-109"}});
+      ASSERT_TRUE(part);
+      EXPECT_EQ(part->status, 206);
+      EXPECT_EQ(part->body, stored->body.substr(10, 100));
       const std::string map = o["map"];
       const MapImage baked = from_file_values(
           io::decode_map(std::as_bytes(std::span(stored->body.data(), stored->body.size())),
@@ -283,6 +295,17 @@ TEST_F(Service, EveryListedOutputAndEveryFormatAnswers) {
         ASSERT_TRUE(got);
         ASSERT_EQ(got->status, 200) << file << " " << name << " " << got->body;
         EXPECT_EQ(got->get_header_value("Content-Type"), type) << name;
+        // A conversion's ETag names its format; the same conversion has the same one.
+        const std::string got_etag = got->get_header_value("ETag");
+        if (name == o["file"].get<std::string>()) {
+          EXPECT_EQ(got_etag, etag);
+        } else {
+          EXPECT_EQ(got_etag, "\"" + o["sha256"].get<std::string>() + "-" + ext.substr(1) + "\"");
+          auto cached =
+              c.Get(("/v1/jobs/" + id + "/outputs/" + name).c_str(), {{"If-None-Match", got_etag}});
+          ASSERT_TRUE(cached);
+          EXPECT_EQ(cached->status, 304) << name;
+        }
         const MapImage back = from_file_values(
             io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())), name),
             find_map(map)->kind);

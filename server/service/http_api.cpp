@@ -475,16 +475,31 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     throw ApiError{
         409, "conflict",
         "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
-  std::string file;
+  std::string file, sha256;
   for (const auto& o : job.outputs)
-    if (o.value("map", "") == map->name) file = o.value("file", "");
+    if (o.value("map", "") == map->name) {
+      file = o.value("file", "");
+      sha256 = o.value("sha256", "");
+    }
   if (file.empty())
     throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
+  // A succeeded job's maps never change: the ETag is the stored file's SHA-256 (with the target
+  // format for a conversion, itself a pure function of the stored bytes), and a caller that has
+  // it gets 304 without the file being read.
+  const bool stored = format_of_file(file) == target;
+  const std::string etag =
+      "\"" + sha256 + (stored ? "" : std::string("-") + (io::file_extension(*target) + 1)) + "\"";
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+  if (!sha256.empty() && req.get_header_value("If-None-Match") == etag) {
+    res.status = 304;
+    return;
+  }
   const auto path = job_dir(ctx.options.data_dir, id) / "out" / file;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
   std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  if (format_of_file(file) == target) {
+  if (stored) {
     res.set_content(bytes, content_type(*target));
     return;
   }
