@@ -382,11 +382,13 @@ def _batch_record(folder: Path, key: str, job: "Job") -> None:
                   json.dumps({"key": key, "job": job.id, "files": files}, indent=1).encode())
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
+def _write_atomically(path: Path, write: Callable[[Any], None]) -> None:
+    """write(f) fills a temporary file beside `path`, which is fsynced and renamed over `path`
+    only when write returns; if it raises, the temporary file is removed and `path` untouched."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -396,6 +398,10 @@ def _atomic_write(path: Path, data: bytes) -> None:
         except OSError:
             pass
         raise
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    _write_atomically(path, lambda f: f.write(data))
 
 
 @dataclass
@@ -633,23 +639,19 @@ class Job:
 
     def _fetch(self, url: str, target: Path, sha256: Optional[str]) -> Path:
         resp = self.client._open("GET", url, headers={"Accept": "*/*"})
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
-        try:
-            digest = hashlib.sha256()
-            received = 0
-            with os.fdopen(fd, "wb") as f:
-                while True:
-                    try:
-                        block = resp.read(_CHUNK)
-                    except (OSError, http.client.HTTPException) as e:
-                        raise ServerUnreachable(f"download of {url} broke: {e!r}") from None
-                    if not block:
-                        break
-                    digest.update(block)
-                    f.write(block)
-                    received += len(block)
-                f.flush()
-                os.fsync(f.fileno())
+
+        def write(f) -> None:
+            digest, received = hashlib.sha256(), 0
+            while True:
+                try:
+                    block = resp.read(_CHUNK)
+                except (OSError, http.client.HTTPException) as e:
+                    raise ServerUnreachable(f"download of {url} broke: {e!r}") from None
+                if not block:
+                    break
+                digest.update(block)
+                f.write(block)
+                received += len(block)
             expected = resp.headers.get("Content-Length")
             if expected is not None and expected.isdigit() and int(expected) != received:
                 raise ServerUnreachable(f"download of {url} ended after {received} of {expected} "
@@ -657,13 +659,9 @@ class Job:
             if sha256 and digest.hexdigest() != sha256:
                 raise HbakeError(f"{url}: SHA-256 {digest.hexdigest()} is not the listed "
                                  f"{sha256}", 0, "checksum_mismatch")
-            os.replace(tmp, target)
+
+        try:
+            _write_atomically(target, write)
             return target
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
         finally:
             resp.close()
