@@ -17,3 +17,17 @@ target_link_libraries(hbake_bench_encode PRIVATE hbake_bake CLI11::CLI11 hbake_w
 
 add_executable(hbake_scenes scenes.cpp)
 target_link_libraries(hbake_scenes PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+
+# The native scalar baseline (issue 12): plain C++ with OpenMP, the yardstick for the sweep.
+find_package(OpenMP REQUIRED)
+add_library(hbake_native STATIC native_sweep.cpp)
+target_include_directories(hbake_native PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hbake_native PUBLIC hbake_bake OpenMP::OpenMP_CXX PRIVATE hbake_warnings)
+target_link_libraries(hbake_bench PRIVATE hbake_native)
+if(HBAKE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # Its maps against the engine's (label device: it bakes on the OpenCL device too).
+  hbake_test(native_sweep_tests device ${CMAKE_SOURCE_DIR}/tests/native_sweep_test.cpp)
+  target_link_libraries(native_sweep_tests PRIVATE hbake_native)
+endif()

@@ -1,6 +1,7 @@
 // Engine benchmark: one configuration per process (so peak RSS is that configuration's), one
 // warm-up bake (program builds, caches), then `repeat` timed bakes; prints one JSON object with
 // the median of each stage, the median total, throughput and peak memory.
+#include <omp.h>
 #include <sys/resource.h>
 
 #include <CLI/CLI.hpp>
@@ -16,6 +17,7 @@
 
 #include "bake/engine.hpp"
 #include "bake/spec.hpp"
+#include "native_sweep.hpp"
 
 namespace {
 
@@ -81,6 +83,10 @@ int main(int argc, char** argv) {
   app.add_option("--borders", borders, "wrap | clamp");
   app.add_option("--sweep-batch", sweep_batch,
                  "sweep: directions per integration launch (rounded up to whole groups of 8)");
+  bool baseline = false;
+  app.add_flag("--baseline", baseline,
+               "also time the native scalar C++/OpenMP sweep (bench/native_sweep.hpp) on the same "
+               "map in this process, and compare its maps with the engine's (wrap, sweep, all)");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -102,12 +108,14 @@ int main(int argc, char** argv) {
 
     std::map<std::string, std::vector<double>> stages;
     std::vector<double> totals;
+    std::vector<hbake::MapImage> last_maps;
     for (int i = 0; i < repeat; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
-      const auto out = engine.bake(field, spec);
+      auto out = engine.bake(field, spec);
       totals.push_back(
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       for (const auto& s : out.stages) stages[s.stage].push_back(s.seconds);
+      last_maps = std::move(out.maps);
     }
     nlohmann::json stage_json = nlohmann::json::object();
     for (auto& [name, v] : stages) stage_json[name] = median(v);
@@ -132,6 +140,38 @@ int main(int argc, char** argv) {
         {"median_stage_s", stage_json},
         {"integrate_mtexel_dirs_per_s", integrate > 0 ? texel_dirs / integrate / 1e6 : 0.0},
         {"peak_rss_mib", static_cast<double>(usage.ru_maxrss) / 1024.0}};
+    if (baseline) {
+      if (outputs != "all" || borders != "wrap" ||
+          spec.horizon.algorithm != hbake::Algorithm::sweep)
+        throw std::runtime_error("--baseline compares the wrap sweep with every map");
+      // Interleaved with nothing else: one warm-up (page faults, OpenMP's threads), then
+      // `repeat` timed bakes, right after the engine's in the same process.
+      hbake::native::bake(field, spec.depth, spec.horizon.directions);
+      std::vector<double> native_integrate, native_total, native_sweep;
+      hbake::native::Maps native;
+      for (int i = 0; i < repeat; ++i) {
+        native = hbake::native::bake(field, spec.depth, spec.horizon.directions);
+        native_integrate.push_back(native.horizon_integrate_s);
+        native_total.push_back(native.total_s);
+        native_sweep.push_back(native.sweep_s);
+      }
+      const auto agree = hbake::native::compare(native, last_maps);
+      const double n_integrate = median(native_integrate);
+      auto diff = [](const hbake::native::Difference& d) {
+        return nlohmann::json{{"max_abs", d.max_abs}, {"rms", d.rms}, {"over_1e3", d.over_1e3}};
+      };
+      result["native"] = {
+          {"threads", omp_get_max_threads()},
+          {"median_horizon_integrate_s", n_integrate},
+          {"median_total_s", median(native_total)},
+          {"median_sweep_s", median(native_sweep)},
+          {"integrate_mtexel_dirs_per_s", n_integrate > 0 ? texel_dirs / n_integrate / 1e6 : 0.0},
+          {"engine_speedup", integrate > 0 ? n_integrate / integrate : 0.0},
+          {"difference",
+           {{"shadowed_normal", diff(agree.shadowed_normal)},
+            {"ao", diff(agree.ao)},
+            {"bent_normal", diff(agree.bent_normal)}}}};
+    }
     std::cout << result.dump() << std::endl;
     return 0;
   } catch (const std::exception& e) {
