@@ -305,6 +305,20 @@ TEST_F(Service, EveryListedOutputAndEveryFormatAnswers) {
               c.Get(("/v1/jobs/" + id + "/outputs/" + name).c_str(), {{"If-None-Match", got_etag}});
           ASSERT_TRUE(cached);
           EXPECT_EQ(cached->status, 304) << name;
+          // Converted once and kept with the job: later requests (and their ranges) stream the
+          // kept bytes, identical to the first answer.
+          EXPECT_EQ(read_file(dir_ / "var" / "jobs" / id / "out" / "converted" / name), got->body)
+              << name;
+          auto kept = c.Get(("/v1/jobs/" + id + "/outputs/" + name).c_str());
+          ASSERT_TRUE(kept);
+          EXPECT_EQ(kept->status, 200);
+          EXPECT_EQ(kept->body, got->body) << name;
+          EXPECT_EQ(kept->get_header_value("ETag"), got_etag);
+          auto kept_part =
+              c.Get(("/v1/jobs/" + id + "/outputs/" + name).c_str(), {{"Range", "bytes=5-68"}});
+          ASSERT_TRUE(kept_part);
+          EXPECT_EQ(kept_part->status, 206);
+          EXPECT_EQ(kept_part->body, got->body.substr(5, 64)) << name;
         }
         const MapImage back = from_file_values(
             io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())), name),

@@ -2,10 +2,14 @@
 
 #include <httplib.h>
 
+#include <algorithm>
 #include <charconv>
+#include <filesystem>
 #include <fstream>
+#include <memory>
 #include <random>
 #include <thread>
+#include <vector>
 
 #include "bake/map_file.hpp"
 #include "bake/maps.hpp"
@@ -445,6 +449,29 @@ void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
                   "image/png");
 }
 
+// Sends a file as it is on disk, in pieces (never the whole file in memory), with its length
+// known up front so that a Range request is answered 206 with only those bytes. The file is
+// opened before the headers go out: a missing one is a 500 with a body, not a cut connection.
+void stream_file(const std::filesystem::path& path, const char* type, const std::string& id,
+                 httplib::Response& res) {
+  auto in = std::make_shared<std::ifstream>(path, std::ios::binary);
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!*in || ec) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+  res.set_content_provider(static_cast<std::size_t>(size), type,
+                           [in](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+                             constexpr std::size_t kPiece = 256 << 10;
+                             std::vector<char> buffer(std::min(length, kPiece));
+                             in->clear();
+                             in->seekg(static_cast<std::streamoff>(offset));
+                             in->read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+                             const auto got = static_cast<std::size_t>(in->gcount());
+                             // A file cut short under us (it never is: outputs are immutable) ends
+                             // the response.
+                             return got > 0 && sink.write(buffer.data(), got);
+                           });
+}
+
 // GET /v1/jobs/{id}/outputs/{map}.{exr,png,tif}: the stored file when it is in that format,
 // otherwise the stored map converted through the map table (bake/map_file.hpp), so every URL a
 // job lists and every format of every map answers. `?format=exr|png16|tiff16` (older clients)
@@ -495,16 +522,26 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     res.status = 304;
     return;
   }
-  const auto path = job_dir(ctx.options.data_dir, id) / "out" / file;
-  std::ifstream in(path, std::ios::binary);
+  const auto out_dir = job_dir(ctx.options.data_dir, id) / "out";
+  if (stored) return stream_file(out_dir / file, content_type(*target), id, res);
+  // A conversion is made once, kept beside the outputs (out/converted/, gone with the job) and
+  // streamed from there like a stored file. Were it not kept (a full disk), it is sent from
+  // memory: the caller gets the map either way.
+  const auto converted = out_dir / "converted" / name;
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(converted, ec))
+    return stream_file(converted, content_type(*target), id, res);
+  std::ifstream in(out_dir / file, std::ios::binary);
   if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
-  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  if (stored) {
-    res.set_content(bytes, content_type(*target));
-    return;
-  }
+  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   const EncodedFile out = convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())),
                                            file, map->kind, parse_spec(job.spec), *target);
+  try {
+    std::filesystem::create_directories(converted.parent_path());
+    write_file_atomically(converted.string(), out.bytes);
+  } catch (const std::exception&) {
+    // Not kept (no space, read-only): this request still gets it, the next converts again.
+  }
   res.set_content(std::string(reinterpret_cast<const char*>(out.bytes.data()), out.bytes.size()),
                   content_type(*target));
 }
