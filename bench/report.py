@@ -88,6 +88,46 @@ def main(src, dst):
                        "accurate (docs/accuracy.md gives the ratio at equal error).")
         out.append("")
 
+    # Issue 12's yardstick: the native scalar C++/OpenMP sweep, timed in the same process.
+    nat = [r for r in rows if "native" in r]
+    if nat:
+        out.append("## Native baseline (plain scalar C++ with OpenMP, same run)\n")
+        out.append("`bench/native_sweep.cpp`: the production sweep's math (hull walk per line, "
+                   "two-line horizon with the derivative at the texel, closed-form slices, "
+                   "consistent quadrature) as scalar C++, OpenMP over lines and rows, built "
+                   "with the project's flags (no `-march`); `hbake_bench --baseline` times it "
+                   "after the engine's bakes in the same process and compares the maps "
+                   "(tests/native_sweep_test.cpp states the tolerance). Target: the engine's "
+                   "`horizon_integrate` ≥ 4× faster.\n")
+        out.append("| size | D | threads | engine horizon_integrate s | native s (of which sweep) "
+                   "| engine M texel·dir/s | native M texel·dir/s | engine speed-up "
+                   "| max abs diff c / ao / bent |")
+        out.append("|---|---|---|---|---|---|---|---|---|")
+        for r in nat:
+            n = r["native"]
+            d = n["difference"]
+            out.append(
+                f"| {r['size']}² | {r['directions']} | {n['threads']} | "
+                f"{fmt(r['median_stage_s']['horizon_integrate'])} | "
+                f"{fmt(n['median_horizon_integrate_s'])} ({fmt(n['median_sweep_s'])}) | "
+                f"{r['integrate_mtexel_dirs_per_s']:.0f} | {n['integrate_mtexel_dirs_per_s']:.1f} | "
+                f"**{n['engine_speedup']:.2f}×** | {d['shadowed_normal']['max_abs']:.1e} / "
+                f"{d['ao']['max_abs']:.1e} / {d['bent_normal']['max_abs']:.1e} |")
+        out.append("")
+        out.append("Where the engine's time goes (`perf record -g` of `hbake_bench --size 1024 "
+                   "--quality production`, at 6e56570, PoCL's kernel objects resolved): "
+                   "`sweep_horizons` 45 % of the samples, `integrate_slice` 9.6 %, "
+                   "`sweep_texel_slope` 9.3 %, the rest of `sweep_integrate` 3.5 % — the hull "
+                   "walk is 60 % of the sweep + integration stage. Inside the walk the hottest "
+                   "instructions are the per-lane hull push (16 scalar stores of the spilled "
+                   "second point each step, ~15 %), the per-lane slot stores of transposed "
+                   "(shallow) azimuths (~12 %) and the per-lane gather of the new second point "
+                   "after a pop: lane-divergent memory traffic that vector lanes cannot share. "
+                   "The integration, lane-packed, runs 5.4x the native code's; the walk 2.1x. "
+                   "Lanes whose own pre-roll is shorter wait for the longest of their work-item "
+                   "(average pre-roll 400 samples, the longest of 16 lanes' 530 at 1024²: 9 % of "
+                   "the walk).\n")
+
     out.append("## Lane packing (1024², production settings, all maps)\n")
     out.append("Adjacent texels (march) or adjacent lines (sweep) share a work-item in vector "
                "lanes (DESIGN: PoCL vectorises across work-items only when a work-item has no "
@@ -108,9 +148,13 @@ def main(src, dst):
     out.append("")
 
     out.append("## Reading the numbers\n")
-    out.append("- `build` is near zero after the first run: program binaries are cached on disk "
-               "(`$HBAKE_CACHE_DIR`, else `~/.cache/hbake/kernels`), keyed by source, options, "
-               "device and driver. A cold build on PoCL costs 0.3-1 s per kernel variant.")
+    out.append("- `build`: the kernels, near zero after the first run (program binaries are cached "
+               "on disk, `$HBAKE_CACHE_DIR`, else `~/.cache/hbake/kernels`, keyed by source, "
+               "options, device and driver, and in memory per device; a cold build on PoCL costs "
+               "0.3-1 s per kernel variant), and for the sweep its set-up: the map and its "
+               "transpose laid out in column strips and uploaded, the slot planes allocated and "
+               "zeroed (8 directions x 2 planes x texels x 4 bytes: 256 MiB at 2048²) — most of "
+               "the sweep rows' `build`.")
     out.append("- A normal-only bake runs no horizon stage at all (the planner), so its cost is "
                "upload + normals + finalize + readback.")
     out.append("- Memory grows with the outputs, never with the directions: the march keeps "

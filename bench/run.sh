@@ -17,7 +17,8 @@ run() { echo "bench: $*" >&2; "$bin" --repeat "$REPEAT" "$@" >> "$results"; }
 
 for size in 1024 2048; do
   run --size "$size" --quality draft
-  run --size "$size" --quality production
+  # --baseline: the native scalar C++/OpenMP sweep timed after it, same process (issue 12).
+  run --size "$size" --quality production --baseline
   run --size "$size" --quality production --outputs normal
   # The march at the settings the presets used before the sweep (same map and outputs).
   run --size "$size" --quality draft --algorithm march
