@@ -115,10 +115,13 @@ int main(int argc, char** argv) {
       totals.push_back(
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       for (const auto& s : out.stages) stages[s.stage].push_back(s.seconds);
-      last_maps = std::move(out.maps);
+      // Only the last bake's maps are kept (for --baseline): a previous bake's maps alive
+      // during the next one would add an output set to the peak measured below.
+      if (i + 1 == repeat) last_maps = std::move(out.maps);
     }
     nlohmann::json stage_json = nlohmann::json::object();
     for (auto& [name, v] : stages) stage_json[name] = median(v);
+    const hbake::CostEstimate model = engine.estimate(spec, size, size);
     rusage usage{};
     getrusage(RUSAGE_SELF, &usage);
     const double texel_dirs = static_cast<double>(size) * size * spec.horizon.directions;
@@ -139,7 +142,11 @@ int main(int argc, char** argv) {
         {"max_total_s", *std::max_element(totals.begin(), totals.end())},
         {"median_stage_s", stage_json},
         {"integrate_mtexel_dirs_per_s", integrate > 0 ? texel_dirs / integrate / 1e6 : 0.0},
-        {"peak_rss_mib", static_cast<double>(usage.ru_maxrss) / 1024.0}};
+        {"peak_rss_mib", static_cast<double>(usage.ru_maxrss) / 1024.0},
+        // What the cost model says the bake holds (engine.estimate), to set against the peak.
+        {"model_device_mib", static_cast<double>(model.device_bytes) / 1048576.0},
+        {"model_host_mib", static_cast<double>(model.host_bytes) / 1048576.0},
+        {"model_peak_mib", static_cast<double>(model.process_peak_bytes()) / 1048576.0}};
     if (baseline) {
       if (outputs != "all" || borders != "wrap" ||
           spec.horizon.algorithm != hbake::Algorithm::sweep)

@@ -45,7 +45,7 @@ def main(src, dst):
 
     out.append("## Time per stage (seconds, medians)\n")
     head = ["size", "quality", "algorithm", "borders", "outputs", "D", "steps", "lanes", "repeat",
-            "total"] + STAGES + ["Mtexel·dir/s", "peak MiB"]
+            "total"] + STAGES + ["Mtexel·dir/s", "peak MiB", "model MiB"]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "---|" * len(head))
     for r in rows:
@@ -56,7 +56,8 @@ def main(src, dst):
                  fmt(r["median_total_s"])]
         cells += [fmt(st.get(s)) for s in STAGES]
         tput = r["integrate_mtexel_dirs_per_s"]
-        cells += [f"{tput:.0f}" if tput else "-", f"{r['peak_rss_mib']:.0f}"]
+        cells += [f"{tput:.0f}" if tput else "-", f"{r['peak_rss_mib']:.0f}",
+                  f"{r['model_peak_mib']:.0f}" if "model_peak_mib" in r else "-"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("")
 
@@ -127,6 +128,26 @@ def main(src, dst):
                    "Lanes whose own pre-roll is shorter wait for the longest of their work-item "
                    "(average pre-roll 400 samples, the longest of 16 lanes' 530 at 1024²: 9 % of "
                    "the walk).\n")
+
+    # Issue 12, item 4: the cost model's memory against the measured peak (target: within 15 %).
+    mem = [r for r in rows if "model_peak_mib" in r and r["algorithm"] != "exact"]
+    if mem:
+        out.append("## Peak memory against the cost model\n")
+        out.append("`model MiB` is the cost model's `process_peak_bytes` (cost_model.hpp): the "
+                   "buffers the engine allocates (PoCL keeps them in host memory), the host "
+                   "memory at its peak (the field and its texel heights, then the larger of the "
+                   "upload layouts and the maps read back) and the runtime's own (96 MiB, "
+                   "fitted). Target: within 15 % of the process's peak RSS.\n")
+        out.append("| size | quality | algorithm | outputs | lanes | device MiB | host MiB "
+                   "| model MiB | peak MiB | peak / model |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for r in mem:
+            m = r["model_peak_mib"]
+            out.append(f"| {r['size']}² | {r['quality']} | {r['algorithm']} | {r['outputs']} | "
+                       f"{r['lanes']} | {r['model_device_mib']:.0f} | {r['model_host_mib']:.0f} | "
+                       f"{m:.0f} | {r['peak_rss_mib']:.0f} | {r['peak_rss_mib'] / m:.2f} |")
+        worst = max(abs(r["peak_rss_mib"] / r["model_peak_mib"] - 1) for r in mem)
+        out.append(f"\nWorst row: {100 * worst:.0f} % from the model.\n")
 
     out.append("## Lane packing (1024², production settings, all maps)\n")
     out.append("Adjacent texels (march) or adjacent lines (sweep) share a work-item in vector "

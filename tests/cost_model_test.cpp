@@ -14,6 +14,29 @@ BakeSpec spec_with(const char* algorithm, int directions, int steps) {
        {"horizon", {{"algorithm", algorithm}, {"directions", directions}, {"steps", steps}}}});
 }
 
+// Host memory is a peak, not a sum: the upload layouts are freed before the maps come back, so
+// an output set larger than the layouts adds exactly its bytes, and one smaller adds nothing.
+// The process peak is device + host + runtime (bench/run.sh compares it with peak RSS).
+TEST(CostModel, HostMemoryHoldsTheLargerOfLayoutsAndMaps) {
+  auto with_outputs = [](nlohmann::json outputs) {
+    return parse_spec({{"quality", "production"}, {"outputs", std::move(outputs)}});
+  };
+  const std::uint64_t n = 1024ull * 1024, map3 = 3 * n * sizeof(float);
+  const auto ao = estimate_cost(with_outputs({"ao"}), 1024, 1024);
+  const auto ao_c = estimate_cost(with_outputs({"ao", "shadowed_normal"}), 1024, 1024);
+  const auto all = estimate_cost(
+      with_outputs({"ao", "shadowed_normal", "bent_normal", "normal", "horizon"}), 1024, 1024);
+  const auto all_rnm = estimate_cost(
+      with_outputs({"ao", "shadowed_normal", "bent_normal", "normal", "horizon", "rnm"}), 1024,
+      1024);
+  // ao and shadowed_normal (16 MiB) stay under the sweep's layouts: the host peak is theirs.
+  EXPECT_EQ(ao.host_bytes, ao_c.host_bytes);
+  // Every map (18 channels, 72 MiB) is above them: one more 3-channel map adds its 12 MiB.
+  EXPECT_EQ(all_rnm.host_bytes - all.host_bytes, map3);
+  EXPECT_EQ(all.process_peak_bytes(), all.device_bytes + all.host_bytes + all.runtime_bytes);
+  EXPECT_GT(all.runtime_bytes, 0u);
+}
+
 TEST(CostModel, TimeGrowsWithTheWorkAndTheSweepIgnoresSteps) {
   const auto a = estimate_cost(spec_with("march", 32, 64), 1024, 1024);
   const auto b = estimate_cost(spec_with("march", 32, 128), 1024, 1024);

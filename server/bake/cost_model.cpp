@@ -16,6 +16,10 @@ namespace {
 struct Coefficients {
   double fixed = 0.005;       // per bake: program cache lookups, launches, small buffers
   double per_texel = 1.4e-7;  // upload, normals, finalize, readback
+  // The process's runtime beside the bake's own buffers (PoCL 3.1: LLVM, the built kernels,
+  // the thread pool): the peak RSS of hbake_bench less the model's bytes, 84-96 MiB over 1024²
+  // and 2048², normal-only and every map (docs/BENCHMARKS.md "Peak memory").
+  std::uint64_t runtime_bytes = 96ull << 20;
 };
 constexpr Coefficients kReference{};
 
@@ -92,17 +96,21 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
     return e;
   }
   dev += heights;
-  host += heights;
   if (plan.normals) dev += 3 * plane;
   for (Accumulator a : plan.accumulators) dev += accumulator_info(a).planes * plane;
   dev += outputs;
   // 4-byte placeholders for unused kernel arguments, then the pass's own buffers.
   dev += 4 * 16;
-  const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
-  dev += pass + bounce_bytes(spec, plan, width, height, lanes);
-  host += pass;  // its layouts are built on the host first
+  dev += algorithm.device_bytes(spec, plan, width, height, lanes) +
+         bounce_bytes(spec, plan, width, height, lanes);
   e.device_bytes = dev;
-  e.host_bytes = host + outputs;
+  // Host: the field and its texel heights for the whole bake; before the kernels run, the
+  // padded upload and the pass's layouts (freed once uploaded); at the end, the maps read back.
+  // The two never coexist, so the peak holds the larger (bench/run.sh checks it against the
+  // process's peak RSS: docs/BENCHMARKS.md).
+  const std::uint64_t staging = heights + algorithm.host_bytes(spec, plan, width, height, lanes);
+  e.host_bytes = host + std::max(staging, outputs);
+  e.runtime_bytes = k.runtime_bytes;
   return e;
 }
 

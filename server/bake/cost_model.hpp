@@ -19,7 +19,13 @@ struct CostEstimate {
   double seconds = 0.0;            // whole bake on the reference machine, times device_speed
   double horizon_seconds = 0.0;    // the horizon + integration stages alone
   std::uint64_t device_bytes = 0;  // buffers the engine allocates on the device
-  std::uint64_t host_bytes = 0;    // host-side copies (heights, padded uploads, outputs)
+  std::uint64_t host_bytes = 0;    // host memory at its peak (heights, then layouts or outputs)
+  // The OpenCL runtime's own memory in a process that bakes (reference machine), once per
+  // process however many bakes it runs.
+  std::uint64_t runtime_bytes = 0;
+  // A process that runs this one bake at a time, at its peak: on a CPU device the buffers live
+  // in host memory too, so all three add up (bench/run.sh measures it against peak RSS).
+  std::uint64_t process_peak_bytes() const { return device_bytes + host_bytes + runtime_bytes; }
 };
 
 // Estimate for baking a width x height map with `spec` (validated), `lanes` texels per

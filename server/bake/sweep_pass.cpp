@@ -215,6 +215,18 @@ std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int
              static_cast<std::uint64_t>(plan.horizon_integrate ? spec.horizon.directions : 0);
 }
 
+// prepare(): one walk frame at a time, its padded rows and its column strips (then uploaded).
+std::uint64_t sweep_host_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                               int lanes) {
+  if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
+  const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
+  std::uint64_t most = 0;
+  for (const HbGrid& f : {g, layout::transposed(g)})
+    most = std::max(most, static_cast<std::uint64_t>(f.padded_stride) * f.height * sizeof(float) +
+                              layout::column_strip_bytes(f.padded_stride, f.height, lanes));
+  return most;
+}
+
 }  // namespace
 
 std::unique_ptr<HorizonPass> make_sweep_pass() {
@@ -229,7 +241,8 @@ void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer&
 }
 
 const HorizonAlgorithm& sweep_algorithm() {
-  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds, sweep_bytes, make_sweep_pass};
+  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds, sweep_bytes, sweep_host_bytes,
+                                  make_sweep_pass};
   return a;
 }
 
