@@ -52,8 +52,8 @@ inline float3 mat3_apply(const float m[9], float3 v) {
 // Arguments: the normals, the accumulators in the host's accumulator-table order (c, ao,
 // bent_uniform, rnm, scene_c) and the scene bands (unused here: the integration kernels' tail),
 // then one output per finalize map in map-table order (maps.cpp: normal, shadowed_normal, ao,
-// bent_normal, rnm).
-// With a scene (WANT_C_SCENE, METHOD 9): shadowed_normal = N - A (N - c) - C O, c the seed's
+// bent_normal, rnm); g.outputs says which are written (the others are 1-element dummies).
+// With a scene (HB_ACC_C_SCENE, METHOD 9): shadowed_normal = N - A (N - c) - C O, c the seed's
 // shadowed normal as above, O the band-weighted occluded sums; unoccluded, c = N and O = 0, so
 // it is N bit for bit. bent_normal (cosine) stays normalize(c): the mean visible direction of
 // the whole hemisphere, whatever the scene.
@@ -62,54 +62,45 @@ __kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, HbSceneFin
                             __global const float* nz, __global const float* acc_c,
                             __global const float* acc_ao, __global const float* acc_bent,
                             __global const float* acc_rnm, __global const float* acc_scene,
-                            __global const HbSceneBand* scene_bands,
-                            __global float* out_normal, __global float* out_c,
-                            __global float* out_ao, __global float* out_bent,
+                            __global const HbSceneBand* scene_bands, __global float* out_normal,
+                            __global float* out_c, __global float* out_ao, __global float* out_bent,
                             __global float* out_rnm) {
   const int col = get_global_id(0), row = get_global_id(1);
   if (col >= g.width || row >= g.height) return;
   const int p = row * g.stride + col, plane = g.stride * g.height;
   const int o = row * g.width + col;
   const float3 n = (float3)(nx[p], ny[p], nz[p]);
-#ifdef OUT_NORMAL
-  store3(out_normal, o, n, f.y_sign);
-#endif
-#ifdef WANT_C
-  const float3 c =
-      consistent(n, f.c_scale, load3(acc_c, p, plane), load3(acc_c, p + 3 * plane, plane), n);
-#endif
-#ifdef OUT_SHADOWED_NORMAL
-#if defined(WANT_C_SCENE)
-  const float3 fit =
-      n - mat3_apply(sf.a, n - c) - mat3_apply(sf.c, load3(acc_scene, p, plane));
-  store3(out_c, o, fit, f.y_sign);
-#elif defined(WANT_C)
-  store3(out_c, o, c, f.y_sign);
-#else
-  store3(out_c, o, n, f.y_sign);  // no texel can shadow a light of the scene (planner: no_shadow)
-#endif
-#endif
-#ifdef OUT_AO
-  out_ao[o] = 1.0f - occluded_fraction(acc_ao[p], acc_ao[p + plane]);
-#endif
-#ifdef OUT_BENT_COSINE
-  store3(out_bent, o, normalize_or(c, n), f.y_sign);
-#endif
-#ifdef OUT_BENT_UNIFORM
-  const float3 u = consistent(M_PI_F * n, f.bent_scale, load3(acc_bent, p, plane),
-                              load3(acc_bent, p + 3 * plane, plane), n);
-  store3(out_bent, o, normalize_or(u, n), f.y_sign);
-#endif
-#ifdef OUT_RNM
-  float3 w = (float3)(fmax(dot(n, (float3)(RNM_B0X, 0.0f, RNM_BZ)), 0.0f),
-                      fmax(dot(n, (float3)(RNM_B12X, RNM_B1Y, RNM_BZ)), 0.0f),
-                      fmax(dot(n, (float3)(RNM_B12X, -RNM_B1Y, RNM_BZ)), 0.0f));
-  if (rf.shadowed)
-    w *= (float3)(rnm_visible(acc_rnm[p], rf.inv_whole0),
-                  rnm_visible(acc_rnm[p + plane], rf.inv_whole1),
-                  rnm_visible(acc_rnm[p + 2 * plane], rf.inv_whole2));
-  out_rnm[3 * o] = w.x;
-  out_rnm[3 * o + 1] = f.y_sign > 0.0f ? w.y : w.z;
-  out_rnm[3 * o + 2] = f.y_sign > 0.0f ? w.z : w.y;
-#endif
+  const int out = g.outputs;
+  if (out & HB_OUT_NORMAL) store3(out_normal, o, n, f.y_sign);
+  // Without the c integrals (no texel can shadow a light of the scene: planner no_shadow),
+  // shadowed_normal is N.
+  float3 c = n;
+  if (g.accumulate & HB_ACC_C)
+    c = consistent(n, f.c_scale, load3(acc_c, p, plane), load3(acc_c, p + 3 * plane, plane), n);
+  if (out & HB_OUT_SHADOWED_NORMAL) {
+    const float3 v =
+        (g.accumulate & HB_ACC_C_SCENE)
+            ? n - mat3_apply(sf.a, n - c) - mat3_apply(sf.c, load3(acc_scene, p, plane))
+            : c;
+    store3(out_c, o, v, f.y_sign);
+  }
+  if (out & HB_OUT_AO) out_ao[o] = 1.0f - occluded_fraction(acc_ao[p], acc_ao[p + plane]);
+  if (out & HB_OUT_BENT_COSINE) store3(out_bent, o, normalize_or(c, n), f.y_sign);
+  if (out & HB_OUT_BENT_UNIFORM) {
+    const float3 u = consistent(M_PI_F * n, f.bent_scale, load3(acc_bent, p, plane),
+                                load3(acc_bent, p + 3 * plane, plane), n);
+    store3(out_bent, o, normalize_or(u, n), f.y_sign);
+  }
+  if (out & HB_OUT_RNM) {
+    float3 w = (float3)(fmax(dot(n, (float3)(RNM_B0X, 0.0f, RNM_BZ)), 0.0f),
+                        fmax(dot(n, (float3)(RNM_B12X, RNM_B1Y, RNM_BZ)), 0.0f),
+                        fmax(dot(n, (float3)(RNM_B12X, -RNM_B1Y, RNM_BZ)), 0.0f));
+    if (rf.shadowed)
+      w *= (float3)(rnm_visible(acc_rnm[p], rf.inv_whole0),
+                    rnm_visible(acc_rnm[p + plane], rf.inv_whole1),
+                    rnm_visible(acc_rnm[p + 2 * plane], rf.inv_whole2));
+    out_rnm[3 * o] = w.x;
+    out_rnm[3 * o + 1] = f.y_sign > 0.0f ? w.y : w.z;
+    out_rnm[3 * o + 2] = f.y_sign > 0.0f ? w.z : w.y;
+  }
 }

@@ -10,15 +10,14 @@
 // A sample's height is the linear interpolation along the B-row: exact on the bilinear surface.
 //
 // The hull's top two points stay in registers; deeper points go to a per-line stack in global
-// memory (STACK_CAP entries, a ring: a hull deeper than that forgets its farthest points).
+// memory (HB_SWEEP_STACK_CAP entries, a ring: a hull deeper than that forgets its farthest
+// points).
 
 #ifndef SWEEP_REWALK
 #define SWEEP_REWALK 0
 #endif
 
-#ifndef STACK_CAP
-#define STACK_CAP 2048
-#endif
+#define STACK_CAP HB_SWEEP_STACK_CAP
 
 #if LANES == 1
 #define LANE(v, l) (v)

@@ -161,8 +161,9 @@ inline floatL occluded_cosine(SliceInterval v, floatL nz) {
 }
 
 // Adds one azimuth's occluded integrals (slice_interval's arguments); bands: this azimuth's
-// HB_SCENE_BANDS scene bands (read only with WANT_C_SCENE).
-inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, floatL slope,
+// HB_SCENE_BANDS scene bands (read only with HB_ACC_C_SCENE). `want`: HbGrid.accumulate, the
+// same for every work-item of a launch (a uniform branch, no divergence).
+inline void integrate_slice(SliceSums* sum, int want, floatL nx, floatL ny, floatL nz, floatL slope,
                             float cos_phi, float sin_phi, __global const HbSceneBand* bands) {
   const SliceInterval v = slice_interval(nx, ny, nz, slope, cos_phi, sin_phi);
   const floatL a = v.a, s1 = v.s1, c1 = v.c1, s2 = v.s2, c2 = v.c2;
@@ -171,57 +172,57 @@ inline void integrate_slice(SliceSums* sum, floatL nx, floatL ny, floatL nz, flo
   const ThetaIntegrals o = theta_integrals(s1, c1, s2, c2);
   const ThetaIntegrals f = theta_integrals(s1, c1, (floatL)(1.0f), (floatL)(0.0f));
 
-#ifdef WANT_C
-  const floatL mr = a * o.p + nz * o.q, fmr = a * f.p + nz * f.q;
-  sum->cx += mr * cos_phi;
-  sum->cy += mr * sin_phi;
-  sum->cz += a * o.q + nz * o.tz;
-  sum->fcx += fmr * cos_phi;
-  sum->fcy += fmr * sin_phi;
-  sum->fcz += a * f.q + nz * f.tz;
-#endif
-#ifdef WANT_AO
-  // 0 <= occluded <= whole holds exactly; rounding must not break it, because finalize's ratio
-  // relies on it (float sums of termwise-ordered terms stay ordered).
-  const floatL whole = fmax(a * f.ur + nz * f.uz, 0.0f);
-  sum->fao += whole;
-  sum->ao += clamp(a * o.ur + nz * o.uz, 0.0f, whole);
-#endif
-#ifdef WANT_BENT_UNIFORM
-  sum->ux += o.ur * cos_phi;
-  sum->uy += o.ur * sin_phi;
-  sum->uz += o.uz;
-  sum->fux += f.ur * cos_phi;
-  sum->fuy += f.ur * sin_phi;
-  sum->fuz += f.uz;
-#endif
-#ifdef WANT_C_SCENE
-  // Scene-aware projection (METHOD 9): the occluded interval [theta1, theta2] cut to each of
-  // this azimuth's elevation bands (comparing sines: every angle lies in [-90, 90] degrees),
-  // weighted. Unoccluded, theta2 = theta1 and every cut is empty: exactly 0.
-  for (int b = 0; b < HB_SCENE_BANDS; ++b) {
-    const HbSceneBand band = bands[b];
-    if (band.weight == 0.0f) break;
-    const intL above = band.s0 > s1;
-    const floatL sl = select(s1, (floatL)(band.s0), above);
-    const floatL cl = select(c1, (floatL)(band.c0), above);
-    const intL below = band.s1 < s2;
-    const floatL sh0 = select(s2, (floatL)(band.s1), below);
-    const floatL ch0 = select(c2, (floatL)(band.c1), below);
-    const intL cut = sh0 > sl;
-    const ThetaIntegrals i = theta_integrals(sl, cl, select(sl, sh0, cut), select(cl, ch0, cut));
-    const floatL mr = a * i.p + nz * i.q;
-    sum->sx += band.weight * (mr * cos_phi);
-    sum->sy += band.weight * (mr * sin_phi);
-    sum->sz += band.weight * (a * i.q + nz * i.tz);
+  if (want & HB_ACC_C) {
+    const floatL mr = a * o.p + nz * o.q, fmr = a * f.p + nz * f.q;
+    sum->cx += mr * cos_phi;
+    sum->cy += mr * sin_phi;
+    sum->cz += a * o.q + nz * o.tz;
+    sum->fcx += fmr * cos_phi;
+    sum->fcy += fmr * sin_phi;
+    sum->fcz += a * f.q + nz * f.tz;
   }
-#endif
-#ifdef WANT_RNM
-  const floatL theta2 = copysign(atan2_upper(fabs(s2), c2), s2);
-  sum->r0 += rnm_occluded(s2, c2, theta2, RNM_B0X * cos_phi);
-  sum->r1 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi + RNM_B1Y * sin_phi);
-  sum->r2 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi - RNM_B1Y * sin_phi);
-#endif
+  if (want & HB_ACC_AO) {
+    // 0 <= occluded <= whole holds exactly; rounding must not break it, because finalize's ratio
+    // relies on it (float sums of termwise-ordered terms stay ordered).
+    const floatL whole = fmax(a * f.ur + nz * f.uz, 0.0f);
+    sum->fao += whole;
+    sum->ao += clamp(a * o.ur + nz * o.uz, 0.0f, whole);
+  }
+  if (want & HB_ACC_BENT_UNIFORM) {
+    sum->ux += o.ur * cos_phi;
+    sum->uy += o.ur * sin_phi;
+    sum->uz += o.uz;
+    sum->fux += f.ur * cos_phi;
+    sum->fuy += f.ur * sin_phi;
+    sum->fuz += f.uz;
+  }
+  if (want & HB_ACC_C_SCENE) {
+    // Scene-aware projection (METHOD 9): the occluded interval [theta1, theta2] cut to each of
+    // this azimuth's elevation bands (comparing sines: every angle lies in [-90, 90] degrees),
+    // weighted. Unoccluded, theta2 = theta1 and every cut is empty: exactly 0.
+    for (int b = 0; b < HB_SCENE_BANDS; ++b) {
+      const HbSceneBand band = bands[b];
+      if (band.weight == 0.0f) break;
+      const intL above = band.s0 > s1;
+      const floatL sl = select(s1, (floatL)(band.s0), above);
+      const floatL cl = select(c1, (floatL)(band.c0), above);
+      const intL below = band.s1 < s2;
+      const floatL sh0 = select(s2, (floatL)(band.s1), below);
+      const floatL ch0 = select(c2, (floatL)(band.c1), below);
+      const intL cut = sh0 > sl;
+      const ThetaIntegrals i = theta_integrals(sl, cl, select(sl, sh0, cut), select(cl, ch0, cut));
+      const floatL mr = a * i.p + nz * i.q;
+      sum->sx += band.weight * (mr * cos_phi);
+      sum->sy += band.weight * (mr * sin_phi);
+      sum->sz += band.weight * (a * i.q + nz * i.tz);
+    }
+  }
+  if (want & HB_ACC_RNM) {
+    const floatL theta2 = copysign(atan2_upper(fabs(s2), c2), s2);
+    sum->r0 += rnm_occluded(s2, c2, theta2, RNM_B0X * cos_phi);
+    sum->r1 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi + RNM_B1Y * sin_phi);
+    sum->r2 += rnm_occluded(s2, c2, theta2, RNM_B12X * cos_phi - RNM_B1Y * sin_phi);
+  }
 }
 
 // Sums go to the accumulators once per group of HB_DIR_GROUP directions (and at the end): the
@@ -236,37 +237,37 @@ inline void add_planes(__global float* acc, int i, int plane, floatL v) {
 }
 
 // Adds a work-item's sums into the planar accumulators (read-modify-write once per launch).
-inline void accumulate_sums(const SliceSums* sum, int i, int plane, __global float* acc_c,
+inline void accumulate_sums(const SliceSums* sum, int want, int i, int plane, __global float* acc_c,
                             __global float* acc_ao, __global float* acc_bent,
                             __global float* acc_rnm, __global float* acc_scene) {
-#ifdef WANT_C
-  add_planes(acc_c, i, 0, sum->cx);
-  add_planes(acc_c, i, plane, sum->cy);
-  add_planes(acc_c, i, 2 * plane, sum->cz);
-  add_planes(acc_c, i, 3 * plane, sum->fcx);
-  add_planes(acc_c, i, 4 * plane, sum->fcy);
-  add_planes(acc_c, i, 5 * plane, sum->fcz);
-#endif
-#ifdef WANT_AO
-  add_planes(acc_ao, i, 0, sum->ao);
-  add_planes(acc_ao, i, plane, sum->fao);
-#endif
-#ifdef WANT_BENT_UNIFORM
-  add_planes(acc_bent, i, 0, sum->ux);
-  add_planes(acc_bent, i, plane, sum->uy);
-  add_planes(acc_bent, i, 2 * plane, sum->uz);
-  add_planes(acc_bent, i, 3 * plane, sum->fux);
-  add_planes(acc_bent, i, 4 * plane, sum->fuy);
-  add_planes(acc_bent, i, 5 * plane, sum->fuz);
-#endif
-#ifdef WANT_C_SCENE
-  add_planes(acc_scene, i, 0, sum->sx);
-  add_planes(acc_scene, i, plane, sum->sy);
-  add_planes(acc_scene, i, 2 * plane, sum->sz);
-#endif
-#ifdef WANT_RNM
-  add_planes(acc_rnm, i, 0, sum->r0);
-  add_planes(acc_rnm, i, plane, sum->r1);
-  add_planes(acc_rnm, i, 2 * plane, sum->r2);
-#endif
+  if (want & HB_ACC_C) {
+    add_planes(acc_c, i, 0, sum->cx);
+    add_planes(acc_c, i, plane, sum->cy);
+    add_planes(acc_c, i, 2 * plane, sum->cz);
+    add_planes(acc_c, i, 3 * plane, sum->fcx);
+    add_planes(acc_c, i, 4 * plane, sum->fcy);
+    add_planes(acc_c, i, 5 * plane, sum->fcz);
+  }
+  if (want & HB_ACC_AO) {
+    add_planes(acc_ao, i, 0, sum->ao);
+    add_planes(acc_ao, i, plane, sum->fao);
+  }
+  if (want & HB_ACC_BENT_UNIFORM) {
+    add_planes(acc_bent, i, 0, sum->ux);
+    add_planes(acc_bent, i, plane, sum->uy);
+    add_planes(acc_bent, i, 2 * plane, sum->uz);
+    add_planes(acc_bent, i, 3 * plane, sum->fux);
+    add_planes(acc_bent, i, 4 * plane, sum->fuy);
+    add_planes(acc_bent, i, 5 * plane, sum->fuz);
+  }
+  if (want & HB_ACC_C_SCENE) {
+    add_planes(acc_scene, i, 0, sum->sx);
+    add_planes(acc_scene, i, plane, sum->sy);
+    add_planes(acc_scene, i, 2 * plane, sum->sz);
+  }
+  if (want & HB_ACC_RNM) {
+    add_planes(acc_rnm, i, 0, sum->r0);
+    add_planes(acc_rnm, i, plane, sum->r1);
+    add_planes(acc_rnm, i, 2 * plane, sum->r2);
+  }
 }

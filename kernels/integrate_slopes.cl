@@ -6,7 +6,7 @@ __kernel void integrate_slopes(HbGrid g, HbMarchChunk chunk, __global const HbDi
                                __global const float* ny, __global const float* nz,
                                __global float* acc_c, __global float* acc_ao,
                                __global float* acc_bent, __global float* acc_rnm,
-                              __global float* acc_scene, __global const HbSceneBand* scene_bands) {
+                               __global float* acc_scene, __global const HbSceneBand* scene_bands) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
   if (row >= g.height) return;
@@ -17,10 +17,10 @@ __kernel void integrate_slopes(HbGrid g, HbMarchChunk chunk, __global const HbDi
   slice_sums_clear(&sum);
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const floatL slope = VLOADL(slopes + (k - chunk.dir_begin) * plane + i);
-    integrate_slice(&sum, n_x, n_y, n_z, slope, dirs[k].cos_phi, dirs[k].sin_phi,
+    integrate_slice(&sum, g.accumulate, n_x, n_y, n_z, slope, dirs[k].cos_phi, dirs[k].sin_phi,
                     scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {
-      accumulate_sums(&sum, i, plane, acc_c, acc_ao, acc_bent, acc_rnm, acc_scene);
+      accumulate_sums(&sum, g.accumulate, i, plane, acc_c, acc_ao, acc_bent, acc_rnm, acc_scene);
       slice_sums_clear(&sum);
     }
   }

@@ -1,6 +1,6 @@
 // Fused visibility + integration: for a band of rows and a range of directions, march each
 // direction and integrate its slice at once, in registers; add the sums into the accumulators
-// (planar, stride g.stride; unused ones are 1-element dummies when their WANT_ flag is off).
+// (planar, stride g.stride; unused ones are 1-element dummies, never read: g.accumulate).
 // search_limit (planar, stride g.stride): each texel's local search bound when chunk.bounded.
 __kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDirection* dirs,
                               __global const float* heights, __global const float* search_limit,
@@ -24,10 +24,11 @@ __kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDir
     floatL where;
     const floatL slope = march_horizon(g, heights, col0, row, h0, d, chunk.steps,
                                        chunk.start_at_zero, limit, &where);
-    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
+    integrate_slice(&sum, g.accumulate, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
                     scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {
-      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm, acc_scene);
+      accumulate_sums(&sum, g.accumulate, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm,
+                      acc_scene);
       slice_sums_clear(&sum);
     }
   }

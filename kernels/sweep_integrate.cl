@@ -21,10 +21,11 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
     const HbSweepDirection d = dirs[k];
     const floatL slope = sweep_texel_slope(g, d, sl, slots + 2 * (k - chunk.dir_begin) * sl.plane,
                                            heights, col0, row);
-    integrate_slice(&sum, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
+    integrate_slice(&sum, g.accumulate, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
                     scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {
-      accumulate_sums(&sum, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm, acc_scene);
+      accumulate_sums(&sum, g.accumulate, i, g.stride * g.height, acc_c, acc_ao, acc_bent, acc_rnm,
+                      acc_scene);
       slice_sums_clear(&sum);
     }
   }

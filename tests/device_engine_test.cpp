@@ -3,8 +3,12 @@
 // cancel stops the bake within a chunk.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <numbers>
 #include <stdexcept>
 
@@ -107,6 +111,34 @@ TEST(Engine, SceneFitKeepsUnoccludedNormalsAndTheWholeHemisphereIsTheSeed) {
     EXPECT_EQ(map_of(engine.bake(noise, whole), "shadowed_normal").pixels,
               map_of(engine.bake(noise, s), "shadowed_normal").pixels);
   }
+}
+
+// Issue 12: what a bake computes travels as kernel arguments, so once a device has built its
+// programs a new output set, map size or border mode compiles nothing (the program cache gets
+// no new binary), and the first job of a new kind does not pay a build.
+TEST(Engine, NewOutputSetsAndSizesBuildNoProgram) {
+  const std::filesystem::path cache =
+      std::filesystem::temp_directory_path() / ("hbake-cache-test-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(cache);
+  ASSERT_EQ(::setenv("HBAKE_CACHE_DIR", cache.c_str(), 1), 0);
+  const auto binaries = [&] {
+    std::size_t n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(cache))
+      n += e.path().extension() == ".bin" ? 1 : 0;
+    return n;
+  };
+  Engine engine;
+  engine.bake(test::bumps(48, 32), spec_with({MapKind::shadowed_normal, MapKind::ao}));
+  const std::size_t built = binaries();
+  EXPECT_GT(built, 0u);
+  BakeSpec other = spec_with({MapKind::normal, MapKind::bent_normal, MapKind::rnm, MapKind::ao},
+                             Borders::clamp, 24);
+  other.bent_weighting = BentWeighting::uniform;
+  const auto out = engine.bake(test::noise(80, 56, 3), other);
+  EXPECT_EQ(binaries(), built) << "a new output set, size or border mode compiled a program";
+  EXPECT_EQ(out.maps.size(), 4u);
+  ::unsetenv("HBAKE_CACHE_DIR");
+  std::filesystem::remove_all(cache);
 }
 
 TEST(Engine, MapsComeBackInTheOrderRequested) {

@@ -27,7 +27,26 @@ typedef struct {
   /* March: a lane may stop once nothing farther can rise above max(best, search_slope) (METHOD
    * 9 bounded search: tan of the scene's lowest light; -INFINITY: no bound, exact horizons). */
   hb_float search_slope;
+  /* What this bake computes, as kernel arguments rather than build options, so one program
+   * serves every output set (issue 12: no compile for a new set): HB_ACC_* bits, the integrals
+   * the integration kernels sum; HB_OUT_* bits, the maps finalize.cl writes. */
+  hb_int accumulate;
+  hb_int outputs;
 } HbGrid;
+
+/* HbGrid.accumulate: one bit per accumulator, in the host's accumulator-table order (maps.cpp). */
+#define HB_ACC_C 1
+#define HB_ACC_AO 2
+#define HB_ACC_BENT_UNIFORM 4
+#define HB_ACC_RNM 8
+#define HB_ACC_C_SCENE 16
+/* HbGrid.outputs: the finalize maps (maps.cpp's map table). */
+#define HB_OUT_NORMAL 1
+#define HB_OUT_SHADOWED_NORMAL 2
+#define HB_OUT_AO 4
+#define HB_OUT_BENT_COSINE 8
+#define HB_OUT_BENT_UNIFORM 16
+#define HB_OUT_RNM 32
 
 /* One chunk of a horizon launch: a band of rows and a range of directions. */
 typedef struct {
@@ -121,6 +140,10 @@ typedef struct {
   hb_float line_slope; /* B-columns per B-row along the lines, |line_slope| <= 1 */
   hb_int transposed;   /* 1: B is the transposed map (rows of B = columns of the map) */
 } HbSweepDirection;
+
+/* Hull entries kept per line in the sweep's stack scratch (a power of two; a ring beyond: a hull
+ * deeper than that forgets its farthest points). Fixed, so no map size compiles a program. */
+#define HB_SWEEP_STACK_CAP 2048
 
 /* One sweep launch: a range of lines of one direction. */
 typedef struct {

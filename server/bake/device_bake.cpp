@@ -14,7 +14,7 @@
 
 namespace hbake {
 
-static_assert(sizeof(HbGrid) == 32 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
+static_assert(sizeof(HbGrid) == 40 && sizeof(HbMarchChunk) == 32 && sizeof(HbDirection) == 16 &&
               sizeof(HbFinalize) == 16 && sizeof(HbSweepDirection) == 16 &&
               sizeof(HbSweepChunk) == 32 && sizeof(HbSlotLayout) == 16 &&
               sizeof(HbRnmFinalize) == 16 && sizeof(HbSurfaceParams) == 64 &&
@@ -26,16 +26,26 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// The kernels' build options: lane width, the RNM basis (rnm_basis.hpp), what the integration
-// accumulates and which maps finalize.cl writes, all read from the map table.
-std::string program_options(int lanes, const Plan& plan, const BakeSpec& spec) {
-  std::string o = "-DLANES=" + std::to_string(lanes) + rnm_basis_options();
-  for (Accumulator a : plan.accumulators) o += std::string(" ") + accumulator_info(a).option;
+// The kernels' build options: the lane width and the RNM basis (rnm_basis.hpp), the same for
+// every bake on a device, so a new output set or map size never compiles anything; what a bake
+// integrates and writes travels in HbGrid (accumulate, outputs), read from the map table.
+std::string program_options(int lanes) {
+  return "-DLANES=" + std::to_string(lanes) + rnm_basis_options();
+}
+
+int accumulate_bits(const Plan& plan) {
+  int bits = 0;
+  for (Accumulator a : plan.accumulators) bits |= accumulator_info(a).bit;
+  return bits;
+}
+
+int output_bits(const BakeSpec& spec) {
+  int bits = 0;
   for (MapKind kind : spec.outputs) {
     const MapDescriptor& d = map_info(kind);
-    if (d.source == MapSource::finalize) o += std::string(" ") + d.finalize_option(spec);
+    if (d.source == MapSource::finalize) bits |= d.finalize_bit(spec);
   }
-  return o;
+  return bits;
 }
 
 // rnm (METHOD 5): per basis vector b_i, 1 / the sum over the D azimuths phi_k = 2 pi (k + 1/2)
@@ -74,6 +84,8 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
   ctx_.lanes = lanes;
   ctx_.grid = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   ctx_.grid.search_slope = static_cast<float>(plan.search_slope);
+  ctx_.grid.accumulate = accumulate_bits(plan);
+  ctx_.grid.outputs = output_bits(spec);
   ctx_.cancel = cancel;
   ctx_.create = [this](std::size_t bytes) {
     device_bytes_ += bytes;
@@ -97,7 +109,7 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
 }
 
 std::string DeviceBake::options() const {
-  return program_options(ctx_.lanes, ctx_.plan, ctx_.spec);
+  return program_options(ctx_.lanes);
 }
 
 void DeviceBake::upload_heights(const HeightField& field) {
@@ -161,7 +173,7 @@ void DeviceBake::build(bool from_slopes) {
   for (MapKind kind : ctx_.plan.surface_maps) {
     const SurfaceKernel& sk = *map_info(kind).surface;
     k_surface_.push_back(kernels::build<kernels::Surface>(
-        dev, kernels::surface_source(sk.file, sk.entry), "-DLANES=1" + rnm_basis_options()));
+        dev, kernels::surface_source(sk.file, sk.entry), program_options(1)));
   }
   if (ctx_.plan.normals && !from_slopes)
     k_normals_ = kernels::build<kernels::Normals>(dev, kernels::kNormals, opts);
@@ -174,11 +186,8 @@ void DeviceBake::build(bool from_slopes) {
     pass_->prepare(ctx_, opts);
   }
   if (ctx_.plan.bounces > 0) {
-    // One program for every bake: nothing in it depends on the output set.
-    const std::string bounce_opts = "-DLANES=" + std::to_string(ctx_.lanes) + rnm_basis_options();
-    k_bounce_gather_ =
-        kernels::build<kernels::BounceGather>(dev, kernels::kBounceGather, bounce_opts);
-    k_bounce_apply_ = kernels::build<kernels::BounceApply>(dev, kernels::kBounceApply, bounce_opts);
+    k_bounce_gather_ = kernels::build<kernels::BounceGather>(dev, kernels::kBounceGather, opts);
+    k_bounce_apply_ = kernels::build<kernels::BounceApply>(dev, kernels::kBounceApply, opts);
   }
   end_stage("build");
 }

@@ -47,8 +47,8 @@ std::vector<Accumulator> needs_rnm(const BakeSpec& s) {
   return {};
 }
 
-const char* no_option(const BakeSpec&) {
-  return nullptr;
+int no_option(const BakeSpec&) {
+  return 0;
 }
 
 // ---- curvature: the signed mean curvature of z = H(x, y), H in texel units (METHOD 2) ----
@@ -172,11 +172,11 @@ const SurfaceKernel kCurvature{"curvature.cl",   "curvature_map",
 
 const std::vector<AccumulatorInfo>& accumulator_table() {
   static const std::vector<AccumulatorInfo> table = {
-      {Accumulator::c, "-DWANT_C", HB_ACC_C_PLANES},
-      {Accumulator::ao, "-DWANT_AO", HB_ACC_AO_PLANES},
-      {Accumulator::bent_uniform, "-DWANT_BENT_UNIFORM", HB_ACC_BENT_PLANES},
-      {Accumulator::rnm, "-DWANT_RNM", HB_ACC_RNM_PLANES},
-      {Accumulator::scene_c, "-DWANT_C_SCENE", HB_ACC_SCENE_PLANES},
+      {Accumulator::c, HB_ACC_C, HB_ACC_C_PLANES},
+      {Accumulator::ao, HB_ACC_AO, HB_ACC_AO_PLANES},
+      {Accumulator::bent_uniform, HB_ACC_BENT_UNIFORM, HB_ACC_BENT_PLANES},
+      {Accumulator::rnm, HB_ACC_RNM, HB_ACC_RNM_PLANES},
+      {Accumulator::scene_c, HB_ACC_C_SCENE, HB_ACC_SCENE_PLANES},
   };
   return table;
 }
@@ -191,21 +191,19 @@ const std::vector<MapDescriptor>& map_table() {
   static const std::vector<MapDescriptor> table = {
       {MapKind::normal, "normal", "the height gradient's normal (central differences)",
        MapSource::finalize, MapEncoding::signed_unit, rgb, none, true,
-       [](const BakeSpec&) -> const char* { return "-DOUT_NORMAL"; }, true, nullptr, nullptr},
+       [](const BakeSpec&) { return HB_OUT_NORMAL; }, true, nullptr, nullptr},
       {MapKind::shadowed_normal, "shadowed_normal",
        "c: decode with max(0, L.c); never renormalise it", MapSource::finalize,
        MapEncoding::signed_unit, rgb, needs_c, true,
-       [](const BakeSpec&) -> const char* { return "-DOUT_SHADOWED_NORMAL"; }, true, nullptr,
-       nullptr},
+       [](const BakeSpec&) { return HB_OUT_SHADOWED_NORMAL; }, true, nullptr, nullptr},
       {MapKind::ao, "ao", "cosine-weighted visibility", MapSource::finalize, MapEncoding::unit,
-       grey, needs_ao, true, [](const BakeSpec&) -> const char* { return "-DOUT_AO"; }, false,
-       nullptr, nullptr},
+       grey, needs_ao, true, [](const BakeSpec&) { return HB_OUT_AO; }, false, nullptr, nullptr},
       {MapKind::bent_normal, "bent_normal",
        "mean visible direction, cosine (normalize(c)) or uniform weighting", MapSource::finalize,
        MapEncoding::signed_unit, rgb, needs_bent, true,
-       [](const BakeSpec& s) -> const char* {
-         return s.bent_weighting == BentWeighting::cosine ? "-DOUT_BENT_COSINE"
-                                                          : "-DOUT_BENT_UNIFORM";
+       [](const BakeSpec& s) {
+         return s.bent_weighting == BentWeighting::cosine ? HB_OUT_BENT_COSINE
+                                                          : HB_OUT_BENT_UNIFORM;
        },
        true, nullptr, nullptr},
       {MapKind::horizon, "horizon",
@@ -215,7 +213,7 @@ const std::vector<MapDescriptor>& map_table() {
       {MapKind::rnm, "rnm",
        "radiosity normal map weights in Valve's basis, shade sum w_i max(0, L.b_i)",
        MapSource::finalize, MapEncoding::unit, rgb, needs_rnm, true,
-       [](const BakeSpec&) -> const char* { return "-DOUT_RNM"; }, false, nullptr, nullptr},
+       [](const BakeSpec&) { return HB_OUT_RNM; }, false, nullptr, nullptr},
       {MapKind::curvature, "curvature",
        "signed mean curvature of the surface (1/texels, convex positive), smoothed over "
        "curvature.radius",

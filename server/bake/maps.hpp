@@ -41,8 +41,8 @@ enum class MapSource {
 enum class Accumulator { c, ao, bent_uniform, rnm, scene_c };
 struct AccumulatorInfo {
   Accumulator id;
-  const char* option;  // the kernels' build option, "-DWANT_C"
-  int planes;          // float planes per texel (HB_ACC_*_PLANES)
+  int bit;     // its bit of HbGrid.accumulate (HB_ACC_C, ...)
+  int planes;  // float planes per texel (HB_ACC_*_PLANES)
 };
 const std::vector<AccumulatorInfo>& accumulator_table();
 const AccumulatorInfo& accumulator_info(Accumulator a);
@@ -71,8 +71,8 @@ struct MapDescriptor {
   // The slice integrals it needs from the horizon pass (none: no horizon pass for it).
   std::vector<Accumulator> (*accumulators)(const BakeSpec& spec);
   bool needs_normals;
-  // finalize maps: the build option that makes finalize.cl write it ("-DOUT_AO").
-  const char* (*finalize_option)(const BakeSpec& spec);
+  // finalize maps: its bit of HbGrid.outputs, which makes finalize.cl write it (HB_OUT_AO).
+  int (*finalize_bit)(const BakeSpec& spec);
   // finalize maps: the y component flips with normal_y "-Y" (vector maps).
   bool y_is_vector;
   const SurfaceKernel* surface;  // surface maps only

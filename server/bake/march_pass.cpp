@@ -34,11 +34,9 @@ class MarchPass final : public HorizonPass {
     if (ctx.plan.horizon_integrate)
       integrate_ =
           kernels::build<kernels::MarchIntegrate>(ctx.device, kernels::kMarchIntegrate, options);
-    // The horizon map needs no accumulator or output options: one program for every bake.
     if (ctx.plan.horizon_map || ctx.plan.light_shadows)
-      map_ = kernels::build<kernels::MarchHorizonMap>(
-          ctx.device, kernels::kMarchHorizonMap,
-          "-DLANES=" + std::to_string(ctx.lanes) + rnm_basis_options());
+      map_ =
+          kernels::build<kernels::MarchHorizonMap>(ctx.device, kernels::kMarchHorizonMap, options);
   }
 
   void integrate(PassContext& ctx) override {

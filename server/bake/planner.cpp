@@ -225,7 +225,7 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
     return p;
   }
   decide("upload", true, "the heights to the device");
-  decide("build", true, "the kernels for this output set (cached per device)");
+  decide("build", true, "the kernels (one program per device, cached) and the pass's buffers");
   decide("normals", p.normals,
          p.normals ? "for " + (need_normals.empty() ? std::string("the integration")
                                                     : names(need_normals))

@@ -65,7 +65,7 @@ nlohmann::json scene_to_json(const Scene& scene);
 //   M = base (2 pi / 3) I + W,  W = sum over the domain's boxes (w - base) int L L^T dL,
 //   c = N - A (N - c_seed) - C O,  A = base (2 pi / 3) M^-1,  C = (2 pi / D) M^-1,
 // where O = sum_k sum_bands weight * int (omega.N) omega cos(theta) dtheta over each band's
-// elevations cut to the occluded interval [theta_N, theta_h] (integrate.cl, WANT_C_SCENE).
+// elevations cut to the occluded interval [theta_N, theta_h] (integrate.cl, HB_ACC_C_SCENE).
 // An unoccluded texel has c_seed = N and O = 0, so c = N exactly.
 struct SceneBand {
   double elevation0, elevation1;  // radians

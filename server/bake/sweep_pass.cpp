@@ -27,24 +27,24 @@ constexpr double kSecondsWrap = 7.6e-9, kSecondsClamp = 6.0e-9, kSizeExponent = 
 
 // Buffer sizes of the sweep for a map.
 struct Sizing {
-  int preroll_cap = 0;  // wrap: most pre-roll samples per line
-  int stack_cap = 1;    // hull entries per line (power of two; a ring beyond)
-  int stack_lines = 1;  // lines per launch
-  int batch = 1;        // directions swept per integration launch
+  int preroll_cap = 0;                 // wrap: most pre-roll samples per line
+  int stack_cap = HB_SWEEP_STACK_CAP;  // hull entries per line (a ring beyond)
+  int stack_lines = 1;                 // lines per launch
+  int batch = 1;                       // directions swept per integration launch
   HbSlotLayout slots{};
   std::uint64_t slot_bytes = 0, stack_bytes = 0;
 };
 
 // Wrap: pre-roll at most two tile lengths (the march's full range); a bounded hull scratch
 // (<= 32 MiB) and short launches; directions batched per integration launch.
-Sizing sizing(int width, int height, bool wrap, int lanes, int directions, int batch_option) {
+Sizing sizing(int width, int height, int lanes, int directions, int batch_option) {
   Sizing s;
   const int longest = std::max(width, height);
   s.preroll_cap = 2 * longest;
-  const int walk = wrap ? s.preroll_cap + longest : longest;
-  while (s.stack_cap < walk && s.stack_cap < 2048) s.stack_cap *= 2;
-  s.stack_lines =
-      std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes, lanes, 1024);
+  // Lines per launch: no more than a direction has (width + height), the scratch <= 32 MiB.
+  const int lines = (width + height + lanes - 1) / lanes * lanes;
+  s.stack_lines = std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes,
+                             lanes, std::min(1024, lines));
   // Whole groups of HB_DIR_GROUP directions (integrate.cl: sums are added per group), so the
   // batch never changes a bit of the result; the last batch may end with a partial group.
   const int groups =
@@ -63,8 +63,7 @@ class SweepPass final : public HorizonPass {
  public:
   void prepare(PassContext& ctx, const std::string& options) override {
     const HbGrid& g = ctx.grid;
-    z_ = sizing(g.width, g.height, g.wrap != 0, ctx.lanes, ctx.spec.horizon.directions,
-                ctx.options.sweep_batch);
+    z_ = sizing(g.width, g.height, ctx.lanes, ctx.spec.horizon.directions, ctx.options.sweep_batch);
     // The walk frames in column strips: the map, and its transpose for shallow azimuths.
     grid_t_ = layout::transposed(g);
     strips_ = upload(ctx, layout::column_strips(layout::padded_heights(ctx.texel_heights, g),
@@ -77,8 +76,7 @@ class SweepPass final : public HorizonPass {
     ctx.device.fill_zero(slots_);
     stack_ = ctx.create(z_.stack_bytes);
     const std::string sweep_options =
-        options + " -DSTACK_CAP=" + std::to_string(z_.stack_cap) +
-        " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);
+        options + " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);
     sweep_ =
         kernels::build<kernels::SweepHorizons>(ctx.device, kernels::kSweepHorizons, sweep_options);
     if (ctx.plan.horizon_integrate)
@@ -207,7 +205,7 @@ std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int
   if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
   const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   const HbGrid t = layout::transposed(g);
-  const Sizing z = sizing(width, height, g.wrap != 0, lanes, spec.horizon.directions, 0);
+  const Sizing z = sizing(width, height, lanes, spec.horizon.directions, 0);
   return layout::column_strip_bytes(g.padded_stride, g.height, lanes) +
          layout::column_strip_bytes(t.padded_stride, t.height, lanes) + z.slot_bytes +
          z.stack_bytes +
