@@ -2,6 +2,8 @@
 // accuracy against measured bakes is checked in docs/accuracy.md (bench/accuracy.sh).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "bake/cost_model.hpp"
 #include "bake/spec.hpp"
 
@@ -16,7 +18,9 @@ BakeSpec spec_with(const char* algorithm, int directions, int steps) {
 
 // Host memory is a peak, not a sum: the upload layouts are freed before the maps come back, so
 // an output set larger than the layouts adds exactly its bytes, and one smaller adds nothing.
-// The process peak is device + host + runtime (bench/run.sh compares it with peak RSS).
+// The process peak is the largest phase of device and host memory together, which is more than
+// either side's peak and less than their sum (the sweep's buffers are gone before the maps come
+// back); bench/run.sh compares it with peak RSS.
 TEST(CostModel, HostMemoryHoldsTheLargerOfLayoutsAndMaps) {
   auto with_outputs = [](nlohmann::json outputs) {
     return parse_spec({{"quality", "production"}, {"outputs", std::move(outputs)}});
@@ -33,7 +37,9 @@ TEST(CostModel, HostMemoryHoldsTheLargerOfLayoutsAndMaps) {
   EXPECT_EQ(ao.host_bytes, ao_c.host_bytes);
   // Every map (18 channels, 72 MiB) is above them: one more 3-channel map adds its 12 MiB.
   EXPECT_EQ(all_rnm.host_bytes - all.host_bytes, map3);
-  EXPECT_EQ(all.process_peak_bytes(), all.device_bytes + all.host_bytes + all.runtime_bytes);
+  EXPECT_GE(all.process_bytes, std::max(all.device_bytes, all.host_bytes));
+  EXPECT_LT(all.process_bytes, all.device_bytes + all.host_bytes);
+  EXPECT_EQ(all.process_peak_bytes(), all.process_bytes + all.runtime_bytes);
   EXPECT_GT(all.runtime_bytes, 0u);
 }
 
@@ -53,12 +59,14 @@ TEST(CostModel, TimeGrowsWithTheWorkAndTheSweepIgnoresSteps) {
 }
 
 // DESIGN principle 3, priced: memory grows with the outputs, never with the directions (the
-// sweep holds a fixed batch of slot planes); only the 16-byte table entry per direction does.
+// sweep holds a fixed batch of slot planes); only the 16-byte table entry per direction does,
+// where the horizon phase is the peak.
 TEST(CostModel, MemoryDoesNotGrowWithDirections) {
   for (const char* alg : {"march", "sweep"}) {
     const auto a = estimate_cost(spec_with(alg, 16, 64), 1024, 1024);
     const auto b = estimate_cost(spec_with(alg, 256, 64), 1024, 1024);
-    EXPECT_EQ(b.device_bytes - a.device_bytes, 16u * (256 - 16)) << alg;
+    EXPECT_GE(b.device_bytes, a.device_bytes) << alg;
+    EXPECT_LE(b.device_bytes - a.device_bytes, 16u * (256 - 16)) << alg;
     EXPECT_GT(a.device_bytes, 1024u * 1024 * 4 * 7) << alg;  // heights, normals, accumulators
   }
   BakeSpec normal_only = spec_with("sweep", 32, 64);

@@ -81,35 +81,55 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   e.seconds *= device_speed;
   e.horizon_seconds *= device_speed;
 
-  // Memory: the engine's buffers (engine.cpp, DeviceBake), O(texels x outputs).
+  // Memory: the engine's buffers (engine.cpp, DeviceBake), O(texels x outputs), by phase: each
+  // buffer lives only as long as a later stage reads it (the pass until the horizons are done,
+  // the accumulators until finalize, every map's device copy until it is read back).
   const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
   const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
   const std::uint64_t plane = stride * height * sizeof(float);
   const std::uint64_t guard = lanes + 1;
   const std::uint64_t heights = (width + 2 * guard) * height * sizeof(float);
-  std::uint64_t dev = 0, host = n * sizeof(float) * 2;  // field + texel heights
-  std::uint64_t outputs = 0;
-  for (MapKind m : spec.outputs) outputs += n * sizeof(float) * map_info(m).channels(spec).size();
+  const std::uint64_t field = n * sizeof(float), texel_heights = n * sizeof(float);
+  std::uint64_t outputs = 0, largest = 0, device_maps = 0, surface = 0;
+  for (MapKind m : spec.outputs) {
+    const MapDescriptor& d = map_info(m);
+    const std::uint64_t bytes = n * sizeof(float) * d.channels(spec).size();
+    outputs += bytes;
+    largest = std::max(largest, bytes);
+    if (d.source == MapSource::finalize || m == MapKind::horizon) device_maps += bytes;
+    if (d.source == MapSource::surface || m == MapKind::shadow) surface += bytes;  // host-side
+  }
   if (h.algorithm == Algorithm::exact) {
     e.device_bytes = 0;
-    e.host_bytes = host + outputs * 2;  // every map is produced, then the wanted ones kept
+    e.host_bytes = field + texel_heights + outputs * 2;  // every map produced, wanted ones kept
+    e.process_bytes = e.host_bytes;
+    e.runtime_bytes = k.runtime_bytes;
     return e;
   }
-  dev += heights;
-  if (plan.normals) dev += 3 * plane;
-  for (Accumulator a : plan.accumulators) dev += accumulator_info(a).planes * plane;
-  dev += outputs;
-  // 4-byte placeholders for unused kernel arguments, then the pass's own buffers.
-  dev += 4 * 16;
-  dev += algorithm.device_bytes(spec, plan, width, height, lanes) +
-         bounce_bytes(spec, plan, width, height, lanes);
-  e.device_bytes = dev;
-  // Host: the field and its texel heights for the whole bake; before the kernels run, the
-  // padded upload and the pass's layouts (freed once uploaded); at the end, the maps read back.
-  // The two never coexist, so the peak holds the larger (bench/run.sh checks it against the
-  // process's peak RSS: docs/BENCHMARKS.md).
+  // 4-byte placeholders for unused kernel arguments.
+  const std::uint64_t common = heights + (plan.normals ? 3 * plane : 0) + 4 * 16;
+  std::uint64_t acc = 0;
+  for (Accumulator a : plan.accumulators) acc += accumulator_info(a).planes * plane;
+  const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
+  const std::uint64_t shadow_scratch = plan.light_shadows ? n * sizeof(float) : 0;
+  const std::uint64_t horizon_map = plan.horizon_map ? n * sizeof(float) * h.map_azimuths : 0;
+  const std::uint64_t bounce = bounce_bytes(spec, plan, width, height, lanes);
+  // Device: the horizons (the pass, the accumulators, the horizon map being written), finalize
+  // (accumulators and every map), the bounces (the maps and their scratch).
+  const std::uint64_t d_horizons = common + acc + pass + horizon_map + shadow_scratch;
+  const std::uint64_t d_finalize = common + acc + device_maps;
+  const std::uint64_t d_bounce = common + device_maps + bounce;
+  e.device_bytes = std::max({d_horizons, d_finalize, d_bounce});
+  // Host: the caller's field all along, the texel heights until finalize; before the kernels run
+  // the padded upload and the pass's layouts (freed once uploaded); the maps read back, one
+  // map's device and host copies at once at most.
   const std::uint64_t staging = heights + algorithm.host_bytes(spec, plan, width, height, lanes);
-  e.host_bytes = host + std::max(staging, outputs);
+  const std::uint64_t h_horizons = field + texel_heights + surface;
+  e.host_bytes = std::max({field + texel_heights + staging, h_horizons, field + outputs});
+  // The process on a CPU device (buffers in host memory): the largest phase, both sides.
+  e.process_bytes = std::max({field + texel_heights + staging + common + acc + pass,
+                              h_horizons + d_horizons, field + surface + d_finalize,
+                              field + surface + d_bounce, field + outputs + largest});
   e.runtime_bytes = k.runtime_bytes;
   return e;
 }

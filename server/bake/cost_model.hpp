@@ -18,14 +18,17 @@ namespace hbake {
 struct CostEstimate {
   double seconds = 0.0;            // whole bake on the reference machine, times device_speed
   double horizon_seconds = 0.0;    // the horizon + integration stages alone
-  std::uint64_t device_bytes = 0;  // buffers the engine allocates on the device
+  std::uint64_t device_bytes = 0;  // device buffers held at once, at the peak
   std::uint64_t host_bytes = 0;    // host memory at its peak (heights, then layouts or outputs)
+  // Device and host memory together at the bake's largest phase (on a CPU device the buffers
+  // live in host memory too): not their sum, since the peaks fall in different phases.
+  std::uint64_t process_bytes = 0;
   // The OpenCL runtime's own memory in a process that bakes (reference machine), once per
   // process however many bakes it runs.
   std::uint64_t runtime_bytes = 0;
-  // A process that runs this one bake at a time, at its peak: on a CPU device the buffers live
-  // in host memory too, so all three add up (bench/run.sh measures it against peak RSS).
-  std::uint64_t process_peak_bytes() const { return device_bytes + host_bytes + runtime_bytes; }
+  // A process that runs this one bake at a time, at its peak (bench/run.sh measures it against
+  // peak RSS).
+  std::uint64_t process_peak_bytes() const { return process_bytes + runtime_bytes; }
 };
 
 // Estimate for baking a width x height map with `spec` (validated), `lanes` texels per

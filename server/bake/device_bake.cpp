@@ -87,9 +87,12 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
   ctx_.grid.accumulate = accumulate_bits(plan);
   ctx_.grid.outputs = output_bits(spec);
   ctx_.cancel = cancel;
+  // Every buffer counts against live_ while it exists; device_bytes_ is the most held at once.
   ctx_.create = [this](std::size_t bytes) {
-    device_bytes_ += bytes;
-    return ctx_.device.create_buffer(bytes);
+    cl::Buffer b = ctx_.device.create_buffer(bytes, live_);
+    device_bytes_ =
+        std::max<std::uint64_t>(device_bytes_, static_cast<std::uint64_t>(live_->load()));
+    return b;
   };
   ctx_.progress = [this](double done, const std::string& stage) {
     report(progress_at(done, stage), stage);
@@ -292,6 +295,10 @@ void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int dir
 }
 
 void DeviceBake::finalize(int directions) {
+  // The horizons are done: the pass's layouts, slot planes and hull scratch go before the maps
+  // are allocated (issue 12: they never coexist), and the host's texel heights with them.
+  pass_.reset();
+  ctx_.texel_heights = {};
   // finalize.cl's outputs: one per finalize map in map-table order (a 4-byte placeholder where a
   // map is not wanted).
   std::vector<std::pair<MapKind, cl::Buffer>>& outputs = outputs_;
@@ -327,6 +334,9 @@ void DeviceBake::finalize(int directions) {
         texel_range());
     end_stage("finalize");
   }
+  // Nothing after finalize reads the integrals (bounce starts from the finalized maps).
+  for (cl::Buffer& a : ctx_.acc) a = cl::Buffer{};
+  ctx_.scene_bands = cl::Buffer{};
 }
 
 void DeviceBake::bounce(const HeightField* albedo) {
@@ -385,15 +395,21 @@ void DeviceBake::bounce(const HeightField* albedo) {
 
 BakeOutput DeviceBake::finish() {
   report(0.98, "readback");
+  // Each map's device buffer goes as soon as it is read: the process holds every map once plus
+  // at most one in flight, not the output set twice.
+  for (cl::Buffer* b : {&ctx_.heights, &ctx_.nx, &ctx_.ny, &ctx_.nz}) *b = cl::Buffer{};
   for (auto& [kind, buffer] : outputs_) {
-    if (!ctx_.spec.wants(kind)) continue;
-    MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
-    ctx_.device.read(buffer, m.pixels.data(), m.pixels.size() * sizeof(float));
-    produced_.push_back(std::move(m));
+    if (ctx_.spec.wants(kind)) {
+      MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
+      ctx_.device.read(buffer, m.pixels.data(), m.pixels.size() * sizeof(float));
+      produced_.push_back(std::move(m));
+    }
+    buffer = cl::Buffer{};
   }
   if (ctx_.plan.horizon_map) {
     MapImage m = make_map(MapKind::horizon, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
     ctx_.device.read(horizon_, m.pixels.data(), m.pixels.size() * sizeof(float));
+    horizon_ = cl::Buffer{};
     produced_.push_back(std::move(m));
   }
   end_stage("readback");

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <memory>
 #include <optional>
@@ -64,8 +65,10 @@ class DeviceBake {
   const ProgressCallback progress_;  // a copy: callers may pass a temporary
   std::unique_ptr<HorizonPass> pass_;
   std::size_t plane_ = 0, texels_ = 0;
-  std::uint64_t device_bytes_ = 0;
-  int bounces_done_ = 0;  // progress within stage "bounce"
+  std::shared_ptr<std::atomic<std::int64_t>> live_ =
+      std::make_shared<std::atomic<std::int64_t>>(0);  // device bytes held now
+  std::uint64_t device_bytes_ = 0;                     // and the most held at once
+  int bounces_done_ = 0;                               // progress within stage "bounce"
   cl::Buffer horizon_;
   std::optional<SceneProjection> scene_;  // with a scene projection (plan: scene_c)
   kernels::Normals k_normals_;

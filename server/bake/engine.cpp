@@ -1,6 +1,9 @@
 #include "bake/engine.hpp"
 
+#include <malloc.h>
+
 #include <algorithm>
+#include <mutex>
 
 #include "bake/cost_model.hpp"
 #include "bake/device_bake.hpp"
@@ -10,6 +13,20 @@
 #include "common/error.hpp"
 
 namespace hbake {
+namespace {
+
+// A bake's buffers are planes of whole maps (PoCL keeps device buffers in host memory). glibc
+// raises its mmap threshold to the largest block freed (up to 32 MiB), after which such planes
+// come from the heap and a freed one stays in the process: the maps of a finished bake, or the
+// sweep's slot planes during readback, would still count (measured: 288 vs 224 MiB at 2048²
+// normal-only, 4.7 GiB at 4096² all maps). A fixed 1 MiB threshold maps every plane and returns
+// it when freed; the price is the page faults of a fresh mapping (~4 ms per 64 MiB).
+void return_freed_planes_to_the_system() {
+  static std::once_flag once;
+  std::call_once(once, [] { mallopt(M_MMAP_THRESHOLD, 1 << 20); });
+}
+
+}  // namespace
 
 std::vector<float> texel_heights_f32(const HeightField& field, double depth) {
   std::vector<float> out(field.values.size());
@@ -33,6 +50,7 @@ const HorizonAlgorithm& horizon_algorithm(Algorithm a) {
 
 Engine::Engine(const std::string& device_selector, EngineOptions options)
     : device_(cl::Device::open(device_selector)), options_(options) {
+  return_freed_planes_to_the_system();
   // CPUs: as many lanes as the device's preferred float vector (PoCL on AVX-512: 16);
   // GPUs: 1, their SIMD runs across work-items already.
   int preferred = 1;

@@ -54,7 +54,7 @@ struct BakeOutput {
   std::string device_name;
   int lanes = 1;
   int chunks = 0;                  // horizon launches enqueued
-  std::uint64_t device_bytes = 0;  // device buffers allocated by the bake, in all
+  std::uint64_t device_bytes = 0;  // device buffers the bake held at once, at its peak
   nlohmann::json plan;             // explain_plan of what ran (planner.hpp)
 };
 

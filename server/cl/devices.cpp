@@ -15,6 +15,11 @@ namespace hbake::cl {
 
 struct Buffer::Impl {
   ::cl::Buffer buffer;
+  std::shared_ptr<std::atomic<std::int64_t>> live;  // the bytes it counts against, if any
+  std::int64_t bytes = 0;
+  ~Impl() {
+    if (live) *live -= bytes;
+  }
 };
 struct Kernel::Impl {
   ::cl::Kernel kernel;
@@ -143,7 +148,7 @@ const DeviceInfo& Device::info() const {
   return impl_->info;
 }
 
-Buffer Device::create_buffer(std::size_t bytes) {
+Buffer Device::create_buffer(std::size_t bytes, std::shared_ptr<std::atomic<std::int64_t>> live) {
   Buffer b;
   b.impl_ = std::make_shared<Buffer::Impl>();
   b.bytes_ = std::max<std::size_t>(bytes, 4);
@@ -151,6 +156,11 @@ Buffer Device::create_buffer(std::size_t bytes) {
     b.impl_->buffer = ::cl::Buffer(impl_->context, CL_MEM_READ_WRITE, b.bytes_);
   } catch (const ::cl::Error& e) {
     throw_device_error(e, "allocating " + std::to_string(bytes) + " bytes on " + impl_->info.id);
+  }
+  if (live) {
+    b.impl_->bytes = static_cast<std::int64_t>(b.bytes_);
+    *live += b.impl_->bytes;
+    b.impl_->live = std::move(live);
   }
   return b;
 }

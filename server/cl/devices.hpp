@@ -7,6 +7,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -84,7 +85,10 @@ class Device {
 
   const DeviceInfo& info() const;
 
-  Buffer create_buffer(std::size_t bytes);
+  // live: a counter the buffer adds its bytes to while it exists (its last copy gone, the
+  // device memory is released and the bytes subtracted), so a bake can track what it holds.
+  Buffer create_buffer(std::size_t bytes,
+                       std::shared_ptr<std::atomic<std::int64_t>> live = nullptr);
   void write(Buffer& buffer, const void* data, std::size_t bytes);
   void read(const Buffer& buffer, void* data, std::size_t bytes);
   void fill_zero(Buffer& buffer);
