@@ -2,6 +2,10 @@
 // header, OpenImageIO's encoder): a 32-channel horizon map is the worst case (128 MiB of float at
 // 1024^2). Prints one line per setting: median seconds of --runs encodes and the bytes written.
 //   hbake_bench_encode [--size 1024] [--azimuths 32] [--runs 3]
+// --baked N: instead, bake the engine benchmark's map (bench/procedural.hpp terrain) at N^2,
+// production, every map of the presets, and encode each as half with every lossless EXR
+// compression, one encode at a time: the per-map compression choice (map_file.hpp) is made from
+// these lines.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -10,8 +14,43 @@
 #include <cstdio>
 #include <vector>
 
+#include "bake/engine.hpp"
 #include "bake/map_file.hpp"
 #include "bake/maps.hpp"
+#include "procedural.hpp"
+
+namespace {
+
+double median_seconds(const hbake::MapImage& m, const hbake::BakeSpec& spec, int runs,
+                      std::size_t* bytes) {
+  std::vector<double> t;
+  for (int r = 0; r < runs; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    *bytes = hbake::encode_map_file(m, spec, "bench").bytes.size();
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+int baked(int size, int runs) {
+  hbake::BakeSpec spec = hbake::parse_spec(
+      {{"quality", "production"},
+       {"outputs", {"normal", "shadowed_normal", "ao", "bent_normal", "horizon", "rnm"}}});
+  hbake::Engine engine;
+  const hbake::BakeOutput out = engine.bake(hbake::bench::terrain(size), spec);
+  for (const hbake::MapImage& m : out.maps)
+    for (const char* c : {"zip", "zips", "piz", "none"}) {
+      spec.format.compression = c;
+      std::size_t bytes = 0;
+      const double s = median_seconds(m, spec, runs, &bytes);
+      std::printf("baked %s %dx%d x%d half %s %.3f s %zu bytes\n", m.name.c_str(), size, size,
+                  m.channels(), c, s, bytes);
+    }
+  return 0;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"hbake_bench_encode: time to encode a baked map, per format and compression"};
@@ -19,7 +58,11 @@ int main(int argc, char** argv) {
   app.add_option("--size", size, "map width and height");
   app.add_option("--azimuths", azimuths, "horizon map channels");
   app.add_option("--runs", runs, "encodes per setting (median reported)");
+  int baked_size = 0;
+  app.add_option("--baked", baked_size,
+                 "bake the benchmark map at this size and encode each of its maps instead");
   CLI11_PARSE(app, argc, argv);
+  if (baked_size > 0) return baked(baked_size, runs);
 
   hbake::BakeSpec spec;
   spec.outputs = {hbake::MapKind::horizon};
@@ -39,16 +82,10 @@ int main(int argc, char** argv) {
     spec.format.type =
         std::string(s.type) == "half" ? hbake::io::PixelType::half : hbake::io::PixelType::float32;
     spec.format.compression = s.compression;
-    std::vector<double> t;
     std::size_t bytes = 0;
-    for (int r = 0; r < runs; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      bytes = hbake::encode_map_file(m, spec, "bench").bytes.size();
-      t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    }
-    std::sort(t.begin(), t.end());
+    const double seconds = median_seconds(m, spec, runs, &bytes);
     std::printf("horizon %dx%d x%d %-5s %-4s  %7.3f s  %10zu bytes\n", size, size, azimuths, s.type,
-                s.compression, t[t.size() / 2], bytes);
+                s.compression, seconds, bytes);
   }
   return 0;
 }

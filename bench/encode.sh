@@ -8,6 +8,9 @@ if [[ "$BUILD_DIR" == build/release ]]; then source scripts/build.sh --target hb
 RUNS="${RUNS:-3}"
 LOAD_BEFORE="$(cut -d' ' -f1-3 /proc/loadavg)"
 lines="$("$BUILD_DIR/bench/hbake_bench_encode" --size 1024 --azimuths 32 --runs "$RUNS")"
+# Every map of a production bake of the engine benchmark's map, per lossless compression: the
+# figures behind format.compression "auto" (server/bake/map_file.cpp exr_compression).
+baked="$(OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}" "$BUILD_DIR/bench/hbake_bench_encode" --baked 2048 --runs "$RUNS")"
 LOAD_AFTER="$(cut -d' ' -f1-3 /proc/loadavg)"
 {
   echo "# Encoding benchmarks"
@@ -24,5 +27,24 @@ LOAD_AFTER="$(cut -d' ' -f1-3 /proc/loadavg)"
   while read -r _ size _ type comp secs _ bytes _; do
     echo "| horizon $size ×32 | $type | $comp | $secs | $bytes |"
   done <<< "$lines"
+  echo
+  echo "## Per map: the default compression"
+  echo
+  echo "Each map of a production bake of the engine benchmark's 2048² map (\`bench/procedural.hpp\`"
+  echo "terrain), half, one encode at a time (median of $RUNS). \`format.compression\` \"auto\" (the"
+  echo "default) picks from these: **PIZ for maps with several channels** (0.5–0.85× ZIP's time over runs"
+  echo "for 1.01–1.11× its bytes), **ZIP for one-channel maps** (smallest, and faster than PIZ"
+  echo "there). \`none\` is the cost of the rest of the write (conversion to half, header, buffer)."
+  echo
+  echo "| map | channels | compression | seconds | bytes | bytes / zip |"
+  echo "|---|---|---|---|---|---|"
+  /usr/bin/python3 - "$baked" <<'PY'
+import sys
+rows = [l.split() for l in sys.argv[1].splitlines() if l.startswith("baked ")]
+zip_bytes = {r[1]: int(r[8]) for r in rows if r[5] == "zip"}
+for r in rows:
+    name, ch, comp, secs, size = r[1], r[3].lstrip("x"), r[5], r[6], int(r[8])
+    print(f"| {name} | {ch} | {comp} | {secs} | {size} | {size / zip_bytes[name]:.2f} |")
+PY
 } > docs/encode-benchmarks.md
 cat docs/encode-benchmarks.md

@@ -87,4 +87,40 @@ inline double accuracy_map_value(const std::string& kind, double u, double v) {
   return 0.0;
 }
 
+// Tileable multi-octave value noise with a few sharp ridges: a stand-in for a production map
+// (the engine and encoding benchmarks' map).
+inline HeightField terrain(int n) {
+  HeightField f;
+  f.width = f.height = n;
+  f.values.resize(static_cast<std::size_t>(n) * n);
+  auto hash = [](std::uint32_t x, std::uint32_t y, std::uint32_t o) {
+    std::uint32_t h = x * 374761393u + y * 668265263u + o * 2246822519u;
+    h = (h ^ (h >> 13)) * 1274126177u;
+    return static_cast<double>((h ^ (h >> 16)) & 0xffffff) / 0xffffff;
+  };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      double v = 0, amp = 1, total = 0;
+      for (int o = 0; o < 6; ++o) {
+        const int cells = 4 << o;
+        const double x = static_cast<double>(c) * cells / n, y = static_cast<double>(r) * cells / n;
+        const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+        const double fx = x - x0, fy = y - y0;
+        auto at = [&](int i, int j) {
+          return hash(static_cast<std::uint32_t>(i % cells), static_cast<std::uint32_t>(j % cells),
+                      static_cast<std::uint32_t>(o));
+        };
+        const double sx = fx * fx * (3 - 2 * fx), sy = fy * fy * (3 - 2 * fy);
+        const double a = at(x0, y0) + sx * (at(x0 + 1, y0) - at(x0, y0));
+        const double b = at(x0, y0 + 1) + sx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
+        const double octave = a + sy * (b - a);
+        v += amp * (o == 2 ? 1.0 - std::abs(2 * octave - 1) : octave);  // one ridged octave
+        total += amp;
+        amp *= 0.5;
+      }
+      f.values[static_cast<std::size_t>(r) * n + c] = static_cast<float>(v / total);
+    }
+  return f;
+}
+
 }  // namespace hbake::bench

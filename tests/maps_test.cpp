@@ -141,6 +141,24 @@ TEST(MapFile, HorizonHeaderListsTheAzimuths) {
             (std::vector<std::string>{"h00", "h01", "h02", "h03", "h04", "h05", "h06", "h07"}));
 }
 
+// format.compression "auto" (the default) writes multi-channel maps with PIZ and one-channel
+// maps with ZIP (docs/encode-benchmarks.md); a compression the spec names is used for every map.
+TEST(MapFile, AutoCompressionFollowsTheMapShapeAndANamedOneWins) {
+  BakeSpec spec = parse_spec(
+      nlohmann::json{{"outputs", {"normal", "shadowed_normal", "ao", "bent_normal", "rnm"}}});
+  EXPECT_EQ(spec.format.compression, "auto");
+  auto written = [&](MapKind kind) {
+    const EncodedFile f = encode_map_file(make_map(kind, spec, 8, 4), spec, "test:0 (test)");
+    return io::decode_map(f.bytes, f.file).attributes.at("compression");
+  };
+  for (MapKind k : {MapKind::normal, MapKind::shadowed_normal, MapKind::bent_normal, MapKind::rnm})
+    EXPECT_EQ(written(k), "piz") << map_name(k);
+  EXPECT_EQ(written(MapKind::ao), "zip");
+  spec.format.compression = "zips";
+  EXPECT_EQ(written(MapKind::normal), "zips");
+  EXPECT_EQ(written(MapKind::ao), "zips");
+}
+
 TEST(MapFile, ContentTypesAndExtensions) {
   EXPECT_STREQ(content_type(io::FileFormat::exr), "image/x-exr");
   EXPECT_STREQ(content_type(io::FileFormat::png16), "image/png");

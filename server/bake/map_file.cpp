@@ -36,6 +36,15 @@ const char* content_type(io::FileFormat format) {
   return "application/octet-stream";
 }
 
+// "auto": the lossless compression that costs least time for its size, per map shape (bash
+// bench/encode.sh, docs/encode-benchmarks.md, half at 2048²): with several channels PIZ encodes
+// in 0.5-0.85x ZIP's time at 1.01-1.11x its bytes (normal, shadowed_normal, bent_normal, rnm,
+// horizon); one channel (ao, curvature) compresses best with ZIP, faster there than PIZ too.
+std::string exr_compression(const std::string& requested, int channels) {
+  if (requested != "auto") return requested;
+  return channels > 1 ? "piz" : "zip";
+}
+
 EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec,
                             const std::string& device) {
   const MapDescriptor* d = find_map(baked.name);
@@ -80,7 +89,7 @@ EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec,
   io::WriteOptions w;
   w.format = spec.format.file;
   w.pixel_type = spec.format.type;
-  w.compression = spec.format.compression;
+  w.compression = exr_compression(spec.format.compression, m.channels());
   EncodedFile f;
   f.map = d->name;
   f.file = map_file_name(*d, spec.format.file);

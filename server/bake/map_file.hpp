@@ -31,6 +31,10 @@ std::optional<io::FileFormat> format_of_file(const std::string& file);
 // The HTTP content type of a format.
 const char* content_type(io::FileFormat format);
 
+// The EXR compression a map is written with: `requested` (spec format.compression) unless it is
+// "auto", then by the map's channel count.
+std::string exr_compression(const std::string& requested, int channels);
+
 // Encodes one baked map (values as the engine produced them) for `spec`. `device` labels the
 // header ("pocl:0 (name)").
 EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec, const std::string& device);

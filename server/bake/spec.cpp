@@ -94,7 +94,7 @@ const std::vector<std::pair<std::string, bool>> kEncodings = {{"signed", false},
 // Engine presets: the tangent-space convention each engine's importer expects.
 const std::vector<std::pair<std::string, bool>> kEnginePresets = {
     {"unreal", true}, {"unity", false}, {"blender", false}, {"gltf", false}};
-const std::vector<std::string> kCompressions = {"none", "zip", "zips", "piz"};
+const std::vector<std::string> kCompressions = {"auto", "none", "zip", "zips", "piz"};
 
 template <class Enum>
 std::string name_of(const std::vector<std::pair<std::string, Enum>>& table, Enum value) {

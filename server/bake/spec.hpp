@@ -41,7 +41,9 @@ struct FormatSettings {
   io::PixelType type = io::PixelType::half;
   bool normal_y_down = false;    // "-Y" (DirectX, Unreal): y flipped at output only
   bool offset_encoding = false;  // "offset": vector maps stored as 0.5 v + 0.5 (EXR too)
-  std::string compression = "zip";
+  // EXR: "auto" (default) PIZ for maps of several channels, ZIP for one (map_file.cpp
+  // exr_compression; measured per map in docs/encode-benchmarks.md), else none|zip|zips|piz.
+  std::string compression = "auto";
 };
 
 struct BakeSpec {
