@@ -33,6 +33,7 @@ add_library(hbake_bake STATIC
   bake/monte_carlo.cpp
   bake/oneshot.cpp
   bake/cost_model.cpp
+  bake/work_groups.cpp
   bake/render.cpp
   bake/preview.cpp
 )

@@ -28,6 +28,7 @@ hbake_test(unit_tests unit
   device_layout_test.cpp
   scene_spec_test.cpp
   search_bound_test.cpp
+  work_groups_test.cpp
 )
 hbake_test(device_tests device
   device_exact_test.cpp

@@ -10,6 +10,7 @@
 #include "bake/engine_testing.hpp"
 #include "bake/height_check.hpp"
 #include "bake/horizon_pass.hpp"
+#include "bake/work_groups.hpp"
 #include "common/error.hpp"
 
 namespace hbake {
@@ -51,11 +52,7 @@ const HorizonAlgorithm& horizon_algorithm(Algorithm a) {
 Engine::Engine(const std::string& device_selector, EngineOptions options)
     : device_(cl::Device::open(device_selector)), options_(options) {
   return_freed_planes_to_the_system();
-  // CPUs: as many lanes as the device's preferred float vector (PoCL on AVX-512: 16);
-  // GPUs: 1, their SIMD runs across work-items already.
-  int preferred = 1;
-  while (preferred * 2 <= std::min(device_.info().preferred_float_width, 16)) preferred *= 2;
-  lanes_ = options_.lanes > 0 ? options_.lanes : (device_.info().kind == "cpu" ? preferred : 1);
+  lanes_ = options_.lanes > 0 ? options_.lanes : default_lanes(device_.info());
   if (lanes_ != 1 && lanes_ != 2 && lanes_ != 4 && lanes_ != 8 && lanes_ != 16)
     throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
   if (options_.chunk_samples <= 0)

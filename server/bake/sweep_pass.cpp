@@ -12,6 +12,7 @@
 #include "bake/device_layout.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/kernel_set.hpp"
+#include "bake/work_groups.hpp"
 
 namespace hbake {
 namespace {
@@ -36,15 +37,17 @@ struct Sizing {
 };
 
 // Wrap: pre-roll at most two tile lengths (the march's full range); a bounded hull scratch
-// (<= 32 MiB) and short launches; directions batched per integration launch.
-Sizing sizing(int width, int height, int lanes, int directions, int batch_option) {
+// (work_groups.hpp sweep_scratch_bytes) and launches of its lines; directions batched per
+// integration launch.
+Sizing sizing(int width, int height, int lanes, int directions, int batch_option,
+              std::size_t scratch_bytes) {
   Sizing s;
   const int longest = std::max(width, height);
   s.preroll_cap = 2 * longest;
-  // Lines per launch: no more than a direction has (width + height), the scratch <= 32 MiB.
-  const int lines = (width + height + lanes - 1) / lanes * lanes;
-  s.stack_lines = std::clamp(static_cast<int>((32 << 20) / (8LL * s.stack_cap)) / lanes * lanes,
-                             lanes, std::min(1024, lines));
+  // Lines per launch: no more than a direction has (width + height), within the scratch.
+  const std::int64_t lines = (width + height + lanes - 1) / lanes * lanes;
+  const auto fit = static_cast<std::int64_t>(scratch_bytes / (8 * std::size_t{HB_SWEEP_STACK_CAP}));
+  s.stack_lines = static_cast<int>(std::clamp<std::int64_t>(fit / lanes * lanes, lanes, lines));
   // Whole groups of HB_DIR_GROUP directions (integrate.cl: sums are added per group), so the
   // batch never changes a bit of the result; the last batch may end with a partial group.
   const int groups =
@@ -63,7 +66,8 @@ class SweepPass final : public HorizonPass {
  public:
   void prepare(PassContext& ctx, const std::string& options) override {
     const HbGrid& g = ctx.grid;
-    z_ = sizing(g.width, g.height, ctx.lanes, ctx.spec.horizon.directions, ctx.options.sweep_batch);
+    z_ = sizing(g.width, g.height, ctx.lanes, ctx.spec.horizon.directions, ctx.options.sweep_batch,
+                sweep_scratch_bytes(ctx.device.info()));
     // The walk frames in column strips: the map, and its transpose for shallow azimuths.
     grid_t_ = layout::transposed(g);
     strips_ = upload(ctx, layout::column_strips(layout::padded_heights(ctx.texel_heights, g),
@@ -177,12 +181,11 @@ class SweepPass final : public HorizonPass {
       ch.stack_lines = z_.stack_lines;
       ch.slot_offset = 2 * plane * z_.slots.plane;
       const int count = ch.line_end - ch.line_begin;
-      // CPUs: one work-item per work-group, so PoCL spreads a launch's few long work-items
-      // over every core; GPUs: the runtime's choice (one-item groups would idle the SIMD).
-      ctx.device.launch(sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_),
-                        {static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes), 1},
-                        ctx.device.info().kind == "cpu" ? std::array<std::size_t, 2>{1, 1}
-                                                        : std::array<std::size_t, 2>{0, 0});
+      cl::Kernel& k = sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_);
+      const LaunchShape shape = sweep_launch(
+          ctx.device.info(), static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes),
+          k.group_multiple(), k.max_group_size());
+      ctx.device.launch(k, shape.global, shape.local);
       ++ctx.chunks;
     }
   }
@@ -205,7 +208,8 @@ std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int
   if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
   const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   const HbGrid t = layout::transposed(g);
-  const Sizing z = sizing(width, height, lanes, spec.horizon.directions, 0);
+  // The CPU's scratch: the model prices the reference machine (a GPU holds up to 240 MiB more).
+  const Sizing z = sizing(width, height, lanes, spec.horizon.directions, 0, kCpuSweepScratchBytes);
   return layout::column_strip_bytes(g.padded_stride, g.height, lanes) +
          layout::column_strip_bytes(t.padded_stride, t.height, lanes) + z.slot_bytes +
          z.stack_bytes +

@@ -23,6 +23,7 @@ struct Buffer::Impl {
 };
 struct Kernel::Impl {
   ::cl::Kernel kernel;
+  std::size_t max_group = 1, multiple = 1;
 };
 struct Event::Impl {
   ::cl::Event event;
@@ -217,10 +218,23 @@ Kernel Device::kernel(const std::string& source, const std::string& options,
   k.impl_ = std::make_shared<Kernel::Impl>();
   try {
     k.impl_->kernel = ::cl::Kernel(program, kernel_name.c_str());
+    k.impl_->max_group = std::max<std::size_t>(
+        1, k.impl_->kernel.getWorkGroupInfo<CL_KERNEL_WORK_GROUP_SIZE>(impl_->device));
+    k.impl_->multiple = std::max<std::size_t>(
+        1, k.impl_->kernel.getWorkGroupInfo<CL_KERNEL_PREFERRED_WORK_GROUP_SIZE_MULTIPLE>(
+               impl_->device));
   } catch (const ::cl::Error& e) {
     throw_device_error(e, "creating kernel " + kernel_name);
   }
   return k;
+}
+
+std::size_t Kernel::max_group_size() const {
+  return impl_->max_group;
+}
+
+std::size_t Kernel::group_multiple() const {
+  return impl_->multiple;
 }
 
 unsigned Kernel::num_args() const {

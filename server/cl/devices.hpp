@@ -55,6 +55,11 @@ class Kernel {
   bool valid() const { return impl_ != nullptr; }
   unsigned num_args() const;  // CL_KERNEL_NUM_ARGS
   std::string name() const;   // CL_KERNEL_FUNCTION_NAME
+  // On its device: the largest work-group it can run (CL_KERNEL_WORK_GROUP_SIZE) and the
+  // work-group size multiple that fills the SIMD (CL_KERNEL_PREFERRED_WORK_GROUP_SIZE_MULTIPLE:
+  // a warp or wavefront on GPUs).
+  std::size_t max_group_size() const;
+  std::size_t group_multiple() const;
   void set_arg(unsigned index, const Buffer& buffer);
   // Plain values and the POD parameter structs of kernels/shared/hbake_params.h.
   template <class T>

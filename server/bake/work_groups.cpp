@@ -1,0 +1,34 @@
+#include "bake/work_groups.hpp"
+
+#include <algorithm>
+
+namespace hbake {
+
+int default_lanes(const cl::DeviceInfo& device) {
+  if (device.kind != "cpu") return 1;
+  int lanes = 1;
+  while (lanes * 2 <= std::min(device.preferred_float_width, 16)) lanes *= 2;
+  return lanes;
+}
+
+LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
+                         std::size_t group_multiple, std::size_t max_group_size) {
+  LaunchShape s;
+  if (device.kind == "cpu") {
+    s.global = {items, 1};
+    s.local = {1, 1};
+    return s;
+  }
+  const std::size_t group =
+      std::max<std::size_t>(1, std::min(group_multiple, std::max<std::size_t>(max_group_size, 1)));
+  s.global = {(items + group - 1) / group * group, 1};
+  s.local = {group, 1};
+  return s;
+}
+
+std::size_t sweep_scratch_bytes(const cl::DeviceInfo& device) {
+  if (device.kind == "cpu") return kCpuSweepScratchBytes;
+  return std::size_t{256} << 20;
+}
+
+}  // namespace hbake

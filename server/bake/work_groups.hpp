@@ -1,0 +1,40 @@
+// How each device runs the engine's kernels, chosen from its properties in one place: the lane
+// width (texels or lines per work-item) and the work-group shape of the sweep's launches.
+#pragma once
+
+#include <array>
+#include <cstddef>
+
+#include "cl/devices.hpp"
+
+namespace hbake {
+
+// Texels per work-item when the engine is not told: on CPUs the device's preferred float vector
+// width (a power of two, at most 16: PoCL on AVX-512 gives 16), so one work-item fills a vector
+// register; on GPUs 1, their SIMD runs across work-items already.
+int default_lanes(const cl::DeviceInfo& device);
+
+struct LaunchShape {
+  std::array<std::size_t, 2> global{0, 0};
+  std::array<std::size_t, 2> local{0, 0};  // {0, 0}: the runtime's choice
+};
+
+// A sweep launch of `items` work-items (each LANES adjacent lines, one long walk apiece):
+// - CPUs: one work-item per work-group, so the runtime spreads a launch's few long work-items
+//   over every core (PoCL runs a work-group on one thread);
+// - GPUs and others: groups of the kernel's preferred multiple (a warp: 32 on NVIDIA, a
+//   wavefront: 64 on AMD), at most its largest group, the global size rounded up to whole groups
+//   (the kernel returns for lines past the launch's end). Left to itself a runtime may pick a
+//   group of 1 for a line count with no small divisor, idling 31 of 32 SIMD lanes.
+LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
+                         std::size_t group_multiple, std::size_t max_group_size);
+
+// The sweep's hull-stack scratch per launch, which sets how many lines one launch walks: on
+// CPUs 16 MiB (1024 lines of 2048 entries: a few launches per direction keep progress and cancel
+// fine-grained); on GPUs 256 MiB, so a direction's
+// lines (width + height: 16,384 at 8192²) are one launch of thousands of work-items instead of
+// 1,024 lines on a device that runs tens of thousands at once.
+std::size_t sweep_scratch_bytes(const cl::DeviceInfo& device);
+constexpr std::size_t kCpuSweepScratchBytes = std::size_t{16} << 20;
+
+}  // namespace hbake

@@ -1,0 +1,47 @@
+// The per-device launch policy (bake/work_groups.hpp): lanes from the device's vector width,
+// sweep work-groups that fill a GPU's SIMD and cover every line.
+#include <gtest/gtest.h>
+
+#include "bake/work_groups.hpp"
+
+namespace hbake {
+namespace {
+
+cl::DeviceInfo device(const char* kind, int float_width = 1) {
+  cl::DeviceInfo d;
+  d.kind = kind;
+  d.preferred_float_width = float_width;
+  return d;
+}
+
+TEST(WorkGroups, LanesFollowTheVectorWidthOnCpusAndAreOneOnGpus) {
+  EXPECT_EQ(default_lanes(device("cpu", 16)), 16);  // PoCL, AVX-512
+  EXPECT_EQ(default_lanes(device("cpu", 8)), 8);    // AVX2
+  EXPECT_EQ(default_lanes(device("cpu", 3)), 2);    // not a power of two: the one below
+  EXPECT_EQ(default_lanes(device("cpu", 64)), 16);  // at most 16
+  EXPECT_EQ(default_lanes(device("cpu", 0)), 1);
+  EXPECT_EQ(default_lanes(device("gpu", 4)), 1);
+  EXPECT_EQ(default_lanes(device("accelerator", 8)), 1);
+}
+
+TEST(WorkGroups, SweepGroupsAreSingleItemsOnCpusAndWarpsOnGpus) {
+  const LaunchShape cpu = sweep_launch(device("cpu", 16), 37, 8, 4096);
+  EXPECT_EQ(cpu.global[0], 37u);
+  EXPECT_EQ(cpu.local[0], 1u);
+  // 1037 lines (no small divisor): whole warps, the global size rounded up to cover every line.
+  const LaunchShape warp = sweep_launch(device("gpu"), 1037, 32, 1024);
+  EXPECT_EQ(warp.local[0], 32u);
+  EXPECT_EQ(warp.global[0], 1056u);
+  EXPECT_EQ(warp.global[0] % warp.local[0], 0u);
+  EXPECT_GE(warp.global[0], 1037u);
+  EXPECT_EQ(warp.global[1], 1u);
+  EXPECT_EQ(warp.local[1], 1u);
+  // A kernel that cannot run a whole wavefront per group gets its largest group.
+  const LaunchShape small = sweep_launch(device("gpu"), 100, 64, 48);
+  EXPECT_EQ(small.local[0], 48u);
+  EXPECT_EQ(small.global[0], 144u);
+  EXPECT_GT(sweep_scratch_bytes(device("gpu")), sweep_scratch_bytes(device("cpu")));
+}
+
+}  // namespace
+}  // namespace hbake
