@@ -2,6 +2,7 @@
 // header, OpenImageIO's encoder): a 32-channel horizon map is the worst case (128 MiB of float at
 // 1024^2). Prints one line per setting: median seconds of --runs encodes and the bytes written.
 //   hbake_bench_encode [--size 1024] [--azimuths 32] [--runs 3]
+//   hbake_bench_encode --size N --write-height FILE   (the benchmark map as a 16-bit PNG)
 // --baked N: instead, bake the engine benchmark's map (bench/procedural.hpp terrain) at N^2,
 // production, every map of the presets, and encode each as half with every lossless EXR
 // compression, one encode at a time: the per-map compression choice (map_file.hpp) is made from
@@ -12,11 +13,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <vector>
 
 #include "bake/engine.hpp"
 #include "bake/map_file.hpp"
 #include "bake/maps.hpp"
+#include "io/map_writer.hpp"
 #include "procedural.hpp"
 
 namespace {
@@ -61,8 +64,28 @@ int main(int argc, char** argv) {
   int baked_size = 0;
   app.add_option("--baked", baked_size,
                  "bake the benchmark map at this size and encode each of its maps instead");
+  std::string height_file;
+  app.add_option("--write-height", height_file,
+                 "write the benchmark map at --size as a 16-bit PNG height map (the one-shot and "
+                 "service benchmarks' input) and exit");
   CLI11_PARSE(app, argc, argv);
   if (baked_size > 0) return baked(baked_size, runs);
+  if (!height_file.empty()) {
+    const hbake::HeightField f = hbake::bench::terrain(size);
+    hbake::MapImage m;
+    m.name = "height";
+    m.width = f.width;
+    m.height = f.height;
+    m.channel_names = {"Y"};
+    m.pixels = f.values;
+    hbake::io::WriteOptions png;
+    png.format = hbake::io::FileFormat::png16;
+    const std::vector<std::byte> bytes = hbake::io::encode_map(m, png);
+    std::ofstream out(height_file, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(bytes.data()),
+              static_cast<std::streamsize>(bytes.size()));
+    return out ? 0 : 1;
+  }
 
   hbake::BakeSpec spec;
   spec.outputs = {hbake::MapKind::horizon};

@@ -1,6 +1,6 @@
-// Engine benchmark: one configuration per process (so peak RSS is that configuration's), one
-// warm-up bake (program builds, caches), then `repeat` timed bakes; prints one JSON object with
-// the median of each stage, the median total, throughput and peak memory.
+// Engine benchmark: one configuration per process (so peak RSS is that configuration's),
+// `--warmup` untimed bakes (program builds, caches; default 1), then `repeat` timed bakes; prints
+// one JSON object with the median of each stage, the median total, throughput and peak memory.
 #include <omp.h>
 #include <sys/resource.h>
 
@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   app.add_option("--quality", quality, "draft | production | reference");
   app.add_option("--outputs", outputs, "all | normal");
   app.add_option("--lanes", lanes, "texels per work-item (0: device default)");
-  app.add_option("--repeat", repeat, "timed bakes after one warm-up")
+  app.add_option("--repeat", repeat, "timed bakes after the warm-up")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--device", device, "any | cpu | gpu | id");
   std::string algorithm, borders = "wrap";
@@ -49,6 +49,9 @@ int main(int argc, char** argv) {
   app.add_option("--borders", borders, "wrap | clamp");
   app.add_option("--sweep-batch", sweep_batch,
                  "sweep: directions per integration launch (rounded up to whole groups of 8)");
+  int warmup = 1;
+  app.add_option("--warmup", warmup,
+                 "untimed bakes first (0 for the largest maps once the program cache is warm)");
   bool baseline = false;
   app.add_flag("--baseline", baseline,
                "also time the native scalar C++/OpenMP sweep (bench/native_sweep.hpp) on the same "
@@ -70,7 +73,7 @@ int main(int argc, char** argv) {
     options.lanes = lanes;
     options.sweep_batch = sweep_batch;
     hbake::Engine engine(device, options);
-    engine.bake(field, spec);  // warm-up: program builds and binary cache
+    for (int i = 0; i < warmup; ++i) engine.bake(field, spec);  // program builds, binary cache
 
     std::map<std::string, std::vector<double>> stages;
     std::vector<double> totals;
@@ -94,6 +97,7 @@ int main(int argc, char** argv) {
     const double integrate = stage_json.value("horizon_integrate", 0.0);
     nlohmann::json result = {
         {"size", size},
+        {"warmup", warmup},
         {"quality", quality},
         {"outputs", outputs},
         {"directions", spec.horizon.directions},

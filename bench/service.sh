@@ -76,4 +76,9 @@ record changed. The list line shows the full cost of building it.
 """
 open("docs/service-benchmarks.md", "w").write(out)
 print(out)
+# bench/run.sh puts the end-to-end ratio in docs/BENCHMARKS.md (issue 12: target <= 1.1x).
+if os.environ.get("SERVICE_RESULT"):
+    json.dump({"size": r["e2e_size"], "e2e_seconds": r["e2e_seconds"], "oneshot_seconds": one,
+               "bake_stage_seconds": r["e2e_bake_stage_seconds"]},
+              open(os.environ["SERVICE_RESULT"], "w"))
 PY
