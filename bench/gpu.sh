@@ -30,6 +30,11 @@ bundle() {
   # included: run through the carried loader they need nothing of the host but its GPU driver.
   ldd "${bins[@]}" | awk '$3 ~ /^\// {print $3} $1 ~ /^\/lib64\/ld-linux/ {print $1}' | sort -u |
     while read -r lib; do cp -L "$lib" "$BUNDLE/lib/"; done
+  # glibc's other parts, which the host's GPU driver links (libpthread, libdl, librt): from the
+  # same glibc as the carried loader, never the host's.
+  for lib in libpthread.so.0 libdl.so.2 librt.so.1; do
+    cp -L "/lib/x86_64-linux-gnu/$lib" "$BUNDLE/lib/"
+  done
   du -sh "$BUNDLE" >&2
 }
 
@@ -67,7 +72,9 @@ run() {
   local loader; loader="$(ls "$b"/lib/ld-linux-x86-64.so.* | head -n1)"
   if [[ $dry == 1 ]]; then export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}"; else find_icd; fi
   export HBAKE_CACHE_DIR="$out/kernel-cache" HBAKE_TEST_DATA="$PWD/tests/data"
-  local sizes=(4096 8192) t_tests=150 t_bench=150
+  # Limits that add up to 4.5 minutes at most: the device tool gives 10 per command and 15 in
+  # all, so a hang leaves time to run again.
+  local sizes=(4096 8192) t_tests=60 t_bench=75
   if [[ $dry == 1 ]]; then sizes=(512 1024); t_tests=400; t_bench=300; fi
   {
     echo "icd: $OCL_ICD_FILENAMES"

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 # BUILD_DIR: an existing build to use instead of building build/release.
 BUILD_DIR="${BUILD_DIR:-build/release}"
 if [[ "$BUILD_DIR" == build/release ]]; then
-  source scripts/build.sh --target hbake_bench hbake_bench_encode hbaked
+  source scripts/build.sh --target hbake_bench hbake_bench_encode hbaked hbake_service_bench
 fi
 export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}"
 REPEAT="${REPEAT:-3}"
@@ -57,7 +57,7 @@ done
 # docs/service-benchmarks.md).
 export SERVICE_RESULT=$BUILD_DIR/bench/service.json
 rm -f "$SERVICE_RESULT"
-bash bench/service.sh > /dev/null
+BUILD_DIR="$BUILD_DIR" bash bench/service.sh > /dev/null
 
 # Other work on the machine skews timings: the load averages around the run go in the report.
 export BENCH_LOAD="before: $LOAD_BEFORE; after: $(cut -d' ' -f1-3 /proc/loadavg)"

@@ -4,16 +4,18 @@
 # 2048^2 spec for comparison.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source scripts/build.sh --target hbaked hbake_service_bench
+# BUILD_DIR: an existing build to use instead of building build/release (bench/run.sh's).
+BUILD_DIR="${BUILD_DIR:-build/release}"
+if [[ "$BUILD_DIR" == build/release ]]; then source scripts/build.sh --target hbaked hbake_service_bench; fi
 data=$(mktemp -d)
 trap 'kill -TERM "$daemon" 2>/dev/null; wait "$daemon" 2>/dev/null; rm -rf "$data"' EXIT
-./build/release/server/hbaked serve --listen 127.0.0.1:0 --data-dir "$data/var" --max-queue 5000 \
+"$BUILD_DIR/server/hbaked" serve --listen 127.0.0.1:0 --data-dir "$data/var" --max-queue 5000 \
   2> "$data/daemon.log" &
 daemon=$!
 for _ in $(seq 1 300); do [ -s "$data/var/hbaked.port" ] && break; sleep 0.1; done
 port=$(cat "$data/var/hbaked.port")
 for _ in $(seq 1 300); do curl -fs "http://127.0.0.1:$port/readyz" >/dev/null && break; sleep 0.1; done
-result=$(./build/release/bench/hbake_service_bench --port "$port" --write-big-input "$data/big.png")
+result=$("$BUILD_DIR/bench/hbake_service_bench" --port "$port" --write-big-input "$data/big.png")
 # Status polling as an event-driven client sees it (wrk, 2 threads, 16 connections, 8 s), kept
 # alive and with a new connection per request, on one succeeded job; then the poll that sends its
 # ETag back (304s), and the list of one job, which reads, parses and writes the record every time
@@ -35,7 +37,7 @@ export WRK="$WRK $(wrk_line "/v1/jobs?state=succeeded&limit=1")"
 # The same 2048^2 bake one-shot, same input and spec, for the service's cost.
 input="$data/big.png"
 start=$(date +%s%N)
-./build/release/server/hbaked bake "$input" -q --outputs normal,shadowed_normal,ao,bent_normal \
+"$BUILD_DIR/server/hbaked" bake "$input" -q --outputs normal,shadowed_normal,ao,bent_normal \
   --out "$data/oneshot"
 oneshot=$(( ($(date +%s%N) - start) / 1000000 ))
 RESULT="$result" ONESHOT_MS="$oneshot" /usr/bin/python3 - <<'PY'

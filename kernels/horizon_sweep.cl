@@ -66,7 +66,7 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
   const intL live = (intL)(j0) + SWEEP_INTL(LANE_IOTA) < ch.line_end;
   const int sigma = ch.walk_sign;
   const float step = ch.step_length;
-  slots += ch.slot_offset;
+  slots += 2 * (long)ch.slot_pair * sl.plane;  // long: 16 planes pass 2^31 elements at 11,586²
 
   int r_first, steps, preroll = 0;
   // Wrap: each lane's own pre-roll, and the walk step at which its line starts (the walk starts

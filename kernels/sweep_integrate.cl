@@ -19,8 +19,8 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
   slice_sums_clear(&sum);
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const HbSweepDirection d = dirs[k];
-    const floatL slope = sweep_texel_slope(g, d, sl, slots + 2 * (k - chunk.dir_begin) * sl.plane,
-                                           heights, col0, row);
+    const floatL slope = sweep_texel_slope(
+        g, d, sl, slots + 2 * (long)(k - chunk.dir_begin) * sl.plane, heights, col0, row);
     integrate_slice(&sum, g.accumulate, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
                     scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {

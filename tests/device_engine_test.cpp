@@ -401,6 +401,9 @@ TEST(Engine, MemoryEstimateMatchesTheAllocation) {
     specs.push_back(s);
     s.outputs = {MapKind::ao};
     specs.push_back(s);
+    // A surface map's own buffer coexists with the pass's (the horizon phase's peak).
+    s.outputs = {MapKind::normal, MapKind::ao, MapKind::curvature};
+    specs.push_back(s);
   }
   for (const BakeSpec& s : specs) {
     const BakeOutput out = engine.bake(f, s);

@@ -10,8 +10,10 @@
 #include <string>
 #include <thread>
 
+#include "bake/spec.hpp"
 #include "common/error.hpp"
 #include "service/data_dir.hpp"
+#include "service/job.hpp"
 #include "service/sqlite_job_store.hpp"
 
 namespace hbake::service {
@@ -105,6 +107,26 @@ TEST_F(JobStoreTest, ClaimHonoursTheDeviceConstraint) {
   const auto by_kind = store.claim_next("w", "cuda:0", "gpu");
   ASSERT_TRUE(by_kind);
   EXPECT_EQ(by_kind->id, "gpu-only");
+}
+
+// An Idempotency-Key replay matches its stored job by request hash; a job stored before
+// format.compression "auto" became the default (its spec normalised with "zip") still matches a
+// replay of the same request, and nothing else does.
+TEST(RequestHash, ReplaysMatchAcrossTheCompressionDefault) {
+  const nlohmann::json spec = parse_spec(nlohmann::json::object()).to_json();
+  ASSERT_EQ(spec["format"]["compression"], "auto");
+  const std::string digest = "abc123";
+  EXPECT_TRUE(same_request(request_hash(spec, digest), spec, digest));
+  nlohmann::json old = spec;
+  old["format"]["compression"] = "zip";
+  EXPECT_TRUE(same_request(request_hash(old, digest), spec, digest));
+  nlohmann::json piz = spec;
+  piz["format"]["compression"] = "piz";
+  EXPECT_FALSE(same_request(request_hash(piz, digest), spec, digest));
+  EXPECT_FALSE(same_request(request_hash(spec, "other input"), spec, digest));
+  // A request that names its compression matches only itself.
+  EXPECT_FALSE(same_request(request_hash(spec, digest), piz, digest));
+  EXPECT_FALSE(same_request(request_hash(old, digest), piz, digest));
 }
 
 TEST_F(JobStoreTest, IdempotencyKeyReturnsTheFirstJob) {
@@ -548,8 +570,8 @@ TEST_F(JobStoreTest, EveryChangeRaisesTheRevision) {
   ASSERT_FALSE(store.update_progress("b", 7, 0.5, "x", 1.0));  // refused: no change, no raise
   EXPECT_EQ(store.revision("b")->rev, before);
   const int b_attempt = store.claim_next("w", "pocl:0", "cpu")->attempts;
-  ASSERT_TRUE(store.finish("b", b_attempt, JobState::succeeded, json::array(), json::array(),
-                           nullptr));
+  ASSERT_TRUE(
+      store.finish("b", b_attempt, JobState::succeeded, json::array(), json::array(), nullptr));
   EXPECT_GT(store.revision("b")->rev, before);
 
   const auto old = *store.revision("a");

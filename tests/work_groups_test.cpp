@@ -40,7 +40,12 @@ TEST(WorkGroups, SweepGroupsAreSingleItemsOnCpusAndWarpsOnGpus) {
   const LaunchShape small = sweep_launch(device("gpu"), 100, 64, 48);
   EXPECT_EQ(small.local[0], 48u);
   EXPECT_EQ(small.global[0], 144u);
-  EXPECT_GT(sweep_scratch_bytes(device("gpu")), sweep_scratch_bytes(device("cpu")));
+  cl::DeviceInfo gpu = device("gpu");
+  gpu.max_allocation_bytes = std::uint64_t{20} << 30;
+  EXPECT_EQ(sweep_scratch_bytes(gpu), std::size_t{256} << 20);
+  gpu.max_allocation_bytes = std::uint64_t{256} << 20;  // the scratch (one buffer) still fits
+  EXPECT_EQ(sweep_scratch_bytes(gpu), std::size_t{128} << 20);
+  EXPECT_EQ(sweep_scratch_bytes(device("cpu")), kCpuSweepScratchBytes);
 }
 
 }  // namespace

@@ -153,7 +153,7 @@ typedef struct {
   hb_int preroll_cap;   /* wrap: most samples a line is pre-rolled */
   hb_float step_length; /* texels between walk samples: sqrt(1 + line_slope^2) */
   hb_int stack_lines;   /* lines per launch: the stride of the hull stack scratch */
-  hb_int slot_offset;   /* first element of this direction's slot planes */
+  hb_int slot_pair;     /* this direction's pair of slot planes in the batch (2 per direction) */
   hb_int preroll_min;   /* wrap: fewest samples a line is pre-rolled */
 } HbSweepChunk;
 

@@ -40,14 +40,17 @@ double bounce_seconds(const BakeSpec& spec, const Plan& plan, int width, int hei
   return plan.bounces * texels * spec.horizon.directions * per_direction;
 }
 
-// Its buffers: the gathered sums (5 planes), the bounce-0 maps kept as the base, directions.
+// Its buffers: the gathered sums (5 planes), the bounce-0 maps kept as the base, the albedo
+// plane (albedo "map"), directions.
 std::uint64_t bounce_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
                            int lanes) {
   if (plan.bounces == 0) return 0;
   const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
   const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
+  const bool albedo_map =
+      spec.scene && spec.scene->interreflection && spec.scene->interreflection->albedo_map;
   return 5 * stride * height * sizeof(float) + (plan.bounce_c ? 3 : 0) * n * sizeof(float) +
-         (plan.bounce_ao ? 1 : 0) * n * sizeof(float) +
+         (plan.bounce_ao ? 1 : 0) * n * sizeof(float) + (albedo_map ? n : 1) * sizeof(float) +
          sizeof(HbDirection) * static_cast<std::uint64_t>(spec.horizon.directions);
 }
 
@@ -90,7 +93,7 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   const std::uint64_t guard = lanes + 1;
   const std::uint64_t heights = (width + 2 * guard) * height * sizeof(float);
   const std::uint64_t field = n * sizeof(float), texel_heights = n * sizeof(float);
-  std::uint64_t outputs = 0, largest = 0, device_maps = 0, surface = 0;
+  std::uint64_t outputs = 0, largest = 0, device_maps = 0, surface = 0, surface_device = 0;
   for (MapKind m : spec.outputs) {
     const MapDescriptor& d = map_info(m);
     const std::uint64_t bytes = n * sizeof(float) * d.channels(spec).size();
@@ -98,6 +101,8 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
     largest = std::max(largest, bytes);
     if (d.source == MapSource::finalize || m == MapKind::horizon) device_maps += bytes;
     if (d.source == MapSource::surface || m == MapKind::shadow) surface += bytes;  // host-side
+    // A surface map is computed into a device buffer of its own, read back at once.
+    if (d.source == MapSource::surface) surface_device = std::max(surface_device, bytes);
   }
   if (h.algorithm == Algorithm::exact) {
     e.device_bytes = 0;
@@ -116,7 +121,8 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   const std::uint64_t bounce = bounce_bytes(spec, plan, width, height, lanes);
   // Device: the horizons (the pass, the accumulators, the horizon map being written), finalize
   // (accumulators and every map), the bounces (the maps and their scratch).
-  const std::uint64_t d_horizons = common + acc + pass + horizon_map + shadow_scratch;
+  const std::uint64_t d_horizons =
+      common + acc + pass + std::max(surface_device, horizon_map + shadow_scratch);
   const std::uint64_t d_finalize = common + acc + device_maps;
   const std::uint64_t d_bounce = common + device_maps + bounce;
   e.device_bytes = std::max({d_horizons, d_finalize, d_bounce});
@@ -124,7 +130,8 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   // the padded upload and the pass's layouts (freed once uploaded); the maps read back, one
   // map's device and host copies at once at most.
   const std::uint64_t staging = heights + algorithm.host_bytes(spec, plan, width, height, lanes);
-  const std::uint64_t h_horizons = field + texel_heights + surface;
+  // light_shadows reads each light's horizon sines into the host before the shadow map.
+  const std::uint64_t h_horizons = field + texel_heights + surface + shadow_scratch;
   e.host_bytes = std::max({field + texel_heights + staging, h_horizons, field + outputs});
   // The process on a CPU device (buffers in host memory): the largest phase, both sides.
   e.process_bytes = std::max({field + texel_heights + staging + common + acc + pass,

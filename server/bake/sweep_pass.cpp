@@ -179,7 +179,7 @@ class SweepPass final : public HorizonPass {
       ch.preroll_min = kMinPreroll;
       ch.step_length = d.step_length;
       ch.stack_lines = z_.stack_lines;
-      ch.slot_offset = 2 * plane * z_.slots.plane;
+      ch.slot_pair = plane;
       const int count = ch.line_end - ch.line_begin;
       cl::Kernel& k = sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_);
       const LaunchShape shape = sweep_launch(

@@ -28,7 +28,11 @@ LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
 
 std::size_t sweep_scratch_bytes(const cl::DeviceInfo& device) {
   if (device.kind == "cpu") return kCpuSweepScratchBytes;
-  return std::size_t{256} << 20;
+  // At most half the device's largest allocation (the scratch is one buffer, a few lines more).
+  const std::size_t most = device.max_allocation_bytes > 0
+                               ? static_cast<std::size_t>(device.max_allocation_bytes / 2)
+                               : kCpuSweepScratchBytes;
+  return std::max(kCpuSweepScratchBytes, std::min(std::size_t{256} << 20, most));
 }
 
 }  // namespace hbake

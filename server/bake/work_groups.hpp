@@ -33,7 +33,8 @@ LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
 // CPUs 16 MiB (1024 lines of 2048 entries: a few launches per direction keep progress and cancel
 // fine-grained); on GPUs 256 MiB, so a direction's
 // lines (width + height: 16,384 at 8192²) are one launch of thousands of work-items instead of
-// 1,024 lines on a device that runs tens of thousands at once.
+// 1,024 lines on a device that runs tens of thousands at once (at most half its largest
+// allocation).
 std::size_t sweep_scratch_bytes(const cl::DeviceInfo& device);
 constexpr std::size_t kCpuSweepScratchBytes = std::size_t{16} << 20;
 

@@ -288,7 +288,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
 
   // Same key, same request: the first job. Same key, another request: refused.
   auto answer_existing = [&](const JobRecord& existing) {
-    if (existing.request_hash != job.request_hash)
+    if (!same_request(existing.request_hash, normalised, inputs_digest(input)))
       throw ApiError{422, "idempotency_mismatch",
                      "Idempotency-Key '" + job.idempotency_key +
                          "' was used for a different request (job " + existing.id + ")",

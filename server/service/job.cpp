@@ -73,6 +73,19 @@ std::string request_hash(const nlohmann::json& normalised_spec, const std::strin
   return sha256_hex(normalised_spec.dump() + "\n" + input_sha256);
 }
 
+bool same_request(const std::string& stored_hash, const nlohmann::json& normalised_spec,
+                  const std::string& input_digest) {
+  if (stored_hash == request_hash(normalised_spec, input_digest)) return true;
+  // Stored before format.compression "auto" became the default: the same request normalised
+  // with "zip" then (both lossless: the same maps).
+  const nlohmann::json* format =
+      normalised_spec.contains("format") ? &normalised_spec["format"] : nullptr;
+  if (!format || format->value("compression", std::string()) != "auto") return false;
+  nlohmann::json legacy = normalised_spec;
+  legacy["format"]["compression"] = "zip";
+  return stored_hash == request_hash(legacy, input_digest);
+}
+
 std::string inputs_digest(const nlohmann::json& input) {
   std::string d = input.value("sha256", std::string());
   if (input.contains("albedo") && input["albedo"].is_object())

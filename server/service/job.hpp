@@ -61,6 +61,11 @@ std::string utc_time(std::chrono::system_clock::time_point t);
 
 // What Idempotency-Key compares: the normalised spec and the input's SHA-256.
 std::string request_hash(const nlohmann::json& normalised_spec, const std::string& input_sha256);
+// Whether a stored request hash is this request's (an Idempotency-Key replay): its own hash, or
+// for a spec left at format.compression "auto" the hash a daemon from before that default gave
+// the same request ("zip").
+bool same_request(const std::string& stored_hash, const nlohmann::json& normalised_spec,
+                  const std::string& input_digest);
 // What request_hash takes for a job's input record: its sha256, and the albedo image's after it
 // when the job has one (input.albedo.sha256).
 std::string inputs_digest(const nlohmann::json& input);
