@@ -49,7 +49,7 @@ def main(src, dst):
     if os.environ.get("BENCH_LOAD"):
         out.append(f"- Load average (1, 5, 15 min) {os.environ['BENCH_LOAD']}: other work on "
                    "this 2-core machine during the run inflates the times (medians damp it).")
-    out.append("- Map: tileable 6-octave value noise with a ridged octave (`bench/bench_engine.cpp`),"
+    out.append("- Map: tileable 6-octave value noise with a ridged octave (`bench/procedural.hpp` terrain),"
                " depth 0.05, wrap borders; `all` = normal, shadowed_normal, ao, bent_normal,"
                " horizon (8 azimuths).\n")
 
