@@ -111,7 +111,8 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
     e.runtime_bytes = k.runtime_bytes;
     return e;
   }
-  // 4-byte placeholders for unused kernel arguments.
+  // Held from the upload until readback: the padded heights, the normals, and up to 16 four-byte
+  // placeholders bound where a kernel argument is unused (an unwanted map or accumulator).
   const std::uint64_t common = heights + (plan.normals ? 3 * plane : 0) + 4 * 16;
   std::uint64_t acc = 0;
   for (Accumulator a : plan.accumulators) acc += accumulator_info(a).planes * plane;

@@ -47,7 +47,7 @@ std::vector<Accumulator> needs_rnm(const BakeSpec& s) {
   return {};
 }
 
-int no_option(const BakeSpec&) {
+int no_finalize_bit(const BakeSpec&) {
   return 0;
 }
 
@@ -208,8 +208,8 @@ const std::vector<MapDescriptor>& map_table() {
        true, nullptr, nullptr},
       {MapKind::horizon, "horizon",
        "sin of the horizon elevation toward K azimuths (360 j / K degrees, CCW from +x)",
-       MapSource::horizons, MapEncoding::signed_unit, horizon_channels, none, false, no_option,
-       false, nullptr, nullptr},
+       MapSource::horizons, MapEncoding::signed_unit, horizon_channels, none, false,
+       no_finalize_bit, false, nullptr, nullptr},
       {MapKind::rnm, "rnm",
        "radiosity normal map weights in Valve's basis, shade sum w_i max(0, L.b_i)",
        MapSource::finalize, MapEncoding::unit, rgb, needs_rnm, true,
@@ -217,11 +217,11 @@ const std::vector<MapDescriptor>& map_table() {
       {MapKind::curvature, "curvature",
        "signed mean curvature of the surface (1/texels, convex positive), smoothed over "
        "curvature.radius",
-       MapSource::surface, MapEncoding::signed_scaled, grey, none, false, no_option, false,
+       MapSource::surface, MapEncoding::signed_scaled, grey, none, false, no_finalize_bit, false,
        &kCurvature, "hbake:k_max"},
       {MapKind::shadow, "shadow",
        "visibility of each fixed light of the scene: the fraction of its disk above the horizon",
-       MapSource::lights, MapEncoding::unit, shadow_channels, none, false, no_option, false,
+       MapSource::lights, MapEncoding::unit, shadow_channels, none, false, no_finalize_bit, false,
        nullptr, nullptr},
   };
   return table;
