@@ -10,6 +10,7 @@ packages=(
   libcpp-httplib-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl
+  libpq-dev postgresql              # the shared job store (--store postgresql://), label cluster
   python3-numpy python3-matplotlib python3-venv wrk
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
   python3-pytest                    # client/python tests (ctest label studio)

@@ -47,6 +47,7 @@ target_link_libraries(hbaked PRIVATE hbake_bake hbake_spec_flags CLI11::CLI11 hb
 # The service: the only HTTP code on the server side.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(SQLite3 REQUIRED)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 set(_openapi_cpp ${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cpp)
 add_custom_command(
   OUTPUT ${_openapi_cpp}
@@ -61,6 +62,7 @@ add_library(hbake_service STATIC
   service/job_store.cpp
   service/data_dir.cpp
   service/sqlite_job_store.cpp
+  service/pg_job_store.cpp
   service/event_hub.cpp
   service/metrics.cpp
   service/scheduler.cpp
@@ -71,5 +73,5 @@ add_library(hbake_service STATIC
   ${_openapi_cpp}
 )
 target_link_libraries(hbake_service PUBLIC hbake_bake PkgConfig::HTTPLIB
-                      PRIVATE SQLite::SQLite3 OpenSSL::SSL hbake_warnings)
+                      PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ OpenSSL::SSL hbake_warnings)
 target_link_libraries(hbaked PRIVATE hbake_service)

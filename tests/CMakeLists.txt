@@ -50,8 +50,31 @@ hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 # The job store on temporary SQLite files, the data-dir guards and the event hub: no device, no
 # daemon.
 find_package(SQLite3 REQUIRED)
-hbake_test(job_store_tests unit job_store_test.cpp event_hub_test.cpp)
+hbake_test(job_store_tests unit job_store_test.cpp job_store_contract_test.cpp event_hub_test.cpp)
 target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
+
+# The same store contract on a real PostgreSQL server the binary starts on loopback (initdb in a
+# temporary directory, pg_ctl on a free port; pg_server.hpp): one ctest entry, so one server
+# serves every test of the binary.
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+add_executable(pg_store_tests pg_store_test.cpp job_store_contract_test.cpp)
+target_link_libraries(pg_store_tests PRIVATE hbake_service PkgConfig::LIBPQ GTest::gtest
+                      GTest::gtest_main hbake_warnings)
+target_include_directories(pg_store_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+add_test(NAME pg_store COMMAND pg_store_tests)
+set_tests_properties(pg_store PROPERTIES LABELS cluster TIMEOUT 300)
+
+# Daemons on a PostgreSQL store (pg_server.hpp): one ctest entry, one server for the binary.
+add_executable(cluster_tests cluster_test.cpp)
+target_link_libraries(cluster_tests PRIVATE hbake_service PkgConfig::LIBPQ PkgConfig::HTTPLIB
+                      GTest::gtest GTest::gtest_main hbake_warnings)
+target_include_directories(cluster_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(cluster_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(cluster_tests hbaked)
+add_test(NAME cluster COMMAND cluster_tests)
+set_tests_properties(cluster PROPERTIES LABELS cluster TIMEOUT 900 ENVIRONMENT
+  "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")
 
 # The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.
 add_executable(spec_flags_tests spec_flags_test.cpp)

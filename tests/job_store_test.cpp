@@ -1,5 +1,6 @@
-// The SQLite job store on temporary files: claim order, idempotency, attempt numbers and their
-// fencing, the finished stage, paging, counts, cancel, and migration from the first schema.
+// The job store's contract (job_store_contract_test.cpp) on temporary SQLite files, and what only
+// the SQLite store does: migration from the first release's schema, the data dir's file, the
+// integrity check on open, the data-dir lock and the missing-store guard.
 #include <gtest/gtest.h>
 
 #include <sqlite3.h>
@@ -12,6 +13,7 @@
 
 #include "bake/spec.hpp"
 #include "common/error.hpp"
+#include "job_store_contract.hpp"
 #include "service/data_dir.hpp"
 #include "service/job.hpp"
 #include "service/sqlite_job_store.hpp"
@@ -21,20 +23,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-JobRecord make_job(const std::string& id, int priority = 50, const std::string& device = "any",
-                   const std::string& key = "") {
-  JobRecord j;
-  j.id = id;
-  j.priority = priority;
-  j.created_at = utc_now();
-  j.spec = {{"outputs", {"normal"}}, {"priority", priority}};
-  j.device_constraint = device;
-  j.input = {{"filename", id + ".png"}, {"width", 8}, {"height", 8}};
-  j.idempotency_key = key;
-  j.request_hash = "hash-of-" + id;
-  return j;
-}
 
 // Raw SQL on a database file, for the schema tests.
 void sql(const fs::path& path, const std::string& statement) {
@@ -76,38 +64,35 @@ class JobStoreTest : public ::testing::Test {
   fs::path dir_;
 };
 
-TEST_F(JobStoreTest, ClaimsHighestPriorityFirstThenOldest) {
-  SqliteJobStore store(db().string());
-  for (const auto& [id, priority] :
-       std::vector<std::pair<std::string, int>>{{"a", 50}, {"b", 90}, {"c", 50}, {"d", 10}})
-    store.insert_or_get(make_job(id, priority));
-  std::vector<std::string> order;
-  while (auto job = store.claim_next("host/1/pocl:0", "pocl:0", "cpu")) {
-    EXPECT_EQ(job->state, JobState::running);
-    EXPECT_EQ(job->device, "pocl:0");
-    EXPECT_EQ(job->owner, "host/1/pocl:0");
-    order.push_back(job->id);
+class SqliteBackend final : public StoreBackend {
+ public:
+  explicit SqliteBackend(const std::string& test)
+      : dir_(fs::temp_directory_path() /
+             ("hbake-store-" + std::to_string(::getpid()) + "-" + test)) {
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
   }
-  EXPECT_EQ(order, (std::vector<std::string>{"b", "a", "c", "d"}));
-  const auto b = store.get("b");
-  ASSERT_TRUE(b);
-  EXPECT_EQ(b->state, JobState::running);
-  EXPECT_EQ(b->owner, "host/1/pocl:0");
-  EXPECT_FALSE(b->started_at.empty());
-}
+  ~SqliteBackend() override { fs::remove_all(dir_); }
+  std::unique_ptr<JobStore> open() override {
+    return std::make_unique<SqliteJobStore>(db().string());
+  }
+  void sql(const std::string& statements) override { hbake::service::sql(db(), statements); }
+  int schema_version() override { return user_version(db()); }
+  void set_schema_version(int version) override {
+    hbake::service::sql(db(), "PRAGMA user_version = " + std::to_string(version));
+  }
+  int current_version() const override { return SqliteJobStore::kSchemaVersion; }
 
-TEST_F(JobStoreTest, ClaimHonoursTheDeviceConstraint) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("gpu-only", 90, "gpu"));
-  store.insert_or_get(make_job("this-device", 50, "pocl:1"));
-  EXPECT_FALSE(store.claim_next("w", "pocl:0", "cpu"));
-  const auto by_id = store.claim_next("w", "pocl:1", "cpu");
-  ASSERT_TRUE(by_id);
-  EXPECT_EQ(by_id->id, "this-device");
-  const auto by_kind = store.claim_next("w", "cuda:0", "gpu");
-  ASSERT_TRUE(by_kind);
-  EXPECT_EQ(by_kind->id, "gpu-only");
-}
+ private:
+  fs::path db() const { return dir_ / "jobs.sqlite"; }
+  fs::path dir_;
+};
+
+INSTANTIATE_TEST_SUITE_P(Sqlite, JobStoreContract,
+                         ::testing::Values(BackendFactory{"sqlite", [](const std::string& test) {
+                                                            return std::make_unique<SqliteBackend>(
+                                                                test);
+                                                          }}));
 
 // An Idempotency-Key replay matches its stored job by request hash; a job stored before
 // format.compression "auto" became the default (its spec normalised with "zip") still matches a
@@ -127,251 +112,6 @@ TEST(RequestHash, ReplaysMatchAcrossTheCompressionDefault) {
   // A request that names its compression matches only itself.
   EXPECT_FALSE(same_request(request_hash(spec, digest), piz, digest));
   EXPECT_FALSE(same_request(request_hash(old, digest), piz, digest));
-}
-
-TEST_F(JobStoreTest, IdempotencyKeyReturnsTheFirstJob) {
-  SqliteJobStore store(db().string());
-  const JobRecord first = store.insert_or_get(make_job("first", 50, "any", "key-1"));
-  EXPECT_EQ(first.id, "first");
-  EXPECT_GT(first.seq, 0);
-  const JobRecord again = store.insert_or_get(make_job("second", 70, "any", "key-1"));
-  EXPECT_EQ(again.id, "first");
-  EXPECT_EQ(again.request_hash, "hash-of-first");
-  EXPECT_FALSE(store.get("second"));
-  const auto found = store.find_by_idempotency_key("key-1", "");
-  ASSERT_TRUE(found);
-  EXPECT_EQ(found->id, "first");
-  EXPECT_FALSE(store.find_by_idempotency_key("key-2", ""));
-  // Jobs without a key never collide with each other.
-  store.insert_or_get(make_job("no-key-1"));
-  store.insert_or_get(make_job("no-key-2"));
-  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 3);
-}
-
-// Tenants share the queue but not keys, listings or counts.
-TEST_F(JobStoreTest, TenantsHaveTheirOwnKeysListingsAndCounts) {
-  SqliteJobStore store(db().string());
-  JobRecord a = make_job("a1", 50, "any", "same-key");
-  a.tenant = "studio-a";
-  JobRecord b = make_job("b1", 50, "any", "same-key");
-  b.tenant = "studio-b";
-  EXPECT_EQ(store.insert_or_get(a).id, "a1");
-  EXPECT_EQ(store.insert_or_get(b).id, "b1");  // the same key in another tenant: a new job
-  JobRecord a2 = make_job("a2");
-  a2.tenant = "studio-a";
-  store.insert_or_get(a2);
-  EXPECT_EQ(store.get("b1")->tenant, "studio-b");
-  EXPECT_EQ(store.find_by_idempotency_key("same-key", "studio-a")->id, "a1");
-  EXPECT_EQ(store.find_by_idempotency_key("same-key", "studio-b")->id, "b1");
-  EXPECT_FALSE(store.find_by_idempotency_key("same-key", ""));
-  auto ids = [](const std::vector<JobRecord>& v) {
-    std::vector<std::string> out;
-    for (const auto& j : v) out.push_back(j.id);
-    return out;
-  };
-  EXPECT_EQ(ids(store.list(std::nullopt, 10, 0, std::string("studio-a"))),
-            (std::vector<std::string>{"a2", "a1"}));
-  EXPECT_EQ(ids(store.list(std::nullopt, 10, 0, std::nullopt)),
-            (std::vector<std::string>{"a2", "b1", "a1"}));
-  EXPECT_TRUE(store.list(std::nullopt, 10, 0, std::string("nobody")).empty());
-  EXPECT_EQ(store.count(JobState::queued, std::string("studio-a")), 2);
-  EXPECT_EQ(store.count(JobState::queued, std::string("studio-b")), 1);
-  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 3);
-}
-
-TEST_F(JobStoreTest, AttemptNumbersGrowWithEachClaim) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("j"));
-  const auto one = store.claim_next("w1", "pocl:0", "cpu");
-  ASSERT_TRUE(one);
-  EXPECT_EQ(one->attempts, 1);
-  ASSERT_TRUE(store.requeue("j", 1));
-  const auto requeued = store.get("j");
-  EXPECT_EQ(requeued->state, JobState::queued);
-  EXPECT_EQ(requeued->owner, "");
-  const auto two = store.claim_next("w2", "pocl:0", "cpu");
-  ASSERT_TRUE(two);
-  EXPECT_EQ(two->attempts, 2);
-  EXPECT_EQ(two->owner, "w2");
-  // A restart puts running jobs back; the next claim is attempt 3.
-  EXPECT_EQ(store.requeue_running(), 1);
-  const auto three = store.claim_next("w3", "pocl:0", "cpu");
-  ASSERT_TRUE(three);
-  EXPECT_EQ(three->attempts, 3);
-  EXPECT_EQ(store.get("j")->attempts, 3);
-}
-
-TEST_F(JobStoreTest, StaleAttemptIsRefusedAndChangesNothing) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("j"));
-  ASSERT_TRUE(store.claim_next("old", "pocl:0", "cpu"));
-  ASSERT_TRUE(store.requeue("j", 1));
-  ASSERT_TRUE(store.claim_next("new", "pocl:1", "cpu"));
-  ASSERT_TRUE(store.update_progress("j", 2, 0.25, "normals", 3.0));
-  const JobRecord before = *store.get("j");
-
-  EXPECT_FALSE(store.update_progress("j", 1, 0.9, "horizon_integrate", 1.0));
-  EXPECT_FALSE(store.finish("j", 1, JobState::succeeded, json::array({{{"name", "bake"}}}),
-                            json::array({{{"map", "normal"}}}), nullptr));
-  EXPECT_FALSE(store.finish("j", 1, JobState::failed, json::array(), json::array(),
-                            {{"code", "device"}, {"message", "late"}}));
-  EXPECT_FALSE(store.requeue("j", 1));
-  EXPECT_FALSE(store.update_progress("j", 3, 0.9, "future", 1.0));  // not claimed yet either
-
-  const JobRecord after = *store.get("j");
-  EXPECT_EQ(after.state, JobState::running);
-  EXPECT_EQ(after.attempts, 2);
-  EXPECT_EQ(after.owner, "new");
-  EXPECT_EQ(after.device, "pocl:1");
-  EXPECT_EQ(after.progress, before.progress);
-  EXPECT_EQ(after.stage, "normals");
-  EXPECT_EQ(after.eta_seconds, 3.0);
-  EXPECT_EQ(after.finished_at, "");
-  EXPECT_EQ(after.outputs, json::array());
-  EXPECT_EQ(after.stages, json::array());
-  EXPECT_TRUE(after.error.is_null());
-
-  // The current attempt finishes once; after that it no longer runs, so it is refused too.
-  EXPECT_TRUE(store.finish("j", 2, JobState::canceled, json::array(), json::array(), nullptr));
-  EXPECT_FALSE(store.finish("j", 2, JobState::succeeded, json::array(), json::array(), nullptr));
-  EXPECT_FALSE(store.update_progress("j", 2, 0.5, "normals", 1.0));
-  EXPECT_FALSE(store.requeue("j", 2));
-  EXPECT_EQ(store.get("j")->state, JobState::canceled);
-}
-
-TEST_F(JobStoreTest, QueuedJobIsNotRunningUnderAnyAttempt) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("j"));
-  EXPECT_FALSE(store.update_progress("j", 0, 0.5, "normals", 1.0));
-  EXPECT_FALSE(store.finish("j", 0, JobState::succeeded, json::array(), json::array(), nullptr));
-  EXPECT_FALSE(store.requeue("j", 0));
-  EXPECT_FALSE(store.finish("missing", 1, JobState::failed, json::array(), json::array(), nullptr));
-  const JobRecord j = *store.get("j");
-  EXPECT_EQ(j.state, JobState::queued);
-  EXPECT_EQ(j.progress, 0.0);
-  EXPECT_EQ(j.stage, "");
-}
-
-TEST_F(JobStoreTest, FinishWantsAFinalState) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("j"));
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  try {
-    (void)store.finish("j", 1, JobState::queued, json::array(), json::array(), nullptr);
-    FAIL() << "no throw";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ErrorCode::internal);
-  }
-  EXPECT_EQ(store.get("j")->state, JobState::running);
-}
-
-TEST_F(JobStoreTest, SucceededJobSaysStageDone) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("ok"));
-  store.insert_or_get(make_job("bad"));
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  ASSERT_TRUE(store.update_progress("ok", 1, 0.6, "normals", 2.0));
-  const json stages = json::array({{{"name", "normals"}, {"seconds", 0.5}}});
-  const json outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
-  ASSERT_TRUE(store.finish("ok", 1, JobState::succeeded, stages, outputs, nullptr));
-  const JobRecord ok = *store.get("ok");
-  EXPECT_EQ(ok.state, JobState::succeeded);
-  EXPECT_EQ(ok.stage, "done");
-  EXPECT_EQ(ok.progress, 1.0);
-  EXPECT_EQ(ok.eta_seconds, -1.0);
-  EXPECT_FALSE(ok.finished_at.empty());
-  EXPECT_EQ(ok.stages, stages);
-  EXPECT_EQ(ok.outputs, outputs);
-  EXPECT_EQ(ok.owner, "w");  // the last holder stays on record
-  EXPECT_EQ(to_api_json(ok)["progress"]["stage"], "done");
-
-  // A failed job keeps the stage it failed in.
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  ASSERT_TRUE(store.update_progress("bad", 1, 0.3, "horizon_integrate", 2.0));
-  const json error = {{"code", "device"}, {"message", "CL_OUT_OF_RESOURCES"}};
-  ASSERT_TRUE(store.finish("bad", 1, JobState::failed, json::array(), json::array(), error));
-  const JobRecord bad = *store.get("bad");
-  EXPECT_EQ(bad.state, JobState::failed);
-  EXPECT_EQ(bad.stage, "horizon_integrate");
-  EXPECT_EQ(bad.progress, 0.3);
-  EXPECT_EQ(bad.error, error);
-}
-
-TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByState) {
-  SqliteJobStore store(db().string());
-  for (const char* id : {"a", "b", "c", "d", "e"}) store.insert_or_get(make_job(id));
-  auto ids = [](const std::vector<JobRecord>& jobs) {
-    std::vector<std::string> out;
-    for (const auto& j : jobs) out.push_back(j.id);
-    return out;
-  };
-  const auto page1 = store.list(std::nullopt, 2, 0, std::nullopt);
-  EXPECT_EQ(ids(page1), (std::vector<std::string>{"e", "d"}));
-  const auto page2 = store.list(std::nullopt, 2, page1.back().seq, std::nullopt);
-  EXPECT_EQ(ids(page2), (std::vector<std::string>{"c", "b"}));
-  const auto page3 = store.list(std::nullopt, 2, page2.back().seq, std::nullopt);
-  EXPECT_EQ(ids(page3), (std::vector<std::string>{"a"}));
-  EXPECT_TRUE(store.list(std::nullopt, 2, page3.back().seq, std::nullopt).empty());
-
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // a, the oldest
-  EXPECT_EQ(ids(store.list(JobState::running, 10, 0, std::nullopt)),
-            (std::vector<std::string>{"a"}));
-  EXPECT_EQ(ids(store.list(JobState::queued, 10, 0, std::nullopt)),
-            (std::vector<std::string>{"e", "d", "c", "b"}));
-  EXPECT_TRUE(store.list(JobState::failed, 10, 0, std::nullopt).empty());
-}
-
-TEST_F(JobStoreTest, CountsEveryState) {
-  SqliteJobStore store(db().string());
-  for (const char* id : {"a", "b", "c", "d", "e", "f"}) store.insert_or_get(make_job(id));
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // a
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // b
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));  // c
-  ASSERT_TRUE(store.finish("a", 1, JobState::succeeded, json::array(), json::array(), nullptr));
-  ASSERT_TRUE(store.finish("b", 1, JobState::failed, json::array(), json::array(), nullptr));
-  ASSERT_TRUE(store.cancel_queued("f"));
-  const auto counts = store.counts();
-  EXPECT_EQ(counts.at(JobState::queued), 2);  // d, e
-  EXPECT_EQ(counts.at(JobState::running), 1);
-  EXPECT_EQ(counts.at(JobState::succeeded), 1);
-  EXPECT_EQ(counts.at(JobState::failed), 1);
-  EXPECT_EQ(counts.at(JobState::canceled), 1);
-  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 2);
-  EXPECT_EQ(store.count(JobState::canceled, std::nullopt), 1);
-}
-
-TEST_F(JobStoreTest, CancelQueuedCancelsOnlyQueuedJobs) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("running"));
-  store.insert_or_get(make_job("queued"));
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  const auto canceled = store.cancel_queued("queued");
-  ASSERT_TRUE(canceled);
-  EXPECT_EQ(canceled->state, JobState::canceled);
-  EXPECT_FALSE(canceled->finished_at.empty());
-  const auto still = store.cancel_queued("running");
-  ASSERT_TRUE(still);
-  EXPECT_EQ(still->state, JobState::running);
-  EXPECT_FALSE(store.cancel_queued("missing"));
-  EXPECT_FALSE(store.claim_next("w", "pocl:0", "cpu"));
-}
-
-TEST_F(JobStoreTest, JobsSurviveReopening) {
-  {
-    SqliteJobStore store(db().string());
-    store.insert_or_get(make_job("j", 70, "cpu", "key"));
-    ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  }
-  SqliteJobStore store(db().string());
-  const auto j = store.get("j");
-  ASSERT_TRUE(j);
-  EXPECT_EQ(j->state, JobState::running);
-  EXPECT_EQ(j->priority, 70);
-  EXPECT_EQ(j->device_constraint, "cpu");
-  EXPECT_EQ(j->idempotency_key, "key");
-  EXPECT_EQ(j->input["filename"], "j.png");
-  EXPECT_EQ(j->owner, "w");
-  EXPECT_EQ(user_version(db()), SqliteJobStore::kSchemaVersion);
 }
 
 // A database the first release wrote (user_version 0, no owner column) opens with its jobs,
@@ -429,19 +169,6 @@ TEST_F(JobStoreTest, MigratesTheFirstSchemaKeepingItsJobs) {
   EXPECT_EQ(again.get("old-queued")->state, JobState::queued);
 }
 
-TEST_F(JobStoreTest, RefusesASchemaFromANewerRelease) {
-  { SqliteJobStore store(db().string()); }
-  sql(db(), "PRAGMA user_version = 99");
-  try {
-    SqliteJobStore store(db().string());
-    FAIL() << "opened a schema from the future";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ErrorCode::io);
-    EXPECT_NE(std::string(e.what()).find("schema version 99"), std::string::npos) << e.what();
-  }
-  EXPECT_EQ(user_version(db()), 99);  // left as it was
-}
-
 TEST_F(JobStoreTest, OpenJobStoreUsesTheDataDir) {
   {
     const auto store = open_job_store(dir_);
@@ -452,135 +179,18 @@ TEST_F(JobStoreTest, OpenJobStoreUsesTheDataDir) {
   EXPECT_TRUE(store.get("j"));
 }
 
-// A job that did not succeed lists no outputs, whatever its worker passed (issue 10: failed jobs
-// listed partial outputs whose download then answered 409).
-TEST_F(JobStoreTest, OnlyASucceededJobKeepsOutputs) {
-  SqliteJobStore store(db().string());
-  const json outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
-  for (const auto state : {JobState::failed, JobState::canceled, JobState::succeeded}) {
-    const std::string id = std::string("j-") + state_name(state);
-    store.insert_or_get(make_job(id));
-    const auto claimed = store.claim_next("w", "pocl:0", "cpu");
-    ASSERT_TRUE(claimed && claimed->id == id);
-    ASSERT_TRUE(store.finish(id, claimed->attempts, state, json::array(), outputs, nullptr));
-    EXPECT_EQ(store.get(id)->outputs, state == JobState::succeeded ? outputs : json::array())
-        << state_name(state);
-  }
-}
-
-TEST_F(JobStoreTest, RemoveDeletesOnlyFinishedJobs) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("queued"));
-  store.insert_or_get(make_job("running"));
-  store.insert_or_get(make_job("done"));
-  ASSERT_EQ(store.cancel_queued("done")->state, JobState::canceled);
-  ASSERT_EQ(store.claim_next("w", "pocl:0", "cpu")->id, "queued");
-  EXPECT_FALSE(store.remove("queued"));   // running now
-  EXPECT_FALSE(store.remove("running"));  // still queued
-  EXPECT_FALSE(store.remove("nobody"));
-  EXPECT_TRUE(store.remove("done"));
-  EXPECT_FALSE(store.get("done"));
-  EXPECT_FALSE(store.remove("done"));
-  EXPECT_TRUE(store.get("queued"));
-  EXPECT_TRUE(store.get("running"));
-}
-
-TEST_F(JobStoreTest, ListFinishedBeforeIsOldestFirstAndSkipsUnfinished) {
-  SqliteJobStore store(db().string());
-  for (const char* id : {"a", "b", "c", "q"}) store.insert_or_get(make_job(id));
-  for (const char* id : {"b", "a", "c"}) {
-    ASSERT_EQ(store.cancel_queued(id)->state, JobState::canceled);
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));  // distinct finished_at
-  }
-  const std::string cutoff = utc_time(std::chrono::system_clock::now() + std::chrono::seconds(1));
-  EXPECT_EQ(store.list_finished_before(cutoff, 10), (std::vector<std::string>{"b", "a", "c"}));
-  EXPECT_EQ(store.list_finished_before(cutoff, 2), (std::vector<std::string>{"b", "a"}));
-  EXPECT_TRUE(store.list_finished_before("2000-01-01T00:00:00.000Z", 10).empty());
-  EXPECT_EQ(store.get("q")->state, JobState::queued);
-}
-
-TEST_F(JobStoreTest, RestoreKeepsTheRecordAsGiven) {
-  SqliteJobStore store(db().string());
-  JobRecord done = make_job("done", 70, "cpu", "key-1");
-  done.state = JobState::succeeded;
-  done.created_at = "2026-01-01T00:00:00.000Z";
-  done.finished_at = "2026-01-01T00:01:00.000Z";
-  done.progress = 1.0;
-  done.stage = "done";
-  done.device = "pocl:0";
-  done.attempts = 1;
-  done.outputs = json::array({{{"map", "normal"}, {"file", "normal.exr"}}});
-  done.stages = json::array({{{"name", "decode"}, {"seconds", 0.1}}});
-  store.restore(done);
-  store.restore(make_job("later"));
-  const auto got = store.get("done");
-  ASSERT_TRUE(got);
-  EXPECT_EQ(got->state, JobState::succeeded);
-  EXPECT_EQ(got->priority, 70);
-  EXPECT_EQ(got->device_constraint, "cpu");
-  EXPECT_EQ(got->created_at, done.created_at);
-  EXPECT_EQ(got->finished_at, done.finished_at);
-  EXPECT_EQ(got->outputs, done.outputs);
-  EXPECT_EQ(got->stages, done.stages);
-  EXPECT_EQ(got->stage, "done");
-  EXPECT_EQ(got->device, "pocl:0");
-  EXPECT_EQ(got->request_hash, "hash-of-done");
-  EXPECT_EQ(store.find_by_idempotency_key("key-1", "")->id, "done");
-  EXPECT_LT(got->seq, store.get("later")->seq);
-  EXPECT_EQ(store.claim_next("w", "pocl:0", "cpu")->id, "later");  // the restored queued one
-}
-
-// Every change the store makes to a record raises its revision (the API's ETag), and the
-// revision agrees with the record read after it; a record removed and restored under the same id
-// is told apart by its seq.
-TEST_F(JobStoreTest, EveryChangeRaisesTheRevision) {
-  SqliteJobStore store(db().string());
-  EXPECT_FALSE(store.revision("nope"));
-  JobRecord in = make_job("a");
-  in.tenant = "studio";
-  store.insert_or_get(in);
-  store.insert_or_get(make_job("b"));
-  std::vector<std::int64_t> seen;
-  auto step = [&](const char* what) {
-    const auto r = store.revision("a");
-    ASSERT_TRUE(r) << what;
-    const auto got = store.get("a");
-    EXPECT_EQ(r->rev, got->revision) << what;
-    EXPECT_EQ(r->seq, got->seq) << what;
-    EXPECT_EQ(r->tenant, "studio") << what;
-    if (!seen.empty()) {
-      EXPECT_GT(r->rev, seen.back()) << what;
+TEST_F(JobStoreTest, OpenJobStoreRefusesAnUnknownStore) {
+  for (const char* store : {"mysql://db/hbake", "sqlite:", "postgresql:/x", "SQLITE"}) {
+    try {
+      open_job_store(dir_, store);
+      FAIL() << "opened --store " << store;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ErrorCode::invalid_spec) << store;
+      EXPECT_EQ(e.field(), "store") << store;
+      EXPECT_NE(std::string(e.what()).find(store), std::string::npos) << e.what();
     }
-    seen.push_back(r->rev);
-  };
-  step("inserted");
-  const int attempt = store.claim_next("w", "pocl:0", "cpu")->attempts;
-  step("claimed");
-  ASSERT_TRUE(store.update_progress("a", attempt, 0.5, "integrate", 3.0));
-  step("progress");
-  ASSERT_TRUE(store.requeue("a", attempt));
-  step("requeued");
-  ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
-  step("claimed again");
-  EXPECT_EQ(store.requeue_running(), 1);
-  step("requeued at startup");
-  store.cancel_queued("a");
-  step("canceled");
-  const auto before = store.revision("b")->rev;
-  ASSERT_FALSE(store.update_progress("b", 7, 0.5, "x", 1.0));  // refused: no change, no raise
-  EXPECT_EQ(store.revision("b")->rev, before);
-  const int b_attempt = store.claim_next("w", "pocl:0", "cpu")->attempts;
-  ASSERT_TRUE(
-      store.finish("b", b_attempt, JobState::succeeded, json::array(), json::array(), nullptr));
-  EXPECT_GT(store.revision("b")->rev, before);
-
-  const auto old = *store.revision("a");
-  const JobRecord a = *store.get("a");
-  ASSERT_TRUE(store.remove("a"));
-  EXPECT_FALSE(store.revision("a"));
-  store.restore(a);
-  EXPECT_NE(job_etag(store.revision("a")->seq, store.revision("a")->rev),
-            job_etag(old.seq, old.rev));
+  }
+  EXPECT_FALSE(fs::exists(db()));
 }
 
 // A damaged page is found when the store opens, not by every request afterwards.
@@ -605,16 +215,6 @@ TEST_F(JobStoreTest, QuickCheckRefusesADamagedFile) {
     EXPECT_NE(what.find("is damaged (quick_check"), std::string::npos) << what;
     EXPECT_NE(what.find("hbaked store recover"), std::string::npos) << what;
   }
-}
-
-TEST_F(JobStoreTest, HealthReportsAFailingStore) {
-  SqliteJobStore store(db().string());
-  store.insert_or_get(make_job("j"));
-  EXPECT_EQ(store.health(), "");
-  sql(db(), "DROP TABLE jobs");
-  const std::string problem = store.health();
-  EXPECT_NE(problem.find("no such table: jobs"), std::string::npos) << problem;
-  EXPECT_THROW(store.get("j"), Error);
 }
 
 TEST(DataDir, SecondLockOnTheSameDirNamesTheHolder) {

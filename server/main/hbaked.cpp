@@ -201,6 +201,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   serve->add_option("--data-dir", serve_opts.data_dir, "jobs database, inputs and outputs")
       ->capture_default_str();
+  serve
+      ->add_option("--store", serve_opts.store,
+                   "job store: sqlite (DATA/jobs.sqlite) or postgresql://USER@HOST:PORT/DB, "
+                   "a database the daemons of a farm share")
+      ->capture_default_str();
   std::string devices_list = "all";
   serve
       ->add_option("--devices", devices_list,

@@ -89,7 +89,10 @@ class JobStore {
   virtual std::string health() = 0;
 };
 
-// The daemon's store in `data_dir` (data_dir/jobs.sqlite), created or migrated on open.
-std::unique_ptr<JobStore> open_job_store(const std::filesystem::path& data_dir);
+// The daemon's store, created or migrated on open: `store` "sqlite" or "" is data_dir/jobs.sqlite
+// (sqlite_job_store.hpp), a postgresql:// URL a shared database (pg_job_store.hpp); anything else
+// is Error(invalid_spec, field "store").
+std::unique_ptr<JobStore> open_job_store(const std::filesystem::path& data_dir,
+                                         const std::string& store = "sqlite");
 
 }  // namespace hbake::service

@@ -13,6 +13,7 @@
 #include "service/data_dir.hpp"
 #include "service/http_api.hpp"
 #include "service/http_front.hpp"
+#include "service/pg_job_store.hpp"
 
 namespace hbake::service {
 
@@ -82,8 +83,9 @@ void Service::start(bool handle_signals) {
   const std::filesystem::path data_dir(s.options.data_dir);
   create_directories_durably(data_dir / "jobs");
   s.lock = std::make_unique<DataDirLock>(data_dir);
-  check_store_present(data_dir);
-  s.store = open_job_store(data_dir);
+  // A folder of jobs beside a missing SQLite file is a lost database, not a fresh one.
+  if (!is_postgres_url(s.options.store)) check_store_present(data_dir);
+  s.store = open_job_store(data_dir, s.options.store);
   if (s.options.auth == "token") {
     s.tokens = std::make_unique<TokenStore>(s.options.data_dir);
     if (s.tokens->count_valid() == 0)

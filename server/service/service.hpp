@@ -12,6 +12,7 @@ namespace hbake::service {
 struct ServeOptions {
   std::string listen = "127.0.0.1:8080";  // host:port; port 0 picks a free one
   std::string data_dir = "./var";
+  std::string store = "sqlite";  // sqlite (DATA/jobs.sqlite) | postgresql://... (job_store.hpp)
   std::vector<std::string> devices = {"all"};  // {"all"}, or device ids / kinds
   int max_queue = 1000;                        // queued jobs before 429
   int max_upload_mb = 256;

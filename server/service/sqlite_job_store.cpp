@@ -5,9 +5,15 @@
 #include <iterator>
 
 #include "common/error.hpp"
+#include "service/store_rows.hpp"
 
 namespace hbake::service {
 namespace {
+
+using store_rows::kColumns;
+using store_rows::RawRow;
+using store_rows::read_raw;
+using store_rows::read_row;
 
 // A full disk (SQLITE_FULL) is insufficient_storage, so a submission answers 507; the rest io.
 ErrorCode code_of(int rc) {
@@ -107,64 +113,8 @@ class Transaction {
   bool done_ = false;
 };
 
-constexpr const char* kColumns =
-    "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
-    "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner, tenant, rev, plan";
-
 // Every fenced update matches the job only while it runs under the caller's attempt.
 constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
-
-// A row as read under the mutex: the JSON columns still text, parsed once the lock is released
-// (parsing them is most of a status poll's time in the store).
-struct RawRow {
-  JobRecord job;
-  std::string spec, input, stages, outputs, error, plan;
-
-  JobRecord parse() && {
-    job.spec = nlohmann::json::parse(spec);
-    job.input = nlohmann::json::parse(input);
-    job.stages = nlohmann::json::parse(stages);
-    job.outputs = nlohmann::json::parse(outputs);
-    job.error = nlohmann::json::parse(error);
-    job.plan = nlohmann::json::parse(plan);
-    return std::move(job);
-  }
-};
-
-RawRow read_raw(const Statement& s) {
-  RawRow r;
-  JobRecord& j = r.job;
-  j.id = s.text(0);
-  j.state = parse_state(s.text(1)).value_or(JobState::failed);
-  j.priority = static_cast<int>(s.integer(2));
-  j.seq = s.integer(3);
-  j.created_at = s.text(4);
-  j.started_at = s.text(5);
-  j.finished_at = s.text(6);
-  r.spec = s.text(7);
-  j.device_constraint = s.text(8);
-  r.input = s.text(9);
-  j.progress = s.real(10);
-  j.stage = s.text(11);
-  j.eta_seconds = s.real(12);
-  j.device = s.text(13);
-  j.attempts = static_cast<int>(s.integer(14));
-  r.stages = s.text(15);
-  r.outputs = s.text(16);
-  r.error = s.text(17);
-  j.idempotency_key = s.text(18);
-  j.request_hash = s.text(19);
-  j.owner = s.text(20);
-  j.tenant = s.text(21);
-  j.revision = s.integer(22);
-  r.plan = s.text(23);
-  return r;
-}
-
-JobRecord read_row(const Statement& s) {
-  return read_raw(s).parse();
-}
 
 int user_version(sqlite3* db) {
   Statement q(db, "PRAGMA user_version");
@@ -255,8 +205,7 @@ auto SqliteJobStore::locked(F f) {
   try {
     return f();
   } catch (const Error& e) {
-    last_error_ = e.what();
-    last_error_at_ = std::chrono::steady_clock::now();
+    errors_.remember(e.what());
     throw;
   }
 }
@@ -366,10 +315,7 @@ std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int l
     while (q.step()) rows.push_back(read_raw(q));
     return rows;
   });
-  std::vector<JobRecord> out;
-  out.reserve(rows.size());
-  for (auto& r : rows) out.push_back(std::move(r).parse());
-  return out;
+  return store_rows::parse_all(std::move(rows));
 }
 
 std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
@@ -475,10 +421,7 @@ std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
 
 std::map<JobState, std::int64_t> SqliteJobStore::counts() {
   return locked([&] {
-    std::map<JobState, std::int64_t> out;
-    for (JobState s : {JobState::queued, JobState::running, JobState::succeeded, JobState::failed,
-                       JobState::canceled})
-      out[s] = 0;
+    auto out = store_rows::zero_counts();
     Statement q(db_, stmts_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
     while (q.step())
       if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
@@ -548,9 +491,7 @@ std::string SqliteJobStore::health() {
     return e.what();
   }
   std::lock_guard lock(mutex_);
-  if (!last_error_.empty() && std::chrono::steady_clock::now() - last_error_at_ < kErrorMemory)
-    return "last store call failed: " + last_error_;
-  return "";
+  return errors_.recent(kErrorMemory);
 }
 
 }  // namespace hbake::service

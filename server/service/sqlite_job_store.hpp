@@ -14,6 +14,7 @@
 #include <unordered_map>
 
 #include "service/job_store.hpp"
+#include "service/store_rows.hpp"
 
 struct sqlite3;
 struct sqlite3_stmt;
@@ -68,9 +69,8 @@ class SqliteJobStore final : public JobStore {
 
   std::mutex mutex_;
   sqlite3* db_ = nullptr;
-  StatementCache stmts_;  // under mutex_
-  std::string last_error_;
-  std::chrono::steady_clock::time_point last_error_at_;
+  StatementCache stmts_;            // under mutex_
+  store_rows::ErrorMemory errors_;  // under mutex_
 };
 
 }  // namespace hbake::service

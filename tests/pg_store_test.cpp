@@ -1,0 +1,161 @@
+// The job store's contract (job_store_contract_test.cpp) on a real PostgreSQL server started for
+// this run (pg_server.hpp), one fresh database per test; and what only the PostgreSQL store does:
+// the URL through open_job_store, daemons starting at once migrating once, a server that is not
+// there or goes away, the password kept out of messages.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cctype>
+#include <memory>
+#include <thread>
+#include <vector>
+
+#include "common/error.hpp"
+#include "job_store_contract.hpp"
+#include "pg_server.hpp"
+#include "service/pg_job_store.hpp"
+
+namespace hbake::service {
+namespace {
+
+using hbake::testing::PgServer;
+
+// One server for the whole binary, started before the first test.
+PgServer& server() {
+  static PgServer s;
+  return s;
+}
+
+std::string database_for(const std::string& test) {
+  std::string name = "t_";
+  for (const char ch : test) {
+    const auto c = static_cast<unsigned char>(ch);
+    name += std::isalnum(c) ? static_cast<char>(std::tolower(c)) : '_';
+  }
+  return name.substr(0, 60);
+}
+
+class PgBackend final : public StoreBackend {
+ public:
+  explicit PgBackend(const std::string& test) : db_(database_for(test)) {
+    server().drop_database(db_);
+    server().create_database(db_);
+  }
+  ~PgBackend() override { server().drop_database(db_); }
+  std::unique_ptr<JobStore> open() override { return std::make_unique<PgJobStore>(url()); }
+  void sql(const std::string& statements) override { server().sql(statements, db_); }
+  int schema_version() override {
+    return static_cast<int>(server().scalar("SELECT version FROM hbake_schema", db_));
+  }
+  void set_schema_version(int version) override {
+    sql("UPDATE hbake_schema SET version = " + std::to_string(version));
+  }
+  int current_version() const override { return PgJobStore::kSchemaVersion; }
+  std::string url() const { return server().url(db_); }
+  const std::string& name() const { return db_; }
+
+ private:
+  std::string db_;
+};
+
+INSTANTIATE_TEST_SUITE_P(Postgres, JobStoreContract,
+                         ::testing::Values(BackendFactory{
+                             "postgresql", [](const std::string& test) {
+                               return std::make_unique<PgBackend>(test);
+                             }}));
+
+class PgStoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    backend_ = std::make_unique<PgBackend>(
+        std::string("x_") + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  }
+  void TearDown() override { backend_.reset(); }
+  std::unique_ptr<PgBackend> backend_;
+};
+
+TEST_F(PgStoreTest, OpenJobStoreTakesThePostgresUrl) {
+  EXPECT_TRUE(is_postgres_url("postgresql://u@h/db"));
+  EXPECT_TRUE(is_postgres_url("postgres://u@h/db"));
+  EXPECT_FALSE(is_postgres_url("sqlite"));
+  EXPECT_FALSE(is_postgres_url("postgresql:/h"));
+  const auto dir = std::filesystem::temp_directory_path() / "hbake-pg-open-unused";
+  std::string url = backend_->url();
+  url.replace(0, std::string("postgresql").size(), "postgres");  // the short scheme too
+  {
+    const auto store = open_job_store(dir, url);
+    store->insert_or_get(make_job("j"));
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir));  // no SQLite file, no data dir touched
+  EXPECT_TRUE(PgJobStore(backend_->url()).get("j"));
+  EXPECT_EQ(backend_->schema_version(), PgJobStore::kSchemaVersion);
+}
+
+// Daemons of a farm restarted together open a fresh database at the same moment: the schema is
+// created once (advisory lock), and every one of them opens.
+TEST_F(PgStoreTest, DaemonsOpeningAFreshDatabaseAtOnceMigrateOnce) {
+  std::atomic<int> opened{0};
+  std::vector<std::thread> daemons;
+  for (int i = 0; i < 6; ++i)
+    daemons.emplace_back([&] {
+      try {
+        PgJobStore store(backend_->url());
+        store.insert_or_get(make_job("j" + std::to_string(opened.fetch_add(1))));
+      } catch (const Error& e) {
+        ADD_FAILURE() << e.what();
+      }
+    });
+  for (auto& t : daemons) t.join();
+  EXPECT_EQ(opened.load(), 6);
+  EXPECT_EQ(server().scalar("SELECT COUNT(*) FROM hbake_schema", backend_->name()), 1);
+  EXPECT_EQ(PgJobStore(backend_->url()).count(JobState::queued, std::nullopt), 6);
+}
+
+// No server at the address: Error(io) naming it, with the password masked.
+TEST_F(PgStoreTest, AnUnreachableServerIsAClearErrorWithoutThePassword) {
+  const std::string url = "postgresql://hbake:s3cret-pw@127.0.0.1:1/nowhere?connect_timeout=2";
+  try {
+    PgJobStore store(url);
+    FAIL() << "connected to nothing";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(e.code(), ErrorCode::io);
+    EXPECT_NE(what.find("cannot connect to 'postgresql://hbake:***@127.0.0.1:1/nowhere"),
+              std::string::npos)
+        << what;
+    EXPECT_EQ(what.find("s3cret-pw"), std::string::npos) << what;
+  }
+}
+
+// The server ends the daemon's session (a restart, a failover, an admin): the call it breaks
+// fails with Error(io), health() says so, and the next call reconnects with nothing lost.
+TEST_F(PgStoreTest, ABrokenConnectionFailsOneCallAndReconnects) {
+  PgJobStore store(backend_->url());
+  store.insert_or_get(make_job("before"));
+  server().sql("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = '" +
+               backend_->name() + "' AND pid <> pg_backend_pid()");
+  EXPECT_THROW(store.get("before"), Error);
+  EXPECT_NE(store.health(), "");  // the failed call is remembered for a while
+  const auto again = store.get("before");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->state, JobState::queued);
+  store.insert_or_get(make_job("after"));
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 2);
+}
+
+// A key that is not valid UTF-8 cannot be stored as PostgreSQL text: a clear error, not a
+// half-written job.
+TEST_F(PgStoreTest, TextTheDatabaseCannotHoldIsRefusedWhole) {
+  PgJobStore store(backend_->url());
+  try {
+    store.insert_or_get(make_job("bad", 50, "any", std::string("k\xff\xfe")));
+    FAIL() << "stored invalid UTF-8";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::io);
+  }
+  EXPECT_FALSE(store.get("bad"));
+  EXPECT_EQ(store.count(JobState::queued, std::nullopt), 0);
+}
+
+}  // namespace
+}  // namespace hbake::service
