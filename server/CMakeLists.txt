@@ -66,6 +66,7 @@ add_library(hbake_service STATIC
   service/event_hub.cpp
   service/metrics.cpp
   service/scheduler.cpp
+  service/lease_keeper.cpp
   service/http_api.cpp
   service/http_front.cpp
   service/auth.cpp

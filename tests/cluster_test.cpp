@@ -1,21 +1,31 @@
 // The real daemon on a real PostgreSQL job store (`hbaked serve --store postgresql://...`): one
-// server for the binary (pg_server.hpp), one database per test. A job submitted over HTTP bakes
-// to the same bytes as the one-shot bake; the jobs stay across a restart; a bad or unreachable
-// store stops the daemon with a clear message.
+// server for the binary (pg_server.hpp), one database per test. One daemon: a job submitted over
+// HTTP bakes to the same bytes as the one-shot bake; the jobs stay across a restart; a bad or
+// unreachable store stops the daemon with a clear message. A farm (daemons sharing the database
+// and one data dir): 60 jobs each run exactly once; kill -9 of a daemon mid-job and another
+// finishes it once the lease expires; a daemon stopped past its lease (SIGSTOP) has its late
+// result refused, the new attempt's maps stand; a rolling restart fails no job.
 #include <gtest/gtest.h>
+
+#include <signal.h>
 
 #include <cctype>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "daemon_fixture.hpp"
+#include "io/map_writer.hpp"
 #include "pg_server.hpp"
+#include "test_maps.hpp"
 
 namespace hbake {
 namespace {
@@ -59,6 +69,66 @@ class Cluster : public ::testing::Test {
     daemons_.push_back(std::make_unique<test::Daemon>(dir_ / name, std::move(extra)));
     EXPECT_TRUE(daemons_.back()->wait_ready()) << name;
     return *daemons_.back();
+  }
+  // A farm member: the shared data dir, its own port file, a short lease (the defaults are 2 s
+  // and 10 s; the tests shorten them to keep their waits short).
+  test::Daemon& member(const std::string& name, std::vector<std::string> extra = {}) {
+    extra.insert(extra.end(), {"--port-file", (dir_ / (name + ".port")).string(),
+                               "--heartbeat-seconds", "0.25", "--lease-seconds", "1.5"});
+    return start("farm", std::move(extra));
+  }
+  static std::string png16(const HeightField& f) {
+    MapImage m;
+    m.name = "height";
+    m.width = f.width;
+    m.height = f.height;
+    m.channel_names = {"Y"};
+    m.pixels = f.values;
+    io::WriteOptions w;
+    w.format = io::FileFormat::png16;
+    const auto bytes = io::encode_map(m, w);
+    return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
+  }
+  // A job that keeps a worker busy for seconds, progress written as it goes.
+  static json long_spec() {
+    return {{"outputs", {"shadowed_normal"}},
+            {"quality", "custom"},
+            {"horizon", {{"algorithm", "march"}, {"directions", 96}, {"steps", 64}}}};
+  }
+  bool wait_for(const std::function<bool()>& done, double seconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (done()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(25));
+    }
+    return done();
+  }
+  // The one-shot bake's bytes of `spec` on `image`, by output file name.
+  std::map<std::string, std::string> oneshot(const json& spec, const std::string& image,
+                                             const std::string& name) {
+    const fs::path dir = dir_ / ("oneshot-" + name);
+    fs::create_directories(dir);
+    std::ofstream(dir / "in.png", std::ios::binary) << image;
+    std::ofstream(dir / "spec.json") << spec.dump();
+    const auto [status, output] = hbaked("bake " + (dir / "in.png").string() + " -q --spec " +
+                                         (dir / "spec.json").string() + " --out " + dir.string());
+    EXPECT_EQ(status, 0) << output;
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().extension() == ".exr") files[e.path().filename()] = read_file(e.path());
+    return files;
+  }
+  static void expect_outputs(test::Daemon& d, const json& job,
+                             const std::map<std::string, std::string>& expected) {
+    auto c = d.client();
+    ASSERT_EQ(job["outputs"].size(), expected.size()) << job.dump();
+    for (const auto& o : job["outputs"]) {
+      const auto file = c.Get(o["url"].get<std::string>().c_str());
+      ASSERT_TRUE(file && file->status == 200) << o.dump();
+      const auto want = expected.find(o["file"].get<std::string>());
+      ASSERT_NE(want, expected.end()) << o["file"];
+      EXPECT_EQ(file->body, want->second) << job["id"] << " " << o["file"];
+    }
   }
   static httplib::Result submit(test::Daemon& d, const json& spec, const std::string& image) {
     auto c = d.client();
@@ -157,6 +227,131 @@ TEST_F(Cluster, ADatabaseFromANewerReleaseIsRefused) {
   EXPECT_NE(output.find("has schema version 99; this hbaked reads up to"), std::string::npos)
       << output;
   EXPECT_EQ(server().scalar("SELECT version FROM hbake_schema", db_), 99);
+}
+
+// Three daemons on one database and one data dir: 60 jobs submitted round-robin all succeed,
+// each claimed exactly once (attempt 1), each job's maps the one-shot bake's bytes; the work is
+// spread over the farm.
+TEST_F(Cluster, ThreeDaemonsRunSixtyJobsEachExactlyOnce) {
+  std::vector<test::Daemon*> farm;
+  for (const char* name : {"a", "b", "c"}) farm.push_back(&member(name));
+  const json spec = {{"outputs", {"shadowed_normal", "ao"}}, {"quality", "draft"}};
+  std::vector<std::string> images;
+  std::vector<std::map<std::string, std::string>> expected;
+  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
+    images.push_back(png16(test::noise(48, 48, seed)));
+    expected.push_back(oneshot(spec, images.back(), std::to_string(seed)));
+  }
+  std::vector<std::string> ids;
+  for (int i = 0; i < 60; ++i) {
+    const auto r = submit(*farm[static_cast<std::size_t>(i % 3)], spec, images[i % 3]);
+    ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no response");
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  std::set<std::string> owners;
+  for (int i = 0; i < 60; ++i) {
+    // Status from a daemon other than the one that took the submission.
+    test::Daemon& d = *farm[static_cast<std::size_t>((i + 1) % 3)];
+    const json j = wait_final(d, ids[static_cast<std::size_t>(i)], 240);
+    ASSERT_EQ(j["state"], "succeeded") << j.dump();
+    EXPECT_EQ(j["attempts"], 1) << j.dump();
+    expect_outputs(d, j, expected[static_cast<std::size_t>(i % 3)]);
+    owners.insert(j["worker"].get<std::string>());
+  }
+  EXPECT_GE(owners.size(), 2u) << "one daemon ran every job";
+  EXPECT_EQ(
+      server().scalar("SELECT COUNT(*) FROM jobs WHERE state = 'succeeded' AND attempts = 1", db_),
+      60);
+}
+
+// kill -9 of the daemon running a job: its heartbeat stops, and once the lease has passed
+// another daemon re-queues the job and runs it (attempt 2) to the one-shot bytes.
+TEST_F(Cluster, AKilledDaemonsJobIsFinishedByAnotherAfterTheLease) {
+  auto& a = member("a");
+  const std::string image = png16(test::noise(256, 256, 7));
+  const auto r = submit(a, long_spec(), image);
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_TRUE(wait_for([&] { return get_job(a, id).value("state", "") == "running"; }, 60));
+  auto& b = member("b");
+  a.kill9();
+  const auto killed_at = std::chrono::steady_clock::now();
+  ASSERT_TRUE(wait_for([&] { return get_job(b, id).value("attempts", 0) == 2; }, 30));
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - killed_at).count();
+  EXPECT_GE(took, 1.0);  // not before the lease (1.5 s) had nearly passed
+  const json done = wait_final(b, id, 240);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  EXPECT_EQ(done["attempts"], 2);
+  EXPECT_TRUE(done["worker"].get<std::string>().ends_with("/" + std::to_string(b.pid())))
+      << done.dump();
+  expect_outputs(b, done, oneshot(long_spec(), image, "long"));
+}
+
+// A daemon stopped (SIGSTOP) past its lease loses its job to another; continued (SIGCONT), it is
+// refused at its next write and drops the job: the record and the maps are the new attempt's.
+TEST_F(Cluster, AStoppedDaemonsLateResultIsRefusedAndTheNewAttemptsMapsStand) {
+  auto& a = member("a");
+  const std::string image = png16(test::noise(256, 256, 11));
+  const auto r = submit(a, long_spec(), image);
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_TRUE(wait_for([&] { return get_job(a, id).value("state", "") == "running"; }, 60));
+  auto& b = member("b");
+  ASSERT_EQ(::kill(a.pid(), SIGSTOP), 0);
+  ASSERT_TRUE(wait_for([&] { return get_job(b, id).value("attempts", 0) == 2; }, 30));
+  ASSERT_EQ(::kill(a.pid(), SIGCONT), 0);
+  const json done = wait_final(b, id, 240);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  EXPECT_EQ(done["attempts"], 2);
+  EXPECT_TRUE(done["worker"].get<std::string>().ends_with("/" + std::to_string(b.pid())))
+      << done.dump();
+  // a is alive again and idle: its attempt was dropped, not finished, and left no folder.
+  ASSERT_TRUE(wait_for(
+      [&] {
+        auto c = a.client();
+        const auto d = c.Get("/v1/devices");
+        return d && d->status == 200 && json::parse(d->body)["devices"][0]["state"] == "idle";
+      },
+      60));
+  expect_outputs(b, done, oneshot(long_spec(), image, "long"));
+  EXPECT_FALSE(fs::exists(dir_ / "farm" / "jobs" / id / "attempt-1"));
+  EXPECT_FALSE(fs::exists(dir_ / "farm" / "jobs" / id / "attempt-2"));
+  EXPECT_EQ(get_job(a, id)["attempts"], 2);
+}
+
+// SIGTERM each daemon of the farm in turn, starting it again before the next, while jobs run:
+// every job succeeds (a drained job goes back to the queue, not to failed), and the restarts did
+// interrupt running jobs (some needed a second attempt).
+TEST_F(Cluster, ARollingRestartFailsNoJob) {
+  std::vector<test::Daemon*> farm;
+  for (const char* name : {"a", "b", "c"}) farm.push_back(&member(name, {"--drain-seconds", "0"}));
+  json spec = long_spec();
+  spec["horizon"]["directions"] = 128;
+  const std::string image = png16(test::noise(320, 320, 5));
+  std::vector<std::string> ids;
+  for (int i = 0; i < 9; ++i) {
+    const auto r = submit(*farm[static_cast<std::size_t>(i % 3)], spec, image);
+    ASSERT_TRUE(r && r->status == 202);
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  ASSERT_TRUE(
+      wait_for([&] { return get_job(*farm[0], ids[0]).value("state", "") == "running"; }, 60));
+  for (auto* d : farm) {
+    ASSERT_EQ(d->terminate(), 0);
+    d->start();
+    ASSERT_TRUE(d->wait_ready());
+  }
+  const auto expected = oneshot(spec, image, "rolling");
+  int attempts = 0;
+  for (const auto& id : ids) {
+    const json j = wait_final(*farm[0], id, 300);
+    EXPECT_EQ(j["state"], "succeeded") << j.dump();
+    attempts += j.value("attempts", 0);
+    if (j["state"] == "succeeded") expect_outputs(*farm[0], j, expected);
+  }
+  EXPECT_EQ(server().scalar("SELECT COUNT(*) FROM jobs WHERE state <> 'succeeded'", db_), 0);
+  EXPECT_GT(attempts, 9) << "no restart interrupted a running job";
 }
 
 }  // namespace

@@ -42,7 +42,11 @@ class Daemon {
   ~Daemon() { kill9(); }
 
   void start() {
-    fs::remove(data_dir_ / "hbaked.port");
+    // Daemons sharing a data dir (a PostgreSQL store) each write their port to their own file.
+    port_file_ = data_dir_ / "hbaked.port";
+    for (std::size_t i = 0; i + 1 < extra_.size(); ++i)
+      if (extra_[i] == "--port-file") port_file_ = extra_[i + 1];
+    fs::remove(port_file_);
     std::vector<std::string> args = {HBAKE_HBAKED,  "serve",      "--listen",
                                      "127.0.0.1:0", "--data-dir", data_dir_.string()};
     args.insert(args.end(), extra_.begin(), extra_.end());
@@ -60,7 +64,7 @@ class Daemon {
     if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), envp.data()) != 0) pid_ = -1;
     // The daemon writes its bound port once the socket is bound.
     for (int i = 0; i < 600 && port_ == 0; ++i) {
-      std::ifstream in(data_dir_ / "hbaked.port");
+      std::ifstream in(port_file_);
       if (in >> port_) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
@@ -126,6 +130,7 @@ class Daemon {
 
  private:
   fs::path data_dir_;
+  fs::path port_file_;
   std::vector<std::string> extra_;
   std::string cache_dir_;
   pid_t pid_ = -1;

@@ -119,7 +119,7 @@ TEST_P(JobStoreContract, AttemptNumbersGrowWithEachClaim) {
   EXPECT_EQ(two->attempts, 2);
   EXPECT_EQ(two->owner, "w2");
   // A restart puts running jobs back; the next claim is attempt 3.
-  EXPECT_EQ(store.requeue_running(), 1);
+  EXPECT_EQ(store.requeue_lost(std::chrono::milliseconds(0), 3).size(), 1u);
   const auto three = store.claim_next("w3", "pocl:0", "cpu");
   ASSERT_TRUE(three);
   EXPECT_EQ(three->attempts, 3);
@@ -435,7 +435,7 @@ TEST_P(JobStoreContract, EveryChangeRaisesTheRevision) {
   step("requeued");
   ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
   step("claimed again");
-  EXPECT_EQ(store.requeue_running(), 1);
+  EXPECT_EQ(store.requeue_lost(std::chrono::milliseconds(0), 3).size(), 1u);
   step("requeued at startup");
   store.cancel_queued("a");
   step("canceled");
@@ -501,6 +501,117 @@ TEST_P(JobStoreContract, ConcurrentClaimsNeverTakeAJobTwice) {
   EXPECT_EQ(std::set<std::string>(all.begin(), all.end()).size(), static_cast<std::size_t>(kJobs));
   EXPECT_EQ(failures.load(), 0);
   EXPECT_EQ(open()->count(JobState::succeeded, std::nullopt), kJobs);
+}
+
+// A worker's claims hold while its heartbeat is fresh; once it is older than the lease its
+// running jobs go back to the queue (each lost attempt listed), and its late writes are refused.
+TEST_P(JobStoreContract, ASilentWorkerLosesItsJobsAfterTheLease) {
+  using std::chrono::milliseconds;
+  const auto owned = open();
+  JobStore& store = *owned;
+  store.insert_or_get(make_job("a"));
+  store.insert_or_get(make_job("b"));
+  store.heartbeat("host/1", {{"devices", json::array({"pocl:0"})}});
+  store.heartbeat("host/2", json::object());
+  ASSERT_EQ(store.claim_next("host/1/pocl:0", "pocl:0", "cpu")->id, "a");
+  ASSERT_EQ(store.claim_next("host/2/pocl:0", "pocl:0", "cpu")->id, "b");
+  EXPECT_TRUE(store.requeue_lost(milliseconds(60000), 3).empty());  // both fresh
+  const auto workers = store.workers(milliseconds(60000));
+  ASSERT_EQ(workers.size(), 2u);
+  EXPECT_EQ(workers[0].id, "host/1");
+  EXPECT_EQ(workers[0].info["devices"][0], "pocl:0");
+  EXPECT_GE(workers[0].heartbeat_age, 0.0);
+  EXPECT_LT(workers[0].heartbeat_age, 30.0);
+  EXPECT_FALSE(workers[0].started_at.empty());
+
+  std::this_thread::sleep_for(milliseconds(300));
+  store.heartbeat("host/2", json::object());  // host/1 goes silent
+  const auto lost = store.requeue_lost(milliseconds(200), 3);
+  ASSERT_EQ(lost.size(), 1u);
+  EXPECT_EQ(lost[0].id, "a");
+  EXPECT_EQ(lost[0].attempt, 1);
+  EXPECT_EQ(lost[0].worker, "host/1");
+  EXPECT_EQ(lost[0].state, JobState::queued);
+  EXPECT_EQ(store.workers(milliseconds(200)).size(), 1u);  // only host/2 is fresh
+  const JobRecord a = *store.get("a");
+  EXPECT_EQ(a.state, JobState::queued);
+  EXPECT_EQ(a.owner, "");
+  EXPECT_EQ(store.get("b")->state, JobState::running);
+  // host/1 comes back (SIGCONT): its attempt is gone.
+  store.heartbeat("host/1", json::object());
+  EXPECT_FALSE(store.update_progress("a", 1, 0.9, "late", 1.0));
+  EXPECT_FALSE(store.finish("a", 1, JobState::succeeded, json::array(), json::array(), nullptr));
+  const auto again = store.claim_next("host/2/pocl:0", "pocl:0", "cpu");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->id, "a");
+  EXPECT_EQ(again->attempts, 2);
+  EXPECT_FALSE(store.finish("a", 1, JobState::succeeded, json::array(), json::array(), nullptr));
+  EXPECT_TRUE(store.finish("a", 2, JobState::succeeded, json::array(), json::array(), nullptr));
+  // A clean shutdown retires the worker: its jobs are lost at once, whatever the lease.
+  store.retire_worker("host/2");
+  const auto retired = store.requeue_lost(milliseconds(60000), 3);
+  ASSERT_EQ(retired.size(), 1u);
+  EXPECT_EQ(retired[0].id, "b");
+  EXPECT_TRUE(store.workers(milliseconds(60000)).size() == 1u);
+}
+
+// A job whose every attempt loses its worker (it kills its daemon, say) stops after
+// max_attempts, failed with each lost attempt named.
+TEST_P(JobStoreContract, AJobThatKeepsLosingItsWorkerFailsAfterMaxAttempts) {
+  const auto owned = open();
+  JobStore& store = *owned;
+  store.insert_or_get(make_job("doomed"));
+  // A drain that put it back (attempt 1) is not a lost attempt.
+  ASSERT_TRUE(store.claim_next("host/0/pocl:0", "pocl:0", "cpu"));
+  ASSERT_TRUE(store.requeue("doomed", 1));
+  for (int attempt = 2; attempt <= 4; ++attempt) {
+    const auto job =
+        store.claim_next("host/" + std::to_string(attempt - 1) + "/pocl:0", "pocl:0", "cpu");
+    ASSERT_TRUE(job);
+    ASSERT_EQ(job->attempts, attempt);
+    const auto lost = store.requeue_lost(std::chrono::milliseconds(0), 3);
+    ASSERT_EQ(lost.size(), 1u);
+    EXPECT_EQ(lost[0].state, attempt < 4 ? JobState::queued : JobState::failed);
+  }
+  EXPECT_FALSE(store.claim_next("w", "pocl:0", "cpu"));
+  const JobRecord j = *store.get("doomed");
+  EXPECT_EQ(j.state, JobState::failed);
+  EXPECT_FALSE(j.finished_at.empty());
+  EXPECT_EQ(j.error["code"], "worker_lost");
+  ASSERT_EQ(j.error["attempts"].size(), 3u);
+  EXPECT_EQ(j.error["attempts"][2]["worker"], "host/3");
+  const std::string message = j.error["message"];
+  EXPECT_NE(message.find("lost its worker 3 times"), std::string::npos) << message;
+  EXPECT_NE(message.find("attempt 2 on host/1"), std::string::npos) << message;
+  EXPECT_TRUE(store.requeue_lost(std::chrono::milliseconds(0), 3).empty());
+}
+
+// Two daemons reaping at the same moment change each lost job once.
+TEST_P(JobStoreContract, ConcurrentReapersRequeueEachJobOnce) {
+  constexpr int kJobs = 30;
+  {
+    const auto store = open();
+    for (int i = 0; i < kJobs; ++i) {
+      store->insert_or_get(make_job("j" + std::to_string(i)));
+      ASSERT_TRUE(store->claim_next("dead/1/pocl:0", "pocl:0", "cpu"));
+    }
+  }
+  std::atomic<int> requeued{0};
+  std::vector<std::thread> reapers;
+  for (int r = 0; r < 3; ++r)
+    reapers.emplace_back([&, store = std::shared_ptr<JobStore>(open())] {
+      try {
+        requeued += static_cast<int>(store->requeue_lost(std::chrono::milliseconds(0), 3).size());
+      } catch (const Error& e) {
+        ADD_FAILURE() << e.what();
+      }
+    });
+  for (auto& t : reapers) t.join();
+  const auto store = open();
+  // A reaper skips rows another holds, and a later one finds them already queued.
+  EXPECT_EQ(requeued.load(), kJobs);
+  EXPECT_EQ(store->count(JobState::queued, std::nullopt), kJobs);
+  for (int i = 0; i < kJobs; ++i) EXPECT_EQ(store->get("j" + std::to_string(i))->error, nullptr);
 }
 
 }  // namespace

@@ -155,7 +155,7 @@ TEST_F(JobStoreTest, MigratesTheFirstSchemaKeepingItsJobs) {
   EXPECT_EQ(store.find_by_idempotency_key("k-old", "")->id, "old-running");
   EXPECT_EQ(store.count(JobState::queued, std::nullopt), 1);
 
-  EXPECT_EQ(store.requeue_running(), 1);
+  EXPECT_EQ(store.requeue_lost(std::chrono::milliseconds(0), 3).size(), 1u);
   const auto claimed = store.claim_next("host/2/pocl:0", "pocl:0", "cpu");
   ASSERT_TRUE(claimed);
   EXPECT_EQ(claimed->id, "old-running");  // priority 60 before 40

@@ -206,6 +206,21 @@ int main(int argc, char** argv) {
                    "job store: sqlite (DATA/jobs.sqlite) or postgresql://USER@HOST:PORT/DB, "
                    "a database the daemons of a farm share")
       ->capture_default_str();
+  serve
+      ->add_option("--heartbeat-seconds", serve_opts.heartbeat_seconds,
+                   "how often this daemon tells the store it is alive")
+      ->capture_default_str();
+  serve
+      ->add_option("--lease-seconds", serve_opts.lease_seconds,
+                   "a daemon silent this long loses its running jobs to the others")
+      ->capture_default_str();
+  serve
+      ->add_option("--max-attempts", serve_opts.max_attempts,
+                   "claims a job gets before it fails (worker_lost)")
+      ->capture_default_str();
+  serve->add_option("--port-file", serve_opts.port_file,
+                    "where the bound port is written (default DATA/hbaked.port; give each daemon "
+                    "of a shared data dir its own)");
   std::string devices_list = "all";
   serve
       ->add_option("--devices", devices_list,

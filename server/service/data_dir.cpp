@@ -201,6 +201,21 @@ fs::path job_dir(const fs::path& data_dir, const std::string& id) {
   return data_dir / "jobs" / id;
 }
 
+fs::path attempt_out_dir(const fs::path& data_dir, const std::string& id, int attempt) {
+  return job_dir(data_dir, id) / ("attempt-" + std::to_string(attempt));
+}
+
+void publish_attempt_outputs(const fs::path& data_dir, const std::string& id, int attempt) {
+  const fs::path out = job_dir(data_dir, id) / "out";
+  remove_all_durably(out);
+  std::error_code ec;
+  fs::rename(attempt_out_dir(data_dir, id, attempt), out, ec);
+  if (ec)
+    throw Error(ErrorCode::io, "cannot publish the maps of job " + id + " attempt " +
+                                   std::to_string(attempt) + ": " + ec.message());
+  sync_directory(job_dir(data_dir, id));
+}
+
 void write_job_folder(const fs::path& data_dir, const JobRecord& job,
                       std::span<const std::byte> input,
                       std::optional<std::span<const std::byte>> albedo) {

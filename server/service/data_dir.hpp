@@ -5,6 +5,7 @@
 //   DATA/jobs/<id>/job.json  the record as submitted: enough to rebuild it without the store
 //   DATA/jobs/<id>/input     the uploaded height image
 //   DATA/jobs/<id>/out/      the maps and manifest.json (bake/oneshot.hpp, run_pipeline)
+//   DATA/jobs/<id>/attempt-<n>/  where attempt n bakes, moved to out/ once it is the job's end
 //
 // Folders are created and removed durably (the parent folder is synced), like the files in them.
 #pragma once
@@ -37,6 +38,13 @@ class DataDirLock {
 };
 
 std::filesystem::path job_dir(const std::filesystem::path& data_dir, const std::string& id);
+// Where attempt `attempt` of a job writes its maps (DATA/jobs/<id>/attempt-<n>).
+std::filesystem::path attempt_out_dir(const std::filesystem::path& data_dir, const std::string& id,
+                                      int attempt);
+// Makes an attempt's maps the job's: its folder becomes DATA/jobs/<id>/out (replacing any out/
+// a crashed publish left), durably. Call only after the store accepted the attempt's finish.
+void publish_attempt_outputs(const std::filesystem::path& data_dir, const std::string& id,
+                             int attempt);
 
 // DATA/jobs/<id>/ with job.json, input and (when the job has one) albedo, each written
 // atomically, the folder durably. On any error nothing of the folder remains, and the error is

@@ -1,5 +1,7 @@
 #include "service/job.hpp"
 
+#include "service/job_store.hpp"
+
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -53,6 +55,8 @@ nlohmann::json to_api_json(JobRecord job) {
             {"eta_seconds",
              job.eta_seconds < 0 ? nlohmann::json(nullptr) : nlohmann::json(job.eta_seconds)}}},
           {"device", or_null(job.device)},
+          {"worker",
+           job.owner.empty() ? nlohmann::json(nullptr) : nlohmann::json(worker_of(job.owner))},
           {"attempts", job.attempts},
           {"tenant", std::move(job.tenant)},
           {"stages", std::move(job.stages)},

@@ -12,6 +12,7 @@
 // is asked for a state that is not final.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -23,6 +24,31 @@
 #include "service/job.hpp"
 
 namespace hbake::service {
+
+// A worker as the store last heard of it.
+struct WorkerRecord {
+  std::string id;            // "host/pid"
+  nlohmann::json info;       // as heartbeat() gave it
+  std::string started_at;    // first heartbeat, ISO 8601 UTC
+  double heartbeat_age = 0;  // seconds since the last heartbeat
+};
+
+// A job requeue_lost() took from a worker that went silent.
+struct LostJob {
+  std::string id;
+  int attempt = 0;                    // the attempt that was lost
+  std::string worker;                 // who held it
+  JobState state = JobState::queued;  // queued again, or failed (attempts used up)
+};
+
+// The worker a claim's owner ("host/pid/device") belongs to: the owner up to its last '/', or
+// the whole owner when it has none.
+std::string worker_of(const std::string& owner);
+// The error of a job that lost its worker `max_attempts` times: every lost attempt ({attempt,
+// worker, at}), listed.
+nlohmann::json worker_lost_error(const nlohmann::json& lost_attempts, int max_attempts);
+// `lost` (a job's list of lost attempts) with this one appended.
+nlohmann::json with_lost_attempt(nlohmann::json lost, int attempt, const std::string& worker);
 
 class JobStore {
  public:
@@ -65,9 +91,20 @@ class JobStore {
   // Back to queued (a drain past its grace period).
   [[nodiscard]] virtual bool requeue(const std::string& id, int attempt) = 0;
 
-  // At startup of the only daemon using the store: every running job back to queued (a crash
-  // left them running); returns how many.
-  virtual int requeue_running() = 0;
+  // Leases. A worker (one daemon: "host/pid") heartbeats every few seconds; a claim it holds
+  // (owner "WORKER/DEVICE", see worker_of) stays its own while that heartbeat is fresh. `info`:
+  // what /v1/devices shows of it (its devices and their jobs).
+  virtual void heartbeat(const std::string& worker, const nlohmann::json& info) = 0;
+  // Removes the worker's row (a clean shutdown): jobs it still runs are lost at once.
+  virtual void retire_worker(const std::string& worker) = 0;
+  // The workers whose heartbeat is younger than `fresh`, oldest registration first.
+  virtual std::vector<WorkerRecord> workers(std::chrono::milliseconds fresh) = 0;
+  // Every running job whose worker has no heartbeat younger than `lease` goes back to the queue,
+  // or, once this is the `max_attempts`-th attempt it lost so, to failed (error "worker_lost"
+  // listing each lost attempt; attempts ended by a drain do not count). Each change is fenced by
+  // the attempt it ends, so daemons reaping at the same time change a job once. Lease 0: every
+  // running job (the startup of the only daemon on a store).
+  virtual std::vector<LostJob> requeue_lost(std::chrono::milliseconds lease, int max_attempts) = 0;
   // queued -> canceled at once; returns the record after the change (or unchanged if it was not
   // queued), nullopt for an unknown id.
   virtual std::optional<JobRecord> cancel_queued(const std::string& id) = 0;

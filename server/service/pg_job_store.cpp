@@ -131,7 +131,7 @@ constexpr const char* kFence = " WHERE id = $1 AND attempts = $2 AND state = 'ru
 // byte-wise (COLLATE "C"), as the SQLite store compares them; JSON is kept as the text the
 // daemon wrote.
 constexpr const char* kMigrations[] = {
-    // 1: the jobs table, as SQLite schema version 4 holds it.
+    // 1: the jobs and workers tables, as SQLite schema version 5 holds them.
     "CREATE TABLE jobs ("
     " seq BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY,"
     " id TEXT NOT NULL UNIQUE, state TEXT NOT NULL, priority INTEGER NOT NULL,"
@@ -145,7 +145,13 @@ constexpr const char* kMigrations[] = {
     " outputs TEXT NOT NULL DEFAULT '[]', error TEXT NOT NULL DEFAULT 'null',"
     " idem_key TEXT, request_hash TEXT NOT NULL DEFAULT '', owner TEXT NOT NULL DEFAULT '',"
     " tenant TEXT NOT NULL DEFAULT '', rev BIGINT NOT NULL DEFAULT 0,"
-    " plan TEXT NOT NULL DEFAULT 'null');"
+    " plan TEXT NOT NULL DEFAULT 'null',"
+    // The worker ("host/pid") holding the claim, and the attempts lost with their workers.
+    " worker TEXT NOT NULL DEFAULT '', lost TEXT NOT NULL DEFAULT '[]');"
+    // Leases: a worker's claims hold while its heartbeat (the database's clock) is fresh.
+    "CREATE TABLE workers (id TEXT PRIMARY KEY, info TEXT NOT NULL,"
+    " started_at TEXT COLLATE \"C\" NOT NULL, heartbeat_at TIMESTAMPTZ NOT NULL DEFAULT now());"
+    "CREATE INDEX jobs_running ON jobs (worker) WHERE state = 'running';"
     // NULL keys never collide: only jobs with an Idempotency-Key are unique per tenant.
     "CREATE UNIQUE INDEX jobs_idem_tenant ON jobs (tenant, idem_key);"
     // The claim's scan: only queued rows, in claim order.
@@ -343,12 +349,13 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
     const Result q = run(
         conn_,
         std::string("UPDATE jobs SET rev = rev + 1, state = 'running', device = $1, owner = $2,"
-                    " attempts = attempts + 1, started_at = $3, progress = 0, stage = '', eta = -1"
+                    " attempts = attempts + 1, started_at = $3, progress = 0, stage = '', eta = -1,"
+                    " worker = $5"
                     " WHERE state = 'queued' AND seq = (SELECT seq FROM jobs WHERE state = 'queued'"
                     " AND device_constraint IN ('any', $1, $4) ORDER BY priority DESC, seq"
                     " LIMIT 1 FOR UPDATE SKIP LOCKED) RETURNING ") +
             kColumns,
-        {device_id, owner, utc_now(), device_kind});
+        {device_id, owner, utc_now(), device_kind, worker_of(owner)});
     if (q.rows() == 0) return std::nullopt;
     return read_row(q.row(0));
   });
@@ -388,19 +395,79 @@ bool PgJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
     return run(conn_,
                std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
-                           " progress = 0, stage = '', eta = -1") +
+                           " worker = '', progress = 0, stage = '', eta = -1") +
                    kFence,
                {id, num(attempt)})
                .affected() == 1;
   });
 }
 
-int PgJobStore::requeue_running() {
+void PgJobStore::heartbeat(const std::string& worker, const nlohmann::json& info) {
+  locked([&] {
+    run(conn_,
+        "INSERT INTO workers (id, info, started_at) VALUES ($1, $2, $3) ON CONFLICT (id) DO"
+        " UPDATE SET info = EXCLUDED.info, heartbeat_at = now()",
+        {worker, info.dump(), utc_now()});
+  });
+}
+
+void PgJobStore::retire_worker(const std::string& worker) {
+  locked([&] { run(conn_, "DELETE FROM workers WHERE id = $1", {worker}); });
+}
+
+std::vector<WorkerRecord> PgJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
-    return run(conn_,
-               "UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', progress = 0,"
-               " stage = '', eta = -1 WHERE state = 'running'")
-        .affected();
+    const Result q = run(conn_,
+                         "SELECT id, info, started_at, EXTRACT(EPOCH FROM now() - heartbeat_at)"
+                         " FROM workers WHERE heartbeat_at > now() - $1 * interval '1 millisecond'"
+                         " ORDER BY started_at, id",
+                         {num(static_cast<std::int64_t>(fresh.count()))});
+    std::vector<WorkerRecord> out;
+    for (int i = 0; i < q.rows(); ++i) {
+      const auto r = q.row(i);
+      out.push_back({r.text(0), nlohmann::json::parse(r.text(1)), r.text(2), r.real(3)});
+    }
+    return out;
+  });
+}
+
+std::vector<LostJob> PgJobStore::requeue_lost(std::chrono::milliseconds lease, int max_attempts) {
+  return locked([&] {
+    Transaction tx(conn_);
+    // Rows another daemon's reaper holds are skipped: it is ending those attempts.
+    const Result q = run(conn_,
+                         "SELECT j.id, j.attempts, j.worker, j.lost FROM jobs j WHERE"
+                         " j.state = 'running' AND NOT EXISTS (SELECT 1 FROM workers w WHERE"
+                         " w.id = j.worker AND w.heartbeat_at > now() - $1 * interval"
+                         " '1 millisecond') FOR UPDATE OF j SKIP LOCKED",
+                         {num(static_cast<std::int64_t>(lease.count()))});
+    std::vector<LostJob> out;
+    for (int i = 0; i < q.rows(); ++i) {
+      const auto r = q.row(i);
+      const std::string id = r.text(0), worker = r.text(2);
+      const int attempt = static_cast<int>(r.integer(1));
+      const auto lost = with_lost_attempt(nlohmann::json::parse(r.text(3)), attempt, worker);
+      const bool fail = static_cast<int>(lost.size()) >= max_attempts;
+      const int changed =
+          fail ? run(conn_,
+                     std::string("UPDATE jobs SET rev = rev + 1, state = 'failed',"
+                                 " finished_at = $3, error = $4, outputs = '[]', eta = -1,"
+                                 " lost = $5") +
+                         kFence,
+                     {id, num(attempt), utc_now(), worker_lost_error(lost, max_attempts).dump(),
+                      lost.dump()})
+                     .affected()
+               : run(conn_,
+                     std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
+                                 " worker = '', progress = 0, stage = '', eta = -1, lost = $3") +
+                         kFence,
+                     {id, num(attempt), lost.dump()})
+                     .affected();
+      if (changed == 1)
+        out.push_back({id, attempt, worker, fail ? JobState::failed : JobState::queued});
+    }
+    tx.commit();
+    return out;
   });
 }
 

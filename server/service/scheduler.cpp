@@ -19,12 +19,16 @@ namespace {
 
 // "host/pid/device": who holds a claim, unique among the workers sharing a store.
 std::string worker_identity(const std::string& device_id) {
-  char host[HOST_NAME_MAX + 1] = {};
-  if (::gethostname(host, sizeof host - 1) != 0) std::snprintf(host, sizeof host, "unknown-host");
-  return std::string(host) + "/" + std::to_string(::getpid()) + "/" + device_id;
+  return local_worker_id() + "/" + device_id;
 }
 
 }  // namespace
+
+std::string local_worker_id() {
+  char host[HOST_NAME_MAX + 1] = {};
+  if (::gethostname(host, sizeof host - 1) != 0) std::snprintf(host, sizeof host, "unknown-host");
+  return std::string(host) + "/" + std::to_string(::getpid());
+}
 
 struct Scheduler::Worker {
   std::unique_ptr<Engine> engine;
@@ -214,7 +218,7 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
       req.albedo_name = job.input["albedo"].value("filename", std::string("albedo"));
     }
     req.max_pixels = max_pixels_;
-    req.out_dir = dir / "out";
+    req.out_dir = attempt_out_dir(data_dir_, job.id, attempt);
     req.spec = parse_spec(job.spec);
     req.input = job.input;
     PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
@@ -244,12 +248,14 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
       if (!lost) {
         for (const auto& s : stage_times) metrics_.observe_stage(s.stage, s.seconds);
         metrics_.count_job_finished(final_state);
+        // The job's maps now: this attempt's. Partial maps of a failed or canceled bake (a full
+        // disk midway) are not outputs.
+        if (final_state == JobState::succeeded) publish_attempt_outputs(data_dir_, job.id, attempt);
         hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
-        // Partial maps of a failed or canceled bake (a full disk midway) are not outputs.
-        if (final_state != JobState::succeeded)
-          remove_all_durably(job_dir(data_dir_, job.id) / "out");
       }
     }
+    // Whatever this attempt wrote and did not publish (lost, re-queued, failed) goes.
+    remove_all_durably(attempt_out_dir(data_dir_, job.id, attempt));
     if (lost)
       std::fprintf(stderr,
                    "hbaked: job %s attempt %d no longer belongs to %s; its result is dropped\n",

@@ -25,6 +25,10 @@
 
 namespace hbake::service {
 
+// This daemon as a worker of the store it shares: "host/pid". A claim's owner is
+// "host/pid/device" (worker_of gives the worker back).
+std::string local_worker_id();
+
 struct DeviceStatus {
   std::string id, name, kind;
   bool ready = false;
@@ -35,6 +39,9 @@ class Scheduler {
  public:
   Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, std::filesystem::path data_dir,
             std::int64_t max_pixels);
+  // Each attempt bakes into its own folder (attempt_out_dir); only an attempt the store accepted
+  // as the job's end moves its maps to DATA/jobs/<id>/out, so a worker that lost its claim (a
+  // lease that expired while it was stopped) never writes over the maps of the one that holds it.
   ~Scheduler();
 
   // Opens the devices ({"all"}, or device selectors: ids or kinds) and starts one worker each;

@@ -3,6 +3,7 @@
 #include <signal.h>
 
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include "service/data_dir.hpp"
 #include "service/http_api.hpp"
 #include "service/http_front.hpp"
+#include "service/lease_keeper.hpp"
 #include "service/pg_job_store.hpp"
 
 namespace hbake::service {
@@ -29,6 +31,7 @@ struct Service::Impl {
   Metrics metrics;
   std::atomic<bool> draining{false};
   std::unique_ptr<Scheduler> scheduler;
+  std::unique_ptr<LeaseKeeper> lease;  // after the scheduler: retired once its workers stopped
   std::unique_ptr<ApiContext> ctx;
   std::unique_ptr<HttpFront> front;
   std::string host;
@@ -82,9 +85,14 @@ void Service::start(bool handle_signals) {
   }
   const std::filesystem::path data_dir(s.options.data_dir);
   create_directories_durably(data_dir / "jobs");
-  s.lock = std::make_unique<DataDirLock>(data_dir);
-  // A folder of jobs beside a missing SQLite file is a lost database, not a fresh one.
-  if (!is_postgres_url(s.options.store)) check_store_present(data_dir);
+  const bool shared_store = is_postgres_url(s.options.store);
+  // The SQLite file belongs to one daemon; the daemons of a farm on one PostgreSQL database share
+  // a data dir (inputs and maps on NFS or SMB), the store coordinating them.
+  if (!shared_store) {
+    s.lock = std::make_unique<DataDirLock>(data_dir);
+    // A folder of jobs beside a missing SQLite file is a lost database, not a fresh one.
+    check_store_present(data_dir);
+  }
   s.store = open_job_store(data_dir, s.options.store);
   if (s.options.auth == "token") {
     s.tokens = std::make_unique<TokenStore>(s.options.data_dir);
@@ -97,12 +105,44 @@ void Service::start(bool handle_signals) {
       std::fprintf(stderr,
                    "hbaked: warning: tokens travel in clear text without --tls-cert/--tls-key\n");
   }
-  // A crash left these running: run them again (their outputs are written atomically, so a
-  // half-written file never stands in for a result).
-  if (const int n = s.store->requeue_running(); n > 0)
-    std::fprintf(stderr, "hbaked: re-queued %d job(s) that were running\n", n);
+  LeaseOptions lease;
+  lease.heartbeat = std::chrono::milliseconds(std::llround(s.options.heartbeat_seconds * 1000));
+  lease.lease = std::chrono::milliseconds(std::llround(s.options.lease_seconds * 1000));
+  lease.max_attempts = s.options.max_attempts;
+  if (lease.heartbeat.count() < 10 || lease.lease < 2 * lease.heartbeat || lease.max_attempts < 1)
+    throw Error(ErrorCode::invalid_spec,
+                "--lease-seconds must be at least twice --heartbeat-seconds (at least 0.01 s), "
+                "and --max-attempts at least 1",
+                "lease");
+  // The only daemon on a SQLite store: whatever it finds running, a crash left running. Run it
+  // again (outputs are written atomically, so a half-written file never stands in for a
+  // result), or fail it once its attempts are used up. A shared store's running jobs belong to
+  // live daemons until their leases expire.
+  if (!shared_store)
+    if (const auto lost = s.store->requeue_lost(std::chrono::milliseconds(0), lease.max_attempts);
+        !lost.empty())
+      std::fprintf(stderr, "hbaked: re-queued %zu job(s) that were running\n", lost.size());
   s.scheduler = std::make_unique<Scheduler>(*s.store, s.hub, s.metrics, s.options.data_dir,
                                             s.options.max_pixels);
+  // Registered before the first claim: another daemon's reaper must see this worker alive.
+  s.lease = std::make_unique<LeaseKeeper>(
+      *s.store, local_worker_id(),
+      [&s] {
+        nlohmann::json devices = nlohmann::json::array();
+        if (s.scheduler)
+          for (const auto& d : s.scheduler->devices())
+            devices.push_back({{"id", d.id},
+                               {"name", d.name},
+                               {"kind", d.kind},
+                               {"ready", d.ready},
+                               {"job", d.job}});
+        return nlohmann::json{{"listen", s.options.listen}, {"devices", devices}};
+      },
+      lease,
+      [&s](const LostJob& lost) {
+        s.hub.publish(lost.id, lost.state, 0.0, "", -1);
+        if (s.scheduler) s.scheduler->notify();
+      });
   s.scheduler->start(s.options.devices);
   if (s.options.retain_hours > 0)
     s.sweeper = std::make_unique<RetentionSweeper>(
@@ -121,7 +161,9 @@ void Service::start(bool handle_signals) {
   mount_api(*s.front, *s.ctx);
   s.port = s.front->bind(s.host, wanted);
   // The bound port, for tools and tests that asked for port 0.
-  const auto port_file = std::filesystem::path(s.options.data_dir) / "hbaked.port";
+  const auto port_file = s.options.port_file.empty()
+                             ? std::filesystem::path(s.options.data_dir) / "hbaked.port"
+                             : std::filesystem::path(s.options.port_file);
   if (FILE* f = std::fopen(port_file.c_str(), "w")) {
     std::fprintf(f, "%d\n", s.port);
     std::fclose(f);
@@ -164,6 +206,7 @@ void Service::stop() {
   s.draining = true;  // new submissions get 503 + Retry-After from here on
   s.sweeper.reset();
   if (s.scheduler) s.scheduler->drain(std::chrono::seconds(s.options.drain_seconds));
+  s.lease.reset();   // retired: nothing of this daemon runs any more
   s.hub.shutdown();  // event streams end
   if (s.front) s.front->shutdown();
 }

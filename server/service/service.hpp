@@ -29,6 +29,10 @@ struct ServeOptions {
   int tenant_submissions_per_minute = 0;  // per tenant, before 429 (0: no limit)
   int max_uploads_in_flight_mb = 1024;    // bodies being received at once, before 503
   double retain_hours = 0;  // finished jobs older than this are purged with their files; 0: never
+  double heartbeat_seconds = 2;  // how often this daemon heartbeats to the store (lease_keeper.hpp)
+  double lease_seconds = 10;     // a worker silent this long loses its running jobs
+  int max_attempts = 3;          // claims a job gets before it fails (worker_lost)
+  std::string port_file;         // where the bound port is written; "": DATA/hbaked.port
 };
 
 class Service {

@@ -149,6 +149,12 @@ constexpr const char* kMigrations[] = {
     "ALTER TABLE jobs ADD COLUMN rev INTEGER NOT NULL DEFAULT 0",
     // 4: the plan the planner explained at submission.
     "ALTER TABLE jobs ADD COLUMN plan TEXT NOT NULL DEFAULT 'null'",
+    // 5: leases: the worker holding the claim, the attempts lost with their workers, and the
+    // workers' heartbeats (milliseconds since the epoch).
+    "ALTER TABLE jobs ADD COLUMN worker TEXT NOT NULL DEFAULT '';"
+    "ALTER TABLE jobs ADD COLUMN lost TEXT NOT NULL DEFAULT '[]';"
+    "CREATE TABLE workers (id TEXT PRIMARY KEY, info TEXT NOT NULL, started_at TEXT NOT NULL,"
+    " heartbeat_ms INTEGER NOT NULL)",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -341,9 +347,9 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     Statement up(
         db_, stmts_,
         "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
-        " started_at = ?, progress = 0, stage = '', eta = -1 WHERE id = ?");
+        " started_at = ?, progress = 0, stage = '', eta = -1, worker = ? WHERE id = ?");
     up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
-    up.bind(5, job.id);
+    up.bind(5, worker_of(owner)).bind(6, job.id);
     up.step();
     tx.commit();
     return job;
@@ -388,8 +394,8 @@ bool SqliteJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
     Statement up(
         db_, stmts_,
-        (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', progress = 0,"
-                     " stage = '', eta = -1") +
+        (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', worker = '',"
+                     " progress = 0, stage = '', eta = -1") +
          kFence));
     up.bind(1, id).bind(2, attempt);
     up.step();
@@ -397,13 +403,89 @@ bool SqliteJobStore::requeue(const std::string& id, int attempt) {
   });
 }
 
-int SqliteJobStore::requeue_running() {
+namespace {
+
+std::int64_t epoch_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+}  // namespace
+
+void SqliteJobStore::heartbeat(const std::string& worker, const nlohmann::json& info) {
+  locked([&] {
+    Statement up(db_, stmts_,
+                 "INSERT INTO workers (id, info, started_at, heartbeat_ms) VALUES (?, ?, ?, ?)"
+                 " ON CONFLICT (id) DO UPDATE SET info = excluded.info,"
+                 " heartbeat_ms = excluded.heartbeat_ms");
+    up.bind(1, worker).bind(2, info.dump()).bind(3, utc_now()).bind(4, epoch_ms());
+    up.step();
+  });
+}
+
+void SqliteJobStore::retire_worker(const std::string& worker) {
+  locked([&] {
+    Statement del(db_, stmts_, "DELETE FROM workers WHERE id = ?");
+    del.bind(1, worker);
+    del.step();
+  });
+}
+
+std::vector<WorkerRecord> SqliteJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
-    exec(db_,
-         "UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', progress = 0, stage = '', "
-         "eta = -1"
-         " WHERE state = 'running'");
-    return sqlite3_changes(db_);
+    const std::int64_t now = epoch_ms();
+    Statement q(db_, stmts_,
+                "SELECT id, info, started_at, heartbeat_ms FROM workers WHERE heartbeat_ms > ?"
+                " ORDER BY started_at, id");
+    q.bind(1, now - static_cast<std::int64_t>(fresh.count()));
+    std::vector<WorkerRecord> out;
+    while (q.step())
+      out.push_back({q.text(0), nlohmann::json::parse(q.text(1)), q.text(2),
+                     static_cast<double>(now - q.integer(3)) / 1000.0});
+    return out;
+  });
+}
+
+std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds lease,
+                                                  int max_attempts) {
+  return locked([&] {
+    Transaction tx(db_);
+    struct Row {
+      std::string id, worker, lost;
+      int attempt;
+    };
+    std::vector<Row> rows;
+    {
+      Statement q(db_, stmts_,
+                  "SELECT id, attempts, worker, lost FROM jobs WHERE state = 'running' AND NOT"
+                  " EXISTS (SELECT 1 FROM workers w WHERE w.id = jobs.worker AND"
+                  " w.heartbeat_ms > ?)");
+      q.bind(1, epoch_ms() - static_cast<std::int64_t>(lease.count()));
+      while (q.step())
+        rows.push_back({q.text(0), q.text(2), q.text(3), static_cast<int>(q.integer(1))});
+    }
+    std::vector<LostJob> out;
+    for (const auto& r : rows) {
+      const auto lost = with_lost_attempt(nlohmann::json::parse(r.lost), r.attempt, r.worker);
+      const bool fail = static_cast<int>(lost.size()) >= max_attempts;
+      Statement up(
+          db_, stmts_,
+          fail ? std::string("UPDATE jobs SET rev = rev + 1, state = 'failed', finished_at = ?3,"
+                             " error = ?4, outputs = '[]', eta = -1, lost = ?5") +
+                     " WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
+               : std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
+                             " worker = '', progress = 0, stage = '', eta = -1, lost = ?5") +
+                     // ?3 and ?4 are bound but unused here (the highest index is ?5).
+                     " WHERE id = ?1 AND attempts = ?2 AND state = 'running'");
+      up.bind(1, r.id).bind(2, r.attempt).bind(3, utc_now());
+      up.bind(4, worker_lost_error(lost, max_attempts).dump()).bind(5, lost.dump());
+      up.step();
+      if (sqlite3_changes(db_) == 1)
+        out.push_back({r.id, r.attempt, r.worker, fail ? JobState::failed : JobState::queued});
+    }
+    tx.commit();
+    return out;
   });
 }
 

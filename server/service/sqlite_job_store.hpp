@@ -24,7 +24,7 @@ namespace hbake::service {
 class SqliteJobStore final : public JobStore {
  public:
   // The schema version this build writes (PRAGMA user_version).
-  static constexpr int kSchemaVersion = 4;
+  static constexpr int kSchemaVersion = 5;
 
   explicit SqliteJobStore(const std::string& path);
   ~SqliteJobStore() override;
@@ -45,7 +45,10 @@ class SqliteJobStore final : public JobStore {
   bool finish(const std::string& id, int attempt, JobState state, const nlohmann::json& stages,
               const nlohmann::json& outputs, const nlohmann::json& error) override;
   bool requeue(const std::string& id, int attempt) override;
-  int requeue_running() override;
+  void heartbeat(const std::string& worker, const nlohmann::json& info) override;
+  void retire_worker(const std::string& worker) override;
+  std::vector<WorkerRecord> workers(std::chrono::milliseconds fresh) override;
+  std::vector<LostJob> requeue_lost(std::chrono::milliseconds lease, int max_attempts) override;
   std::optional<JobRecord> cancel_queued(const std::string& id) override;
   std::map<JobState, std::int64_t> counts() override;
   std::int64_t count(JobState state, const std::optional<std::string>& tenant) override;

@@ -1,0 +1,59 @@
+#include "service/lease_keeper.hpp"
+
+#include <cstdio>
+
+namespace hbake::service {
+
+LeaseKeeper::LeaseKeeper(JobStore& store, std::string worker, std::function<nlohmann::json()> info,
+                         LeaseOptions options, std::function<void(const LostJob&)> on_lost)
+    : store_(store),
+      worker_(std::move(worker)),
+      info_(std::move(info)),
+      options_(options),
+      on_lost_(std::move(on_lost)) {
+  store_.heartbeat(worker_, info_());
+  thread_ = std::thread([this] {
+    std::unique_lock lock(mutex_);
+    while (!wake_.wait_for(lock, options_.heartbeat, [this] { return stopping_; })) {
+      lock.unlock();
+      beat();
+      lock.lock();
+    }
+  });
+}
+
+LeaseKeeper::~LeaseKeeper() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+  try {
+    store_.retire_worker(worker_);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: cannot retire worker %s: %s\n", worker_.c_str(), e.what());
+  }
+}
+
+void LeaseKeeper::beat() {
+  // A store that fails now and then costs a beat, not the daemon: the lease is long enough for
+  // several to fail before this worker's jobs are taken.
+  try {
+    store_.heartbeat(worker_, info_());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: heartbeat of %s failed: %s\n", worker_.c_str(), e.what());
+  }
+  try {
+    for (const auto& lost : store_.requeue_lost(options_.lease, options_.max_attempts)) {
+      std::fprintf(stderr, "hbaked: job %s attempt %d lost its worker %s: %s\n", lost.id.c_str(),
+                   lost.attempt, lost.worker.c_str(),
+                   lost.state == JobState::failed ? "failed (attempts used up)" : "re-queued");
+      on_lost_(lost);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: re-queueing lost jobs failed: %s\n", e.what());
+  }
+}
+
+}  // namespace hbake::service

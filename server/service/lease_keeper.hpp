@@ -1,0 +1,51 @@
+// This daemon's lease on the jobs it runs (job_store.hpp, "Leases"): it registers the daemon as
+// a worker, heartbeats on its own thread, and on each beat re-queues the jobs of workers that
+// went silent (any daemon of a farm may reap; the store fences each change). Its destructor
+// stops the thread and retires the worker, so a clean shutdown frees its jobs at once.
+#pragma once
+
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "service/job_store.hpp"
+
+namespace hbake::service {
+
+struct LeaseOptions {
+  std::chrono::milliseconds heartbeat{2000};  // how often this daemon says it is alive
+  std::chrono::milliseconds lease{10000};     // silence after which a worker loses its jobs
+  int max_attempts = 3;                       // claims a job gets before it fails
+};
+
+class LeaseKeeper {
+ public:
+  // Heartbeats once before it returns (throws the store's Error: a daemon that cannot register
+  // must not claim jobs), then every `options.heartbeat`. `info` is called for each beat;
+  // `on_lost` for each job a beat took from a lost worker.
+  LeaseKeeper(JobStore& store, std::string worker, std::function<nlohmann::json()> info,
+              LeaseOptions options, std::function<void(const LostJob&)> on_lost);
+  ~LeaseKeeper();
+  LeaseKeeper(const LeaseKeeper&) = delete;
+  LeaseKeeper& operator=(const LeaseKeeper&) = delete;
+
+  const std::string& worker() const { return worker_; }
+
+ private:
+  void beat();
+
+  JobStore& store_;
+  std::string worker_;
+  std::function<nlohmann::json()> info_;
+  LeaseOptions options_;
+  std::function<void(const LostJob&)> on_lost_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+}  // namespace hbake::service
