@@ -4,12 +4,15 @@
 // unreachable store stops the daemon with a clear message. A farm (daemons sharing the database
 // and one data dir): 60 jobs each run exactly once; kill -9 of a daemon mid-job and another
 // finishes it once the lease expires; a daemon stopped past its lease (SIGSTOP) has its late
-// result refused, the new attempt's maps stand; a rolling restart fails no job.
+// result refused, the new attempt's maps stand; a rolling restart fails no job; cancel, events
+// and the device list reach across daemons.
 #include <gtest/gtest.h>
 
 #include <signal.h>
 
+#include <atomic>
 #include <cctype>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -352,6 +355,94 @@ TEST_F(Cluster, ARollingRestartFailsNoJob) {
   }
   EXPECT_EQ(server().scalar("SELECT COUNT(*) FROM jobs WHERE state <> 'succeeded'", db_), 0);
   EXPECT_GT(attempts, 9) << "no restart interrupted a running job";
+}
+
+// An API daemon with no device (--devices none) in front of a worker daemon: the job submitted to
+// the first runs on the second; an event stream from the first shows its progress (from the
+// store), /v1/devices on the first lists the second's device busy with it, and a DELETE on the
+// first stops it on the second within about a second plus a chunk.
+TEST_F(Cluster, CancelEventsAndDevicesReachAcrossDaemons) {
+  auto& worker = member("worker");
+  auto& api = member("api", {"--devices", "none"});
+  json spec = long_spec();
+  spec["horizon"]["directions"] = 2048;  // a minute or more alone: it is canceled long before
+  const auto r = submit(api, spec, png16(test::noise(512, 512, 3)));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string id = json::parse(r->body)["id"];
+
+  std::vector<std::pair<std::string, json>> events;
+  std::thread reader([&] { events = test::read_events(api, id); });
+  // On every way out of the test (a failed ASSERT too): end the stream, then join its reader.
+  struct JoinReader {
+    std::thread& t;
+    test::Daemon& api;
+    ~JoinReader() {
+      if (!t.joinable()) return;
+      api.kill9();
+      t.join();
+    }
+  } join_reader{reader, api};
+  // Progress reaches the API daemon's stream from the store.
+  ASSERT_TRUE(wait_for(
+      [&] {
+        const json j = get_job(api, id);
+        return j.value("state", "") == "running" && j["progress"]["fraction"].get<double>() > 0;
+      },
+      120))
+      << get_job(api, id).dump();
+  const std::string worker_id = get_job(api, id)["worker"];
+  EXPECT_TRUE(worker_id.ends_with("/" + std::to_string(worker.pid()))) << worker_id;
+  std::string listing;
+  auto lists_the_busy_device = [&] {
+    auto c = api.client();
+    const auto d = c.Get("/v1/devices");
+    if (!d || d->status != 200) return false;
+    listing = d->body;
+    const json devices = json::parse(d->body)["devices"];
+    for (const auto& dev : devices) {
+      const std::string w = dev.value("worker", "");
+      if (w == worker_id && dev["state"] == "busy" && dev["job"] == id &&
+          dev["qualified_id"] == w.substr(0, w.rfind('/')) + "/" + dev.value("id", ""))
+        return true;
+    }
+    return false;
+  };
+  EXPECT_TRUE(wait_for(lists_the_busy_device, 30))
+      << "the API daemon does not list the worker's busy device: " << listing << " job "
+      << get_job(api, id).dump();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // let a few progress writes pass
+
+  auto c = api.client();
+  const auto canceled_at = std::chrono::steady_clock::now();
+  const auto del = c.Delete(("/v1/jobs/" + id).c_str());
+  ASSERT_TRUE(del && del->status == 200) << (del ? del->body : "");
+  ASSERT_TRUE(wait_for([&] { return get_job(api, id).value("state", "") == "canceled"; }, 30));
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - canceled_at).count();
+  EXPECT_LT(took, 6.0) << "the worker took " << took << " s to stop";
+  std::printf(
+      "cancel through the API daemon: the job on the worker daemon was canceled %.2f s "
+      "after the DELETE\n",
+      took);
+  reader.join();
+  ASSERT_GE(events.size(), 3u);
+  EXPECT_EQ(events.front().first, "state");
+  EXPECT_EQ(events.back().first, "state");
+  EXPECT_EQ(events.back().second["state"], "canceled");
+  int progress = 0;
+  bool running = false;
+  double last = -1;
+  for (const auto& [event, data] : events) {
+    if (event == "state" && data["state"] == "running") running = true;
+    if (event != "progress") continue;
+    ++progress;
+    EXPECT_TRUE(running);
+    EXPECT_GE(data["fraction"].get<double>(), last);
+    last = data["fraction"];
+  }
+  EXPECT_GE(progress, 2) << "the stream showed no progress of the job on the other daemon";
+  EXPECT_EQ(get_job(worker, id)["state"], "canceled");
+  EXPECT_TRUE(get_job(api, id)["outputs"].empty());
 }
 
 }  // namespace

@@ -39,6 +39,7 @@ namespace {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
+using test::read_events;
 using test::read_file;
 
 std::string png16_of(const HeightField& f) {
@@ -148,36 +149,6 @@ class Service : public ::testing::Test {
   std::unique_ptr<test::Daemon> daemon_;
   std::vector<fs::path> mounts_;
 };
-
-// Events of a job's SSE stream, parsed, until the stream ends.
-std::vector<std::pair<std::string, json>> read_events(test::Daemon& d, const std::string& id,
-                                                      std::function<void()> on_first = {}) {
-  std::vector<std::pair<std::string, json>> events;
-  std::string buffer;
-  auto c = d.client();
-  c.Get(("/v1/jobs/" + id + "/events").c_str(), [&](const char* data, std::size_t n) {
-    buffer.append(data, n);
-    for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
-      const std::string block = buffer.substr(0, end);
-      buffer.erase(0, end + 2);
-      if (block.rfind(":", 0) == 0) continue;  // keepalive comment
-      std::string event, data_line;
-      std::size_t pos = 0;
-      while (pos < block.size()) {
-        std::size_t nl = block.find('\n', pos);
-        if (nl == std::string::npos) nl = block.size();
-        const std::string line = block.substr(pos, nl - pos);
-        if (line.rfind("event: ", 0) == 0) event = line.substr(7);
-        if (line.rfind("data: ", 0) == 0) data_line = line.substr(6);
-        pos = nl + 1;
-      }
-      events.emplace_back(event, json::parse(data_line));
-      if (events.size() == 1 && on_first) on_first();
-    }
-    return true;
-  });
-  return events;
-}
 
 TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
   auto& d = start();

@@ -1,5 +1,7 @@
 #include "service/http_api.hpp"
 
+#include "service/scheduler.hpp"
+
 #include <httplib.h>
 
 #include <algorithm>
@@ -421,8 +423,10 @@ void cancel_job(ApiContext& ctx, const std::string& id, const Principal& who,
       }
       continue;  // a worker claimed it meanwhile: cancel it as a running job
     }
-    if (ctx.scheduler.cancel_running(id)) {
-      send_json(res, 200, to_api_json(job));  // best effort: it stops within one chunk
+    // Best effort: it stops within one chunk here, or within a second and a chunk on the daemon
+    // of the farm that runs it (its next progress write sees the request).
+    if (ctx.scheduler.cancel_running(id) || ctx.store.request_cancel(id)) {
+      send_json(res, 200, to_api_json(job));
       return;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -560,6 +564,8 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
     std::uint64_t seen = 0;
     bool sent_initial = false;
     bool done = false;
+    JobState last_state = JobState::queued;  // the last state sent
+    double last_fraction = -1;               // the highest progress sent
   };
   auto state = std::make_shared<StreamState>();
   res.set_header("Cache-Control", "no-store");
@@ -578,13 +584,15 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
           state->seen = ctx.hub.latest(id);
           const auto now = ctx.store.get(id).value_or(first);
           if (!send("state", {{"id", id}, {"state", state_name(now.state)}})) return false;
+          state->last_state = now.state;
           if (is_final(now.state)) {
             sink.done();
             return true;
           }
-          if (now.state == JobState::running && now.progress > 0 &&
-              !send("progress", {{"fraction", now.progress}, {"stage", now.stage}}))
-            return false;
+          if (now.state == JobState::running && now.progress > 0) {
+            state->last_fraction = now.progress;
+            if (!send("progress", {{"fraction", now.progress}, {"stage", now.stage}})) return false;
+          }
           return true;
         }
         if (state->done || ctx.hub.stopping()) {
@@ -595,26 +603,51 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
         if (events.empty()) {
           // The hub forgets a finished job after a while: the store has its final state (or
           // no record at all once the job is purged).
-          if (const auto now = ctx.store.get(id); !now || is_final(now->state)) {
+          const auto now = ctx.store.get(id);
+          if (!now || is_final(now->state)) {
             state->done = true;
             if (now && !send("state", {{"id", id}, {"state", state_name(now->state)}}))
               return false;
             sink.done();
             return true;
           }
+          // A job another daemon of the farm claimed or runs: its changes reach this daemon
+          // only through the store, which its worker writes at most a second apart.
+          bool sent = false;
+          if (now->state != state->last_state) {
+            state->last_state = now->state;
+            if (!send("state", {{"id", id}, {"state", state_name(now->state)}})) return false;
+            sent = true;
+          }
+          if (now->state == JobState::running && now->progress > state->last_fraction) {
+            state->last_fraction = now->progress;
+            if (!send("progress", {{"fraction", now->progress},
+                                   {"stage", now->stage},
+                                   {"eta_seconds", now->eta_seconds < 0 ? json(nullptr)
+                                                                        : json(now->eta_seconds)}}))
+              return false;
+            sent = true;
+          }
+          if (sent) return true;
           const std::string keepalive = ": keepalive\n\n";
           return sink.write(keepalive.data(), keepalive.size());
         }
         for (const auto& e : events) {
           state->seen = e.version;
-          bool ok;
-          if (e.state_change || is_final(e.state))
-            ok = send("state", {{"id", id}, {"state", state_name(e.state)}});
-          else
+          bool ok = true;
+          if (e.state_change || is_final(e.state)) {
+            // Not again when the store already showed this state (see below).
+            if (e.state != state->last_state || is_final(e.state)) {
+              state->last_state = e.state;
+              ok = send("state", {{"id", id}, {"state", state_name(e.state)}});
+            }
+          } else {
+            state->last_fraction = std::max(state->last_fraction, e.fraction);
             ok = send("progress",
                       {{"fraction", e.fraction},
                        {"stage", e.stage},
                        {"eta_seconds", e.eta_seconds < 0 ? json(nullptr) : json(e.eta_seconds)}});
+          }
           if (!ok) return false;
           if (is_final(e.state)) {
             state->done = true;
@@ -625,6 +658,47 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
         return true;
       },
       [&ctx](bool) { ctx.streams.fetch_sub(1); });
+}
+
+// This daemon's devices first, live; then those of the other daemons sharing the store, as their
+// last heartbeat (at most a lease old) described them. A device is named farm-wide by its
+// worker's host and its id ("host/pocl:0", `qualified_id`).
+void list_devices(ApiContext& ctx, httplib::Response& res) {
+  const std::string me = local_worker_id();
+  auto entry = [](const std::string& worker, const std::string& id, const std::string& name,
+                  const std::string& kind, const std::string& state, const std::string& job) {
+    const std::string host = worker.substr(0, worker.rfind('/'));
+    return json{{"id", id},
+                {"name", name},
+                {"kind", kind},
+                {"state", state},
+                {"job", job.empty() ? json(nullptr) : json(job)},
+                {"worker", worker},
+                {"qualified_id", host + "/" + id}};
+  };
+  json list = json::array();
+  for (const auto& d : ctx.scheduler.devices())
+    list.push_back(entry(me, d.id, d.name, d.kind,
+                         !d.ready        ? "starting"
+                         : d.job.empty() ? "idle"
+                                         : "busy",
+                         d.job));
+  const auto lease =
+      std::chrono::milliseconds(static_cast<std::int64_t>(ctx.options.lease_seconds * 1000));
+  for (const auto& w : ctx.store.workers(lease)) {
+    if (w.id == me || !w.info.contains("devices") || !w.info["devices"].is_array()) continue;
+    for (const auto& d : w.info["devices"]) {
+      if (!d.is_object()) continue;
+      const std::string job = d.value("job", std::string());
+      list.push_back(entry(w.id, d.value("id", std::string()), d.value("name", std::string()),
+                           d.value("kind", std::string()),
+                           !d.value("ready", false) ? "starting"
+                           : job.empty()            ? "idle"
+                                                    : "busy",
+                           job));
+    }
+  }
+  send_json(res, 200, {{"devices", list}});
 }
 
 }  // namespace
@@ -825,18 +899,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([0-9a-zA-Z_.-]+))",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
-  server.Get("/v1/devices", guarded(ctx, [&ctx](const auto&, auto& res) {
-               json list = json::array();
-               for (const auto& d : ctx.scheduler.devices())
-                 list.push_back({{"id", d.id},
-                                 {"name", d.name},
-                                 {"kind", d.kind},
-                                 {"state", !d.ready        ? "starting"
-                                           : d.job.empty() ? "idle"
-                                                           : "busy"},
-                                 {"job", d.job.empty() ? json(nullptr) : json(d.job)}});
-               send_json(res, 200, {{"devices", list}});
-             }));
+  server.Get("/v1/devices",
+             guarded(ctx, [&ctx](const auto&, auto& res) { list_devices(ctx, res); }));
   server.Get("/v1/openapi.json", guarded(ctx, [](const auto&, auto& res) {
                res.set_content(openapi_document(), "application/json");
              }));

@@ -25,6 +25,15 @@
 
 namespace hbake::service {
 
+// What a progress write answers: whether the attempt still holds the job (false: refused,
+// nothing changed, the caller no longer holds it), and whether a cancel asked for it since
+// (request_cancel: a DELETE that reached another daemon).
+struct ProgressAck {
+  bool held = false;
+  bool cancel_requested = false;
+  explicit operator bool() const { return held; }
+};
+
 // A worker as the store last heard of it.
 struct WorkerRecord {
   std::string id;            // "host/pid"
@@ -81,13 +90,18 @@ class JobStore {
 
   // The calls below act only while the job runs under `attempt`; false: refused, nothing
   // changed, the caller no longer holds the job.
-  [[nodiscard]] virtual bool update_progress(const std::string& id, int attempt, double fraction,
-                                             const std::string& stage, double eta_seconds) = 0;
+  [[nodiscard]] virtual ProgressAck update_progress(const std::string& id, int attempt,
+                                                    double fraction, const std::string& stage,
+                                                    double eta_seconds) = 0;
   // Final state with its stages, outputs and error; succeeded also sets progress 1, stage "done".
   // Only a succeeded job keeps `outputs`: any other final state records none.
   [[nodiscard]] virtual bool finish(const std::string& id, int attempt, JobState state,
                                     const nlohmann::json& stages, const nlohmann::json& outputs,
                                     const nlohmann::json& error) = 0;
+  // Asks the worker running job `id` (on whichever daemon) to stop: true when the job is running
+  // and now carries the request, which its worker sees at its next progress write (at most a
+  // second apart) and ends the job canceled. A new claim clears it.
+  [[nodiscard]] virtual bool request_cancel(const std::string& id) = 0;
   // Back to queued (a drain past its grace period).
   [[nodiscard]] virtual bool requeue(const std::string& id, int attempt) = 0;
 

@@ -146,8 +146,10 @@ constexpr const char* kMigrations[] = {
     " idem_key TEXT, request_hash TEXT NOT NULL DEFAULT '', owner TEXT NOT NULL DEFAULT '',"
     " tenant TEXT NOT NULL DEFAULT '', rev BIGINT NOT NULL DEFAULT 0,"
     " plan TEXT NOT NULL DEFAULT 'null',"
-    // The worker ("host/pid") holding the claim, and the attempts lost with their workers.
-    " worker TEXT NOT NULL DEFAULT '', lost TEXT NOT NULL DEFAULT '[]');"
+    // The worker ("host/pid") holding the claim, the attempts lost with their workers, and a
+    // cancel asked of the running attempt.
+    " worker TEXT NOT NULL DEFAULT '', lost TEXT NOT NULL DEFAULT '[]',"
+    " cancel_requested INTEGER NOT NULL DEFAULT 0);"
     // Leases: a worker's claims hold while its heartbeat (the database's clock) is fresh.
     "CREATE TABLE workers (id TEXT PRIMARY KEY, info TEXT NOT NULL,"
     " started_at TEXT COLLATE \"C\" NOT NULL, heartbeat_at TIMESTAMPTZ NOT NULL DEFAULT now());"
@@ -350,7 +352,7 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
         conn_,
         std::string("UPDATE jobs SET rev = rev + 1, state = 'running', device = $1, owner = $2,"
                     " attempts = attempts + 1, started_at = $3, progress = 0, stage = '', eta = -1,"
-                    " worker = $5"
+                    " worker = $5, cancel_requested = 0"
                     " WHERE state = 'queued' AND seq = (SELECT seq FROM jobs WHERE state = 'queued'"
                     " AND device_constraint IN ('any', $1, $4) ORDER BY priority DESC, seq"
                     " LIMIT 1 FOR UPDATE SKIP LOCKED) RETURNING ") +
@@ -361,13 +363,24 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
   });
 }
 
-bool PgJobStore::update_progress(const std::string& id, int attempt, double fraction,
-                                 const std::string& stage, double eta_seconds) {
+ProgressAck PgJobStore::update_progress(const std::string& id, int attempt, double fraction,
+                                        const std::string& stage, double eta_seconds) {
+  return locked([&] {
+    const Result q =
+        run(conn_,
+            std::string("UPDATE jobs SET rev = rev + 1, progress = $3, stage = $4, eta = $5") +
+                kFence + " RETURNING cancel_requested",
+            {id, num(attempt), num(fraction), stage, num(eta_seconds)});
+    return q.rows() == 1 ? ProgressAck{true, q.row(0).integer(0) != 0} : ProgressAck{};
+  });
+}
+
+bool PgJobStore::request_cancel(const std::string& id) {
   return locked([&] {
     return run(conn_,
-               std::string("UPDATE jobs SET rev = rev + 1, progress = $3, stage = $4, eta = $5") +
-                   kFence,
-               {id, num(attempt), num(fraction), stage, num(eta_seconds)})
+               "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = $1 AND"
+               " state = 'running'",
+               {id})
                .affected() == 1;
   });
 }

@@ -193,11 +193,14 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     if (Clock::now() - last_persist > std::chrono::seconds(1)) {
       last_persist = Clock::now();
       try {
-        if (!store_.update_progress(job.id, attempt, p.fraction, p.stage, eta)) {
+        const ProgressAck ack = store_.update_progress(job.id, attempt, p.fraction, p.stage, eta);
+        if (!ack) {
           lost = true;
           token->cancel();
           return;
         }
+        // A cancel that reached another daemon of the farm.
+        if (ack.cancel_requested) token->cancel();
       } catch (const std::exception&) {
         // Progress is advisory; the final state is what must be durable.
       }

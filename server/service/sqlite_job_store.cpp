@@ -149,10 +149,11 @@ constexpr const char* kMigrations[] = {
     "ALTER TABLE jobs ADD COLUMN rev INTEGER NOT NULL DEFAULT 0",
     // 4: the plan the planner explained at submission.
     "ALTER TABLE jobs ADD COLUMN plan TEXT NOT NULL DEFAULT 'null'",
-    // 5: leases: the worker holding the claim, the attempts lost with their workers, and the
-    // workers' heartbeats (milliseconds since the epoch).
+    // 5: leases: the worker holding the claim, the attempts lost with their workers, a cancel
+    // asked of the running attempt, and the workers' heartbeats (milliseconds since the epoch).
     "ALTER TABLE jobs ADD COLUMN worker TEXT NOT NULL DEFAULT '';"
     "ALTER TABLE jobs ADD COLUMN lost TEXT NOT NULL DEFAULT '[]';"
+    "ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;"
     "CREATE TABLE workers (id TEXT PRIMARY KEY, info TEXT NOT NULL, started_at TEXT NOT NULL,"
     " heartbeat_ms INTEGER NOT NULL)",
 };
@@ -347,7 +348,8 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     Statement up(
         db_, stmts_,
         "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
-        " started_at = ?, progress = 0, stage = '', eta = -1, worker = ? WHERE id = ?");
+        " started_at = ?, progress = 0, stage = '', eta = -1, worker = ?, cancel_requested = 0"
+        " WHERE id = ?");
     up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
     up.bind(5, worker_of(owner)).bind(6, job.id);
     up.step();
@@ -356,13 +358,27 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
   });
 }
 
-bool SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
-                                     const std::string& stage, double eta_seconds) {
+ProgressAck SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
+                                            const std::string& stage, double eta_seconds) {
   return locked([&] {
-    Statement up(
-        db_, stmts_,
-        (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") + kFence));
+    Statement up(db_, stmts_,
+                 (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") +
+                  kFence + " RETURNING cancel_requested"));
     up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
+    ProgressAck ack;
+    if (up.step()) ack = {true, up.integer(0) != 0};
+    while (up.step()) {
+    }
+    return ack;
+  });
+}
+
+bool SqliteJobStore::request_cancel(const std::string& id) {
+  return locked([&] {
+    Statement up(db_, stmts_,
+                 "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = ? AND"
+                 " state = 'running'");
+    up.bind(1, id);
     up.step();
     return sqlite3_changes(db_) == 1;
   });

@@ -40,8 +40,9 @@ class SqliteJobStore final : public JobStore {
                               const std::optional<std::string>& tenant) override;
   std::optional<JobRecord> claim_next(const std::string& owner, const std::string& device_id,
                                       const std::string& device_kind) override;
-  bool update_progress(const std::string& id, int attempt, double fraction,
-                       const std::string& stage, double eta_seconds) override;
+  ProgressAck update_progress(const std::string& id, int attempt, double fraction,
+                              const std::string& stage, double eta_seconds) override;
+  bool request_cancel(const std::string& id) override;
   bool finish(const std::string& id, int attempt, JobState state, const nlohmann::json& stages,
               const nlohmann::json& outputs, const nlohmann::json& error) override;
   bool requeue(const std::string& id, int attempt) override;
