@@ -217,6 +217,19 @@ TEST_F(Cluster, AStoreThatIsNotThereStopsTheDaemonWithTheReason) {
   EXPECT_NE(output.find("--store is sqlite"), std::string::npos) << output;
 }
 
+TEST_F(Cluster, RolesNeedASharedStoreAndSayWhatTheyDo) {
+  const std::string serve = "serve --listen 127.0.0.1:0 --data-dir " + (dir_ / "var").string();
+  auto [status, output] = hbaked(serve + " --role api");
+  EXPECT_NE(status, 0);
+  EXPECT_NE(output.find("needs a store the daemons share"), std::string::npos) << output;
+  std::tie(status, output) = hbaked(serve + " --role boss --store " + store_url());
+  EXPECT_NE(status, 0);
+  EXPECT_NE(output.find("--role is all, api or worker"), std::string::npos) << output;
+  std::tie(status, output) = hbaked(serve + " --role api --devices cpu --store " + store_url());
+  EXPECT_NE(status, 0);
+  EXPECT_NE(output.find("--role api runs no device"), std::string::npos) << output;
+}
+
 // A database a newer hbaked migrated is refused by this one, changing nothing.
 TEST_F(Cluster, ADatabaseFromANewerReleaseIsRefused) {
   {
@@ -357,13 +370,23 @@ TEST_F(Cluster, ARollingRestartFailsNoJob) {
   EXPECT_GT(attempts, 9) << "no restart interrupted a running job";
 }
 
-// An API daemon with no device (--devices none) in front of a worker daemon: the job submitted to
-// the first runs on the second; an event stream from the first shows its progress (from the
-// store), /v1/devices on the first lists the second's device busy with it, and a DELETE on the
-// first stops it on the second within about a second plus a chunk.
+// An API daemon (--role api: no device) in front of a worker daemon (--role worker: no API): the
+// job submitted to the first runs on the second; an event stream from the first shows its progress
+// (from the store), /v1/devices on the first lists the second's device busy with it, and a DELETE
+// on the first stops it on the second within about a second plus a chunk.
 TEST_F(Cluster, CancelEventsAndDevicesReachAcrossDaemons) {
-  auto& worker = member("worker");
-  auto& api = member("api", {"--devices", "none"});
+  auto& worker = member("worker", {"--role", "worker"});
+  auto& api = member("api", {"--role", "api"});
+  {
+    // The worker answers health, not the API.
+    auto c = worker.client();
+    const auto jobs = c.Get("/v1/jobs");
+    ASSERT_TRUE(jobs);
+    EXPECT_EQ(jobs->status, 404);
+    EXPECT_NE(jobs->body.find("--role worker"), std::string::npos) << jobs->body;
+    EXPECT_EQ(c.Get("/readyz")->status, 200);
+    EXPECT_EQ(c.Get("/metrics")->status, 200);
+  }
   json spec = long_spec();
   spec["horizon"]["directions"] = 2048;  // a minute or more alone: it is canceled long before
   const auto r = submit(api, spec, png16(test::noise(512, 512, 3)));
@@ -441,8 +464,8 @@ TEST_F(Cluster, CancelEventsAndDevicesReachAcrossDaemons) {
     last = data["fraction"];
   }
   EXPECT_GE(progress, 2) << "the stream showed no progress of the job on the other daemon";
-  EXPECT_EQ(get_job(worker, id)["state"], "canceled");
   EXPECT_TRUE(get_job(api, id)["outputs"].empty());
+  EXPECT_FALSE(fs::exists(dir_ / "farm" / "jobs" / id / "out"));
 }
 
 }  // namespace

@@ -218,6 +218,11 @@ int main(int argc, char** argv) {
       ->add_option("--max-attempts", serve_opts.max_attempts,
                    "claims a job gets before it fails (worker_lost)")
       ->capture_default_str();
+  serve
+      ->add_option("--role", serve_opts.role,
+                   "all: API and devices; api: the API only (jobs run on the farm's workers); "
+                   "worker: devices only, HTTP health and metrics (a farm: --store postgresql://)")
+      ->capture_default_str();
   serve->add_option("--port-file", serve_opts.port_file,
                     "where the bound port is written (default DATA/hbaked.port; give each daemon "
                     "of a shared data dir its own)");

@@ -85,7 +85,25 @@ void Service::start(bool handle_signals) {
   }
   const std::filesystem::path data_dir(s.options.data_dir);
   create_directories_durably(data_dir / "jobs");
+  if (s.options.role != "all" && s.options.role != "api" && s.options.role != "worker")
+    throw Error(ErrorCode::invalid_spec,
+                "--role is all, api or worker, not '" + s.options.role + "'", "role");
+  if (s.options.role == "api") {
+    if (s.options.devices != std::vector<std::string>{"all"} &&
+        s.options.devices != std::vector<std::string>{"none"})
+      throw Error(ErrorCode::invalid_spec,
+                  "--role api runs no device: leave out --devices (or use --role all)", "role");
+    s.options.devices = {"none"};
+  }
+  if (s.options.role == "worker" && s.options.devices == std::vector<std::string>{"none"})
+    throw Error(ErrorCode::invalid_spec, "--role worker with --devices none would do nothing",
+                "role");
   const bool shared_store = is_postgres_url(s.options.store);
+  if (s.options.role != "all" && !shared_store)
+    throw Error(ErrorCode::invalid_spec,
+                "--role " + s.options.role +
+                    " is for a farm: it needs a store the daemons share (--store postgresql://...)",
+                "role");
   // The SQLite file belongs to one daemon; the daemons of a farm on one PostgreSQL database share
   // a data dir (inputs and maps on NFS or SMB), the store coordinating them.
   if (!shared_store) {

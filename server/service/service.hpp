@@ -33,6 +33,9 @@ struct ServeOptions {
   double lease_seconds = 10;     // a worker silent this long loses its running jobs
   int max_attempts = 3;          // claims a job gets before it fails (worker_lost)
   std::string port_file;         // where the bound port is written; "": DATA/hbaked.port
+  // all: API and devices; api: the API only (no device: jobs run on the farm's workers);
+  // worker: devices only (HTTP: /livez, /readyz, /metrics).
+  std::string role = "all";
 };
 
 class Service {
