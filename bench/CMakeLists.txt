@@ -9,6 +9,12 @@ add_executable(hbake_service_bench service_bench.cpp)
 target_link_libraries(hbake_service_bench PRIVATE hbake_io PkgConfig::HTTPLIB_BENCH CLI11::CLI11
                       nlohmann_json::nlohmann_json hbake_warnings)
 
+# Claim latency of the PostgreSQL store with a deep queue (bench/cluster.sh).
+pkg_check_modules(LIBPQ_BENCH REQUIRED IMPORTED_TARGET libpq)
+add_executable(hbake_claim_bench claim_bench.cpp)
+target_link_libraries(hbake_claim_bench PRIVATE hbake_service PkgConfig::LIBPQ_BENCH CLI11::CLI11
+                      hbake_warnings)
+
 add_executable(hbake_comparison comparison.cpp)
 target_link_libraries(hbake_comparison PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
 

@@ -6,7 +6,9 @@
 
 #include <atomic>
 #include <cctype>
+#include <condition_variable>
 #include <memory>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -155,6 +157,44 @@ TEST_F(PgStoreTest, TextTheDatabaseCannotHoldIsRefusedWhole) {
   }
   EXPECT_FALSE(store.get("bad"));
   EXPECT_EQ(store.count(JobState::queued, std::nullopt), 0);
+}
+
+// A daemon hears at once of what the others do: watch() reports the id of every job another
+// connection inserts or changes (LISTEN/NOTIFY), and reconnects when its session is cut.
+TEST_F(PgStoreTest, WatchHearsEveryChangeAnotherConnectionMakes) {
+  PgJobStore watcher(backend_->url());
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<std::string> heard;
+  watcher.watch([&](const std::string& id) {
+    std::lock_guard lock(m);
+    heard.push_back(id);
+    cv.notify_all();
+  });
+  auto wait_for = [&](std::size_t n) {
+    std::unique_lock lock(m);
+    return cv.wait_for(lock, std::chrono::seconds(10), [&] { return heard.size() >= n; });
+  };
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // LISTEN in place
+  PgJobStore other(backend_->url());
+  other.insert_or_get(make_job("a"));
+  ASSERT_TRUE(wait_for(1));
+  const auto job = other.claim_next("w/1/pocl:0", "pocl:0", "cpu");
+  ASSERT_TRUE(job);
+  ASSERT_TRUE(other.update_progress("a", job->attempts, 0.5, "normals", 1.0));
+  ASSERT_TRUE(wait_for(3));
+  {
+    std::lock_guard lock(m);
+    EXPECT_EQ(heard, (std::vector<std::string>{"a", "a", "a"}));
+  }
+  // The server ends the watcher's session: it listens again and hears the next change.
+  server().sql("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = '" +
+               backend_->name() + "' AND query LIKE 'LISTEN%'");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  other.insert_or_get(make_job("b"));
+  ASSERT_TRUE(wait_for(4)) << "no notification after the reconnect";
+  std::lock_guard lock(m);
+  EXPECT_EQ(heard.back(), "b");
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -135,6 +136,13 @@ class JobStore {
   // Ids of finished jobs whose finished_at (ISO 8601 UTC, as utc_now) is before `cutoff`,
   // oldest first, at most `limit`.
   virtual std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) = 0;
+  // Calls `on_change(id)` (on a thread of the store's) whenever another process changes a job:
+  // how a daemon of a farm hears at once of the work of the others (PostgreSQL: LISTEN/NOTIFY).
+  // A store only one daemon uses has nothing to report and never calls it. At most one watcher;
+  // it stops with the store.
+  virtual void watch(std::function<void(const std::string& id)> on_change) { (void)on_change; }
+  // Stops the watcher (joined: on_change is not running and will not run again).
+  virtual void unwatch() {}
   // Empty while the store answers; otherwise why not (a failing probe, or a store error in the
   // last few seconds). /readyz reports it.
   virtual std::string health() = 0;

@@ -1,6 +1,7 @@
 #include "service/pg_job_store.hpp"
 
 #include <libpq-fe.h>
+#include <poll.h>
 
 #include <cmath>
 #include <cstdio>
@@ -160,7 +161,13 @@ constexpr const char* kMigrations[] = {
     "CREATE INDEX jobs_queue ON jobs (priority DESC, seq) WHERE state = 'queued';"
     "CREATE INDEX jobs_state ON jobs (state, seq);"
     "CREATE INDEX jobs_finished ON jobs (finished_at)",
+    // (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
 };
+constexpr const char* kNotifyTrigger =
+    "CREATE FUNCTION hbake_job_changed() RETURNS trigger LANGUAGE plpgsql AS $$"
+    " BEGIN PERFORM pg_notify('hbake_jobs', NEW.id); RETURN NULL; END $$;"
+    "CREATE TRIGGER jobs_changed AFTER INSERT OR UPDATE ON jobs FOR EACH ROW"
+    " EXECUTE FUNCTION hbake_job_changed()";
 static_assert(std::size(kMigrations) == PgJobStore::kSchemaVersion);
 
 // Any number: the advisory lock every opening daemon takes while it reads and migrates the schema.
@@ -176,7 +183,10 @@ void migrate(PGconn* c, const std::string& where) {
     throw Error(ErrorCode::io, "job store: " + where + " has schema version " +
                                    std::to_string(version) + "; this hbaked reads up to " +
                                    std::to_string(PgJobStore::kSchemaVersion));
-  for (int v = version; v < PgJobStore::kSchemaVersion; ++v) run(c, kMigrations[v]);
+  for (int v = version; v < PgJobStore::kSchemaVersion; ++v) {
+    run(c, kMigrations[v]);
+    if (v == 0) run(c, kNotifyTrigger);
+  }
   if (r.rows() == 0)
     run(c, "INSERT INTO hbake_schema (version) VALUES ($1)", {num(PgJobStore::kSchemaVersion)});
   else if (version != PgJobStore::kSchemaVersion)
@@ -261,7 +271,45 @@ PgJobStore::PgJobStore(const std::string& url) : url_(url) {
 }
 
 PgJobStore::~PgJobStore() {
+  unwatch();
   PQfinish(conn_);
+}
+
+void PgJobStore::unwatch() {
+  stop_watch_ = true;
+  if (watcher_.joinable()) watcher_.join();
+}
+
+void PgJobStore::watch(std::function<void(const std::string& id)> on_change) {
+  if (watcher_.joinable()) return;
+  watcher_ = std::thread([this, on_change = std::move(on_change)] {
+    PGconn* c = nullptr;
+    while (!stop_watch_) {
+      if (!c || PQstatus(c) != CONNECTION_OK) {
+        PQfinish(c);
+        c = PQconnectdb(url_.c_str());
+        PGresult* r = PQstatus(c) == CONNECTION_OK ? PQexec(c, "LISTEN hbake_jobs") : nullptr;
+        const bool listening = r && PQresultStatus(r) == PGRES_COMMAND_OK;
+        PQclear(r);
+        if (!listening) {
+          std::this_thread::sleep_for(std::chrono::seconds(1));  // the server is away: retry
+          continue;
+        }
+      }
+      pollfd fd{PQsocket(c), POLLIN, 0};
+      if (::poll(&fd, 1, 250) > 0 && !PQconsumeInput(c)) continue;  // broken: reconnect
+      while (PGnotify* n = PQnotifies(c)) {
+        const std::string id = n->extra ? n->extra : "";
+        PQfreemem(n);
+        try {
+          if (!id.empty()) on_change(id);
+        } catch (const std::exception& e) {
+          std::fprintf(stderr, "hbaked: job store watch: %s\n", e.what());
+        }
+      }
+    }
+    PQfinish(c);
+  });
 }
 
 JobRecord PgJobStore::insert_or_get(JobRecord job) {

@@ -11,10 +11,13 @@
 // re-running a statement that may have committed.
 #pragma once
 
+#include <atomic>
 #include <chrono>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "service/job_store.hpp"
@@ -63,6 +66,12 @@ class PgJobStore final : public JobStore {
   bool remove(const std::string& id) override;
   std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) override;
   std::string health() override;
+  // LISTEN hbake_jobs on a connection of its own (a trigger NOTIFYs every insert and update of a
+  // job with its id); reconnects after a failure. A pooler in transaction mode does not pass
+  // notifications on: the daemon's polling (streams read the store each second, workers poll the
+  // queue) then still serves, only slower.
+  void watch(std::function<void(const std::string& id)> on_change) override;
+  void unwatch() override;
 
   // How long a failed store call keeps health() reporting it.
   static constexpr std::chrono::seconds kErrorMemory{10};
@@ -81,7 +90,9 @@ class PgJobStore final : public JobStore {
 
   std::string url_;
   std::mutex mutex_;
-  pg_conn* conn_ = nullptr;         // under mutex_
+  pg_conn* conn_ = nullptr;  // under mutex_
+  std::atomic<bool> stop_watch_{false};
+  std::thread watcher_;             // watch()
   store_rows::ErrorMemory errors_;  // under mutex_
 };
 

@@ -111,6 +111,13 @@ void Scheduler::drain(std::chrono::milliseconds grace) {
     if (w->thread.joinable()) w->thread.join();
 }
 
+bool Scheduler::runs(const std::string& id) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& w : workers_)
+    if (w->status.job == id) return true;
+  return false;
+}
+
 bool Scheduler::ready() const {
   std::lock_guard lock(mutex_);
   if (queue_only_) return !stopping_;

@@ -55,6 +55,8 @@ class Scheduler {
   // Stops claiming; waits up to `grace` for running jobs, then cancels and re-queues the rest.
   void drain(std::chrono::milliseconds grace);
 
+  // Whether a worker of this daemon runs job `id` now.
+  bool runs(const std::string& id) const;
   bool ready() const;
   bool can_run(const std::string& constraint) const;
   std::vector<DeviceStatus> devices() const;

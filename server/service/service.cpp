@@ -162,6 +162,15 @@ void Service::start(bool handle_signals) {
         if (s.scheduler) s.scheduler->notify();
       });
   s.scheduler->start(s.options.devices);
+  // The farm's other daemons at work: a queued job wakes the idle workers here, and the state and
+  // progress of a job running elsewhere reach this daemon's event streams at once.
+  s.store->watch([&s](const std::string& id) {
+    if (s.scheduler->runs(id)) return;  // its own events come from the worker
+    const auto job = s.store->get(id);
+    if (!job) return;
+    if (job->state == JobState::queued) s.scheduler->notify();
+    s.hub.publish(id, job->state, job->progress, job->stage, job->eta_seconds);
+  });
   if (s.options.retain_hours > 0)
     s.sweeper = std::make_unique<RetentionSweeper>(
         *s.store, data_dir,
@@ -221,7 +230,8 @@ void Service::run() {
 void Service::stop() {
   Impl& s = *impl_;
   if (s.stopped.exchange(true)) return;
-  s.draining = true;  // new submissions get 503 + Retry-After from here on
+  s.draining = true;                // new submissions get 503 + Retry-After from here on
+  if (s.store) s.store->unwatch();  // its callback reads the scheduler and the hub
   s.sweeper.reset();
   if (s.scheduler) s.scheduler->drain(std::chrono::seconds(s.options.drain_seconds));
   s.lease.reset();   // retired: nothing of this daemon runs any more
