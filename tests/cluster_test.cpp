@@ -468,5 +468,39 @@ TEST_F(Cluster, CancelEventsAndDevicesReachAcrossDaemons) {
   EXPECT_FALSE(fs::exists(dir_ / "farm" / "jobs" / id / "out"));
 }
 
+// Tokens of a farm live in its database: one created with `hbaked token create --store` opens
+// every daemon of the farm, and one revoked there is refused by every daemon within seconds.
+TEST_F(Cluster, TokensLiveInTheFarmsDatabase) {
+  const std::string data = (dir_ / "farm").string();
+  auto [status, token] = hbaked("token create --data-dir " + data + " --store " + store_url() +
+                                " --name farm --scope submit");
+  ASSERT_EQ(status, 0) << token;
+  token = token.substr(token.find("hbk_"));
+  token = token.substr(0, token.find_first_of("\r\n"));
+  EXPECT_FALSE(fs::exists(dir_ / "farm" / "tokens.sqlite"));
+  std::vector<test::Daemon*> farm;
+  for (const char* name : {"a", "b"}) farm.push_back(&member(name, {"--auth", "token"}));
+  const httplib::Headers bearer = {{"Authorization", "Bearer " + token}};
+  for (auto* d : farm) {
+    auto c = d->client();
+    const auto ok = c.Get("/v1/jobs", bearer);
+    ASSERT_TRUE(ok);
+    EXPECT_EQ(ok->status, 200) << ok->body;
+    EXPECT_EQ(c.Get("/v1/jobs", {{"Authorization", "Bearer hbk_wrong"}})->status, 401);
+  }
+  const auto listed = hbaked("token list --json --data-dir " + data + " --store " + store_url());
+  EXPECT_NE(listed.second.find("\"name\": \"farm\""), std::string::npos) << listed.second;
+  ASSERT_EQ(hbaked("token revoke farm --data-dir " + data + " --store " + store_url()).first, 0);
+  for (auto* d : farm)
+    EXPECT_TRUE(wait_for(
+        [&] {
+          auto c = d->client();
+          const auto r = c.Get("/v1/jobs", bearer);
+          return r && r->status == 401;
+        },
+        10))
+        << "a revoked token still opens a daemon of the farm";
+}
+
 }  // namespace
 }  // namespace hbake

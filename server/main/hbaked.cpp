@@ -115,12 +115,13 @@ int run_devices(bool json) {
 
 struct TokenFlags {
   std::string data_dir = "./var";
+  std::string store = "sqlite";
   std::string name, tenant, scope = "submit", which;
   bool json = false;
 };
 
 int run_token(const CLI::App& create, const CLI::App& list, const TokenFlags& t) {
-  hbake::service::TokenStore store(t.data_dir);
+  hbake::service::TokenStore store(t.data_dir, t.store);
   if (create.parsed()) {
     const auto scope = hbake::service::parse_scope(t.scope);
     if (!scope)
@@ -302,9 +303,14 @@ int main(int argc, char** argv) {
   token_list->add_flag("--json", token_flags.json, "machine-readable output");
   CLI::App* token_revoke = token->add_subcommand("revoke", "revoke a token by name or id");
   token_revoke->add_option("TOKEN", token_flags.which, "its name or id (token list)")->required();
-  for (CLI::App* sub : {token_create, token_list, token_revoke})
+  for (CLI::App* sub : {token_create, token_list, token_revoke}) {
     sub->add_option("--data-dir", token_flags.data_dir, "the daemon's data dir")
         ->capture_default_str();
+    sub->add_option("--store", token_flags.store,
+                    "the daemons' --store: sqlite (DATA/tokens.sqlite) or postgresql://... (the "
+                    "farm's database)")
+        ->capture_default_str();
+  }
 
   serve
       ->add_option("--retain-hours", serve_opts.retain_hours,

@@ -9,6 +9,7 @@
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 #include "service/job.hpp"
+#include "service/pg_job_store.hpp"
 
 namespace hbake::service {
 
@@ -44,63 +45,77 @@ bool valid_label(const std::string& s) {
 
 }  // namespace
 
-struct TokenStore::Db {
-  sqlite3* db = nullptr;
+namespace {
 
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(ErrorCode::io, "token store: " + what + ": " + (db ? sqlite3_errmsg(db) : "?"));
+// DATA/tokens.sqlite, for a daemon with its own SQLite store.
+class SqliteTokenTable final : public TokenTable {
+ public:
+  explicit SqliteTokenTable(const std::filesystem::path& path) {
+    if (sqlite3_open_v2(path.c_str(), &db_,
+                        SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                        nullptr) != SQLITE_OK) {
+      const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
+      sqlite3_close(db_);
+      throw Error(ErrorCode::io, "token store: cannot open " + path.string() + ": " + why);
+    }
+    sqlite3_busy_timeout(db_, 5000);
+    try {
+      run("PRAGMA journal_mode=WAL", {});
+    } catch (...) {
+      sqlite3_close(db_);
+      throw;
+    }
   }
-  // One statement, its text parameters bound in order; `row` sees each result row.
-  template <class Row>
-  void run(const char* sql, const std::vector<std::string>& params, Row row) const {
+  ~SqliteTokenTable() override { sqlite3_close(db_); }
+  SqliteTokenTable(const SqliteTokenTable&) = delete;
+  SqliteTokenTable& operator=(const SqliteTokenTable&) = delete;
+
+  std::vector<Row> run(const std::string& sql, const std::vector<std::string>& params) override {
     sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) != SQLITE_OK) fail(sql);
+    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) fail(sql);
     for (std::size_t i = 0; i < params.size(); ++i)
       sqlite3_bind_text(st, static_cast<int>(i + 1), params[i].c_str(),
                         static_cast<int>(params[i].size()), SQLITE_TRANSIENT);
+    std::vector<Row> rows;
     int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) row(st);
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+      Row r;
+      for (int c = 0; c < sqlite3_column_count(st); ++c) {
+        const auto* p = sqlite3_column_text(st, c);
+        r.push_back(p ? reinterpret_cast<const char*>(p) : "");
+      }
+      rows.push_back(std::move(r));
+    }
     sqlite3_finalize(st);
     if (rc != SQLITE_DONE) fail(sql);
+    return rows;
   }
-  void run(const char* sql, const std::vector<std::string>& params = {}) const {
-    run(sql, params, [](sqlite3_stmt*) {});
+
+ private:
+  [[noreturn]] void fail(const std::string& what) const {
+    throw Error(ErrorCode::io, "token store: " + what + ": " + sqlite3_errmsg(db_));
   }
-  static std::string text(sqlite3_stmt* st, int col) {
-    const auto* p = sqlite3_column_text(st, col);
-    return p ? reinterpret_cast<const char*>(p) : "";
-  }
+  sqlite3* db_ = nullptr;
 };
 
-TokenStore::TokenStore(const std::filesystem::path& data_dir) : db_(std::make_unique<Db>()) {
-  const auto path = data_dir / "tokens.sqlite";
-  if (sqlite3_open_v2(path.c_str(), &db_->db,
-                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
-                      nullptr) != SQLITE_OK) {
-    const std::string why = db_->db ? sqlite3_errmsg(db_->db) : "out of memory";
-    sqlite3_close(db_->db);
-    db_->db = nullptr;
-    throw Error(ErrorCode::io, "token store: cannot open " + path.string() + ": " + why);
-  }
-  sqlite3_busy_timeout(db_->db, 5000);
-  try {
-    db_->run("PRAGMA journal_mode=WAL");
-    db_->run(
-        "CREATE TABLE IF NOT EXISTS tokens ("
-        " hash TEXT PRIMARY KEY, name TEXT NOT NULL, tenant TEXT NOT NULL, scope TEXT NOT NULL,"
-        " created_at TEXT NOT NULL, revoked_at TEXT NOT NULL DEFAULT '')");
-    db_->run(
-        "CREATE UNIQUE INDEX IF NOT EXISTS tokens_valid_name ON tokens(name)"
-        " WHERE revoked_at = ''");
-  } catch (...) {
-    sqlite3_close(db_->db);
-    throw;
-  }
+}  // namespace
+
+TokenStore::TokenStore(const std::filesystem::path& data_dir, const std::string& store)
+    : db_(is_postgres_url(store)
+              ? open_pg_token_table(store)
+              : std::unique_ptr<TokenTable>(new SqliteTokenTable(data_dir / "tokens.sqlite"))) {
+  db_->run(
+      "CREATE TABLE IF NOT EXISTS tokens ("
+      " hash TEXT PRIMARY KEY, name TEXT NOT NULL, tenant TEXT NOT NULL, scope TEXT NOT NULL,"
+      " created_at TEXT NOT NULL, revoked_at TEXT NOT NULL DEFAULT '')",
+      {});
+  db_->run(
+      "CREATE UNIQUE INDEX IF NOT EXISTS tokens_valid_name ON tokens(name)"
+      " WHERE revoked_at = ''",
+      {});
 }
 
-TokenStore::~TokenStore() {
-  if (db_ && db_->db) sqlite3_close(db_->db);
-}
+TokenStore::~TokenStore() = default;
 
 std::string TokenStore::create(const std::string& name, const std::string& tenant, Scope scope) {
   if (!valid_label(name))
@@ -116,9 +131,8 @@ std::string TokenStore::create(const std::string& name, const std::string& tenan
     token.push_back(kHex[b & 15]);
   }
   std::lock_guard lock(mutex_);
-  bool taken = false;
-  db_->run("SELECT 1 FROM tokens WHERE name = ? AND revoked_at = ''", {name},
-           [&](sqlite3_stmt*) { taken = true; });
+  const bool taken =
+      !db_->run("SELECT 1 FROM tokens WHERE name = ? AND revoked_at = ''", {name}).empty();
   if (taken)
     throw Error(ErrorCode::invalid_spec,
                 "a token named '" + name + "' exists; revoke it first or pick another name",
@@ -131,29 +145,30 @@ std::string TokenStore::create(const std::string& name, const std::string& tenan
 std::vector<TokenInfo> TokenStore::list() {
   std::lock_guard lock(mutex_);
   std::vector<TokenInfo> out;
-  db_->run(
-      "SELECT hash, name, tenant, scope, created_at, revoked_at FROM tokens"
-      " ORDER BY created_at, name",
-      {}, [&](sqlite3_stmt* st) {
-        TokenInfo t;
-        t.id = Db::text(st, 0).substr(0, 12);
-        t.name = Db::text(st, 1);
-        t.tenant = Db::text(st, 2);
-        t.scope = parse_scope(Db::text(st, 3)).value_or(Scope::read);
-        t.created_at = Db::text(st, 4);
-        t.revoked_at = Db::text(st, 5);
-        out.push_back(std::move(t));
-      });
+  for (const auto& r : db_->run("SELECT hash, name, tenant, scope, created_at, revoked_at FROM"
+                                " tokens ORDER BY created_at, name",
+                                {})) {
+    TokenInfo t;
+    t.id = r[0].substr(0, 12);
+    t.name = r[1];
+    t.tenant = r[2];
+    t.scope = parse_scope(r[3]).value_or(Scope::read);
+    t.created_at = r[4];
+    t.revoked_at = r[5];
+    out.push_back(std::move(t));
+  }
   return out;
 }
 
 bool TokenStore::revoke(const std::string& name_or_id) {
   std::lock_guard lock(mutex_);
-  db_->run(
-      "UPDATE tokens SET revoked_at = ? WHERE revoked_at = '' AND"
-      " (name = ? OR (length(?) >= 8 AND substr(hash, 1, length(?)) = ?))",
-      {utc_now(), name_or_id, name_or_id, name_or_id, name_or_id});
-  const bool changed = sqlite3_changes(db_->db) > 0;
+  const bool changed =
+      !db_->run(
+              "UPDATE tokens SET revoked_at = ? WHERE revoked_at = '' AND (name = ? OR"
+              " (length(CAST(? AS TEXT)) >= 8 AND substr(hash, 1, length(CAST(? AS TEXT))) ="
+              " ?)) RETURNING hash",
+              {utc_now(), name_or_id, name_or_id, name_or_id, name_or_id})
+           .empty();
   cache_.clear();
   return changed;
 }
@@ -166,11 +181,9 @@ std::optional<Principal> TokenStore::authenticate(const std::string& token) {
   if (auto it = cache_.find(hash); it != cache_.end() && it->second.until > now)
     return it->second.principal;
   std::optional<Principal> found;
-  db_->run("SELECT name, tenant, scope FROM tokens WHERE hash = ? AND revoked_at = ''", {hash},
-           [&](sqlite3_stmt* st) {
-             found = Principal{Db::text(st, 0), Db::text(st, 1),
-                               parse_scope(Db::text(st, 2)).value_or(Scope::read)};
-           });
+  for (const auto& r : db_->run(
+           "SELECT name, tenant, scope FROM tokens WHERE hash = ? AND revoked_at = ''", {hash}))
+    found = Principal{r[0], r[1], parse_scope(r[2]).value_or(Scope::read)};
   if (cache_.size() > 10'000) cache_.clear();  // unknown tokens must not grow it without bound
   cache_[hash] = {found, now + kCacheFor};
   return found;
@@ -178,10 +191,8 @@ std::optional<Principal> TokenStore::authenticate(const std::string& token) {
 
 int TokenStore::count_valid() {
   std::lock_guard lock(mutex_);
-  int n = 0;
-  db_->run("SELECT count(*) FROM tokens WHERE revoked_at = ''", {},
-           [&](sqlite3_stmt* st) { n = sqlite3_column_int(st, 0); });
-  return n;
+  const auto rows = db_->run("SELECT count(*) FROM tokens WHERE revoked_at = ''", {});
+  return rows.empty() ? 0 : std::stoi(rows[0][0]);
 }
 
 int TenantLimiter::take_submission(const std::string& tenant) {

@@ -6,9 +6,10 @@
 // job belongs to the tenant that submitted it; another tenant's job does not exist for a token
 // (404), except for admin.
 //
-// Tokens live in DATA/tokens.sqlite, apart from the queue: the CLI adds and revokes them while a
-// daemon runs, and the daemon reads them per request (cached for a second or two), so a
-// revocation takes effect within that.
+// Tokens live apart from the queue, in DATA/tokens.sqlite, or for a farm on PostgreSQL in the
+// table `tokens` of its database (every daemon of the farm then knows every token): the CLI adds
+// and revokes them while daemons run, and a daemon reads them per request (cached for a second or
+// two), so a revocation takes effect within that.
 #pragma once
 
 #include <chrono>
@@ -49,10 +50,21 @@ struct TokenInfo {
   std::string created_at, revoked_at;  // ISO 8601 UTC; revoked_at empty while valid
 };
 
+// Where the token store keeps its table: SQL with '?' placeholders, text in and out.
+class TokenTable {
+ public:
+  virtual ~TokenTable() = default;
+  using Row = std::vector<std::string>;
+  // Runs one statement; its result rows (empty for a statement without RETURNING). Throws
+  // Error(io).
+  virtual std::vector<Row> run(const std::string& sql, const std::vector<std::string>& params) = 0;
+};
+
 class TokenStore {
  public:
-  // DATA/tokens.sqlite, created on first use. Throws Error(io).
-  explicit TokenStore(const std::filesystem::path& data_dir);
+  // DATA/tokens.sqlite, or with `store` a postgresql:// URL (job_store.hpp, open_job_store) the
+  // table `tokens` of that database; created on first use. Throws Error(io).
+  explicit TokenStore(const std::filesystem::path& data_dir, const std::string& store = "sqlite");
   ~TokenStore();
   TokenStore(const TokenStore&) = delete;
   TokenStore& operator=(const TokenStore&) = delete;
@@ -70,8 +82,7 @@ class TokenStore {
   int count_valid();
 
  private:
-  struct Db;
-  std::unique_ptr<Db> db_;
+  std::unique_ptr<TokenTable> db_;
   std::mutex mutex_;
   struct Cached {
     std::optional<Principal> principal;

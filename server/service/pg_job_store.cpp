@@ -9,6 +9,7 @@
 #include <iterator>
 
 #include "common/error.hpp"
+#include "service/auth.hpp"
 #include "service/store_rows.hpp"
 
 namespace hbake::service {
@@ -216,6 +217,66 @@ std::string select_where(const char* condition) {
 }
 
 }  // namespace
+
+namespace {
+
+class PgTokenTable final : public TokenTable {
+ public:
+  explicit PgTokenTable(const std::string& url) : conn_(PQconnectdb(url.c_str())) {
+    if (PQstatus(conn_) != CONNECTION_OK) {
+      const std::string msg = trimmed(PQerrorMessage(conn_));
+      PQfinish(conn_);
+      throw Error(ErrorCode::io, "token store: cannot connect to the job store's database: " + msg);
+    }
+    PQsetNoticeProcessor(
+        conn_, [](void*, const char*) {}, nullptr);
+  }
+  ~PgTokenTable() override { PQfinish(conn_); }
+  PgTokenTable(const PgTokenTable&) = delete;
+  PgTokenTable& operator=(const PgTokenTable&) = delete;
+
+  std::vector<Row> run(const std::string& sql, const std::vector<std::string>& params) override {
+    std::string numbered;  // '?' -> $1, $2, ... (the statements hold no '?' in literals)
+    int n = 0;
+    for (const char ch : sql)
+      numbered += ch == '?' ? "$" + std::to_string(++n) : std::string(1, ch);
+    std::lock_guard lock(mutex_);
+    if (PQstatus(conn_) != CONNECTION_OK) PQreset(conn_);
+    std::vector<Param> p(params.begin(), params.end());
+    const Result r = run_statement(numbered, p);
+    std::vector<Row> rows;
+    for (int i = 0; i < r.rows(); ++i) {
+      Row row;
+      for (int c = 0; c < PQnfields(r.get()); ++c) row.push_back(r.row(i).text(c));
+      rows.push_back(std::move(row));
+    }
+    return rows;
+  }
+
+ private:
+  Result run_statement(const std::string& sql, const std::vector<Param>& params) {
+    // Parameters always, so one statement goes through PQexecParams even without any.
+    std::vector<const char*> values;
+    for (const auto& v : params) values.push_back(v ? v->c_str() : nullptr);
+    Result res(PQexecParams(conn_, sql.c_str(), static_cast<int>(values.size()), nullptr,
+                            values.data(), nullptr, nullptr, 0));
+    const auto status = PQresultStatus(res.get());
+    if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK)
+      throw Error(code_of(res.get()),
+                  "token store: " + head(sql) + ": " +
+                      trimmed(res.get() ? PQresultErrorMessage(res.get()) : PQerrorMessage(conn_)));
+    return res;
+  }
+
+  PGconn* conn_;
+  std::mutex mutex_;
+};
+
+}  // namespace
+
+std::unique_ptr<TokenTable> open_pg_token_table(const std::string& url) {
+  return std::make_unique<PgTokenTable>(url);
+}
 
 bool is_postgres_url(const std::string& store) {
   return store.rfind("postgresql://", 0) == 0 || store.rfind("postgres://", 0) == 0;

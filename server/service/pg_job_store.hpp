@@ -30,6 +30,10 @@ namespace hbake::service {
 // Whether `--store` names a PostgreSQL database (postgresql:// or postgres://).
 bool is_postgres_url(const std::string& store);
 
+class TokenTable;
+// The token store's table (auth.hpp) in the database at `url`, on a connection of its own.
+std::unique_ptr<TokenTable> open_pg_token_table(const std::string& url);
+
 class PgJobStore final : public JobStore {
  public:
   // The schema version this build writes (hbake_schema.version).

@@ -113,7 +113,7 @@ void Service::start(bool handle_signals) {
   }
   s.store = open_job_store(data_dir, s.options.store);
   if (s.options.auth == "token") {
-    s.tokens = std::make_unique<TokenStore>(s.options.data_dir);
+    s.tokens = std::make_unique<TokenStore>(s.options.data_dir, s.options.store);
     if (s.tokens->count_valid() == 0)
       std::fprintf(stderr,
                    "hbaked: --auth token and no token yet: every /v1 request gets 401 until one "
