@@ -26,8 +26,8 @@
 #include <nlohmann/json.hpp>
 
 #include "daemon_fixture.hpp"
-#include "io/map_writer.hpp"
 #include "pg_server.hpp"
+#include "png_input.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -80,18 +80,7 @@ class Cluster : public ::testing::Test {
                                "--heartbeat-seconds", "0.25", "--lease-seconds", "1.5"});
     return start("farm", std::move(extra));
   }
-  static std::string png16(const HeightField& f) {
-    MapImage m;
-    m.name = "height";
-    m.width = f.width;
-    m.height = f.height;
-    m.channel_names = {"Y"};
-    m.pixels = f.values;
-    io::WriteOptions w;
-    w.format = io::FileFormat::png16;
-    const auto bytes = io::encode_map(m, w);
-    return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
-  }
+
   // A job that keeps a worker busy for seconds, progress written as it goes.
   static json long_spec() {
     return {{"outputs", {"shadowed_normal"}},
@@ -255,7 +244,7 @@ TEST_F(Cluster, ThreeDaemonsRunSixtyJobsEachExactlyOnce) {
   std::vector<std::string> images;
   std::vector<std::map<std::string, std::string>> expected;
   for (std::uint32_t seed = 1; seed <= 3; ++seed) {
-    images.push_back(png16(test::noise(48, 48, seed)));
+    images.push_back(test::png16_of(test::noise(48, 48, seed)));
     expected.push_back(oneshot(spec, images.back(), std::to_string(seed)));
   }
   std::vector<std::string> ids;
@@ -284,7 +273,7 @@ TEST_F(Cluster, ThreeDaemonsRunSixtyJobsEachExactlyOnce) {
 // another daemon re-queues the job and runs it (attempt 2) to the one-shot bytes.
 TEST_F(Cluster, AKilledDaemonsJobIsFinishedByAnotherAfterTheLease) {
   auto& a = member("a");
-  const std::string image = png16(test::noise(256, 256, 7));
+  const std::string image = test::png16_of(test::noise(256, 256, 7));
   const auto r = submit(a, long_spec(), image);
   ASSERT_TRUE(r && r->status == 202);
   const std::string id = json::parse(r->body)["id"];
@@ -308,7 +297,7 @@ TEST_F(Cluster, AKilledDaemonsJobIsFinishedByAnotherAfterTheLease) {
 // refused at its next write and drops the job: the record and the maps are the new attempt's.
 TEST_F(Cluster, AStoppedDaemonsLateResultIsRefusedAndTheNewAttemptsMapsStand) {
   auto& a = member("a");
-  const std::string image = png16(test::noise(256, 256, 11));
+  const std::string image = test::png16_of(test::noise(256, 256, 11));
   const auto r = submit(a, long_spec(), image);
   ASSERT_TRUE(r && r->status == 202);
   const std::string id = json::parse(r->body)["id"];
@@ -344,7 +333,7 @@ TEST_F(Cluster, ARollingRestartFailsNoJob) {
   for (const char* name : {"a", "b", "c"}) farm.push_back(&member(name, {"--drain-seconds", "0"}));
   json spec = long_spec();
   spec["horizon"]["directions"] = 128;
-  const std::string image = png16(test::noise(320, 320, 5));
+  const std::string image = test::png16_of(test::noise(320, 320, 5));
   std::vector<std::string> ids;
   for (int i = 0; i < 9; ++i) {
     const auto r = submit(*farm[static_cast<std::size_t>(i % 3)], spec, image);
@@ -389,7 +378,7 @@ TEST_F(Cluster, CancelEventsAndDevicesReachAcrossDaemons) {
   }
   json spec = long_spec();
   spec["horizon"]["directions"] = 2048;  // a minute or more alone: it is canceled long before
-  const auto r = submit(api, spec, png16(test::noise(512, 512, 3)));
+  const auto r = submit(api, spec, test::png16_of(test::noise(512, 512, 3)));
   ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
   const std::string id = json::parse(r->body)["id"];
 

@@ -31,6 +31,7 @@
 #include "io/map_writer.hpp"
 #include "service/http_api.hpp"
 #include "service/sqlite_job_store.hpp"
+#include "png_input.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -42,18 +43,7 @@ namespace fs = std::filesystem;
 using test::read_events;
 using test::read_file;
 
-std::string png16_of(const HeightField& f) {
-  MapImage m;
-  m.name = "height";
-  m.width = f.width;
-  m.height = f.height;
-  m.channel_names = {"Y"};
-  m.pixels = f.values;
-  io::WriteOptions w;
-  w.format = io::FileFormat::png16;
-  const auto bytes = io::encode_map(m, w);
-  return {reinterpret_cast<const char*>(bytes.data()), bytes.size()};
-}
+using test::png16_of;
 
 const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
 
