@@ -336,7 +336,10 @@ int Commands::devices() {
     return kExitOk;
   }
   for (const json& dev : d["devices"]) {
-    console_.out << str(dev, "id") << "\t" << str(dev, "kind") << "\t" << str(dev, "state") << "\t"
+    // A farm's devices by their farm-wide name (host/id); a daemon from before farms: its id.
+    const std::string id =
+        str(dev, "qualified_id").empty() ? str(dev, "id") : str(dev, "qualified_id");
+    console_.out << id << "\t" << str(dev, "kind") << "\t" << str(dev, "state") << "\t"
                  << str(dev, "name");
     if (!str(dev, "job").empty()) console_.out << "\tjob " << str(dev, "job");
     console_.out << "\n";

@@ -73,7 +73,9 @@ target_compile_definitions(cluster_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hba
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(cluster_tests hbaked)
 add_test(NAME cluster COMMAND cluster_tests)
-set_tests_properties(cluster PROPERTIES LABELS cluster TIMEOUT 900 ENVIRONMENT
+# RUN_SERIAL: its farms of three daemons fill both cores; the timing-bound service tests (slow
+# bodies, deadlines) must not share the machine with them.
+set_tests_properties(cluster PROPERTIES LABELS cluster TIMEOUT 900 RUN_SERIAL TRUE ENVIRONMENT
   "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")
 
 # The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.

@@ -430,13 +430,17 @@ void cancel_job(ApiContext& ctx, const std::string& id, const Principal& who,
       continue;  // a worker claimed it meanwhile: cancel it as a running job
     }
     // Best effort: it stops within one chunk here, or within a second and a chunk on the daemon
-    // of the farm that runs it (its next progress write sees the request).
-    if (ctx.scheduler.cancel_running(id) || ctx.store.request_cancel(id)) {
+    // of the farm that runs it (its next progress write sees the request). A job claimed here a
+    // moment ago may not be on its worker yet: try again shortly.
+    if (ctx.scheduler.cancel_running(id) ||
+        (worker_of(job.owner) != local_worker_id() && ctx.store.request_cancel(id))) {
       send_json(res, 200, to_api_json(job));
       return;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
+  // Still not stoppable here: leave the request in the store, for whichever worker holds it.
+  (void)ctx.store.request_cancel(id);
   send_json(res, 200, to_api_json(must_get(ctx, id, who)));
 }
 
