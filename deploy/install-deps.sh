@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl
   libpq-dev postgresql              # the shared job store (--store postgresql://), label cluster
+  systemd python3-yaml yamllint shellcheck docker-compose  # deploy/validate.sh (label cluster)
   python3-numpy python3-matplotlib python3-venv wrk
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
   python3-pytest                    # client/python tests (ctest label studio)

@@ -64,6 +64,13 @@ target_include_directories(pg_store_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 add_test(NAME pg_store COMMAND pg_store_tests)
 set_tests_properties(pg_store PROPERTIES LABELS cluster TIMEOUT 300)
 
+# The deploy kit's offline checks (deploy/validate.sh: systemd-analyze verify and security,
+# docker-compose config, YAML and the kit's cross-file checks, and the smoke test running the
+# Compose farm's command lines on loopback); a check whose tool is absent is skipped, not passed.
+add_test(NAME deploy_kit COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/validate.sh)
+set_tests_properties(deploy_kit PROPERTIES LABELS cluster TIMEOUT 300 RUN_SERIAL TRUE
+  ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>")
+
 # Daemons on a PostgreSQL store (pg_server.hpp): one ctest entry, one server for the binary.
 add_executable(cluster_tests cluster_test.cpp)
 target_link_libraries(cluster_tests PRIVATE hbake_service PkgConfig::LIBPQ PkgConfig::HTTPLIB

@@ -15,6 +15,7 @@
 #include "common/error.hpp"
 #include "job_store_contract.hpp"
 #include "pg_server.hpp"
+#include "service/auth.hpp"
 #include "service/pg_job_store.hpp"
 
 namespace hbake::service {
@@ -111,6 +112,30 @@ TEST_F(PgStoreTest, DaemonsOpeningAFreshDatabaseAtOnceMigrateOnce) {
   EXPECT_EQ(opened.load(), 6);
   EXPECT_EQ(server().scalar("SELECT COUNT(*) FROM hbake_schema", backend_->name()), 1);
   EXPECT_EQ(PgJobStore(backend_->url()).count(JobState::queued, std::nullopt), 6);
+}
+
+// Daemons with --auth token starting together on a fresh database: the token table is part of
+// the migrated schema, so none of them races another to create it.
+TEST_F(PgStoreTest, TokenStoresOpeningAFreshDatabaseAtOnceAllOpen) {
+  std::atomic<int> opened{0};
+  std::vector<std::thread> daemons;
+  for (int i = 0; i < 6; ++i)
+    daemons.emplace_back([&] {
+      try {
+        TokenStore tokens("/nonexistent-data-dir", backend_->url());
+        if (tokens.count_valid() == 0) ++opened;
+      } catch (const Error& e) {
+        ADD_FAILURE() << e.what();
+      }
+    });
+  for (auto& t : daemons) t.join();
+  EXPECT_EQ(opened.load(), 6);
+  TokenStore tokens("/nonexistent-data-dir", backend_->url());
+  const std::string token = tokens.create("farm", "studio", Scope::submit);
+  const auto who = TokenStore("/nonexistent-data-dir", backend_->url()).authenticate(token);
+  ASSERT_TRUE(who);
+  EXPECT_EQ(who->tenant, "studio");
+  EXPECT_FALSE(std::filesystem::exists("/nonexistent-data-dir"));
 }
 
 // No server at the address: Error(io) naming it, with the password masked.

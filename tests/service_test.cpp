@@ -29,9 +29,9 @@
 #include "common/sha256.hpp"
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
+#include "png_input.hpp"
 #include "service/http_api.hpp"
 #include "service/sqlite_job_store.hpp"
-#include "png_input.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {

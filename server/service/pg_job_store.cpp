@@ -161,7 +161,13 @@ constexpr const char* kMigrations[] = {
     // The claim's scan: only queued rows, in claim order.
     "CREATE INDEX jobs_queue ON jobs (priority DESC, seq) WHERE state = 'queued';"
     "CREATE INDEX jobs_state ON jobs (state, seq);"
-    "CREATE INDEX jobs_finished ON jobs (finished_at)",
+    "CREATE INDEX jobs_finished ON jobs (finished_at);"
+    // The farm's tokens (auth.hpp), made here under the migration's lock: daemons starting
+    // together on a fresh database would otherwise race to create it.
+    "CREATE TABLE IF NOT EXISTS tokens ("
+    " hash TEXT PRIMARY KEY, name TEXT NOT NULL, tenant TEXT NOT NULL, scope TEXT NOT NULL,"
+    " created_at TEXT NOT NULL, revoked_at TEXT NOT NULL DEFAULT '');"
+    "CREATE UNIQUE INDEX IF NOT EXISTS tokens_valid_name ON tokens(name) WHERE revoked_at = ''",
     // (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
 };
 constexpr const char* kNotifyTrigger =
@@ -230,6 +236,12 @@ class PgTokenTable final : public TokenTable {
     }
     PQsetNoticeProcessor(
         conn_, [](void*, const char*) {}, nullptr);
+    try {
+      migrate(conn_, "the job store's database");  // the token table is part of its schema
+    } catch (...) {
+      PQfinish(conn_);
+      throw;
+    }
   }
   ~PgTokenTable() override { PQfinish(conn_); }
   PgTokenTable(const PgTokenTable&) = delete;

@@ -3,9 +3,11 @@
 #include <signal.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <thread>
 
@@ -117,8 +119,9 @@ void Service::start(bool handle_signals) {
     if (s.tokens->count_valid() == 0)
       std::fprintf(stderr,
                    "hbaked: --auth token and no token yet: every /v1 request gets 401 until one "
-                   "exists (hbaked token create --data-dir %s --name NAME --scope submit)\n",
-                   s.options.data_dir.c_str());
+                   "exists (hbaked token create %s --name NAME --scope submit)\n",
+                   shared_store ? "--store <this daemon's --store URL>"
+                                : ("--data-dir " + s.options.data_dir).c_str());
     if (s.options.tls_cert.empty() && !is_loopback_host(s.host))
       std::fprintf(stderr,
                    "hbaked: warning: tokens travel in clear text without --tls-cert/--tls-key\n");
@@ -194,6 +197,9 @@ void Service::start(bool handle_signals) {
   if (FILE* f = std::fopen(port_file.c_str(), "w")) {
     std::fprintf(f, "%d\n", s.port);
     std::fclose(f);
+  } else {
+    std::fprintf(stderr, "hbaked: warning: cannot write the port to %s: %s\n", port_file.c_str(),
+                 std::strerror(errno));
   }
 }
 
