@@ -75,7 +75,8 @@ void add_spec_flags(CLI::App& app, SpecFlags& f) {
                "also write preview.png (maps side by side and a lit render)");
   add_optional(app, "--channel", f.channel, "C",
                "height channel: auto (default) | 0-3 | R | G | B | A | Y");
-  add_optional(app, "--device", f.device, "D", "any (default) | cpu | gpu | a device id");
+  add_optional(app, "--device", f.device, "D",
+               "any (default) | cpu | gpu | a device id | host/id (one machine of a farm)");
   add_optional(app, "--priority", f.priority, "N",
                "0-100, higher runs first in the service's queue (default 50)");
   add_optional(app, "--scene", f.scene_file, "FILE",

@@ -491,5 +491,43 @@ TEST_F(Cluster, TokensLiveInTheFarmsDatabase) {
         << "a revoked token still opens a daemon of the farm";
 }
 
+// A daemon of a farm takes a job for a device it lacks when another live daemon of the farm has
+// it (by kind, id or farm-wide name "host/id", as that daemon's heartbeat lists its devices),
+// and lists that device; a device nobody in the farm has is refused (503 no_device).
+TEST_F(Cluster, ASubmissionForAnotherMachinesDeviceIsTakenAndListed) {
+  auto& cpu = member("cpu");
+  // A GPU machine of the farm, as its heartbeat would describe it (fresh for the whole test).
+  server().sql(
+      "INSERT INTO workers (id, info, started_at, heartbeat_at) VALUES ('gpuhost/42',"
+      " '{\"devices\":[{\"id\":\"cuda:0\",\"kind\":\"gpu\",\"name\":\"a GPU\","
+      "\"ready\":true,\"job\":\"\"}]}', '2026-12-17T00:00:00.000Z', now() + interval '1 hour')",
+      db_);
+  const std::string image = test::png16_of(test::noise(32, 32, 1));
+  for (const char* device : {"gpu", "cuda:0", "gpuhost/cuda:0"}) {
+    json spec = {{"outputs", {"normal"}}, {"device", device}};
+    const auto r = submit(cpu, spec, image);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 202) << device << ": " << r->body;
+    if (r->status == 202) {
+      const std::string id = json::parse(r->body)["id"];
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      EXPECT_EQ(get_job(cpu, id)["state"], "queued") << "the CPU daemon took a GPU job";
+    }
+  }
+  for (const char* device : {"tpu", "otherhost/cuda:0"}) {
+    const auto r = submit(cpu, {{"outputs", {"normal"}}, {"device", device}}, image);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 503) << device << ": " << r->body;
+    EXPECT_NE(r->body.find("or in the farm"), std::string::npos) << r->body;
+  }
+  auto c = cpu.client();
+  const json devices = json::parse(c.Get("/v1/devices")->body)["devices"];
+  bool listed = false;
+  for (const auto& d : devices)
+    listed = listed || (d["qualified_id"] == "gpuhost/cuda:0" && d["worker"] == "gpuhost/42" &&
+                        d["state"] == "idle");
+  EXPECT_TRUE(listed) << devices.dump();
+}
+
 }  // namespace
 }  // namespace hbake

@@ -49,6 +49,14 @@ TEST_P(JobStoreContract, ClaimHonoursTheDeviceConstraint) {
   const auto by_kind = store.claim_next("w", "cuda:0", "gpu");
   ASSERT_TRUE(by_kind);
   EXPECT_EQ(by_kind->id, "gpu-only");
+  // A farm-wide name ("host/device") picks one machine's device.
+  store.insert_or_get(make_job("on-b", 50, "hostb/pocl:0"));
+  EXPECT_FALSE(store.claim_next("hosta/1/pocl:0", "pocl:0", "cpu"));
+  const auto on_b = store.claim_next("hostb/7/pocl:0", "pocl:0", "cpu");
+  ASSERT_TRUE(on_b);
+  EXPECT_EQ(on_b->id, "on-b");
+  EXPECT_EQ(qualified_device("hostb/7/pocl:0", "pocl:0"), "hostb/pocl:0");
+  EXPECT_EQ(qualified_device("hostb/7", "cuda:1"), "hostb/cuda:1");
 }
 
 TEST_P(JobStoreContract, IdempotencyKeyReturnsTheFirstJob) {

@@ -1,5 +1,6 @@
 #include "service/http_api.hpp"
 
+#include "service/pg_job_store.hpp"
 #include "service/scheduler.hpp"
 
 #include <httplib.h>
@@ -260,14 +261,37 @@ void post_plan(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   send_json(res, 200, plan_for(field, sub.spec, albedo ? &*albedo : nullptr));
 }
 
+// Whether a device of this daemon, or with a shared store of a live daemon of its farm (as its
+// last heartbeat listed them), matches a spec's `device`: "any", an id, a kind or "host/id".
+bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
+  if (ctx.scheduler.can_run(constraint)) return true;
+  if (!is_postgres_url(ctx.options.store)) return false;
+  const auto lease =
+      std::chrono::milliseconds(static_cast<std::int64_t>(ctx.options.lease_seconds * 1000));
+  for (const auto& w : ctx.store.workers(lease)) {
+    if (!w.info.contains("devices") || !w.info["devices"].is_array()) continue;
+    for (const auto& d : w.info["devices"]) {
+      if (!d.is_object()) continue;
+      const std::string id = d.value("id", "");
+      if (constraint == id || constraint == d.value("kind", "") ||
+          constraint == qualified_device(w.id, id))
+        return true;
+    }
+  }
+  return false;
+}
+
 void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const Principal who = caller(ctx, req);
   if (ctx.draining)
     throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
   const Submission sub = read_submission(req, "POST /v1/jobs");
   const BakeSpec& spec = sub.spec;
-  if (!ctx.scheduler.can_run(spec.device))
-    throw ApiError{503, "no_device", "no device here can run device '" + spec.device + "'",
+  if (!can_run_in_farm(ctx, spec.device))
+    throw ApiError{503, "no_device",
+                   "no device here" +
+                       std::string(is_postgres_url(ctx.options.store) ? " or in the farm" : "") +
+                       " can run device '" + spec.device + "'",
                    "device"};
 
   // Everything that can refuse the request without its pixels comes first: an idempotent
@@ -677,14 +701,13 @@ void list_devices(ApiContext& ctx, httplib::Response& res) {
   const std::string me = local_worker_id();
   auto entry = [](const std::string& worker, const std::string& id, const std::string& name,
                   const std::string& kind, const std::string& state, const std::string& job) {
-    const std::string host = worker.substr(0, worker.rfind('/'));
     return json{{"id", id},
                 {"name", name},
                 {"kind", kind},
                 {"state", state},
                 {"job", job.empty() ? json(nullptr) : json(job)},
                 {"worker", worker},
-                {"qualified_id", host + "/" + id}};
+                {"qualified_id", qualified_device(worker, id)}};
   };
   json list = json::array();
   for (const auto& d : ctx.scheduler.devices())

@@ -11,6 +11,10 @@ std::string worker_of(const std::string& owner) {
   return slash == std::string::npos ? owner : owner.substr(0, slash);
 }
 
+std::string qualified_device(const std::string& owner, const std::string& device_id) {
+  return owner.substr(0, owner.find('/')) + "/" + device_id;
+}
+
 nlohmann::json worker_lost_error(const nlohmann::json& lost_attempts, int max_attempts) {
   std::string who;
   for (const auto& a : lost_attempts)

@@ -54,6 +54,9 @@ struct LostJob {
 // The worker a claim's owner ("host/pid/device") belongs to: the owner up to its last '/', or
 // the whole owner when it has none.
 std::string worker_of(const std::string& owner);
+// A device's name across a farm, "host/device", from a claim's owner ("host/pid/device") and the
+// device's id: what a spec's `device` may name to pick one machine's device.
+std::string qualified_device(const std::string& owner, const std::string& device_id);
 // The error of a job that lost its worker `max_attempts` times: every lost attempt ({attempt,
 // worker, at}), listed.
 nlohmann::json worker_lost_error(const nlohmann::json& lost_attempts, int max_attempts);
@@ -82,9 +85,10 @@ class JobStore {
                                       std::int64_t before_seq,
                                       const std::optional<std::string>& tenant) = 0;
 
-  // The next queued job this device may run (highest priority, then oldest), marked running on
-  // `device_id` for `owner` (a worker identity, "host/pid/device") atomically, so two workers
-  // never claim the same job. The record's `attempts` is this claim's attempt number.
+  // The next queued job this device may run (its constraint "any", the device's id, its kind, or
+  // its farm-wide name qualified_device(owner, device_id)); highest priority, then oldest; marked
+  // running on `device_id` for `owner` (a worker identity, "host/pid/device") atomically, so two
+  // workers never claim the same job. The record's `attempts` is this claim's attempt number.
   virtual std::optional<JobRecord> claim_next(const std::string& owner,
                                               const std::string& device_id,
                                               const std::string& device_kind) = 0;

@@ -475,10 +475,11 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
                     " attempts = attempts + 1, started_at = $3, progress = 0, stage = '', eta = -1,"
                     " worker = $5, cancel_requested = 0"
                     " WHERE state = 'queued' AND seq = (SELECT seq FROM jobs WHERE state = 'queued'"
-                    " AND device_constraint IN ('any', $1, $4) ORDER BY priority DESC, seq"
+                    " AND device_constraint IN ('any', $1, $4, $6) ORDER BY priority DESC, seq"
                     " LIMIT 1 FOR UPDATE SKIP LOCKED) RETURNING ") +
             kColumns,
-        {device_id, owner, utc_now(), device_kind, worker_of(owner)});
+        {device_id, owner, utc_now(), device_kind, worker_of(owner),
+         qualified_device(owner, device_id)});
     if (q.rows() == 0) return std::nullopt;
     return read_row(q.row(0));
   });

@@ -131,7 +131,8 @@ bool Scheduler::can_run(const std::string& constraint) const {
   std::lock_guard lock(mutex_);
   if (queue_only_) return true;  // no device here to judge by
   for (const auto& w : workers_)
-    if (constraint == "any" || constraint == w->status.id || constraint == w->status.kind)
+    if (constraint == "any" || constraint == w->status.id || constraint == w->status.kind ||
+        constraint == qualified_device(w->owner, w->status.id))
       return true;
   return false;
 }

@@ -332,9 +332,9 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     Transaction tx(db_);
     Statement q(db_, stmts_,
                 (std::string("SELECT ") + kColumns +
-                 " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?)"
+                 " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?, ?)"
                  " ORDER BY priority DESC, seq ASC LIMIT 1"));
-    q.bind(1, device_id).bind(2, device_kind);
+    q.bind(1, device_id).bind(2, device_kind).bind(3, qualified_device(owner, device_id));
     if (!q.step()) return std::nullopt;
     JobRecord job = read_row(q);
     job.state = JobState::running;
