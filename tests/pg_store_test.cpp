@@ -3,6 +3,9 @@
 // the URL through open_job_store, daemons starting at once migrating once, a server that is not
 // there or goes away, the password kept out of messages.
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cctype>
@@ -152,6 +155,34 @@ TEST_F(PgStoreTest, AnUnreachableServerIsAClearErrorWithoutThePassword) {
         << what;
     EXPECT_EQ(what.find("s3cret-pw"), std::string::npos) << what;
   }
+}
+
+// A server that takes the connection and never answers (a hung host behind a proxy): the store
+// gives up after its default connect timeout (10 s) with a clear error instead of hanging the
+// daemon's start for good.
+TEST_F(PgStoreTest, AServerThatNeverAnswersTimesOut) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(::listen(fd, 4), 0);  // the kernel completes the handshake; nobody ever speaks
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  const std::string url = "postgresql://hbake@127.0.0.1:" + std::to_string(ntohs(a.sin_port)) +
+                          "/nowhere?sslmode=disable";
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    PgJobStore store(url);
+    FAIL() << "connected to a silent server";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::io);
+    EXPECT_NE(std::string(e.what()).find("cannot connect to"), std::string::npos) << e.what();
+  }
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_GE(took, 8.0);
+  EXPECT_LT(took, 30.0);
+  ::close(fd);
 }
 
 // The server ends the daemon's session (a restart, a failover, an admin): the call it breaks

@@ -106,6 +106,17 @@ std::string num(double v) {
   return buf;
 }
 
+// A connection to `url` with defaults for a studio network: give up connecting after 10 s, and
+// notice a server that went silent mid-statement within about 25 s (TCP keepalives), instead of
+// the system's hours. The URL's own settings win (they come later).
+PGconn* connect(const std::string& url) {
+  const char* keys[] = {
+      "connect_timeout", "keepalives", "keepalives_idle", "keepalives_interval", "keepalives_count",
+      "dbname",          nullptr};
+  const char* values[] = {"10", "1", "10", "5", "3", url.c_str(), nullptr};
+  return PQconnectdbParams(keys, values, /*expand_dbname=*/1);
+}
+
 // BEGIN ... COMMIT, rolled back if anything throws.
 class Transaction {
  public:
@@ -228,7 +239,7 @@ namespace {
 
 class PgTokenTable final : public TokenTable {
  public:
-  explicit PgTokenTable(const std::string& url) : conn_(PQconnectdb(url.c_str())) {
+  explicit PgTokenTable(const std::string& url) : conn_(connect(url)) {
     if (PQstatus(conn_) != CONNECTION_OK) {
       const std::string msg = trimmed(PQerrorMessage(conn_));
       PQfinish(conn_);
@@ -326,7 +337,7 @@ auto PgJobStore::locked(F f) {
 }
 
 PgJobStore::PgJobStore(const std::string& url) : url_(url) {
-  conn_ = PQconnectdb(url.c_str());
+  conn_ = connect(url);
   if (!conn_ || PQstatus(conn_) != CONNECTION_OK) {
     const std::string msg = conn_ ? trimmed(PQerrorMessage(conn_)) : "out of memory";
     PQfinish(conn_);
@@ -360,7 +371,7 @@ void PgJobStore::watch(std::function<void(const std::string& id)> on_change) {
     while (!stop_watch_) {
       if (!c || PQstatus(c) != CONNECTION_OK) {
         PQfinish(c);
-        c = PQconnectdb(url_.c_str());
+        c = connect(url_);
         PGresult* r = PQstatus(c) == CONNECTION_OK ? PQexec(c, "LISTEN hbake_jobs") : nullptr;
         const bool listening = r && PQresultStatus(r) == PGRES_COMMAND_OK;
         PQclear(r);
