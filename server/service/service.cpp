@@ -171,7 +171,13 @@ void Service::start(bool handle_signals) {
     if (s.scheduler->runs(id)) return;  // its own events come from the worker
     const auto job = s.store->get(id);
     if (!job) return;
-    if (job->state == JobState::queued) s.scheduler->notify();
+    if (job->state == JobState::queued) {
+      s.scheduler->notify();
+      // A new submission elsewhere: no stream here can be waiting for its events yet (a stream
+      // starts from the store), and a deep queue must not fill the hub. A job the hub already
+      // follows (re-queued after a run) is published.
+      if (s.hub.latest(id) == 0) return;
+    }
     s.hub.publish(id, job->state, job->progress, job->stage, job->eta_seconds);
   });
   if (s.options.retain_hours > 0)
