@@ -235,6 +235,32 @@ TEST(DataDir, SecondLockOnTheSameDirNamesTheHolder) {
   fs::remove_all(dir);
 }
 
+// A succeeded job's maps are read from out/, or from its attempt's folder in the moment before
+// that folder becomes out/ (the store has accepted the finish, the rename is still to come).
+TEST(DataDir, OutputsAreFoundBeforeAndAfterTheirAttemptIsPublished) {
+  const fs::path dir = fs::temp_directory_path() / ("hbake-publish-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  auto read = [](const fs::path& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  const fs::path attempt = attempt_out_dir(dir, "j", 3);
+  EXPECT_EQ(attempt, dir / "jobs" / "j" / "attempt-3");
+  fs::create_directories(attempt);
+  std::ofstream(attempt / "normal.exr") << "maps";
+  EXPECT_EQ(output_path(dir, "j", 3, "normal.exr"), attempt / "normal.exr");
+  publish_attempt_outputs(dir, "j", 3);
+  EXPECT_FALSE(fs::exists(attempt));
+  EXPECT_EQ(output_path(dir, "j", 3, "normal.exr"), dir / "jobs" / "j" / "out" / "normal.exr");
+  EXPECT_EQ(read(output_path(dir, "j", 3, "normal.exr")), "maps");
+  // A later publish replaces what an interrupted one left in out/.
+  fs::create_directories(attempt_out_dir(dir, "j", 4));
+  std::ofstream(attempt_out_dir(dir, "j", 4) / "normal.exr") << "newer";
+  publish_attempt_outputs(dir, "j", 4);
+  EXPECT_EQ(read(dir / "jobs" / "j" / "out" / "normal.exr"), "newer");
+  fs::remove_all(dir);
+}
+
 TEST(DataDir, MissingOrEmptyStoreBesideJobFoldersIsRefused) {
   const fs::path dir = fs::temp_directory_path() / ("hbake-present-" + std::to_string(::getpid()));
   fs::remove_all(dir);

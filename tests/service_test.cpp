@@ -729,18 +729,25 @@ TEST_F(Service, ListPaginatesAndFiltersByState) {
 // with outputs equal to an uninterrupted run's.
 TEST_F(Service, KillNineLosesNoAcceptedJob) {
   auto& d = start();
-  const std::string image = png16_of(test::noise(256, 256, 8));
+  // Long enough (a few seconds) that the first job is surely mid-bake when the daemon dies.
+  const std::string image = png16_of(test::noise(512, 512, 8));
   const json spec = {{"outputs", {"shadowed_normal", "ao"}},
                      {"quality", "custom"},
-                     {"horizon", {{"directions", 128}}}};
+                     {"horizon", {{"directions", 256}}}};
   std::vector<std::string> ids;
   for (int i = 0; i < 3; ++i) {
     auto r = submit(spec, image, "noise.png");
     ASSERT_TRUE(r && r->status == 202);
     ids.push_back(json::parse(r->body)["id"]);
   }
-  ASSERT_TRUE(wait_state(ids[0], "running"));
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // Running, with progress written (its first write comes a second into the bake).
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < deadline) {
+    const json j = get_job(ids[0]);
+    if (j.value("state", "") == "running" && j["progress"]["fraction"].get<double>() > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(get_job(ids[0])["state"], "running");
   d.kill9();
 
   daemon_->start();

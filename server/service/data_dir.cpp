@@ -205,6 +205,19 @@ fs::path attempt_out_dir(const fs::path& data_dir, const std::string& id, int at
   return job_dir(data_dir, id) / ("attempt-" + std::to_string(attempt));
 }
 
+fs::path output_path(const fs::path& data_dir, const std::string& id, int attempt,
+                     const std::string& file) {
+  const fs::path out = job_dir(data_dir, id) / "out" / file;
+  const fs::path pending = attempt_out_dir(data_dir, id, attempt) / file;
+  std::error_code ec;
+  // Twice: a rename between the two looks of the first pass is seen by the second.
+  for (int pass = 0; pass < 2; ++pass) {
+    if (fs::exists(out, ec)) return out;
+    if (fs::exists(pending, ec)) return pending;
+  }
+  return out;
+}
+
 void publish_attempt_outputs(const fs::path& data_dir, const std::string& id, int attempt) {
   const fs::path out = job_dir(data_dir, id) / "out";
   remove_all_durably(out);

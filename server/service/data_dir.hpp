@@ -41,6 +41,11 @@ std::filesystem::path job_dir(const std::filesystem::path& data_dir, const std::
 // Where attempt `attempt` of a job writes its maps (DATA/jobs/<id>/attempt-<n>).
 std::filesystem::path attempt_out_dir(const std::filesystem::path& data_dir, const std::string& id,
                                       int attempt);
+// Where a succeeded job's file `file` is: DATA/jobs/<id>/out/<file>, or, in the moment between
+// the store accepting attempt `attempt`'s finish and publish_attempt_outputs moving its folder,
+// that folder's. (The move is one rename: one of the two always holds the file.)
+std::filesystem::path output_path(const std::filesystem::path& data_dir, const std::string& id,
+                                  int attempt, const std::string& file);
 // Makes an attempt's maps the job's: its folder becomes DATA/jobs/<id>/out (replacing any out/
 // a crashed publish left), durably. Call only after the store accepted the attempt's finish.
 void publish_attempt_outputs(const std::filesystem::path& data_dir, const std::string& id,

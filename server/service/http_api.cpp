@@ -481,7 +481,8 @@ void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
   if (!listed)
     throw ApiError{404, "not_found",
                    "job " + id + " has no preview (submit it with \"preview\": true)", ""};
-  std::ifstream in(job_dir(ctx.options.data_dir, id) / "out" / "preview.png", std::ios::binary);
+  std::ifstream in(output_path(ctx.options.data_dir, id, job.attempts, "preview.png"),
+                   std::ios::binary);
   if (!in) throw ApiError{500, "internal", "preview of job " + id + " is missing", ""};
   res.set_content(std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()},
                   "image/png");
@@ -560,8 +561,9 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     res.status = 304;
     return;
   }
-  const auto out_dir = job_dir(ctx.options.data_dir, id) / "out";
-  if (stored) return stream_file(out_dir / file, content_type(*target), id, res);
+  const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
+  const auto out_dir = stored_path.parent_path();
+  if (stored) return stream_file(stored_path, content_type(*target), id, res);
   // A conversion is made once, kept beside the outputs (out/converted/, gone with the job) and
   // streamed from there like a stored file. Were it not kept (a full disk), it is sent from
   // memory: the caller gets the map either way.
@@ -569,7 +571,7 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   std::error_code ec;
   if (std::filesystem::is_regular_file(converted, ec))
     return stream_file(converted, content_type(*target), id, res);
-  std::ifstream in(out_dir / file, std::ios::binary);
+  std::ifstream in(stored_path, std::ios::binary);
   if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
   const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   const EncodedFile out = convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())),
