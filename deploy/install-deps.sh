@@ -40,7 +40,9 @@ fi
 # (the API fuzz test, tests/schemathesis.sh), pinned.
 tools=${HBAKE_TOOLS:-/opt/hbake/tools}
 schemathesis_version=4.32.5
-if "$tools/bin/pip" show schemathesis 2>/dev/null | grep -qx "Version: $schemathesis_version"; then
+# (grep reads all of pip's output: with -q it would stop early, and pip's SIGPIPE would fail the
+# pipeline under pipefail, reinstalling every time.)
+if "$tools/bin/pip" show schemathesis 2>/dev/null | grep -x "Version: $schemathesis_version" >/dev/null; then
   echo "install-deps: schemathesis $schemathesis_version present in $tools"
 else
   echo "install-deps: installing schemathesis $schemathesis_version into $tools"
