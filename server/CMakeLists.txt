@@ -57,6 +57,18 @@ add_custom_command(
   DEPENDS ${CMAKE_SOURCE_DIR}/docs/openapi.json ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
   COMMENT "Embedding docs/openapi.json"
   VERBATIM)
+# The web page (web/): plain HTML, CSS and ES modules, embedded like the kernels.
+file(GLOB _web_files CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/web/*.html ${CMAKE_SOURCE_DIR}/web/*.js
+     ${CMAKE_SOURCE_DIR}/web/*.css)
+list(SORT _web_files)
+set(_web_cpp ${CMAKE_CURRENT_BINARY_DIR}/web_files.cpp)
+add_custom_command(
+  OUTPUT ${_web_cpp}
+  COMMAND ${CMAKE_COMMAND} "-DFILES=${_web_files}" -DOUT=${_web_cpp} -DNAME=web_files
+          -DNAMESPACE=hbake::service -P ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  DEPENDS ${_web_files} ${CMAKE_SOURCE_DIR}/cmake/embed_files.cmake
+  COMMENT "Embedding web/"
+  VERBATIM)
 add_library(hbake_service STATIC
   service/job.cpp
   service/job_store.cpp
@@ -71,7 +83,9 @@ add_library(hbake_service STATIC
   service/http_front.cpp
   service/auth.cpp
   service/service.cpp
+  service/web_ui.cpp
   ${_openapi_cpp}
+  ${_web_cpp}
 )
 target_link_libraries(hbake_service PUBLIC hbake_bake PkgConfig::HTTPLIB
                       PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ OpenSSL::SSL hbake_warnings)

@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "bake/horizon_pass.hpp"
+#include "bake/map_file.hpp"
 #include "bake/maps.hpp"
 #include "bake/reference.hpp"
 #include "common/error.hpp"
@@ -43,11 +44,7 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
                       const ProgressCallback& progress, const CancelToken* cancel,
                       const HeightField* albedo) {
   const auto t0 = Clock::now();
-  reference::Options opt;
-  opt.borders = spec.borders;
-  opt.depth = spec.depth;
-  opt.directions = spec.horizon.directions;
-  if (spec.horizon.max_distance) opt.max_distance = *spec.horizon.max_distance * field.width;
+  const reference::Options opt = reference_options(spec, field.width);
   const int w = field.width, h = field.height, k = spec.horizon.map_azimuths;
   const double ysign = spec.format.normal_y_down ? -1.0 : 1.0;
 

@@ -133,14 +133,68 @@ MapImage read_map_file(const std::filesystem::path& path, MapKind kind) {
   return baked;
 }
 
+namespace {
+
+void check_light(double elevation_deg, double azimuth_deg) {
+  if (!(elevation_deg >= 0.0 && elevation_deg <= 90.0) || !std::isfinite(azimuth_deg))
+    throw Error(ErrorCode::invalid_spec,
+                "light: elevation must be 0-90 degrees and the azimuth a number", "light");
+}
+
+render::Vec3 light_of(double elevation_deg, double azimuth_deg) {
+  const double deg = std::numbers::pi / 180.0;
+  return render::light_direction(elevation_deg * deg, azimuth_deg * deg);
+}
+
+// A render as a one-channel map, the method and light in its header.
+MapImage lit_image(std::vector<float> lit, int width, int height, render::Method method,
+                   double elevation_deg, double azimuth_deg) {
+  MapImage out;
+  out.name = "lit";
+  out.width = width;
+  out.height = height;
+  out.channel_names = {"Y"};
+  out.pixels = std::move(lit);
+  char light[64];
+  std::snprintf(light, sizeof light, "%g %g", elevation_deg, azimuth_deg);
+  out.attributes["hbake:render_method"] = render::method_name(method);
+  out.attributes["hbake:light_elevation_azimuth_deg"] = light;
+  return out;
+}
+
+}  // namespace
+
+std::vector<MapKind> render_inputs(render::Method method) {
+  switch (method) {
+    case render::Method::classic_normal:
+      return {MapKind::normal};
+    case render::Method::shadowed_normal:
+      return {MapKind::shadowed_normal};
+    case render::Method::bent_normal:
+      return {MapKind::bent_normal, MapKind::ao};
+    case render::Method::rnm:
+      return {MapKind::rnm};
+    case render::Method::ground_truth:
+      break;
+  }
+  return {};
+}
+
+reference::Options reference_options(const BakeSpec& spec, int width) {
+  reference::Options opt;
+  opt.borders = spec.borders;
+  opt.depth = spec.depth;
+  opt.directions = spec.horizon.directions;
+  if (spec.horizon.max_distance) opt.max_distance = *spec.horizon.max_distance * width;
+  return opt;
+}
+
 MapImage render_map_files(const std::filesystem::path& dir, render::Method method,
                           double elevation_deg, double azimuth_deg) {
   if (method == render::Method::ground_truth)
     throw Error(ErrorCode::invalid_spec, "method: ground_truth needs the height map, not maps",
                 "method");
-  if (!(elevation_deg >= 0.0 && elevation_deg <= 90.0) || !std::isfinite(azimuth_deg))
-    throw Error(ErrorCode::invalid_spec,
-                "light: elevation must be 0-90 degrees and the azimuth a number", "light");
+  check_light(elevation_deg, azimuth_deg);
   // The maps the method reads, each from the first of DIR/<map>.exr, .png, .tif that exists.
   std::vector<MapImage> maps;
   auto load = [&](MapKind kind) {
@@ -159,21 +213,13 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
   };
   render::MethodMaps mm;
   std::vector<std::pair<MapKind, const MapImage**>> need;
-  switch (method) {
-    case render::Method::classic_normal:
-      need = {{MapKind::normal, &mm.normal}};
-      break;
-    case render::Method::shadowed_normal:
-      need = {{MapKind::shadowed_normal, &mm.shadowed_normal}};
-      break;
-    case render::Method::bent_normal:
-      need = {{MapKind::bent_normal, &mm.bent_normal}, {MapKind::ao, &mm.ao}};
-      break;
-    case render::Method::rnm:
-      need = {{MapKind::rnm, &mm.rnm}};
-      break;
-    case render::Method::ground_truth:
-      break;
+  for (MapKind kind : render_inputs(method)) {
+    const MapImage** slot = kind == MapKind::normal            ? &mm.normal
+                            : kind == MapKind::shadowed_normal ? &mm.shadowed_normal
+                            : kind == MapKind::bent_normal     ? &mm.bent_normal
+                            : kind == MapKind::ao              ? &mm.ao
+                                                               : &mm.rnm;
+    need.emplace_back(kind, slot);
   }
   maps.reserve(need.size());
   for (const auto& [kind, slot] : need) load(kind);
@@ -185,20 +231,16 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
                   "maps");
     *need[i].second = &maps[i];
   }
-  const double deg = std::numbers::pi / 180.0;
-  const auto lit =
-      render::shade(method, mm, render::light_direction(elevation_deg * deg, azimuth_deg * deg));
-  MapImage out;
-  out.name = "lit";
-  out.width = maps.front().width;
-  out.height = maps.front().height;
-  out.channel_names = {"Y"};
-  out.pixels = lit;
-  char light[64];
-  std::snprintf(light, sizeof light, "%g %g", elevation_deg, azimuth_deg);
-  out.attributes["hbake:render_method"] = render::method_name(method);
-  out.attributes["hbake:light_elevation_azimuth_deg"] = light;
-  return out;
+  return lit_image(render::shade(method, mm, light_of(elevation_deg, azimuth_deg)),
+                   maps.front().width, maps.front().height, method, elevation_deg, azimuth_deg);
+}
+
+MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec,
+                             double elevation_deg, double azimuth_deg) {
+  check_light(elevation_deg, azimuth_deg);
+  const reference::PreparedMap map(field, reference_options(spec, field.width));
+  return lit_image(render::ground_truth(map, light_of(elevation_deg, azimuth_deg)), field.width,
+                   field.height, render::Method::ground_truth, elevation_deg, azimuth_deg);
 }
 
 }  // namespace hbake

@@ -51,6 +51,10 @@ EncodedFile convert_map_file(std::span<const std::byte> stored, const std::strin
 // that is not such a map, Error(io) when it cannot be read.
 MapImage read_map_file(const std::filesystem::path& path, MapKind kind);
 
+// The maps a method's render reads (METHOD 5): normal; bent_normal and ao; rnm; shadowed_normal;
+// none for ground_truth (it reads the height field).
+std::vector<MapKind> render_inputs(render::Method method);
+
 // The lit render (render::shade, METHOD 5) of the maps a bake wrote into `dir` (DIR/<map>.exr,
 // .png or .tif, as read_map_file reads them) under a distant light at that elevation and azimuth
 // (degrees, tangent frame): one channel "Y", row-major, the method and light in its attributes.
@@ -58,5 +62,15 @@ MapImage read_map_file(const std::filesystem::path& path, MapKind kind);
 // outside elevation 0-90.
 MapImage render_map_files(const std::filesystem::path& dir, render::Method method,
                           double elevation_deg, double azimuth_deg);
+
+// The ground truth (render::ground_truth: exact reference horizons, double precision) of a height
+// field under that light, for the borders, depth and search radius of `spec`: one channel "Y",
+// row-major, attributes as render_map_files. Costs a reference horizon per texel (CPU).
+MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec, double elevation_deg,
+                             double azimuth_deg);
+
+// The CPU reference's options for a spec's borders, depth, directions and search radius (a
+// fraction of the width, hence `width`).
+reference::Options reference_options(const BakeSpec& spec, int width);
 
 }  // namespace hbake

@@ -184,12 +184,16 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
+HeightField read_request_height(const PipelineRequest& request) {
+  return read_image(request.height_path, request.height_name, request.spec.channel,
+                    request.max_pixels, "height map");
+}
+
 PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
                             const ProgressCallback& progress, const CancelToken* cancel) {
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
-  const HeightField field = read_image(request.height_path, request.height_name,
-                                       request.spec.channel, request.max_pixels, "height map");
+  const HeightField field = read_request_height(request);
   std::optional<HeightField> albedo;
   if (!request.albedo_path.empty())
     albedo = read_image(request.albedo_path, request.albedo_name, "auto", request.max_pixels,

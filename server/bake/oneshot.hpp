@@ -62,6 +62,9 @@ struct PipelineResult {
   std::vector<StageTime> stages;  // decode, the engine's stages, encode, write
 };
 
+// The height field a request bakes (its spec's channel, its size limit), as run_pipeline reads it.
+HeightField read_request_height(const PipelineRequest& request);
+
 // Errors as io::read_height_file / io::read_height_memory, Engine::bake (Error(canceled) once
 // `cancel` is set) and write_file_atomically.
 PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,

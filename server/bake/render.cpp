@@ -53,6 +53,13 @@ const char* method_name(Method m) {
   return "?";
 }
 
+std::optional<Method> method_from_name(std::string_view name) {
+  for (Method m : {Method::ground_truth, Method::classic_normal, Method::bent_normal, Method::rnm,
+                   Method::shadowed_normal})
+    if (name == method_name(m)) return m;
+  return std::nullopt;
+}
+
 Vec3 light_direction(double elevation, double azimuth) {
   return {std::cos(elevation) * std::cos(azimuth), std::cos(elevation) * std::sin(azimuth),
           std::sin(elevation)};

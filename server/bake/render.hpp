@@ -6,6 +6,8 @@
 #pragma once
 
 #include <array>
+#include <optional>
+#include <string_view>
 #include <vector>
 
 #include "bake/reference.hpp"
@@ -17,6 +19,7 @@ using Vec3 = reference::Vec3;
 
 enum class Method { ground_truth, classic_normal, bent_normal, rnm, shadowed_normal };
 const char* method_name(Method m);  // "ground_truth", "normal", "bent_normal", "rnm", ...
+std::optional<Method> method_from_name(std::string_view name);  // the inverse; nullopt: no such
 
 // L from elevation above the tangent plane and azimuth (counter-clockwise from +x), radians.
 Vec3 light_direction(double elevation, double azimuth);

@@ -14,6 +14,14 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegree = kPi / 180.0;
 constexpr int kMaxRanges = 4;  // a range adds at most two elevation bands (HB_SCENE_BANDS)
 constexpr int kMaxLights = 16;
+// Ranges the parser checks and scene_schema() publishes (degrees where angles).
+constexpr double kElevation[2] = {0.0, 90.0};
+constexpr double kAzimuth[2] = {-360.0, 360.0};
+constexpr double kWeight[2] = {0.0, 1e3};  // exclusive at 0
+constexpr double kSunRadius[2] = {0.0, 10.0};
+constexpr double kDefaultSunRadius = 0.27;
+constexpr double kEpsilon[2] = {0.0, 1.0};
+constexpr int kBounces[2] = {0, 4};
 
 [[noreturn]] void fail(const std::string& field, const std::string& message) {
   throw Error(ErrorCode::invalid_spec, field + ": " + message, field);
@@ -59,13 +67,13 @@ DirectionalLight parse_directional(const json& l, const std::string& field) {
   reject_unknown(l, field, {"type", "elevation", "azimuth", "weight", "sun_radius"});
   DirectionalLight d;
   if (!l.contains("elevation")) fail(field + ".elevation", "is required (degrees, or [from, to])");
-  const auto [e0, e1] = interval(l["elevation"], field + ".elevation", 0.0, 90.0, false);
+  const auto [e0, e1] = interval(l["elevation"], field + ".elevation", kElevation[0], kElevation[1], false);
   d.elevation0 = e0 * kDegree;
   d.elevation1 = e1 * kDegree;
   if (!l.contains("azimuth")) {
     d.full_azimuth = true;
   } else {
-    const auto [a0, a1] = interval(l["azimuth"], field + ".azimuth", -360.0, 360.0, true);
+    const auto [a0, a1] = interval(l["azimuth"], field + ".azimuth", kAzimuth[0], kAzimuth[1], true);
     const double span = a1 >= a0 ? a1 - a0 : a1 - a0 + 360.0;
     if (span >= 360.0) {
       d.full_azimuth = true;
@@ -74,11 +82,11 @@ DirectionalLight parse_directional(const json& l, const std::string& field) {
       d.azimuth1 = span == 0.0 ? d.azimuth0 : wrap_angle(a1 * kDegree);
     }
   }
-  if (l.contains("weight")) d.weight = number(l["weight"], field + ".weight", 0.0, 1e3);
+  if (l.contains("weight")) d.weight = number(l["weight"], field + ".weight", kWeight[0], kWeight[1]);
   if (d.weight <= 0.0) fail(field + ".weight", "must be > 0");
-  d.sun_radius = 0.27 * kDegree;
+  d.sun_radius = kDefaultSunRadius * kDegree;
   if (l.contains("sun_radius"))
-    d.sun_radius = number(l["sun_radius"], field + ".sun_radius", 0.0, 10.0) * kDegree;
+    d.sun_radius = number(l["sun_radius"], field + ".sun_radius", kSunRadius[0], kSunRadius[1]) * kDegree;
   return d;
 }
 
@@ -181,7 +189,7 @@ Scene parse_scene(const json& j, const std::string& field) {
     if (type == "sky") {
       reject_unknown(l, f, {"type", "weight"});
       if (scene.sky) fail(f, "only one sky light");
-      scene.sky = l.contains("weight") ? number(l["weight"], f + ".weight", 0.0, 1e3) : 1.0;
+      scene.sky = l.contains("weight") ? number(l["weight"], f + ".weight", kWeight[0], kWeight[1]) : 1.0;
       if (*scene.sky <= 0.0) fail(f + ".weight", "must be > 0");
     } else if (type == "directional") {
       scene.lights.push_back(parse_directional(l, f));
@@ -192,7 +200,7 @@ Scene parse_scene(const json& j, const std::string& field) {
       fail(f + ".type", "'" + type + "' is not one of directional, sky");
     }
   }
-  if (j.contains("epsilon")) scene.epsilon = number(j["epsilon"], field + ".epsilon", 0.0, 1.0);
+  if (j.contains("epsilon")) scene.epsilon = number(j["epsilon"], field + ".epsilon", kEpsilon[0], kEpsilon[1]);
   if (j.contains("interreflection")) {
     const json& r = j["interreflection"];
     const std::string f = field + ".interreflection";
@@ -202,7 +210,9 @@ Scene parse_scene(const json& j, const std::string& field) {
     if (r.contains("bounces")) {
       if (!r["bounces"].is_number_integer()) fail(f + ".bounces", "must be an integer");
       const auto b = r["bounces"].get<long long>();
-      if (b < 0 || b > 4) fail(f + ".bounces", "must be in [0, 4], got " + std::to_string(b));
+      if (b < kBounces[0] || b > kBounces[1])
+        fail(f + ".bounces", "must be in [" + std::to_string(kBounces[0]) + ", " +
+                                 std::to_string(kBounces[1]) + "], got " + std::to_string(b));
       ir.bounces = static_cast<int>(b);
     }
     if (r.contains("albedo")) {
@@ -335,6 +345,98 @@ SceneProjection scene_projection(const Scene& scene, int directions) {
     }
   }
   return p;
+}
+
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+json number_schema(const double (&range)[2], double fallback, const char* description,
+                   bool exclusive_low = false) {
+  json s = {{"type", "number"},
+            {"maximum", range[1]},
+            {"default", fallback},
+            {"description", description}};
+  s[exclusive_low ? "exclusiveMinimum" : "minimum"] = range[0];
+  return s;
+}
+
+// A number (a fixed light) or [from, to] within the range.
+json interval_schema(const double (&range)[2], const char* description) {
+  const json n = {{"type", "number"}, {"minimum", range[0]}, {"maximum", range[1]}};
+  return {{"oneOf", json::array({n, json{{"type", "array"},
+                                         {"items", n},
+                                         {"minItems", 2},
+                                         {"maxItems", 2}}})},
+          {"description", description}};
+}
+
+}  // namespace
+
+json scene_schema() {
+  const Interreflection ir;
+  const json directional = {
+      {"type", "object"},
+      {"additionalProperties", false},
+      {"required", json::array({"type", "elevation"})},
+      {"properties",
+       {{"type", {{"const", "directional"}}},
+        {"elevation", interval_schema(kElevation, "degrees above the surface: a fixed light's, or "
+                                                  "[from, to] (from <= to)")},
+        {"azimuth", interval_schema(kAzimuth, "degrees counter-clockwise from +x: a fixed "
+                                              "light's, or [from, to] (may wrap); none: all")},
+        {"weight", number_schema(kWeight, 1.0, "relative intensity", true)},
+        {"sun_radius", number_schema(kSunRadius, kDefaultSunRadius, "angular radius of a fixed light's disk, "
+                                                 "degrees (soft shadow edge)")}}},
+      {"description", "a light from a direction or a range of directions"}};
+  const json sky = {{"type", "object"},
+                    {"additionalProperties", false},
+                    {"required", json::array({"type"})},
+                    {"properties",
+                     {{"type", {{"const", "sky"}}},
+                      {"weight", number_schema(kWeight, 1.0, "relative intensity", true)}}},
+                    {"description", "a uniform sky over the hemisphere (at most one)"}};
+  const json interreflection = {
+      {"type", "object"},
+      {"additionalProperties", false},
+      {"properties",
+       {{"bounces",
+         {{"type", "integer"},
+          {"minimum", kBounces[0]},
+          {"maximum", kBounces[1]},
+          {"default", ir.bounces},
+          {"description", "bounces of light between texels (METHOD 7)"}}},
+        {"albedo",
+         {{"oneOf", json::array({json{{"type", "number"}, {"minimum", 0.0}, {"maximum", 1.0}},
+                                 json{{"const", "map"}}})},
+          {"default", ir.albedo},
+          {"description", "every texel's albedo, or \"map\": the job's albedo image"}}},
+        {"ao",
+         {{"type", "boolean"},
+          {"default", ir.ao},
+          {"description", "the ao map includes the bounced light"}}}}},
+      {"description", "one or more bounces of light (an optional effect)"}};
+  return {{"type", "object"},
+          {"additionalProperties", false},
+          {"required", json::array({"lights"})},
+          {"properties",
+           {{"lights",
+             {{"type", "array"},
+              {"minItems", 1},
+              {"maxItems", kMaxLights},
+              {"items", {{"oneOf", json::array({directional, sky})}}},
+              {"description", "the lights the maps will see; at most " +
+                                  std::to_string(kMaxRanges) + " directional ranges, one sky"}}},
+            {"interreflection", interreflection},
+            {"epsilon", {{"type", "number"},
+                         {"minimum", kEpsilon[0]},
+                         {"maximum", kEpsilon[1]},
+                         {"default", Scene{}.epsilon},
+                         {"description", "weight of the hemisphere outside the lights"}}}}},
+          {"description",
+           "the light the maps will see (METHOD 9); the plan fits shadowed_normal to it and "
+           "skips what it cannot need"}};
 }
 
 }  // namespace hbake

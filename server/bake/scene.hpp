@@ -59,6 +59,8 @@ struct Scene {
 Scene parse_scene(const nlohmann::json& j, const std::string& field);
 // Normalised form, degrees, every field explicit (intervals as [lo, hi], fixed as a number).
 nlohmann::json scene_to_json(const Scene& scene);
+// The JSON Schema of what parse_scene accepts, from its own ranges (part of spec_schema()).
+nlohmann::json scene_schema();
 
 // The scene-aware projection of one bake (METHOD 9), for D integration azimuths
 // phi_k = 2 pi (k + 1/2) / D. With w(L) = max(base, weights of the ranges containing L):

@@ -95,6 +95,24 @@ const std::vector<std::pair<std::string, bool>> kEncodings = {{"signed", false},
 const std::vector<std::pair<std::string, bool>> kEnginePresets = {
     {"unreal", true}, {"unity", false}, {"blender", false}, {"gltf", false}};
 const std::vector<std::string> kCompressions = {"auto", "none", "zip", "zips", "piz"};
+const std::vector<std::string> kChannels = {"auto", "0", "1", "2", "3", "R", "G", "B", "A", "Y"};
+
+// Ranges: the parser checks them and spec_schema() publishes them, from these.
+struct IntRange {
+  int lo, hi;
+};
+struct NumberRange {
+  double lo, hi;
+};
+// At least 4 directions: with fewer, the quadrature cannot represent the hemisphere (|c| > 1 was
+// reached at 1 direction) and the cosine lobe's azimuthal sum is no longer consistent.
+constexpr IntRange kDirections{4, 4096};
+constexpr IntRange kSteps{1, 4096};
+constexpr NumberRange kMaxDistance{1e-6, 1e6};
+constexpr IntRange kMapAzimuths{1, 64};
+constexpr IntRange kCurvatureRadius{1, 16};
+constexpr IntRange kPriority{0, 100};
+constexpr NumberRange kDepth{0.0, 1e4};  // exclusive at 0
 
 template <class Enum>
 std::string name_of(const std::vector<std::pair<std::string, Enum>>& table, Enum value) {
@@ -109,20 +127,22 @@ void parse_horizon(const json& h, HorizonSettings& out) {
   if (h.contains("algorithm"))
     out.algorithm = choice_at(h["algorithm"], "horizon.algorithm", kAlgorithms);
   if (h.contains("directions"))
-    // At least 4: with fewer, the quadrature cannot represent the hemisphere (|c| > 1 was
-    // reached at 1 direction) and the cosine lobe's azimuthal sum is no longer consistent.
-    out.directions = integer_at(h["directions"], "horizon.directions", 4, 4096);
-  if (h.contains("steps")) out.steps = integer_at(h["steps"], "horizon.steps", 1, 4096);
+    out.directions =
+        integer_at(h["directions"], "horizon.directions", kDirections.lo, kDirections.hi);
+  if (h.contains("steps"))
+    out.steps = integer_at(h["steps"], "horizon.steps", kSteps.lo, kSteps.hi);
   if (h.contains("max_distance")) {
     if (h["max_distance"].is_null())
       out.max_distance.reset();
     else
-      out.max_distance = number_at(h["max_distance"], "horizon.max_distance", 1e-6, 1e6);
+      out.max_distance = number_at(h["max_distance"], "horizon.max_distance", kMaxDistance.lo,
+                                    kMaxDistance.hi);
     if (out.max_distance && *out.max_distance <= 0.0)
       fail("horizon.max_distance", "must be > 0 or null (unlimited)");
   }
   if (h.contains("map_azimuths"))
-    out.map_azimuths = integer_at(h["map_azimuths"], "horizon.map_azimuths", 1, 64);
+    out.map_azimuths = integer_at(h["map_azimuths"], "horizon.map_azimuths", kMapAzimuths.lo,
+                                    kMapAzimuths.hi);
 }
 
 void parse_format(const json& f, FormatSettings& out) {
@@ -239,7 +259,7 @@ BakeSpec parse_spec(const json& j) {
       if (spec.scene->sky || (ir && ir->bounces > 0 && ir->ao)) spec.outputs.push_back(MapKind::ao);
     }
   }
-  if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", 0.0, 1e4);
+  if (j.contains("depth")) spec.depth = number_at(j["depth"], "depth", kDepth.lo, kDepth.hi);
   if (spec.depth <= 0.0) fail("depth", "must be > 0");
   if (j.contains("borders")) spec.borders = choice_at(j["borders"], "borders", kBorders);
   if (j.contains("quality")) spec.quality = choice_at(j["quality"], "quality", kQualities);
@@ -270,7 +290,8 @@ BakeSpec parse_spec(const json& j) {
     const json& c = object_at(j, "curvature", "curvature");
     reject_unknown_keys(c, "curvature", {"radius"});
     if (c.contains("radius"))
-      spec.curvature_radius = integer_at(c["radius"], "curvature.radius", 1, 16);
+      spec.curvature_radius = integer_at(c["radius"], "curvature.radius", kCurvatureRadius.lo,
+                                          kCurvatureRadius.hi);
   }
   if (j.contains("preview")) {
     if (!j["preview"].is_boolean()) fail("preview", "must be true or false");
@@ -279,10 +300,10 @@ BakeSpec parse_spec(const json& j) {
   if (j.contains("format")) parse_format(object_at(j, "format", "format"), spec.format);
   if (j.contains("channel")) {
     spec.channel = string_at(j["channel"], "channel");
-    static const std::set<std::string> ok = {"auto", "0", "1", "2", "3", "R", "G", "B", "A", "Y"};
-    if (!ok.count(spec.channel)) fail("channel", "must be auto, 0-3, R, G, B, A or Y");
+    if (std::find(kChannels.begin(), kChannels.end(), spec.channel) == kChannels.end())
+      fail("channel", "must be auto, 0-3, R, G, B, A or Y");
   }
-  if (j.contains("priority")) spec.priority = integer_at(j["priority"], "priority", 0, 100);
+  if (j.contains("priority")) spec.priority = integer_at(j["priority"], "priority", kPriority.lo, kPriority.hi);
   if (j.contains("device")) {
     spec.device = string_at(j["device"], "device");
     if (spec.device.empty()) fail("device", "must not be empty (use \"any\")");
@@ -340,6 +361,129 @@ nlohmann::json BakeSpec::to_json() const {
   // request hashes (Idempotency-Key) of jobs stored earlier still match.
   if (scene) out["scene"] = scene_to_json(*scene);
   return out;
+}
+
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+template <class Enum>
+json names_of(const std::vector<std::pair<std::string, Enum>>& table) {
+  json out = json::array();
+  for (const auto& [name, value] : table) out.push_back(name);
+  return out;
+}
+
+json choice(const json& names, const json& fallback, const char* description) {
+  return {{"enum", names}, {"default", fallback}, {"description", description}};
+}
+
+json integer(IntRange r, const json& fallback, const char* description) {
+  return {{"type", "integer"},
+          {"minimum", r.lo},
+          {"maximum", r.hi},
+          {"default", fallback},
+          {"description", description}};
+}
+
+json object(json properties, const char* description) {
+  return {{"type", "object"},
+          {"additionalProperties", false},
+          {"properties", std::move(properties)},
+          {"description", description}};
+}
+
+}  // namespace
+
+json spec_schema() {
+  // Defaults are those of a spec with no keys (the production preset), as the parser fills them.
+  const json d = parse_spec(json::object()).to_json();
+  json maps = json::array();
+  for (const auto& n : map_names()) maps.push_back(n);
+  const json horizon = object(
+      {{"algorithm", choice(names_of(kAlgorithms), d["horizon"]["algorithm"],
+                            "how horizons are found: the exact sweep (unlimited range), the march "
+                            "(a search radius), or exact (the CPU reference)")},
+       {"directions", integer(kDirections, d["horizon"]["directions"],
+                              "azimuths D of the integration; the error falls about 4x per "
+                              "doubling")},
+       {"steps", integer(kSteps, d["horizon"]["steps"], "march samples per direction")},
+       {"max_distance", {{"type", json::array({"number", "null"})},
+                         {"minimum", kMaxDistance.lo},
+                         {"maximum", kMaxDistance.hi},
+                         {"default", nullptr},
+                         {"description",
+                          "search radius as a fraction of the width (the march's); null: unlimited"}}},
+       {"map_azimuths", integer(kMapAzimuths, d["horizon"]["map_azimuths"],
+                                "azimuths K of the horizon map")}},
+      "the horizon search; its defaults come from `quality`, and keys given here override them");
+  const json format = object(
+      {{"file", choice(names_of(kFiles), d["format"]["file"], "file format of the maps")},
+       {"type", choice(names_of(kTypes), d["format"]["type"], "EXR sample type")},
+       {"normal_y", choice(names_of(kNormalY), d["format"]["normal_y"],
+                           "+Y: OpenGL (y up the image); -Y: DirectX, Unreal (y flipped at output)")},
+       {"encoding", choice(names_of(kEncodings), d["format"]["encoding"],
+                           "vector maps in EXR: signed values, or offset 0.5 v + 0.5")},
+       {"compression", choice(kCompressions, d["format"]["compression"],
+                              "EXR compression (lossless only); auto picks per map")},
+       {"preset", {{"enum", names_of(kEnginePresets)},
+                   {"description", "an engine's tangent-space convention (sets normal_y)"}}}},
+      "how the maps are written");
+  json scene = scene_schema();
+  json properties = {
+      {"outputs", {{"type", "array"},
+                   {"minItems", 1},
+                   {"uniqueItems", true},
+                   {"items", {{"enum", maps}}},
+                   {"default", d["outputs"]},
+                   {"description", "the maps to bake (a scene without outputs picks them)"}}},
+      {"depth", {{"type", "number"},
+                 {"exclusiveMinimum", kDepth.lo},
+                 {"maximum", kDepth.hi},
+                 {"default", d["depth"]},
+                 {"description", "how high height 1.0 is, in units of the texture width"}}},
+      {"borders", choice(names_of(kBorders), d["borders"],
+                         "wrap: tileable, horizons see across seams; clamp: rays end at the border")},
+      {"quality", choice(names_of(kQualities), d["quality"],
+                         "preset of the horizon search: draft, production, reference; custom: "
+                         "production's values, for specs that set horizon keys")},
+      {"horizon", horizon},
+      {"bent_normal",
+       object({{"weighting", choice(names_of(kWeightings), d["bent_normal"]["weighting"],
+                                    "cosine: normalize(c); uniform: Landis, the mean visible "
+                                    "direction")}},
+              "bent normal options")},
+      {"rnm", object({{"shadowed", {{"type", "boolean"},
+                                    {"default", d["rnm"]["shadowed"]},
+                                    {"description", "self-shadowed weights (Valve's SSBump)"}}}},
+                     "radiosity normal map options")},
+      {"curvature", object({{"radius", integer(kCurvatureRadius, d["curvature"]["radius"],
+                                               "texels of the curvature stencil")}},
+                           "curvature options")},
+      {"preview", {{"type", "boolean"},
+                   {"default", d["preview"]},
+                   {"description", "also write preview.png: the maps and a lit render"}}},
+      {"format", format},
+      {"channel", choice(kChannels, d["channel"],
+                         "the image channel holding heights; auto: channel 0, or RGB luminance")},
+      {"priority", integer(kPriority, d["priority"], "higher runs first; FIFO within one")},
+      {"device", {{"type", "string"},
+                  {"minLength", 1},
+                  {"default", d["device"]},
+                  {"description", "a device id (pocl:0), host/id in a farm, or any"}}},
+      {"scene", {{"oneOf", json::array({json{{"type", "null"}}, scene})},
+                 {"description", scene["description"]}}},
+  };
+  return {{"$schema", "https://json-schema.org/draft/2020-12/schema"},
+          {"$id", "/v1/spec-schema"},
+          {"title", "hbake bake spec"},
+          {"description",
+           "the JSON text of the `spec` part of POST /v1/jobs and POST /v1/plans; every key is "
+           "optional; unknown keys are refused"},
+          {"type", "object"},
+          {"additionalProperties", false},
+          {"properties", std::move(properties)}};
 }
 
 }  // namespace hbake

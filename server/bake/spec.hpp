@@ -80,4 +80,9 @@ HorizonSettings preset_horizon(Quality q);
 // horizon fields override it.
 BakeSpec parse_spec(const nlohmann::json& j);
 
+// The JSON Schema (draft 2020-12) of what parse_spec accepts: every key, its type, range, choices
+// and default (a spec with no keys), built from the parser's own tables (GET /v1/spec-schema;
+// tests check the parser against it both ways).
+nlohmann::json spec_schema();
+
 }  // namespace hbake

@@ -376,10 +376,7 @@ int main(int argc, char** argv) {
     if (render_cmd->parsed()) {
       using hbake::render::Method;
       const std::string& m = render_flags.method;
-      const Method method = m == "normal"        ? Method::classic_normal
-                            : m == "bent_normal" ? Method::bent_normal
-                            : m == "rnm"         ? Method::rnm
-                                                 : Method::shadowed_normal;
+      const Method method = hbake::render::method_from_name(m).value();
       const hbake::MapImage lit = hbake::render_map_files(
           render_flags.dir, method, render_flags.light.at(0), render_flags.light.at(1));
       const auto bytes = hbake::io::encode_map(

@@ -218,6 +218,23 @@ fs::path output_path(const fs::path& data_dir, const std::string& id, int attemp
   return out;
 }
 
+PipelineRequest job_pipeline_request(const std::filesystem::path& data_dir, const JobRecord& job,
+                                     std::int64_t max_pixels, int attempt) {
+  PipelineRequest req;
+  const auto dir = job_dir(data_dir, job.id);
+  req.height_path = dir / "input";
+  req.height_name = job.input.value("filename", std::string("height"));
+  if (job.input.contains("albedo") && job.input["albedo"].is_object()) {
+    req.albedo_path = dir / "albedo";
+    req.albedo_name = job.input["albedo"].value("filename", std::string("albedo"));
+  }
+  req.max_pixels = max_pixels;
+  req.out_dir = attempt_out_dir(data_dir, job.id, attempt);
+  req.spec = parse_spec(job.spec);
+  req.input = job.input;
+  return req;
+}
+
 void publish_attempt_outputs(const fs::path& data_dir, const std::string& id, int attempt) {
   const fs::path out = job_dir(data_dir, id) / "out";
   remove_all_durably(out);

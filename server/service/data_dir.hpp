@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "bake/oneshot.hpp"
 #include "service/job_store.hpp"
 
 namespace hbake::service {
@@ -50,6 +51,11 @@ std::filesystem::path output_path(const std::filesystem::path& data_dir, const s
 // a crashed publish left), durably. Call only after the store accepted the attempt's finish.
 void publish_attempt_outputs(const std::filesystem::path& data_dir, const std::string& id,
                              int attempt);
+
+// The bake of a job's attempt `attempt`: its stored input (and albedo), its spec, its out folder
+// (attempt_out_dir). The scheduler runs it; the API reads the job's height field through it.
+PipelineRequest job_pipeline_request(const std::filesystem::path& data_dir, const JobRecord& job,
+                                     std::int64_t max_pixels, int attempt);
 
 // DATA/jobs/<id>/ with job.json, input and (when the job has one) albedo, each written
 // atomically, the folder durably. On any error nothing of the folder remains, and the error is

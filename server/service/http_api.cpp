@@ -18,6 +18,8 @@
 #include "bake/maps.hpp"
 #include "bake/oneshot.hpp"
 #include "bake/planner.hpp"
+#include "bake/preview.hpp"
+#include "bake/render.hpp"
 #include "bake/spec.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
@@ -25,6 +27,7 @@
 #include "io/map_writer.hpp"
 #include "service/data_dir.hpp"
 #include "service/http_front.hpp"
+#include "service/web_ui.hpp"
 
 namespace hbake::service {
 namespace {
@@ -586,6 +589,107 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
                   content_type(*target));
 }
 
+// The texels a ground-truth render may cost: each is a reference horizon walk on the CPU, in the
+// request's thread (about a second per million texels of an ordinary map here).
+constexpr std::int64_t kGroundTruthMaxTexels = std::int64_t{1024} * 1024;
+
+double query_number(const httplib::Request& req, const char* key, double fallback) {
+  if (!req.has_param(key)) return fallback;
+  const std::string v = req.get_param_value(key);
+  double x = 0;
+  const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+  if (ec != std::errc() || end != v.data() + v.size() || !std::isfinite(x))
+    throw ApiError{422, "invalid_argument",
+                   std::string(key) + " must be a number of degrees, got '" + v + "'", key};
+  return x;
+}
+
+void send_png(httplib::Response& res, const MapImage& image) {
+  const auto bytes = io::encode_map(image, {io::FileFormat::png16, io::PixelType::half, "zip"});
+  res.set_header("Cache-Control", "no-cache");
+  res.set_content(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()),
+                  "image/png");
+}
+
+// GET /v1/jobs/{id}/height.png: the job's height field as its bake read it (the spec's channel),
+// 16-bit gray over [lo, hi] = [0, 1], widened to the field's range when it leaves it (float
+// images); X-Hbake-Height-Range: "lo hi". Height h = lo + v (hi - lo), in units of depth.
+void get_height(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1];
+  const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const HeightField field = read_request_height(
+      job_pipeline_request(ctx.options.data_dir, job, ctx.options.max_pixels, job.attempts));
+  float lo = 0.0f, hi = 1.0f;
+  for (float h : field.values) {
+    lo = std::min(lo, h);
+    hi = std::max(hi, h);
+  }
+  MapImage out;
+  out.name = "height";
+  out.width = field.width;
+  out.height = field.height;
+  out.channel_names = {"Y"};
+  out.pixels.resize(field.values.size());
+  for (std::size_t i = 0; i < out.pixels.size(); ++i)
+    out.pixels[i] = (field.values[i] - lo) / (hi - lo);
+  char range[64];
+  std::snprintf(range, sizeof range, "%.9g %.9g", lo, hi);
+  out.attributes["hbake:height_range"] = range;
+  res.set_header("X-Hbake-Height-Range", range);
+  send_png(res, out);
+}
+
+// GET /v1/jobs/{id}/render.png?method=M&elevation=E&azimuth=A: the lit render of METHOD 5 under
+// a distant light (degrees, tangent frame), as server/bake/render computes it, 16-bit gray
+// clamped to [0, 1]: `normal`, `bent_normal` (with ao), `rnm`, `shadowed_normal` from the job's
+// maps (a succeeded job that baked them), `ground_truth` from its height field (exact reference
+// horizons; maps of at most kGroundTruthMaxTexels).
+void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1];
+  const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const std::string name =
+      req.has_param("method") ? req.get_param_value("method") : "shadowed_normal";
+  const auto method = render::method_from_name(name);
+  if (!method)
+    throw ApiError{422, "invalid_argument",
+                   "method must be normal, bent_normal, rnm, shadowed_normal or ground_truth, "
+                   "got '" + name + "'",
+                   "method"};
+  const double elevation = query_number(req, "elevation", kPreviewElevationDeg);
+  const double azimuth = query_number(req, "azimuth", kPreviewAzimuthDeg);
+  if (!(elevation >= 0.0 && elevation <= 90.0))
+    throw ApiError{422, "invalid_argument", "elevation must be 0-90 degrees", "elevation"};
+  if (*method == render::Method::ground_truth) {
+    const auto request =
+        job_pipeline_request(ctx.options.data_dir, job, ctx.options.max_pixels, job.attempts);
+    const HeightField field = read_request_height(request);
+    if (std::int64_t{field.width} * field.height > kGroundTruthMaxTexels)
+      throw ApiError{413, "too_large",
+                     "the ground truth is rendered for maps of at most 1024 x 1024 texels; this "
+                     "one is " + std::to_string(field.width) + " x " +
+                         std::to_string(field.height),
+                     "method"};
+    return send_png(res, render_ground_truth(field, request.spec, elevation, azimuth));
+  }
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + id + " is " + state_name(job.state) + "; renders exist once it succeeded", ""};
+  std::optional<std::filesystem::path> dir;
+  for (MapKind kind : render_inputs(*method)) {
+    std::string file;
+    for (const auto& o : job.outputs)
+      if (o.value("map", "") == map_name(kind)) file = o.value("file", "");
+    if (file.empty())
+      throw ApiError{404, "not_found",
+                     "job " + id + " has no map '" + map_name(kind) + "': the " + name +
+                         " render reads it",
+                     "method"};
+    dir = output_path(ctx.options.data_dir, id, job.attempts, file).parent_path();
+  }
+  send_png(res, render_map_files(*dir, *method, elevation, azimuth));
+}
+
 // SSE: the current state at once, then every change until the job ends; `: keepalive` each
 // second of silence. Never blocks longer than one second, and ends on shutdown.
 void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
@@ -747,8 +851,13 @@ const std::vector<Route>& api_routes() {
       {"delete", "/v1/jobs/{id}", Scope::submit},
       {"get", "/v1/jobs/{id}/events", Scope::read},
       {"get", "/v1/jobs/{id}/outputs/{file}", Scope::read},
+      {"get", "/v1/jobs/{id}/height.png", Scope::read},
+      {"get", "/v1/jobs/{id}/render.png", Scope::read},
+      {"get", "/v1/spec-schema", Scope::read},
       {"get", "/v1/devices", Scope::read},
       {"get", "/v1/openapi.json", Scope::read},
+      {"get", "/", std::nullopt},
+      {"get", "/web/{file}", std::nullopt},
       {"get", "/livez", std::nullopt},
       {"get", "/readyz", std::nullopt},
       {"get", "/metrics", Scope::read},
@@ -934,11 +1043,20 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([0-9a-zA-Z_.-]+))",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/height\.png)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_height(ctx, req, res); }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/render\.png)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_render(ctx, req, res); }));
+  server.Get("/v1/spec-schema", guarded(ctx, [](const auto&, auto& res) {
+               static const std::string schema = spec_schema().dump(1);
+               res.set_content(schema, "application/schema+json");
+             }));
   server.Get("/v1/devices",
              guarded(ctx, [&ctx](const auto&, auto& res) { list_devices(ctx, res); }));
   server.Get("/v1/openapi.json", guarded(ctx, [](const auto&, auto& res) {
                res.set_content(openapi_document(), "application/json");
              }));
+  if (ctx.options.role != "worker") mount_web(server);
   server.Get("/livez",
              guarded(ctx, [](const auto&, auto& res) { res.set_content("ok\n", "text/plain"); }));
   server.Get("/readyz", guarded(ctx, [&ctx](const auto&, auto& res) {

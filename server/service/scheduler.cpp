@@ -220,18 +220,7 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   std::vector<StageTime> stage_times;
   bool requeued = false;
   try {
-    PipelineRequest req;
-    const auto dir = job_dir(data_dir_, job.id);
-    req.height_path = dir / "input";
-    req.height_name = job.input.value("filename", std::string("height"));
-    if (job.input.contains("albedo") && job.input["albedo"].is_object()) {
-      req.albedo_path = dir / "albedo";
-      req.albedo_name = job.input["albedo"].value("filename", std::string("albedo"));
-    }
-    req.max_pixels = max_pixels_;
-    req.out_dir = attempt_out_dir(data_dir_, job.id, attempt);
-    req.spec = parse_spec(job.spec);
-    req.input = job.input;
+    const PipelineRequest req = job_pipeline_request(data_dir_, job, max_pixels_, attempt);
     PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
     stages = result.manifest["stages"];
     outputs = result.manifest["outputs"];
