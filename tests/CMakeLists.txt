@@ -17,6 +17,7 @@ endfunction()
 
 hbake_test(unit_tests unit
   spec_test.cpp
+  spec_schema_test.cpp
   planner_test.cpp
   march_schedule_test.cpp
   reference_test.cpp

@@ -12,6 +12,7 @@
 #include <future>
 #include <iterator>
 #include <limits>
+#include <numbers>
 #include <set>
 #include <span>
 
@@ -26,6 +27,7 @@
 #include <tuple>
 
 #include "bake/maps.hpp"
+#include "bake/spec.hpp"
 #include "common/sha256.hpp"
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
@@ -921,6 +923,177 @@ TEST_F(Service, PreviewPngIsServedAndMatchesTheOneShot) {
   ASSERT_EQ(wait_final(plain_id)["state"], "succeeded");
   expect_error(c.Get(("/v1/jobs/" + plain_id + "/outputs/preview.png").c_str()), 404, "not_found",
                "preview");
+}
+
+// The web page: index.html and every module it imports (followed through `from "./x.js"`),
+// each with its type, an ETag answering 304, and the Content-Security-Policy that keeps scripts
+// to this origin; unknown files and other methods answer as the API does.
+TEST_F(Service, WebPageAndEveryModuleItImportsAreServed) {
+  auto& d = start();
+  auto c = d.client();
+  auto page = c.Get("/");
+  ASSERT_TRUE(page);
+  ASSERT_EQ(page->status, 200);
+  EXPECT_EQ(page->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  const std::string csp = page->get_header_value("Content-Security-Policy");
+  EXPECT_NE(csp.find("script-src 'self'"), std::string::npos) << csp;
+  EXPECT_NE(csp.find("default-src 'none'"), std::string::npos) << csp;
+  EXPECT_EQ(page->get_header_value("X-Content-Type-Options"), "nosniff");
+  EXPECT_NE(page->body.find("src=\"/web/app.js\""), std::string::npos);
+  auto again = c.Get("/", {{"If-None-Match", page->get_header_value("ETag")}});
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 304);
+  // Follow every /web/ file the page names and every module each script imports.
+  std::vector<std::string> todo = {"style.css", "app.js"}, seen;
+  while (!todo.empty()) {
+    const std::string f = todo.back();
+    todo.pop_back();
+    if (std::find(seen.begin(), seen.end(), f) != seen.end()) continue;
+    seen.push_back(f);
+    auto r = c.Get(("/web/" + f).c_str());
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << f;
+    const bool js = f.ends_with(".js");
+    EXPECT_EQ(r->get_header_value("Content-Type"),
+              js ? "text/javascript; charset=utf-8" : "text/css; charset=utf-8")
+        << f;
+    for (std::size_t at = 0; js && (at = r->body.find("from \"./", at)) != std::string::npos;) {
+      at += 8;
+      todo.push_back(r->body.substr(at, r->body.find('"', at) - at));
+    }
+  }
+  EXPECT_GE(seen.size(), 5u);  // style, app, api, viewer, png
+  expect_error(c.Get("/web/missing.js"), 404, "not_found", "/web/missing.js");
+  auto post = c.Post("/", "", "text/plain");
+  ASSERT_TRUE(post);
+  EXPECT_EQ(post->status, 405);
+  EXPECT_EQ(post->get_header_value("Allow"), "GET, HEAD");
+}
+
+TEST_F(Service, PageIsOpenButTheApiItCallsNeedsATokenUnderAuth) {
+  auto& d = start({"--auth", "token"});
+  auto c = d.client();
+  auto page = c.Get("/");
+  ASSERT_TRUE(page);
+  EXPECT_EQ(page->status, 200);
+  expect_error(c.Get("/v1/spec-schema"), 401, "unauthorized", "");
+}
+
+TEST_F(Service, SpecSchemaIsTheParsersSchema) {
+  auto& d = start();
+  auto c = d.client();
+  auto r = c.Get("/v1/spec-schema");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/schema+json");
+  EXPECT_EQ(json::parse(r->body), spec_schema());
+}
+
+// render.png of a flat map: each method's METHOD 5 shading, computed here from the method (flat
+// and unshadowed: N = c = B = (0,0,1), ao = 1, w_i = 1/sqrt 3), and the ground truth the same.
+TEST_F(Service, RenderPngIsEachMethodsShadingUnderTheLight) {
+  auto& d = start();
+  auto r = submit({{"outputs", {"normal", "shadowed_normal", "ao", "bent_normal", "rnm"}},
+                   {"bent_normal", {{"weighting", "uniform"}}},
+                   {"format", {{"type", "float"}}},  // w_i = 1/sqrt 3 exactly enough
+                   {"quality", "draft"}},
+                  png16_of(test::flat(24, 16)));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_EQ(wait_final(id)["state"], "succeeded");
+  const double e = 30 * std::numbers::pi / 180, a = 60 * std::numbers::pi / 180;
+  const double L[3] = {std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)};
+  const double b[3][3] = {{std::sqrt(2.0 / 3), 0, 1 / std::sqrt(3.0)},
+                          {-1 / std::sqrt(6.0), 1 / std::sqrt(2.0), 1 / std::sqrt(3.0)},
+                          {-1 / std::sqrt(6.0), -1 / std::sqrt(2.0), 1 / std::sqrt(3.0)}};
+  double rnm = 0;
+  for (const auto& bi : b)
+    rnm += std::max(0.0, L[0] * bi[0] + L[1] * bi[1] + L[2] * bi[2]) / std::sqrt(3.0);
+  auto c = d.client();
+  for (const auto& [method, expected] :
+       std::vector<std::pair<std::string, double>>{{"normal", 0.5},
+                                                   {"shadowed_normal", 0.5},
+                                                   {"bent_normal", 0.5},
+                                                   {"rnm", rnm},
+                                                   {"ground_truth", 0.5}}) {
+    SCOPED_TRACE(method);
+    auto png = c.Get(
+        ("/v1/jobs/" + id + "/render.png?method=" + method + "&elevation=30&azimuth=60").c_str());
+    ASSERT_TRUE(png);
+    ASSERT_EQ(png->status, 200) << png->body;
+    EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+    const MapImage m =
+        io::decode_map(std::as_bytes(std::span(png->body.data(), png->body.size())), "r.png");
+    ASSERT_EQ(m.width, 24);
+    ASSERT_EQ(m.height, 16);
+    ASSERT_EQ(m.channels(), 1);
+    for (float v : m.pixels) ASSERT_NEAR(v, expected, 1.0 / 65535) << method;
+  }
+  // Refusals name the parameter.
+  const std::string base = "/v1/jobs/" + id + "/render.png";
+  expect_error(c.Get((base + "?method=phong").c_str()), 422, "invalid_argument", "phong", "method");
+  expect_error(c.Get((base + "?elevation=95").c_str()), 422, "invalid_argument", "0-90",
+               "elevation");
+  expect_error(c.Get((base + "?elevation=-1").c_str()), 422, "invalid_argument", "0-90",
+               "elevation");
+  expect_error(c.Get((base + "?azimuth=inf").c_str()), 422, "invalid_argument", "inf", "azimuth");
+  expect_error(c.Get((base + "?elevation=3x").c_str()), 422, "invalid_argument", "3x", "elevation");
+  expect_error(c.Get("/v1/jobs/0000000000000000/render.png"), 404, "not_found", "");
+  // A job without the maps a method reads: 404 naming the map.
+  auto only_normal = submit({{"outputs", {"normal"}}}, png16_of(test::flat(8, 8)));
+  ASSERT_TRUE(only_normal && only_normal->status == 202);
+  const std::string plain = json::parse(only_normal->body)["id"];
+  ASSERT_EQ(wait_final(plain)["state"], "succeeded");
+  expect_error(c.Get(("/v1/jobs/" + plain + "/render.png?method=rnm").c_str()), 404, "not_found",
+               "'rnm'", "method");
+  expect_error(c.Get(("/v1/jobs/" + plain + "/render.png?method=bent_normal").c_str()), 404,
+               "not_found", "'bent_normal'", "method");
+  // The ground truth walks reference horizons on the CPU: bounded in size.
+  auto big = submit({{"outputs", {"normal"}}}, png16_of(test::flat(1100, 1000)));
+  ASSERT_TRUE(big && big->status == 202);
+  const std::string big_id = json::parse(big->body)["id"];
+  expect_error(c.Get(("/v1/jobs/" + big_id + "/render.png?method=ground_truth").c_str()), 413,
+               "too_large", "1100 x 1000", "method");
+}
+
+// height.png: the field as the bake read it; a float image beyond [0, 1] widens the range.
+TEST_F(Service, HeightPngIsTheFieldTheBakeReadWithItsRange) {
+  auto& d = start();
+  auto c = d.client();
+  const HeightField bumps = test::bumps(40, 20);
+  auto r = submit({{"outputs", {"normal"}}}, png16_of(bumps));
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  auto png = c.Get(("/v1/jobs/" + id + "/height.png").c_str());
+  ASSERT_TRUE(png);
+  ASSERT_EQ(png->status, 200) << png->body;
+  EXPECT_EQ(png->get_header_value("X-Hbake-Height-Range"), "0 1");
+  MapImage m =
+      io::decode_map(std::as_bytes(std::span(png->body.data(), png->body.size())), "h.png");
+  ASSERT_EQ(m.width, 40);
+  ASSERT_EQ(m.height, 20);
+  for (std::size_t i = 0; i < m.pixels.size(); ++i)
+    ASSERT_NEAR(m.pixels[i], bumps.values[i], 1.0 / 65535);
+  // A float EXR from -0.5 to 2.
+  MapImage f;
+  f.name = "height";
+  f.width = 4;
+  f.height = 2;
+  f.channel_names = {"Y"};
+  f.pixels = {-0.5f, 0.0f, 0.5f, 1.0f, 1.5f, 2.0f, 0.25f, 0.75f};
+  const auto exr = io::encode_map(f, {io::FileFormat::exr, io::PixelType::float32, "zip"});
+  auto fr = submit({{"outputs", {"normal"}}},
+                   std::string(reinterpret_cast<const char*>(exr.data()), exr.size()), "h.exr");
+  ASSERT_TRUE(fr && fr->status == 202) << (fr ? fr->body : "");
+  const std::string fid = json::parse(fr->body)["id"];
+  auto fpng = c.Get(("/v1/jobs/" + fid + "/height.png").c_str());
+  ASSERT_TRUE(fpng);
+  ASSERT_EQ(fpng->status, 200) << fpng->body;
+  EXPECT_EQ(fpng->get_header_value("X-Hbake-Height-Range"), "-0.5 2");
+  m = io::decode_map(std::as_bytes(std::span(fpng->body.data(), fpng->body.size())), "h.png");
+  for (std::size_t i = 0; i < m.pixels.size(); ++i)
+    EXPECT_NEAR(m.pixels[i], (f.pixels[i] + 0.5) / 2.5, 1.0 / 65535) << i;
+  expect_error(c.Get("/v1/jobs/0000000000000000/height.png"), 404, "not_found", "");
 }
 
 // Two daemons on one data dir once both ran and baked the same job at once: the second now

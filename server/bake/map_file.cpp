@@ -235,8 +235,8 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
                    maps.front().width, maps.front().height, method, elevation_deg, azimuth_deg);
 }
 
-MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec,
-                             double elevation_deg, double azimuth_deg) {
+MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec, double elevation_deg,
+                             double azimuth_deg) {
   check_light(elevation_deg, azimuth_deg);
   const reference::PreparedMap map(field, reference_options(spec, field.width));
   return lit_image(render::ground_truth(map, light_of(elevation_deg, azimuth_deg)), field.width,

@@ -67,13 +67,15 @@ DirectionalLight parse_directional(const json& l, const std::string& field) {
   reject_unknown(l, field, {"type", "elevation", "azimuth", "weight", "sun_radius"});
   DirectionalLight d;
   if (!l.contains("elevation")) fail(field + ".elevation", "is required (degrees, or [from, to])");
-  const auto [e0, e1] = interval(l["elevation"], field + ".elevation", kElevation[0], kElevation[1], false);
+  const auto [e0, e1] =
+      interval(l["elevation"], field + ".elevation", kElevation[0], kElevation[1], false);
   d.elevation0 = e0 * kDegree;
   d.elevation1 = e1 * kDegree;
   if (!l.contains("azimuth")) {
     d.full_azimuth = true;
   } else {
-    const auto [a0, a1] = interval(l["azimuth"], field + ".azimuth", kAzimuth[0], kAzimuth[1], true);
+    const auto [a0, a1] =
+        interval(l["azimuth"], field + ".azimuth", kAzimuth[0], kAzimuth[1], true);
     const double span = a1 >= a0 ? a1 - a0 : a1 - a0 + 360.0;
     if (span >= 360.0) {
       d.full_azimuth = true;
@@ -82,11 +84,13 @@ DirectionalLight parse_directional(const json& l, const std::string& field) {
       d.azimuth1 = span == 0.0 ? d.azimuth0 : wrap_angle(a1 * kDegree);
     }
   }
-  if (l.contains("weight")) d.weight = number(l["weight"], field + ".weight", kWeight[0], kWeight[1]);
+  if (l.contains("weight"))
+    d.weight = number(l["weight"], field + ".weight", kWeight[0], kWeight[1]);
   if (d.weight <= 0.0) fail(field + ".weight", "must be > 0");
   d.sun_radius = kDefaultSunRadius * kDegree;
   if (l.contains("sun_radius"))
-    d.sun_radius = number(l["sun_radius"], field + ".sun_radius", kSunRadius[0], kSunRadius[1]) * kDegree;
+    d.sun_radius =
+        number(l["sun_radius"], field + ".sun_radius", kSunRadius[0], kSunRadius[1]) * kDegree;
   return d;
 }
 
@@ -189,7 +193,8 @@ Scene parse_scene(const json& j, const std::string& field) {
     if (type == "sky") {
       reject_unknown(l, f, {"type", "weight"});
       if (scene.sky) fail(f, "only one sky light");
-      scene.sky = l.contains("weight") ? number(l["weight"], f + ".weight", kWeight[0], kWeight[1]) : 1.0;
+      scene.sky =
+          l.contains("weight") ? number(l["weight"], f + ".weight", kWeight[0], kWeight[1]) : 1.0;
       if (*scene.sky <= 0.0) fail(f + ".weight", "must be > 0");
     } else if (type == "directional") {
       scene.lights.push_back(parse_directional(l, f));
@@ -200,7 +205,8 @@ Scene parse_scene(const json& j, const std::string& field) {
       fail(f + ".type", "'" + type + "' is not one of directional, sky");
     }
   }
-  if (j.contains("epsilon")) scene.epsilon = number(j["epsilon"], field + ".epsilon", kEpsilon[0], kEpsilon[1]);
+  if (j.contains("epsilon"))
+    scene.epsilon = number(j["epsilon"], field + ".epsilon", kEpsilon[0], kEpsilon[1]);
   if (j.contains("interreflection")) {
     const json& r = j["interreflection"];
     const std::string f = field + ".interreflection";
@@ -365,11 +371,10 @@ json number_schema(const double (&range)[2], double fallback, const char* descri
 // A number (a fixed light) or [from, to] within the range.
 json interval_schema(const double (&range)[2], const char* description) {
   const json n = {{"type", "number"}, {"minimum", range[0]}, {"maximum", range[1]}};
-  return {{"oneOf", json::array({n, json{{"type", "array"},
-                                         {"items", n},
-                                         {"minItems", 2},
-                                         {"maxItems", 2}}})},
-          {"description", description}};
+  return {
+      {"oneOf",
+       json::array({n, json{{"type", "array"}, {"items", n}, {"minItems", 2}, {"maxItems", 2}}})},
+      {"description", description}};
 }
 
 }  // namespace
@@ -382,13 +387,16 @@ json scene_schema() {
       {"required", json::array({"type", "elevation"})},
       {"properties",
        {{"type", {{"const", "directional"}}},
-        {"elevation", interval_schema(kElevation, "degrees above the surface: a fixed light's, or "
-                                                  "[from, to] (from <= to)")},
-        {"azimuth", interval_schema(kAzimuth, "degrees counter-clockwise from +x: a fixed "
-                                              "light's, or [from, to] (may wrap); none: all")},
+        {"elevation", interval_schema(kElevation,
+                                      "degrees above the surface: a fixed light's, or "
+                                      "[from, to] (from <= to)")},
+        {"azimuth", interval_schema(kAzimuth,
+                                    "degrees counter-clockwise from +x: a fixed "
+                                    "light's, or [from, to] (may wrap); none: all")},
         {"weight", number_schema(kWeight, 1.0, "relative intensity", true)},
-        {"sun_radius", number_schema(kSunRadius, kDefaultSunRadius, "angular radius of a fixed light's disk, "
-                                                 "degrees (soft shadow edge)")}}},
+        {"sun_radius", number_schema(kSunRadius, kDefaultSunRadius,
+                                     "angular radius of a fixed light's disk, "
+                                     "degrees (soft shadow edge)")}}},
       {"description", "a light from a direction or a range of directions"}};
   const json sky = {{"type", "object"},
                     {"additionalProperties", false},
@@ -429,11 +437,12 @@ json scene_schema() {
               {"description", "the lights the maps will see; at most " +
                                   std::to_string(kMaxRanges) + " directional ranges, one sky"}}},
             {"interreflection", interreflection},
-            {"epsilon", {{"type", "number"},
-                         {"minimum", kEpsilon[0]},
-                         {"maximum", kEpsilon[1]},
-                         {"default", Scene{}.epsilon},
-                         {"description", "weight of the hemisphere outside the lights"}}}}},
+            {"epsilon",
+             {{"type", "number"},
+              {"minimum", kEpsilon[0]},
+              {"maximum", kEpsilon[1]},
+              {"default", Scene{}.epsilon},
+              {"description", "weight of the hemisphere outside the lights"}}}}},
           {"description",
            "the light the maps will see (METHOD 9); the plan fits shadowed_normal to it and "
            "skips what it cannot need"}};

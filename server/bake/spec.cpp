@@ -135,14 +135,14 @@ void parse_horizon(const json& h, HorizonSettings& out) {
     if (h["max_distance"].is_null())
       out.max_distance.reset();
     else
-      out.max_distance = number_at(h["max_distance"], "horizon.max_distance", kMaxDistance.lo,
-                                    kMaxDistance.hi);
+      out.max_distance =
+          number_at(h["max_distance"], "horizon.max_distance", kMaxDistance.lo, kMaxDistance.hi);
     if (out.max_distance && *out.max_distance <= 0.0)
       fail("horizon.max_distance", "must be > 0 or null (unlimited)");
   }
   if (h.contains("map_azimuths"))
-    out.map_azimuths = integer_at(h["map_azimuths"], "horizon.map_azimuths", kMapAzimuths.lo,
-                                    kMapAzimuths.hi);
+    out.map_azimuths =
+        integer_at(h["map_azimuths"], "horizon.map_azimuths", kMapAzimuths.lo, kMapAzimuths.hi);
 }
 
 void parse_format(const json& f, FormatSettings& out) {
@@ -290,8 +290,8 @@ BakeSpec parse_spec(const json& j) {
     const json& c = object_at(j, "curvature", "curvature");
     reject_unknown_keys(c, "curvature", {"radius"});
     if (c.contains("radius"))
-      spec.curvature_radius = integer_at(c["radius"], "curvature.radius", kCurvatureRadius.lo,
-                                          kCurvatureRadius.hi);
+      spec.curvature_radius =
+          integer_at(c["radius"], "curvature.radius", kCurvatureRadius.lo, kCurvatureRadius.hi);
   }
   if (j.contains("preview")) {
     if (!j["preview"].is_boolean()) fail("preview", "must be true or false");
@@ -303,7 +303,8 @@ BakeSpec parse_spec(const json& j) {
     if (std::find(kChannels.begin(), kChannels.end(), spec.channel) == kChannels.end())
       fail("channel", "must be auto, 0-3, R, G, B, A or Y");
   }
-  if (j.contains("priority")) spec.priority = integer_at(j["priority"], "priority", kPriority.lo, kPriority.hi);
+  if (j.contains("priority"))
+    spec.priority = integer_at(j["priority"], "priority", kPriority.lo, kPriority.hi);
   if (j.contains("device")) {
     spec.device = string_at(j["device"], "device");
     if (spec.device.empty()) fail("device", "must not be empty (use \"any\")");
@@ -409,42 +410,48 @@ json spec_schema() {
                               "azimuths D of the integration; the error falls about 4x per "
                               "doubling")},
        {"steps", integer(kSteps, d["horizon"]["steps"], "march samples per direction")},
-       {"max_distance", {{"type", json::array({"number", "null"})},
-                         {"minimum", kMaxDistance.lo},
-                         {"maximum", kMaxDistance.hi},
-                         {"default", nullptr},
-                         {"description",
-                          "search radius as a fraction of the width (the march's); null: unlimited"}}},
-       {"map_azimuths", integer(kMapAzimuths, d["horizon"]["map_azimuths"],
-                                "azimuths K of the horizon map")}},
+       {"max_distance",
+        {{"type", json::array({"number", "null"})},
+         {"minimum", kMaxDistance.lo},
+         {"maximum", kMaxDistance.hi},
+         {"default", nullptr},
+         {"description",
+          "search radius as a fraction of the width (the march's); null: unlimited"}}},
+       {"map_azimuths",
+        integer(kMapAzimuths, d["horizon"]["map_azimuths"], "azimuths K of the horizon map")}},
       "the horizon search; its defaults come from `quality`, and keys given here override them");
-  const json format = object(
-      {{"file", choice(names_of(kFiles), d["format"]["file"], "file format of the maps")},
-       {"type", choice(names_of(kTypes), d["format"]["type"], "EXR sample type")},
-       {"normal_y", choice(names_of(kNormalY), d["format"]["normal_y"],
-                           "+Y: OpenGL (y up the image); -Y: DirectX, Unreal (y flipped at output)")},
-       {"encoding", choice(names_of(kEncodings), d["format"]["encoding"],
-                           "vector maps in EXR: signed values, or offset 0.5 v + 0.5")},
-       {"compression", choice(kCompressions, d["format"]["compression"],
-                              "EXR compression (lossless only); auto picks per map")},
-       {"preset", {{"enum", names_of(kEnginePresets)},
-                   {"description", "an engine's tangent-space convention (sets normal_y)"}}}},
-      "how the maps are written");
+  const json format =
+      object({{"file", choice(names_of(kFiles), d["format"]["file"], "file format of the maps")},
+              {"type", choice(names_of(kTypes), d["format"]["type"], "EXR sample type")},
+              {"normal_y",
+               choice(names_of(kNormalY), d["format"]["normal_y"],
+                      "+Y: OpenGL (y up the image); -Y: DirectX, Unreal (y flipped at output)")},
+              {"encoding", choice(names_of(kEncodings), d["format"]["encoding"],
+                                  "vector maps in EXR: signed values, or offset 0.5 v + 0.5")},
+              {"compression", choice(kCompressions, d["format"]["compression"],
+                                     "EXR compression (lossless only); auto picks per map")},
+              {"preset",
+               {{"enum", names_of(kEnginePresets)},
+                {"description", "an engine's tangent-space convention (sets normal_y)"}}}},
+             "how the maps are written");
   json scene = scene_schema();
   json properties = {
-      {"outputs", {{"type", "array"},
-                   {"minItems", 1},
-                   {"uniqueItems", true},
-                   {"items", {{"enum", maps}}},
-                   {"default", d["outputs"]},
-                   {"description", "the maps to bake (a scene without outputs picks them)"}}},
-      {"depth", {{"type", "number"},
-                 {"exclusiveMinimum", kDepth.lo},
-                 {"maximum", kDepth.hi},
-                 {"default", d["depth"]},
-                 {"description", "how high height 1.0 is, in units of the texture width"}}},
-      {"borders", choice(names_of(kBorders), d["borders"],
-                         "wrap: tileable, horizons see across seams; clamp: rays end at the border")},
+      {"outputs",
+       {{"type", "array"},
+        {"minItems", 1},
+        {"uniqueItems", true},
+        {"items", {{"enum", maps}}},
+        {"default", d["outputs"]},
+        {"description", "the maps to bake (a scene without outputs picks them)"}}},
+      {"depth",
+       {{"type", "number"},
+        {"exclusiveMinimum", kDepth.lo},
+        {"maximum", kDepth.hi},
+        {"default", d["depth"]},
+        {"description", "how high height 1.0 is, in units of the texture width"}}},
+      {"borders",
+       choice(names_of(kBorders), d["borders"],
+              "wrap: tileable, horizons see across seams; clamp: rays end at the border")},
       {"quality", choice(names_of(kQualities), d["quality"],
                          "preset of the horizon search: draft, production, reference; custom: "
                          "production's values, for specs that set horizon keys")},
@@ -454,26 +461,30 @@ json spec_schema() {
                                     "cosine: normalize(c); uniform: Landis, the mean visible "
                                     "direction")}},
               "bent normal options")},
-      {"rnm", object({{"shadowed", {{"type", "boolean"},
-                                    {"default", d["rnm"]["shadowed"]},
-                                    {"description", "self-shadowed weights (Valve's SSBump)"}}}},
+      {"rnm", object({{"shadowed",
+                       {{"type", "boolean"},
+                        {"default", d["rnm"]["shadowed"]},
+                        {"description", "self-shadowed weights (Valve's SSBump)"}}}},
                      "radiosity normal map options")},
       {"curvature", object({{"radius", integer(kCurvatureRadius, d["curvature"]["radius"],
                                                "texels of the curvature stencil")}},
                            "curvature options")},
-      {"preview", {{"type", "boolean"},
-                   {"default", d["preview"]},
-                   {"description", "also write preview.png: the maps and a lit render"}}},
+      {"preview",
+       {{"type", "boolean"},
+        {"default", d["preview"]},
+        {"description", "also write preview.png: the maps and a lit render"}}},
       {"format", format},
       {"channel", choice(kChannels, d["channel"],
                          "the image channel holding heights; auto: channel 0, or RGB luminance")},
       {"priority", integer(kPriority, d["priority"], "higher runs first; FIFO within one")},
-      {"device", {{"type", "string"},
-                  {"minLength", 1},
-                  {"default", d["device"]},
-                  {"description", "a device id (pocl:0), host/id in a farm, or any"}}},
-      {"scene", {{"oneOf", json::array({json{{"type", "null"}}, scene})},
-                 {"description", scene["description"]}}},
+      {"device",
+       {{"type", "string"},
+        {"minLength", 1},
+        {"default", d["device"]},
+        {"description", "a device id (pocl:0), host/id in a farm, or any"}}},
+      {"scene",
+       {{"oneOf", json::array({json{{"type", "null"}}, scene})},
+        {"description", scene["description"]}}},
   };
   return {{"$schema", "https://json-schema.org/draft/2020-12/schema"},
           {"$id", "/v1/spec-schema"},

@@ -653,7 +653,8 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   if (!method)
     throw ApiError{422, "invalid_argument",
                    "method must be normal, bent_normal, rnm, shadowed_normal or ground_truth, "
-                   "got '" + name + "'",
+                   "got '" +
+                       name + "'",
                    "method"};
   const double elevation = query_number(req, "elevation", kPreviewElevationDeg);
   const double azimuth = query_number(req, "azimuth", kPreviewAzimuthDeg);
@@ -666,8 +667,8 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     if (std::int64_t{field.width} * field.height > kGroundTruthMaxTexels)
       throw ApiError{413, "too_large",
                      "the ground truth is rendered for maps of at most 1024 x 1024 texels; this "
-                     "one is " + std::to_string(field.width) + " x " +
-                         std::to_string(field.height),
+                     "one is " +
+                         std::to_string(field.width) + " x " + std::to_string(field.height),
                      "method"};
     return send_png(res, render_ground_truth(field, request.spec, elevation, azimuth));
   }
@@ -681,10 +682,10 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     for (const auto& o : job.outputs)
       if (o.value("map", "") == map_name(kind)) file = o.value("file", "");
     if (file.empty())
-      throw ApiError{404, "not_found",
-                     "job " + id + " has no map '" + map_name(kind) + "': the " + name +
-                         " render reads it",
-                     "method"};
+      throw ApiError{
+          404, "not_found",
+          "job " + id + " has no map '" + map_name(kind) + "': the " + name + " render reads it",
+          "method"};
     dir = output_path(ctx.options.data_dir, id, job.attempts, file).parent_path();
   }
   send_png(res, render_map_files(*dir, *method, elevation, azimuth));
