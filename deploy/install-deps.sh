@@ -16,6 +16,7 @@ packages=(
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
   python3-pytest                    # client/python tests (ctest label studio)
   blender                           # the Blender add-on test (tests/blender, label studio; 3.4)
+  chromium chromium-driver python3-selenium fonts-dejavu-core  # the web page's tests (label web)
 )
 
 missing=()

@@ -169,3 +169,15 @@ else()
   message(WARNING "blender not found: the Blender add-on test is not registered "
                   "(deploy/install-deps.sh installs it)")
 endif()
+
+# The web page in headless Chromium (Debian's chromium + chromium-driver, WebGL2 through
+# SwiftShader) driven by python3-selenium against daemons it starts on loopback: no console
+# errors, a submission through the page reaching 100 %, the viewer's panes vs render.png within
+# 2/255 RMS per method, token sign-in, 1,000 queued jobs paged, no-WebGL2 message. Screenshots go
+# to the build tree (bench/web.sh copies them to docs/).
+add_test(NAME Web.DashboardAndViewerInHeadlessChromium
+         COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider -rA
+                 ${CMAKE_CURRENT_SOURCE_DIR}/web)
+set_tests_properties(Web.DashboardAndViewerInHeadlessChromium PROPERTIES
+  LABELS web TIMEOUT 900
+  ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>;HBAKE_EXAMPLES=${CMAKE_SOURCE_DIR}/examples;HBAKE_SCREENSHOTS=${CMAKE_BINARY_DIR}/screenshots;HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;PYTHONDONTWRITEBYTECODE=1")

@@ -724,6 +724,12 @@ TEST_F(Service, ListPaginatesAndFiltersByState) {
   ASSERT_EQ(page2["jobs"].size(), 2u);
   EXPECT_EQ(page2["jobs"][1]["id"], ids[0]);
   EXPECT_TRUE(page2["next_page_token"].is_null());
+  // A last page that is exactly full ends the listing: no token to an empty page.
+  const auto full = json::parse(c.Get("/v1/jobs?limit=5&state=succeeded")->body);
+  EXPECT_EQ(full["jobs"].size(), 5u);
+  EXPECT_TRUE(full["next_page_token"].is_null()) << full["next_page_token"];
+  EXPECT_FALSE(json::parse(c.Get("/v1/jobs?limit=4&state=succeeded")->body)["next_page_token"]
+                   .is_null());
   EXPECT_EQ(json::parse(c.Get("/v1/jobs?state=failed")->body)["jobs"].size(), 0u);
 }
 

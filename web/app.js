@@ -25,6 +25,7 @@ function el(tag, attrs = {}, ...children) {
 
 function seconds(s) {
   if (s === null || s === undefined) return "";
+  if (s < 1) return `${Math.round(s * 1000)} ms`;
   if (s < 60) return `${s.toFixed(s < 10 ? 1 : 0)} s`;
   return `${Math.floor(s / 60)} min ${Math.round(s % 60)} s`;
 }
@@ -376,7 +377,7 @@ function jobPage(id) {
     for (const o of job.outputs || []) {
       const fig = el("figure", { "data-map": o.map });
       const channels = o.map === "horizon" ? (job.spec.horizon || {}).map_azimuths : 3;
-      const links = ["exr", "png", "tif"].map((ext) => el("button", { class: "link", onclick: () => api.download(`/v1/jobs/${id}/outputs/${o.map}.${ext}`, `${o.map}.${ext}`) }, ext));
+      const links = ["exr", "png", "tif"].flatMap((ext) => [" ", el("button", { class: "link", title: `download ${o.map}.${ext}`, onclick: () => api.download(`/v1/jobs/${id}/outputs/${o.map}.${ext}`, `${o.map}.${ext}`) }, ext)]);
       if (o.file === "preview.png" || channels <= 4) {
         const img = el("img", { alt: o.map });
         const path = o.file === "preview.png" ? o.url : `/v1/jobs/${id}/outputs/${o.map}.png`;

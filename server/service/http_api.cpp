@@ -406,13 +406,18 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   const std::int64_t before = whole("page_token", 0);
   if (limit < 1 || limit > 500)
     throw ApiError{422, "invalid_argument", "limit must be in [1, 500]", "limit"};
-  const auto jobs = ctx.store.list(
-      state, static_cast<int>(limit), before,
+  // One row more than the page: a token only when there is a next page (a last page that
+  // happens to be full ends the listing too, not with an empty page after it).
+  auto jobs = ctx.store.list(
+      state, static_cast<int>(limit) + 1, before,
       who.scope == Scope::admin ? std::nullopt : std::optional<std::string>(who.tenant));
+  json next = nullptr;
+  if (static_cast<std::int64_t>(jobs.size()) > limit) {
+    jobs.resize(static_cast<std::size_t>(limit));
+    next = std::to_string(jobs.back().seq);
+  }
   json list = json::array();
   for (const auto& j : jobs) list.push_back(to_api_json(j));
-  json next = nullptr;
-  if (static_cast<std::int64_t>(jobs.size()) == limit) next = std::to_string(jobs.back().seq);
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 
