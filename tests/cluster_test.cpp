@@ -81,11 +81,16 @@ class Cluster : public ::testing::Test {
     return start("farm", std::move(extra));
   }
 
-  // A job that keeps a worker busy for seconds, progress written as it goes.
+  // A job that keeps a worker busy for seconds, progress written as it goes: on a 512 x 512
+  // map about 3 s on a fast 2-core machine (AVX-512 PoCL), 20 s on a slow one. (96 directions on
+  // 256 x 256 took 0.2 s on the fast one: the job could end before the test stopped its daemon.)
   static json long_spec() {
     return {{"outputs", {"shadowed_normal"}},
             {"quality", "custom"},
-            {"horizon", {{"algorithm", "march"}, {"directions", 96}, {"steps", 64}}}};
+            {"horizon", {{"algorithm", "march"}, {"directions", 384}, {"steps", 64}}}};
+  }
+  static std::string long_image(std::uint32_t seed) {
+    return test::png16_of(test::noise(512, 512, seed));
   }
   bool wait_for(const std::function<bool()>& done, double seconds) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -273,7 +278,7 @@ TEST_F(Cluster, ThreeDaemonsRunSixtyJobsEachExactlyOnce) {
 // another daemon re-queues the job and runs it (attempt 2) to the one-shot bytes.
 TEST_F(Cluster, AKilledDaemonsJobIsFinishedByAnotherAfterTheLease) {
   auto& a = member("a");
-  const std::string image = test::png16_of(test::noise(256, 256, 7));
+  const std::string image = long_image(7);
   const auto r = submit(a, long_spec(), image);
   ASSERT_TRUE(r && r->status == 202);
   const std::string id = json::parse(r->body)["id"];
@@ -297,7 +302,7 @@ TEST_F(Cluster, AKilledDaemonsJobIsFinishedByAnotherAfterTheLease) {
 // refused at its next write and drops the job: the record and the maps are the new attempt's.
 TEST_F(Cluster, AStoppedDaemonsLateResultIsRefusedAndTheNewAttemptsMapsStand) {
   auto& a = member("a");
-  const std::string image = test::png16_of(test::noise(256, 256, 11));
+  const std::string image = long_image(11);
   const auto r = submit(a, long_spec(), image);
   ASSERT_TRUE(r && r->status == 202);
   const std::string id = json::parse(r->body)["id"];
@@ -332,8 +337,8 @@ TEST_F(Cluster, ARollingRestartFailsNoJob) {
   std::vector<test::Daemon*> farm;
   for (const char* name : {"a", "b", "c"}) farm.push_back(&member(name, {"--drain-seconds", "0"}));
   json spec = long_spec();
-  spec["horizon"]["directions"] = 128;
-  const std::string image = test::png16_of(test::noise(320, 320, 5));
+  spec["horizon"]["directions"] = 192;  // about 1.5 s a job on the fast machine
+  const std::string image = long_image(5);
   std::vector<std::string> ids;
   for (int i = 0; i < 9; ++i) {
     const auto r = submit(*farm[static_cast<std::size_t>(i % 3)], spec, image);

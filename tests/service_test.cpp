@@ -112,8 +112,8 @@ class Service : public ::testing::Test {
     }
     return false;
   }
-  // A job that keeps a worker busy for seconds (384 directions: about 20 s alone on 2 cores),
-  // cancellable chunk by chunk.
+  // A job that keeps a worker busy for seconds (384 directions: about 3 s alone on a fast 2-core
+  // machine, 20 s on a slow one), cancellable chunk by chunk.
   std::string submit_blocker(int priority = 50, int directions = 384) {
     static const std::string image = png16_of(test::noise(512, 512, 4));
     auto r =
