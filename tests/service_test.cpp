@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -728,8 +729,8 @@ TEST_F(Service, ListPaginatesAndFiltersByState) {
   const auto full = json::parse(c.Get("/v1/jobs?limit=5&state=succeeded")->body);
   EXPECT_EQ(full["jobs"].size(), 5u);
   EXPECT_TRUE(full["next_page_token"].is_null()) << full["next_page_token"];
-  EXPECT_FALSE(json::parse(c.Get("/v1/jobs?limit=4&state=succeeded")->body)["next_page_token"]
-                   .is_null());
+  EXPECT_FALSE(
+      json::parse(c.Get("/v1/jobs?limit=4&state=succeeded")->body)["next_page_token"].is_null());
   EXPECT_EQ(json::parse(c.Get("/v1/jobs?state=failed")->body)["jobs"].size(), 0u);
 }
 
@@ -1060,6 +1061,56 @@ TEST_F(Service, RenderPngIsEachMethodsShadingUnderTheLight) {
   const std::string big_id = json::parse(big->body)["id"];
   expect_error(c.Get(("/v1/jobs/" + big_id + "/render.png?method=ground_truth").c_str()), 413,
                "too_large", "1100 x 1000", "method");
+}
+
+// previews/{map}.png: each map's tile, at most 256 a side, the preview's colours: a flat map's
+// normal is (0,0,1) -> (0.5, 0.5, 1), its ao 1 -> white; the horizon map has one too.
+TEST_F(Service, MapPreviewsAreSmallAndColouredAsThePreviewAndTheManifestIsServed) {
+  auto& d = start();
+  auto r = submit({{"outputs", {"normal", "ao", "horizon"}}, {"quality", "draft"}},
+                  png16_of(test::flat(600, 300)));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string id = json::parse(r->body)["id"];
+  ASSERT_EQ(wait_final(id)["state"], "succeeded");
+  auto c = d.client();
+  for (const auto& [map, rgb] : std::vector<std::pair<std::string, std::array<float, 3>>>{
+           {"normal", {0.5f, 0.5f, 1.0f}}, {"ao", {1.0f, 1.0f, 1.0f}}, {"horizon", {}}}) {
+    SCOPED_TRACE(map);
+    auto png = c.Get(("/v1/jobs/" + id + "/previews/" + map + ".png").c_str());
+    ASSERT_TRUE(png);
+    ASSERT_EQ(png->status, 200) << png->body;
+    EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+    const MapImage m =
+        io::decode_map(std::as_bytes(std::span(png->body.data(), png->body.size())), "p.png");
+    EXPECT_EQ(m.width, 256);
+    EXPECT_EQ(m.height, 128);
+    EXPECT_EQ(m.channels(), 3);
+    if (map != "horizon") {
+      for (std::size_t i = 0; i < m.pixels.size(); ++i)
+        ASSERT_NEAR(m.pixels[i], rgb[i % 3], 1.0 / 65535) << i;
+    }
+    auto again = c.Get(("/v1/jobs/" + id + "/previews/" + map + ".png").c_str(),
+                       {{"If-None-Match", png->get_header_value("ETag")}});
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->status, 304);
+    auto kept = c.Get(("/v1/jobs/" + id + "/previews/" + map + ".png").c_str());
+    ASSERT_TRUE(kept);
+    EXPECT_EQ(kept->body, png->body);  // streamed from the kept file
+  }
+  // The bake's manifest beside them: the same files and hashes the job lists.
+  auto manifest = c.Get(("/v1/jobs/" + id + "/outputs/manifest.json").c_str());
+  ASSERT_TRUE(manifest);
+  ASSERT_EQ(manifest->status, 200) << manifest->body;
+  EXPECT_EQ(manifest->get_header_value("Content-Type"), "application/json");
+  const json m = json::parse(manifest->body);
+  std::set<std::string> listed, in_manifest;
+  const json job = get_job(id);
+  for (const auto& o : job["outputs"]) listed.insert(o.value("sha256", ""));
+  for (const auto& o : m["outputs"]) in_manifest.insert(o.value("sha256", ""));
+  EXPECT_EQ(listed, in_manifest);
+  EXPECT_TRUE(m.contains("device") && m.contains("stages") && m.contains("hbake_version"));
+  expect_error(c.Get(("/v1/jobs/" + id + "/previews/rnm.png").c_str()), 404, "not_found", "'rnm'");
+  expect_error(c.Get(("/v1/jobs/" + id + "/previews/nope.png").c_str()), 404, "not_found", "nope");
 }
 
 // height.png: the field as the bake read it; a float image beyond [0, 1] widens the range.

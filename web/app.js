@@ -359,6 +359,18 @@ function jobPage(id) {
       el("span", { class: "dim" }, job.device ? `on ${job.device} (${job.worker || ""})` : ""));
   }
 
+  function manifestCard() {
+    const pre = el("pre", { id: "manifest" }, "loading…");
+    const box = el("details", { id: "manifest-box" }, el("summary", {}, "Manifest (device, lanes, plan, stage times, SHA-256 of every file) ",
+      el("button", { class: "link", onclick: () => api.download(`/v1/jobs/${id}/outputs/manifest.json`, "manifest.json") }, "download")), pre);
+    box.addEventListener("toggle", () => {
+      if (box.open && pre.textContent === "loading…")
+        api.getJson(`/v1/jobs/${id}/outputs/manifest.json`).then((m) => { pre.textContent = JSON.stringify(m, null, 1); })
+          .catch((e) => { pre.textContent = e.message; });
+    });
+    return el("section", { class: "card" }, box);
+  }
+
   function show(job) {
     shown = job;
     const cancel = el("button", { class: "danger", id: "cancel", onclick: () => cancelJob(id), disabled: FINAL.has(job.state) }, "Cancel");
@@ -371,22 +383,20 @@ function jobPage(id) {
       job.error ? el("section", { class: "card error" }, `${job.error.code}: ${job.error.message}`) : "",
       el("section", { class: "card" }, el("h2", {}, "Stages"), el("pre", {}, stages || "not run yet")),
       el("section", { class: "card" }, el("h2", {}, "Plan"), el("pre", { id: "job-plan" }, job.plan ? planText(job.plan) : "")),
-      el("section", { class: "card" }, el("details", {}, el("summary", {}, "Record (spec, input, outputs)"), el("pre", { id: "record" }, JSON.stringify(job, null, 1)))));
+      el("section", { class: "card" }, el("details", {}, el("summary", {}, "Record (spec, input, outputs)"), el("pre", { id: "record" }, JSON.stringify(job, null, 1)))),
+      job.state === "succeeded" ? manifestCard() : "");
     maps.replaceChildren();
     if (job.state !== "succeeded") { maps.append(el("p", { class: "dim" }, "maps appear when the job succeeds")); return; }
     for (const o of job.outputs || []) {
       const fig = el("figure", { "data-map": o.map });
-      const channels = o.map === "horizon" ? (job.spec.horizon || {}).map_azimuths : 3;
+      const preview = o.file === "preview.png";
       const links = ["exr", "png", "tif"].flatMap((ext) => [" ", el("button", { class: "link", title: `download ${o.map}.${ext}`, onclick: () => api.download(`/v1/jobs/${id}/outputs/${o.map}.${ext}`, `${o.map}.${ext}`) }, ext)]);
-      if (o.file === "preview.png" || channels <= 4) {
-        const img = el("img", { alt: o.map });
-        const path = o.file === "preview.png" ? o.url : `/v1/jobs/${id}/outputs/${o.map}.png`;
-        api.blobUrl(path).then((u) => { urls.push(u); img.src = u; }).catch(() => { img.alt = `${o.map}: no preview`; });
-        fig.append(img);
-      } else {
-        fig.append(el("p", { class: "dim" }, `${channels} channels: no PNG preview`));
-      }
-      fig.append(el("figcaption", {}, `${o.map} `, o.file === "preview.png" ? "" : links, el("span", { class: "dim" }, ` ${(o.bytes / 1024).toFixed(0)} KiB`)));
+      const img = el("img", { alt: o.map });
+      api.blobUrl(preview ? o.url : `/v1/jobs/${id}/previews/${o.map}.png`)
+        .then((u) => { urls.push(u); img.src = u; })
+        .catch((e) => { img.alt = `${o.map}: ${e.message}`; });
+      fig.append(img, el("figcaption", {}, `${o.map} `, preview ? "" : links,
+        el("span", { class: "dim" }, ` ${(o.bytes / 1024).toFixed(0)} KiB`)));
       maps.append(fig);
     }
   }

@@ -42,6 +42,18 @@ Tile tile_of(const MapImage& m, MapEncoding encoding) {
 
 }  // namespace
 
+MapImage map_preview(const MapImage& map) {
+  const MapDescriptor* d = find_map(map.name);
+  const Tile t = tile_of(map, d ? d->encoding : MapEncoding::unit);
+  MapImage out;
+  out.name = map.name + "-preview";
+  out.width = t.width;
+  out.height = t.height;
+  out.channel_names = {"R", "G", "B"};
+  out.pixels = t.rgb;
+  return out;
+}
+
 MapImage make_preview(const std::vector<MapImage>& maps, const BakeSpec& spec) {
   std::vector<Tile> tiles;
   const MapImage* lit_source = nullptr;

@@ -21,4 +21,9 @@ constexpr double kPreviewAzimuthDeg = 135.0;
 // `maps` as the engine returns them (normal_y "-Y" flips y of vector maps: undone for the render).
 MapImage make_preview(const std::vector<MapImage>& maps, const BakeSpec& spec);
 
+// One map's tile of the preview, alone (GET /v1/jobs/{id}/previews/{map}.png): RGB in [0, 1],
+// nearest-sampled to at most kPreviewTile on the longer side, coloured by the map table as above.
+// `map.name` picks the map's encoding.
+MapImage map_preview(const MapImage& map);
+
 }  // namespace hbake

@@ -519,6 +519,25 @@ void stream_file(const std::filesystem::path& path, const char* type, const std:
                            });
 }
 
+// A file derived from a stored output (a conversion, a preview) is made once, kept beside the
+// outputs (out/converted/<name>, gone with the job) and streamed from there like a stored file.
+// Were it not kept (a full disk), it is sent from memory: the caller gets it either way.
+template <class Make>
+void send_derived(const std::filesystem::path& stored_path, const std::string& name,
+                  const char* type, const std::string& id, httplib::Response& res, Make make) {
+  const auto derived = stored_path.parent_path() / "converted" / name;
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(derived, ec)) return stream_file(derived, type, id, res);
+  const std::vector<std::byte> bytes = make();
+  try {
+    std::filesystem::create_directories(derived.parent_path());
+    write_file_atomically(derived.string(), bytes);
+  } catch (const std::exception&) {
+    // Not kept (no space, read-only): this request still gets it, the next makes it again.
+  }
+  res.set_content(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()), type);
+}
+
 // GET /v1/jobs/{id}/outputs/{map}.{exr,png,tif}: the stored file when it is in that format,
 // otherwise the stored map converted through the map table (bake/map_file.hpp), so every URL a
 // job lists and every format of every map answers. `?format=exr|png16|tiff16` (older clients)
@@ -528,12 +547,24 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   const Principal who = caller(ctx, req);
   if (name == "preview.png") return get_preview(ctx, id, who, res);
   const JobRecord job = must_get(ctx, id, who);
+  if (name == "manifest.json") {  // the bake's manifest, as the one-shot bake writes it
+    if (job.state != JobState::succeeded)
+      throw ApiError{
+          409, "conflict",
+          "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
+    res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+    return stream_file(output_path(ctx.options.data_dir, id, job.attempts, "manifest.json"),
+                       "application/json", id, res);
+  }
   const auto dot = name.rfind('.');
   const MapDescriptor* map = dot == std::string::npos ? nullptr : find_map(name.substr(0, dot));
   std::optional<io::FileFormat> target = format_of_file(name);
   if (!map || !target || name.substr(dot) != io::file_extension(*target))
     throw ApiError{404, "not_found",
-                   "no output '" + name + "': outputs are {map}.exr, {map}.png or {map}.tif", ""};
+                   "no output '" + name +
+                       "': outputs are {map}.exr, {map}.png, {map}.tif, preview.png and "
+                       "manifest.json",
+                   ""};
   if (req.has_param("format")) {
     const std::string f = req.get_param_value("format");
     if (f == "png16")
@@ -570,28 +601,53 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     return;
   }
   const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
-  const auto out_dir = stored_path.parent_path();
   if (stored) return stream_file(stored_path, content_type(*target), id, res);
-  // A conversion is made once, kept beside the outputs (out/converted/, gone with the job) and
-  // streamed from there like a stored file. Were it not kept (a full disk), it is sent from
-  // memory: the caller gets the map either way.
-  const auto converted = out_dir / "converted" / name;
-  std::error_code ec;
-  if (std::filesystem::is_regular_file(converted, ec))
-    return stream_file(converted, content_type(*target), id, res);
-  std::ifstream in(stored_path, std::ios::binary);
-  if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
-  const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  const EncodedFile out = convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())),
-                                           file, map->kind, parse_spec(job.spec), *target);
-  try {
-    std::filesystem::create_directories(converted.parent_path());
-    write_file_atomically(converted.string(), out.bytes);
-  } catch (const std::exception&) {
-    // Not kept (no space, read-only): this request still gets it, the next converts again.
+  send_derived(stored_path, name, content_type(*target), id, res, [&] {
+    std::ifstream in(stored_path, std::ios::binary);
+    if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+    const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    return convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())), file, map->kind,
+                            parse_spec(job.spec), *target)
+        .bytes;
+  });
+}
+
+// GET /v1/jobs/{id}/previews/{map}.png: the map's tile of the job preview, alone (at most
+// kPreviewTile texels on the longer side, coloured as the preview colours it), for pages that
+// show every map without fetching whole files. Kept like a conversion.
+void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1], map_name_part = req.matches[2];
+  const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const MapDescriptor* map = find_map(map_name_part);
+  if (!map)
+    throw ApiError{404, "not_found", "no map '" + map_name_part + "' (the map table's names)", ""};
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + id + " is " + state_name(job.state) + "; previews exist once it succeeded", ""};
+  std::string file, sha256;
+  for (const auto& o : job.outputs)
+    if (o.value("map", "") == map->name) {
+      file = o.value("file", "");
+      sha256 = o.value("sha256", "");
+    }
+  if (file.empty())
+    throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
+  const std::string etag = "\"" + sha256 + "-preview\"";
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+  if (req.get_header_value("If-None-Match") == etag) {
+    res.status = 304;
+    return;
   }
-  res.set_content(std::string(reinterpret_cast<const char*>(out.bytes.data()), out.bytes.size()),
-                  content_type(*target));
+  const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
+  send_derived(stored_path, std::string("preview-") + map->name + ".png", "image/png", id, res,
+               [&] {
+                 MapImage baked = read_map_file(stored_path, map->kind);
+                 baked.name = map->name;
+                 return io::encode_map(map_preview(baked),
+                                       {io::FileFormat::png16, io::PixelType::half, "zip"});
+               });
 }
 
 // The texels a ground-truth render may cost: each is a reference horizon walk on the CPU, in the
@@ -857,6 +913,7 @@ const std::vector<Route>& api_routes() {
       {"delete", "/v1/jobs/{id}", Scope::submit},
       {"get", "/v1/jobs/{id}/events", Scope::read},
       {"get", "/v1/jobs/{id}/outputs/{file}", Scope::read},
+      {"get", "/v1/jobs/{id}/previews/{file}", Scope::read},
       {"get", "/v1/jobs/{id}/height.png", Scope::read},
       {"get", "/v1/jobs/{id}/render.png", Scope::read},
       {"get", "/v1/spec-schema", Scope::read},
@@ -1049,6 +1106,8 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
              }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/outputs/([0-9a-zA-Z_.-]+))",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/previews/([0-9a-zA-Z_-]+)\.png)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_map_preview(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/height\.png)",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_height(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/render\.png)",

@@ -178,6 +178,8 @@ def test_dashboard_submit_and_job_pages_load_with_no_console_errors(daemon, brow
     wait_for(browser, lambda d: len([i for i in d.find_elements(By.CSS_SELECTOR, "#maps img")
                                      if d.execute_script("return arguments[0].naturalWidth", i) > 0]) == 5,
              what="the five map previews")
+    browser.execute_script("document.getElementById('manifest-box').open = true")
+    wait_for(browser, lambda d: "hbake_version" in d.find_element(By.ID, "manifest").text, what="the manifest")
     assert console_errors(browser) == []
 
 
