@@ -26,6 +26,7 @@ table = "\n".join([
 ])
 path = "docs/web.md"
 text = open(path).read()
-text = re.sub(r"(<!-- bench:begin -->\n).*?(\n<!-- bench:end -->)", lambda m: m.group(1) + table + m.group(2), text, flags=re.S)
+text, n = re.subn(r"(<!-- bench:begin -->\n).*?(<!-- bench:end -->)", lambda m: m.group(1) + table + "\n" + m.group(2), text, flags=re.S)
+assert n == 1, "docs/web.md has no bench markers"
 open(path, "w").write(text)
 PY
