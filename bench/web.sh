@@ -23,6 +23,10 @@ table = "\n".join([
     f"| 256 x 256 | torus | {f['fps_256_torus']} |",
     f"| 2048 x 2048 | plane | {f['fps_2048_plane']} |",
     f"| 2048 x 2048 | torus | {f['fps_2048_torus']} |",
+    "",
+    f"Opening the viewer on a 2048 x 2048 job (five maps and the height: the server converts each "
+    f"EXR to a 16-bit PNG once and keeps it, the page inflates and uploads them): "
+    f"{f['load_2048_first_s']} s the first time, {f['load_2048_again_s']} s again.",
 ])
 path = "docs/web.md"
 text = open(path).read()

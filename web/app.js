@@ -160,6 +160,7 @@ function jobsPage() {
       state.tokens[state.page + 1] = page.next_page_token || null;
       const keep = new Set(page.jobs.map((j) => j.id));
       for (const id of state.rows.keys()) if (!keep.has(id)) state.rows.delete(id);
+      for (const [id, ctl] of state.streams) if (!keep.has(id)) ctl.abort();  // off this page
       body.replaceChildren(...page.jobs.map(row));
       if (!page.jobs.length) body.append(el("tr", {}, el("td", { colspan: 9, class: "dim" }, "no jobs")));
       page.jobs.forEach(follow);
