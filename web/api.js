@@ -48,8 +48,8 @@ export async function getJson(path) {
   return (await request(path)).json();
 }
 
-export async function getBytes(path) {
-  const res = await request(path);
+export async function getBytes(path, signal) {
+  const res = await request(path, { signal });
   return { bytes: await res.arrayBuffer(), headers: res.headers };
 }
 
@@ -81,22 +81,27 @@ export async function stream(path, onEvent, signal) {
   for (;;) {
     const { value, done } = await reader.read();
     if (done) return;
-    buffer += decoder.decode(value, { stream: true });
+    buffer += decoder.decode(value, { stream: true }).replace(/\r\n?/g, "\n");
     let end;
     while ((end = buffer.indexOf("\n\n")) >= 0) {
       const block = buffer.slice(0, end);
       buffer = buffer.slice(end + 2);
-      let name = "message", data = "";
-      for (const line of block.split("\n")) {
-        if (line.startsWith("event:")) name = line.slice(6).trim();
-        else if (line.startsWith("data:")) data += line.slice(5).trim();
+      let name = "message";
+      const data = [];
+      for (const line of block.split("\n")) {  // the SSE format: "field: value", one space dropped
+        const colon = line.indexOf(":");
+        if (colon <= 0) continue;  // a comment (": keepalive") or a blank
+        const field = line.slice(0, colon), value = line.slice(colon + (line[colon + 1] === " " ? 2 : 1));
+        if (field === "event") name = value;
+        else if (field === "data") data.push(value);
       }
-      if (data) onEvent(name, JSON.parse(data));
+      if (data.length) onEvent(name, JSON.parse(data.join("\n")));
     }
   }
 }
 
-// The job counts by state, from /metrics (hbake_jobs{state="..."} N).
+// The job counts by state of the whole store (every tenant's), from /metrics
+// (hbake_jobs{state="..."} N).
 export async function jobCounts() {
   const text = await (await request("/metrics")).text();
   const counts = {};

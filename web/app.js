@@ -92,7 +92,8 @@ async function showCounts() {
   try {
     const c = await api.jobCounts();
     const box = document.getElementById("counts");
-    box.replaceChildren(...["queued", "running", "succeeded", "failed"].map(
+    box.title = "the whole store's jobs by state (every tenant's), from /metrics";
+    box.replaceChildren(el("span", {}, "store:"), ...["queued", "running", "succeeded", "failed"].map(
       (s) => el("span", {}, `${s} `, el("b", {}, c[s] || 0))));
   } catch (e) { failed(e); }
 }
@@ -138,9 +139,11 @@ function jobsPage() {
     return r.tr;
   }
 
-  // Live progress of the running jobs on this page.
+  // Live progress of the first running jobs on this page (the rest move with the 2 s poll): a
+  // browser gives an origin 6 connections, and the daemon bounds its streams.
+  const MAX_STREAMS = 2;
   function follow(job) {
-    if (job.state !== "running" || state.streams.has(job.id)) return;
+    if (job.state !== "running" || state.streams.has(job.id) || state.streams.size >= MAX_STREAMS) return;
     const ctl = new AbortController();
     state.streams.set(job.id, ctl);
     const current = { ...job };

@@ -365,8 +365,9 @@ export function openViewer(main, id, { el, failed, api }) {
     requestAnimationFrame(frame);
   }
 
-  // The server's ground truth at the current light (compare mode), fetched once the light rests.
-  let truthTimer = 0, truthFor = "";
+  // The server's ground truth at the current light (compare mode), fetched once the light rests;
+  // a newer light aborts the fetch in flight (the server makes at most two renders at once).
+  let truthTimer = 0, truthFor = "", truthFetch = null;
   function wantTruth() {
     if (!state.compare) return;
     clearTimeout(truthTimer);
@@ -378,15 +379,23 @@ export function openViewer(main, id, { el, failed, api }) {
     truthFor = key;
     have.delete("truth");
     status.textContent = "rendering the ground truth on the server…";
+    if (truthFetch) truthFetch.abort();
+    const ctl = truthFetch = new AbortController();
     try {
-      const { bytes } = await api.getBytes(`/v1/jobs/${id}/render.png?method=ground_truth&elevation=${state.elevation}&azimuth=${state.azimuth}`);
+      const { bytes } = await api.getBytes(`/v1/jobs/${id}/render.png?method=ground_truth&elevation=${state.elevation}&azimuth=${state.azimuth}`, ctl.signal);
       if (truthFor !== key) return;
       const img = await decodePng(bytes);
       textures.truth = texture(units.truth, { ...img, channels: 1, data: firstChannel(img) });
       have.add("truth");
       status.textContent = `ground truth at elevation ${state.elevation}°, azimuth ${state.azimuth}°`;
     } catch (e) {
-      if (!failed(e)) status.textContent = `ground truth: ${e.message}`;
+      if (ctl.signal.aborted) return;
+      if (e.status === 503) {  // the server is busy rendering: try again shortly
+        truthFor = "";
+        truthTimer = setTimeout(loadTruth, 1000);
+      } else if (!failed(e)) {
+        status.textContent = `ground truth: ${e.message}`;
+      }
     }
     state.dirty = true;
   }
@@ -437,7 +446,9 @@ export function openViewer(main, id, { el, failed, api }) {
             let v = img.data[i * img.channels + c];
             if (VECTOR_MAPS.has(name)) v = 2 * v - 1;  // the 16-bit file's 0.5 v + 0.5
             if (VECTOR_MAPS.has(name) && c === 1 && flipY) v = -v;  // back to +Y
-            data[i * 3 + c] = v;
+            // -Y mirrors the basis: b1 and b2 trade places (as read_map_file undoes it).
+            const at = name === "rnm" && flipY && c > 0 ? 3 - c : c;
+            data[i * 3 + at] = v;
           }
       textures[name] = texture(units[name], { width: img.width, height: img.height, channels: name === "ao" ? 1 : 3, data });
       size = { width: img.width, height: img.height };
@@ -496,5 +507,10 @@ export function openViewer(main, id, { el, failed, api }) {
     throw e;
   });
   viewer.ready.catch(() => {});
-  return () => { state.alive = false; delete window.hbakeViewer; };
+  return () => {
+    state.alive = false;
+    clearTimeout(truthTimer);
+    if (truthFetch) truthFetch.abort();
+    delete window.hbakeViewer;
+  };
 }

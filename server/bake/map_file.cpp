@@ -236,9 +236,13 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
 }
 
 MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec, double elevation_deg,
-                             double azimuth_deg) {
+                             double azimuth_deg, double reach_widths) {
   check_light(elevation_deg, azimuth_deg);
-  const reference::PreparedMap map(field, reference_options(spec, field.width));
+  reference::Options options = reference_options(spec, field.width);
+  const double reach = reach_widths * std::max(field.width, field.height);
+  if (reach > 0.0 && (!options.max_distance || *options.max_distance > reach))
+    options.max_distance = reach;
+  const reference::PreparedMap map(field, options);
   return lit_image(render::ground_truth(map, light_of(elevation_deg, azimuth_deg)), field.width,
                    field.height, render::Method::ground_truth, elevation_deg, azimuth_deg);
 }

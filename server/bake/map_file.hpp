@@ -66,8 +66,11 @@ MapImage render_map_files(const std::filesystem::path& dir, render::Method metho
 // The ground truth (render::ground_truth: exact reference horizons, double precision) of a height
 // field under that light, for the borders, depth and search radius of `spec`: one channel "Y",
 // row-major, attributes as render_map_files. Costs a reference horizon per texel (CPU).
+// `reach_widths` > 0 bounds an unlimited search to that many map widths (a flat row of a wrapped
+// map under a grazing light is walked that far, not the reference's 64); occluders farther than
+// two widths subtend at most depth / 2 radians.
 MapImage render_ground_truth(const HeightField& field, const BakeSpec& spec, double elevation_deg,
-                             double azimuth_deg);
+                             double azimuth_deg, double reach_widths = 0.0);
 
 // The CPU reference's options for a spec's borders, depth, directions and search radius (a
 // fraction of the width, hence `width`).

@@ -651,8 +651,31 @@ void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Resp
 }
 
 // The texels a ground-truth render may cost: each is a reference horizon walk on the CPU, in the
-// request's thread (about a second per million texels of an ordinary map here).
-constexpr std::int64_t kGroundTruthMaxTexels = std::int64_t{1024} * 1024;
+// request's thread, searched at most kGroundTruthReachWidths map widths far (a flat row under
+// a grazing light walks that far): a few seconds at worst.
+constexpr std::int64_t kGroundTruthMaxTexels = std::int64_t{512} * 512;
+constexpr double kGroundTruthReachWidths = 2.0;
+// render.png and height.png decode images and shade on the CPU in the handler's thread: at most
+// this many at once, the rest 503 with Retry-After (the handler threads stay free for the API).
+constexpr int kMaxRenders = 2;
+
+// A slot for a render, released when it goes out of scope; 503 busy when none is free.
+class RenderSlot {
+ public:
+  explicit RenderSlot(ApiContext& ctx) : ctx_(ctx) {
+    if (ctx_.renders.fetch_add(1) >= kMaxRenders) {
+      ctx_.renders.fetch_sub(1);
+      throw ApiError{503, "busy",
+                     std::to_string(kMaxRenders) + " renders are being made; retry shortly", "", 1};
+    }
+  }
+  ~RenderSlot() { ctx_.renders.fetch_sub(1); }
+  RenderSlot(const RenderSlot&) = delete;
+  RenderSlot& operator=(const RenderSlot&) = delete;
+
+ private:
+  ApiContext& ctx_;
+};
 
 double query_number(const httplib::Request& req, const char* key, double fallback) {
   if (!req.has_param(key)) return fallback;
@@ -678,6 +701,7 @@ void send_png(httplib::Response& res, const MapImage& image) {
 void get_height(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1];
   const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const RenderSlot slot(ctx);
   const HeightField field = read_request_height(
       job_pipeline_request(ctx.options.data_dir, job, ctx.options.max_pixels, job.attempts));
   float lo = 0.0f, hi = 1.0f;
@@ -704,7 +728,7 @@ void get_height(ApiContext& ctx, const httplib::Request& req, httplib::Response&
 // a distant light (degrees, tangent frame), as server/bake/render computes it, 16-bit gray
 // clamped to [0, 1]: `normal`, `bent_normal` (with ao), `rnm`, `shadowed_normal` from the job's
 // maps (a succeeded job that baked them), `ground_truth` from its height field (exact reference
-// horizons; maps of at most kGroundTruthMaxTexels).
+// horizons within kGroundTruthReachWidths widths; maps of at most kGroundTruthMaxTexels).
 void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1];
   const JobRecord job = must_get(ctx, id, caller(ctx, req));
@@ -722,16 +746,21 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   if (!(elevation >= 0.0 && elevation <= 90.0))
     throw ApiError{422, "invalid_argument", "elevation must be 0-90 degrees", "elevation"};
   if (*method == render::Method::ground_truth) {
+    // The size from the record, before anything is decoded.
+    const std::int64_t w = job.input.value("width", std::int64_t{0}),
+                       h = job.input.value("height", std::int64_t{0});
+    if (w * h > kGroundTruthMaxTexels)
+      throw ApiError{413, "too_large",
+                     "the ground truth is rendered for maps of at most 512 x 512 texels (" +
+                         std::to_string(kGroundTruthMaxTexels) + "); this one is " +
+                         std::to_string(w) + " x " + std::to_string(h),
+                     "method"};
+    const RenderSlot slot(ctx);
     const auto request =
         job_pipeline_request(ctx.options.data_dir, job, ctx.options.max_pixels, job.attempts);
     const HeightField field = read_request_height(request);
-    if (std::int64_t{field.width} * field.height > kGroundTruthMaxTexels)
-      throw ApiError{413, "too_large",
-                     "the ground truth is rendered for maps of at most 1024 x 1024 texels; this "
-                     "one is " +
-                         std::to_string(field.width) + " x " + std::to_string(field.height),
-                     "method"};
-    return send_png(res, render_ground_truth(field, request.spec, elevation, azimuth));
+    return send_png(
+        res, render_ground_truth(field, request.spec, elevation, azimuth, kGroundTruthReachWidths));
   }
   if (job.state != JobState::succeeded)
     throw ApiError{
@@ -749,6 +778,7 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
           "method"};
     dir = output_path(ctx.options.data_dir, id, job.attempts, file).parent_path();
   }
+  const RenderSlot slot(ctx);
   send_png(res, render_map_files(*dir, *method, elevation, azimuth));
 }
 

@@ -61,6 +61,7 @@ struct ApiContext {
   TenantLimiter limiter;
   std::atomic<int> streams{0};
   std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
+  std::atomic<int> renders{0};  // render.png and height.png being made (CPU-bound, bounded)
   JobBodyCache job_bodies;
 };
 

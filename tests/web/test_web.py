@@ -5,8 +5,8 @@ Selenium against daemons these tests start on loopback.
 - a submission through the page (file input, the viewer preset, Submit) shows its progress
   reaching 100 % and its maps;
 - the viewer's plane panes, read back from the canvas at set lights, match the server's
-  render.png of the same light (server/bake/render) within 2/255 RMS per method, and the ground
-  truth pane shows the server's exact render;
+  render.png of the same light (server/bake/render) within 2/255 RMS per method, for a +Y and a
+  -Y (Unreal) bake, and the ground truth pane shows the server's exact render;
 - sign-in with a token works, a wrong token is refused, the token never enters a URL;
 - the dashboard pages through 1,000 queued jobs;
 - without WebGL2 the viewer says so.
@@ -159,6 +159,17 @@ def viewer_job(daemon):
     return job.id
 
 
+@pytest.fixture(scope="module")
+def viewer_job_minus_y(daemon):
+    """The same bake for an engine that wants -Y normal maps (Unreal): every vector map's y is
+    negated in its files and the radiosity basis mirrored (its weights 1 and 2 trade places)."""
+    spec = {**VIEWER_SPEC, "format": {"preset": "unreal"}}
+    job = Client(daemon.url).submit(str(EXAMPLES / "rocks.png"), spec).wait(timeout=300)
+    assert job.state == "succeeded", job.error
+    assert job.data["spec"]["format"]["normal_y"] == "-Y"
+    return job.id
+
+
 def test_dashboard_submit_and_job_pages_load_with_no_console_errors(daemon, browser, viewer_job,
                                                                     tmp_path_factory):
     browser.get(daemon.url + "/")
@@ -223,10 +234,11 @@ def open_viewer(browser, daemon, job_id):
     assert result == "ok"
 
 
-@pytest.mark.parametrize("elevation,azimuth", [(30, 60), (12, 250)])
-def test_viewer_plane_panes_match_the_servers_render(daemon, browser, viewer_job, elevation, azimuth,
-                                                     tmp_path_factory):
-    open_viewer(browser, daemon, viewer_job)
+@pytest.mark.parametrize("elevation,azimuth,frame", [(30, 60, "+Y"), (12, 250, "+Y"), (40, 300, "-Y")])
+def test_viewer_plane_panes_match_the_servers_render(daemon, browser, viewer_job, viewer_job_minus_y,
+                                                     elevation, azimuth, frame, tmp_path_factory):
+    job_id = viewer_job if frame == "+Y" else viewer_job_minus_y
+    open_viewer(browser, daemon, job_id)
     if elevation == 30:  # the default view, for the README
         browser.execute_script("hbakeViewer.setShape('torus'); hbakeViewer.setLight(35, 135)")
         time.sleep(0.5)
@@ -237,13 +249,13 @@ def test_viewer_plane_panes_match_the_servers_render(daemon, browser, viewer_job
     for method in METHODS + ["ground_truth"]:
         pane = browser.execute_script(f"return hbakeViewer.readPane('{method}')")
         assert pane["ok"], method
-        url = (f"{daemon.url}/v1/jobs/{viewer_job}/render.png?method={method}"
+        url = (f"{daemon.url}/v1/jobs/{job_id}/render.png?method={method}"
                f"&elevation={elevation}&azimuth={azimuth}")
         width, height, server = read_png(urllib.request.urlopen(url).read())
         assert (pane["width"], pane["height"]) == (width, height) == (256, 256)
         diff = [p / 255 - s for p, s in zip(pane["pixels"], server)]
         rms = math.sqrt(sum(x * x for x in diff) / len(diff))
-        print(f"{method} at ({elevation}, {azimuth}): RMS {rms * 255:.3f}/255, "
+        print(f"{method} ({frame}) at ({elevation}, {azimuth}): RMS {rms * 255:.3f}/255, "
               f"max {max(map(abs, diff)) * 255:.2f}/255")
         assert rms <= 2 / 255, f"{method}: RMS {rms * 255:.2f}/255"
     # The shading does move with the light: the panes are not a fixed picture.
