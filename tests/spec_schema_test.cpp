@@ -152,7 +152,9 @@ void check_object(const json& schema, const std::string& field, const json& base
                           }}),
             keys);
   EXPECT_EQ(schema["additionalProperties"], false);
-  for (const auto& [key, prop] : schema["properties"].items()) {
+  for (const auto& item : schema["properties"].items()) {
+    const std::string key = item.key();
+    const json& prop = item.value();
     const std::string f = field.empty() ? key : field + "." + key;
     auto at = [base, place, key](const json& v) {
       json o = base;
