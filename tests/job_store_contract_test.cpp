@@ -563,6 +563,32 @@ TEST_P(JobStoreContract, ASilentWorkerLosesItsJobsAfterTheLease) {
   EXPECT_TRUE(store.workers(milliseconds(60000)).size() == 1u);
 }
 
+// Workers that died without retiring are forgotten after a silence; the fresh ones stay, and a
+// forgotten worker's running job is still lost to the reaper as before.
+TEST_P(JobStoreContract, LongSilentWorkersAreForgottenAndTheirJobsStillReaped) {
+  using std::chrono::milliseconds;
+  const auto owned = open();
+  JobStore& store = *owned;
+  store.insert_or_get(make_job("a"));
+  store.heartbeat("host/dead", json::object());
+  ASSERT_EQ(store.claim_next("host/dead/pocl:0", "pocl:0", "cpu")->id, "a");
+  std::this_thread::sleep_for(milliseconds(300));
+  store.heartbeat("host/alive", json::object());
+  EXPECT_EQ(store.forget_workers(milliseconds(60000)), 0);  // nobody silent that long
+  EXPECT_EQ(store.forget_workers(milliseconds(200)), 1);
+  EXPECT_EQ(store.forget_workers(milliseconds(200)), 0);
+  const auto left = store.workers(milliseconds(60000));
+  ASSERT_EQ(left.size(), 1u);
+  EXPECT_EQ(left[0].id, "host/alive");
+  const auto lost = store.requeue_lost(milliseconds(60000), 3);
+  ASSERT_EQ(lost.size(), 1u);
+  EXPECT_EQ(lost[0].id, "a");
+  EXPECT_EQ(lost[0].worker, "host/dead");
+  // It comes back: registered anew.
+  store.heartbeat("host/dead", json::object());
+  EXPECT_EQ(store.workers(milliseconds(60000)).size(), 2u);
+}
+
 // A job whose every attempt loses its worker (it kills its daemon, say) stops after
 // max_attempts, failed with each lost attempt named.
 TEST_P(JobStoreContract, AJobThatKeepsLosingItsWorkerFailsAfterMaxAttempts) {

@@ -118,6 +118,11 @@ class JobStore {
   virtual void retire_worker(const std::string& worker) = 0;
   // The workers whose heartbeat is younger than `fresh`, oldest registration first.
   virtual std::vector<WorkerRecord> workers(std::chrono::milliseconds fresh) = 0;
+  // Removes the rows of workers silent for longer than `silent_for` (daemons that died without
+  // retiring: one row per start would pile up); returns how many. Their jobs are unaffected:
+  // requeue_lost takes a job whose worker has no fresh row, and a removed row is not fresh. A
+  // worker that heartbeats again registers anew.
+  virtual int forget_workers(std::chrono::milliseconds silent_for) = 0;
   // Every running job whose worker has no heartbeat younger than `lease` goes back to the queue,
   // or, once this is the `max_attempts`-th attempt it lost so, to failed (error "worker_lost"
   // listing each lost attempt; attempts ended by a drain do not count). Each change is fenced by

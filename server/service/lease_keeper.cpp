@@ -1,5 +1,6 @@
 #include "service/lease_keeper.hpp"
 
+#include <algorithm>
 #include <cstdio>
 
 namespace hbake::service {
@@ -53,6 +54,13 @@ void LeaseKeeper::beat() {
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hbaked: re-queueing lost jobs failed: %s\n", e.what());
+  }
+  try {
+    // Daemons that died without retiring leave a row each; after an hour's silence it goes (the
+    // lease took their jobs long before).
+    (void)store_.forget_workers(std::max(options_.forget, 2 * options_.lease));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: forgetting silent workers failed: %s\n", e.what());
   }
 }
 

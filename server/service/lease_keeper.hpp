@@ -19,6 +19,7 @@ struct LeaseOptions {
   std::chrono::milliseconds heartbeat{2000};  // how often this daemon says it is alive
   std::chrono::milliseconds lease{10000};     // silence after which a worker loses its jobs
   int max_attempts = 3;                       // claims a job gets before it fails
+  std::chrono::milliseconds forget{3600000};  // silence after which a worker's row is removed
 };
 
 class LeaseKeeper {

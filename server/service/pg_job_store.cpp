@@ -76,18 +76,23 @@ std::string trimmed(const char* message) {
   return m;
 }
 
-Result run(PGconn* c, const std::string& sql, const std::vector<Param>& params = {}) {
+// One statement (PQexecParams, also without parameters), or, for `script`, the text as several
+// statements when there are no parameters (PQexec: the migrations). `what` names the store in
+// messages.
+enum class Sql { statement, script };
+Result run(PGconn* c, const std::string& sql, const std::vector<Param>& params = {},
+           Sql kind = Sql::script, const char* what = "job store") {
   std::vector<const char*> values;
   values.reserve(params.size());
   for (const auto& p : params) values.push_back(p ? p->c_str() : nullptr);
-  // Without parameters, PQexec: it also takes several statements (the migrations).
-  Result res(params.empty() ? PQexec(c, sql.c_str())
-                            : PQexecParams(c, sql.c_str(), static_cast<int>(values.size()), nullptr,
-                                           values.data(), nullptr, nullptr, 0));
+  Result res(params.empty() && kind == Sql::script
+                 ? PQexec(c, sql.c_str())
+                 : PQexecParams(c, sql.c_str(), static_cast<int>(values.size()), nullptr,
+                                values.data(), nullptr, nullptr, 0));
   const auto status = PQresultStatus(res.get());
   if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK)
     throw Error(code_of(res.get()),
-                "job store: " + head(sql) + ": " +
+                std::string(what) + ": " + head(sql) + ": " +
                     trimmed(res.get() ? PQresultErrorMessage(res.get()) : PQerrorMessage(c)));
   return res;
 }
@@ -266,7 +271,7 @@ class PgTokenTable final : public TokenTable {
     std::lock_guard lock(mutex_);
     if (PQstatus(conn_) != CONNECTION_OK) PQreset(conn_);
     std::vector<Param> p(params.begin(), params.end());
-    const Result r = run_statement(numbered, p);
+    const Result r = service::run(conn_, numbered, p, Sql::statement, "token store");
     std::vector<Row> rows;
     for (int i = 0; i < r.rows(); ++i) {
       Row row;
@@ -277,20 +282,6 @@ class PgTokenTable final : public TokenTable {
   }
 
  private:
-  Result run_statement(const std::string& sql, const std::vector<Param>& params) {
-    // Parameters always, so one statement goes through PQexecParams even without any.
-    std::vector<const char*> values;
-    for (const auto& v : params) values.push_back(v ? v->c_str() : nullptr);
-    Result res(PQexecParams(conn_, sql.c_str(), static_cast<int>(values.size()), nullptr,
-                            values.data(), nullptr, nullptr, 0));
-    const auto status = PQresultStatus(res.get());
-    if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK)
-      throw Error(code_of(res.get()),
-                  "token store: " + head(sql) + ": " +
-                      trimmed(res.get() ? PQresultErrorMessage(res.get()) : PQerrorMessage(conn_)));
-    return res;
-  }
-
   PGconn* conn_;
   std::mutex mutex_;
 };
@@ -559,6 +550,16 @@ void PgJobStore::heartbeat(const std::string& worker, const nlohmann::json& info
 
 void PgJobStore::retire_worker(const std::string& worker) {
   locked([&] { run(conn_, "DELETE FROM workers WHERE id = $1", {worker}); });
+}
+
+int PgJobStore::forget_workers(std::chrono::milliseconds silent_for) {
+  return locked([&] {
+    const Result r = run(conn_,
+                         "DELETE FROM workers WHERE heartbeat_at < now() - $1 * interval"
+                         " '1 millisecond'",
+                         {num(static_cast<std::int64_t>(silent_for.count()))});
+    return std::atoi(PQcmdTuples(r.get()));
+  });
 }
 
 std::vector<WorkerRecord> PgJobStore::workers(std::chrono::milliseconds fresh) {

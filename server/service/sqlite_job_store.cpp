@@ -448,6 +448,15 @@ void SqliteJobStore::retire_worker(const std::string& worker) {
   });
 }
 
+int SqliteJobStore::forget_workers(std::chrono::milliseconds silent_for) {
+  return locked([&] {
+    Statement del(db_, stmts_, "DELETE FROM workers WHERE heartbeat_ms < ?");
+    del.bind(1, epoch_ms() - static_cast<std::int64_t>(silent_for.count()));
+    del.step();
+    return sqlite3_changes(db_);
+  });
+}
+
 std::vector<WorkerRecord> SqliteJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
     const std::int64_t now = epoch_ms();

@@ -48,6 +48,7 @@ class SqliteJobStore final : public JobStore {
   bool requeue(const std::string& id, int attempt) override;
   void heartbeat(const std::string& worker, const nlohmann::json& info) override;
   void retire_worker(const std::string& worker) override;
+  int forget_workers(std::chrono::milliseconds silent_for) override;
   std::vector<WorkerRecord> workers(std::chrono::milliseconds fresh) override;
   std::vector<LostJob> requeue_lost(std::chrono::milliseconds lease, int max_attempts) override;
   std::optional<JobRecord> cancel_queued(const std::string& id) override;
