@@ -24,6 +24,12 @@ TEST(WorkGroups, LanesFollowTheVectorWidthOnCpusAndAreOneOnGpus) {
   EXPECT_EQ(default_lanes(device("accelerator", 8)), 1);
 }
 
+TEST(WorkGroups, MarchChunksAreSmallOnCpusAndLargeOnGpus) {
+  EXPECT_EQ(default_chunk_samples(device("cpu", 16)), 150'000'000);
+  EXPECT_EQ(default_chunk_samples(device("gpu")), 4'000'000'000LL);
+  EXPECT_EQ(default_chunk_samples(device("accelerator")), 150'000'000);
+}
+
 TEST(WorkGroups, SweepGroupsAreSingleItemsOnCpusAndWarpsOnGpus) {
   const LaunchShape cpu = sweep_launch(device("cpu", 16), 37, 8, 4096);
   EXPECT_EQ(cpu.global[0], 37u);

@@ -55,8 +55,7 @@ Engine::Engine(const std::string& device_selector, EngineOptions options)
   lanes_ = options_.lanes > 0 ? options_.lanes : default_lanes(device_.info());
   if (lanes_ != 1 && lanes_ != 2 && lanes_ != 4 && lanes_ != 8 && lanes_ != 16)
     throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
-  if (options_.chunk_samples <= 0)
-    options_.chunk_samples = device_.info().kind == "gpu" ? 4'000'000'000LL : 150'000'000LL;
+  if (options_.chunk_samples <= 0) options_.chunk_samples = default_chunk_samples(device_.info());
 }
 
 CostEstimate Engine::estimate(const BakeSpec& spec, int width, int height) const {

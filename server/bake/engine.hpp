@@ -60,7 +60,7 @@ struct BakeOutput {
 
 struct EngineOptions {
   int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
-  std::int64_t chunk_samples = 0;  // march samples per launch; 0: per device kind
+  std::int64_t chunk_samples = 0;  // march samples per launch; 0: default_chunk_samples
   // Sweep: directions swept before each integration launch (slot planes held at once; memory
   // is O(texels x sweep_batch), never O(texels x directions)). 0: 8. Rounded up to whole
   // groups of HB_DIR_GROUP = 8 directions, so it never changes the result.

@@ -11,6 +11,10 @@ int default_lanes(const cl::DeviceInfo& device) {
   return lanes;
 }
 
+std::int64_t default_chunk_samples(const cl::DeviceInfo& device) {
+  return device.kind == "gpu" ? 4'000'000'000LL : 150'000'000LL;
+}
+
 LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
                          std::size_t group_multiple, std::size_t max_group_size) {
   LaunchShape s;

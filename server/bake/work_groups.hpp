@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 
 #include "cl/devices.hpp"
 
@@ -13,6 +14,12 @@ namespace hbake {
 // width (a power of two, at most 16: PoCL on AVX-512 gives 16), so one work-item fills a vector
 // register; on GPUs 1, their SIMD runs across work-items already.
 int default_lanes(const cl::DeviceInfo& device);
+
+// March samples per launch (rows x directions x steps of one march_integrate call) when the
+// engine is not told: on CPUs 150 M (about a tenth of a second on PoCL, so progress and cancel
+// stay fine-grained), on GPUs 4,000 M (a launch of a few tens of milliseconds fills the device
+// instead of hundreds of tiny launches; the value is a plan, not yet measured on a GPU here).
+std::int64_t default_chunk_samples(const cl::DeviceInfo& device);
 
 struct LaunchShape {
   std::array<std::size_t, 2> global{0, 0};
