@@ -187,8 +187,7 @@ function jobsPage() {
   next.addEventListener("click", () => { if (state.tokens[state.page + 1]) { state.page++; load(); } });
   load();
   loadDevices();
-  showCounts();
-  const timer = setInterval(() => { load(); loadDevices(); showCounts(); }, 2000);
+  const timer = setInterval(() => { load(); loadDevices(); }, 2000);
   return () => { clearInterval(timer); for (const c of state.streams.values()) c.abort(); };
 }
 
@@ -437,7 +436,10 @@ function route() {
   else if ((m = h.match(/^\/view\/([0-9a-zA-Z_-]+)$/))) leave = openViewer(main, m[1], { el, failed, api });
   else if (h === "/submit") leave = submitPage();
   else leave = jobsPage();
+  showCounts();
 }
 
 window.addEventListener("hashchange", route);
 route();
+// The header's counts, on every page.
+setInterval(() => { if (!main.hidden) showCounts(); }, 2000);
