@@ -208,11 +208,9 @@ def test_a_submission_through_the_page_shows_progress_reaching_100_percent(daemo
     browser.find_element(By.ID, "submit").click()
     wait_for(browser, lambda d: "#/jobs/" in d.current_url, what="the job page")
     job_id = browser.current_url.rsplit("/", 1)[1]
-    seen = set()
 
     def done(d):
         text = d.find_element(By.ID, "job-progress").text
-        seen.add(text.split("\n")[0] if text else "")
         return "succeeded" in text and "100 %" in d.find_element(By.ID, "percent").text
 
     wait_for(browser, done, seconds=240, what="100 % and succeeded")
