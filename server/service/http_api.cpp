@@ -476,14 +476,37 @@ void cancel_job(ApiContext& ctx, const std::string& id, const Principal& who,
   send_json(res, 200, to_api_json(must_get(ctx, id, who)));
 }
 
+// 409 unless the job succeeded: `what` ("outputs", "previews", "renders") exist once it did.
+void require_succeeded(const JobRecord& job, const char* what) {
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + job.id + " is " + state_name(job.state) + "; " + what + " exist once it succeeded",
+        ""};
+}
+
+// The file and SHA-256 a job lists for `map` (empty when it has no such map).
+std::pair<std::string, std::string> listed_map(const JobRecord& job, const std::string& map) {
+  for (const auto& o : job.outputs)
+    if (o.value("map", "") == map) return {o.value("file", ""), o.value("sha256", "")};
+  return {};
+}
+
+// A succeeded job's files never change: an ETag made from the stored file's SHA-256 and
+// `Cache-Control: immutable`; true (304 sent, nothing else to do) when the caller has it.
+bool not_modified(const httplib::Request& req, httplib::Response& res, const std::string& etag) {
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+  if (req.get_header_value("If-None-Match") != etag) return false;
+  res.status = 304;
+  return true;
+}
+
 // preview.png of a job baked with spec `preview: true` (bake/preview.hpp), as stored.
 void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
                  httplib::Response& res) {
   const JobRecord job = must_get(ctx, id, who);
-  if (job.state != JobState::succeeded)
-    throw ApiError{
-        409, "conflict",
-        "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
+  require_succeeded(job, "outputs");
   bool listed = false;
   for (const auto& o : job.outputs) listed = listed || o.value("file", "") == "preview.png";
   if (!listed)
@@ -548,10 +571,7 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   if (name == "preview.png") return get_preview(ctx, id, who, res);
   const JobRecord job = must_get(ctx, id, who);
   if (name == "manifest.json") {  // the bake's manifest, as the one-shot bake writes it
-    if (job.state != JobState::succeeded)
-      throw ApiError{
-          409, "conflict",
-          "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
+    require_succeeded(job, "outputs");
     res.set_header("Cache-Control", "private, max-age=31536000, immutable");
     return stream_file(output_path(ctx.options.data_dir, id, job.attempts, "manifest.json"),
                        "application/json", id, res);
@@ -576,16 +596,9 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     else
       throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};
   }
-  if (job.state != JobState::succeeded)
-    throw ApiError{
-        409, "conflict",
-        "job " + id + " is " + state_name(job.state) + "; outputs exist once it succeeded", ""};
-  std::string file, sha256;
-  for (const auto& o : job.outputs)
-    if (o.value("map", "") == map->name) {
-      file = o.value("file", "");
-      sha256 = o.value("sha256", "");
-    }
+  require_succeeded(job, "outputs");
+  const auto listed = listed_map(job, map->name);
+  const std::string &file = listed.first, &sha256 = listed.second;
   if (file.empty())
     throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
   // A succeeded job's maps never change: the ETag is the stored file's SHA-256 (with the target
@@ -594,12 +607,7 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
   const bool stored = format_of_file(file) == target;
   const std::string etag =
       "\"" + sha256 + (stored ? "" : std::string("-") + (io::file_extension(*target) + 1)) + "\"";
-  res.set_header("ETag", etag);
-  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
-  if (!sha256.empty() && req.get_header_value("If-None-Match") == etag) {
-    res.status = 304;
-    return;
-  }
+  if (!sha256.empty() && not_modified(req, res, etag)) return;
   const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
   if (stored) return stream_file(stored_path, content_type(*target), id, res);
   send_derived(stored_path, name, content_type(*target), id, res, [&] {
@@ -621,25 +629,13 @@ void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Resp
   const MapDescriptor* map = find_map(map_name_part);
   if (!map)
     throw ApiError{404, "not_found", "no map '" + map_name_part + "' (the map table's names)", ""};
-  if (job.state != JobState::succeeded)
-    throw ApiError{
-        409, "conflict",
-        "job " + id + " is " + state_name(job.state) + "; previews exist once it succeeded", ""};
-  std::string file, sha256;
-  for (const auto& o : job.outputs)
-    if (o.value("map", "") == map->name) {
-      file = o.value("file", "");
-      sha256 = o.value("sha256", "");
-    }
+  require_succeeded(job, "previews");
+  const auto listed = listed_map(job, map->name);
+  const std::string &file = listed.first, &sha256 = listed.second;
   if (file.empty())
     throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
   const std::string etag = "\"" + sha256 + "-preview\"";
-  res.set_header("ETag", etag);
-  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
-  if (req.get_header_value("If-None-Match") == etag) {
-    res.status = 304;
-    return;
-  }
+  if (!sha256.empty() && not_modified(req, res, etag)) return;
   const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
   send_derived(stored_path, std::string("preview-") + map->name + ".png", "image/png", id, res,
                [&] {
@@ -762,15 +758,10 @@ void get_render(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     return send_png(
         res, render_ground_truth(field, request.spec, elevation, azimuth, kGroundTruthReachWidths));
   }
-  if (job.state != JobState::succeeded)
-    throw ApiError{
-        409, "conflict",
-        "job " + id + " is " + state_name(job.state) + "; renders exist once it succeeded", ""};
+  require_succeeded(job, "renders");
   std::optional<std::filesystem::path> dir;
   for (MapKind kind : render_inputs(*method)) {
-    std::string file;
-    for (const auto& o : job.outputs)
-      if (o.value("map", "") == map_name(kind)) file = o.value("file", "");
+    const std::string file = listed_map(job, map_name(kind)).first;
     if (file.empty())
       throw ApiError{
           404, "not_found",
