@@ -59,3 +59,14 @@ inline float texel_height(HbGrid g, __global const float* heights, int col, int 
   }
   return heights[row * g.padded_stride + g.guard + col];
 }
+
+// texel_height for a texel at most one step outside the map: the column reads the guard (which
+// holds the border rule's values, guard >= 2), the row wraps or clamps with a compare. No integer
+// division: `%` does not vectorise across work-items (the normals took 0.13 s at 2048^2 with it).
+inline float texel_height_near(HbGrid g, __global const float* heights, int col, int row) {
+  if (g.wrap)
+    row = row < 0 ? row + g.height : (row >= g.height ? row - g.height : row);
+  else
+    row = clamp(row, 0, g.height - 1);
+  return heights[row * g.padded_stride + g.guard + col];
+}

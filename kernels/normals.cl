@@ -4,14 +4,14 @@ inline float axis_slope(HbGrid g, __global const float* heights, int col, int ro
                         int drow, int n, int pos) {
   if (g.wrap) {
     if (n == 1) return 0.0f;
-    return 0.5f * (texel_height(g, heights, col + dcol, row + drow) -
-                   texel_height(g, heights, col - dcol, row - drow));
+    return 0.5f * (texel_height_near(g, heights, col + dcol, row + drow) -
+                   texel_height_near(g, heights, col - dcol, row - drow));
   }
   const int lo = max(pos - 1, 0), hi = min(pos + 1, n - 1);
   if (hi == lo) return 0.0f;
   const int back = pos - lo, ahead = hi - pos;
-  return (texel_height(g, heights, col + ahead * dcol, row + ahead * drow) -
-          texel_height(g, heights, col - back * dcol, row - back * drow)) /
+  return (texel_height_near(g, heights, col + ahead * dcol, row + ahead * drow) -
+          texel_height_near(g, heights, col - back * dcol, row - back * drow)) /
          (float)(hi - lo);
 }
 

@@ -15,12 +15,13 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
   if (row >= g.height) return;
   const int i = row * g.stride + col0;
   const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);
+  const SweepTexel t = sweep_texel(g, heights, col0, row);
   SliceSums sum;
   slice_sums_clear(&sum);
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const HbSweepDirection d = dirs[k];
     const floatL slope = sweep_texel_slope(
-        g, d, sl, slots + 2 * (long)(k - chunk.dir_begin) * sl.plane, heights, col0, row);
+        g, d, sl, slots + 2 * (long)(k - chunk.dir_begin) * sl.plane, &t, col0, row);
     integrate_slice(&sum, g.accumulate, n_x, n_y, n_z, slope, d.cos_phi, d.sin_phi,
                     scene_bands + k * HB_SCENE_BANDS);
     if (direction_group_ends(k, chunk.dir_end)) {
@@ -39,7 +40,8 @@ __kernel void sweep_horizon_map(HbGrid g, HbSlotLayout sl, HbSweepDirection d, i
   const int col0 = get_global_id(0) * LANES;
   const int row = get_global_id(1);
   if (row >= g.height) return;
-  const floatL slope = sweep_texel_slope(g, d, sl, slots, heights, col0, row);
+  const SweepTexel t = sweep_texel(g, heights, col0, row);
+  const floatL slope = sweep_texel_slope(g, d, sl, slots, &t, col0, row);
   floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope), slope > -INFINITY);
   if (raw) s = slope;
   for (int l = 0; l < LANES; ++l) {

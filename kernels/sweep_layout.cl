@@ -57,26 +57,50 @@ inline floatL sweep_pick(floatL prev, floatL cur, floatL f, intL prev_ok, intL c
   return r;
 }
 
+// The heights around LANES texels (col0.., row) that every direction reads: the texels, their
+// left and right neighbours (the guard columns hold the border rule's values) and the rows above
+// and below (wrapped or clamped). Loaded once per work-item, not once per direction.
+typedef struct {
+  floatL texel, left, right, up, down;
+} SweepTexel;
+
+inline SweepTexel sweep_texel(HbGrid g, __global const float* heights, int col0, int row) {
+  __global const float* hrow = heights + row * g.padded_stride + g.guard + col0;
+  int up = row - 1, down = row + 1;
+  if (g.wrap) {
+    up = wrap_index(up, g.height);
+    down = wrap_index(down, g.height);
+  } else {
+    up = max(up, 0);
+    down = min(down, g.height - 1);
+  }
+  SweepTexel t;
+  t.texel = VLOADL(hrow);
+  t.left = VLOADL(hrow - 1);
+  t.right = VLOADL(hrow + 1);
+  t.up = VLOADL(heights + up * g.padded_stride + g.guard + col0);
+  t.down = VLOADL(heights + down * g.padded_stride + g.guard + col0);
+  return t;
+}
+
 // tan(theta_h) for LANES texels (col0.., row) of one direction from its slot planes (horizon
-// point height, then its distance along the line) and the heights (padded, as uploaded).
+// point height, then its distance along the line) and the texels' heights (sweep_texel).
 inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
-                                __global const float* slots, __global const float* heights,
-                                int col0, int row) {
+                                __global const float* slots, const SweepTexel* t, int col0,
+                                int row) {
   const intL all = (intL)(-1);
   floatL f, prev_line, cur_line;
   intL prev_ok = all, cur_ok = all;
   int i_cur, i_prev;
-  __global const float* hrow = heights + row * g.padded_stride + g.guard + col0;
-  const floatL h_texel = VLOADL(hrow);
+  const floatL h_texel = t->texel;
   if (!d.transposed) {
     // Lines run down the rows; texel (c, row) lies between slots (c - 1, row) and (c, row).
     float whole;
     f = (floatL)(sweep_fraction(d.line_slope, (float)row, &whole));
     i_cur = slot_index(s, col0, row);
     i_prev = slot_index(s, col0 - 1, row);
-    const floatL h_left = VLOADL(hrow - 1), h_right = VLOADL(hrow + 1);
-    prev_line = h_left + f * (h_texel - h_left);
-    cur_line = h_texel + f * (h_right - h_texel);
+    prev_line = t->left + f * (h_texel - t->left);
+    cur_line = h_texel + f * (t->right - h_texel);
     if (!g.wrap) {
       const intL c = (intL)(col0) + SWEEP_INTL(LANE_IOTA);
       cur_ok = sweep_slot_inside(c, f, g.width);
@@ -89,18 +113,8 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
     f = base - floor(base);
     i_cur = slot_index(s, col0, row);
     i_prev = slot_index(s, col0, row - 1);
-    int up = row - 1, down = row + 1;
-    if (g.wrap) {
-      up = wrap_index(up, g.height);
-      down = wrap_index(down, g.height);
-    } else {
-      up = max(up, 0);
-      down = min(down, g.height - 1);
-    }
-    const floatL h_up = VLOADL(heights + up * g.padded_stride + g.guard + col0);
-    const floatL h_down = VLOADL(heights + down * g.padded_stride + g.guard + col0);
-    prev_line = h_up + f * (h_texel - h_up);
-    cur_line = h_texel + f * (h_down - h_texel);
+    prev_line = t->up + f * (h_texel - t->up);
+    cur_line = h_texel + f * (t->down - h_texel);
     if (!g.wrap) {
       cur_ok = sweep_slot_inside((intL)(row), f, g.height);
       prev_ok = sweep_slot_inside((intL)(row - 1), f, g.height);
@@ -116,22 +130,8 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
   // a slope changes its height by g_perp b (g_perp: the height gradient across the azimuth,
   // central differences): removed, so a tilted plane is exact.
   float ex, ey;  // the across-lines unit step in the tangent frame (+y up the image)
-  floatL gx, gy;
-  {
-    int up = row - 1, down = row + 1;
-    if (g.wrap) {
-      up = wrap_index(up, g.height);
-      down = wrap_index(down, g.height);
-    } else {
-      up = max(up, 0);
-      down = min(down, g.height - 1);
-    }
-    const floatL hu = VLOADL(heights + up * g.padded_stride + g.guard + col0);
-    const floatL hd = VLOADL(heights + down * g.padded_stride + g.guard + col0);
-    const floatL hl = VLOADL(hrow - 1), hr = VLOADL(hrow + 1);
-    gx = 0.5f * (hr - hl);
-    gy = 0.5f * (hu - hd);  // +y is up: toward row - 1
-  }
+  const floatL gx = 0.5f * (t->right - t->left);
+  const floatL gy = 0.5f * (t->up - t->down);  // +y is up: toward row - 1
   if (!d.transposed) {
     ex = 1.0f;
     ey = 0.0f;
@@ -170,18 +170,17 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
     // twist term vanishes). The line samples, one step apart, miss it.
     const float dcol = d.cos_phi, drow = -d.sin_phi;
     const int sc = dcol > 0.0f ? 1 : -1;
-    int r1 = row + (drow > 0.0f ? 1 : -1);
+    const int r1 = row + (drow > 0.0f ? 1 : -1);
     intL ok = all;
-    if (g.wrap) {
-      r1 = wrap_index(r1, g.height);
-    } else {
+    if (!g.wrap) {
       const intL c1 = (intL)(col0 + sc) + SWEEP_INTL(LANE_IOTA);
       if (dcol != 0.0f) ok = c1 >= 0 && c1 < g.width;
       if (drow != 0.0f && (r1 < 0 || r1 >= g.height)) ok = (intL)(0);
-      r1 = clamp(r1, 0, g.height - 1);
     }
-    const floatL h_side = VLOADL(hrow + sc);
-    const floatL h_vert = VLOADL(heights + r1 * g.padded_stride + g.guard + col0);
+    // Row r1 is the row below (drow > 0: down the image is +row) or above, wrapped or clamped
+    // as sweep_texel read them.
+    const floatL h_side = sc > 0 ? t->right : t->left;
+    const floatL h_vert = drow > 0.0f ? t->down : t->up;
     const floatL deriv = fabs(dcol) * (h_side - h_texel) + fabs(drow) * (h_vert - h_texel);
     slope = select(slope, fmax(slope, deriv), ok);
   }

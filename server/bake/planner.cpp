@@ -60,25 +60,33 @@ bool Plan::accumulates(Accumulator a) const {
 SurfaceFacts surface_facts(const HeightField& field, double depth, Borders borders) {
   const int w = field.width, h = field.height;
   const double scale = depth * w;  // METHOD 2: texel units
+  const bool wrap = borders == Borders::wrap;
   auto at = [&](int c, int r) {
-    if (borders == Borders::wrap) {
+    if (wrap) {
       c = (c % w + w) % w;
       r = (r % h + h) % h;
     }
     return static_cast<double>(field.values[static_cast<std::size_t>(r) * w + c]) * scale;
   };
   // Every cell's corners (with wrap, the cells across the seams too): the gradient there is
-  // the two edge differences from that corner.
-  const int cells_x = borders == Borders::wrap ? w : w - 1;
-  const int cells_y = borders == Borders::wrap ? h : h - 1;
-  double steepest = 0.0;
-  for (int r = 0; r < cells_y; ++r)
+  // the two edge differences from that corner. The steepest of them is taken squared, with one
+  // square root at the end (a scan of every texel: hypot per corner cost 0.1 s at 2048^2).
+  const int cells_x = wrap ? w : w - 1;
+  const int cells_y = wrap ? h : h - 1;
+  double steepest2 = 0.0;
+  for (int r = 0; r < cells_y; ++r) {
+    const float* row0 = field.values.data() + static_cast<std::size_t>(r) * w;
+    const float* row1 = field.values.data() + static_cast<std::size_t>(r + 1 == h ? 0 : r + 1) * w;
     for (int c = 0; c < cells_x; ++c) {
-      const double h00 = at(c, r), h10 = at(c + 1, r), h01 = at(c, r + 1), h11 = at(c + 1, r + 1);
+      const int c1 = c + 1 == w ? 0 : c + 1;
+      const double h00 = row0[c] * scale, h10 = row0[c1] * scale, h01 = row1[c] * scale,
+                   h11 = row1[c1] * scale;
       const double top = h10 - h00, bottom = h11 - h01, left = h01 - h00, right = h11 - h10;
-      steepest = std::max({steepest, std::hypot(top, left), std::hypot(top, right),
-                           std::hypot(bottom, left), std::hypot(bottom, right)});
+      const double t2 = top * top, b2 = bottom * bottom, l2 = left * left, r2 = right * right;
+      steepest2 = std::max({steepest2, t2 + l2, t2 + r2, b2 + l2, b2 + r2});
     }
+  }
+  double steepest = std::sqrt(steepest2);
   // A one-texel-wide (or high) clamp map has cells only along the other axis.
   if (borders == Borders::clamp && (w == 1 || h == 1))
     for (int i = 0; i + 1 < std::max(w, h); ++i)
