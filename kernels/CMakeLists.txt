@@ -3,6 +3,7 @@
 set(HBAKE_KERNEL_FILES
   shared/hbake_params.h
   common.cl
+  layout.cl
   normals.cl
   integrate.cl
   horizon_march.cl

@@ -21,7 +21,7 @@ BakeSpec spec_with(const char* algorithm, int directions, int steps) {
 // The process peak is the largest phase of device and host memory together, which is more than
 // either side's peak and less than their sum (the sweep's buffers are gone before the maps come
 // back); bench/run.sh compares it with peak RSS.
-TEST(CostModel, HostMemoryHoldsTheLargerOfLayoutsAndMaps) {
+TEST(CostModel, HostMemoryHoldsTheHeightsThenTheMaps) {
   auto with_outputs = [](nlohmann::json outputs) {
     return parse_spec({{"quality", "production"}, {"outputs", std::move(outputs)}});
   };
@@ -33,8 +33,13 @@ TEST(CostModel, HostMemoryHoldsTheLargerOfLayoutsAndMaps) {
   const auto all_rnm = estimate_cost(
       with_outputs({"ao", "shadowed_normal", "bent_normal", "normal", "horizon", "rnm"}), 1024,
       1024);
-  // ao and shadowed_normal (16 MiB) stay under the sweep's layouts: the host peak is theirs.
-  EXPECT_EQ(ao.host_bytes, ao_c.host_bytes);
+  // The layouts are made on the device (layout.cl): before the maps the host holds the field and
+  // the texel heights (4 MiB each) and the transposed frame's table of source rows only.
+  const std::uint64_t field = n * sizeof(float);
+  EXPECT_GE(ao.host_bytes, 2 * field);
+  EXPECT_LT(ao.host_bytes, 2 * field + 65536);
+  // ao and shadowed_normal read back (16 MiB) beside the field: above the heights.
+  EXPECT_EQ(ao_c.host_bytes, field + 4 * n * sizeof(float));
   // Every map (18 channels, 72 MiB) is above them: one more 3-channel map adds its 12 MiB.
   EXPECT_EQ(all_rnm.host_bytes - all.host_bytes, map3);
   EXPECT_GE(all.process_bytes, std::max(all.device_bytes, all.host_bytes));

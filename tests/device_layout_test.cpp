@@ -1,6 +1,5 @@
 // The engine's data layouts (bake/device_layout.hpp), checked without a device: guard columns
-// follow the border rule, the transpose is the transpose, strips hold the columns they name, and
-// the sweep's direction table and line ranges cover the map.
+// follow the border rule and the sweep's direction table and line ranges cover the map.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,13 +9,6 @@
 
 namespace hbake::layout {
 namespace {
-
-std::vector<float> ramp(int w, int h) {
-  std::vector<float> v(static_cast<std::size_t>(w) * h);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) v[static_cast<std::size_t>(r) * w + c] = 100.0f * r + c;
-  return v;
-}
 
 TEST(DeviceLayout, GridRoundsTheStrideAndGuardsByTheLaneWidth) {
   const HbGrid g = make_grid(37, 5, 8, true);
@@ -30,46 +22,19 @@ TEST(DeviceLayout, GridRoundsTheStrideAndGuardsByTheLaneWidth) {
   EXPECT_EQ(t.padded_stride, 5 + 18);
 }
 
-TEST(DeviceLayout, GuardColumnsFollowTheBorderRule) {
-  const int w = 5, h = 3;
-  const auto heights = ramp(w, h);
-  for (bool wrap : {true, false}) {
-    const HbGrid g = make_grid(w, h, 4, wrap);
-    const auto p = padded_heights(heights, g);
-    ASSERT_EQ(p.size(), static_cast<std::size_t>(g.padded_stride) * h);
-    for (int r = 0; r < h; ++r)
-      for (int j = 0; j < g.padded_stride; ++j) {
-        const int col = j - g.guard;
-        const int src = wrap ? ((col % w) + w) % w : std::clamp(col, 0, w - 1);
-        EXPECT_EQ(p[static_cast<std::size_t>(r) * g.padded_stride + j], 100.0f * r + src)
-            << wrap << " " << r << " " << j;
-      }
-  }
+TEST(DeviceLayout, SourceColumnsFollowTheBorderRule) {
+  // Wrap: the guard holds the other side's columns, also when the guard is wider than the line;
+  // clamp: the edge column.
+  EXPECT_EQ(source_columns(9, 2, 5, true), (std::vector<int>{3, 4, 0, 1, 2, 3, 4, 0, 1}));
+  EXPECT_EQ(source_columns(9, 2, 5, false), (std::vector<int>{0, 0, 0, 1, 2, 3, 4, 4, 4}));
+  EXPECT_EQ(source_columns(7, 3, 1, true), (std::vector<int>(7, 0)));
+  EXPECT_EQ(source_columns(8, 3, 2, true), (std::vector<int>{1, 0, 1, 0, 1, 0, 1, 0}));
 }
 
-TEST(DeviceLayout, TransposedRowsAreTheMapsColumns) {
-  const int w = 6, h = 4;
-  const HbGrid g = make_grid(w, h, 2, true);
-  const auto p = padded_transposed(ramp(w, h), g);
-  const HbGrid t = transposed(g);
-  for (int r = 0; r < w; ++r)
-    for (int k = 0; k < h; ++k)  // inside the guards: row r of the transpose is column r
-      EXPECT_EQ(p[static_cast<std::size_t>(r) * t.padded_stride + t.guard + k], 100.0f * k + r);
-}
-
-TEST(DeviceLayout, StripsHoldTwoLaneWidthsOfColumns) {
-  const int stride = 7, rows = 3, lanes = 2;
-  std::vector<float> padded(stride * rows);
-  for (int i = 0; i < stride * rows; ++i) padded[i] = static_cast<float>(i);
-  const auto s = column_strips(padded, stride, rows, lanes);
-  EXPECT_EQ(s.size() * sizeof(float), column_strip_bytes(stride, rows, lanes));
-  const int strips = (stride + lanes - 1) / lanes;
-  ASSERT_EQ(static_cast<int>(s.size()), strips * rows * 2 * lanes);
-  std::size_t o = 0;
-  for (int k = 0; k < strips; ++k)
-    for (int r = 0; r < rows; ++r)
-      for (int j = 0; j < 2 * lanes; ++j)
-        EXPECT_EQ(s[o++], padded[r * stride + std::min(k * lanes + j, stride - 1)]);
+TEST(DeviceLayout, StripBytesCoverTwoLaneWidthsPerStrip) {
+  // 7 padded columns in strips of 2: 4 strips, each 3 rows of 4 floats.
+  EXPECT_EQ(column_strip_bytes(7, 3, 2), 4u * 3u * 4u * sizeof(float));
+  EXPECT_EQ(column_strip_bytes(8, 1, 4), 2u * 1u * 8u * sizeof(float));
 }
 
 TEST(DeviceLayout, PlanarPlanesPadWithZero) {

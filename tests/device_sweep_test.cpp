@@ -46,6 +46,61 @@ float brute_row_slope(const std::vector<float>& h, int w, int row, int col, bool
   return best;
 }
 
+// The heights as the kernels read them (device_layout.hpp, laid out by layout.cl from one
+// upload): padded rows whose guard columns follow the border rule, and the sweep's two walk
+// frames in column strips of two lane widths — checked value by value from the layout's
+// definition, for several lane widths, both borders, a guard wider than the map and odd sizes.
+TEST(DeviceSweep, HeightsAreLaidOutOnTheDeviceAsTheLayoutStates) {
+  auto source = [](int j, int guard, int n, bool wrap) {
+    const int c = j - guard;
+    return wrap ? ((c % n) + n) % n : std::clamp(c, 0, n - 1);
+  };
+  for (int lanes : {1, 4, 16}) {
+    EngineOptions options;
+    options.lanes = lanes;
+    Engine engine("any", options);
+    for (Borders b : {Borders::wrap, Borders::clamp})
+      for (auto [w, h] : {std::pair{37, 23}, std::pair{5, 3}, std::pair{1, 9}}) {
+        const bool wrap = b == Borders::wrap;
+        SCOPED_TRACE(std::to_string(lanes) + " lanes, " + (wrap ? "wrap " : "clamp ") +
+                     std::to_string(w) + "x" + std::to_string(h));
+        const HeightField f = test::noise(w, h, 11);
+        const auto l = testing::device_layouts(engine, f, spec_for(b, 0.05));
+        const HbGrid& g = l.grid;
+        ASSERT_EQ(g.guard, lanes + 1);
+        auto texel = [&](int c, int r) {
+          return l.texel_heights[static_cast<std::size_t>(r) * w + c];
+        };
+        // Padded rows.
+        ASSERT_EQ(l.padded.size(), static_cast<std::size_t>(g.padded_stride) * h);
+        int bad = 0;
+        for (int r = 0; r < h; ++r)
+          for (int j = 0; j < g.padded_stride; ++j)
+            bad += l.padded[static_cast<std::size_t>(r) * g.padded_stride + j] !=
+                   texel(source(j, g.guard, w, wrap), r);
+        EXPECT_EQ(bad, 0) << "padded rows";
+        // Strips of each frame: the map (row r, padded column j) and its transpose (row r = the
+        // map's column r, padded column j = the map's row source(j)).
+        for (bool transposed : {false, true}) {
+          const int rows = transposed ? w : h, n = transposed ? h : w;
+          const int stride = n + 2 * g.guard, strips = (stride + lanes - 1) / lanes;
+          const auto& s = transposed ? l.strips_transposed : l.strips;
+          ASSERT_EQ(s.size(), static_cast<std::size_t>(strips) * rows * 2 * lanes);
+          bad = 0;
+          std::size_t o = 0;
+          for (int k = 0; k < strips; ++k)
+            for (int r = 0; r < rows; ++r)
+              for (int i = 0; i < 2 * lanes; ++i) {
+                const int j = std::min(k * lanes + i, stride - 1);
+                const int across = source(j, g.guard, n, wrap);
+                bad += s[o++] != (transposed ? texel(r, across) : texel(across, r));
+              }
+          EXPECT_EQ(bad, 0) << (transposed ? "transposed strips" : "strips");
+        }
+      }
+  }
+}
+
 // 1-D hull property: along rows (azimuths 0 and 180 degrees) texels sit on the lines and the
 // profile is exact, so the sweep's slope must equal the brute-force maximum bit for bit.
 TEST(DeviceSweep, RowProfilesEqualBruteForceMaximumExactly) {

@@ -126,16 +126,20 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
       common + acc + pass + std::max(surface_device, horizon_map + shadow_scratch);
   const std::uint64_t d_finalize = common + acc + device_maps;
   const std::uint64_t d_bounce = common + device_maps + bounce;
-  e.device_bytes = std::max({d_horizons, d_finalize, d_bounce});
+  // The upload: the dense heights (one transfer) beside their padded layout (layout.cl), before
+  // any plane exists.
+  const std::uint64_t d_upload = heights + n * sizeof(float);
+  e.device_bytes = std::max({d_upload, d_horizons, d_finalize, d_bounce});
   // Host: the caller's field all along, the texel heights until finalize; before the kernels run
-  // the padded upload and the pass's layouts (freed once uploaded); the maps read back, one
-  // map's device and host copies at once at most.
-  const std::uint64_t staging = heights + algorithm.host_bytes(spec, plan, width, height, lanes);
+  // the pass's host-built tables (freed once uploaded); the maps read back, one map's device and
+  // host copies at once at most.
+  const std::uint64_t staging = algorithm.host_bytes(spec, plan, width, height, lanes);
   // light_shadows reads each light's horizon sines into the host before the shadow map.
   const std::uint64_t h_horizons = field + texel_heights + surface + shadow_scratch;
   e.host_bytes = std::max({field + texel_heights + staging, h_horizons, field + outputs});
   // The process on a CPU device (buffers in host memory): the largest phase, both sides.
-  e.process_bytes = std::max({field + texel_heights + staging + common + acc + pass,
+  e.process_bytes = std::max({field + texel_heights + d_upload,
+                              field + texel_heights + staging + common + acc + pass,
                               h_horizons + d_horizons, field + surface + d_finalize,
                               field + surface + d_bounce, field + outputs + largest});
   e.runtime_bytes = k.runtime_bytes;

@@ -119,9 +119,24 @@ void DeviceBake::upload_heights(const HeightField& field) {
   report(0.0, "upload");
   ctx_.texel_heights = texel_heights_f32(field, ctx_.spec.depth);
   ctx_.grid.h_max = *std::max_element(ctx_.texel_heights.begin(), ctx_.texel_heights.end());
-  const std::vector<float> padded = layout::padded_heights(ctx_.texel_heights, ctx_.grid);
-  ctx_.heights = ctx_.create(padded.size() * sizeof(float));
-  ctx_.device.write(ctx_.heights, padded.data(), padded.size() * sizeof(float));
+  {
+    // One transfer of the dense heights; the guard columns are laid out on the device
+    // (layout.cl), from the border rule's table.
+    const HbGrid& g = ctx_.grid;
+    cl::Buffer texels = ctx_.create(texels_ * sizeof(float));
+    ctx_.device.write(texels, ctx_.texel_heights.data(), texels_ * sizeof(float));
+    const std::vector<int> source =
+        layout::source_columns(g.padded_stride, g.guard, g.width, g.wrap != 0);
+    cl::Buffer d_source = ctx_.create(source.size() * sizeof(int));
+    ctx_.device.write(d_source, source.data(), source.size() * sizeof(int));
+    ctx_.heights =
+        ctx_.create(static_cast<std::size_t>(g.padded_stride) * g.height * sizeof(float));
+    auto pad = kernels::build<kernels::PadHeights>(ctx_.device, kernels::kPadHeights, options());
+    ctx_.device.launch(
+        pad.bind(g, d_source, texels, ctx_.heights),
+        {static_cast<std::size_t>(g.padded_stride), static_cast<std::size_t>(g.height)});
+    ctx_.device.finish();  // the dense copy goes before the planes are allocated
+  }
   allocate_planes();
   end_stage("upload");
 }

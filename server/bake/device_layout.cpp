@@ -27,71 +27,13 @@ HbGrid transposed(const HbGrid& g) {
   return t;
 }
 
-namespace {
-
-// Padded column j of a line of n samples: wrapped, or clamped to the edge.
-int source_column(int j, int guard, int n, bool wrap) {
-  const int col = j - guard;
-  return wrap ? ((col % n) + n) % n : std::clamp(col, 0, n - 1);
-}
-
-// source_column for every padded column, computed once per layout instead of once per sample.
 std::vector<int> source_columns(int padded_stride, int guard, int n, bool wrap) {
   std::vector<int> cols(static_cast<std::size_t>(padded_stride));
-  for (int j = 0; j < padded_stride; ++j)
-    cols[static_cast<std::size_t>(j)] = source_column(j, guard, n, wrap);
+  for (int j = 0; j < padded_stride; ++j) {
+    const int col = j - guard;
+    cols[static_cast<std::size_t>(j)] = wrap ? ((col % n) + n) % n : std::clamp(col, 0, n - 1);
+  }
   return cols;
-}
-
-}  // namespace
-
-std::vector<float> padded_heights(const std::vector<float>& heights, const HbGrid& g) {
-  const std::vector<int> cols = source_columns(g.padded_stride, g.guard, g.width, g.wrap != 0);
-  std::vector<float> out(static_cast<std::size_t>(g.padded_stride) * g.height);
-  for (int r = 0; r < g.height; ++r) {
-    const float* row = heights.data() + static_cast<std::size_t>(r) * g.width;
-    float* o = out.data() + static_cast<std::size_t>(r) * g.padded_stride;
-    for (int j = 0; j < g.padded_stride; ++j) o[j] = row[cols[static_cast<std::size_t>(j)]];
-  }
-  return out;
-}
-
-std::vector<float> padded_transposed(const std::vector<float>& heights, const HbGrid& g) {
-  const HbGrid t = transposed(g);
-  const std::vector<int> rows = source_columns(t.padded_stride, g.guard, g.height, g.wrap != 0);
-  std::vector<float> out(static_cast<std::size_t>(t.padded_stride) * t.height);
-  // In tiles of 64 x 64, so that the map's rows are read a cache line at a time (a plain
-  // column walk misses the cache on every sample: 0.2 s at 4096^2).
-  constexpr int kTile = 64;
-  for (int r0 = 0; r0 < t.height; r0 += kTile)  // r: a column of the map
-    for (int j0 = 0; j0 < t.padded_stride; j0 += kTile) {
-      const int r1 = std::min(t.height, r0 + kTile), j1 = std::min(t.padded_stride, j0 + kTile);
-      for (int j = j0; j < j1; ++j) {
-        const float* src =
-            heights.data() + static_cast<std::size_t>(rows[static_cast<std::size_t>(j)]) * g.width;
-        for (int r = r0; r < r1; ++r)
-          out[static_cast<std::size_t>(r) * t.padded_stride + j] = src[r];
-      }
-    }
-  return out;
-}
-
-std::vector<float> column_strips(const std::vector<float>& padded, int padded_stride, int rows,
-                                 int lanes) {
-  const int l = lanes, strips = (padded_stride + l - 1) / l;
-  std::vector<float> out(static_cast<std::size_t>(strips) * rows * 2 * l);
-  float* o = out.data();
-  for (int k = 0; k < strips; ++k) {
-    const int first = k * l, whole = std::min(2 * l, padded_stride - first);
-    for (int r = 0; r < rows; ++r) {
-      const float* src = padded.data() + static_cast<std::size_t>(r) * padded_stride;
-      std::copy(src + first, src + first + whole, o);
-      // Columns past the padded width repeat its last one (never read unmasked).
-      std::fill(o + whole, o + 2 * l, src[padded_stride - 1]);
-      o += 2 * l;
-    }
-  }
-  return out;
 }
 
 std::uint64_t column_strip_bytes(int padded_stride, int rows, int lanes) {

@@ -17,17 +17,14 @@ HbGrid make_grid(int width, int height, int lanes, bool wrap);
 // The transpose's grid (the sweep's walk frame for shallow azimuths), same guards and lanes.
 HbGrid transposed(const HbGrid& g);
 
-// Heights (texel units, width x height, row-major) with the guard columns of `g` filled by the
-// border rule (wrapped, or the edge value), row stride g.padded_stride.
-std::vector<float> padded_heights(const std::vector<float>& heights, const HbGrid& g);
-// The same for the transposed map: row r of the result is column r of the map.
-std::vector<float> padded_transposed(const std::vector<float>& heights, const HbGrid& g);
-
-// A padded layout re-stored in column strips for the sweep's walk (horizon_sweep.cl): strip k
-// holds padded columns [k L, k L + 2 L) of every row, rows contiguous; columns past the padded
-// width repeat its last one (never read unmasked).
-std::vector<float> column_strips(const std::vector<float>& padded, int padded_stride, int rows,
-                                 int lanes);
+// The border rule along a line of n samples padded by `guard` each side: for every padded
+// column j, the line's sample it holds (wrapped, or the edge one). kernels/layout.cl lays out the
+// heights from this table: padded rows (row stride g.padded_stride: column j of row r is texel
+// (source[j], r)), and for the sweep's walk frames the same rows re-stored in column strips
+// (strip k holds padded columns [k L, k L + 2 L) of every row, rows contiguous; columns past the
+// padded width repeat its last one), for the map and its transpose (row r of the transpose is
+// column r of the map, its padded column j the map's row source[j]).
+std::vector<int> source_columns(int padded_stride, int guard, int n, bool wrap);
 std::uint64_t column_strip_bytes(int padded_stride, int rows, int lanes);
 
 // Component `component` of interleaved per-texel vectors (dense rows) as one planar plane of `g`

@@ -123,6 +123,28 @@ std::vector<float> sweep_slopes(Engine& engine, const HeightField& field, const 
   return planes;
 }
 
+DeviceLayouts device_layouts(Engine& engine, const HeightField& field, const BakeSpec& spec) {
+  BakeSpec s = spec;
+  s.horizon.algorithm = Algorithm::sweep;
+  s.outputs = {MapKind::ao};
+  const Plan plan = plan_bake(s);
+  DeviceBake run = EngineInternals::bake_for(engine, s, plan, field.width, field.height);
+  run.upload_heights(field);
+  PassContext& ctx = run.context();
+  auto read = [&](const cl::Buffer& b) {
+    std::vector<float> v(b.bytes() / sizeof(float));
+    ctx.device.read(b, v.data(), v.size() * sizeof(float));
+    return v;
+  };
+  DeviceLayouts out;
+  out.grid = ctx.grid;
+  out.texel_heights = ctx.texel_heights;
+  out.padded = read(ctx.heights);
+  out.strips = read(sweep_strips(ctx, run.options(), false));
+  out.strips_transposed = read(sweep_strips(ctx, run.options(), true));
+  return out;
+}
+
 std::vector<MapImage> integrate_horizons(Engine& engine, int width, int height,
                                          const std::vector<float>& normals,
                                          const std::vector<float>& slopes, int directions,

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "bake/engine.hpp"
+#include "shared/hbake_params.h"
 
 namespace hbake::testing {
 
@@ -21,5 +22,14 @@ std::vector<MapImage> integrate_horizons(Engine& engine, int width, int height,
                                          const std::vector<float>& normals,
                                          const std::vector<float>& slopes, int directions,
                                          const BakeSpec& spec);
+
+// The heights as the kernels read them, laid out on the device and read back: the padded rows
+// and the sweep's two walk frames in column strips (device_layout.hpp), for the engine's lane
+// width. The spec gives borders and depth.
+struct DeviceLayouts {
+  HbGrid grid{};
+  std::vector<float> texel_heights, padded, strips, strips_transposed;
+};
+DeviceLayouts device_layouts(Engine& engine, const HeightField& field, const BakeSpec& spec);
 
 }  // namespace hbake::testing

@@ -95,6 +95,10 @@ const HorizonAlgorithm& exact_algorithm();
 std::unique_ptr<HorizonPass> make_march_pass();
 std::unique_ptr<HorizonPass> make_sweep_pass();
 
+// The sweep's walk frame (the map, or its transpose for shallow azimuths) in column strips
+// (device_layout.hpp), laid out on the device from ctx.heights (layout.cl).
+cl::Buffer sweep_strips(PassContext& ctx, const std::string& options, bool transposed);
+
 // The sweep's horizon slopes tan(theta_h) at every texel for azimuths 2 pi (j + phase) / K into
 // `out` (interleaved texels x K): the sweep's horizon map before the sine (engine_testing.hpp).
 void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer& out, int azimuths,

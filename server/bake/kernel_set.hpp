@@ -44,6 +44,12 @@ class Typed {
 // rnm, scene_c), then the scene bands — the tail every integration kernel shares (integrate.cl).
 #define HB_ACCUMULATOR_ARGS Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer, Buffer
 
+// layout.cl: grid, source columns, dense texel heights -> padded heights.
+using PadHeights = Typed<HbGrid, Buffer, Buffer, Buffer>;
+// layout.cl: grid, padded heights -> the map's column strips.
+using ColumnStrips = Typed<HbGrid, Buffer, Buffer>;
+// layout.cl: grid, source rows, padded heights -> the transposed frame's column strips.
+using ColumnStripsTransposed = Typed<HbGrid, Buffer, Buffer, Buffer>;
 // normals.cl: grid, heights -> nx, ny, nz.
 using Normals = Typed<HbGrid, Buffer, Buffer, Buffer, Buffer>;
 // march_integrate.cl: grid, chunk, directions, heights, local search limits, normals +
@@ -84,6 +90,11 @@ struct Source {
   std::string entry;
 };
 
+inline const Source kPadHeights{{"shared/hbake_params.h", "common.cl", "layout.cl"}, "pad_heights"};
+inline const Source kColumnStrips{{"shared/hbake_params.h", "common.cl", "layout.cl"},
+                                  "column_strips"};
+inline const Source kColumnStripsTransposed{{"shared/hbake_params.h", "common.cl", "layout.cl"},
+                                            "column_strips_transposed"};
 inline const Source kNormals{{"shared/hbake_params.h", "common.cl", "normals.cl"},
                              "compute_normals"};
 inline const Source kFinalize{{"shared/hbake_params.h", "common.cl", "finalize.cl"},

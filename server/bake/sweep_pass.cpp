@@ -62,6 +62,34 @@ Sizing sizing(int width, int height, int lanes, int directions, int batch_option
   return s;
 }
 
+}  // namespace
+
+cl::Buffer sweep_strips(PassContext& ctx, const std::string& options, bool transposed) {
+  const HbGrid& g = ctx.grid;
+  const HbGrid b = transposed ? layout::transposed(g) : g;
+  const std::size_t width =
+      static_cast<std::size_t>((b.padded_stride + ctx.lanes - 1) / ctx.lanes) * 2 *
+      static_cast<std::size_t>(ctx.lanes);
+  cl::Buffer out = ctx.create(layout::column_strip_bytes(b.padded_stride, b.height, ctx.lanes));
+  if (!transposed) {
+    auto k = kernels::build<kernels::ColumnStrips>(ctx.device, kernels::kColumnStrips, options);
+    ctx.device.launch(k.bind(g, ctx.heights, out), {width, static_cast<std::size_t>(g.height)});
+  } else {
+    const std::vector<int> rows =
+        layout::source_columns(b.padded_stride, g.guard, g.height, g.wrap != 0);
+    cl::Buffer source = ctx.create(rows.size() * sizeof(int));
+    ctx.device.write(source, rows.data(), rows.size() * sizeof(int));
+    auto k = kernels::build<kernels::ColumnStripsTransposed>(
+        ctx.device, kernels::kColumnStripsTransposed, options);
+    ctx.device.launch(k.bind(g, source, ctx.heights, out),
+                      {static_cast<std::size_t>(g.width), width});
+    ctx.device.finish();  // before the table goes
+  }
+  return out;
+}
+
+namespace {
+
 class SweepPass final : public HorizonPass {
  public:
   void prepare(PassContext& ctx, const std::string& options) override {
@@ -70,11 +98,8 @@ class SweepPass final : public HorizonPass {
                 sweep_scratch_bytes(ctx.device.info()));
     // The walk frames in column strips: the map, and its transpose for shallow azimuths.
     grid_t_ = layout::transposed(g);
-    strips_ = upload(ctx, layout::column_strips(layout::padded_heights(ctx.texel_heights, g),
-                                                g.padded_stride, g.height, ctx.lanes));
-    strips_t_ =
-        upload(ctx, layout::column_strips(layout::padded_transposed(ctx.texel_heights, g),
-                                          grid_t_.padded_stride, grid_t_.height, ctx.lanes));
+    strips_ = sweep_strips(ctx, options, false);
+    strips_t_ = sweep_strips(ctx, options, true);
     grid_t_.h_max = g.h_max;
     slots_ = ctx.create(z_.slot_bytes);
     ctx.device.fill_zero(slots_);
@@ -158,12 +183,6 @@ class SweepPass final : public HorizonPass {
   }
 
  private:
-  cl::Buffer upload(PassContext& ctx, const std::vector<float>& data) {
-    cl::Buffer b = ctx.create(data.size() * sizeof(float));
-    ctx.device.write(b, data.data(), data.size() * sizeof(float));
-    return b;
-  }
-
   // Sweeps one azimuth into slot plane `plane`, in launches of stack_lines lines.
   void sweep(PassContext& ctx, const layout::SweepDirection& d, int plane) {
     const HbGrid& b = d.dir.transposed ? grid_t_ : ctx.grid;
@@ -217,16 +236,13 @@ std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int
              static_cast<std::uint64_t>(plan.horizon_integrate ? spec.horizon.directions : 0);
 }
 
-// prepare(): one walk frame at a time, its padded rows and its column strips (then uploaded).
+// prepare(): the strips are laid out on the device (layout.cl); the host builds only the
+// transposed frame's table of source rows.
 std::uint64_t sweep_host_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
                                int lanes) {
   if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
   const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
-  std::uint64_t most = 0;
-  for (const HbGrid& f : {g, layout::transposed(g)})
-    most = std::max(most, static_cast<std::uint64_t>(f.padded_stride) * f.height * sizeof(float) +
-                              layout::column_strip_bytes(f.padded_stride, f.height, lanes));
-  return most;
+  return static_cast<std::uint64_t>(layout::transposed(g).padded_stride) * sizeof(int);
 }
 
 }  // namespace
