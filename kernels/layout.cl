@@ -35,3 +35,11 @@ __kernel void column_strips_transposed(HbGrid g, __global const int* source,
   strips[((long)k * g.width + r) * 2 * LANES + i] =
       padded[source[j] * g.padded_stride + g.guard + r];
 }
+
+// A buffer of n floats set to zero: write-only, one float per work-item, so a fresh buffer's
+// pages are first touched by every core (PoCL's clEnqueueFillBuffer runs on one thread: 4 GiB of
+// slot planes took 3.3 s to fill, this 0.8 s).
+__kernel void zero_floats(__global float* p, ulong n) {
+  const size_t i = get_global_id(0);
+  if (i < n) p[i] = 0.0f;
+}

@@ -71,6 +71,15 @@ HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
 
 }  // namespace
 
+void zero_buffer(PassContext& ctx, cl::Buffer& buffer) {
+  if (buffer.bytes() % sizeof(float) != 0)
+    throw Error(ErrorCode::internal, "zero_buffer: not a whole number of floats");
+  auto k = kernels::build<kernels::ZeroFloats>(ctx.device, kernels::kZeroFloats,
+                                               program_options(ctx.lanes));
+  const std::uint64_t n = buffer.bytes() / sizeof(float);
+  ctx.device.launch(k.bind(buffer, n), {static_cast<std::size_t>(n), 1});
+}
+
 void PassContext::check_cancel() const {
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
 }
@@ -153,7 +162,7 @@ void DeviceBake::upload_normals(const std::vector<float>& normals) {
 void DeviceBake::allocate_planes() {
   auto planes = [&](bool needed, int n) {
     cl::Buffer b = ctx_.create(needed ? plane_ * n * sizeof(float) : 4);
-    ctx_.device.fill_zero(b);
+    zero_buffer(ctx_, b);
     return b;
   };
   ctx_.nx = planes(ctx_.plan.normals, 1);
@@ -392,7 +401,7 @@ void DeviceBake::bounce(const HeightField* albedo) {
   cl::Buffer dirs = upload_march_directions(ctx_, d, 0.5, steps);
   for (int n = 0; n < plan.bounces; ++n) {
     ctx_.check_cancel();
-    ctx_.device.fill_zero(sums);
+    zero_buffer(ctx_, sums);
     run_march_chunks(
         ctx_, d, "bounce",
         [&](const HbMarchChunk& chunk) -> cl::Kernel& {

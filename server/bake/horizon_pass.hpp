@@ -82,6 +82,10 @@ struct HorizonAlgorithm {
 // (row bands x whole direction groups, two launches in flight, cancel checked before each),
 // for every kernel that marches (march_pass.cpp; the bounce gather, device_bake.cpp).
 // steps: samples per direction (0: the spec's horizon.steps); both calls of one pass agree.
+// Sets every float of `buffer` to zero on the device (layout.cl zero_floats: in parallel, where
+// PoCL's fill runs on one thread), enqueued in order with the kernels.
+void zero_buffer(PassContext& ctx, cl::Buffer& buffer);
+
 cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps = 0);
 void run_march_chunks(PassContext& ctx, int directions, const std::string& stage,
                       const std::function<cl::Kernel&(const HbMarchChunk&)>& bind, int steps = 0);

@@ -5,6 +5,7 @@
 // each kernel is composed from live here too, next to its signature.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -50,6 +51,8 @@ using PadHeights = Typed<HbGrid, Buffer, Buffer, Buffer>;
 using ColumnStrips = Typed<HbGrid, Buffer, Buffer>;
 // layout.cl: grid, source rows, padded heights -> the transposed frame's column strips.
 using ColumnStripsTransposed = Typed<HbGrid, Buffer, Buffer, Buffer>;
+// layout.cl: buffer, float count.
+using ZeroFloats = Typed<Buffer, std::uint64_t>;
 // normals.cl: grid, heights -> nx, ny, nz.
 using Normals = Typed<HbGrid, Buffer, Buffer, Buffer, Buffer>;
 // march_integrate.cl: grid, chunk, directions, heights, local search limits, normals +
@@ -95,6 +98,7 @@ inline const Source kColumnStrips{{"shared/hbake_params.h", "common.cl", "layout
                                   "column_strips"};
 inline const Source kColumnStripsTransposed{{"shared/hbake_params.h", "common.cl", "layout.cl"},
                                             "column_strips_transposed"};
+inline const Source kZeroFloats{{"shared/hbake_params.h", "common.cl", "layout.cl"}, "zero_floats"};
 inline const Source kNormals{{"shared/hbake_params.h", "common.cl", "normals.cl"},
                              "compute_normals"};
 inline const Source kFinalize{{"shared/hbake_params.h", "common.cl", "finalize.cl"},

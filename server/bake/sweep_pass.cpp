@@ -102,7 +102,7 @@ class SweepPass final : public HorizonPass {
     strips_t_ = sweep_strips(ctx, options, true);
     grid_t_.h_max = g.h_max;
     slots_ = ctx.create(z_.slot_bytes);
-    ctx.device.fill_zero(slots_);
+    zero_buffer(ctx, slots_);
     stack_ = ctx.create(z_.stack_bytes);
     const std::string sweep_options =
         options + " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);

@@ -182,14 +182,6 @@ void Device::read(const Buffer& buffer, void* data, std::size_t bytes) {
   }
 }
 
-void Device::fill_zero(Buffer& buffer) {
-  try {
-    impl_->queue.enqueueFillBuffer(buffer.impl_->buffer, cl_float{0.0f}, 0, buffer.bytes_);
-  } catch (const ::cl::Error& e) {
-    throw_device_error(e, "clearing a buffer");
-  }
-}
-
 void Device::copy(const Buffer& from, Buffer& to, std::size_t bytes) {
   if (bytes > from.bytes_ || bytes > to.bytes_)
     throw Error(ErrorCode::internal, "device copy larger than its buffers");

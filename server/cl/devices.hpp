@@ -96,7 +96,6 @@ class Device {
                        std::shared_ptr<std::atomic<std::int64_t>> live = nullptr);
   void write(Buffer& buffer, const void* data, std::size_t bytes);
   void read(const Buffer& buffer, void* data, std::size_t bytes);
-  void fill_zero(Buffer& buffer);
   // The first `bytes` of `from` into `to`, on the device (enqueued in order with the kernels).
   void copy(const Buffer& from, Buffer& to, std::size_t bytes);
 
