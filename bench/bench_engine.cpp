@@ -47,8 +47,9 @@ int main(int argc, char** argv) {
   app.add_option("--directions", directions, "azimuths (default: the preset's)");
   app.add_option("--steps", steps, "march steps (default: the preset's)");
   app.add_option("--borders", borders, "wrap | clamp");
-  app.add_option("--sweep-batch", sweep_batch,
-                 "sweep: directions per integration launch (rounded up to whole groups of 8)");
+  app.add_option(
+      "--sweep-batch", sweep_batch,
+      "sweep: directions per integration launch (rounded up to whole groups of HB_DIR_GROUP = 4)");
   int warmup = 1;
   app.add_option("--warmup", warmup,
                  "untimed bakes first (0 for the largest maps once the program cache is warm)");

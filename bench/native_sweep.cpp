@@ -1,6 +1,6 @@
 // Scalar C++/OpenMP sweep and integration: see native_sweep.hpp. Written for clarity first and
 // speed second, as a CPU implementation would be: one hull walk per line (a std::vector stack
-// per thread), slot planes for a batch of 8 directions, then one pass over the texels that
+// per thread), slot planes for a batch of 4 directions, then one pass over the texels that
 // integrates the batch with its sums in registers.
 #include "native_sweep.hpp"
 
@@ -21,7 +21,7 @@ namespace hbake::native {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-constexpr int kBatch = 8;        // directions per integration pass (the engine's group)
+constexpr int kBatch = 4;        // directions per integration pass (the engine's group)
 constexpr int kMinPreroll = 64;  // the engine's pre-roll floor (sweep_pass.cpp)
 
 using Clock = std::chrono::steady_clock;

@@ -176,7 +176,7 @@ def main(src, dst):
         out.append("The input and the requested maps as float32 (`all`: 1 + 18 channels, "
                    "`normal`: 1 + 3) are what any bake must hold. Target: peak RSS ≤ 1.5× that "
                    "at 4096², all maps. What else coexists at the peak (the horizon phase: "
-                   "cost_model.cpp) is the sweep's slot planes (8 directions × 2 floats per "
+                   "cost_model.cpp) is the sweep's slot planes (4 directions × 2 floats per "
                    "texel), the accumulators (8 planes for `all`), the normals (3) and the "
                    "padded heights and walk-frame strips; the process also holds PoCL's runtime "
                    "(~96 MiB).\n")
@@ -249,13 +249,13 @@ def main(src, dst):
                "argument —, cached on disk, `$HBAKE_CACHE_DIR`, else `~/.cache/hbake/kernels`, "
                "keyed by source, options, device and driver, and in memory per device; a cold "
                "build on PoCL costs about 6 s), and for the sweep its set-up: the map and its "
-               "transpose laid out in column strips and uploaded, the slot planes allocated and "
-               "zeroed (8 directions x 2 planes x texels x 4 bytes: 256 MiB at 2048²) — most of "
+               "transpose laid out in column strips on the device from one upload, the slot planes "
+               "allocated and zeroed (4 directions x 2 planes x texels x 4 bytes: 128 MiB at 2048²) — most of "
                "the sweep rows' `build`.")
     out.append("- A normal-only bake runs no horizon stage at all (the planner), so its cost is "
                "upload + normals + finalize + readback.")
     out.append("- Memory grows with the outputs, never with the directions: the march keeps "
-               "horizons in registers inside `march_integrate`; the sweep holds one batch of 8 "
+               "horizons in registers inside `march_integrate`; the sweep holds one batch of 4 "
                "directions' slot planes (two floats per texel each) and a bounded hull scratch.")
     out.append("- `production` and `draft` use the sweep (chosen from the Pareto front in "
                "docs/accuracy.md); rows with algorithm `march` show the march at the settings the "

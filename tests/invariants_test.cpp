@@ -379,7 +379,8 @@ TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
       continue;
     }
     // The sweep: lines are packed into lanes; directions are swept in batches
-    // (EngineOptions::sweep_batch, default 8) before each integration launch.
+    // (EngineOptions::sweep_batch, default one group of HB_DIR_GROUP) before each integration
+    // launch.
     for (int lanes : {4, 8, 16}) {
       Engine engine("any", {.lanes = lanes});
       EXPECT_EQ(bit_differences(ref, engine.bake(f, spec)), "")
@@ -390,16 +391,17 @@ TEST_P(Invariants, BitIdenticalAcrossRunsChunksAndLanes) {
       EXPECT_EQ(bit_differences(ref, engine.bake(f, spec)), "")
           << border_name(b) << " batch " << batch;
     }
-    // A direction count that is no multiple of the group (20 = 8 + 8 + 4), lanes and batches
+    // A direction count that is no multiple of the group (22 = 5 x 4 + 2), lanes and batches
     // together.
+    static_assert(22 % HB_DIR_GROUP != 0);
     BakeSpec odd = spec;
-    odd.horizon.directions = 20;
+    odd.horizon.directions = 22;
     const BakeOutput odd_ref = reference_engine.bake(f, odd);
     for (int lanes : {1, 8})
       for (int batch : {1, 8, 12, 16, 20}) {
         Engine engine("any", {.lanes = lanes, .sweep_batch = batch});
         EXPECT_EQ(bit_differences(odd_ref, engine.bake(f, odd)), "")
-            << border_name(b) << " D = 20, lanes " << lanes << " batch " << batch;
+            << border_name(b) << " D = 22, lanes " << lanes << " batch " << batch;
       }
   }
 }

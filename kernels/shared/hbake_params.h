@@ -98,7 +98,7 @@ typedef struct {
 #define HB_ACC_SCENE_PLANES 3 /* scene-aware projection: band-weighted occluded (omega.N) omega */
 /* Directions whose slice sums are added to the accumulators together; launches cover whole
  * groups, so chunking never changes the order of float additions. */
-#define HB_DIR_GROUP 8
+#define HB_DIR_GROUP 4
 
 /* Scene-aware projection (METHOD 9, bake/scene.hpp): per integration direction, HB_SCENE_BANDS
  * elevation bands of the light domain, ascending, with their weights; the first band of weight 0

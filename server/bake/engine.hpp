@@ -62,8 +62,8 @@ struct EngineOptions {
   int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
   std::int64_t chunk_samples = 0;  // march samples per launch; 0: default_chunk_samples
   // Sweep: directions swept before each integration launch (slot planes held at once; memory
-  // is O(texels x sweep_batch), never O(texels x directions)). 0: 8. Rounded up to whole
-  // groups of HB_DIR_GROUP = 8 directions, so it never changes the result.
+  // is O(texels x sweep_batch), never O(texels x directions)). 0: one group. Rounded up to whole
+  // groups of HB_DIR_GROUP = 4 directions, so it never changes the result.
   int sweep_batch = 0;
   // Sweep: how a texel between two lines takes its horizon (kernels/sweep_layout.cl):
   // 0 the nearest line's slope, 1 the two lines' slopes interpolated, 2 the nearest line's
