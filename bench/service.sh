@@ -34,15 +34,26 @@ print(re.search(r"Requests/sec:\s+([\d.]+)", t).group(1), ms("50"), ms("99"))'
 WRK="$(wrk_line "/v1/jobs/$job") $(wrk_line "/v1/jobs/$job" -H "Connection: close")"
 WRK="$WRK $(wrk_line "/v1/jobs/$job" -H "If-None-Match: $etag")"
 export WRK="$WRK $(wrk_line "/v1/jobs?state=succeeded&limit=1")"
-# The same 2048^2 bake one-shot, same input and spec, for the service's cost.
+# End to end against the same 2048^2 bake one-shot (same input and spec), alternating, three
+# rounds each; the tables quote medians (the first run above was a warm-up behind the load).
 input="$data/big.png"
-start=$(date +%s%N)
-"$BUILD_DIR/server/hbaked" bake "$input" -q --outputs normal,shadowed_normal,ao,bent_normal \
-  --out "$data/oneshot"
-oneshot=$(( ($(date +%s%N) - start) / 1000000 ))
-RESULT="$result" ONESHOT_MS="$oneshot" /usr/bin/python3 - <<'PY'
-import json, os, datetime
-r = json.loads(os.environ["RESULT"]); one = float(os.environ["ONESHOT_MS"]) / 1000
+E2E=""
+ONESHOT_MS=""
+for _ in 1 2 3; do
+  E2E="$E2E $("$BUILD_DIR/bench/hbake_service_bench" --port "$port" --e2e-only)"$'\n'
+  start=$(date +%s%N)
+  "$BUILD_DIR/server/hbaked" bake "$input" -q --outputs normal,shadowed_normal,ao,bent_normal \
+    --out "$data/oneshot"
+  ONESHOT_MS="$ONESHOT_MS $(( ($(date +%s%N) - start) / 1000000 ))"
+done
+RESULT="$result" E2E="$E2E" ONESHOT_MS="$ONESHOT_MS" /usr/bin/python3 - <<'PY'
+import json, os, datetime, statistics
+r = json.loads(os.environ["RESULT"])
+runs = [json.loads(l) for l in os.environ["E2E"].splitlines() if l.strip()]
+for key in ("e2e_seconds", "e2e_bake_stage_seconds"):
+    r[key] = statistics.median(x[key] for x in runs)
+ones = [float(v) / 1000 for v in os.environ["ONESHOT_MS"].split()]
+one = statistics.median(ones)
 kr, k50, k99, cr, c50, c99, nr, n50, n99, lr, l50, l99 = (float(x) for x in os.environ["WRK"].split())
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
 out = f"""# Service benchmarks
@@ -63,10 +74,10 @@ PoCL CPU device; the daemon and the load generator share the machine; load avera
 | the same kept alive, sending the ETag back (`If-None-Match`: 304, no body) | {n50:.2f} / {n99:.2f} ms, {nr:.0f} req/s |
 | `wrk -t2 -c16` on `GET /v1/jobs?state=succeeded&limit=1` (the record read, parsed and written every time) | {l50:.2f} / {l99:.2f} ms, {lr:.0f} req/s |
 | `GET /livez` from a fresh client while {r['trickling_connections']} connections trickle header bytes: p50 / slowest of 20 | {r['trickle_probe_p50_ms']:.2f} / {r['trickle_probe_max_ms']:.2f} ms |
-| end to end {r['e2e_size']}², production, 4 maps: upload ({r['e2e_upload_bytes']/2**20:.1f} MiB) → bake → every EXR fetched ({r['e2e_fetched_bytes']/2**20:.1f} MiB) | {r['e2e_seconds']:.2f} s |
+| end to end {r['e2e_size']}², production, 4 maps (median of {len(runs)}, waiting on the job's event stream as the client does): upload ({r['e2e_upload_bytes']/2**20:.1f} MiB) → bake → every EXR fetched ({r['e2e_fetched_bytes']/2**20:.1f} MiB) | {r['e2e_seconds']:.2f} s |
 | of which the engine's stages (as the job reports them) | {r['e2e_bake_stage_seconds']:.2f} s |
-| the same bake one-shot (`hbaked bake`, process start to files written) | {one:.2f} s |
-| the service's cost (end to end − one-shot) | {r['e2e_seconds'] - one:.2f} s |
+| the same bake one-shot (`hbaked bake`, process start to files written; median of {len(ones)}, alternating with the above) | {one:.2f} s |
+| the service's cost (end to end − one-shot) | {r['e2e_seconds'] - one:.2f} s ({r['e2e_seconds'] / one:.2f}×) |
 
 Every submission is decoded in full (a bad image is refused at once, never half-way in a
 worker) and its input and job record are fsynced before the 202: that, and SQLite's

@@ -67,6 +67,14 @@ json wait_final(httplib::Client& c, const std::string& id) {
   }
 }
 
+// Waits the way the client does (client/job_watch.cpp): on the job's event stream, which ends
+// after the final state, then one GET of the record (polling only if the stream broke). A 2 ms
+// poll loop would itself cost the daemon 500 requests a second on the cores the bake uses.
+json wait_by_events(httplib::Client& c, const std::string& id) {
+  c.Get(("/v1/jobs/" + id + "/events").c_str(), [](const char*, std::size_t) { return true; });
+  return wait_final(c, id);
+}
+
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
@@ -78,12 +86,15 @@ int main(int argc, char** argv) {
   CLI::App app{"hbake service benchmark"};
   int port = 8080, tiny = 200, queued = 1000, big = 2048;
   std::string big_input_path;
+  bool e2e_only = false;
   app.add_option("--port", port, "hbaked port on 127.0.0.1")->required();
   app.add_option("--tiny-jobs", tiny, "64^2 normal-only jobs for the throughput run");
   app.add_option("--queued", queued, "jobs in the queue for the status-latency run");
   app.add_option("--big", big, "size of the end-to-end bake");
   app.add_option("--write-big-input", big_input_path,
                  "also write the end-to-end bake's height map here (for the one-shot comparison)");
+  app.add_flag("--e2e-only", e2e_only,
+               "only the end-to-end bake (bench/service.sh repeats it between one-shot runs)");
   CLI11_PARSE(app, argc, argv);
   try {
     auto client = [&] {
@@ -94,7 +105,7 @@ int main(int argc, char** argv) {
     json result;
 
     // 1. Tiny jobs through the full path: 4 submitting threads, then wait for all of them.
-    {
+    if (!e2e_only) {
       const std::string image = png16(64, 1);
       const json spec = {{"outputs", {"normal"}}};
       std::vector<std::string> ids(static_cast<std::size_t>(tiny));
@@ -116,7 +127,7 @@ int main(int argc, char** argv) {
     }
 
     // 2. Status latency with `queued` jobs waiting behind a long one.
-    {
+    if (!e2e_only) {
       auto c = client();
       const std::string blocker =
           submit(c,
@@ -172,7 +183,7 @@ int main(int argc, char** argv) {
     }
 
     // 3. A fresh client's request while 200 connections trickle header bytes (slowloris).
-    {
+    if (!e2e_only) {
       std::vector<int> slow;
       for (int i = 0; i < 200; ++i) {
         const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -212,7 +223,7 @@ int main(int argc, char** argv) {
       const auto t0 = Clock::now();
       const std::string id =
           submit(c, {{"outputs", {"normal", "shadowed_normal", "ao", "bent_normal"}}}, image);
-      const json job = wait_final(c, id);
+      const json job = wait_by_events(c, id);
       std::size_t bytes = 0;
       for (const auto& o : job["outputs"]) {
         auto r = c.Get(o["url"].get<std::string>().c_str());
