@@ -125,29 +125,32 @@ def main(src, dst):
                 f"**{n['engine_speedup']:.2f}×** | {d['shadowed_normal']['max_abs']:.1e} / "
                 f"{d['ao']['max_abs']:.1e} / {d['bent_normal']['max_abs']:.1e} |")
         out.append("")
-        out.append("Where the engine's time goes (`perf record -g` of `hbake_bench --size 1024 "
-                   "--quality production`, at 6e56570, PoCL's kernel objects resolved): "
-                   "`sweep_horizons` 45 % of the samples, `integrate_slice` 9.6 %, "
-                   "`sweep_texel_slope` 9.3 %, the rest of `sweep_integrate` 3.5 % — the hull "
-                   "walk is 60 % of the sweep + integration stage. Inside the walk the hottest "
-                   "instructions are the per-lane hull push (16 scalar stores of the spilled "
-                   "second point each step, ~15 %), the per-lane slot stores of transposed "
-                   "(shallow) azimuths (~12 %) and the per-lane gather of the new second point "
-                   "after a pop: lane-divergent memory traffic that vector lanes cannot share. "
-                   "The integration, lane-packed, runs 5.4x the native code's; the walk 2.1x. "
-                   "Lanes whose own pre-roll is shorter wait for the longest of their work-item "
-                   "(average pre-roll 400 samples, the longest of 16 lanes' 530 at 1024²: 9 % of "
-                   "the walk).\n")
+        out.append("Where the engine's time goes (`perf record -g` of `hbake_bench --size 2048 "
+                   "--quality production --repeat 2`, at f73f606, PoCL's kernel objects "
+                   "resolved, all of the process's samples): `sweep_horizons` (the hull walk) "
+                   "52 %, `integrate_slice` 12.7 %, the rest of `sweep_integrate` 3.9 %, "
+                   "`sweep_texel_slope` 3.0 %, `sweep_horizon_map` 4.4 %. Until f73f606 the "
+                   "slice sums were added per group of 8 directions: the integration then read "
+                   "16 slot-plane streams per texel besides the accumulators, normals and "
+                   "heights, and `sweep_texel_slope` alone was 18 % (memory-bound); with groups "
+                   "of 4 the integration is compute, and the walk is what is left. Inside the "
+                   "walk the hottest instructions are the per-lane hull push (scalar stores of "
+                   "the spilled second point each step), the per-lane slot stores of transposed "
+                   "(shallow) azimuths and the per-lane gather of the new second point after a "
+                   "pop: lane-divergent memory traffic that vector lanes cannot share. Lanes "
+                   "whose own pre-roll is shorter wait for the longest of their work-item "
+                   "(average pre-roll 400 samples, the longest of 16 lanes' 530 at 1024²: 9 % "
+                   "of the walk).\n")
 
     # Issue 12, item 4: the cost model's memory against the measured peak (target: within 15 %).
     mem = [r for r in rows if "model_peak_mib" in r and r["algorithm"] != "exact"]
     if mem:
         out.append("## Peak memory against the cost model\n")
         out.append("`model MiB` is the cost model's `process_peak_bytes` (cost_model.hpp): the "
-                   "largest phase of the bake (horizons, finalize, bounce, readback), each "
+                   "largest phase of the bake (upload, horizons, finalize, bounce, readback), each "
                    "holding the buffers still alive then (PoCL keeps them in host memory) and the "
-                   "host's (the field, its texel heights until finalize, the upload layouts before "
-                   "the kernels, the maps read back), plus the runtime's own (96 MiB, fitted). "
+                   "host's (the field, its texel heights until finalize, the pass's small tables "
+                   "before the kernels, the maps read back), plus the runtime's own (200 MiB, fitted). "
                    "`device MiB` and `host MiB` are each side's own peak. Target: within 15 % of "
                    "the process's peak RSS.\n")
         out.append("| size | quality | algorithm | outputs | lanes | device MiB | host MiB "
@@ -178,8 +181,8 @@ def main(src, dst):
                    "at 4096², all maps. What else coexists at the peak (the horizon phase: "
                    "cost_model.cpp) is the sweep's slot planes (4 directions × 2 floats per "
                    "texel), the accumulators (8 planes for `all`), the normals (3) and the "
-                   "padded heights and walk-frame strips; the process also holds PoCL's runtime "
-                   "(~96 MiB).\n")
+                   "padded heights and walk-frame strips; the process also holds its runtime "
+                   "(~200 MiB: the shared libraries and PoCL's).\n")
         out.append("| size | outputs | input + outputs MiB | peak MiB | peak / (input + outputs) "
                    "| model MiB |")
         out.append("|---|---|---|---|---|---|")
@@ -196,9 +199,11 @@ def main(src, dst):
         out.append("`bench/oneshot.py`: `hbaked bake HEIGHT --out DIR -q` (production, the default "
                    "outputs) from process start to exit, on the benchmark map written as a 16-bit "
                    "PNG; each stage as the manifest reports it (medians), `outside` the rest: "
-                   "process start-up (the OpenCL runtime loaded — PoCL's LLVM resolves ~170k "
-                   "symbols, 0.8 s on a 64² bake — and the device opened), the planner's scan of "
-                   "the heights, exit. Target: wall ≤ 1.25× `horizon_integrate`.\n")
+                   "process start-up (0.18 s before `main`: the 262 shared libraries "
+                   "OpenImageIO brings, their constructors — the dynamic loader's own share is "
+                   "0.02 s, `LD_DEBUG=statistics` — then 0.06 s to open the OpenCL device), "
+                   "the planner's scan of the heights, exit. Target: wall ≤ 1.25× "
+                   "`horizon_integrate`.\n")
         st = ["decode", "upload", "build", "normals", "horizon_integrate", "finalize", "readback",
               "encode", "write"]
         head = ["size", "outputs", "repeat", "wall s", "outside"] + st + [
@@ -214,6 +219,34 @@ def main(src, dst):
                 [f"**{o['wall_s'] / hi:.2f}×**" if hi else "-", f"{o['peak_rss_mib']:.0f}",
                  f"{o['bytes_written'] / 1e6:.1f}"]) + " |")
         out.append("")
+        for o in oneshot:
+            g = o["stage_s"]
+            hi = g.get("horizon_integrate")
+            if not hi:
+                continue
+            rest = dict(g, outside=o["outside_s"])
+            rest.pop("horizon_integrate")
+            top = sorted(rest.items(), key=lambda kv: -kv[1])
+            out.append(f"- {o['size']}²: {o['wall_s'] - hi:.2f} s beside `horizon_integrate`'s "
+                       f"{hi:.2f} s, the budget for 1.25× being {0.25 * hi:.2f} s; largest: " +
+                       ", ".join(f"{k} {v:.2f} s" for k, v in top[:4]) + ".")
+        out.append("")
+        out.append("What the gap is made of, on this 2-core CPU device (each stage's profile): "
+                   "**encode** is CPU work on the cores the bake used — PIZ (multi-channel maps) "
+                   "and ZIP (one channel), run map by map in parallel and in OpenEXR's chunk "
+                   "threads; `none` would cut it to about a third for 2–6× the bytes "
+                   "(docs/encode-benchmarks.md), which is not the trade a studio wants. "
+                   "**Start-up** is fixed (above). **decode** is the PNG's inflate on one "
+                   "thread. **readback**, **upload** and the sweep's **build** are mostly first "
+                   "touches of fresh pages (the maps read back, the planes, the slot planes): "
+                   "PoCL's buffers live in host memory, so every byte a bake holds is faulted in "
+                   "once. On this VM a first touch runs at ~5 GB/s while the process holds less "
+                   "than ~4 GiB and at 0.6–1.3 GB/s beyond (a microbenchmark allocating 1 GiB "
+                   "buffers one after another and zeroing each with a kernel), which is why the "
+                   "8192² row's `build` (its 2 GiB of slot planes) and `upload` (the planes) "
+                   "cost more per byte than the 2048² row's. On a GPU the device's own memory "
+                   "takes the first touch and the host encodes while the device computes, so "
+                   "the ratio there says more about the design than this one.\n")
     if service:
         ratio = service["e2e_seconds"] / service["oneshot_seconds"]
         out.append("## Through the service\n")
@@ -221,7 +254,8 @@ def main(src, dst):
                    f"production bake of 4 maps through the daemon on loopback — upload, queue, "
                    f"bake, every EXR fetched — took {service['e2e_seconds']:.2f} s; the same bake "
                    f"one-shot (`hbaked bake`, process start to files written) "
-                   f"{service['oneshot_seconds']:.2f} s: **{ratio:.2f}×** (target ≤ 1.1×; the "
+                   f"{service['oneshot_seconds']:.2f} s: **{ratio:.2f}×** (target ≤ 1.1×; "
+                   "medians of 3, alternating; the client waits on the job's event stream; the "
                    "daemon's engine is warm, so it skips the one-shot's start-up).\n")
 
     out.append("## Lane packing (1024², production settings, all maps)\n")

@@ -16,10 +16,13 @@ namespace {
 struct Coefficients {
   double fixed = 0.005;       // per bake: program cache lookups, launches, small buffers
   double per_texel = 1.4e-7;  // upload, normals, finalize, readback
-  // The process's runtime beside the bake's own buffers (PoCL 3.1: LLVM, the built kernels,
-  // the thread pool): the peak RSS of hbake_bench less the model's bytes, 84-96 MiB over 1024²
-  // and 2048², normal-only and every map (docs/BENCHMARKS.md "Peak memory").
-  std::uint64_t runtime_bytes = 96ull << 20;
+  // The process's runtime beside the bake's own buffers (the shared libraries, about 130 MiB
+  // resident of them for the 262 that OpenImageIO brings; PoCL 3.1's LLVM, the built kernels, the
+  // thread pool): the peak RSS of hbake_bench less the model's bytes, 182-211 MiB from 64² to
+  // 8192², normal-only and every map, on a quiet machine (docs/BENCHMARKS.md "Peak memory"; under
+  // memory pressure the libraries' pages leave RSS, which is how an earlier fit on a loaded
+  // machine found 84-96 MiB).
+  std::uint64_t runtime_bytes = 200ull << 20;
 };
 constexpr Coefficients kReference{};
 
