@@ -52,7 +52,7 @@ __kernel void bounce_gather(HbGrid g, HbMarchChunk chunk, __global const HbDirec
                             __global const float* albedo, __global float* acc) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
-  if (row >= g.height) return;
+  if (row >= g.height || col0 >= g.stride) return;  // launches round up to whole groups
   const int i = row * g.stride + col0;
   const floatL h0 = VLOADL(heights + row * g.padded_stride + g.guard + col0);
   const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);

@@ -121,7 +121,7 @@ __kernel void march_horizon_map(HbGrid g, HbMarchChunk chunk, __global const HbD
                                 __global const float* heights, __global float* out) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
-  if (row >= g.height) return;
+  if (row >= g.height || col0 >= g.stride) return;  // launches round up to whole groups
   const floatL h0 = VLOADL(heights + row * g.padded_stride + g.guard + col0);
   for (int k = chunk.dir_begin; k < chunk.dir_end; ++k) {
     const floatL slope =

@@ -11,7 +11,7 @@ __kernel void march_integrate(HbGrid g, HbMarchChunk chunk, __global const HbDir
                               __global const HbSceneBand* scene_bands) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
-  if (row >= g.height) return;
+  if (row >= g.height || col0 >= g.stride) return;  // launches round up to whole groups
   const int i = row * g.stride + col0;
   const floatL h0 = VLOADL(heights + row * g.padded_stride + g.guard + col0);
   const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);

@@ -12,7 +12,7 @@ __kernel void sweep_integrate(HbGrid g, HbMarchChunk chunk, HbSlotLayout sl,
                               __global float* acc_scene, __global const HbSceneBand* scene_bands) {
   const int col0 = get_global_id(0) * LANES;
   const int row = chunk.row_begin + (int)get_global_id(1);
-  if (row >= g.height) return;
+  if (row >= g.height || col0 >= g.stride) return;  // launches round up to whole groups
   const int i = row * g.stride + col0;
   const floatL n_x = VLOADL(nx + i), n_y = VLOADL(ny + i), n_z = VLOADL(nz + i);
   const SweepTexel t = sweep_texel(g, heights, col0, row);
@@ -39,7 +39,7 @@ __kernel void sweep_horizon_map(HbGrid g, HbSlotLayout sl, HbSweepDirection d, i
                                 __global const float* heights, __global float* out) {
   const int col0 = get_global_id(0) * LANES;
   const int row = get_global_id(1);
-  if (row >= g.height) return;
+  if (row >= g.height || col0 >= g.stride) return;
   const SweepTexel t = sweep_texel(g, heights, col0, row);
   const floatL slope = sweep_texel_slope(g, d, sl, slots, &t, col0, row);
   floatL s = select((floatL)(-1.0f), slope / sqrt(1.0f + slope * slope), slope > -INFINITY);

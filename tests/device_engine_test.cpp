@@ -141,6 +141,41 @@ TEST(Engine, NewOutputSetsAndSizesBuildNoProgram) {
   std::filesystem::remove_all(cache);
 }
 
+// PoCL compiles a work-group function per (kernel, work-group size, grid class) the first time it
+// meets one, into POCL_CACHE_DIR (a folder "<x>-<y>-<z>-goffs0[-smallgrid]" each; "smallgrid":
+// the widest dimension under 65,536 work-items). The engine's launches use fixed work-group sizes
+// on CPUs (work_groups.hpp texel_launch), so once a small and a larger map have been baked, maps
+// of sizes it has not seen, with other output sets and borders, compile nothing. (With the
+// runtime choosing, 48 and 80 texels wide gave groups of 48 and 80: new folders each time.)
+TEST(Engine, NewMapSizesCompileNoWorkGroupVariant) {
+  const std::filesystem::path cache =
+      std::filesystem::temp_directory_path() / ("hbake-pocl-test-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(cache);
+  std::filesystem::create_directories(cache);
+  // Read when PoCL starts: this test's process opens no device before it.
+  ASSERT_EQ(::setenv("POCL_CACHE_DIR", cache.c_str(), 1), 0);
+  const auto variants = [&] {
+    std::size_t n = 0;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(cache))
+      n += e.is_directory() && e.path().filename().string().find("-goffs") != std::string::npos;
+    return n;
+  };
+  Engine engine;
+  if (engine.device_info().platform.find("Portable Computing Language") == std::string::npos)
+    GTEST_SKIP() << "not PoCL: " << engine.device_info().platform;
+  const BakeSpec usual = spec_with({MapKind::shadowed_normal, MapKind::ao});
+  engine.bake(test::bumps(48, 32), usual);
+  engine.bake(test::bumps(160, 130), usual);  // slot planes past 65,536 floats: large grids
+  const std::size_t first = variants();
+  if (first == 0) GTEST_SKIP() << "PoCL was started before this test set POCL_CACHE_DIR";
+  BakeSpec other = spec_with({MapKind::normal, MapKind::bent_normal, MapKind::ao}, Borders::clamp);
+  engine.bake(test::noise(80, 56, 3), other);
+  engine.bake(test::noise(131, 77, 4), usual);
+  engine.bake(test::noise(257, 33, 5), other);
+  EXPECT_EQ(variants(), first) << "a new map size compiled work-group functions";
+  std::filesystem::remove_all(cache);
+}
+
 TEST(Engine, MapsComeBackInTheOrderRequested) {
   Engine engine;
   const auto out =

@@ -1,5 +1,6 @@
 // The per-device launch policy (bake/work_groups.hpp): lanes from the device's vector width,
-// sweep work-groups that fill a GPU's SIMD and cover every line.
+// sweep work-groups that fill a GPU's SIMD and cover every line, fixed groups for the other
+// launches on CPUs.
 #include <gtest/gtest.h>
 
 #include "bake/work_groups.hpp"
@@ -28,6 +29,28 @@ TEST(WorkGroups, MarchChunksAreSmallOnCpusAndLargeOnGpus) {
   EXPECT_EQ(default_chunk_samples(device("cpu", 16)), 150'000'000);
   EXPECT_EQ(default_chunk_samples(device("gpu")), 4'000'000'000LL);
   EXPECT_EQ(default_chunk_samples(device("accelerator")), 150'000'000);
+}
+
+TEST(WorkGroups, TexelGroupsAreFixedOnCpusWhateverTheMapSize) {
+  // Every width gets the same group, so PoCL compiles one work-group function per kernel; the
+  // range is rounded up to whole groups, never down, and rows are not touched.
+  for (std::size_t width : {1u, 5u, 48u, 80u, 1536u, 2048u, 2049u}) {
+    const LaunchShape t = texel_launch(device("cpu", 16), {width, 7}, false);
+    EXPECT_EQ(t.local[0], kCpuTexelGroup);
+    EXPECT_EQ(t.local[1], 1u);
+    EXPECT_EQ(t.global[0] % kCpuTexelGroup, 0u);
+    EXPECT_GE(t.global[0], width);
+    EXPECT_LT(t.global[0], width + kCpuTexelGroup);
+    EXPECT_EQ(t.global[1], 7u);
+    const LaunchShape l = texel_launch(device("cpu", 16), {width, 7}, true);
+    EXPECT_EQ(l.local[0], kCpuLaneGroup);
+    EXPECT_EQ(l.global[0] % kCpuLaneGroup, 0u);
+    EXPECT_GE(l.global[0], width);
+  }
+  // GPUs: the exact range and the runtime's group.
+  const LaunchShape g = texel_launch(device("gpu"), {1537, 9}, false);
+  EXPECT_EQ(g.global, (std::array<std::size_t, 2>{1537, 9}));
+  EXPECT_EQ(g.local, (std::array<std::size_t, 2>{0, 0}));
 }
 
 TEST(WorkGroups, SweepGroupsAreSingleItemsOnCpusAndWarpsOnGpus) {

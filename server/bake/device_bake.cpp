@@ -10,6 +10,7 @@
 #include "bake/maps.hpp"
 #include "bake/march_schedule.hpp"
 #include "bake/rnm_basis.hpp"
+#include "bake/work_groups.hpp"
 #include "common/error.hpp"
 
 namespace hbake {
@@ -71,13 +72,19 @@ HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
 
 }  // namespace
 
+cl::Event launch_texels(PassContext& ctx, cl::Kernel& kernel, std::array<std::size_t, 2> global,
+                        bool lane_packed) {
+  const LaunchShape shape = texel_launch(ctx.device.info(), global, lane_packed);
+  return ctx.device.launch(kernel, shape.global, shape.local);
+}
+
 void zero_buffer(PassContext& ctx, cl::Buffer& buffer) {
   if (buffer.bytes() % sizeof(float) != 0)
     throw Error(ErrorCode::internal, "zero_buffer: not a whole number of floats");
   auto k = kernels::build<kernels::ZeroFloats>(ctx.device, kernels::kZeroFloats,
                                                program_options(ctx.lanes));
   const std::uint64_t n = buffer.bytes() / sizeof(float);
-  ctx.device.launch(k.bind(buffer, n), {static_cast<std::size_t>(n), 1});
+  launch_texels(ctx, k.bind(buffer, n), {static_cast<std::size_t>(n), 1}, false);
 }
 
 void PassContext::check_cancel() const {
@@ -141,9 +148,9 @@ void DeviceBake::upload_heights(const HeightField& field) {
     ctx_.heights =
         ctx_.create(static_cast<std::size_t>(g.padded_stride) * g.height * sizeof(float));
     auto pad = kernels::build<kernels::PadHeights>(ctx_.device, kernels::kPadHeights, options());
-    ctx_.device.launch(
-        pad.bind(g, d_source, texels, ctx_.heights),
-        {static_cast<std::size_t>(g.padded_stride), static_cast<std::size_t>(g.height)});
+    launch_texels(ctx_, pad.bind(g, d_source, texels, ctx_.heights),
+                  {static_cast<std::size_t>(g.padded_stride), static_cast<std::size_t>(g.height)},
+                  false);
     ctx_.device.finish();  // the dense copy goes before the planes are allocated
   }
   allocate_planes();
@@ -223,8 +230,8 @@ void DeviceBake::normals() {
   if (!ctx_.plan.normals) return;
   ctx_.check_cancel();
   report(0.02, "normals");
-  ctx_.device.launch(k_normals_.bind(ctx_.grid, ctx_.heights, ctx_.nx, ctx_.ny, ctx_.nz),
-                     texel_range());
+  launch_texels(ctx_, k_normals_.bind(ctx_.grid, ctx_.heights, ctx_.nx, ctx_.ny, ctx_.nz),
+                texel_range(), false);
   end_stage("normals");
 }
 
@@ -236,10 +243,11 @@ void DeviceBake::surface_maps() {
     report(0.03, d.name);
     MapImage m = make_map(kind, ctx_.spec, ctx_.grid.width, ctx_.grid.height);
     cl::Buffer out = ctx_.create(m.pixels.size() * sizeof(float));
-    ctx_.device.launch(
+    launch_texels(
+        ctx_,
         k_surface_[i].bind(ctx_.grid, ctx_.heights,
                            d.surface->params(ctx_.spec, ctx_.grid.width, ctx_.grid.height), out),
-        texel_range());
+        texel_range(), false);
     ctx_.device.read(out, m.pixels.data(), m.pixels.size() * sizeof(float));
     produced_.push_back(std::move(m));
     end_stage(d.name);
@@ -310,11 +318,13 @@ void DeviceBake::integrate_from_slopes(const std::vector<float>& slopes, int dir
   HbMarchChunk chunk{};
   chunk.rows = ctx_.grid.height;
   chunk.dir_end = directions;
-  ctx_.device.launch(
+  launch_texels(
+      ctx_,
       k_slopes_.bind(ctx_.grid, chunk, d_dirs, d_slopes, ctx_.nx, ctx_.ny, ctx_.nz, ctx_.acc[0],
                      ctx_.acc[1], ctx_.acc[2], ctx_.acc[3], ctx_.acc[4], ctx_.scene_bands),
       {static_cast<std::size_t>(ctx_.grid.stride / ctx_.lanes),
-       static_cast<std::size_t>(ctx_.grid.height)});
+       static_cast<std::size_t>(ctx_.grid.height)},
+      true);
   end_stage("integrate");
 }
 
@@ -349,13 +359,14 @@ void DeviceBake::finalize(int directions) {
         sf.a[i] = static_cast<float>(scene_->a[static_cast<std::size_t>(i)]);
         sf.c[i] = static_cast<float>(scene_->c[static_cast<std::size_t>(i)]);
       }
-    ctx_.device.launch(
+    launch_texels(
+        ctx_,
         k_finalize_.bind(
             ctx_.grid, f, rnm_finalize(directions, ctx_.plan.accumulates(Accumulator::rnm)), sf,
             ctx_.nx, ctx_.ny, ctx_.nz, ctx_.acc[0], ctx_.acc[1], ctx_.acc[2], ctx_.acc[3],
             ctx_.acc[4], ctx_.scene_bands, outputs[0].second, outputs[1].second, outputs[2].second,
             outputs[3].second, outputs[4].second),
-        texel_range());
+        texel_range(), false);
     end_stage("finalize");
   }
   // Nothing after finalize reads the integrals (bounce starts from the finalized maps).
@@ -409,9 +420,10 @@ void DeviceBake::bounce(const HeightField* albedo) {
                                        ctx_.nz, b, c, ao, rho, sums);
         },
         steps);
-    ctx_.device.launch(
+    launch_texels(
+        ctx_,
         k_bounce_apply_.bind(ctx_.grid, b, ctx_.nx, ctx_.ny, ctx_.nz, sums, c_base, ao_base, c, ao),
-        texel_range());
+        texel_range(), false);
     bounces_done_ = n + 1;
   }
   end_stage("bounce");

@@ -5,6 +5,7 @@
 // heights, the normals, the accumulators — and the stages around the pass.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -82,6 +83,12 @@ struct HorizonAlgorithm {
 // (row bands x whole direction groups, two launches in flight, cancel checked before each),
 // for every kernel that marches (march_pass.cpp; the bounce gather, device_bake.cpp).
 // steps: samples per direction (0: the spec's horizon.steps); both calls of one pass agree.
+// Launches `kernel` over a 2-D range of work-items (work_groups.hpp texel_launch: fixed groups on
+// CPUs, dimension 0 rounded up; the kernel returns past the map's stride). lane_packed: each
+// work-item covers LANES texels or lines.
+cl::Event launch_texels(PassContext& ctx, cl::Kernel& kernel, std::array<std::size_t, 2> global,
+                        bool lane_packed);
+
 // Sets every float of `buffer` to zero on the device (layout.cl zero_floats: in parallel, where
 // PoCL's fill runs on one thread), enqueued in order with the kernels.
 void zero_buffer(PassContext& ctx, cl::Buffer& buffer);

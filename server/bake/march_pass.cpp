@@ -147,9 +147,10 @@ void run_march_chunks(PassContext& ctx, int directions, const std::string& stage
       chunk.dir_end = std::min(directions, d0 + dir_batch);
       chunk.steps = steps;
       chunk.start_at_zero = start_at_zero ? 1 : 0;
-      cl::Event ev = ctx.device.launch(
-          bind(chunk),
-          {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes), static_cast<std::size_t>(band)});
+      cl::Event ev = launch_texels(
+          ctx, bind(chunk),
+          {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes), static_cast<std::size_t>(band)},
+          true);
       ++launched;
       ++ctx.chunks;
       in_flight.emplace_back(ev, directions * static_cast<double>(launched) / total_chunks);

@@ -73,7 +73,8 @@ cl::Buffer sweep_strips(PassContext& ctx, const std::string& options, bool trans
   cl::Buffer out = ctx.create(layout::column_strip_bytes(b.padded_stride, b.height, ctx.lanes));
   if (!transposed) {
     auto k = kernels::build<kernels::ColumnStrips>(ctx.device, kernels::kColumnStrips, options);
-    ctx.device.launch(k.bind(g, ctx.heights, out), {width, static_cast<std::size_t>(g.height)});
+    launch_texels(ctx, k.bind(g, ctx.heights, out), {width, static_cast<std::size_t>(g.height)},
+                  false);
   } else {
     const std::vector<int> rows =
         layout::source_columns(b.padded_stride, g.guard, g.height, g.wrap != 0);
@@ -81,8 +82,8 @@ cl::Buffer sweep_strips(PassContext& ctx, const std::string& options, bool trans
     ctx.device.write(source, rows.data(), rows.size() * sizeof(int));
     auto k = kernels::build<kernels::ColumnStripsTransposed>(
         ctx.device, kernels::kColumnStripsTransposed, options);
-    ctx.device.launch(k.bind(g, source, ctx.heights, out),
-                      {static_cast<std::size_t>(g.width), width});
+    launch_texels(ctx, k.bind(g, source, ctx.heights, out),
+                  {static_cast<std::size_t>(g.width), width}, false);
     ctx.device.finish();  // before the table goes
   }
   return out;
@@ -142,8 +143,10 @@ class SweepPass final : public HorizonPass {
         cl::Kernel& k = integrate_.bind(ctx.grid, chunk, z_.slots, d_dirs, slots_, ctx.heights,
                                         ctx.nx, ctx.ny, ctx.nz, ctx.acc[0], ctx.acc[1], ctx.acc[2],
                                         ctx.acc[3], ctx.acc[4], ctx.scene_bands);
-        last = ctx.device.launch(k, {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
-                                     static_cast<std::size_t>(band)});
+        last = launch_texels(
+            ctx, k,
+            {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes), static_cast<std::size_t>(band)},
+            true);
         ++ctx.chunks;
       }
       // One batch in flight behind the one being enqueued: progress and cancel stay current.
@@ -172,10 +175,10 @@ class SweepPass final : public HorizonPass {
       ctx.check_cancel();
       const layout::SweepDirection& d = table[static_cast<std::size_t>(j)];
       sweep(ctx, d, 0);
-      ctx.device
-          .launch(map_.bind(ctx.grid, z_.slots, d.dir, j, azimuths, raw ? 1 : 0, slots_,
-                            ctx.heights, out),
-                  range)
+      launch_texels(
+          ctx,
+          map_.bind(ctx.grid, z_.slots, d.dir, j, azimuths, raw ? 1 : 0, slots_, ctx.heights, out),
+          range, true)
           .wait();
       ++ctx.chunks;
       ctx.progress(j + 1, stage);

@@ -30,6 +30,17 @@ LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
   return s;
 }
 
+LaunchShape texel_launch(const cl::DeviceInfo& device, std::array<std::size_t, 2> global,
+                         bool lane_packed) {
+  LaunchShape s;
+  s.global = global;
+  if (device.kind != "cpu") return s;
+  const std::size_t group = lane_packed ? kCpuLaneGroup : kCpuTexelGroup;
+  s.global[0] = (global[0] + group - 1) / group * group;
+  s.local = {group, 1};
+  return s;
+}
+
 std::size_t sweep_scratch_bytes(const cl::DeviceInfo& device) {
   if (device.kind == "cpu") return kCpuSweepScratchBytes;
   // At most half the device's largest allocation (the scratch is one buffer, a few lines more).

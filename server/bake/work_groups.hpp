@@ -36,6 +36,20 @@ struct LaunchShape {
 LaunchShape sweep_launch(const cl::DeviceInfo& device, std::size_t items,
                          std::size_t group_multiple, std::size_t max_group_size);
 
+// Work-items per work-group along a row for every other 2-D launch on CPUs: PoCL compiles a
+// work-group function per (kernel, group size) the first time it meets one, so a group size the
+// runtime derived from each map's width cost a new map size about 0.45 s of compiles (1536², the
+// first bake against the second); fixed sizes cost nothing after the first bake of any size.
+// 64 texels for per-texel kernels, 16 work-items of LANES texels (or lines) for lane-packed ones
+// (as fast as the runtime's choice at 2048² in hbake_bench; per-texel kernels faster).
+constexpr std::size_t kCpuTexelGroup = 64, kCpuLaneGroup = 16;
+
+// A 2-D launch over `global` work-items (dimension 0 along a row): on CPUs a fixed work-group
+// {kCpuTexelGroup or kCpuLaneGroup, 1} with dimension 0 rounded up to whole groups (every such
+// kernel returns for work-items past the map's stride); elsewhere the runtime's choice.
+LaunchShape texel_launch(const cl::DeviceInfo& device, std::array<std::size_t, 2> global,
+                         bool lane_packed);
+
 // The sweep's hull-stack scratch per launch, which sets how many lines one launch walks: on
 // CPUs 16 MiB (1024 lines of 2048 entries: a few launches per direction keep progress and cancel
 // fine-grained); on GPUs 256 MiB, so a direction's

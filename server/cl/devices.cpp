@@ -263,10 +263,6 @@ void Kernel::set_arg_bytes(unsigned index, std::size_t size, const void* data) {
   }
 }
 
-Event Device::launch(Kernel& kernel, std::array<std::size_t, 2> global_size) {
-  return launch(kernel, global_size, {0, 0});
-}
-
 Event Device::launch(Kernel& kernel, std::array<std::size_t, 2> global_size,
                      std::array<std::size_t, 2> local_size) {
   Event ev;

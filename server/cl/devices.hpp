@@ -104,9 +104,8 @@ class Device {
   Kernel kernel(const std::string& source, const std::string& options,
                 const std::string& kernel_name);
 
-  // Enqueues a 2-D range (work-group size left to the runtime) and flushes it.
-  Event launch(Kernel& kernel, std::array<std::size_t, 2> global_size);
-  // The same with an explicit work-group size ({0, 0}: left to the runtime). Kernels whose
+  // Enqueues a 2-D range with a work-group size ({0, 0}: left to the runtime) and flushes it
+  // (bake/work_groups.hpp chooses the sizes per device). Kernels whose
   // work-items each run long (the sweep: one line bundle each) use {1, 1} so that a runtime
   // which packs a small range into one work-group still spreads it over every core.
   Event launch(Kernel& kernel, std::array<std::size_t, 2> global_size,
