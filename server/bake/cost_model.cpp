@@ -120,13 +120,14 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   std::uint64_t acc = 0;
   for (Accumulator a : plan.accumulators) acc += accumulator_info(a).planes * plane;
   const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
+  const std::uint64_t pass_map = algorithm.map_device_bytes(spec, plan, width, height, lanes);
   const std::uint64_t shadow_scratch = plan.light_shadows ? n * sizeof(float) : 0;
   const std::uint64_t horizon_map = plan.horizon_map ? n * sizeof(float) * h.map_azimuths : 0;
   const std::uint64_t bounce = bounce_bytes(spec, plan, width, height, lanes);
   // Device: the horizons (the pass, the accumulators, the horizon map being written), finalize
   // (accumulators and every map), the bounces (the maps and their scratch).
   const std::uint64_t d_horizons =
-      common + acc + pass + std::max(surface_device, horizon_map + shadow_scratch);
+      common + acc + std::max(pass + surface_device, pass_map + horizon_map + shadow_scratch);
   const std::uint64_t d_finalize = common + acc + device_maps;
   const std::uint64_t d_bounce = common + device_maps + bounce;
   // The upload: the dense heights (one transfer) beside their padded layout (layout.cl), before

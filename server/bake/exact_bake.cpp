@@ -189,9 +189,12 @@ BakeOutput bake_exact(const HeightField& field, const BakeSpec& spec, const Plan
 
 const HorizonAlgorithm& exact_algorithm() {
   static const HorizonAlgorithm a{
-      Algorithm::exact, [](const BakeSpec&, int, int) { return kSecondsPerTexelDirection; },
+      Algorithm::exact,
+      [](const BakeSpec&, int, int) { return kSecondsPerTexelDirection; },
       [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
-      [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; }, nullptr};
+      [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
+      [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
+      nullptr};
   return a;
 }
 

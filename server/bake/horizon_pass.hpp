@@ -71,6 +71,10 @@ struct HorizonAlgorithm {
   // The pass's own device buffers (layouts, scratch, tables) beyond the shared ones.
   std::uint64_t (*device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
                                 int lanes);
+  // The pass's own device buffers while it writes the horizon map or a light's horizons (after
+  // the integration: the sweep keeps one direction's slot planes then, not the batch).
+  std::uint64_t (*map_device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                    int lanes);
   // The most host memory the pass holds at once while it builds what it uploads (layouts,
   // tables; freed once uploaded, so it never coexists with the maps read back).
   std::uint64_t (*host_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,

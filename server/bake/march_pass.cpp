@@ -166,8 +166,8 @@ std::unique_ptr<HorizonPass> make_march_pass() {
 
 const HorizonAlgorithm& march_algorithm() {
   // Its tables and the bounded search's limits are built on the host, then uploaded.
-  static const HorizonAlgorithm a{Algorithm::march, march_seconds, march_bytes, march_bytes,
-                                  make_march_pass};
+  static const HorizonAlgorithm a{Algorithm::march, march_seconds, march_bytes,
+                                  march_bytes,      march_bytes,   make_march_pass};
   return a;
 }
 

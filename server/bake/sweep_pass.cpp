@@ -33,7 +33,7 @@ struct Sizing {
   int stack_lines = 1;                 // lines per launch
   int batch = 1;                       // directions swept per integration launch
   HbSlotLayout slots{};
-  std::uint64_t slot_bytes = 0, stack_bytes = 0;
+  std::uint64_t pair_bytes = 0, slot_bytes = 0, stack_bytes = 0;  // one direction's, a batch's
 };
 
 // Wrap: pre-roll at most two tile lengths (the march's full range); a bounded hull scratch
@@ -57,7 +57,8 @@ Sizing sizing(int width, int height, int lanes, int directions, int batch_option
   s.slots.stride = stride + 1;
   s.slots.plane = s.slots.stride * (height + 1);
   // Two planes per direction: the horizon point's height and its distance along the line.
-  s.slot_bytes = static_cast<std::uint64_t>(s.slots.plane) * 2 * s.batch * sizeof(float);
+  s.pair_bytes = static_cast<std::uint64_t>(s.slots.plane) * 2 * sizeof(float);
+  s.slot_bytes = s.pair_bytes * s.batch;
   s.stack_bytes = static_cast<std::uint64_t>(s.stack_cap) * (s.stack_lines + lanes) * 8;
   return s;
 }
@@ -102,8 +103,7 @@ class SweepPass final : public HorizonPass {
     strips_ = sweep_strips(ctx, options, false);
     strips_t_ = sweep_strips(ctx, options, true);
     grid_t_.h_max = g.h_max;
-    slots_ = ctx.create(z_.slot_bytes);
-    zero_buffer(ctx, slots_);
+    allocate_slots(ctx, ctx.plan.horizon_integrate ? z_.batch : 1);
     stack_ = ctx.create(z_.stack_bytes);
     const std::string sweep_options =
         options + " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);
@@ -154,6 +154,9 @@ class SweepPass final : public HorizonPass {
       previous = last;
       ctx.progress(d0, "horizon_integrate");
     }
+    // What follows sweeps one azimuth at a time: the batch's slot planes go before the horizon
+    // map is allocated beside them (3 of 4 pairs: 384 MiB at 4096²).
+    if (ctx.plan.horizon_map || ctx.plan.light_shadows) allocate_slots(ctx, 1);
   }
 
   void horizon_map(PassContext& ctx, cl::Buffer& out, int azimuths) override {
@@ -169,6 +172,7 @@ class SweepPass final : public HorizonPass {
   void map_into(PassContext& ctx, cl::Buffer& out, int azimuths, double phase, bool raw,
                 const std::string& stage) {
     const auto table = layout::sweep_directions(azimuths, phase);
+    if (slot_pairs_ > 1) allocate_slots(ctx, 1);  // one azimuth at a time
     const std::array<std::size_t, 2> range = {static_cast<std::size_t>(ctx.grid.stride / ctx.lanes),
                                               static_cast<std::size_t>(ctx.grid.height)};
     for (int j = 0; j < azimuths; ++j) {
@@ -186,6 +190,16 @@ class SweepPass final : public HorizonPass {
   }
 
  private:
+  // Slot planes for `pairs` directions (a height and a distance plane each), zeroed; the old
+  // ones are released first, once the kernels reading them are done.
+  void allocate_slots(PassContext& ctx, int pairs) {
+    if (slots_.bytes() > 0) ctx.device.finish();
+    slots_ = cl::Buffer{};
+    slots_ = ctx.create(z_.pair_bytes * static_cast<std::uint64_t>(pairs));
+    zero_buffer(ctx, slots_);
+    slot_pairs_ = pairs;
+  }
+
   // Sweeps one azimuth into slot plane `plane`, in launches of stack_lines lines.
   void sweep(PassContext& ctx, const layout::SweepDirection& d, int plane) {
     const HbGrid& b = d.dir.transposed ? grid_t_ : ctx.grid;
@@ -215,6 +229,7 @@ class SweepPass final : public HorizonPass {
   Sizing z_;
   HbGrid grid_t_{};
   cl::Buffer strips_, strips_t_, slots_, stack_;
+  int slot_pairs_ = 0;
   kernels::SweepHorizons sweep_;
   kernels::SweepIntegrate integrate_;
   kernels::SweepHorizonMap map_;
@@ -225,18 +240,32 @@ double sweep_seconds(const BakeSpec& spec, int width, int height) {
          std::pow(std::max(width, height) / 512.0, kSizeExponent);
 }
 
-std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
-                          int lanes) {
+// The pass's device buffers: both walk frames' strips, the hull scratch, and the slot planes of a
+// batch while integrating (one direction's when there is no integration, or once it is done:
+// `mapping`), with the integration's direction table.
+std::uint64_t sweep_phase_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                int lanes, bool mapping) {
   if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
   const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   const HbGrid t = layout::transposed(g);
   // The CPU's scratch: the model prices the reference machine (a GPU holds up to 240 MiB more).
   const Sizing z = sizing(width, height, lanes, spec.horizon.directions, 0, kCpuSweepScratchBytes);
+  const bool batch = plan.horizon_integrate && !mapping;
   return layout::column_strip_bytes(g.padded_stride, g.height, lanes) +
-         layout::column_strip_bytes(t.padded_stride, t.height, lanes) + z.slot_bytes +
-         z.stack_bytes +
+         layout::column_strip_bytes(t.padded_stride, t.height, lanes) +
+         (batch ? z.slot_bytes : z.pair_bytes) + z.stack_bytes +
          sizeof(HbSweepDirection) *
              static_cast<std::uint64_t>(plan.horizon_integrate ? spec.horizon.directions : 0);
+}
+
+std::uint64_t sweep_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                          int lanes) {
+  return sweep_phase_bytes(spec, plan, width, height, lanes, false);
+}
+
+std::uint64_t sweep_map_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
+                              int lanes) {
+  return sweep_phase_bytes(spec, plan, width, height, lanes, true);
 }
 
 // prepare(): the strips are laid out on the device (layout.cl); the host builds only the
@@ -262,8 +291,8 @@ void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer&
 }
 
 const HorizonAlgorithm& sweep_algorithm() {
-  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds, sweep_bytes, sweep_host_bytes,
-                                  make_sweep_pass};
+  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds,    sweep_bytes,
+                                  sweep_map_bytes,  sweep_host_bytes, make_sweep_pass};
   return a;
 }
 
