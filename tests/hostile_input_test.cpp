@@ -71,6 +71,32 @@ Answer exchange(int port, const std::string& request) {
   return a;
 }
 
+// Everything the daemon sends on one connection until it closes it (or `seconds` pass).
+std::string exchange_until_closed(int port, const std::string& request, int seconds) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(port));
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    ::close(fd);
+    return "";
+  }
+  timeval tv{seconds, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  for (std::size_t done = 0; done < request.size();) {
+    const ssize_t n = ::send(fd, request.data() + done, request.size() - done, MSG_NOSIGNAL);
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  std::string in;
+  char buf[8192];
+  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;)
+    in.append(buf, static_cast<std::size_t>(n));
+  ::close(fd);
+  return in;
+}
+
 std::string multipart_request(const std::string& spec, const std::string& image,
                               const std::string& filename, const std::string& extra_headers = "",
                               const std::string& part_name = "height",
@@ -146,6 +172,29 @@ TEST_F(HostileInput, InvalidUtf8FilenameIsAcceptedAsValidText) {
 }
 
 // A path the API has, asked with a method it does not take there: 405 with Allow, not 404.
+// A request the library stops reading part-way (a header line over its limit; a body over the
+// upload limit) gets one answer and the connection closes: the bytes after it are no request
+// boundary, so nothing in them is parsed and answered as a request of its own. (Before the fix
+// the over-long line gave four 400s on a kept-alive connection, and a client reusing it read
+// them as the answers to its next requests.)
+TEST_F(HostileInput, ARequestLeftUnreadGetsOneAnswerAndTheConnectionCloses) {
+  const std::string next = "GET /livez HTTP/1.1\r\nHost: x\r\n\r\n";
+  const std::string long_line =
+      "PUT /livez HTTP/1.1\r\nHost: x\r\nContent-Length: 2\r\nX: " + std::string(9000, 'a') +
+      "\r\n\r\n{}" + next;
+  const std::string big_body =
+      "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: text/plain\r\n"
+      "Content-Length: 100000000000\r\n\r\nGET /livez HTTP/1.1\r\n\r\n";
+  for (const std::string& request : {long_line, big_body}) {
+    const std::string in = exchange_until_closed(daemon_->port(), request, 10);
+    std::size_t answers = 0;
+    for (std::size_t at = 0; (at = in.find("HTTP/1.1 ", at)) != std::string::npos; ++at) ++answers;
+    EXPECT_EQ(answers, 1u) << in.substr(0, 600);
+    EXPECT_EQ(in.rfind("HTTP/1.1 4", 0), 0u) << in.substr(0, 200);
+    EXPECT_NE(in.find("Connection: close"), std::string::npos) << in.substr(0, 400);
+  }
+}
+
 TEST_F(HostileInput, AnotherMethodOnAKnownPathIs405WithAllow) {
   const Answer patch =
       exchange(daemon_->port(), "PATCH /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");

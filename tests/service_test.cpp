@@ -738,8 +738,10 @@ TEST_F(Service, ListPaginatesAndFiltersByState) {
 // with outputs equal to an uninterrupted run's.
 TEST_F(Service, KillNineLosesNoAcceptedJob) {
   auto& d = start();
-  // Long enough (a few seconds) that the first job is surely mid-bake when the daemon dies.
-  const std::string image = png16_of(test::noise(512, 512, 8));
+  // Long enough (a few seconds) that the first job is surely mid-bake when the daemon dies, with
+  // its first progress written a second in (512² finished within that second once the sweep
+  // integrated 1.4x faster: 2026-12-17).
+  const std::string image = png16_of(test::noise(1024, 1024, 8));
   const json spec = {{"outputs", {"shadowed_normal", "ao"}},
                      {"quality", "custom"},
                      {"horizon", {{"directions", 256}}}};

@@ -1169,10 +1169,17 @@ void mount_api(httplib::Server& server, ApiContext& ctx) {
                   req.method + " " + req.path + ": allowed are " + allowed_methods(req.path), ""});
     } else if (res.status == 404) {
       send_error(res, {404, "not_found", "no route " + req.method + " " + req.path, ""});
-    } else if (res.status == 413)
-      send_error(res, {413, "too_large", "the body is over the limit", ""});
-    else if (res.status == 400)
-      send_error(res, {400, "malformed_request", "the request could not be read", ""});
+    } else if (res.status == 413 || res.status == 400) {
+      if (res.status == 413)
+        send_error(res, {413, "too_large", "the body is over the limit", ""});
+      else
+        send_error(res, {400, "malformed_request", "the request could not be read", ""});
+      // The library stopped reading this request part-way (an over-long header line, a body
+      // over the limit): what follows on the connection is not a request boundary. Kept alive,
+      // the rest was parsed as more requests, each answered, and a client reusing the connection
+      // read those answers as its own (schemathesis: "connection aborted").
+      res.set_header("Connection", "close");
+    }
     ctx.metrics.count_request(res.status);
   });
 }
