@@ -178,11 +178,18 @@ def main(src, dst):
         out.append("## Peak memory against input + outputs\n")
         out.append("The input and the requested maps as float32 (`all`: 1 + 18 channels, "
                    "`normal`: 1 + 3) are what any bake must hold. Target: peak RSS ≤ 1.5× that "
-                   "at 4096², all maps. What else coexists at the peak (the horizon phase: "
-                   "cost_model.cpp) is the sweep's slot planes (4 directions × 2 floats per "
-                   "texel), the accumulators (8 planes for `all`), the normals (3) and the "
-                   "padded heights and walk-frame strips; the process also holds its runtime "
-                   "(~200 MiB: the shared libraries and PoCL's).\n")
+                   "at 4096², all maps. The peak phase for `all` (cost_model.cpp) is finalize: the "
+                   "accumulators (8 planes), finalize's maps (10 planes: normal, shadowed_normal, "
+                   "ao, bent_normal), the horizon map waiting for readback (8), the normals (3) "
+                   "and the padded heights on the device, the field on the host, and the "
+                   "process's runtime (~200 MiB: the shared libraries and PoCL's). The horizon "
+                   "phase (the sweep's strips and slot planes beside the accumulators and the "
+                   "horizon map) is below it since the integration's batch of slot planes goes "
+                   "before the horizon map. Levers left: the whole-front-half integrals (4 of the "
+                   "8 accumulator planes) depend on the normal alone and could be summed in "
+                   "finalize, if it reproduces the integration's terms exactly (AO's occluded ≤ "
+                   "whole relies on it, docs/numerics.md); each finalize map read back and freed "
+                   "as it is written.\n")
         out.append("| size | outputs | input + outputs MiB | peak MiB | peak / (input + outputs) "
                    "| model MiB |")
         out.append("|---|---|---|---|---|---|")
