@@ -29,9 +29,9 @@ struct Answer {
   std::string head, body;
 };
 
-// One raw request on its own connection; the first response, split.
-Answer exchange(int port, const std::string& request) {
-  Answer a;
+// A loopback connection to `port` with `request` sent and reads timing out after `seconds`;
+// -1 when it cannot connect.
+int connect_and_send(int port, const std::string& request, int seconds) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
@@ -39,15 +39,23 @@ Answer exchange(int port, const std::string& request) {
   addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
     ::close(fd);
-    return a;
+    return -1;
   }
-  timeval tv{15, 0};
+  timeval tv{seconds, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   for (std::size_t done = 0; done < request.size();) {
     const ssize_t n = ::send(fd, request.data() + done, request.size() - done, MSG_NOSIGNAL);
     if (n <= 0) break;
     done += static_cast<std::size_t>(n);
   }
+  return fd;
+}
+
+// One raw request on its own connection; the first response, split.
+Answer exchange(int port, const std::string& request) {
+  Answer a;
+  const int fd = connect_and_send(port, request, 15);
+  if (fd < 0) return a;
   std::string in;
   char buf[8192];
   for (;;) {
@@ -73,22 +81,8 @@ Answer exchange(int port, const std::string& request) {
 
 // Everything the daemon sends on one connection until it closes it (or `seconds` pass).
 std::string exchange_until_closed(int port, const std::string& request, int seconds) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<std::uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return "";
-  }
-  timeval tv{seconds, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  for (std::size_t done = 0; done < request.size();) {
-    const ssize_t n = ::send(fd, request.data() + done, request.size() - done, MSG_NOSIGNAL);
-    if (n <= 0) break;
-    done += static_cast<std::size_t>(n);
-  }
+  const int fd = connect_and_send(port, request, seconds);
+  if (fd < 0) return "";
   std::string in;
   char buf[8192];
   for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;)
