@@ -60,7 +60,10 @@ TEST(DeviceSweep, HeightsAreLaidOutOnTheDeviceAsTheLayoutStates) {
     options.lanes = lanes;
     Engine engine("any", options);
     for (Borders b : {Borders::wrap, Borders::clamp})
-      for (auto [w, h] : {std::pair{37, 23}, std::pair{5, 3}, std::pair{1, 9}}) {
+      for (const auto& size : {std::pair{37, 23}, std::pair{5, 3}, std::pair{1, 9}}) {
+        // Plain ints, not a structured binding: clang 14 (the asan preset) refuses to capture
+        // those in the lambdas below.
+        const int w = size.first, h = size.second;
         const bool wrap = b == Borders::wrap;
         SCOPED_TRACE(std::to_string(lanes) + " lanes, " + (wrap ? "wrap " : "clamp ") +
                      std::to_string(w) + "x" + std::to_string(h));
