@@ -83,10 +83,6 @@ struct HorizonAlgorithm {
   std::unique_ptr<HorizonPass> (*make_pass)();
 };
 
-// The march's direction table (phase: azimuths 2 pi (j + phase) / count) and chunk schedule
-// (row bands x whole direction groups, two launches in flight, cancel checked before each),
-// for every kernel that marches (march_pass.cpp; the bounce gather, device_bake.cpp).
-// steps: samples per direction (0: the spec's horizon.steps); both calls of one pass agree.
 // Launches `kernel` over a 2-D range of work-items (work_groups.hpp texel_launch: fixed groups on
 // CPUs, dimension 0 rounded up; the kernel returns past the map's stride). lane_packed: each
 // work-item covers LANES texels or lines.
@@ -97,6 +93,10 @@ cl::Event launch_texels(PassContext& ctx, cl::Kernel& kernel, std::array<std::si
 // PoCL's fill runs on one thread), enqueued in order with the kernels.
 void zero_buffer(PassContext& ctx, cl::Buffer& buffer);
 
+// The march's direction table (phase: azimuths 2 pi (j + phase) / count) and chunk schedule
+// (row bands x whole direction groups, two launches in flight, cancel checked before each),
+// for every kernel that marches (march_pass.cpp; the bounce gather, device_bake.cpp).
+// steps: samples per direction (0: the spec's horizon.steps); both calls of one pass agree.
 cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps = 0);
 void run_march_chunks(PassContext& ctx, int directions, const std::string& stage,
                       const std::function<cl::Kernel&(const HbMarchChunk&)>& bind, int steps = 0);
