@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "service/pg_job_store.hpp"
+#include "store/pg_job_store.hpp"
 
 namespace {
 
@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
   app.add_option("--claims", claims, "claims to time")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
-  hbake::service::PgJobStore store(url);  // creates the schema
+  hbake::store::PgJobStore store(url);  // creates the schema
   const auto fill0 = Clock::now();
   // Priorities spread over 0..100 and one job in 50 for the GPU, as a studio queue would be.
   if (!sql(url,
@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "the queue ran dry after %d claims\n", i);
       return 1;
     }
-    if (!store.finish(job->id, job->attempts, hbake::service::JobState::succeeded,
+    if (!store.finish(job->id, job->attempts, hbake::store::JobState::succeeded,
                       nlohmann::json::array(), nlohmann::json::array(), nullptr))
       return 1;
     const auto t2 = Clock::now();

@@ -1,6 +1,7 @@
-# Layers, bottom up: common -> io (OpenImageIO) and cl (OpenCL) -> bake (engine) -> hbaked.
+# Layers, bottom up: common -> io (OpenImageIO) and cl (OpenCL) -> bake (engine) -> store (jobs,
+# leases, tokens) -> service (HTTP) -> hbaked (main). scripts/check_layers.py holds them to it.
 
-add_library(hbake_common STATIC common/error.cpp common/sha256.cpp)
+add_library(hbake_common STATIC common/error.cpp common/sha256.cpp common/durable_file.cpp)
 target_include_directories(hbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_common PUBLIC OpenSSL::Crypto PRIVATE hbake_warnings)
 
@@ -31,7 +32,7 @@ add_library(hbake_bake STATIC
   bake/search_bound.cpp
   bake/reference.cpp
   bake/monte_carlo.cpp
-  bake/oneshot.cpp
+  bake/pipeline.cpp
   bake/cost_model.cpp
   bake/work_groups.cpp
   bake/render.cpp
@@ -44,10 +45,27 @@ target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
 add_executable(hbaked main/hbaked.cpp)
 target_link_libraries(hbaked PRIVATE hbake_bake hbake_spec_flags CLI11::CLI11 hbake_warnings)
 
-# The service: the only HTTP code on the server side.
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# The store: job records, leases and tokens in SQLite (one daemon) or PostgreSQL (a farm); the
+# only SQLite and libpq user.
 find_package(SQLite3 REQUIRED)
 pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+add_library(hbake_store STATIC
+  store/job.cpp
+  store/job_store.cpp
+  store/open_store.cpp
+  store/lease_keeper.cpp
+  store/sqlite_db.cpp
+  store/sqlite_job_store.cpp
+  store/pg_conn.cpp
+  store/pg_schema.cpp
+  store/pg_job_store.cpp
+  store/token_table.cpp
+)
+target_link_libraries(hbake_store PUBLIC hbake_common nlohmann_json::nlohmann_json Threads::Threads
+                      PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ hbake_warnings)
+
+# The service: the only HTTP code on the server side.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 set(_openapi_cpp ${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cpp)
 add_custom_command(
   OUTPUT ${_openapi_cpp}
@@ -70,15 +88,11 @@ add_custom_command(
   COMMENT "Embedding web/"
   VERBATIM)
 add_library(hbake_service STATIC
-  service/job.cpp
-  service/job_store.cpp
+  service/job_view.cpp
   service/data_dir.cpp
-  service/sqlite_job_store.cpp
-  service/pg_job_store.cpp
   service/event_hub.cpp
   service/metrics.cpp
   service/scheduler.cpp
-  service/lease_keeper.cpp
   service/http_api.cpp
   service/http_front.cpp
   service/auth.cpp
@@ -87,6 +101,6 @@ add_library(hbake_service STATIC
   ${_openapi_cpp}
   ${_web_cpp}
 )
-target_link_libraries(hbake_service PUBLIC hbake_bake PkgConfig::HTTPLIB
-                      PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ OpenSSL::SSL hbake_warnings)
+target_link_libraries(hbake_service PUBLIC hbake_bake hbake_store PkgConfig::HTTPLIB
+                      PRIVATE OpenSSL::SSL hbake_warnings)
 target_link_libraries(hbaked PRIVATE hbake_service)

@@ -11,10 +11,10 @@
 #include <ostream>
 #include <string>
 
-#include "service/job.hpp"
-#include "service/job_store.hpp"
+#include "store/job.hpp"
+#include "store/job_store.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 
 class StoreBackend {
  public:
@@ -64,4 +64,4 @@ inline JobRecord make_job(const std::string& id, int priority = 50,
   return j;
 }
 
-}  // namespace hbake::service
+}  // namespace hbake::store

@@ -10,8 +10,9 @@
 #include <vector>
 
 #include "common/error.hpp"
+#include "service/job_view.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 namespace {
 
 using nlohmann::json;
@@ -220,7 +221,7 @@ TEST_P(JobStoreContract, SucceededJobSaysStageDone) {
   EXPECT_EQ(ok.stages, stages);
   EXPECT_EQ(ok.outputs, outputs);
   EXPECT_EQ(ok.owner, "w");  // the last holder stays on record
-  EXPECT_EQ(to_api_json(ok)["progress"]["stage"], "done");
+  EXPECT_EQ(service::to_api_json(ok)["progress"]["stage"], "done");
 
   // A failed job keeps the stage it failed in.
   ASSERT_TRUE(store.claim_next("w", "pocl:0", "cpu"));
@@ -649,4 +650,4 @@ TEST_P(JobStoreContract, ConcurrentReapersRequeueEachJobOnce) {
 }
 
 }  // namespace
-}  // namespace hbake::service
+}  // namespace hbake::store

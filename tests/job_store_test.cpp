@@ -15,11 +15,14 @@
 #include "common/error.hpp"
 #include "job_store_contract.hpp"
 #include "service/data_dir.hpp"
-#include "service/job.hpp"
-#include "service/sqlite_job_store.hpp"
+#include "store/job.hpp"
+#include "store/open_store.hpp"
+#include "store/sqlite_job_store.hpp"
 
 namespace hbake::service {
 namespace {
+
+using namespace hbake::store;  // the store under test
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -19,10 +19,13 @@
 #include "job_store_contract.hpp"
 #include "pg_server.hpp"
 #include "service/auth.hpp"
-#include "service/pg_job_store.hpp"
+#include "store/open_store.hpp"
+#include "store/pg_job_store.hpp"
 
 namespace hbake::service {
 namespace {
+
+using namespace hbake::store;  // the store under test
 
 using hbake::testing::PgServer;
 

@@ -34,7 +34,7 @@
 #include "io/map_writer.hpp"
 #include "png_input.hpp"
 #include "service/http_api.hpp"
-#include "service/sqlite_job_store.hpp"
+#include "store/sqlite_job_store.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -787,7 +787,7 @@ TEST_F(Service, StaleWorkerDropsAJobClaimedAgain) {
   auto& d = start();
   const std::string id = submit_blocker();
   ASSERT_TRUE(wait_state(id, "running"));
-  service::SqliteJobStore store((dir_ / "var" / "jobs.sqlite").string());
+  store::SqliteJobStore store((dir_ / "var" / "jobs.sqlite").string());
   const auto theirs = store.get(id);
   ASSERT_TRUE(theirs);
   // "host/pid/device"

@@ -1,8 +1,5 @@
 #include "cl/program_cache.hpp"
 
-#include <unistd.h>
-
-#include <atomic>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -10,6 +7,7 @@
 #include <vector>
 
 #include "cl/cl_error.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 
@@ -22,23 +20,16 @@ std::vector<unsigned char> read_file(const std::filesystem::path& path) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-// Temp file + rename, so a concurrent reader never sees half a binary.
-void write_file_atomically(const std::filesystem::path& path,
-                           const std::vector<unsigned char>& bytes) {
-  std::error_code ec;
-  std::filesystem::create_directories(path.parent_path(), ec);
-  static std::atomic<unsigned> counter{0};
-  const auto temp = path.string() + ".tmp." + std::to_string(::getpid()) + "." +
-                    std::to_string(counter.fetch_add(1));
-  {
-    std::ofstream out(temp, std::ios::binary);
-    if (!out) return;
-    out.write(reinterpret_cast<const char*>(bytes.data()),
-              static_cast<std::streamsize>(bytes.size()));
-    if (!out) return;
+// The cache is an optimisation: a binary that cannot be stored (read-only or full disk) is
+// rebuilt next time, never an error of the build that made it.
+void store_binary(const std::filesystem::path& path, const std::vector<unsigned char>& binary) {
+  try {
+    std::error_code ec;
+    std::filesystem::create_directories(path.parent_path(), ec);
+    const auto* first = reinterpret_cast<const std::byte*>(binary.data());
+    write_file_atomically(path.string(), std::vector<std::byte>(first, first + binary.size()));
+  } catch (const Error&) {
   }
-  std::filesystem::rename(temp, path, ec);
-  if (ec) std::filesystem::remove(temp, ec);
 }
 
 std::string build_log(const ::cl::Program& program, const ::cl::Device& device) {
@@ -99,7 +90,7 @@ std::filesystem::path kernel_cache_dir() {
     build_or_throw(program, device, info, full_options);
     auto binaries = program.getInfo<CL_PROGRAM_BINARIES>();
     if (binaries.size() == 1 && !binaries.front().empty())
-      write_file_atomically(path, binaries.front());
+      store_binary(path, binaries.front());
     return program;
   } catch (const ::cl::Error& e) {
     throw_device_error(e, "creating a program on " + info.id);

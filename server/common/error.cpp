@@ -1,5 +1,8 @@
 #include "common/error.hpp"
 
+#include <cerrno>
+#include <cstring>
+
 namespace hbake {
 
 const char* error_code_name(ErrorCode code) {
@@ -28,6 +31,12 @@ const char* error_code_name(ErrorCode code) {
       return "internal";
   }
   return "internal";
+}
+
+void throw_file_error(const std::string& what, const std::string& path) {
+  const int err = errno;
+  throw Error(err == ENOSPC || err == EDQUOT ? ErrorCode::insufficient_storage : ErrorCode::io,
+              what + " '" + path + "': " + std::strerror(err));
 }
 
 }  // namespace hbake

@@ -36,4 +36,8 @@ class Error : public std::runtime_error {
   std::string field_;
 };
 
+// The Error for `errno` after a failed file call: "<what> '<path>': <strerror>", a full disk or
+// quota (ENOSPC, EDQUOT) insufficient_storage (the service answers 507), anything else io.
+[[noreturn]] void throw_file_error(const std::string& what, const std::string& path);
+
 }  // namespace hbake

@@ -12,7 +12,7 @@
 
 #include "bake/engine.hpp"
 #include "bake/map_file.hpp"
-#include "bake/oneshot.hpp"
+#include "bake/pipeline.hpp"
 #include "bake/planner.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"

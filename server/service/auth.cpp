@@ -1,15 +1,14 @@
 #include "service/auth.hpp"
 
 #include <openssl/rand.h>
-#include <sqlite3.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "common/error.hpp"
 #include "common/sha256.hpp"
-#include "service/job.hpp"
-#include "service/pg_job_store.hpp"
+#include "store/job.hpp"
+#include "store/token_table.hpp"
 
 namespace hbake::service {
 
@@ -45,75 +44,8 @@ bool valid_label(const std::string& s) {
 
 }  // namespace
 
-namespace {
-
-// DATA/tokens.sqlite, for a daemon with its own SQLite store.
-class SqliteTokenTable final : public TokenTable {
- public:
-  explicit SqliteTokenTable(const std::filesystem::path& path) {
-    if (sqlite3_open_v2(path.c_str(), &db_,
-                        SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
-                        nullptr) != SQLITE_OK) {
-      const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
-      sqlite3_close(db_);
-      throw Error(ErrorCode::io, "token store: cannot open " + path.string() + ": " + why);
-    }
-    sqlite3_busy_timeout(db_, 5000);
-    try {
-      run("PRAGMA journal_mode=WAL", {});
-    } catch (...) {
-      sqlite3_close(db_);
-      throw;
-    }
-  }
-  ~SqliteTokenTable() override { sqlite3_close(db_); }
-  SqliteTokenTable(const SqliteTokenTable&) = delete;
-  SqliteTokenTable& operator=(const SqliteTokenTable&) = delete;
-
-  std::vector<Row> run(const std::string& sql, const std::vector<std::string>& params) override {
-    sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db_, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) fail(sql);
-    for (std::size_t i = 0; i < params.size(); ++i)
-      sqlite3_bind_text(st, static_cast<int>(i + 1), params[i].c_str(),
-                        static_cast<int>(params[i].size()), SQLITE_TRANSIENT);
-    std::vector<Row> rows;
-    int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-      Row r;
-      for (int c = 0; c < sqlite3_column_count(st); ++c) {
-        const auto* p = sqlite3_column_text(st, c);
-        r.push_back(p ? reinterpret_cast<const char*>(p) : "");
-      }
-      rows.push_back(std::move(r));
-    }
-    sqlite3_finalize(st);
-    if (rc != SQLITE_DONE) fail(sql);
-    return rows;
-  }
-
- private:
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(ErrorCode::io, "token store: " + what + ": " + sqlite3_errmsg(db_));
-  }
-  sqlite3* db_ = nullptr;
-};
-
-}  // namespace
-
 TokenStore::TokenStore(const std::filesystem::path& data_dir, const std::string& store)
-    : db_(is_postgres_url(store)
-              ? open_pg_token_table(store)
-              : std::unique_ptr<TokenTable>(new SqliteTokenTable(data_dir / "tokens.sqlite"))) {
-  db_->run(
-      "CREATE TABLE IF NOT EXISTS tokens ("
-      " hash TEXT PRIMARY KEY, name TEXT NOT NULL, tenant TEXT NOT NULL, scope TEXT NOT NULL,"
-      " created_at TEXT NOT NULL, revoked_at TEXT NOT NULL DEFAULT '')",
-      {});
-  db_->run(
-      "CREATE UNIQUE INDEX IF NOT EXISTS tokens_valid_name ON tokens(name)"
-      " WHERE revoked_at = ''",
-      {});
-}
+    : db_(store::open_token_table(data_dir, store)) {}
 
 TokenStore::~TokenStore() = default;
 
@@ -138,7 +70,7 @@ std::string TokenStore::create(const std::string& name, const std::string& tenan
                 "a token named '" + name + "' exists; revoke it first or pick another name",
                 "name");
   db_->run("INSERT INTO tokens (hash, name, tenant, scope, created_at) VALUES (?, ?, ?, ?, ?)",
-           {sha256_hex(token), name, tenant, scope_name(scope), utc_now()});
+           {sha256_hex(token), name, tenant, scope_name(scope), store::utc_now()});
   return token;
 }
 
@@ -167,7 +99,7 @@ bool TokenStore::revoke(const std::string& name_or_id) {
               "UPDATE tokens SET revoked_at = ? WHERE revoked_at = '' AND (name = ? OR"
               " (length(CAST(? AS TEXT)) >= 8 AND substr(hash, 1, length(CAST(? AS TEXT))) ="
               " ?)) RETURNING hash",
-              {utc_now(), name_or_id, name_or_id, name_or_id, name_or_id})
+              {store::utc_now(), name_or_id, name_or_id, name_or_id, name_or_id})
            .empty();
   cache_.clear();
   return changed;

@@ -7,7 +7,7 @@
 // (404), except for admin.
 //
 // Tokens live apart from the queue, in DATA/tokens.sqlite, or for a farm on PostgreSQL in the
-// table `tokens` of its database (every daemon of the farm then knows every token): the CLI adds
+// table `tokens` of its database (store/token_table.hpp) (every daemon of the farm then knows every token): the CLI adds
 // and revokes them while daemons run, and a daemon reads them per request (cached for a second or
 // two), so a revocation takes effect within that.
 #pragma once
@@ -21,6 +21,10 @@
 #include <optional>
 #include <string>
 #include <vector>
+
+namespace hbake::store {
+class TokenTable;
+}
 
 namespace hbake::service {
 
@@ -50,16 +54,6 @@ struct TokenInfo {
   std::string created_at, revoked_at;  // ISO 8601 UTC; revoked_at empty while valid
 };
 
-// Where the token store keeps its table: SQL with '?' placeholders, text in and out.
-class TokenTable {
- public:
-  virtual ~TokenTable() = default;
-  using Row = std::vector<std::string>;
-  // Runs one statement; its result rows (empty for a statement without RETURNING). Throws
-  // Error(io).
-  virtual std::vector<Row> run(const std::string& sql, const std::vector<std::string>& params) = 0;
-};
-
 class TokenStore {
  public:
   // DATA/tokens.sqlite, or with `store` a postgresql:// URL (job_store.hpp, open_job_store) the
@@ -82,7 +76,7 @@ class TokenStore {
   int count_valid();
 
  private:
-  std::unique_ptr<TokenTable> db_;
+  std::unique_ptr<store::TokenTable> db_;
   std::mutex mutex_;
   struct Cached {
     std::optional<Principal> principal;

@@ -16,14 +16,16 @@
 #include <tuple>
 #include <variant>
 
-#include "bake/oneshot.hpp"
+#include "bake/pipeline.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
-#include "service/sqlite_job_store.hpp"
+#include "store/sqlite_job_store.hpp"
 
 namespace hbake::service {
 namespace fs = std::filesystem;
 using nlohmann::json;
+using store::SqliteJobStore;
 
 namespace {
 

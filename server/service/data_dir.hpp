@@ -4,7 +4,7 @@
 //   DATA/jobs.sqlite         the job store (open_job_store)
 //   DATA/jobs/<id>/job.json  the record as submitted: enough to rebuild it without the store
 //   DATA/jobs/<id>/input     the uploaded height image
-//   DATA/jobs/<id>/out/      the maps and manifest.json (bake/oneshot.hpp, run_pipeline)
+//   DATA/jobs/<id>/out/      the maps and manifest.json (bake/pipeline.hpp, run_pipeline)
 //   DATA/jobs/<id>/attempt-<n>/  where attempt n bakes, moved to out/ once it is the job's end
 //
 // Folders are created and removed durably (the parent folder is synced), like the files in them.
@@ -19,8 +19,8 @@
 #include <thread>
 #include <vector>
 
-#include "bake/oneshot.hpp"
-#include "service/job_store.hpp"
+#include "bake/pipeline.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 

@@ -17,7 +17,7 @@
 #include <optional>
 #include <string>
 
-#include "service/job.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 

@@ -1,6 +1,5 @@
 #include "service/http_api.hpp"
 
-#include "service/pg_job_store.hpp"
 #include "service/scheduler.hpp"
 
 #include <httplib.h>
@@ -16,17 +15,19 @@
 
 #include "bake/map_file.hpp"
 #include "bake/maps.hpp"
-#include "bake/oneshot.hpp"
+#include "bake/pipeline.hpp"
 #include "bake/planner.hpp"
 #include "bake/preview.hpp"
 #include "bake/render.hpp"
 #include "bake/spec.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 #include "io/height_reader.hpp"
 #include "io/map_writer.hpp"
 #include "service/data_dir.hpp"
 #include "service/http_front.hpp"
+#include "service/job_view.hpp"
 #include "service/web_ui.hpp"
 
 namespace hbake::service {
@@ -268,7 +269,7 @@ void post_plan(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
 // last heartbeat listed them), matches a spec's `device`: "any", an id, a kind or "host/id".
 bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
   if (ctx.scheduler.can_run(constraint)) return true;
-  if (!is_postgres_url(ctx.options.store)) return false;
+  if (!ctx.store.shared()) return false;
   const auto lease =
       std::chrono::milliseconds(static_cast<std::int64_t>(ctx.options.lease_seconds * 1000));
   for (const auto& w : ctx.store.workers(lease)) {
@@ -293,7 +294,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   if (!can_run_in_farm(ctx, spec.device))
     throw ApiError{503, "no_device",
                    "no device here" +
-                       std::string(is_postgres_url(ctx.options.store) ? " or in the farm" : "") +
+                       std::string(ctx.store.shared() ? " or in the farm" : "") +
                        " can run device '" + spec.device + "'",
                    "device"};
 

@@ -13,7 +13,7 @@
 
 #include "service/auth.hpp"
 #include "service/event_hub.hpp"
-#include "service/job_store.hpp"
+#include "service/store_names.hpp"
 #include "service/metrics.hpp"
 #include "service/scheduler.hpp"
 #include "service/service.hpp"

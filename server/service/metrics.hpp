@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "service/job.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 

@@ -5,7 +5,8 @@
 #include <climits>
 #include <cstdio>
 
-#include "bake/oneshot.hpp"
+#include "bake/pipeline.hpp"
+#include "common/durable_file.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "common/error.hpp"

@@ -1,6 +1,6 @@
 // One worker thread per OpenCL device, all serving the one durable queue (heterogeneous: a CPU
 // and a GPU take jobs at the same time; a job's `device` constraint is honoured by claim_next).
-// A worker claims a job, runs the bake pipeline (bake/oneshot.hpp) with progress pushed to the
+// A worker claims a job, runs the bake pipeline (bake/pipeline.hpp) with progress pushed to the
 // event hub (and persisted at a coarse interval), and records the final state under its claim's
 // attempt; a refused attempt (the job was re-queued meanwhile) is dropped, recording nothing.
 // Nothing escapes a worker: every error becomes the job's error. A job that ends in any state but
@@ -20,7 +20,7 @@
 
 #include "bake/engine.hpp"
 #include "service/event_hub.hpp"
-#include "service/job_store.hpp"
+#include "service/store_names.hpp"
 #include "service/metrics.hpp"
 
 namespace hbake::service {

@@ -11,13 +11,13 @@
 #include <filesystem>
 #include <thread>
 
-#include "bake/oneshot.hpp"
+#include "bake/pipeline.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "service/data_dir.hpp"
 #include "service/http_api.hpp"
 #include "service/http_front.hpp"
-#include "service/lease_keeper.hpp"
-#include "service/pg_job_store.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 
@@ -100,7 +100,7 @@ void Service::start(bool handle_signals) {
   if (s.options.role == "worker" && s.options.devices == std::vector<std::string>{"none"})
     throw Error(ErrorCode::invalid_spec, "--role worker with --devices none would do nothing",
                 "role");
-  const bool shared_store = is_postgres_url(s.options.store);
+  const bool shared_store = store::is_postgres_url(s.options.store);
   if (s.options.role != "all" && !shared_store)
     throw Error(ErrorCode::invalid_spec,
                 "--role " + s.options.role +

@@ -20,11 +20,12 @@
 #include "service/metrics.hpp"
 #include "service/scheduler.hpp"
 #include "service/service.hpp"
-#include "service/sqlite_job_store.hpp"
+#include "store/sqlite_job_store.hpp"
 
 namespace {
 
 using namespace hbake::service;
+using hbake::store::SqliteJobStore;
 namespace fs = std::filesystem;
 
 struct Daemon {

@@ -10,9 +10,9 @@
 #include <utility>
 #include <vector>
 
-#include "service/job.hpp"
+#include "store/job.hpp"
 
-namespace hbake::service::store_rows {
+namespace hbake::store::rows {
 
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
@@ -108,4 +108,4 @@ class ErrorMemory {
   std::chrono::steady_clock::time_point at_;
 };
 
-}  // namespace hbake::service::store_rows
+}  // namespace hbake::store::rows

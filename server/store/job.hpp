@@ -8,7 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace hbake::service {
+namespace hbake::store {
 
 enum class JobState { queued, running, succeeded, failed, canceled };
 
@@ -52,9 +52,6 @@ struct JobRevision {
 // The job's ETag: a quoted "seq.rev", changing whenever the record does.
 std::string job_etag(std::int64_t seq, std::int64_t rev);
 
-// The job as the API shows it; output URLs are relative to the server root.
-nlohmann::json to_api_json(JobRecord job);
-
 // Current UTC time as "2026-12-13T23:10:00.123Z"; utc_time: any time point, the same way.
 std::string utc_now();
 std::string utc_time(std::chrono::system_clock::time_point t);
@@ -70,4 +67,4 @@ bool same_request(const std::string& stored_hash, const nlohmann::json& normalis
 // when the job has one (input.albedo.sha256).
 std::string inputs_digest(const nlohmann::json& input);
 
-}  // namespace hbake::service
+}  // namespace hbake::store

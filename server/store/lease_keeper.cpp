@@ -1,9 +1,9 @@
-#include "service/lease_keeper.hpp"
+#include "store/lease_keeper.hpp"
 
 #include <algorithm>
 #include <cstdio>
 
-namespace hbake::service {
+namespace hbake::store {
 
 LeaseKeeper::LeaseKeeper(JobStore& store, std::string worker, std::function<nlohmann::json()> info,
                          LeaseOptions options, std::function<void(const LostJob&)> on_lost)
@@ -64,4 +64,4 @@ void LeaseKeeper::beat() {
   }
 }
 
-}  // namespace hbake::service
+}  // namespace hbake::store

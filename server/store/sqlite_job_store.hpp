@@ -11,15 +11,12 @@
 #include <chrono>
 #include <mutex>
 #include <string>
-#include <unordered_map>
 
-#include "service/job_store.hpp"
-#include "service/store_rows.hpp"
+#include "store/job_store.hpp"
+#include "store/sqlite_db.hpp"
+#include "store/store_rows.hpp"
 
-struct sqlite3;
-struct sqlite3_stmt;
-
-namespace hbake::service {
+namespace hbake::store {
 
 class SqliteJobStore final : public JobStore {
  public:
@@ -58,10 +55,7 @@ class SqliteJobStore final : public JobStore {
   bool remove(const std::string& id) override;
   std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) override;
   std::string health() override;
-
-  // Prepared statements by SQL text, kept for the connection's life (prepare is most of a simple
-  // query's cost: 18 % of the daemon's CPU under wrk on GET /v1/jobs/{id} before this cache).
-  using StatementCache = std::unordered_map<std::string, sqlite3_stmt*>;
+  bool shared() const override { return false; }
 
   // How long a failed store call keeps health() reporting it.
   static constexpr std::chrono::seconds kErrorMemory{10};
@@ -73,9 +67,8 @@ class SqliteJobStore final : public JobStore {
   auto locked(F f);
 
   std::mutex mutex_;
-  sqlite3* db_ = nullptr;
-  StatementCache stmts_;            // under mutex_
-  store_rows::ErrorMemory errors_;  // under mutex_
+  SqliteDb db_;                     // under mutex_, with its reusable statements
+  rows::ErrorMemory errors_;  // under mutex_
 };
 
-}  // namespace hbake::service
+}  // namespace hbake::store

@@ -1,123 +1,27 @@
-#include "service/sqlite_job_store.hpp"
-
-#include <sqlite3.h>
+#include "store/sqlite_job_store.hpp"
 
 #include <iterator>
 
 #include "common/error.hpp"
-#include "service/store_rows.hpp"
+#include "store/sqlite_db.hpp"
+#include "store/store_rows.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 namespace {
 
-using store_rows::kColumns;
-using store_rows::RawRow;
-using store_rows::read_raw;
-using store_rows::read_row;
+using rows::kColumns;
+using rows::RawRow;
+using rows::read_raw;
+using rows::read_row;
 
-// A full disk (SQLITE_FULL) is insufficient_storage, so a submission answers 507; the rest io.
-ErrorCode code_of(int rc) {
-  return (rc & 0xff) == SQLITE_FULL ? ErrorCode::insufficient_storage : ErrorCode::io;
-}
-
-[[noreturn]] void fail(sqlite3* db, const std::string& what) {
-  throw Error(db ? code_of(sqlite3_errcode(db)) : ErrorCode::io,
-              "job store: " + what + ": " + (db ? sqlite3_errmsg(db) : "no db"));
-}
-
-// A prepared statement: one of its own, finalized at the end of its scope, or one taken from the
-// store's cache (prepared once per SQL text; reset and unbound at the end of its scope, so it
-// holds no read transaction and no stale binding). Only ever used under the store's mutex.
-class Statement {
- public:
-  Statement(sqlite3* db, const char* sql) : db_(db) {
-    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK) fail(db, sql);
-  }
-  Statement(sqlite3* db, SqliteJobStore::StatementCache& cache, const std::string& sql)
-      : db_(db), cached_(true) {
-    sqlite3_stmt*& slot = cache[sql];
-    if (!slot && sqlite3_prepare_v3(db, sql.c_str(), -1, SQLITE_PREPARE_PERSISTENT, &slot,
-                                    nullptr) != SQLITE_OK) {
-      cache.erase(sql);
-      fail(db, sql);
-    }
-    stmt_ = slot;
-  }
-  ~Statement() {
-    if (!cached_) {
-      sqlite3_finalize(stmt_);
-      return;
-    }
-    sqlite3_reset(stmt_);
-    sqlite3_clear_bindings(stmt_);
-  }
-  Statement(const Statement&) = delete;
-  Statement& operator=(const Statement&) = delete;
-
-  Statement& bind(int i, const std::string& v) {
-    sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
-    return *this;
-  }
-  Statement& bind(int i, std::int64_t v) {
-    sqlite3_bind_int64(stmt_, i, v);
-    return *this;
-  }
-  Statement& bind(int i, int v) { return bind(i, static_cast<std::int64_t>(v)); }
-  Statement& bind(int i, double v) {
-    sqlite3_bind_double(stmt_, i, v);
-    return *this;
-  }
-  // True while there is a row.
-  bool step() {
-    const int rc = sqlite3_step(stmt_);
-    if (rc == SQLITE_ROW) return true;
-    if (rc == SQLITE_DONE) return false;
-    fail(db_, "step");
-  }
-  std::string text(int col) const {
-    const auto* p = sqlite3_column_text(stmt_, col);
-    return p ? reinterpret_cast<const char*>(p) : "";
-  }
-  std::int64_t integer(int col) const { return sqlite3_column_int64(stmt_, col); }
-  double real(int col) const { return sqlite3_column_double(stmt_, col); }
-
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
-  bool cached_ = false;
-};
-
-void exec(sqlite3* db, const char* sql) {
-  char* err = nullptr;
-  if (const int rc = sqlite3_exec(db, sql, nullptr, nullptr, &err); rc != SQLITE_OK) {
-    std::string msg = err ? err : "?";
-    sqlite3_free(err);
-    throw Error(code_of(rc), std::string("job store: ") + sql + ": " + msg);
-  }
-}
-
-// BEGIN IMMEDIATE ... COMMIT, rolled back if anything throws.
-class Transaction {
- public:
-  explicit Transaction(sqlite3* db) : db_(db) { exec(db_, "BEGIN IMMEDIATE"); }
-  void commit() {
-    exec(db_, "COMMIT");
-    done_ = true;
-  }
-  ~Transaction() {
-    if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
-  }
-
- private:
-  sqlite3* db_;
-  bool done_ = false;
-};
+using Statement = SqliteStatement;
+using Transaction = SqliteTransaction;
 
 // Every fenced update matches the job only while it runs under the caller's attempt.
 constexpr const char* kFence = " WHERE id = ? AND attempts = ? AND state = 'running'";
 
-int user_version(sqlite3* db) {
-  Statement q(db, "PRAGMA user_version");
+int user_version(SqliteDb& db) {
+  Statement q(db, Prepare::once, "PRAGMA user_version");
   q.step();
   return static_cast<int>(q.integer(0));
 }
@@ -161,7 +65,7 @@ static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
 // One transaction, so a second daemon opening the same file at once waits and then sees the
 // migrated version instead of migrating twice.
-void migrate(sqlite3* db, const std::string& path) {
+void migrate(SqliteDb& db, const std::string& path) {
   Transaction tx(db);
   const int version = user_version(db);
   if (version > SqliteJobStore::kSchemaVersion)
@@ -169,21 +73,21 @@ void migrate(sqlite3* db, const std::string& path) {
                                    std::to_string(version) + "; this hbaked reads up to " +
                                    std::to_string(SqliteJobStore::kSchemaVersion));
   if (version == 0) {  // the first release's schema, or none yet
-    exec(db, kCreateVersion0);
-    exec(db, "CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key)");
+    db.exec(kCreateVersion0);
+    db.exec("CREATE UNIQUE INDEX IF NOT EXISTS jobs_idem ON jobs(idem_key)");
   }
-  exec(db, "CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(state, priority DESC, seq)");
-  for (int v = version; v < SqliteJobStore::kSchemaVersion; ++v) exec(db, kMigrations[v]);
+  db.exec("CREATE INDEX IF NOT EXISTS jobs_queue ON jobs(state, priority DESC, seq)");
+  for (int v = version; v < SqliteJobStore::kSchemaVersion; ++v) db.exec(kMigrations[v]);
   if (version != SqliteJobStore::kSchemaVersion)
-    exec(db, ("PRAGMA user_version = " + std::to_string(SqliteJobStore::kSchemaVersion)).c_str());
+    db.exec(("PRAGMA user_version = " + std::to_string(SqliteJobStore::kSchemaVersion)).c_str());
   tx.commit();
 }
 
 // PRAGMA quick_check: "ok", or the problems it found (or the error it stopped at).
-void check_integrity(sqlite3* db, const std::string& path) {
+void check_integrity(SqliteDb& db, const std::string& path) {
   std::string problems;
   try {
-    Statement q(db, "PRAGMA quick_check(5)");
+    Statement q(db, Prepare::once, "PRAGMA quick_check(5)");
     while (q.step())
       if (const std::string row = q.text(0); row != "ok")
         problems += (problems.empty() ? "" : "; ") + row;
@@ -217,47 +121,29 @@ auto SqliteJobStore::locked(F f) {
   }
 }
 
-SqliteJobStore::SqliteJobStore(const std::string& path) {
-  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, nullptr) !=
-      SQLITE_OK) {
-    std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
-    sqlite3_close(db_);
-    throw Error(ErrorCode::io, "job store: cannot open '" + path + "': " + msg);
-  }
-  try {
-    sqlite3_busy_timeout(db_, 5000);
-    exec(db_, "PRAGMA journal_mode=WAL");
-    exec(db_, "PRAGMA synchronous=FULL");
-    check_integrity(db_, path);
-    migrate(db_, path);
-  } catch (...) {
-    sqlite3_close(db_);
-    throw;
-  }
+SqliteJobStore::SqliteJobStore(const std::string& path) : db_(path, "job store") {
+  db_.exec("PRAGMA journal_mode=WAL");
+  db_.exec("PRAGMA synchronous=FULL");
+  check_integrity(db_, path);
+  migrate(db_, path);
 }
 
-SqliteJobStore::~SqliteJobStore() {
-  for (auto& [sql, stmt] : stmts_) sqlite3_finalize(stmt);
-  sqlite3_close(db_);
-}
+SqliteJobStore::~SqliteJobStore() = default;
 
 JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
   return locked([&] {
     Transaction tx(db_);
     if (!job.idempotency_key.empty()) {
-      Statement q(
-          db_, stmts_,
-          (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
+      Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
       q.bind(1, job.idempotency_key).bind(2, job.tenant);
       if (q.step()) return read_row(q);
     }
-    Statement ins(db_, stmts_,
-                  "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
+    Statement ins(db_, Prepare::reuse, "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
                   "input, idem_key, request_hash, tenant, plan)"
                   " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21)");
     bind_record(ins, job);
     ins.step();
-    job.seq = sqlite3_last_insert_rowid(db_);
+    job.seq = db_.last_insert_rowid();
     job.state = JobState::queued;
     tx.commit();
     return job;
@@ -266,7 +152,7 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
 
 std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
   auto row = locked([&]() -> std::optional<RawRow> {
-    Statement q(db_, stmts_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
+    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
     q.bind(1, id);
     if (!q.step()) return std::nullopt;
     return read_raw(q);
@@ -276,7 +162,7 @@ std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
 }
 
 std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
-  Statement q(db_, stmts_, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
+  Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
   q.bind(1, id);
   if (!q.step()) return std::nullopt;
   return read_row(q);
@@ -284,7 +170,7 @@ std::optional<JobRecord> SqliteJobStore::get_locked(const std::string& id) {
 
 std::optional<JobRevision> SqliteJobStore::revision(const std::string& id) {
   return locked([&]() -> std::optional<JobRevision> {
-    Statement q(db_, stmts_, "SELECT seq, rev, tenant FROM jobs WHERE id = ?");
+    Statement q(db_, Prepare::reuse, "SELECT seq, rev, tenant FROM jobs WHERE id = ?");
     q.bind(1, id);
     if (!q.step()) return std::nullopt;
     return JobRevision{q.integer(0), q.integer(1), q.text(2)};
@@ -294,9 +180,7 @@ std::optional<JobRevision> SqliteJobStore::revision(const std::string& id) {
 std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key,
                                                                  const std::string& tenant) {
   auto row = locked([&]() -> std::optional<RawRow> {
-    Statement q(
-        db_, stmts_,
-        (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
+    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
     q.bind(1, key).bind(2, tenant);
     if (!q.step()) return std::nullopt;
     return read_raw(q);
@@ -312,7 +196,7 @@ std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int l
     const std::string sql = std::string("SELECT ") + kColumns +
                             " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = 0 OR seq < ?2)"
                             " AND (?4 = 0 OR tenant = ?5) ORDER BY seq DESC LIMIT ?3";
-    Statement q(db_, stmts_, sql);
+    Statement q(db_, Prepare::reuse, sql);
     q.bind(1, state ? std::string(state_name(*state)) : std::string())
         .bind(2, before_seq)
         .bind(3, limit)
@@ -322,7 +206,7 @@ std::vector<JobRecord> SqliteJobStore::list(std::optional<JobState> state, int l
     while (q.step()) rows.push_back(read_raw(q));
     return rows;
   });
-  return store_rows::parse_all(std::move(rows));
+  return rows::parse_all(std::move(rows));
 }
 
 std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
@@ -330,8 +214,7 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
                                                     const std::string& device_kind) {
   return locked([&]() -> std::optional<JobRecord> {
     Transaction tx(db_);
-    Statement q(db_, stmts_,
-                (std::string("SELECT ") + kColumns +
+    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns +
                  " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?, ?)"
                  " ORDER BY priority DESC, seq ASC LIMIT 1"));
     q.bind(1, device_id).bind(2, device_kind).bind(3, qualified_device(owner, device_id));
@@ -345,9 +228,7 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     job.progress = 0.0;
     job.stage.clear();
     job.eta_seconds = -1;
-    Statement up(
-        db_, stmts_,
-        "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
+    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
         " started_at = ?, progress = 0, stage = '', eta = -1, worker = ?, cancel_requested = 0"
         " WHERE id = ?");
     up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
@@ -361,8 +242,7 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
 ProgressAck SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
                                             const std::string& stage, double eta_seconds) {
   return locked([&] {
-    Statement up(db_, stmts_,
-                 (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") +
+    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") +
                   kFence + " RETURNING cancel_requested"));
     up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
     ProgressAck ack;
@@ -375,12 +255,11 @@ ProgressAck SqliteJobStore::update_progress(const std::string& id, int attempt, 
 
 bool SqliteJobStore::request_cancel(const std::string& id) {
   return locked([&] {
-    Statement up(db_, stmts_,
-                 "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = ? AND"
+    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = ? AND"
                  " state = 'running'");
     up.bind(1, id);
     up.step();
-    return sqlite3_changes(db_) == 1;
+    return db_.changes() == 1;
   });
 }
 
@@ -392,9 +271,7 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
                 std::string("job store: finish() wants a final state, not ") + state_name(state));
   return locked([&] {
     const bool succeeded = state == JobState::succeeded;
-    Statement up(
-        db_, stmts_,
-        (std::string("UPDATE jobs SET rev = rev + 1, state = ?, finished_at = ?, stages = ?,"
+    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, state = ?, finished_at = ?, stages = ?,"
                      " outputs = ?, error = ?, eta = -1") +
          (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence));
     up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
@@ -402,20 +279,18 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
     up.bind(4, succeeded ? outputs.dump() : std::string("[]")).bind(5, error.dump());
     up.bind(6, id).bind(7, attempt);
     up.step();
-    return sqlite3_changes(db_) == 1;
+    return db_.changes() == 1;
   });
 }
 
 bool SqliteJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
-    Statement up(
-        db_, stmts_,
-        (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', worker = '',"
+    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', worker = '',"
                      " progress = 0, stage = '', eta = -1") +
          kFence));
     up.bind(1, id).bind(2, attempt);
     up.step();
-    return sqlite3_changes(db_) == 1;
+    return db_.changes() == 1;
   });
 }
 
@@ -431,8 +306,7 @@ std::int64_t epoch_ms() {
 
 void SqliteJobStore::heartbeat(const std::string& worker, const nlohmann::json& info) {
   locked([&] {
-    Statement up(db_, stmts_,
-                 "INSERT INTO workers (id, info, started_at, heartbeat_ms) VALUES (?, ?, ?, ?)"
+    Statement up(db_, Prepare::reuse, "INSERT INTO workers (id, info, started_at, heartbeat_ms) VALUES (?, ?, ?, ?)"
                  " ON CONFLICT (id) DO UPDATE SET info = excluded.info,"
                  " heartbeat_ms = excluded.heartbeat_ms");
     up.bind(1, worker).bind(2, info.dump()).bind(3, utc_now()).bind(4, epoch_ms());
@@ -442,7 +316,7 @@ void SqliteJobStore::heartbeat(const std::string& worker, const nlohmann::json& 
 
 void SqliteJobStore::retire_worker(const std::string& worker) {
   locked([&] {
-    Statement del(db_, stmts_, "DELETE FROM workers WHERE id = ?");
+    Statement del(db_, Prepare::reuse, "DELETE FROM workers WHERE id = ?");
     del.bind(1, worker);
     del.step();
   });
@@ -450,18 +324,17 @@ void SqliteJobStore::retire_worker(const std::string& worker) {
 
 int SqliteJobStore::forget_workers(std::chrono::milliseconds silent_for) {
   return locked([&] {
-    Statement del(db_, stmts_, "DELETE FROM workers WHERE heartbeat_ms < ?");
+    Statement del(db_, Prepare::reuse, "DELETE FROM workers WHERE heartbeat_ms < ?");
     del.bind(1, epoch_ms() - static_cast<std::int64_t>(silent_for.count()));
     del.step();
-    return sqlite3_changes(db_);
+    return db_.changes();
   });
 }
 
 std::vector<WorkerRecord> SqliteJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
     const std::int64_t now = epoch_ms();
-    Statement q(db_, stmts_,
-                "SELECT id, info, started_at, heartbeat_ms FROM workers WHERE heartbeat_ms > ?"
+    Statement q(db_, Prepare::reuse, "SELECT id, info, started_at, heartbeat_ms FROM workers WHERE heartbeat_ms > ?"
                 " ORDER BY started_at, id");
     q.bind(1, now - static_cast<std::int64_t>(fresh.count()));
     std::vector<WorkerRecord> out;
@@ -482,8 +355,7 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
     };
     std::vector<Row> rows;
     {
-      Statement q(db_, stmts_,
-                  "SELECT id, attempts, worker, lost FROM jobs WHERE state = 'running' AND NOT"
+      Statement q(db_, Prepare::reuse, "SELECT id, attempts, worker, lost FROM jobs WHERE state = 'running' AND NOT"
                   " EXISTS (SELECT 1 FROM workers w WHERE w.id = jobs.worker AND"
                   " w.heartbeat_ms > ?)");
       q.bind(1, epoch_ms() - static_cast<std::int64_t>(lease.count()));
@@ -494,9 +366,7 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
     for (const auto& r : rows) {
       const auto lost = with_lost_attempt(nlohmann::json::parse(r.lost), r.attempt, r.worker);
       const bool fail = static_cast<int>(lost.size()) >= max_attempts;
-      Statement up(
-          db_, stmts_,
-          fail ? std::string("UPDATE jobs SET rev = rev + 1, state = 'failed', finished_at = ?3,"
+      Statement up(db_, Prepare::reuse, fail ? std::string("UPDATE jobs SET rev = rev + 1, state = 'failed', finished_at = ?3,"
                              " error = ?4, outputs = '[]', eta = -1, lost = ?5") +
                      " WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
                : std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
@@ -506,7 +376,7 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
       up.bind(1, r.id).bind(2, r.attempt).bind(3, utc_now());
       up.bind(4, worker_lost_error(lost, max_attempts).dump()).bind(5, lost.dump());
       up.step();
-      if (sqlite3_changes(db_) == 1)
+      if (db_.changes() == 1)
         out.push_back({r.id, r.attempt, r.worker, fail ? JobState::failed : JobState::queued});
     }
     tx.commit();
@@ -516,9 +386,7 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
 
 std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
   return locked([&] {
-    Statement up(
-        db_, stmts_,
-        "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = ? WHERE id = ? AND"
+    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = ? WHERE id = ? AND"
         " state = 'queued'");
     up.bind(1, utc_now()).bind(2, id);
     up.step();
@@ -528,8 +396,8 @@ std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
 
 std::map<JobState, std::int64_t> SqliteJobStore::counts() {
   return locked([&] {
-    auto out = store_rows::zero_counts();
-    Statement q(db_, stmts_, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
+    auto out = rows::zero_counts();
+    Statement q(db_, Prepare::reuse, "SELECT state, COUNT(*) FROM jobs GROUP BY state");
     while (q.step())
       if (auto st = parse_state(q.text(0))) out[*st] = q.integer(1);
     return out;
@@ -538,8 +406,7 @@ std::map<JobState, std::int64_t> SqliteJobStore::counts() {
 
 std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::string>& tenant) {
   return locked([&] {
-    Statement q(db_, stmts_,
-                "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
+    Statement q(db_, Prepare::reuse, "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
     q.bind(1, std::string(state_name(state))).bind(2, tenant ? 1 : 0).bind(3, tenant.value_or(""));
     q.step();
     return q.integer(0);
@@ -548,9 +415,7 @@ std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::stri
 
 void SqliteJobStore::restore(const JobRecord& job) {
   locked([&] {
-    Statement ins(
-        db_, stmts_,
-        "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
+    Statement ins(db_, Prepare::reuse, "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
         " device, attempts, stages, outputs, error, owner, tenant, plan)"
         " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
@@ -566,19 +431,17 @@ void SqliteJobStore::restore(const JobRecord& job) {
 
 bool SqliteJobStore::remove(const std::string& id) {
   return locked([&] {
-    Statement del(db_, stmts_,
-                  "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
+    Statement del(db_, Prepare::reuse, "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
     del.bind(1, id);
     del.step();
-    return sqlite3_changes(db_) == 1;
+    return db_.changes() == 1;
   });
 }
 
 std::vector<std::string> SqliteJobStore::list_finished_before(const std::string& cutoff,
                                                               int limit) {
   return locked([&] {
-    Statement q(db_, stmts_,
-                "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
+    Statement q(db_, Prepare::reuse, "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
                 " finished_at < ? ORDER BY finished_at LIMIT ?");
     q.bind(1, cutoff).bind(2, limit);
     std::vector<std::string> ids;
@@ -591,7 +454,7 @@ std::string SqliteJobStore::health() {
   try {
     // Cheap: the schema and the first page of the jobs table.
     locked([&] {
-      Statement q(db_, stmts_, "SELECT COUNT(*) FROM (SELECT 1 FROM jobs LIMIT 1)");
+      Statement q(db_, Prepare::reuse, "SELECT COUNT(*) FROM (SELECT 1 FROM jobs LIMIT 1)");
       q.step();
     });
   } catch (const Error& e) {
@@ -601,4 +464,4 @@ std::string SqliteJobStore::health() {
   return errors_.recent(kErrorMemory);
 }
 
-}  // namespace hbake::service
+}  // namespace hbake::store

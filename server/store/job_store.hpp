@@ -22,9 +22,9 @@
 #include <string>
 #include <vector>
 
-#include "service/job.hpp"
+#include "store/job.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 
 // What a progress write answers: whether the attempt still holds the job (false: refused,
 // nothing changed, the caller no longer holds it), and whether a cancel asked for it since
@@ -155,12 +155,9 @@ class JobStore {
   // Empty while the store answers; otherwise why not (a failing probe, or a store error in the
   // last few seconds). /readyz reports it.
   virtual std::string health() = 0;
+  // Whether other daemons may share this store (a farm's database): jobs may then run, and
+  // devices exist, elsewhere.
+  virtual bool shared() const = 0;
 };
 
-// The daemon's store, created or migrated on open: `store` "sqlite" or "" is data_dir/jobs.sqlite
-// (sqlite_job_store.hpp), a postgresql:// URL a shared database (pg_job_store.hpp); anything else
-// is Error(invalid_spec, field "store").
-std::unique_ptr<JobStore> open_job_store(const std::filesystem::path& data_dir,
-                                         const std::string& store = "sqlite");
-
-}  // namespace hbake::service
+}  // namespace hbake::store

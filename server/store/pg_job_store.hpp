@@ -20,24 +20,17 @@
 #include <thread>
 #include <vector>
 
-#include "service/job_store.hpp"
-#include "service/store_rows.hpp"
+#include "store/job_store.hpp"
+#include "store/pg_conn.hpp"
+#include "store/pg_schema.hpp"
+#include "store/store_rows.hpp"
 
-struct pg_conn;
-
-namespace hbake::service {
-
-// Whether `--store` names a PostgreSQL database (postgresql:// or postgres://).
-bool is_postgres_url(const std::string& store);
-
-class TokenTable;
-// The token store's table (auth.hpp) in the database at `url`, on a connection of its own.
-std::unique_ptr<TokenTable> open_pg_token_table(const std::string& url);
+namespace hbake::store {
 
 class PgJobStore final : public JobStore {
  public:
   // The schema version this build writes (hbake_schema.version).
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = kPgSchemaVersion;
 
   explicit PgJobStore(const std::string& url);
   ~PgJobStore() override;
@@ -71,6 +64,7 @@ class PgJobStore final : public JobStore {
   bool remove(const std::string& id) override;
   std::vector<std::string> list_finished_before(const std::string& cutoff, int limit) override;
   std::string health() override;
+  bool shared() const override { return true; }
   // LISTEN hbake_jobs on a connection of its own (a trigger NOTIFYs every insert and update of a
   // job with its id); reconnects after a failure. A pooler in transaction mode does not pass
   // notifications on: the daemon's polling (streams read the store each second, workers poll the
@@ -81,24 +75,17 @@ class PgJobStore final : public JobStore {
   // How long a failed store call keeps health() reporting it.
   static constexpr std::chrono::seconds kErrorMemory{10};
 
-  // A statement parameter: text, or NULL.
-  using Param = std::optional<std::string>;
-  class Result;
-
  private:
   // Runs `f` under the mutex on a live connection; an Error it throws is remembered for health()
   // and rethrown.
   template <class F>
   auto locked(F f);
-  // The URL without its password, for messages.
-  std::string where() const;
-
   std::string url_;
   std::mutex mutex_;
-  pg_conn* conn_ = nullptr;  // under mutex_
+  PgConn conn_;  // under mutex_
   std::atomic<bool> stop_watch_{false};
   std::thread watcher_;             // watch()
-  store_rows::ErrorMemory errors_;  // under mutex_
+  rows::ErrorMemory errors_;  // under mutex_
 };
 
-}  // namespace hbake::service
+}  // namespace hbake::store

@@ -1,6 +1,4 @@
-#include "service/job.hpp"
-
-#include "service/job_store.hpp"
+#include "store/job.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -8,7 +6,7 @@
 
 #include "common/sha256.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 
 const char* state_name(JobState s) {
   switch (s) {
@@ -31,38 +29,6 @@ std::optional<JobState> parse_state(const std::string& s) {
                       JobState::canceled})
     if (s == state_name(st)) return st;
   return std::nullopt;
-}
-
-nlohmann::json to_api_json(JobRecord job) {
-  auto or_null = [](std::string& s) {
-    return s.empty() ? nlohmann::json(nullptr) : nlohmann::json(std::move(s));
-  };
-  for (auto& o : job.outputs)
-    if (o.is_object())
-      o["url"] = "/v1/jobs/" + job.id + "/outputs/" + o.value("file", std::string());
-  // Moved, not copied: this runs for every status poll.
-  return {{"id", std::move(job.id)},
-          {"state", state_name(job.state)},
-          {"priority", job.priority},
-          {"created_at", std::move(job.created_at)},
-          {"started_at", or_null(job.started_at)},
-          {"finished_at", or_null(job.finished_at)},
-          {"spec", std::move(job.spec)},
-          {"input", std::move(job.input)},
-          {"progress",
-           {{"fraction", job.progress},
-            {"stage", or_null(job.stage)},
-            {"eta_seconds",
-             job.eta_seconds < 0 ? nlohmann::json(nullptr) : nlohmann::json(job.eta_seconds)}}},
-          {"device", or_null(job.device)},
-          {"worker",
-           job.owner.empty() ? nlohmann::json(nullptr) : nlohmann::json(worker_of(job.owner))},
-          {"attempts", job.attempts},
-          {"tenant", std::move(job.tenant)},
-          {"stages", std::move(job.stages)},
-          {"error", std::move(job.error)},
-          {"plan", std::move(job.plan)},
-          {"outputs", std::move(job.outputs)}};
 }
 
 std::string job_etag(std::int64_t seq, std::int64_t rev) {
@@ -109,4 +75,4 @@ std::string utc_time(std::chrono::system_clock::time_point now) {
   return buf;
 }
 
-}  // namespace hbake::service
+}  // namespace hbake::store

@@ -11,9 +11,9 @@
 #include <string>
 #include <thread>
 
-#include "service/job_store.hpp"
+#include "store/job_store.hpp"
 
-namespace hbake::service {
+namespace hbake::store {
 
 struct LeaseOptions {
   std::chrono::milliseconds heartbeat{2000};  // how often this daemon says it is alive
@@ -49,4 +49,4 @@ class LeaseKeeper {
   std::thread thread_;
 };
 
-}  // namespace hbake::service
+}  // namespace hbake::store

@@ -1,14 +1,8 @@
-#include "bake/oneshot.hpp"
-
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "bake/pipeline.hpp"
 
 #include <algorithm>
 #include <atomic>
-#include <cerrno>
 #include <chrono>
-#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -18,22 +12,12 @@
 #include <thread>
 
 #include "bake/preview.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
 #include "io/height_reader.hpp"
 
 namespace hbake {
-namespace {
-
-// errno after a failed call -> Error: a full disk or quota is insufficient_storage (the service
-// answers 507), anything else io.
-[[noreturn]] void io_fail(const std::string& what, const std::string& path) {
-  const int err = errno;
-  throw Error(err == ENOSPC || err == EDQUOT ? ErrorCode::insufficient_storage : ErrorCode::io,
-              what + " '" + path + "': " + std::strerror(err));
-}
-
-}  // namespace
 
 std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec) {
   const std::string device = baked.device_id + " (" + baked.device_name + ")";
@@ -98,70 +82,6 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
       {"outputs", outputs}};
 }
 
-void write_file_atomically(const std::string& path, const std::vector<std::byte>& bytes) {
-  static std::atomic<unsigned> counter{0};
-  const std::string temp =
-      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
-  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) io_fail("cannot create", temp);
-  std::size_t written = 0;
-  while (written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const int saved = errno;
-      ::close(fd);
-      ::unlink(temp.c_str());
-      errno = saved;
-      io_fail("cannot write", temp);
-    }
-    written += static_cast<std::size_t>(n);
-  }
-  const bool synced = ::fsync(fd) == 0;
-  const int sync_errno = errno;
-  if (const bool closed = ::close(fd) == 0; !synced || !closed) {
-    if (!synced) errno = sync_errno;  // a full disk may show only here
-    const int saved = errno;
-    ::unlink(temp.c_str());
-    errno = saved;
-    io_fail("cannot flush", temp);
-  }
-  if (::rename(temp.c_str(), path.c_str()) != 0) {
-    ::unlink(temp.c_str());
-    io_fail("cannot rename into", path);
-  }
-  // The rename lives in the folder's entries: without this a power cut can lose the new name.
-  sync_directory(std::filesystem::path(path).parent_path());
-}
-
-void sync_directory(const std::filesystem::path& dir) {
-  const std::string folder = dir.empty() ? std::string(".") : dir.string();
-  const int fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) io_fail("cannot open folder", folder);
-  if (::fsync(fd) != 0) {
-    const int saved = errno;
-    ::close(fd);
-    errno = saved;
-    io_fail("cannot flush folder", folder);
-  }
-  ::close(fd);
-}
-
-void create_directories_durably(const std::filesystem::path& dir) {
-  namespace fs = std::filesystem;
-  if (dir.empty() || fs::is_directory(dir)) return;
-  create_directories_durably(dir.parent_path());
-  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) io_fail("cannot create", dir.string());
-  sync_directory(dir.parent_path());
-}
-
-void remove_all_durably(const std::filesystem::path& path) {
-  std::error_code ec;
-  std::filesystem::remove_all(path, ec);
-  if (ec) throw Error(ErrorCode::io, "cannot remove '" + path.string() + "': " + ec.message());
-  sync_directory(path.parent_path());
-}
-
 namespace {
 
 // A single-channel image: the height map (its spec channel) or the albedo ("auto": RGB ->
@@ -173,7 +93,7 @@ HeightField read_image(const std::filesystem::path& path, const std::string& nam
   read.max_pixels = max_pixels;
   if (name.empty()) return io::read_height_file(path.string(), read);
   std::ifstream in(path, std::ios::binary);
-  if (!in) io_fail(std::string("cannot open ") + what, path.string());
+  if (!in) throw_file_error(std::string("cannot open ") + what, path.string());
   const std::string chars{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), name, read);
 }
