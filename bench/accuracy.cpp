@@ -21,6 +21,7 @@
 
 #include "bake/cost_model.hpp"
 #include "bake/engine.hpp"
+#include "bake/planner.hpp"
 #include "bake/reference.hpp"
 #include "bake/spec.hpp"
 #include "procedural.hpp"

@@ -22,6 +22,8 @@ add_library(hbake_bake STATIC
   bake/map_file.cpp
   bake/planner.cpp
   bake/engine.cpp
+  bake/engine_testing.cpp
+  bake/horizon_algorithm.cpp
   bake/device_bake.cpp
   bake/device_layout.cpp
   bake/march_pass.cpp

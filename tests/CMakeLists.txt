@@ -181,3 +181,15 @@ add_test(NAME Web.DashboardAndViewerInHeadlessChromium
 set_tests_properties(Web.DashboardAndViewerInHeadlessChromium PROPERTIES
   LABELS web TIMEOUT 900
   ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>;HBAKE_EXAMPLES=${CMAKE_SOURCE_DIR}/examples;HBAKE_SCREENSHOTS=${CMAKE_BINARY_DIR}/screenshots;HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache;PYTHONDONTWRITEBYTECODE=1")
+
+# The source tree's structure (scripts/check_layers.py): no include cycle, every layer's
+# includes pointing down, each third-party library in its one home, no file over 600 lines,
+# except the debts listed in scripts/layer_debts.txt (a list that may only shrink).
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME Structure.LayersPointDownAndNothingCycles
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/check_layers.py ${CMAKE_SOURCE_DIR}
+          --debts ${CMAKE_SOURCE_DIR}/scripts/layer_debts.txt)
+add_test(NAME Structure.CheckerCatchesEachRuleBroken
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/check_layers.py --self-test)
+set_tests_properties(Structure.LayersPointDownAndNothingCycles Structure.CheckerCatchesEachRuleBroken
+  PROPERTIES LABELS unit TIMEOUT 60)

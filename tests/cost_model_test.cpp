@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bake/cost_model.hpp"
+#include "bake/planner.hpp"
 #include "bake/spec.hpp"
 
 namespace hbake {

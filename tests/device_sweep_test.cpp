@@ -10,6 +10,7 @@
 #include <limits>
 #include <numbers>
 
+#include "bake/device_layout.hpp"
 #include "bake/engine.hpp"
 #include "bake/engine_testing.hpp"
 #include "bake/reference.hpp"

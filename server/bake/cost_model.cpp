@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "bake/horizon_pass.hpp"
-#include "bake/planner.hpp"
+#include "bake/horizon_algorithm.hpp"
+#include "bake/plan.hpp"
 
 namespace hbake {
 namespace {
@@ -58,11 +58,6 @@ std::uint64_t bounce_bytes(const BakeSpec& spec, const Plan& plan, int width, in
 }
 
 }  // namespace
-
-CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
-                           double device_speed) {
-  return estimate_cost(spec, plan_bake(spec), width, height, lanes, device_speed);
-}
 
 CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height, int lanes,
                            double device_speed) {

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "bake/planner.hpp"
+#include "bake/plan.hpp"
 #include "bake/spec.hpp"
 
 namespace hbake {
@@ -31,12 +31,10 @@ struct CostEstimate {
   std::uint64_t process_peak_bytes() const { return process_bytes + runtime_bytes; }
 };
 
-// Estimate for baking a width x height map with `spec` (validated), `lanes` texels per
-// work-item on the device (affects padding only). device_speed: seconds on this device per
-// second on the reference machine (1 = reference).
-CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
-                           double device_speed = 1.0);
-// The same for a given plan (one made with the map's SurfaceFacts may skip stages).
+// Estimate for baking a width x height map with `spec` (validated) as `plan` runs it (one made
+// with the map's SurfaceFacts may skip stages; planner.hpp has the overload that plans first),
+// `lanes` texels per work-item on the device (affects padding only). device_speed: seconds on
+// this device per second on the reference machine (1 = reference).
 CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height,
                            int lanes = 16, double device_speed = 1.0);
 

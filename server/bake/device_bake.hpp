@@ -12,7 +12,8 @@
 #include <string>
 #include <vector>
 
-#include "bake/engine.hpp"
+#include "bake/cost_model.hpp"
+#include "bake/engine_types.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/kernel_set.hpp"
 #include "bake/scene.hpp"

@@ -83,3 +83,15 @@ LineRange sweep_lines(const HbGrid& b, const HbSweepDirection& d) {
 }
 
 }  // namespace hbake::layout
+
+namespace hbake {
+
+std::vector<float> texel_heights_f32(const HeightField& field, double depth) {
+  std::vector<float> out(field.values.size());
+  const double scale = depth * field.width;
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = static_cast<float>(static_cast<double>(field.values[i]) * scale);
+  return out;
+}
+
+}  // namespace hbake

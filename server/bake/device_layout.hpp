@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "common/height_field.hpp"
 #include "shared/hbake_params.h"
 
 namespace hbake::layout {
@@ -50,3 +51,10 @@ struct LineRange {
 LineRange sweep_lines(const HbGrid& b, const HbSweepDirection& d);
 
 }  // namespace hbake::layout
+
+namespace hbake {
+
+// Heights in texel units for the kernels: H = h * depth * width (METHOD 2), computed in double.
+std::vector<float> texel_heights_f32(const HeightField& field, double depth);
+
+}  // namespace hbake

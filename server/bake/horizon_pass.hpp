@@ -12,8 +12,9 @@
 #include <string>
 #include <vector>
 
-#include "bake/engine.hpp"
-#include "bake/planner.hpp"
+#include "bake/engine_types.hpp"
+#include "bake/horizon_algorithm.hpp"
+#include "bake/plan.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
 #include "shared/hbake_params.h"
@@ -63,26 +64,6 @@ class HorizonPass {
   virtual void horizon_toward(PassContext& ctx, cl::Buffer& out, double azimuth) = 0;
 };
 
-struct HorizonAlgorithm {
-  Algorithm id;
-  // Cost model: seconds per texel x direction on the reference machine (PoCL, 2 cores), fitted to
-  // bench/accuracy.sh (docs/accuracy.md "Cost model").
-  double (*seconds_per_texel_direction)(const BakeSpec& spec, int width, int height);
-  // The pass's own device buffers (layouts, scratch, tables) beyond the shared ones.
-  std::uint64_t (*device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
-                                int lanes);
-  // The pass's own device buffers while it writes the horizon map or a light's horizons (after
-  // the integration: the sweep keeps one direction's slot planes then, not the batch).
-  std::uint64_t (*map_device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
-                                    int lanes);
-  // The most host memory the pass holds at once while it builds what it uploads (layouts,
-  // tables; freed once uploaded, so it never coexists with the maps read back).
-  std::uint64_t (*host_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
-                              int lanes);
-  // The device pass; nullptr for the CPU reference.
-  std::unique_ptr<HorizonPass> (*make_pass)();
-};
-
 // Launches `kernel` over a 2-D range of work-items (work_groups.hpp texel_launch: fixed groups on
 // CPUs, dimension 0 rounded up; the kernel returns past the map's stride). lane_packed: each
 // work-item covers LANES texels or lines.
@@ -100,12 +81,6 @@ void zero_buffer(PassContext& ctx, cl::Buffer& buffer);
 cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps = 0);
 void run_march_chunks(PassContext& ctx, int directions, const std::string& stage,
                       const std::function<cl::Kernel&(const HbMarchChunk&)>& bind, int steps = 0);
-
-const HorizonAlgorithm& horizon_algorithm(Algorithm a);
-// Each algorithm's entry, defined beside its pass (march_pass.cpp, sweep_pass.cpp, exact_bake.cpp).
-const HorizonAlgorithm& march_algorithm();
-const HorizonAlgorithm& sweep_algorithm();
-const HorizonAlgorithm& exact_algorithm();
 
 std::unique_ptr<HorizonPass> make_march_pass();
 std::unique_ptr<HorizonPass> make_sweep_pass();

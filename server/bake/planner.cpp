@@ -257,6 +257,11 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   return p;
 }
 
+CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
+                           double device_speed) {
+  return estimate_cost(spec, plan_bake(spec), width, height, lanes, device_speed);
+}
+
 nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
                             int lanes) {
   const std::vector<StageCost> costs = stage_costs(spec, plan, width, height, lanes);

@@ -14,64 +14,25 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bake/cost_model.hpp"
 #include "bake/maps.hpp"
+#include "bake/plan.hpp"
 #include "bake/spec.hpp"
 #include "common/height_field.hpp"
 
 namespace hbake {
 
-// What the map itself tells the planner, measured once on the heights.
-struct SurfaceFacts {
-  // tan of the steepest slope of the bilinear surface, in texel units (H = h depth width): a
-  // horizon never rises above atan of it (METHOD 9). The steepest slope of a bilinear cell is
-  // at one of its corners, along its two edges.
-  double max_slope = 0.0;
-};
+// The map's facts, measured once on the heights.
 SurfaceFacts surface_facts(const HeightField& field, double depth, Borders borders);
-
-// One stage the planner considered: whether it runs and why, in words a user understands.
-struct StageDecision {
-  std::string name;
-  bool runs = false;
-  std::string reason;
-};
-
-inline constexpr int kBounceStepFactor = 2;
-
-struct Plan {
-  bool on_device = true;  // false: the exact CPU reference path (algorithm "exact")
-  bool normals = false;
-  bool horizon_integrate = false;  // the horizon pass with the slice integration
-  bool horizon_map = false;        // the horizon pass writing the horizon map
-  bool light_shadows = false;      // the horizon pass toward each fixed light (shadow map)
-  // What the integration accumulates (only what some output needs), in table order.
-  std::vector<Accumulator> accumulators;
-  // Maps with their own kernel over the heights (MapSource::surface), in spec order.
-  std::vector<MapKind> surface_maps;
-  std::vector<std::string> stages;  // in run order, as reported in the manifest
-
-  // METHOD 9. no_shadow: no texel can shadow any light of the scene, so nothing searches for
-  // horizons and shadowed_normal is the normal (closed form). search_slope: a march may stop
-  // once nothing farther can rise above it (tan of the lowest light; -inf: exact horizons).
-  bool no_shadow = false;
-  double search_slope = -INFINITY;
-  // METHOD 7: bounces of interreflection after finalize (0: none), and the maps they add to.
-  int bounces = 0;
-  bool bounce_c = false;   // shadowed_normal
-  bool bounce_ao = false;  // ao (scene.interreflection.ao)
-  // The bounce's march samples per direction: kBounceStepFactor x horizon.steps (its points
-  // need a finer schedule than a horizon; docs/method.md "Interreflection").
-  int bounce_steps = 0;
-  // The effects the scene calls for ({name, detail}) and every stage considered, in run order.
-  std::vector<std::pair<std::string, std::string>> effects;
-  std::vector<StageDecision> decisions;
-
-  bool accumulates(Accumulator a) const;
-};
 
 // `facts`: the map's, when the heights are known (they decide the no-shadow skip); without them
 // the plan assumes the map may shadow anything.
 Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts = std::nullopt);
+
+// estimate_cost (cost_model.hpp) for a spec with no plan yet, planned without the map's facts:
+// what a bake of any such map costs at most.
+CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
+                           double device_speed = 1.0);
 
 // The plan as the manifest, the job resource, `hbaked plan` and POST /v1/plans show it:
 // {"effects": [{"name", "detail"}], "stages": [{"name", "runs", "reason", "seconds", "bytes"}],

@@ -15,21 +15,9 @@
 #include <type_traits>
 #include <vector>
 
-namespace hbake::cl {
+#include "cl/device_info.hpp"
 
-struct DeviceInfo {
-  std::string id;        // stable: "<platform>:<index>", e.g. "pocl:0", "nvidia:1"
-  std::string name;      // CL_DEVICE_NAME
-  std::string platform;  // CL_PLATFORM_NAME
-  std::string vendor;
-  std::string version;         // CL_DEVICE_VERSION
-  std::string driver_version;  // CL_DRIVER_VERSION
-  std::string kind;            // "cpu", "gpu", "accelerator", "other"
-  unsigned compute_units = 0;
-  std::uint64_t global_memory_bytes = 0;
-  std::uint64_t max_allocation_bytes = 0;
-  int preferred_float_width = 1;  // CL_DEVICE_PREFERRED_VECTOR_WIDTH_FLOAT
-};
+namespace hbake::cl {
 
 // Every device on every platform, in platform order. Empty (not an error) when the ICD loader
 // finds no platform.

@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <string>
 
-#include "cl/devices.hpp"
+#include "cl/device_info.hpp"
 
 namespace hbake::cl {
 
