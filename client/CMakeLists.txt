@@ -1,16 +1,10 @@
-# hbake, the HTTP client: talks HTTP and JSON only; nothing from server/ is linked or included.
+# hbake, the HTTP client: talks HTTP and JSON only; of server/ it links only the spec field table
+# (server/spec, library hbake_spec), which knows nothing of the rest of the server.
 
 # Debian ships cpp-httplib as a compiled library with a pkg-config file and no CMake config.
 if(NOT TARGET PkgConfig::HTTPLIB)
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 endif()
-
-# The flags that build a bake spec, shared with `hbaked bake`: nlohmann_json and CLI11 only, so
-# hbaked links it without the HTTP client and the client without anything of the server.
-add_library(hbake_spec_flags STATIC spec_flags.cpp)
-target_include_directories(hbake_spec_flags PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hbake_spec_flags PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11
-                      PRIVATE hbake_warnings)
 
 add_library(hbake_client STATIC
   api_client.cpp
@@ -21,7 +15,7 @@ add_library(hbake_client STATIC
   batch.cpp
 )
 target_include_directories(hbake_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json hbake_spec_flags
+target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json hbake_spec
                       PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto hbake_warnings)
 
 add_executable(hbake main.cpp)

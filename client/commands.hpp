@@ -9,7 +9,7 @@
 
 #include "api_client.hpp"
 #include "job_watch.hpp"
-#include "spec_flags.hpp"
+#include "spec/spec_flags.hpp"
 
 namespace hbake::client {
 

@@ -1,6 +1,13 @@
 # Layers, bottom up: common -> io (OpenImageIO) and cl (OpenCL) -> bake (engine) -> store (jobs,
 # leases, tokens) -> service (HTTP) -> hbaked (main). scripts/check_layers.py holds them to it.
 
+# The bake spec's field table and the flags built from it (spec/): nlohmann-json and CLI11 only,
+# so the C++ client links it without anything else of the server.
+add_library(hbake_spec STATIC spec/spec_fields.cpp spec/spec_flags.cpp)
+target_include_directories(hbake_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(hbake_spec PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11
+                      PRIVATE hbake_warnings)
+
 add_library(hbake_common STATIC common/error.cpp common/sha256.cpp common/durable_file.cpp)
 target_include_directories(hbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_common PUBLIC OpenSSL::Crypto PRIVATE hbake_warnings)
@@ -40,12 +47,12 @@ add_library(hbake_bake STATIC
   bake/render.cpp
   bake/preview.cpp
 )
-target_link_libraries(hbake_bake PUBLIC hbake_common hbake_cl hbake_io nlohmann_json::nlohmann_json
+target_link_libraries(hbake_bake PUBLIC hbake_common hbake_spec hbake_cl hbake_io nlohmann_json::nlohmann_json
                       Threads::Threads PRIVATE hbake_warnings)
 target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
 
 add_executable(hbaked main/hbaked.cpp)
-target_link_libraries(hbaked PRIVATE hbake_bake hbake_spec_flags CLI11::CLI11 hbake_warnings)
+target_link_libraries(hbaked PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
 
 # The store: job records, leases and tokens in SQLite (one daemon) or PostgreSQL (a farm); the
 # only SQLite and libpq user.

@@ -88,7 +88,7 @@ set_tests_properties(cluster PROPERTIES LABELS cluster TIMEOUT 900 RUN_SERIAL TR
 
 # The spec flags `hbake submit` and `hbaked bake` share: the library, and both binaries' --help.
 add_executable(spec_flags_tests spec_flags_test.cpp)
-target_link_libraries(spec_flags_tests PRIVATE hbake_spec_flags GTest::gtest GTest::gtest_main
+target_link_libraries(spec_flags_tests PRIVATE hbake_spec GTest::gtest GTest::gtest_main
                       hbake_warnings)
 target_compile_definitions(spec_flags_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
                            HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")

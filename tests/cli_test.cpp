@@ -195,7 +195,7 @@ TEST_F(Cli, BadSpecValuesAreUsageErrorsNamingTheField) {
   EXPECT_NE(r.output.find("outputs[1]"), std::string::npos) << r.output;
 }
 
-// The spec flags are the client's (client/spec_flags.hpp): hbaked bake takes every one of them.
+// The spec flags are the spec table's (server/spec/spec_flags.hpp): hbaked bake takes every one.
 TEST_F(Cli, BakeTakesTheSharedSpecFlags) {
   const Outcome r = run("bake " + example_ +
                         " --outputs horizon,bent_normal --quality custom --algorithm march"

@@ -319,10 +319,10 @@ TEST(ClientApi, SubmitSendsMultipartSpecAndHeightWithHeaders) {
   hc::SubmitArgs a;
   a.heights = {(dir.path() / "rocks.png").string()};
   a.spec.spec_file = (dir.path() / "spec.json").string();
-  a.spec.depth = 0.1;
-  a.spec.borders = "clamp";
-  a.spec.steps = 32;
-  a.spec.quality = "draft";
+  a.spec.given["depth"] = 0.1;
+  a.spec.given["borders"] = "clamp";
+  a.spec.given["horizon.steps"] = 32;
+  a.spec.given["quality"] = "draft";
   a.idempotency_key = "key-1";
   EXPECT_EQ(c.submit(a), 0);
   EXPECT_EQ(out.str(), kJobId + "\n");
@@ -636,7 +636,7 @@ TEST(ClientCli, RefusedSpecExits2WithTheFieldAndServerErrorExits1) {
   EXPECT_EQ(r.err, "hbake: error: engine exploded\n");
 }
 
-// The spec flags are client/spec_flags.hpp's (tests/spec_flags_test.cpp); here: submit sends the
+// The spec flags are server/spec/spec_flags.hpp's (tests/spec_flags_test.cpp); here: submit sends the
 // spec file with them laid over it, and a bad spec file is a usage error before any request.
 TEST(ClientCli, SubmitSendsTheSpecFileWithTheFlagsOverIt) {
   FakeServer server;

@@ -22,7 +22,7 @@ BakeSpec curvature_spec(int width, Borders b, int radius) {
   s.outputs = {MapKind::curvature};
   s.depth = 1.0 / width;
   s.borders = b;
-  s.curvature_radius = radius;
+  s.params.set("curvature.radius", radius);
   return s;
 }
 

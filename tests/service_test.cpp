@@ -34,6 +34,7 @@
 #include "io/map_writer.hpp"
 #include "png_input.hpp"
 #include "service/http_api.hpp"
+#include "spec/spec_fields.hpp"
 #include "store/sqlite_job_store.hpp"
 #include "test_maps.hpp"
 
@@ -1410,9 +1411,13 @@ TEST(OpenApi, DocumentMatchesTheRoutes) {
   for (const auto& r : service::api_routes()) served.insert({r.method, r.path});
   EXPECT_EQ(documented, served);
   EXPECT_EQ(doc["openapi"], "3.0.3");
-  // The map enum is the map table's.
+  // The map enum is the map table's; the conversion formats are the spec table's format.file.
   EXPECT_EQ(doc["components"]["schemas"]["MapName"]["enum"].get<std::vector<std::string>>(),
             map_names());
+  const json& format = doc["paths"]["/v1/jobs/{id}/outputs/{file}"]["get"]["parameters"][2];
+  EXPECT_EQ(format["name"], "format");
+  EXPECT_EQ(format["schema"]["enum"].get<std::vector<std::string>>(),
+            spec::field("format.file").choices);
 }
 
 }  // namespace

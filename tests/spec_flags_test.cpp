@@ -1,5 +1,6 @@
-// The spec flags `hbake submit` and `hbaked bake` share (client/spec_flags.hpp): list splitting,
-// each flag's field, the spec file underneath, and both binaries offering exactly these flags.
+// The spec flags `hbake submit` and `hbaked bake` share (server/spec/spec_flags.hpp, built from
+// the spec field table): list splitting, each flag's field, the spec file underneath, and both
+// binaries offering exactly these flags.
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -12,7 +13,7 @@
 #include <set>
 #include <sstream>
 
-#include "spec_flags.hpp"
+#include "spec/spec_flags.hpp"
 
 namespace {
 
@@ -144,7 +145,7 @@ class SpecFile : public ::testing::Test {
 TEST_F(SpecFile, IsTheBaseTheFlagsOverride) {
   SpecFlags flags;
   flags.spec_file = write("spec.json", R"({"quality": "draft", "depth": 0.2})");
-  flags.depth = 0.1;
+  flags.given["depth"] = 0.1;
   EXPECT_EQ(hbake::cli::spec_from_flags(flags), json({{"quality", "draft"}, {"depth", 0.1}}));
   EXPECT_EQ(hbake::cli::spec_from_flags(SpecFlags{}), json::object());
 }

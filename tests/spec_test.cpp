@@ -4,6 +4,7 @@
 
 #include "bake/spec.hpp"
 #include "common/error.hpp"
+#include "spec/spec_fields.hpp"
 
 namespace hbake {
 namespace {
@@ -138,9 +139,9 @@ TEST(Spec, SixteenBitFilesRefuseMapsWithMoreThanFourChannels) {
 TEST(Spec, CurvatureIsAMapWithARadius) {
   const BakeSpec s = parse_spec(json{{"outputs", {"curvature"}}, {"curvature", {{"radius", 3}}}});
   EXPECT_TRUE(s.wants(MapKind::curvature));
-  EXPECT_EQ(s.curvature_radius, 3);
-  EXPECT_EQ(parse_spec(json::object()).curvature_radius, 1);
-  EXPECT_EQ(parse_spec(s.to_json()).curvature_radius, 3);
+  EXPECT_EQ(s.params.integer("curvature.radius"), 3);
+  EXPECT_EQ(parse_spec(json::object()).params.integer("curvature.radius"), 1);
+  EXPECT_EQ(parse_spec(s.to_json()).params.integer("curvature.radius"), 3);
 }
 
 TEST(Spec, MessagesSayWhatIsAllowed) {
@@ -175,6 +176,61 @@ TEST(Spec, RnmOutputAndShadowedOption) {
   EXPECT_FALSE(d.preview);
   EXPECT_TRUE(parse_spec(json{{"preview", true}}).preview);
   EXPECT_EQ(error_of(json{{"preview", "yes"}}).first, "preview");
+}
+
+// The field table (server/spec) is the spec's one definition: a spec without keys holds every
+// row's default, and every choice of every row parses and normalises back to itself (the enums
+// are in the order of their choices).
+json at_path(const json& j, const spec::SpecField& f) {
+  const std::string group(f.group()), name(f.name());
+  return group.empty() ? j.at(name) : j.at(group).at(name);
+}
+
+json spec_with(const spec::SpecField& f, const json& v) {
+  const std::string group(f.group()), name(f.name());
+  return group.empty() ? json{{name, v}} : json{{group, {{name, v}}}};
+}
+
+TEST(SpecTable, ASpecWithoutKeysHoldsEveryDefault) {
+  const json d = parse_spec(json::object()).to_json();
+  int checked = 0;
+  for (const spec::SpecField& f : spec::spec_fields()) {
+    if (!f.normalised || f.kind == spec::FieldKind::map_list || f.kind == spec::FieldKind::scene)
+      continue;
+    EXPECT_EQ(at_path(d, f), f.fallback) << f.key;
+    ++checked;
+  }
+  EXPECT_GE(checked, 19);
+}
+
+TEST(SpecTable, EveryChoiceNormalisesToItself) {
+  for (const spec::SpecField& f : spec::spec_fields()) {
+    if (f.kind != spec::FieldKind::choice || !f.normalised) continue;
+    for (const std::string& c : f.choices) {
+      const json s = spec_with(f, c);
+      EXPECT_EQ(at_path(parse_spec(s).to_json(), f), c) << f.key;
+    }
+  }
+}
+
+TEST(SpecTable, EveryRowHasAFlagOrSaysWhyNot) {
+  for (const spec::SpecField& f : spec::spec_fields()) {
+    if (f.flag_style == spec::FlagStyle::none) {
+      // Set in a spec file only: encoding, compression and the engine preset.
+      EXPECT_TRUE(f.group() == "format") << f.key << " has no flag";
+      continue;
+    }
+    EXPECT_EQ(std::string(f.flag).rfind("--", 0), 0u) << f.key;
+    EXPECT_FALSE(std::string(f.flag_help).empty()) << f.key;
+  }
+}
+
+TEST(SpecTable, MapParametersLiveInParams) {
+  BakeSpec s = parse_spec(json{{"curvature", {{"radius", 5}}}});
+  EXPECT_EQ(s.params.integer("curvature.radius"), 5);
+  EXPECT_EQ(s.to_json()["curvature"]["radius"], 5);
+  EXPECT_THROW(s.params.set("depth", 1.0), std::logic_error);  // a member, not a parameter
+  EXPECT_THROW(s.params.integer("no.such"), std::logic_error);
 }
 
 }  // namespace

@@ -69,7 +69,7 @@ struct FitWindow {
 };
 
 FitWindow fit_window(const BakeSpec& spec, int width, int height) {
-  const int r = spec.curvature_radius;
+  const int r = spec.params.integer("curvature.radius");
   return {std::min(r, (width - 1) / 2), std::min(r, (height - 1) / 2)};
 }
 
@@ -160,7 +160,8 @@ void curvature_reference(const HeightField& field, const BakeSpec& spec, float* 
 }
 
 int curvature_samples(const BakeSpec& s) {
-  return (2 * s.curvature_radius + 1) * (2 * s.curvature_radius + 1);
+  const int side = 2 * s.params.integer("curvature.radius") + 1;
+  return side * side;
 }
 
 const SurfaceKernel kCurvature{"curvature.cl",   "curvature_map",

@@ -16,6 +16,23 @@
 
 namespace hbake {
 
+// The values of the spec table's map parameters (fields without a member of BakeSpec), by key.
+class SpecParams {
+ public:
+  SpecParams();  // every parameter at its default
+  int integer(const std::string& key) const;
+  double number(const std::string& key) const;
+  const nlohmann::json& value(const std::string& key) const;
+  // Sets a parameter (as parse_spec does once checked); std::logic_error for a key that is not
+  // one (a bug, not a user's error).
+  void set(const std::string& key, nlohmann::json value);
+  const nlohmann::json& all() const { return values_; }
+
+ private:
+  nlohmann::json values_ = nlohmann::json::object();  // key -> value
+};
+
+// The enums below are in the order of their field's choices in the spec table.
 enum class Quality { draft, production, reference, custom };
 // march: the device kernel. exact: the CPU double-precision reference (exact horizons).
 // sweep: exact horizons at unlimited range on the device (line sweep, horizon_sweep.cl).
@@ -55,8 +72,9 @@ struct BakeSpec {
   BentWeighting bent_weighting = BentWeighting::cosine;
   // rnm: self-shadowed weights (METHOD 5) or the classic unshadowed ones, max(0, N.b_i).
   bool rnm_shadowed = true;
-  // curvature: half-width in texels of the window its quadratic fit uses (1..16).
-  int curvature_radius = 1;
+  // Map parameters (curvature.radius, ...): the fields of the spec table (server/spec) that
+  // only a map's own code reads, by key; every one present, with its default when not given.
+  SpecParams params;
   // Also write preview.png: the maps side by side and a lit render (bake/preview.hpp).
   bool preview = false;
   FormatSettings format;

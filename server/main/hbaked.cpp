@@ -22,7 +22,7 @@
 #include "service/auth.hpp"
 #include "service/data_dir.hpp"
 #include "service/service.hpp"
-#include "spec_flags.hpp"
+#include "spec/spec_flags.hpp"
 
 namespace {
 
