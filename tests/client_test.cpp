@@ -636,8 +636,8 @@ TEST(ClientCli, RefusedSpecExits2WithTheFieldAndServerErrorExits1) {
   EXPECT_EQ(r.err, "hbake: error: engine exploded\n");
 }
 
-// The spec flags are server/spec/spec_flags.hpp's (tests/spec_flags_test.cpp); here: submit sends the
-// spec file with them laid over it, and a bad spec file is a usage error before any request.
+// The spec flags are server/spec/spec_flags.hpp's (tests/spec_flags_test.cpp); here: submit sends
+// the spec file with them laid over it, and a bad spec file is a usage error before any request.
 TEST(ClientCli, SubmitSendsTheSpecFileWithTheFlagsOverIt) {
   FakeServer server;
   TempDir dir;

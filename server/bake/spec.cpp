@@ -107,10 +107,14 @@ const std::vector<Binding>& bindings() {
        [](BakeSpec& s, const json& v) { s.format.normal_y_down = preset_wants_y_down(v); },
        nullptr},
       {"format.file",
-       [](BakeSpec& s, const json& v) { s.format.file = choice_of<io::FileFormat>("format.file", v); },
+       [](BakeSpec& s, const json& v) {
+         s.format.file = choice_of<io::FileFormat>("format.file", v);
+       },
        [](const BakeSpec& s) { return name_of("format.file", s.format.file); }},
       {"format.type",
-       [](BakeSpec& s, const json& v) { s.format.type = choice_of<io::PixelType>("format.type", v); },
+       [](BakeSpec& s, const json& v) {
+         s.format.type = choice_of<io::PixelType>("format.type", v);
+       },
        [](const BakeSpec& s) { return name_of("format.type", s.format.type); }},
       {"format.normal_y",
        [](BakeSpec& s, const json& v) {
@@ -121,9 +125,7 @@ const std::vector<Binding>& bindings() {
        [](BakeSpec& s, const json& v) {
          s.format.offset_encoding = choice_of<int>("format.encoding", v) == 1;
        },
-       [](const BakeSpec& s) {
-         return name_of("format.encoding", int{s.format.offset_encoding});
-       }},
+       [](const BakeSpec& s) { return name_of("format.encoding", int{s.format.offset_encoding}); }},
       {"format.compression",
        [](BakeSpec& s, const json& v) { s.format.compression = v.get<std::string>(); },
        [](const BakeSpec& s) { return json(s.format.compression); }},
@@ -362,12 +364,9 @@ json spec_schema() {
                          {"description", g.description}};
   for (const SpecField& f : spec::spec_fields()) {
     if (f.kind == FieldKind::map_list) {
-      properties[f.key] = {{"type", "array"},
-                           {"minItems", 1},
-                           {"uniqueItems", true},
-                           {"items", {{"enum", map_names()}}},
-                           {"default", d[f.key]},
-                           {"description", f.description}};
+      properties[f.key] = {{"type", "array"},     {"minItems", 1},
+                           {"uniqueItems", true}, {"items", {{"enum", map_names()}}},
+                           {"default", d[f.key]}, {"description", f.description}};
       continue;
     }
     if (f.kind == FieldKind::scene) {
@@ -376,10 +375,10 @@ json spec_schema() {
                            {"description", scene["description"]}};
       continue;
     }
-    const json fallback = d.value(json::json_pointer("/" + std::string(f.group()) +
-                                                     (f.group().empty() ? "" : "/") +
-                                                     std::string(f.name())),
-                                  json(nullptr));
+    const json fallback =
+        d.value(json::json_pointer("/" + std::string(f.group()) + (f.group().empty() ? "" : "/") +
+                                   std::string(f.name())),
+                json(nullptr));
     const json prop = spec::field_schema(f, fallback);
     if (f.group().empty())
       properties[f.key] = prop;

@@ -65,7 +65,8 @@ void create_directories_durably(const std::filesystem::path& dir) {
   namespace fs = std::filesystem;
   if (dir.empty() || fs::is_directory(dir)) return;
   create_directories_durably(dir.parent_path());
-  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) throw_file_error("cannot create", dir.string());
+  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST)
+    throw_file_error("cannot create", dir.string());
   sync_directory(dir.parent_path());
 }
 

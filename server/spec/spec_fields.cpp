@@ -251,8 +251,8 @@ json checked_number(const SpecField& f, const json& v, const std::string& where)
   if (f.above_lo && x <= f.lo) {
     const double lo = f.lo;
     refuse(f, where,
-           "must be > " + (lo == std::floor(lo) ? std::to_string(static_cast<long long>(lo))
-                                                : bound(lo)));
+           "must be > " +
+               (lo == std::floor(lo) ? std::to_string(static_cast<long long>(lo)) : bound(lo)));
   }
   return x;
 }

@@ -91,7 +91,8 @@ class FieldError : public std::runtime_error {
 // `v` checked against the row's kind, range and choices (number, integer, boolean, choice,
 // text; map_list and scene are the server's to check), as the normalised spec holds it.
 // `where`: the field's name in the error (default: its key). Throws FieldError.
-nlohmann::json checked_value(const SpecField& f, const nlohmann::json& v, const std::string& where = {});
+nlohmann::json checked_value(const SpecField& f, const nlohmann::json& v,
+                             const std::string& where = {});
 // The index of a choice value in f.choices (after checked_value).
 int choice_index(const SpecField& f, const nlohmann::json& v);
 

@@ -132,14 +132,15 @@ JobRecord PgJobStore::insert_or_get(JobRecord job) {
     p.resize(8);
     p.push_back(job.tenant);
     p.push_back(job.plan.dump());
-    const Result ins = conn_.run("INSERT INTO jobs (id, state, priority, created_at, spec,"
-                           " device_constraint, input, idem_key, request_hash, tenant, plan)"
-                           " VALUES ($1, 'queued', $2, $3, $4, $5, $6, $7, $8, $9, $10)"
-                           " ON CONFLICT (tenant, idem_key) DO NOTHING RETURNING seq",
-                           p);
+    const Result ins = conn_.run(
+        "INSERT INTO jobs (id, state, priority, created_at, spec,"
+        " device_constraint, input, idem_key, request_hash, tenant, plan)"
+        " VALUES ($1, 'queued', $2, $3, $4, $5, $6, $7, $8, $9, $10)"
+        " ON CONFLICT (tenant, idem_key) DO NOTHING RETURNING seq",
+        p);
     if (ins.rows() == 0) {  // a job of this tenant holds the key
       const Result q = conn_.run(select_where("idem_key = $1 AND tenant = $2"),
-                           {job.idempotency_key, job.tenant});
+                                 {job.idempotency_key, job.tenant});
       if (q.rows() == 0)
         throw Error(ErrorCode::io, "job store: the job holding Idempotency-Key '" +
                                        job.idempotency_key + "' vanished during the insert");
@@ -188,11 +189,12 @@ std::vector<JobRecord> PgJobStore::list(std::optional<JobState> state, int limit
                                         std::int64_t before_seq,
                                         const std::optional<std::string>& tenant) {
   auto rows = locked([&] {
-    const Result q = conn_.run(select_where("($1 = '' OR state = $1) AND ($2::bigint = 0 OR seq < $2)"
-                                      " AND ($4::int = 0 OR tenant = $5)"
-                                      " ORDER BY seq DESC LIMIT $3"),
-                         {state ? std::string(state_name(*state)) : std::string(), pg_number(before_seq),
-                          pg_number(limit), pg_number(tenant ? 1 : 0), tenant.value_or("")});
+    const Result q =
+        conn_.run(select_where("($1 = '' OR state = $1) AND ($2::bigint = 0 OR seq < $2)"
+                               " AND ($4::int = 0 OR tenant = $5)"
+                               " ORDER BY seq DESC LIMIT $3"),
+                  {state ? std::string(state_name(*state)) : std::string(), pg_number(before_seq),
+                   pg_number(limit), pg_number(tenant ? 1 : 0), tenant.value_or("")});
     std::vector<RawRow> rows;
     rows.reserve(static_cast<std::size_t>(q.rows()));
     for (int i = 0; i < q.rows(); ++i) rows.push_back(read_raw(q.row(i)));
@@ -207,7 +209,8 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
   return locked([&]() -> std::optional<JobRecord> {
     // The first queued row no other transaction holds: a second daemon claiming at the same time
     // skips it and takes the next, rather than waiting or claiming it twice.
-    const Result q = conn_.run(std::string("UPDATE jobs SET rev = rev + 1, state = 'running', device = $1, owner = $2,"
+    const Result q = conn_.run(
+        std::string("UPDATE jobs SET rev = rev + 1, state = 'running', device = $1, owner = $2,"
                     " attempts = attempts + 1, started_at = $3, progress = 0, stage = '', eta = -1,"
                     " worker = $5, cancel_requested = 0"
                     " WHERE state = 'queued' AND seq = (SELECT seq FROM jobs WHERE state = 'queued'"
@@ -224,19 +227,21 @@ std::optional<JobRecord> PgJobStore::claim_next(const std::string& owner,
 ProgressAck PgJobStore::update_progress(const std::string& id, int attempt, double fraction,
                                         const std::string& stage, double eta_seconds) {
   return locked([&] {
-    const Result q =
-        conn_.run(std::string("UPDATE jobs SET rev = rev + 1, progress = $3, stage = $4, eta = $5") +
-                kFence + " RETURNING cancel_requested",
-            {id, pg_number(attempt), pg_number(fraction), stage, pg_number(eta_seconds)});
+    const Result q = conn_.run(
+        std::string("UPDATE jobs SET rev = rev + 1, progress = $3, stage = $4, eta = $5") + kFence +
+            " RETURNING cancel_requested",
+        {id, pg_number(attempt), pg_number(fraction), stage, pg_number(eta_seconds)});
     return q.rows() == 1 ? ProgressAck{true, q.row(0).integer(0) != 0} : ProgressAck{};
   });
 }
 
 bool PgJobStore::request_cancel(const std::string& id) {
   return locked([&] {
-    return conn_.run("UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = $1 AND"
-               " state = 'running'",
-               {id})
+    return conn_
+               .run(
+                   "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = $1 AND"
+                   " state = 'running'",
+                   {id})
                .affected() == 1;
   });
 }
@@ -249,29 +254,33 @@ bool PgJobStore::finish(const std::string& id, int attempt, JobState state,
                 std::string("job store: finish() wants a final state, not ") + state_name(state));
   return locked([&] {
     const bool succeeded = state == JobState::succeeded;
-    return conn_.run(std::string("UPDATE jobs SET rev = rev + 1, state = $3, finished_at = $4,"
-                           " stages = $5, outputs = $6, error = $7, eta = -1") +
-                   (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence,
-               // A job that did not succeed has no outputs, whatever it wrote before it stopped.
-               {id, pg_number(attempt), std::string(state_name(state)), utc_now(), stages.dump(),
-                succeeded ? outputs.dump() : std::string("[]"), error.dump()})
+    return conn_
+               .run(std::string("UPDATE jobs SET rev = rev + 1, state = $3, finished_at = $4,"
+                                " stages = $5, outputs = $6, error = $7, eta = -1") +
+                        (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence,
+                    // A job that did not succeed has no outputs, whatever it wrote before it
+                    // stopped.
+                    {id, pg_number(attempt), std::string(state_name(state)), utc_now(),
+                     stages.dump(), succeeded ? outputs.dump() : std::string("[]"), error.dump()})
                .affected() == 1;
   });
 }
 
 bool PgJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
-    return conn_.run(std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
-                           " worker = '', progress = 0, stage = '', eta = -1") +
-                   kFence,
-               {id, pg_number(attempt)})
+    return conn_
+               .run(std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
+                                " worker = '', progress = 0, stage = '', eta = -1") +
+                        kFence,
+                    {id, pg_number(attempt)})
                .affected() == 1;
   });
 }
 
 void PgJobStore::heartbeat(const std::string& worker, const nlohmann::json& info) {
   locked([&] {
-    conn_.run("INSERT INTO workers (id, info, started_at) VALUES ($1, $2, $3) ON CONFLICT (id) DO"
+    conn_.run(
+        "INSERT INTO workers (id, info, started_at) VALUES ($1, $2, $3) ON CONFLICT (id) DO"
         " UPDATE SET info = EXCLUDED.info, heartbeat_at = now()",
         {worker, info.dump(), utc_now()});
   });
@@ -283,19 +292,21 @@ void PgJobStore::retire_worker(const std::string& worker) {
 
 int PgJobStore::forget_workers(std::chrono::milliseconds silent_for) {
   return locked([&] {
-    const Result r = conn_.run("DELETE FROM workers WHERE heartbeat_at < now() - $1 * interval"
-                         " '1 millisecond'",
-                         {pg_number(static_cast<std::int64_t>(silent_for.count()))});
+    const Result r = conn_.run(
+        "DELETE FROM workers WHERE heartbeat_at < now() - $1 * interval"
+        " '1 millisecond'",
+        {pg_number(static_cast<std::int64_t>(silent_for.count()))});
     return r.affected();
   });
 }
 
 std::vector<WorkerRecord> PgJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
-    const Result q = conn_.run("SELECT id, info, started_at, EXTRACT(EPOCH FROM now() - heartbeat_at)"
-                         " FROM workers WHERE heartbeat_at > now() - $1 * interval '1 millisecond'"
-                         " ORDER BY started_at, id",
-                         {pg_number(static_cast<std::int64_t>(fresh.count()))});
+    const Result q = conn_.run(
+        "SELECT id, info, started_at, EXTRACT(EPOCH FROM now() - heartbeat_at)"
+        " FROM workers WHERE heartbeat_at > now() - $1 * interval '1 millisecond'"
+        " ORDER BY started_at, id",
+        {pg_number(static_cast<std::int64_t>(fresh.count()))});
     std::vector<WorkerRecord> out;
     for (int i = 0; i < q.rows(); ++i) {
       const auto r = q.row(i);
@@ -309,11 +320,12 @@ std::vector<LostJob> PgJobStore::requeue_lost(std::chrono::milliseconds lease, i
   return locked([&] {
     Transaction tx(conn_);
     // Rows another daemon's reaper holds are skipped: it is ending those attempts.
-    const Result q = conn_.run("SELECT j.id, j.attempts, j.worker, j.lost FROM jobs j WHERE"
-                         " j.state = 'running' AND NOT EXISTS (SELECT 1 FROM workers w WHERE"
-                         " w.id = j.worker AND w.heartbeat_at > now() - $1 * interval"
-                         " '1 millisecond') FOR UPDATE OF j SKIP LOCKED",
-                         {pg_number(static_cast<std::int64_t>(lease.count()))});
+    const Result q = conn_.run(
+        "SELECT j.id, j.attempts, j.worker, j.lost FROM jobs j WHERE"
+        " j.state = 'running' AND NOT EXISTS (SELECT 1 FROM workers w WHERE"
+        " w.id = j.worker AND w.heartbeat_at > now() - $1 * interval"
+        " '1 millisecond') FOR UPDATE OF j SKIP LOCKED",
+        {pg_number(static_cast<std::int64_t>(lease.count()))});
     std::vector<LostJob> out;
     for (int i = 0; i < q.rows(); ++i) {
       const auto r = q.row(i);
@@ -322,18 +334,22 @@ std::vector<LostJob> PgJobStore::requeue_lost(std::chrono::milliseconds lease, i
       const auto lost = with_lost_attempt(nlohmann::json::parse(r.text(3)), attempt, worker);
       const bool fail = static_cast<int>(lost.size()) >= max_attempts;
       const int changed =
-          fail ? conn_.run(std::string("UPDATE jobs SET rev = rev + 1, state = 'failed',"
-                                 " finished_at = $3, error = $4, outputs = '[]', eta = -1,"
-                                 " lost = $5") +
-                         kFence,
-                     {id, pg_number(attempt), utc_now(), worker_lost_error(lost, max_attempts).dump(),
-                      lost.dump()})
-                     .affected()
-               : conn_.run(std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
-                                 " worker = '', progress = 0, stage = '', eta = -1, lost = $3") +
-                         kFence,
-                     {id, pg_number(attempt), lost.dump()})
-                     .affected();
+          fail
+              ? conn_
+                    .run(std::string("UPDATE jobs SET rev = rev + 1, state = 'failed',"
+                                     " finished_at = $3, error = $4, outputs = '[]', eta = -1,"
+                                     " lost = $5") +
+                             kFence,
+                         {id, pg_number(attempt), utc_now(),
+                          worker_lost_error(lost, max_attempts).dump(), lost.dump()})
+                    .affected()
+              : conn_
+                    .run(
+                        std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
+                                    " worker = '', progress = 0, stage = '', eta = -1, lost = $3") +
+                            kFence,
+                        {id, pg_number(attempt), lost.dump()})
+                    .affected();
       if (changed == 1)
         out.push_back({id, attempt, worker, fail ? JobState::failed : JobState::queued});
     }
@@ -344,7 +360,8 @@ std::vector<LostJob> PgJobStore::requeue_lost(std::chrono::milliseconds lease, i
 
 std::optional<JobRecord> PgJobStore::cancel_queued(const std::string& id) {
   auto row = locked([&]() -> std::optional<RawRow> {
-    conn_.run("UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = $2 WHERE id = $1 AND"
+    conn_.run(
+        "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = $2 WHERE id = $1 AND"
         " state = 'queued'",
         {id, utc_now()});
     const Result q = conn_.run(select_where("id = $1"), {id});
@@ -367,8 +384,9 @@ std::map<JobState, std::int64_t> PgJobStore::counts() {
 
 std::int64_t PgJobStore::count(JobState state, const std::optional<std::string>& tenant) {
   return locked([&] {
-    return conn_.run("SELECT COUNT(*) FROM jobs WHERE state = $1 AND ($2::int = 0 OR tenant = $3)",
-               {std::string(state_name(state)), pg_number(tenant ? 1 : 0), tenant.value_or("")})
+    return conn_
+        .run("SELECT COUNT(*) FROM jobs WHERE state = $1 AND ($2::int = 0 OR tenant = $3)",
+             {std::string(state_name(state)), pg_number(tenant ? 1 : 0), tenant.value_or("")})
         .row(0)
         .integer(0);
   });
@@ -388,7 +406,8 @@ void PgJobStore::restore(const JobRecord& job) {
     p[16] = job.outputs.dump();
     p[17] = job.error.dump();
     p[18] = job.owner;
-    conn_.run("INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
+    conn_.run(
+        "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
         " device, attempts, stages, outputs, error, owner, tenant, plan)"
         " VALUES ($1, $9, $2, $3, $4, $5, $6, $7, $8, $10, $11, $12, $13, $14, $15, $16, $17,"
@@ -399,17 +418,21 @@ void PgJobStore::restore(const JobRecord& job) {
 
 bool PgJobStore::remove(const std::string& id) {
   return locked([&] {
-    return conn_.run("DELETE FROM jobs WHERE id = $1 AND state IN ('succeeded', 'failed', 'canceled')",
-               {id})
+    return conn_
+               .run(
+                   "DELETE FROM jobs WHERE id = $1 AND state IN ('succeeded', 'failed', "
+                   "'canceled')",
+                   {id})
                .affected() == 1;
   });
 }
 
 std::vector<std::string> PgJobStore::list_finished_before(const std::string& cutoff, int limit) {
   return locked([&] {
-    const Result q = conn_.run("SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled')"
-                         " AND finished_at < $1 ORDER BY finished_at LIMIT $2",
-                         {cutoff, pg_number(limit)});
+    const Result q = conn_.run(
+        "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled')"
+        " AND finished_at < $1 ORDER BY finished_at LIMIT $2",
+        {cutoff, pg_number(limit)});
     std::vector<std::string> ids;
     for (int i = 0; i < q.rows(); ++i) ids.push_back(q.row(i).text(0));
     return ids;

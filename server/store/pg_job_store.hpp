@@ -84,7 +84,7 @@ class PgJobStore final : public JobStore {
   std::mutex mutex_;
   PgConn conn_;  // under mutex_
   std::atomic<bool> stop_watch_{false};
-  std::thread watcher_;             // watch()
+  std::thread watcher_;       // watch()
   rows::ErrorMemory errors_;  // under mutex_
 };
 

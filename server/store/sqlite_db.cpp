@@ -39,8 +39,7 @@ SqliteDb::~SqliteDb() = default;
 
 void SqliteDb::exec(const std::string& sql) {
   char* err = nullptr;
-  if (const int rc = sqlite3_exec(handle(), sql.c_str(), nullptr, nullptr, &err);
-      rc != SQLITE_OK) {
+  if (const int rc = sqlite3_exec(handle(), sql.c_str(), nullptr, nullptr, &err); rc != SQLITE_OK) {
     const std::string message = err ? err : "?";
     sqlite3_free(err);
     throw Error(code_of(rc), owner_ + ": " + sql + ": " + message);
@@ -78,8 +77,7 @@ SqliteStatement::SqliteStatement(SqliteDb& db, Prepare how, const std::string& s
     : db_(db), how_(how) {
   if (how == Prepare::reuse) {
     statement_ = db.reusable(sql);
-  } else if (sqlite3_prepare_v2(db.handle(), sql.c_str(), -1, &statement_, nullptr) !=
-             SQLITE_OK) {
+  } else if (sqlite3_prepare_v2(db.handle(), sql.c_str(), -1, &statement_, nullptr) != SQLITE_OK) {
     db.fail(sql);
   }
 }

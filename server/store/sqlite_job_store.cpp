@@ -134,11 +134,14 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
   return locked([&] {
     Transaction tx(db_);
     if (!job.idempotency_key.empty()) {
-      Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
+      Statement q(
+          db_, Prepare::reuse,
+          (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
       q.bind(1, job.idempotency_key).bind(2, job.tenant);
       if (q.step()) return read_row(q);
     }
-    Statement ins(db_, Prepare::reuse, "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
+    Statement ins(db_, Prepare::reuse,
+                  "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
                   "input, idem_key, request_hash, tenant, plan)"
                   " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21)");
     bind_record(ins, job);
@@ -152,7 +155,8 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
 
 std::optional<JobRecord> SqliteJobStore::get(const std::string& id) {
   auto row = locked([&]() -> std::optional<RawRow> {
-    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
+    Statement q(db_, Prepare::reuse,
+                (std::string("SELECT ") + kColumns + " FROM jobs WHERE id = ?"));
     q.bind(1, id);
     if (!q.step()) return std::nullopt;
     return read_raw(q);
@@ -180,7 +184,9 @@ std::optional<JobRevision> SqliteJobStore::revision(const std::string& id) {
 std::optional<JobRecord> SqliteJobStore::find_by_idempotency_key(const std::string& key,
                                                                  const std::string& tenant) {
   auto row = locked([&]() -> std::optional<RawRow> {
-    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
+    Statement q(
+        db_, Prepare::reuse,
+        (std::string("SELECT ") + kColumns + " FROM jobs WHERE idem_key = ? AND tenant = ?"));
     q.bind(1, key).bind(2, tenant);
     if (!q.step()) return std::nullopt;
     return read_raw(q);
@@ -214,7 +220,8 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
                                                     const std::string& device_kind) {
   return locked([&]() -> std::optional<JobRecord> {
     Transaction tx(db_);
-    Statement q(db_, Prepare::reuse, (std::string("SELECT ") + kColumns +
+    Statement q(db_, Prepare::reuse,
+                (std::string("SELECT ") + kColumns +
                  " FROM jobs WHERE state = 'queued' AND device_constraint IN ('any', ?, ?, ?)"
                  " ORDER BY priority DESC, seq ASC LIMIT 1"));
     q.bind(1, device_id).bind(2, device_kind).bind(3, qualified_device(owner, device_id));
@@ -228,7 +235,9 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
     job.progress = 0.0;
     job.stage.clear();
     job.eta_seconds = -1;
-    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
+    Statement up(
+        db_, Prepare::reuse,
+        "UPDATE jobs SET rev = rev + 1, state = 'running', device = ?, owner = ?, attempts = ?,"
         " started_at = ?, progress = 0, stage = '', eta = -1, worker = ?, cancel_requested = 0"
         " WHERE id = ?");
     up.bind(1, device_id).bind(2, owner).bind(3, job.attempts).bind(4, job.started_at);
@@ -242,7 +251,8 @@ std::optional<JobRecord> SqliteJobStore::claim_next(const std::string& owner,
 ProgressAck SqliteJobStore::update_progress(const std::string& id, int attempt, double fraction,
                                             const std::string& stage, double eta_seconds) {
   return locked([&] {
-    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") +
+    Statement up(db_, Prepare::reuse,
+                 (std::string("UPDATE jobs SET rev = rev + 1, progress = ?, stage = ?, eta = ?") +
                   kFence + " RETURNING cancel_requested"));
     up.bind(1, fraction).bind(2, stage).bind(3, eta_seconds).bind(4, id).bind(5, attempt);
     ProgressAck ack;
@@ -255,7 +265,8 @@ ProgressAck SqliteJobStore::update_progress(const std::string& id, int attempt, 
 
 bool SqliteJobStore::request_cancel(const std::string& id) {
   return locked([&] {
-    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = ? AND"
+    Statement up(db_, Prepare::reuse,
+                 "UPDATE jobs SET rev = rev + 1, cancel_requested = 1 WHERE id = ? AND"
                  " state = 'running'");
     up.bind(1, id);
     up.step();
@@ -271,7 +282,9 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
                 std::string("job store: finish() wants a final state, not ") + state_name(state));
   return locked([&] {
     const bool succeeded = state == JobState::succeeded;
-    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, state = ?, finished_at = ?, stages = ?,"
+    Statement up(
+        db_, Prepare::reuse,
+        (std::string("UPDATE jobs SET rev = rev + 1, state = ?, finished_at = ?, stages = ?,"
                      " outputs = ?, error = ?, eta = -1") +
          (succeeded ? ", progress = 1, stage = 'done'" : "") + kFence));
     up.bind(1, std::string(state_name(state))).bind(2, utc_now()).bind(3, stages.dump());
@@ -285,7 +298,9 @@ bool SqliteJobStore::finish(const std::string& id, int attempt, JobState state,
 
 bool SqliteJobStore::requeue(const std::string& id, int attempt) {
   return locked([&] {
-    Statement up(db_, Prepare::reuse, (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', worker = '',"
+    Statement up(
+        db_, Prepare::reuse,
+        (std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '', worker = '',"
                      " progress = 0, stage = '', eta = -1") +
          kFence));
     up.bind(1, id).bind(2, attempt);
@@ -306,7 +321,8 @@ std::int64_t epoch_ms() {
 
 void SqliteJobStore::heartbeat(const std::string& worker, const nlohmann::json& info) {
   locked([&] {
-    Statement up(db_, Prepare::reuse, "INSERT INTO workers (id, info, started_at, heartbeat_ms) VALUES (?, ?, ?, ?)"
+    Statement up(db_, Prepare::reuse,
+                 "INSERT INTO workers (id, info, started_at, heartbeat_ms) VALUES (?, ?, ?, ?)"
                  " ON CONFLICT (id) DO UPDATE SET info = excluded.info,"
                  " heartbeat_ms = excluded.heartbeat_ms");
     up.bind(1, worker).bind(2, info.dump()).bind(3, utc_now()).bind(4, epoch_ms());
@@ -334,7 +350,8 @@ int SqliteJobStore::forget_workers(std::chrono::milliseconds silent_for) {
 std::vector<WorkerRecord> SqliteJobStore::workers(std::chrono::milliseconds fresh) {
   return locked([&] {
     const std::int64_t now = epoch_ms();
-    Statement q(db_, Prepare::reuse, "SELECT id, info, started_at, heartbeat_ms FROM workers WHERE heartbeat_ms > ?"
+    Statement q(db_, Prepare::reuse,
+                "SELECT id, info, started_at, heartbeat_ms FROM workers WHERE heartbeat_ms > ?"
                 " ORDER BY started_at, id");
     q.bind(1, now - static_cast<std::int64_t>(fresh.count()));
     std::vector<WorkerRecord> out;
@@ -355,7 +372,8 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
     };
     std::vector<Row> rows;
     {
-      Statement q(db_, Prepare::reuse, "SELECT id, attempts, worker, lost FROM jobs WHERE state = 'running' AND NOT"
+      Statement q(db_, Prepare::reuse,
+                  "SELECT id, attempts, worker, lost FROM jobs WHERE state = 'running' AND NOT"
                   " EXISTS (SELECT 1 FROM workers w WHERE w.id = jobs.worker AND"
                   " w.heartbeat_ms > ?)");
       q.bind(1, epoch_ms() - static_cast<std::int64_t>(lease.count()));
@@ -366,7 +384,9 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
     for (const auto& r : rows) {
       const auto lost = with_lost_attempt(nlohmann::json::parse(r.lost), r.attempt, r.worker);
       const bool fail = static_cast<int>(lost.size()) >= max_attempts;
-      Statement up(db_, Prepare::reuse, fail ? std::string("UPDATE jobs SET rev = rev + 1, state = 'failed', finished_at = ?3,"
+      Statement up(
+          db_, Prepare::reuse,
+          fail ? std::string("UPDATE jobs SET rev = rev + 1, state = 'failed', finished_at = ?3,"
                              " error = ?4, outputs = '[]', eta = -1, lost = ?5") +
                      " WHERE id = ?1 AND attempts = ?2 AND state = 'running'"
                : std::string("UPDATE jobs SET rev = rev + 1, state = 'queued', owner = '',"
@@ -386,7 +406,9 @@ std::vector<LostJob> SqliteJobStore::requeue_lost(std::chrono::milliseconds leas
 
 std::optional<JobRecord> SqliteJobStore::cancel_queued(const std::string& id) {
   return locked([&] {
-    Statement up(db_, Prepare::reuse, "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = ? WHERE id = ? AND"
+    Statement up(
+        db_, Prepare::reuse,
+        "UPDATE jobs SET rev = rev + 1, state = 'canceled', finished_at = ? WHERE id = ? AND"
         " state = 'queued'");
     up.bind(1, utc_now()).bind(2, id);
     up.step();
@@ -406,7 +428,8 @@ std::map<JobState, std::int64_t> SqliteJobStore::counts() {
 
 std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::string>& tenant) {
   return locked([&] {
-    Statement q(db_, Prepare::reuse, "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
+    Statement q(db_, Prepare::reuse,
+                "SELECT COUNT(*) FROM jobs WHERE state = ?1 AND (?2 = 0 OR tenant = ?3)");
     q.bind(1, std::string(state_name(state))).bind(2, tenant ? 1 : 0).bind(3, tenant.value_or(""));
     q.step();
     return q.integer(0);
@@ -415,7 +438,9 @@ std::int64_t SqliteJobStore::count(JobState state, const std::optional<std::stri
 
 void SqliteJobStore::restore(const JobRecord& job) {
   locked([&] {
-    Statement ins(db_, Prepare::reuse, "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
+    Statement ins(
+        db_, Prepare::reuse,
+        "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
         " device, attempts, stages, outputs, error, owner, tenant, plan)"
         " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
@@ -431,7 +456,8 @@ void SqliteJobStore::restore(const JobRecord& job) {
 
 bool SqliteJobStore::remove(const std::string& id) {
   return locked([&] {
-    Statement del(db_, Prepare::reuse, "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
+    Statement del(db_, Prepare::reuse,
+                  "DELETE FROM jobs WHERE id = ? AND state IN ('succeeded', 'failed', 'canceled')");
     del.bind(1, id);
     del.step();
     return db_.changes() == 1;
@@ -441,7 +467,8 @@ bool SqliteJobStore::remove(const std::string& id) {
 std::vector<std::string> SqliteJobStore::list_finished_before(const std::string& cutoff,
                                                               int limit) {
   return locked([&] {
-    Statement q(db_, Prepare::reuse, "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
+    Statement q(db_, Prepare::reuse,
+                "SELECT id FROM jobs WHERE state IN ('succeeded', 'failed', 'canceled') AND"
                 " finished_at < ? ORDER BY finished_at LIMIT ?");
     q.bind(1, cutoff).bind(2, limit);
     std::vector<std::string> ids;

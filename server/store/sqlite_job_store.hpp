@@ -67,7 +67,7 @@ class SqliteJobStore final : public JobStore {
   auto locked(F f);
 
   std::mutex mutex_;
-  SqliteDb db_;                     // under mutex_, with its reusable statements
+  SqliteDb db_;               // under mutex_, with its reusable statements
   rows::ErrorMemory errors_;  // under mutex_
 };
 

@@ -49,9 +49,9 @@ class PgTokenTable final : public TokenTable {
  public:
   explicit PgTokenTable(const std::string& url) : conn_(url) {
     if (!conn_.ok())
-      throw Error(ErrorCode::io, std::string(kOwner) +
-                                     ": cannot connect to the job store's database: " +
-                                     conn_.error_message());
+      throw Error(ErrorCode::io,
+                  std::string(kOwner) +
+                      ": cannot connect to the job store's database: " + conn_.error_message());
     conn_.silence_notices();
     migrate_pg_schema(conn_, "the job store's database");  // the token table is part of it
   }
@@ -63,9 +63,8 @@ class PgTokenTable final : public TokenTable {
       numbered += ch == '?' ? "$" + std::to_string(++n) : std::string(1, ch);
     std::lock_guard lock(mutex_);
     if (!conn_.ok()) conn_.reset();
-    const PgResult r =
-        conn_.run(numbered, std::vector<PgParam>(params.begin(), params.end()), Sql::statement,
-                  kOwner);
+    const PgResult r = conn_.run(numbered, std::vector<PgParam>(params.begin(), params.end()),
+                                 Sql::statement, kOwner);
     std::vector<Row> rows;
     for (int i = 0; i < r.rows(); ++i) {
       Row row;
