@@ -51,7 +51,9 @@ target_link_libraries(hbake_bake PUBLIC hbake_common hbake_spec hbake_cl hbake_i
                       Threads::Threads PRIVATE hbake_warnings)
 target_compile_definitions(hbake_bake PUBLIC HBAKE_VERSION="${PROJECT_VERSION}")
 
-add_executable(hbaked main/hbaked.cpp)
+add_executable(hbaked main/hbaked.cpp main/bake_command.cpp main/serve_command.cpp
+                      main/token_command.cpp main/store_command.cpp main/render_command.cpp
+                      main/devices_command.cpp)
 target_link_libraries(hbaked PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
 
 # The store: job records, leases and tokens in SQLite (one daemon) or PostgreSQL (a farm); the
@@ -102,7 +104,23 @@ add_library(hbake_service STATIC
   service/event_hub.cpp
   service/metrics.cpp
   service/scheduler.cpp
+  service/job_body_cache.cpp
+  service/api_errors.cpp
+  service/api_identity.cpp
+  service/api_admission.cpp
+  service/api_submissions.cpp
+  service/api_jobs.cpp
+  service/api_files.cpp
+  service/api_renders.cpp
+  service/api_events.cpp
+  service/api_devices.cpp
   service/http_api.cpp
+  service/front_connection.cpp
+  service/front_stream.cpp
+  service/front_request.cpp
+  service/front_handlers.cpp
+  service/front_gate.cpp
+  service/front_tls.cpp
   service/http_front.cpp
   service/auth.cpp
   service/service.cpp

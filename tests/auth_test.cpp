@@ -155,6 +155,18 @@ TEST_F(AuthTest, TokenStoreKeepsOnlyHashesAndRevokes) {
   EXPECT_EQ(store.count_valid(), 0);
 }
 
+// The README's farm creates its first token before the first serve: the data dir does not exist
+// yet, and `token create` makes it (as serve does), and the daemon started on it knows the token.
+TEST_F(AuthTest, TokenCreateMakesAMissingDataDir) {
+  fs::remove_all(data());
+  const std::string token = create_token("first", "submit");
+  EXPECT_EQ(token.rfind("hbk_", 0), 0u) << token;
+  EXPECT_TRUE(fs::exists(data() / "tokens.sqlite"));
+  start();
+  EXPECT_EQ(status_of("GET", "/v1/jobs", token), 200);
+  EXPECT_EQ(status_of("GET", "/v1/jobs", "hbk_not_a_token"), 401);
+}
+
 TEST(TenantLimiter, AllowsTheRateThenSaysHowLongToWait) {
   TenantLimiter limiter(3, 0);
   for (int i = 0; i < 3; ++i) EXPECT_EQ(limiter.take_submission("a"), 0) << i;

@@ -13,6 +13,10 @@
 // two writes and must not wait for the peer's delayed ACK.
 //
 // Routes are mounted on the front as on any httplib::Server (mount_api).
+//
+// Its parts (front_*.hpp): the limits, a connection and its non-blocking I/O, the event thread
+// (the gate), the handler threads, the stream a request is read from and answered on, and the
+// run of one request through the library.
 #pragma once
 
 #include <httplib.h>
@@ -24,24 +28,9 @@
 #include <string>
 #include <string_view>
 
+#include "service/front_limits.hpp"
+
 namespace hbake::service {
-
-struct FrontLimits {
-  std::chrono::milliseconds header_timeout{10'000};  // first byte to the end of the headers
-  std::chrono::milliseconds idle_timeout{5'000};     // keep-alive wait for the next request
-  std::chrono::milliseconds write_timeout{30'000};   // without the peer taking a byte
-  std::chrono::milliseconds body_grace{5'000};       // before the minimum rate applies
-  std::size_t min_body_bytes_per_second = 16 * 1024;
-  std::size_t max_header_bytes = 64 * 1024;  // request line and headers together
-  int max_connections = 4096;                // beyond: accepted and closed at once
-  int max_requests_per_connection = 1000;
-};
-
-// PEM files; both empty: plain HTTP.
-struct TlsFiles {
-  std::string cert;  // certificate chain
-  std::string key;   // private key
-};
 
 class HttpFront : public httplib::Server {
  public:

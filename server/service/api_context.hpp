@@ -1,0 +1,43 @@
+// What every handler of the v1 HTTP API (http_api.hpp) works with: the daemon's options, store,
+// event hub, scheduler and metrics, and the API's own counters and caches.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+
+#include "service/auth.hpp"
+#include "service/event_hub.hpp"
+#include "service/job_body_cache.hpp"
+#include "service/metrics.hpp"
+#include "service/scheduler.hpp"
+#include "service/serve_options.hpp"
+#include "service/store_names.hpp"
+
+namespace hbake::service {
+
+struct ApiContext {
+  ApiContext(const ServeOptions& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
+             std::atomic<bool>& d, TokenStore* t)
+      : options(o),
+        store(s),
+        hub(h),
+        scheduler(sc),
+        metrics(m),
+        draining(d),
+        tokens(t),
+        limiter(o.tenant_submissions_per_minute, o.tenant_max_queued) {}
+  const ServeOptions& options;
+  JobStore& store;
+  EventHub& hub;
+  Scheduler& scheduler;
+  Metrics& metrics;
+  std::atomic<bool>& draining;
+  TokenStore* tokens;  // null: --auth none (every caller is the anonymous admin)
+  TenantLimiter limiter;
+  std::atomic<int> streams{0};
+  std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
+  std::atomic<int> renders{0};  // render.png and height.png being made (CPU-bound, bounded)
+  JobBodyCache job_bodies;
+};
+
+}  // namespace hbake::service

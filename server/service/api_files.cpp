@@ -1,0 +1,204 @@
+// A job's files: outputs as stored or converted to another format, map previews, preview.png and
+// the manifest; ETags and `immutable` caching, Range requests, derived files kept beside the
+// outputs.
+#include "service/api_files.hpp"
+
+#include <httplib.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <optional>
+#include <span>
+#include <system_error>
+#include <vector>
+
+#include "bake/map_file.hpp"
+#include "bake/maps.hpp"
+#include "bake/preview.hpp"
+#include "bake/spec.hpp"
+#include "common/durable_file.hpp"
+#include "io/map_writer.hpp"
+#include "service/api_errors.hpp"
+#include "service/api_handlers.hpp"
+#include "service/api_identity.hpp"
+#include "service/data_dir.hpp"
+
+namespace hbake::service {
+
+void require_succeeded(const JobRecord& job, const char* what) {
+  if (job.state != JobState::succeeded)
+    throw ApiError{
+        409, "conflict",
+        "job " + job.id + " is " + state_name(job.state) + "; " + what + " exist once it succeeded",
+        ""};
+}
+
+std::pair<std::string, std::string> listed_map(const JobRecord& job, const std::string& map) {
+  for (const auto& o : job.outputs)
+    if (o.value("map", "") == map) return {o.value("file", ""), o.value("sha256", "")};
+  return {};
+}
+
+namespace {
+
+// A succeeded job's files never change: an ETag made from the stored file's SHA-256 and
+// `Cache-Control: immutable`; true (304 sent, nothing else to do) when the caller has it.
+bool not_modified(const httplib::Request& req, httplib::Response& res, const std::string& etag) {
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+  if (req.get_header_value("If-None-Match") != etag) return false;
+  res.status = 304;
+  return true;
+}
+
+// preview.png of a job baked with spec `preview: true` (bake/preview.hpp), as stored.
+void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
+                 httplib::Response& res) {
+  const JobRecord job = must_get(ctx, id, who);
+  require_succeeded(job, "outputs");
+  bool listed = false;
+  for (const auto& o : job.outputs) listed = listed || o.value("file", "") == "preview.png";
+  if (!listed)
+    throw ApiError{404, "not_found",
+                   "job " + id + " has no preview (submit it with \"preview\": true)", ""};
+  std::ifstream in(output_path(ctx.options.data_dir, id, job.attempts, "preview.png"),
+                   std::ios::binary);
+  if (!in) throw ApiError{500, "internal", "preview of job " + id + " is missing", ""};
+  res.set_content(std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()},
+                  "image/png");
+}
+
+// Sends a file as it is on disk, in pieces (never the whole file in memory), with its length
+// known up front so that a Range request is answered 206 with only those bytes. The file is
+// opened before the headers go out: a missing one is a 500 with a body, not a cut connection.
+void stream_file(const std::filesystem::path& path, const char* type, const std::string& id,
+                 httplib::Response& res) {
+  auto in = std::make_shared<std::ifstream>(path, std::ios::binary);
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!*in || ec) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+  res.set_content_provider(static_cast<std::size_t>(size), type,
+                           [in](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+                             constexpr std::size_t kPiece = 256 << 10;
+                             std::vector<char> buffer(std::min(length, kPiece));
+                             in->clear();
+                             in->seekg(static_cast<std::streamoff>(offset));
+                             in->read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+                             const auto got = static_cast<std::size_t>(in->gcount());
+                             // A file cut short under us (it never is: outputs are immutable) ends
+                             // the response.
+                             return got > 0 && sink.write(buffer.data(), got);
+                           });
+}
+
+// A file derived from a stored output (a conversion, a preview) is made once, kept beside the
+// outputs (out/converted/<name>, gone with the job) and streamed from there like a stored file.
+// Were it not kept (a full disk), it is sent from memory: the caller gets it either way.
+template <class Make>
+void send_derived(const std::filesystem::path& stored_path, const std::string& name,
+                  const char* type, const std::string& id, httplib::Response& res, Make make) {
+  const auto derived = stored_path.parent_path() / "converted" / name;
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(derived, ec)) return stream_file(derived, type, id, res);
+  const std::vector<std::byte> bytes = make();
+  try {
+    std::filesystem::create_directories(derived.parent_path());
+    write_file_atomically(derived.string(), bytes);
+  } catch (const std::exception&) {
+    // Not kept (no space, read-only): this request still gets it, the next makes it again.
+  }
+  res.set_content(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()), type);
+}
+
+}  // namespace
+
+// GET /v1/jobs/{id}/outputs/{map}.{exr,png,tif}: the stored file when it is in that format,
+// otherwise the stored map converted through the map table (bake/map_file.hpp), so every URL a
+// job lists and every format of every map answers. `?format=exr|png16|tiff16` (older clients)
+// picks the format too.
+void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1], name = req.matches[2];
+  const Principal who = caller(ctx, req);
+  if (name == "preview.png") return get_preview(ctx, id, who, res);
+  const JobRecord job = must_get(ctx, id, who);
+  if (name == "manifest.json") {  // the bake's manifest, as the one-shot bake writes it
+    require_succeeded(job, "outputs");
+    res.set_header("Cache-Control", "private, max-age=31536000, immutable");
+    return stream_file(output_path(ctx.options.data_dir, id, job.attempts, "manifest.json"),
+                       "application/json", id, res);
+  }
+  const auto dot = name.rfind('.');
+  const MapDescriptor* map = dot == std::string::npos ? nullptr : find_map(name.substr(0, dot));
+  std::optional<io::FileFormat> target = format_of_file(name);
+  if (!map || !target || name.substr(dot) != io::file_extension(*target))
+    throw ApiError{404, "not_found",
+                   "no output '" + name +
+                       "': outputs are {map}.exr, {map}.png, {map}.tif, preview.png and "
+                       "manifest.json",
+                   ""};
+  if (req.has_param("format")) {
+    const std::string f = req.get_param_value("format");
+    if (f == "png16")
+      target = io::FileFormat::png16;
+    else if (f == "tiff16")
+      target = io::FileFormat::tiff16;
+    else if (f == "exr")
+      target = io::FileFormat::exr;
+    else
+      throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};
+  }
+  require_succeeded(job, "outputs");
+  const auto listed = listed_map(job, map->name);
+  const std::string &file = listed.first, &sha256 = listed.second;
+  if (file.empty())
+    throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
+  // A succeeded job's maps never change: the ETag is the stored file's SHA-256 (with the target
+  // format for a conversion, itself a pure function of the stored bytes), and a caller that has
+  // it gets 304 without the file being read.
+  const bool stored = format_of_file(file) == target;
+  const std::string etag =
+      "\"" + sha256 + (stored ? "" : std::string("-") + (io::file_extension(*target) + 1)) + "\"";
+  if (!sha256.empty() && not_modified(req, res, etag)) return;
+  const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
+  if (stored) return stream_file(stored_path, content_type(*target), id, res);
+  send_derived(stored_path, name, content_type(*target), id, res, [&] {
+    std::ifstream in(stored_path, std::ios::binary);
+    if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+    const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    return convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())), file, map->kind,
+                            parse_spec(job.spec), *target)
+        .bytes;
+  });
+}
+
+// GET /v1/jobs/{id}/previews/{map}.png: the map's tile of the job preview, alone (at most
+// kPreviewTile texels on the longer side, coloured as the preview colours it), for pages that
+// show every map without fetching whole files. Kept like a conversion.
+void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1], map_name_part = req.matches[2];
+  const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const MapDescriptor* map = find_map(map_name_part);
+  if (!map)
+    throw ApiError{404, "not_found", "no map '" + map_name_part + "' (the map table's names)", ""};
+  require_succeeded(job, "previews");
+  const auto listed = listed_map(job, map->name);
+  const std::string &file = listed.first, &sha256 = listed.second;
+  if (file.empty())
+    throw ApiError{404, "not_found", "job " + id + " has no map '" + map->name + "'", ""};
+  const std::string etag = "\"" + sha256 + "-preview\"";
+  if (!sha256.empty() && not_modified(req, res, etag)) return;
+  const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
+  send_derived(stored_path, std::string("preview-") + map->name + ".png", "image/png", id, res,
+               [&] {
+                 MapImage baked = read_map_file(stored_path, map->kind);
+                 baked.name = map->name;
+                 return io::encode_map(map_preview(baked),
+                                       {io::FileFormat::png16, io::PixelType::half, "zip"});
+               });
+}
+
+}  // namespace hbake::service

@@ -1,0 +1,234 @@
+#include "service/front_gate.hpp"
+
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <openssl/err.h>
+#include <sys/epoll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <string>
+#include <vector>
+
+namespace hbake::service::front {
+
+void Gate::watch(Connection& c, bool add) {
+  epoll_event ev{};
+  ev.events = EPOLLIN | EPOLLRDHUP | (c.wants_write ? EPOLLOUT : 0u);
+  ev.data.fd = c.fd;
+  ::epoll_ctl(epoll_fd, add ? EPOLL_CTL_ADD : EPOLL_CTL_MOD, c.fd, &ev);
+}
+
+void Gate::close_connection(Connection& c) {
+  if (c.phase == Connection::Phase::headers) shared_.reading--;
+  ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
+  if (c.ssl) {
+    if (c.handshaken) SSL_shutdown(c.ssl);  // best effort close_notify, non-blocking
+    SSL_free(c.ssl);
+  }
+  shared_.open--;  // before the close: a peer that sees its connection end sees it counted
+  ::close(c.fd);
+  connections_.erase(c.fd);  // destroys c
+}
+
+void Gate::close_all() {
+  while (!connections_.empty()) close_connection(*connections_.begin()->second);
+}
+
+void Gate::set_phase(Connection& c, Connection::Phase p) {
+  if (c.phase == Connection::Phase::headers) shared_.reading--;
+  if (p == Connection::Phase::headers) shared_.reading++;
+  c.phase = p;
+}
+
+void Gate::dispatch(Connection& c) {
+  ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
+  set_phase(c, Connection::Phase::handler);
+  {
+    std::lock_guard lock(shared_.work_mutex);
+    shared_.work.push_back(&c);
+  }
+  shared_.work_cv.notify_one();
+}
+
+void Gate::answer_and_close(Connection& c, const char* status) {
+  const std::string msg =
+      std::string("HTTP/1.1 ") + status + "\r\nContent-Length: 0\r\nConnection: close\r\n\r\n";
+  if (c.handshaken) raw_write(c, msg.data(), msg.size());
+  close_connection(c);
+}
+
+void Gate::advance(Connection& c) {
+  if (c.buffered() > 0) {
+    if (headers_end(c.buf, c.pos, c.scanned) != std::string::npos) {
+      dispatch(c);
+      return;
+    }
+    if (c.buffered() > shared_.limits.max_header_bytes) {
+      answer_and_close(c, "431 Request Header Fields Too Large");
+      return;
+    }
+    if (c.phase == Connection::Phase::idle) {
+      set_phase(c, Connection::Phase::headers);
+      c.deadline = Clock::now() + shared_.limits.header_timeout;
+    }
+  }
+}
+
+void Gate::on_event(Connection& c, std::uint32_t events) {
+  if (!c.handshaken) {
+    const int r = SSL_accept(c.ssl);
+    if (r == 1) {
+      c.handshaken = true;
+      c.wants_write = false;
+      watch(c, false);
+    } else {
+      const int e = SSL_get_error(c.ssl, r);
+      if (e == SSL_ERROR_WANT_READ || e == SSL_ERROR_WANT_WRITE) {
+        const bool ww = e == SSL_ERROR_WANT_WRITE;
+        if (ww != c.wants_write) {
+          c.wants_write = ww;
+          watch(c, false);
+        }
+        return;
+      }
+      ERR_clear_error();
+      close_connection(c);
+      return;
+    }
+  }
+  char chunk[16384];
+  for (;;) {
+    const bool had_write_wait = c.wants_write;
+    const ssize_t r = raw_read(c, chunk, sizeof chunk);
+    if (r > 0) {
+      c.buf.append(chunk, static_cast<std::size_t>(r));
+      if (c.buffered() > shared_.limits.max_header_bytes) break;
+      continue;
+    }
+    if (r == 0 || r == -2) {
+      close_connection(c);
+      return;
+    }
+    if (c.wants_write != had_write_wait) watch(c, false);
+    break;
+  }
+  if ((events & (EPOLLHUP | EPOLLERR)) && c.buffered() == 0) {
+    close_connection(c);
+    return;
+  }
+  advance(c);
+}
+
+void Gate::accept_all() {
+  for (;;) {
+    sockaddr_storage peer{};
+    socklen_t len = sizeof peer;
+    const int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&peer), &len,
+                             SOCK_NONBLOCK | SOCK_CLOEXEC);
+    if (fd < 0) {
+      if (errno == EINTR || errno == ECONNABORTED) continue;
+      return;  // EAGAIN, or out of descriptors: try again on the next event
+    }
+    if (shared_.open >= shared_.limits.max_connections) {
+      shared_.refused++;
+      static const char kBusy[] =
+          "HTTP/1.1 503 Service Unavailable\r\nRetry-After: 1\r\nContent-Length: 0\r\n"
+          "Connection: close\r\n\r\n";
+      if (!tls) [[maybe_unused]]
+        const auto w = ::send(fd, kBusy, sizeof kBusy - 1, MSG_NOSIGNAL);
+      ::close(fd);
+      continue;
+    }
+    const int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    auto c = std::make_unique<Connection>();
+    c->fd = fd;
+    address_of(peer, c->remote_ip, c->remote_port);
+    sockaddr_storage local{};
+    socklen_t llen = sizeof local;
+    if (::getsockname(fd, reinterpret_cast<sockaddr*>(&local), &llen) == 0)
+      address_of(local, c->local_ip, c->local_port);
+    if (tls) {
+      c->ssl = SSL_new(tls);
+      if (!c->ssl || SSL_set_fd(c->ssl, fd) != 1) {
+        if (c->ssl) SSL_free(c->ssl);
+        ::close(fd);
+        continue;
+      }
+      SSL_set_accept_state(c->ssl);
+      c->handshaken = false;
+      // The handshake counts as header time.
+      c->phase = Connection::Phase::headers;
+      shared_.reading++;
+      c->deadline = Clock::now() + shared_.limits.header_timeout;
+    } else {
+      c->deadline = Clock::now() + shared_.limits.header_timeout;
+    }
+    Connection& ref = *c;
+    connections_.emplace(fd, std::move(c));
+    shared_.open++;
+    watch(ref, true);
+  }
+}
+
+void Gate::take_back() {
+  std::vector<Connection*> returned;
+  {
+    std::lock_guard lock(shared_.back_mutex);
+    returned.swap(shared_.back);
+  }
+  for (Connection* c : returned) {
+    set_phase(*c, Connection::Phase::idle);
+    if (c->close_after || shared_.stopping) {
+      close_connection(*c);
+      continue;
+    }
+    c->deadline = Clock::now() + shared_.limits.idle_timeout;
+    c->wants_write = false;
+    watch(*c, true);
+    advance(*c);  // a pipelined request may be buffered already
+  }
+}
+
+void Gate::expire(Clock::time_point now) {
+  std::vector<Connection*> late;
+  for (auto& [fd, c] : connections_)
+    if (c->phase != Connection::Phase::handler && now >= c->deadline) late.push_back(c.get());
+  for (Connection* c : late) {
+    if (c->phase == Connection::Phase::headers) {
+      shared_.timed_out++;
+      answer_and_close(*c, "408 Request Timeout");
+    } else {
+      close_connection(*c);  // idle keep-alive: nothing owed
+    }
+  }
+}
+
+void Gate::run() {
+  std::vector<epoll_event> events(256);
+  while (!shared_.stopping) {
+    const int n = ::epoll_wait(epoll_fd, events.data(), static_cast<int>(events.size()), 200);
+    for (int i = 0; i < n && !shared_.stopping; ++i) {
+      const int fd = events[i].data.fd;
+      if (fd == shared_.wake_fd) {
+        std::uint64_t count;
+        [[maybe_unused]] const auto r = ::read(shared_.wake_fd, &count, sizeof count);
+        take_back();
+      } else if (fd == listen_fd) {
+        accept_all();
+      } else {
+        // An event gathered in this batch for a connection closed (or handed to a handler)
+        // earlier in it is stale; one for a reused descriptor costs a read that would block.
+        const auto it = connections_.find(fd);
+        if (it == connections_.end() || it->second->phase == Connection::Phase::handler) continue;
+        on_event(*it->second, events[i].events);
+      }
+    }
+    take_back();
+    expire(Clock::now());
+  }
+}
+
+}  // namespace hbake::service::front

@@ -1,0 +1,49 @@
+// The HTTP front's event thread, the gate: it owns every connection while nothing is to be done
+// on it. It accepts, runs TLS handshakes, reads request headers without blocking, hands a
+// connection whose headers are complete to the handler threads (front_handlers.hpp), takes it
+// back afterwards, and closes connections that miss a deadline.
+#pragma once
+
+#include <openssl/ssl.h>
+
+#include <cstdint>
+#include <memory>
+#include <unordered_map>
+
+#include "service/front_connection.hpp"
+#include "service/front_shared.hpp"
+
+namespace hbake::service::front {
+
+class Gate {
+ public:
+  explicit Gate(Shared& shared) : shared_(shared) {}
+
+  // Until the front stops: the listening socket, the connections and the handlers' wake-ups.
+  void run();
+  // Closes every connection the gate holds.
+  void close_all();
+
+  SSL_CTX* tls = nullptr;  // null: plain HTTP
+  int listen_fd = -1, epoll_fd = -1;
+
+ private:
+  void watch(Connection& c, bool add);
+  void close_connection(Connection& c);
+  void set_phase(Connection& c, Connection::Phase p);
+  void dispatch(Connection& c);
+  // A best-effort answer on a connection about to close (never blocks).
+  void answer_and_close(Connection& c, const char* status);
+  // Complete headers buffered: to a handler. Otherwise keep reading (and start the deadline).
+  void advance(Connection& c);
+  void on_event(Connection& c, std::uint32_t events);
+  void accept_all();
+  void take_back();
+  void expire(Clock::time_point now);
+
+  Shared& shared_;
+  // Gate thread only.
+  std::unordered_map<int, std::unique_ptr<Connection>> connections_;
+};
+
+}  // namespace hbake::service::front

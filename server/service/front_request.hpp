@@ -1,0 +1,30 @@
+// One request through cpp-httplib's parser, router and response writer (Server's protected
+// process_request, reached through a ProcessRequest the front makes), with what the request's
+// thread knows while it runs: its connection (for the logger, which closes it on
+// `Connection: close`) and the callbacks HttpFront::at_request_end collects.
+#pragma once
+
+#include <httplib.h>
+
+#include <functional>
+#include <vector>
+
+#include "service/front_connection.hpp"
+
+namespace hbake::service::front {
+
+// The library's process_request on `stream`: false to close the connection.
+using ProcessRequest =
+    std::function<bool(httplib::Stream& stream, bool last, bool& closed_by_client)>;
+
+using Cleanups = std::vector<std::function<void()>>;
+
+// The connection and the request-end callbacks of the request this thread runs; null outside one.
+Connection*& current_connection();
+Cleanups*& current_cleanups();
+
+// One request through the library with its request-end callbacks.
+bool process(const ProcessRequest& process_request, httplib::Stream& stream, Connection& c,
+             bool last, bool& closed_by_client);
+
+}  // namespace hbake::service::front
