@@ -1,21 +1,9 @@
 # Device code is embedded into the binary at build time: each file becomes one named string
 # (kernels/embed.cmake). Host code composes programs from these names.
-set(HBAKE_KERNEL_FILES
-  shared/hbake_params.h
-  common.cl
-  layout.cl
-  normals.cl
-  integrate.cl
-  horizon_march.cl
-  march_integrate.cl
-  integrate_slopes.cl
-  sweep_layout.cl
-  horizon_sweep.cl
-  sweep_integrate.cl
-  finalize.cl
-  bounce.cl
-  curvature.cl
-)
+# Every .cl file here and the shared parameter header, by name (a new kernel needs no line here).
+file(GLOB HBAKE_KERNEL_FILES RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/*.cl ${CMAKE_CURRENT_SOURCE_DIR}/shared/*.h)
+list(SORT HBAKE_KERNEL_FILES)
 set(_inputs "")
 foreach(f IN LISTS HBAKE_KERNEL_FILES)
   list(APPEND _inputs ${CMAKE_CURRENT_SOURCE_DIR}/${f})
