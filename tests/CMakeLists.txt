@@ -36,6 +36,7 @@ hbake_test(device_tests device
   device_reference_test.cpp
   device_engine_test.cpp
   curvature_test.cpp
+  cavity_test.cpp
   scene_bake_test.cpp
   bounce_test.cpp
 )

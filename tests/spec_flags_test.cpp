@@ -216,6 +216,7 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
           "--spec",           "--outputs",    "--depth",   "--borders",        "--quality",
           "--algorithm",      "--directions", "--steps",   "--max-distance",   "--horizon-azimuths",
           "--normal-y",       "--format",     "--file",    "--bent-weighting", "--curvature-radius",
+          "--cavity-radius",
           "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority",
           "--scene",          "--albedo"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));

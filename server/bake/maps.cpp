@@ -169,6 +169,46 @@ const SurfaceKernel kCurvature{"curvature.cl",   "curvature_map",
                                2.0e-9,  // per texel x window sample (PoCL, 2 cores)
                                curvature_samples};
 
+// The cavity map (kernels/cavity.cl, docs/method.md "Cavity"): max(0, mean_window(H) - H) / r
+// over the (2r + 1)^2 window, r = cavity.radius, reads by the border rule.
+HbSurfaceParams cavity_params(const BakeSpec& spec, int, int) {
+  const int r = spec.params.integer("cavity.radius");
+  HbSurfaceParams p{};
+  p.i[0] = r;
+  p.p[0] = static_cast<float>(1.0 / ((2.0 * r + 1) * (2.0 * r + 1) * r));
+  return p;
+}
+
+void cavity_reference(const HeightField& field, const BakeSpec& spec, float* out) {
+  const int w = field.width, h = field.height, r = spec.params.integer("cavity.radius");
+  const bool wrap = spec.borders == Borders::wrap;
+  const double scale = spec.depth * w;  // heights in texel units
+  auto height_at = [&](int col, int row) {
+    col = wrap ? ((col % w) + w) % w : std::clamp(col, 0, w - 1);
+    row = wrap ? ((row % h) + h) % h : std::clamp(row, 0, h - 1);
+    return static_cast<double>(field.at(col, row)) * scale;
+  };
+  const double n = (2.0 * r + 1) * (2.0 * r + 1);
+  for (int row = 0; row < h; ++row)
+    for (int col = 0; col < w; ++col) {
+      const double h0 = height_at(col, row);
+      double sum = 0.0;
+      for (int dr = -r; dr <= r; ++dr)
+        for (int dc = -r; dc <= r; ++dc) sum += height_at(col + dc, row + dr) - h0;
+      out[static_cast<std::size_t>(row) * w + col] =
+          static_cast<float>(std::max(0.0, sum / (n * r)));
+    }
+}
+
+int cavity_samples(const BakeSpec& s) {
+  const int side = 2 * s.params.integer("cavity.radius") + 1;
+  return side * side;
+}
+
+const SurfaceKernel kCavity{"cavity.cl",   "cavity_map", cavity_params, cavity_reference,
+                            2.0e-9,  // per texel x window sample, as curvature's (PoCL, 2 cores)
+                            cavity_samples};
+
 }  // namespace
 
 const std::vector<AccumulatorInfo>& accumulator_table() {
@@ -224,6 +264,11 @@ const std::vector<MapDescriptor>& map_table() {
        "visibility of each fixed light of the scene: the fraction of its disk above the horizon",
        MapSource::lights, MapEncoding::unit, shadow_channels, none, false, no_finalize_bit, false,
        nullptr, nullptr},
+      {MapKind::cavity, "cavity",
+       "how far each texel sits below the mean of its window (cavity.radius), per texel of "
+       "radius: 0 on flat, sloped and convex ground",
+       MapSource::surface, MapEncoding::signed_scaled, grey, none, false, no_finalize_bit, false,
+       &kCavity, "hbake:cavity_max"},
   };
   return table;
 }

@@ -1,8 +1,10 @@
 // The map table: one descriptor per output map, the only place that knows a map's name, its
 // channels, how its values are stored in a file, which slice integrals it needs, which kernel
 // writes it and what it costs. The spec, planner, engine, finalize options, writer, preview,
-// cost model, HTTP routes, download conversion and the OpenAPI enum all read this table; adding
-// a map is adding a row (and its kernel), nothing else (docs/architecture.md "Map table").
+// cost model, HTTP routes, download conversion and the OpenAPI enum all read this table. Adding
+// a map is its enum value here, its row (and reference) in maps.cpp, its kernel, and a row in the
+// spec's field table for each parameter it has (server/spec): `cavity` touched those four files
+// (docs/architecture.md "Map table").
 #pragma once
 
 #include <cstdint>
@@ -18,7 +20,17 @@ namespace hbake {
 
 struct BakeSpec;
 
-enum class MapKind { normal, shadowed_normal, ao, bent_normal, horizon, rnm, curvature, shadow };
+enum class MapKind {
+  normal,
+  shadowed_normal,
+  ao,
+  bent_normal,
+  horizon,
+  rnm,
+  curvature,
+  shadow,
+  cavity
+};
 
 // How a map's values are stored where a file (or format.encoding "offset") cannot hold signed
 // floats: 16-bit PNG/TIFF always, EXR on request.

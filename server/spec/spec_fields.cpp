@@ -148,6 +148,17 @@ std::vector<SpecField> make_fields() {
        .flag_type = "N",
        .flag_help = "curvature.radius: half-width in texels of the curvature fit (1-16, default "
                     "1)"},
+      {.key = "cavity.radius",
+       .kind = K::integer,
+       .lo = 1,
+       .hi = 64,
+       .fallback = 4,
+       .description = "texels of the cavity window's half-width",
+       .flag = "--cavity-radius",
+       .flag_style = F::value,
+       .flag_type = "N",
+       .flag_help = "cavity.radius: half-width in texels of the window the cavity map compares "
+                    "each texel with (1-64, default 4)"},
       {.key = "preview",
        .kind = K::boolean,
        .fallback = false,
@@ -304,6 +315,7 @@ const std::vector<SpecGroup>& spec_groups() {
       {"bent_normal", "bent normal options"},
       {"rnm", "radiosity normal map options"},
       {"curvature", "curvature options"},
+      {"cavity", "cavity options"},
       {"format", "how the maps are written"},
   };
   return groups;
