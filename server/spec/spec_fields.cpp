@@ -13,10 +13,11 @@ std::string join(const std::vector<std::string>& names) {
   return out;
 }
 
-// The rows, in the order the parser checks them. Defaults are the production preset's.
-std::vector<SpecField> make_fields() {
-  using K = FieldKind;
-  using F = FlagStyle;
+using K = FieldKind;
+using F = FlagStyle;
+
+// What is baked: the maps and the lights they will see.
+std::vector<SpecField> maps_and_scene() {
   return {
       {.key = "outputs",
        .kind = K::map_list,
@@ -33,6 +34,12 @@ std::vector<SpecField> make_fields() {
        .flag_type = "FILE",
        .flag_help = "scene: a JSON file of the lights the maps will see (METHOD 9: light ranges, "
                     "fixed lights, sky); with --outputs omitted the scene picks the maps"},
+  };
+}
+
+// The surface: its height scale and borders, and the quality preset.
+std::vector<SpecField> surface_fields() {
+  return {
       {.key = "depth",
        .kind = K::number,
        .lo = 0.0,
@@ -63,6 +70,12 @@ std::vector<SpecField> make_fields() {
        .flag_style = F::value,
        .flag_type = "Q",
        .flag_help = "draft | production (default) | reference | custom"},
+  };
+}
+
+// The horizon search (defaults from the quality preset).
+std::vector<SpecField> horizon_fields() {
+  return {
       {.key = "horizon.algorithm",
        .kind = K::choice,
        .choices = {"march", "sweep", "exact"},
@@ -121,6 +134,12 @@ std::vector<SpecField> make_fields() {
        .flag_style = F::value,
        .flag_type = "N",
        .flag_help = "horizon.map_azimuths: channels of the horizon map"},
+  };
+}
+
+// Maps' own options (map parameters and the finalize weightings).
+std::vector<SpecField> map_fields() {
+  return {
       {.key = "bent_normal.weighting",
        .kind = K::choice,
        .choices = {"cosine", "uniform"},
@@ -166,6 +185,12 @@ std::vector<SpecField> make_fields() {
        .flag = "--preview",
        .flag_style = F::set_true,
        .flag_help = "also write preview.png (maps side by side and a lit render)"},
+  };
+}
+
+// How the maps are written.
+std::vector<SpecField> format_fields() {
+  return {
       // Engine presets: the tangent-space convention each engine's importer expects. Applied
       // before format.normal_y, which overrides it; the normalised spec keeps normal_y only.
       {.key = "format.preset",
@@ -213,6 +238,12 @@ std::vector<SpecField> make_fields() {
        .refusal = " (lossy codecs damage data maps)",
        .fallback = "auto",
        .description = "EXR compression (lossless only); auto picks per map"},
+  };
+}
+
+// The job: which image channel, its queue priority and its device.
+std::vector<SpecField> job_fields() {
+  return {
       {.key = "channel",
        .kind = K::choice,
        .choices = {"auto", "0", "1", "2", "3", "R", "G", "B", "A", "Y"},
@@ -243,6 +274,18 @@ std::vector<SpecField> make_fields() {
        .flag_type = "D",
        .flag_help = "any (default) | cpu | gpu | a device id | host/id (one machine of a farm)"},
   };
+}
+
+// The rows, in the order the parser checks them. Defaults are the production preset's.
+std::vector<SpecField> make_fields() {
+  std::vector<SpecField> fields;
+  for (auto part :
+       {maps_and_scene, surface_fields, horizon_fields, map_fields, format_fields, job_fields}) {
+    std::vector<SpecField> rows = part();
+    fields.insert(fields.end(), std::make_move_iterator(rows.begin()),
+                  std::make_move_iterator(rows.end()));
+  }
+  return fields;
 }
 
 std::string bound(double x) {
