@@ -89,6 +89,60 @@ json submit_with_retry(ApiClient& api, const SubmitRequest& req) {
   }
 }
 
+// Submits the item's job. The key finds the job of an earlier run in any state: one that failed
+// or was canceled is removed and baked again (the batch is re-run to get its maps).
+json submit_item(ApiClient& api, const SubmitRequest& req) {
+  json submitted = submit_with_retry(api, req);
+  const std::string earlier = submitted.value("state", "");
+  if (earlier == "failed" || earlier == "canceled") {
+    api.purge(submitted.value("id", ""));
+    submitted = submit_with_retry(api, req);
+  }
+  return submitted;
+}
+
+// One item of the batch, start to end: skipped where an earlier run left its maps in its
+// folder, else baked, waited for (each view reported) and fetched, with its record written.
+void bake_item(ApiClient& api, const json& spec, const BatchOptions& options, BatchItem& item,
+               const std::function<void(const BatchItem&)>& report) {
+  SubmitRequest req;
+  req.spec = spec;
+  req.height_bytes = read_bytes(item.file);
+  req.height_filename = item.file.filename().string();
+  req.idempotency_key = batch_key(req.height_bytes, spec);
+  const fs::path folder = options.out_dir / item.name;
+  if (already_done(folder, req.idempotency_key)) {
+    item.state = "succeeded";
+    item.cached = true;
+    return;
+  }
+  const json submitted = submit_item(api, req);
+  item.job_id = submitted.value("id", "");
+  if (item.job_id.empty()) throw ClientError(ErrorKind::protocol, "the server's job has no id");
+  const json job = wait_for_job(api, item.job_id, options.wait, [&](const JobView& v) {
+    item.progress = v;
+    item.state = v.state;
+    report(item);
+  });
+  item.state = job.value("state", "");
+  if (item.state == "succeeded") {
+    fetch_outputs(api, job, FetchOptions{folder, ""});
+    write_record(folder, req.idempotency_key, job);
+  } else {
+    const json err = job.value("error", json());
+    item.error = err.is_object() && err.contains("message") && err["message"].is_string()
+                     ? err["message"].get<std::string>()
+                     : "the job was " + item.state;
+  }
+}
+
+// An item's error in words: the field it concerns first, unless the message already starts so.
+std::string item_error(const ClientError& e) {
+  return e.field().empty() || e.message().rfind(e.field() + ":", 0) == 0
+             ? e.message()
+             : e.field() + ": " + e.message();
+}
+
 }  // namespace
 
 std::vector<fs::path> expand_batch_inputs(const std::vector<std::string>& inputs) {
@@ -166,7 +220,7 @@ std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<
     items.push_back(std::move(item));
   }
   std::mutex mu;
-  auto report = [&](const BatchItem& item) {
+  const std::function<void(const BatchItem&)> report = [&](const BatchItem& item) {
     if (!on_update) return;
     const std::lock_guard<std::mutex> lock(mu);
     on_update(item);
@@ -179,48 +233,10 @@ std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<
       const auto t0 = std::chrono::steady_clock::now();
       try {
         if (!api) api = std::make_unique<ApiClient>(client);
-        SubmitRequest req;
-        req.spec = spec;
-        req.height_bytes = read_bytes(item.file);
-        req.height_filename = item.file.filename().string();
-        req.idempotency_key = batch_key(req.height_bytes, spec);
-        const fs::path folder = options.out_dir / item.name;
-        if (already_done(folder, req.idempotency_key)) {
-          item.state = "succeeded";
-          item.cached = true;
-        } else {
-          json submitted = submit_with_retry(*api, req);
-          // The key finds the job of an earlier run in any state: one that failed or was
-          // canceled is removed and baked again (the batch is re-run to get its maps).
-          const std::string earlier = submitted.value("state", "");
-          if (earlier == "failed" || earlier == "canceled") {
-            api->purge(submitted.value("id", ""));
-            submitted = submit_with_retry(*api, req);
-          }
-          item.job_id = submitted.value("id", "");
-          if (item.job_id.empty())
-            throw ClientError(ErrorKind::protocol, "the server's job has no id");
-          const json job = wait_for_job(*api, item.job_id, options.wait, [&](const JobView& v) {
-            item.progress = v;
-            item.state = v.state;
-            report(item);
-          });
-          item.state = job.value("state", "");
-          if (item.state == "succeeded") {
-            fetch_outputs(*api, job, FetchOptions{folder, ""});
-            write_record(folder, req.idempotency_key, job);
-          } else {
-            const json err = job.value("error", json());
-            item.error = err.is_object() && err.contains("message") && err["message"].is_string()
-                             ? err["message"].get<std::string>()
-                             : "the job was " + item.state;
-          }
-        }
+        bake_item(*api, spec, options, item, report);
       } catch (const ClientError& e) {
         item.state = "error";
-        item.error = e.field().empty() || e.message().rfind(e.field() + ":", 0) == 0
-                         ? e.message()
-                         : e.field() + ": " + e.message();
+        item.error = item_error(e);
       } catch (const std::exception& e) {
         item.state = "error";
         item.error = e.what();

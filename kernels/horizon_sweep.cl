@@ -57,6 +57,7 @@ inline floatL sweep_sample(HbGrid b, __global const float* B, int j0, float line
   return a0 + f * (a1 - a0);
 }
 
+// One function on purpose: the hull's top points and the samples loaded ahead stay in registers.
 __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSlotLayout sl,
                              __global const float* B, __global float2* stack,
                              __global float* slots) {

@@ -85,6 +85,7 @@ inline SweepTexel sweep_texel(HbGrid g, __global const float* heights, int col0,
 
 // tan(theta_h) for LANES texels (col0.., row) of one direction from its slot planes (horizon
 // point height, then its distance along the line) and the texels' heights (sweep_texel).
+// One function on purpose: helpers would pass f, the masks and the slopes through private memory.
 inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
                                 __global const float* slots, const SweepTexel* t, int col0,
                                 int row) {

@@ -3,7 +3,7 @@
 
 # The bake spec's field table and the flags built from it (spec/): nlohmann-json and CLI11 only,
 # so the C++ client links it without anything else of the server.
-add_library(hbake_spec STATIC spec/spec_fields.cpp spec/spec_flags.cpp)
+add_library(hbake_spec STATIC spec/spec_fields.cpp spec/spec_flags.cpp spec/spec_params.cpp)
 target_include_directories(hbake_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_spec PUBLIC nlohmann_json::nlohmann_json CLI11::CLI11
                       PRIVATE hbake_warnings)
@@ -24,6 +24,7 @@ target_link_libraries(hbake_cl PUBLIC hbake_common hbake_kernels OpenCL::OpenCL
 
 add_library(hbake_bake STATIC
   bake/spec.cpp
+  bake/spec_data.cpp
   bake/scene.cpp
   bake/maps.cpp
   bake/map_file.cpp
@@ -40,6 +41,7 @@ add_library(hbake_bake STATIC
   bake/march_schedule.cpp
   bake/search_bound.cpp
   bake/reference.cpp
+  bake/reference_slices.cpp
   bake/monte_carlo.cpp
   bake/pipeline.cpp
   bake/cost_model.cpp

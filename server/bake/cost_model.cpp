@@ -57,15 +57,12 @@ std::uint64_t bounce_bytes(const BakeSpec& spec, const Plan& plan, int width, in
          sizeof(HbDirection) * static_cast<std::uint64_t>(spec.horizon.directions);
 }
 
-}  // namespace
-
-CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height, int lanes,
-                           double device_speed) {
+// The time on the reference machine, scaled by device_speed: e.seconds and e.horizon_seconds.
+void estimate_seconds(const BakeSpec& spec, const Plan& plan, int width, int height,
+                      double device_speed, CostEstimate& e) {
   const double texels = static_cast<double>(width) * height;
   const HorizonSettings& h = spec.horizon;
   const Coefficients& k = kReference;
-  CostEstimate e;
-
   const HorizonAlgorithm& algorithm = horizon_algorithm(h.algorithm);
   const double dirs =
       (plan.horizon_integrate ? h.directions : 0) + (plan.horizon_map ? h.map_azimuths : 0);
@@ -81,33 +78,51 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
               e.horizon_seconds + surface_seconds + bounce_seconds(spec, plan, width, height);
   e.seconds *= device_speed;
   e.horizon_seconds *= device_speed;
+}
 
-  // Memory: the engine's buffers (engine.cpp, DeviceBake), O(texels x outputs), by phase: each
-  // buffer lives only as long as a later stage reads it (the pass until the horizons are done,
-  // the accumulators until finalize, every map's device copy until it is read back).
+// The output maps' bytes (n texels each), summed by where they live.
+struct OutputBytes {
+  std::uint64_t outputs = 0;         // every map
+  std::uint64_t largest = 0;         // the largest map
+  std::uint64_t device_maps = 0;     // the maps finalize and the horizon map write on the device
+  std::uint64_t surface = 0;         // the host-side maps (surface maps, shadow)
+  std::uint64_t surface_device = 0;  // the largest surface map's own device buffer
+};
+
+OutputBytes output_bytes(const BakeSpec& spec, std::uint64_t n) {
+  OutputBytes o;
+  for (MapKind m : spec.outputs) {
+    const MapDescriptor& d = map_info(m);
+    const std::uint64_t bytes = n * sizeof(float) * d.channels(spec).size();
+    o.outputs += bytes;
+    o.largest = std::max(o.largest, bytes);
+    if (d.source == MapSource::finalize || m == MapKind::horizon) o.device_maps += bytes;
+    if (d.source == MapSource::surface || m == MapKind::shadow) o.surface += bytes;  // host-side
+    // A surface map is computed into a device buffer of its own, read back at once.
+    if (d.source == MapSource::surface) o.surface_device = std::max(o.surface_device, bytes);
+  }
+  return o;
+}
+
+// Memory: the engine's buffers (engine.cpp, DeviceBake), O(texels x outputs), by phase: each
+// buffer lives only as long as a later stage reads it (the pass until the horizons are done,
+// the accumulators until finalize, every map's device copy until it is read back).
+void estimate_memory(const BakeSpec& spec, const Plan& plan, int width, int height, int lanes,
+                     CostEstimate& e) {
+  const HorizonSettings& h = spec.horizon;
+  const HorizonAlgorithm& algorithm = horizon_algorithm(h.algorithm);
   const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
   const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
   const std::uint64_t plane = stride * height * sizeof(float);
   const std::uint64_t guard = lanes + 1;
   const std::uint64_t heights = (width + 2 * guard) * height * sizeof(float);
   const std::uint64_t field = n * sizeof(float), texel_heights = n * sizeof(float);
-  std::uint64_t outputs = 0, largest = 0, device_maps = 0, surface = 0, surface_device = 0;
-  for (MapKind m : spec.outputs) {
-    const MapDescriptor& d = map_info(m);
-    const std::uint64_t bytes = n * sizeof(float) * d.channels(spec).size();
-    outputs += bytes;
-    largest = std::max(largest, bytes);
-    if (d.source == MapSource::finalize || m == MapKind::horizon) device_maps += bytes;
-    if (d.source == MapSource::surface || m == MapKind::shadow) surface += bytes;  // host-side
-    // A surface map is computed into a device buffer of its own, read back at once.
-    if (d.source == MapSource::surface) surface_device = std::max(surface_device, bytes);
-  }
+  const OutputBytes o = output_bytes(spec, n);
   if (h.algorithm == Algorithm::exact) {
     e.device_bytes = 0;
-    e.host_bytes = field + texel_heights + outputs * 2;  // every map produced, wanted ones kept
+    e.host_bytes = field + texel_heights + o.outputs * 2;  // every map produced, wanted ones kept
     e.process_bytes = e.host_bytes;
-    e.runtime_bytes = k.runtime_bytes;
-    return e;
+    return;
   }
   // Held from the upload until readback: the padded heights, the normals, and up to 16 four-byte
   // placeholders bound where a kernel argument is unused (an unwanted map or accumulator).
@@ -122,9 +137,9 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   // Device: the horizons (the pass, the accumulators, the horizon map being written), finalize
   // (accumulators and every map), the bounces (the maps and their scratch).
   const std::uint64_t d_horizons =
-      common + acc + std::max(pass + surface_device, pass_map + horizon_map + shadow_scratch);
-  const std::uint64_t d_finalize = common + acc + device_maps;
-  const std::uint64_t d_bounce = common + device_maps + bounce;
+      common + acc + std::max(pass + o.surface_device, pass_map + horizon_map + shadow_scratch);
+  const std::uint64_t d_finalize = common + acc + o.device_maps;
+  const std::uint64_t d_bounce = common + o.device_maps + bounce;
   // The upload: the dense heights (one transfer) beside their padded layout (layout.cl), before
   // any plane exists.
   const std::uint64_t d_upload = heights + n * sizeof(float);
@@ -134,14 +149,23 @@ CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, in
   // host copies at once at most.
   const std::uint64_t staging = algorithm.host_bytes(spec, plan, width, height, lanes);
   // light_shadows reads each light's horizon sines into the host before the shadow map.
-  const std::uint64_t h_horizons = field + texel_heights + surface + shadow_scratch;
-  e.host_bytes = std::max({field + texel_heights + staging, h_horizons, field + outputs});
+  const std::uint64_t h_horizons = field + texel_heights + o.surface + shadow_scratch;
+  e.host_bytes = std::max({field + texel_heights + staging, h_horizons, field + o.outputs});
   // The process on a CPU device (buffers in host memory): the largest phase, both sides.
   e.process_bytes = std::max({field + texel_heights + d_upload,
                               field + texel_heights + staging + common + acc + pass,
-                              h_horizons + d_horizons, field + surface + d_finalize,
-                              field + surface + d_bounce, field + outputs + largest});
-  e.runtime_bytes = k.runtime_bytes;
+                              h_horizons + d_horizons, field + o.surface + d_finalize,
+                              field + o.surface + d_bounce, field + o.outputs + o.largest});
+}
+
+}  // namespace
+
+CostEstimate estimate_cost(const BakeSpec& spec, const Plan& plan, int width, int height, int lanes,
+                           double device_speed) {
+  CostEstimate e;
+  estimate_seconds(spec, plan, width, height, device_speed, e);
+  estimate_memory(spec, plan, width, height, lanes, e);
+  e.runtime_bytes = kReference.runtime_bytes;
   return e;
 }
 

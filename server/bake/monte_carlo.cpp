@@ -95,6 +95,88 @@ double first_crossing(double alpha, double beta, double gamma, double length) {
   return best;
 }
 
+// A ray from texel (col, row) at height h0, in s = horizontal distance in texels: grid motion
+// (du, dv) per unit s, and ray rise per unit s.
+struct FlatRay {
+  int col, row;
+  double du, dv, rise, h0;
+};
+
+// An infinite max_distance means unlimited (as in the reference).
+bool limited_range(const reference::Options& options) {
+  return options.max_distance && std::isfinite(*options.max_distance);
+}
+
+// Where the ray's search ends (its s): the search radius where one is set, else with wrap the
+// reference's safety cap; no farther than where it rises above the highest sample, nor (clamp)
+// than where it leaves the map.
+double ray_end(const Terrain& terrain, const reference::Options& options, const FlatRay& ray) {
+  const int col = ray.col, row = ray.row;
+  const double du = ray.du, dv = ray.dv, rise = ray.rise;
+  double s_end = infinity;
+  if (limited_range(options)) {
+    s_end = *options.max_distance;
+  } else if (terrain.borders == Borders::wrap) {
+    s_end = 64.0 * std::max(terrain.width, terrain.height);  // the same safety cap as the reference
+  }
+  // Above the highest sample the ray can no longer meet the surface.
+  if (rise > 0.0) s_end = std::min(s_end, (terrain.highest - ray.h0) / rise);
+  if (terrain.borders == Borders::clamp) {
+    // The ray ends where it leaves [0,W-1] x [0,H-1].
+    const double u_limit = du > 0 ? terrain.width - 1 - col : col;
+    const double v_limit = dv > 0 ? terrain.height - 1 - row : row;
+    if (du != 0.0) s_end = std::min(s_end, u_limit / std::abs(du));
+    if (dv != 0.0) s_end = std::min(s_end, v_limit / std::abs(dv));
+  }
+  return s_end;
+}
+
+// Whether the piece [s_a, s_b] of the ray, inside one cell, meets the surface; hit: where.
+bool piece_blocked(const Terrain& terrain, const FlatRay& ray, double s_a, double s_b,
+                   double* hit) {
+  const int col = ray.col, row = ray.row;
+  const double du = ray.du, dv = ray.dv, rise = ray.rise, h0 = ray.h0;
+  const double s_mid = 0.5 * (s_a + s_b);
+  const double i = std::floor(col + s_mid * du);
+  const double j = std::floor(row + s_mid * dv);
+  const auto ci = static_cast<long long>(i);
+  const auto cj = static_cast<long long>(j);
+  const double h00 = terrain.sample(ci, cj);
+  const double h10 = terrain.sample(ci + 1, cj);
+  const double h01 = terrain.sample(ci, cj + 1);
+  const double h11 = terrain.sample(ci + 1, cj + 1);
+  // Surface minus ray on this piece, f(x) = alpha x^2 + beta x + gamma, x = s - s_a in [0, L].
+  const double fu = col + s_a * du - i;
+  const double fv = row + s_a * dv - j;
+  const double k = h00 - h10 - h01 + h11;
+  const double alpha = k * du * dv;
+  const double beta = (h10 - h00 + k * fv) * du + (h01 - h00 + k * fu) * dv - rise;
+  const double length = s_b - s_a;
+  if (s_a == 0.0) {
+    // The ray starts on the surface (f(0) = 0 exactly), so look at f(x)/x = alpha x + beta.
+    if (beta > 0.0 || alpha * length + beta > 0.0) {
+      // Below the surface at once, or where alpha x + beta turns positive.
+      if (hit) *hit = beta > 0.0 ? 0.0 : std::clamp(-beta / alpha, 0.0, length);
+      return true;
+    }
+    return false;
+  }
+  const double gamma =
+      (h00 + (h10 - h00) * fu + (h01 - h00) * fv + k * fu * fv) - (h0 + rise * s_a);
+  double top = std::max(gamma, gamma + length * (beta + alpha * length));
+  if (alpha < 0.0) {
+    const double x_vertex = -beta / (2.0 * alpha);
+    if (x_vertex > 0.0 && x_vertex < length) {
+      top = std::max(top, gamma - beta * beta / (4.0 * alpha));
+    }
+  }
+  if (top > 0.0) {
+    if (hit) *hit = s_a + first_crossing(alpha, beta, gamma, length);
+    return true;
+  }
+  return false;
+}
+
 // hit: where a blocked ray first meets the surface, as a horizontal distance (texels).
 bool blocked_on(const Terrain& terrain, const reference::Options& options, int col, int row,
                 const Vec3& omega, double* hit = nullptr) {
@@ -105,26 +187,13 @@ bool blocked_on(const Terrain& terrain, const reference::Options& options, int c
   const double du = omega[0] / horizontal;
   const double dv = -omega[1] / horizontal;
   const double rise = omega[2] / horizontal;
-  const double h0 = terrain.sample(col, row);
+  const FlatRay ray{col, row, du, dv, rise, terrain.sample(col, row)};
 
-  double s_end = infinity;
-  if (options.max_distance && std::isfinite(*options.max_distance)) {
-    s_end = *options.max_distance;
-  } else if (terrain.borders == Borders::wrap) {
-    // A ray that does not climb sinks below the lowest point of the endless tiled surface; its
-    // hit point, when asked for, is found by the walk below (within the cap).
-    if (rise <= 0.0 && !hit) return true;
-    s_end = 64.0 * std::max(terrain.width, terrain.height);  // the same safety cap as the reference
-  }
-  // Above the highest sample the ray can no longer meet the surface.
-  if (rise > 0.0) s_end = std::min(s_end, (terrain.highest - h0) / rise);
-  if (terrain.borders == Borders::clamp) {
-    // The ray ends where it leaves [0,W-1] x [0,H-1].
-    const double u_limit = du > 0 ? terrain.width - 1 - col : col;
-    const double v_limit = dv > 0 ? terrain.height - 1 - row : row;
-    if (du != 0.0) s_end = std::min(s_end, u_limit / std::abs(du));
-    if (dv != 0.0) s_end = std::min(s_end, v_limit / std::abs(dv));
-  }
+  const bool endless = !limited_range(options) && terrain.borders == Borders::wrap;
+  // A ray that does not climb sinks below the lowest point of the endless tiled surface; its
+  // hit point, when asked for, is found by the walk below (within the cap).
+  if (endless && rise <= 0.0 && !hit) return true;
+  const double s_end = ray_end(terrain, options, ray);
   if (!(s_end > 0.0)) return false;
 
   // Split the ray where it crosses grid lines; the cell of each piece is read off its midpoint.
@@ -137,50 +206,10 @@ bool blocked_on(const Terrain& terrain, const reference::Options& options, int c
     const double s_b = std::min({cross_u, cross_v, s_end});
     if (cross_u <= s_b) ++lines_u;
     if (cross_v <= s_b) ++lines_v;
-    if (s_b > s_a) {
-      const double s_mid = 0.5 * (s_a + s_b);
-      const double i = std::floor(col + s_mid * du);
-      const double j = std::floor(row + s_mid * dv);
-      const auto ci = static_cast<long long>(i);
-      const auto cj = static_cast<long long>(j);
-      const double h00 = terrain.sample(ci, cj);
-      const double h10 = terrain.sample(ci + 1, cj);
-      const double h01 = terrain.sample(ci, cj + 1);
-      const double h11 = terrain.sample(ci + 1, cj + 1);
-      // Surface minus ray on this piece, f(x) = alpha x^2 + beta x + gamma, x = s - s_a in [0, L].
-      const double fu = col + s_a * du - i;
-      const double fv = row + s_a * dv - j;
-      const double k = h00 - h10 - h01 + h11;
-      const double alpha = k * du * dv;
-      const double beta = (h10 - h00 + k * fv) * du + (h01 - h00 + k * fu) * dv - rise;
-      const double length = s_b - s_a;
-      if (s_a == 0.0) {
-        // The ray starts on the surface (f(0) = 0 exactly), so look at f(x)/x = alpha x + beta.
-        if (beta > 0.0 || alpha * length + beta > 0.0) {
-          // Below the surface at once, or where alpha x + beta turns positive.
-          if (hit) *hit = beta > 0.0 ? 0.0 : std::clamp(-beta / alpha, 0.0, length);
-          return true;
-        }
-      } else {
-        const double gamma =
-            (h00 + (h10 - h00) * fu + (h01 - h00) * fv + k * fu * fv) - (h0 + rise * s_a);
-        double top = std::max(gamma, gamma + length * (beta + alpha * length));
-        if (alpha < 0.0) {
-          const double x_vertex = -beta / (2.0 * alpha);
-          if (x_vertex > 0.0 && x_vertex < length) {
-            top = std::max(top, gamma - beta * beta / (4.0 * alpha));
-          }
-        }
-        if (top > 0.0) {
-          if (hit) *hit = s_a + first_crossing(alpha, beta, gamma, length);
-          return true;
-        }
-      }
-    }
+    if (s_b > s_a && piece_blocked(terrain, ray, s_a, s_b, hit)) return true;
     s_a = s_b;
   }
-  if (hit && terrain.borders == Borders::wrap &&
-      !(options.max_distance && std::isfinite(*options.max_distance)) && rise <= 0.0) {
+  if (hit && endless && rise <= 0.0) {
     *hit = -1.0;  // blocked (it never climbs), but not within the cap: no hit point
     return true;
   }

@@ -70,24 +70,10 @@ std::vector<std::uint16_t> to_uint16(const MapImage& map) {
   return out;
 }
 
-}  // namespace
-
-const char* file_extension(FileFormat format) {
-  switch (format) {
-    case FileFormat::exr:
-      return ".exr";
-    case FileFormat::png16:
-      return ".png";
-    case FileFormat::tiff16:
-      return ".tif";
-  }
-  return ".bin";
-}
-
-std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& options) {
-  check_map(map);
+// What the file format cannot hold: signed values and more than 4 channels outside EXR, and a
+// lossy EXR compression.
+void check_encodable(const MapImage& map, const WriteOptions& options, const std::string& label) {
   const bool exr = options.format == FileFormat::exr;
-  const std::string label = std::string(format_label(options.format)) + " map '" + map.name + "'";
   if (!exr && map.is_signed)
     throw Error(ErrorCode::internal,
                 label + ": signed values; the map table's encoding (to_file_values) comes first");
@@ -104,7 +90,11 @@ std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& optio
                       "' is not one of none, zip, zips, piz (lossless)",
                   "format.compression");
   }
+}
 
+// The file's header: pixel type, channels, the map's attributes and the encoding settings.
+OIIO::ImageSpec file_spec(const MapImage& map, const WriteOptions& options) {
+  const bool exr = options.format == FileFormat::exr;
   OIIO::TypeDesc file_type = OIIO::TypeUInt16;
   if (exr) file_type = options.pixel_type == PixelType::half ? OIIO::TypeHalf : OIIO::TypeFloat;
   OIIO::ImageSpec spec(map.width, map.height, map.channels(), file_type);
@@ -130,7 +120,13 @@ std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& optio
   spec.attribute("oiio:UnassociatedAlpha", 1);
   // EXR and TIFF writers stamp the current time otherwise, so equal bakes would hash differently.
   if (map.attributes.find("DateTime") == map.attributes.end()) spec.attribute("DateTime", "");
+  return spec;
+}
 
+// The map's pixels written with `spec` by OIIO's writer, into memory.
+std::vector<unsigned char> write_in_memory(const MapImage& map, const WriteOptions& options,
+                                           const OIIO::ImageSpec& spec, const std::string& label) {
+  const bool exr = options.format == FileFormat::exr;
   // Room for the uncompressed pixels up front: the proxy appends, and regrowing a 128 MiB
   // buffer copies it again each time.
   std::vector<unsigned char> buffer;
@@ -163,6 +159,29 @@ std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& optio
     throw Error(ErrorCode::io, label + ": encoding failed: " + msg);
   }
   (void)out->geterror();
+  return buffer;
+}
+
+}  // namespace
+
+const char* file_extension(FileFormat format) {
+  switch (format) {
+    case FileFormat::exr:
+      return ".exr";
+    case FileFormat::png16:
+      return ".png";
+    case FileFormat::tiff16:
+      return ".tif";
+  }
+  return ".bin";
+}
+
+std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& options) {
+  check_map(map);
+  const std::string label = std::string(format_label(options.format)) + " map '" + map.name + "'";
+  check_encodable(map, options, label);
+  const std::vector<unsigned char> buffer =
+      write_in_memory(map, options, file_spec(map, options), label);
 
   std::vector<std::byte> bytes(buffer.size());
   std::transform(buffer.begin(), buffer.end(), bytes.begin(),
