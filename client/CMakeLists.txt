@@ -12,6 +12,14 @@ add_library(hbake_client STATIC
   job_watch.cpp
   fetch.cpp
   commands.cpp
+  command.cpp
+  submit_command.cpp
+  status_command.cpp
+  watch_command.cpp
+  fetch_command.cpp
+  cancel_command.cpp
+  list_command.cpp
+  devices_command.cpp
   batch.cpp
 )
 target_include_directories(hbake_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,5 +1,7 @@
 // The `hbake` commands over ApiClient: each prints its result and returns the exit code, so
-// main() only parses flags. Output goes to the streams in Console, which tests replace.
+// main() only parses flags. Output goes to the streams in Console, which tests replace. Each
+// command's member is defined in its own file beside its flags (<name>_command.cpp, command.hpp);
+// this unit holds what they share: the types, finish, the error lines and the one catch ladder.
 #pragma once
 
 #include <functional>
@@ -81,5 +83,15 @@ int exit_code_for(const ClientError& e);
 // Runs `command`, turning any exception into one line on `err` and its exit code: the client's
 // single catch ladder.
 int run_guarded(std::ostream& err, const std::function<int()>& command);
+
+// Text helpers shared by the commands' files (<name>_command.cpp); not for callers.
+namespace detail {
+
+std::string str(const json& j, const char* key);  // j[key] where it is a string, else ""
+// "<field>: <message>", unless there is no field or the message already starts with it.
+std::string with_field(const std::string& field, const std::string& message);
+std::string progress_text(const json& job);  // "42% horizon_integrate, ETA 3.1 s"
+
+}  // namespace detail
 
 }  // namespace hbake::client
