@@ -125,6 +125,7 @@ add_library(hbake_service STATIC
   service/front_tls.cpp
   service/http_front.cpp
   service/auth.cpp
+  service/serve_config.cpp
   service/service.cpp
   service/web_ui.cpp
   ${_openapi_cpp}

@@ -6,48 +6,48 @@
 #include <cstdio>
 #include <stdexcept>
 
-#include "bake/spec.hpp"
+#include "bake/spec_data.hpp"
 #include "common/error.hpp"
 
 namespace hbake {
 namespace {
 
-std::vector<std::string> rgb(const BakeSpec&) {
+std::vector<std::string> rgb(const SpecData&) {
   return {"R", "G", "B"};
 }
-std::vector<std::string> grey(const BakeSpec&) {
+std::vector<std::string> grey(const SpecData&) {
   return {"Y"};
 }
-std::vector<std::string> horizon_channels(const BakeSpec& s) {
+std::vector<std::string> horizon_channels(const SpecData& s) {
   return horizon_channel_names(s.horizon.map_azimuths);
 }
 
-std::vector<std::string> shadow_channels(const BakeSpec& s) {
+std::vector<std::string> shadow_channels(const SpecData& s) {
   return shadow_channel_names(s.scene ? static_cast<int>(s.scene->fixed_lights().size()) : 0);
 }
 
-std::vector<Accumulator> none(const BakeSpec&) {
+std::vector<Accumulator> none(const SpecData&) {
   return {};
 }
 // shadowed_normal: the seed's c, and with a scene its fit over the light domain (METHOD 9).
-std::vector<Accumulator> needs_c(const BakeSpec& spec) {
+std::vector<Accumulator> needs_c(const SpecData& spec) {
   if (spec.uses_scene_projection()) return {Accumulator::c, Accumulator::scene_c};
   return {Accumulator::c};
 }
-std::vector<Accumulator> needs_ao(const BakeSpec&) {
+std::vector<Accumulator> needs_ao(const SpecData&) {
   return {Accumulator::ao};
 }
 // bent normals: cosine weighting is normalize(c); uniform has its own integral.
-std::vector<Accumulator> needs_bent(const BakeSpec& s) {
+std::vector<Accumulator> needs_bent(const SpecData& s) {
   return {s.bent_weighting == BentWeighting::cosine ? Accumulator::c : Accumulator::bent_uniform};
 }
 // The classic rnm needs only the normals.
-std::vector<Accumulator> needs_rnm(const BakeSpec& s) {
+std::vector<Accumulator> needs_rnm(const SpecData& s) {
   if (s.rnm_shadowed) return {Accumulator::rnm};
   return {};
 }
 
-int no_finalize_bit(const BakeSpec&) {
+int no_finalize_bit(const SpecData&) {
   return 0;
 }
 
@@ -68,12 +68,12 @@ struct FitWindow {
   int rx, ry;
 };
 
-FitWindow fit_window(const BakeSpec& spec, int width, int height) {
+FitWindow fit_window(const SpecData& spec, int width, int height) {
   const int r = spec.params.integer("curvature.radius");
   return {std::min(r, (width - 1) / 2), std::min(r, (height - 1) / 2)};
 }
 
-HbSurfaceParams curvature_params(const BakeSpec& spec, int width, int height) {
+HbSurfaceParams curvature_params(const SpecData& spec, int width, int height) {
   const FitWindow w = fit_window(spec, width, height);
   auto sum_pow = [](int r, int p) {
     double s = 0.0;
@@ -114,7 +114,7 @@ HbSurfaceParams curvature_params(const BakeSpec& spec, int width, int height) {
   return p;
 }
 
-void curvature_reference(const HeightField& field, const BakeSpec& spec, float* out) {
+void curvature_reference(const HeightField& field, const SpecData& spec, float* out) {
   const int w = field.width, h = field.height;
   const FitWindow win = fit_window(spec, w, h);
   const HbSurfaceParams p = curvature_params(spec, w, h);
@@ -159,7 +159,7 @@ void curvature_reference(const HeightField& field, const BakeSpec& spec, float* 
     }
 }
 
-int curvature_samples(const BakeSpec& s) {
+int curvature_samples(const SpecData& s) {
   const int side = 2 * s.params.integer("curvature.radius") + 1;
   return side * side;
 }
@@ -171,7 +171,7 @@ const SurfaceKernel kCurvature{"curvature.cl",   "curvature_map",
 
 // The cavity map (kernels/cavity.cl, docs/method.md "Cavity"): max(0, mean_window(H) - H) / r
 // over the (2r + 1)^2 window, r = cavity.radius, reads by the border rule.
-HbSurfaceParams cavity_params(const BakeSpec& spec, int, int) {
+HbSurfaceParams cavity_params(const SpecData& spec, int, int) {
   const int r = spec.params.integer("cavity.radius");
   HbSurfaceParams p{};
   p.i[0] = r;
@@ -179,7 +179,7 @@ HbSurfaceParams cavity_params(const BakeSpec& spec, int, int) {
   return p;
 }
 
-void cavity_reference(const HeightField& field, const BakeSpec& spec, float* out) {
+void cavity_reference(const HeightField& field, const SpecData& spec, float* out) {
   const int w = field.width, h = field.height, r = spec.params.integer("cavity.radius");
   const bool wrap = spec.borders == Borders::wrap;
   const double scale = spec.depth * w;  // heights in texel units
@@ -200,7 +200,7 @@ void cavity_reference(const HeightField& field, const BakeSpec& spec, float* out
     }
 }
 
-int cavity_samples(const BakeSpec& s) {
+int cavity_samples(const SpecData& s) {
   const int side = 2 * s.params.integer("cavity.radius") + 1;
   return side * side;
 }
@@ -232,17 +232,17 @@ const std::vector<MapDescriptor>& map_table() {
   static const std::vector<MapDescriptor> table = {
       {MapKind::normal, "normal", "the height gradient's normal (central differences)",
        MapSource::finalize, MapEncoding::signed_unit, rgb, none, true,
-       [](const BakeSpec&) { return HB_OUT_NORMAL; }, true, nullptr, nullptr},
+       [](const SpecData&) { return HB_OUT_NORMAL; }, true, nullptr, nullptr},
       {MapKind::shadowed_normal, "shadowed_normal",
        "c: decode with max(0, L.c); never renormalise it", MapSource::finalize,
        MapEncoding::signed_unit, rgb, needs_c, true,
-       [](const BakeSpec&) { return HB_OUT_SHADOWED_NORMAL; }, true, nullptr, nullptr},
+       [](const SpecData&) { return HB_OUT_SHADOWED_NORMAL; }, true, nullptr, nullptr},
       {MapKind::ao, "ao", "cosine-weighted visibility", MapSource::finalize, MapEncoding::unit,
-       grey, needs_ao, true, [](const BakeSpec&) { return HB_OUT_AO; }, false, nullptr, nullptr},
+       grey, needs_ao, true, [](const SpecData&) { return HB_OUT_AO; }, false, nullptr, nullptr},
       {MapKind::bent_normal, "bent_normal",
        "mean visible direction, cosine (normalize(c)) or uniform weighting", MapSource::finalize,
        MapEncoding::signed_unit, rgb, needs_bent, true,
-       [](const BakeSpec& s) {
+       [](const SpecData& s) {
          return s.bent_weighting == BentWeighting::cosine ? HB_OUT_BENT_COSINE
                                                           : HB_OUT_BENT_UNIFORM;
        },
@@ -254,7 +254,7 @@ const std::vector<MapDescriptor>& map_table() {
       {MapKind::rnm, "rnm",
        "radiosity normal map weights in Valve's basis, shade sum w_i max(0, L.b_i)",
        MapSource::finalize, MapEncoding::unit, rgb, needs_rnm, true,
-       [](const BakeSpec&) { return HB_OUT_RNM; }, false, nullptr, nullptr},
+       [](const SpecData&) { return HB_OUT_RNM; }, false, nullptr, nullptr},
       {MapKind::curvature, "curvature",
        "signed mean curvature of the surface (1/texels, convex positive), smoothed over "
        "curvature.radius",
@@ -295,7 +295,7 @@ std::vector<std::string> map_names() {
   return out;
 }
 
-std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> produced) {
+std::vector<MapImage> in_spec_order(const SpecData& spec, std::vector<MapImage> produced) {
   std::vector<MapImage> out;
   for (MapKind k : spec.outputs)
     for (auto& m : produced)
@@ -303,7 +303,7 @@ std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> 
   return out;
 }
 
-MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height) {
+MapImage make_map(MapKind kind, const SpecData& spec, int width, int height) {
   const MapDescriptor& d = map_info(kind);
   MapImage m;
   m.name = d.name;

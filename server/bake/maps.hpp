@@ -2,9 +2,9 @@
 // channels, how its values are stored in a file, which slice integrals it needs, which kernel
 // writes it and what it costs. The spec, planner, engine, finalize options, writer, preview,
 // cost model, HTTP routes, download conversion and the OpenAPI enum all read this table. Adding
-// a map is its enum value here, its row (and reference) in maps.cpp, its kernel, and a row in the
-// spec's field table for each parameter it has (server/spec): `cavity` touched those four files
-// (docs/architecture.md "Map table").
+// a map is its enum value (map_kind.hpp), its row (and reference) in maps.cpp, its kernel, and a
+// row in the spec's field table for each parameter it has (server/spec): `cavity` touched those
+// four files (docs/architecture.md "Map table").
 #pragma once
 
 #include <cstdint>
@@ -13,24 +13,13 @@
 #include <string_view>
 #include <vector>
 
+#include "bake/map_kind.hpp"
 #include "common/height_field.hpp"
 #include "shared/hbake_params.h"
 
 namespace hbake {
 
-struct BakeSpec;
-
-enum class MapKind {
-  normal,
-  shadowed_normal,
-  ao,
-  bent_normal,
-  horizon,
-  rnm,
-  curvature,
-  shadow,
-  cavity
-};
+struct SpecData;
 
 // How a map's values are stored where a file (or format.encoding "offset") cannot hold signed
 // floats: 16-bit PNG/TIFF always, EXR on request.
@@ -64,12 +53,12 @@ const AccumulatorInfo& accumulator_info(Accumulator a);
 struct SurfaceKernel {
   const char* file;  // "curvature.cl"
   const char* entry;
-  HbSurfaceParams (*params)(const BakeSpec& spec, int width, int height);
+  HbSurfaceParams (*params)(const SpecData& spec, int width, int height);
   // The same map in double precision on the CPU (the exact path, and the kernel's reference).
   // field: heights as read; out: width x height x channels, interleaved.
-  void (*reference)(const HeightField& field, const BakeSpec& spec, float* out);
+  void (*reference)(const HeightField& field, const SpecData& spec, float* out);
   double seconds_per_texel;  // cost model, reference machine, per window sample
-  int (*samples_per_texel)(const BakeSpec& spec);
+  int (*samples_per_texel)(const SpecData& spec);
 };
 
 struct MapDescriptor {
@@ -79,12 +68,12 @@ struct MapDescriptor {
   MapSource source;
   MapEncoding encoding;
   // Channel names for this spec (the horizon map's count is the spec's map_azimuths).
-  std::vector<std::string> (*channels)(const BakeSpec& spec);
+  std::vector<std::string> (*channels)(const SpecData& spec);
   // The slice integrals it needs from the horizon pass (none: no horizon pass for it).
-  std::vector<Accumulator> (*accumulators)(const BakeSpec& spec);
+  std::vector<Accumulator> (*accumulators)(const SpecData& spec);
   bool needs_normals;
   // finalize maps: its bit of HbGrid.outputs, which makes finalize.cl write it (HB_OUT_AO).
-  int (*finalize_bit)(const BakeSpec& spec);
+  int (*finalize_bit)(const SpecData& spec);
   // finalize maps: the y component flips with normal_y "-Y" (vector maps).
   bool y_is_vector;
   const SurfaceKernel* surface;  // surface maps only
@@ -100,10 +89,10 @@ const char* map_name(MapKind kind);
 std::vector<std::string> map_names();  // in table order, for enums and messages
 
 // The maps of `produced` in the order spec.outputs lists them (others dropped).
-std::vector<MapImage> in_spec_order(const BakeSpec& spec, std::vector<MapImage> produced);
+std::vector<MapImage> in_spec_order(const SpecData& spec, std::vector<MapImage> produced);
 
 // A zero-filled map of this kind and size with the descriptor's channels.
-MapImage make_map(MapKind kind, const BakeSpec& spec, int width, int height);
+MapImage make_map(MapKind kind, const SpecData& spec, int width, int height);
 
 // Shadow map channel i: fixed light i of the scene, in the order listed: s00, s01, ...
 std::vector<std::string> shadow_channel_names(int lights);

@@ -149,9 +149,17 @@ bool is_scalar(const SpecField& f) {
   return f.kind != FieldKind::map_list && f.kind != FieldKind::scene;
 }
 
-// A map parameter: a scalar field with no member of BakeSpec.
-bool is_param(const SpecField& f) {
-  return is_scalar(f) && f.normalised && !binding_of(f.key);
+// Every scalar row of the table either binds to a member of BakeSpec or is a map parameter, and
+// never both: a row added without either is a bug, refused at the first parse.
+void check_every_row_has_a_home() {
+  for (const SpecField& f : spec::spec_fields()) {
+    if (!is_scalar(f)) continue;
+    const bool bound = binding_of(f.key) != nullptr;
+    if (bound == f.parameter)
+      throw std::logic_error(std::string("spec field '") + f.key +
+                             (bound ? "' is bound to BakeSpec and marked a parameter"
+                                    : "' has neither a BakeSpec member nor the parameter mark"));
+  }
 }
 
 std::vector<MapKind> parse_outputs(const json& o) {
@@ -250,29 +258,6 @@ void put(json& out, const SpecField& f, json value) {
 
 }  // namespace
 
-SpecParams::SpecParams() {
-  for (const SpecField& f : spec::spec_fields())
-    if (is_param(f)) values_[f.key] = f.fallback;
-}
-
-const nlohmann::json& SpecParams::value(const std::string& key) const {
-  if (!values_.contains(key)) throw std::logic_error("no map parameter '" + key + "'");
-  return values_.at(key);
-}
-
-int SpecParams::integer(const std::string& key) const {
-  return value(key).get<int>();
-}
-
-double SpecParams::number(const std::string& key) const {
-  return value(key).get<double>();
-}
-
-void SpecParams::set(const std::string& key, nlohmann::json v) {
-  if (!values_.contains(key)) throw std::logic_error("no map parameter '" + key + "'");
-  values_[key] = std::move(v);
-}
-
 const char* quality_name(Quality q) {
   return spec::field("quality").choices.at(static_cast<std::size_t>(q)).c_str();
 }
@@ -306,16 +291,9 @@ HorizonSettings preset_horizon(Quality q) {
   return h;
 }
 
-bool BakeSpec::uses_scene_projection() const {
-  return scene && wants(MapKind::shadowed_normal) && scene->has_ranges() &&
-         !scene->whole_hemisphere();
-}
-
-bool BakeSpec::wants(MapKind kind) const {
-  return std::find(outputs.begin(), outputs.end(), kind) != outputs.end();
-}
-
 BakeSpec parse_spec(const json& j) {
+  static const bool table_checked = (check_every_row_has_a_home(), true);
+  (void)table_checked;
   if (!j.is_object()) fail("spec", "must be a JSON object");
   reject_unknown_keys(j, "", spec::keys_of(""));
   BakeSpec spec;

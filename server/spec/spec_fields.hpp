@@ -50,6 +50,9 @@ struct SpecField {
   nlohmann::json fallback = nullptr;  // the value of a spec without keys (the production preset)
   bool from_preset = false;  // its default is the `quality` preset's (the server's preset_horizon)
   bool normalised = true;    // written by the normalised spec (false: applied once, then gone)
+  // A map's own option: the typed spec keeps it in BakeSpec::params (spec_params.hpp), where the
+  // map's code reads it, instead of a member of its own.
+  bool parameter = false;
   const char* description = "";  // GET /v1/spec-schema
   const char* flag = nullptr;    // "--directions"
   FlagStyle flag_style = FlagStyle::none;
