@@ -11,6 +11,7 @@
 #include "bake/map_file.hpp"
 #include "common/error.hpp"
 #include "io/map_writer.hpp"
+#include "surface_map_checks.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -27,10 +28,7 @@ BakeSpec cavity_spec(int width, Borders b, int radius) {
 }
 
 MapImage bake_cavity(const HeightField& f, const BakeSpec& s) {
-  Engine engine;
-  BakeOutput out = engine.bake(f, s);
-  EXPECT_EQ(out.maps.size(), 1u);
-  return std::move(out.maps.front());
+  return test::bake_one_map(f, s);
 }
 
 float at(const MapImage& m, int c, int r) {
@@ -71,8 +69,8 @@ TEST(Cavity, DomesPlanesAndFlatsAreZero) {
     for (int r = 3; r < n - 3; ++r)
       for (int c = 3; c < n - 3; ++c) ASSERT_NEAR(at(m, c, r), 0.0f, 1e-6f) << c << "," << r;
   }
-  const MapImage flat = bake_cavity(test::plane(n, n, 0.3f, 0.0f, 0.0f),
-                                    cavity_spec(n, Borders::wrap, 2));
+  const MapImage flat =
+      bake_cavity(test::plane(n, n, 0.3f, 0.0f, 0.0f), cavity_spec(n, Borders::wrap, 2));
   for (float v : flat.pixels) ASSERT_EQ(v, 0.0f);
 }
 
@@ -82,35 +80,19 @@ TEST(Cavity, DeviceMatchesTheReference) {
   const HeightField f = test::noise(40, 28, 11);
   for (Borders b : {Borders::wrap, Borders::clamp})
     for (int radius : {1, 3, 9}) {
+      SCOPED_TRACE("radius " + std::to_string(radius) + " wrap " +
+                   std::to_string(b == Borders::wrap));
       BakeSpec s = cavity_spec(40, b, radius);
       s.depth = 0.2;
-      const MapImage dev = bake_cavity(f, s);
-      s.horizon.algorithm = Algorithm::exact;
-      const MapImage ref = bake_cavity(f, s);
-      ASSERT_EQ(dev.pixels.size(), ref.pixels.size());
-      double scale = 0.0;
-      for (float v : ref.pixels) scale = std::max(scale, std::abs(static_cast<double>(v)));
-      ASSERT_GT(scale, 0.0);
-      for (std::size_t i = 0; i < ref.pixels.size(); ++i)
-        ASSERT_NEAR(dev.pixels[i], ref.pixels[i], 1e-4 * scale)
-            << "radius " << radius << " wrap " << (b == Borders::wrap) << " texel " << i;
+      test::expect_device_matches_reference(f, s, 1e-4);
     }
 }
 
 // Wrap: a rolled map gives the rolled cavity (the seam is like any other texel).
 TEST(Cavity, WrapIsSeamless) {
-  const int n = 32;
-  const HeightField f = test::bumps(n, n);
-  HeightField rolled = f;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      rolled.values[static_cast<std::size_t>(r) * n + c] = f.at((c + 11) % n, (r + 5) % n);
-  BakeSpec s = cavity_spec(n, Borders::wrap, 3);
+  BakeSpec s = cavity_spec(32, Borders::wrap, 3);
   s.depth = 0.1;
-  const MapImage a = bake_cavity(f, s), b = bake_cavity(rolled, s);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      ASSERT_NEAR(at(b, c, r), at(a, (c + 11) % n, (r + 5) % n), 1e-5);
+  test::expect_wrap_seamless(test::bumps(32, 32), s, 11, 5, 1e-5);
 }
 
 // The spec: cavity.radius is a field (range refused with its name, default 4, in the

@@ -11,6 +11,7 @@
 #include "bake/map_file.hpp"
 #include "bake/preview.hpp"
 #include "io/map_writer.hpp"
+#include "surface_map_checks.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -27,10 +28,7 @@ BakeSpec curvature_spec(int width, Borders b, int radius) {
 }
 
 MapImage bake_curvature(const HeightField& f, const BakeSpec& s) {
-  Engine engine;
-  BakeOutput out = engine.bake(f, s);
-  EXPECT_EQ(out.maps.size(), 1u);
-  return std::move(out.maps.front());
+  return test::bake_one_map(f, s);
 }
 
 // A sphere of radius R texels, cut at its equator: mean curvature 1/R at every texel of the
@@ -100,16 +98,11 @@ TEST(Curvature, DeviceMatchesTheReference) {
   const HeightField f = test::noise(40, 28, 7);
   for (Borders b : {Borders::wrap, Borders::clamp})
     for (int radius : {1, 2, 5}) {
+      SCOPED_TRACE("radius " + std::to_string(radius) + " wrap " +
+                   std::to_string(b == Borders::wrap));
       BakeSpec s = curvature_spec(40, b, radius);
       s.depth = 0.2;
-      const MapImage dev = bake_curvature(f, s);
-      s.horizon.algorithm = Algorithm::exact;
-      const MapImage ref = bake_curvature(f, s);
-      ASSERT_EQ(dev.pixels.size(), ref.pixels.size());
-      const double scale = max_abs_value(ref);
-      for (std::size_t i = 0; i < ref.pixels.size(); ++i)
-        ASSERT_NEAR(dev.pixels[i], ref.pixels[i], 1e-4 * scale)
-            << "radius " << radius << " wrap " << (b == Borders::wrap) << " texel " << i;
+      test::expect_device_matches_reference(f, s, 1e-4);
     }
 }
 
@@ -130,19 +123,9 @@ TEST(Curvature, ExtremeReliefStaysFinite) {
 // Wrap: a map that tiles has the same curvature across the seam as inside (a rolled map gives
 // the rolled curvature).
 TEST(Curvature, WrapIsSeamless) {
-  const int n = 32;
-  const HeightField f = test::bumps(n, n);
-  HeightField rolled = f;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      rolled.values[static_cast<std::size_t>(r) * n + c] = f.at((c + 11) % n, (r + 5) % n);
-  BakeSpec s = curvature_spec(n, Borders::wrap, 2);
+  BakeSpec s = curvature_spec(32, Borders::wrap, 2);
   s.depth = 0.1;
-  const MapImage a = bake_curvature(f, s), b = bake_curvature(rolled, s);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      ASSERT_NEAR(b.pixels[static_cast<std::size_t>(r) * n + c],
-                  a.pixels[static_cast<std::size_t>((r + 5) % n) * n + (c + 11) % n], 1e-5);
+  test::expect_wrap_seamless(test::bumps(32, 32), s, 11, 5, 1e-5);
 }
 
 // Through the files: EXR keeps k as baked; a 16-bit file stores 0.5 + 0.5 k / k_max with k_max
