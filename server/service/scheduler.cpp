@@ -4,11 +4,12 @@
 
 #include <climits>
 #include <cstdio>
+#include <functional>
 
 #include "bake/pipeline.hpp"
-#include "common/durable_file.hpp"
 #include "bake/spec.hpp"
 #include "cl/devices.hpp"
+#include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "service/data_dir.hpp"
 
@@ -176,21 +177,24 @@ void Scheduler::run_worker(Worker& w) {
   }
 }
 
-void Scheduler::run_job(Worker& w, JobRecord job) {
-  auto token = std::make_shared<CancelToken>();
-  {
-    std::lock_guard lock(mutex_);
-    w.status.job = job.id;
-    w.cancel = token;
-  }
-  const int attempt = job.attempts;
-  // Set when the store refuses this attempt: the job was re-queued (and maybe claimed again)
-  // behind our back. The bake stops and nothing of it is recorded or published.
-  bool lost = false;
-  hub_.publish(job.id, JobState::running, 0.0, "", -1);
+namespace {
+
+// How one attempt's bake ended, as the store is to record it.
+struct AttemptEnd {
+  JobState state = JobState::failed;
+  nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
+  std::vector<StageTime> stage_times;
+  bool requeued = false;  // canceled by a drain: back to the queue, not canceled
+};
+
+// The attempt's progress: published to the hub, and written to the store at most once a second.
+// A store that refuses the attempt sets `lost` (the job was re-queued, perhaps claimed again,
+// behind our back) and cancels the bake, as does a cancel asked of another daemon of the farm.
+ProgressCallback attempt_progress(JobStore& store, EventHub& hub, const std::string& id,
+                                  int attempt, CancelToken& token, bool& lost) {
   const auto t0 = Clock::now();
-  auto last_persist = t0;
-  auto progress = [&](const BakeProgress& p) {
+  return [&store, &hub, &token, &lost, id, attempt, t0,
+          last_persist = t0](const BakeProgress& p) mutable {
     if (lost) return;
     const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
     // The engine's estimate (cost model, rescaled by the measured rate); failing that, the
@@ -202,68 +206,106 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     if (Clock::now() - last_persist > std::chrono::seconds(1)) {
       last_persist = Clock::now();
       try {
-        const ProgressAck ack = store_.update_progress(job.id, attempt, p.fraction, p.stage, eta);
+        const ProgressAck ack = store.update_progress(id, attempt, p.fraction, p.stage, eta);
         if (!ack) {
           lost = true;
-          token->cancel();
+          token.cancel();
           return;
         }
-        // A cancel that reached another daemon of the farm.
-        if (ack.cancel_requested) token->cancel();
+        if (ack.cancel_requested) token.cancel();
       } catch (const std::exception&) {
         // Progress is advisory; the final state is what must be durable.
       }
     }
-    hub_.publish(job.id, JobState::running, p.fraction, p.stage, eta);
+    hub.publish(id, JobState::running, p.fraction, p.stage, eta);
   };
-  JobState final_state = JobState::failed;
-  nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
-  std::vector<StageTime> stage_times;
-  bool requeued = false;
+}
+
+// The attempt's bake through the pipeline (its request read from the job's folder), and how it
+// ended: any error, reading the request included, is the attempt's end. A cancel is a re-queue
+// when `requeue_on_cancel` is set by then (a drain past its grace period sets it, then cancels).
+AttemptEnd bake_attempt(Engine& engine, const std::function<PipelineRequest()>& request,
+                        const ProgressCallback& progress, const CancelToken& token,
+                        const std::atomic<bool>& requeue_on_cancel) {
+  AttemptEnd end;
   try {
-    const PipelineRequest req = job_pipeline_request(data_dir_, job, max_pixels_, attempt);
-    PipelineResult result = run_pipeline(*w.engine, req, progress, token.get());
-    stages = result.manifest["stages"];
-    outputs = result.manifest["outputs"];
-    stage_times = std::move(result.stages);
-    final_state = JobState::succeeded;
+    PipelineResult result = run_pipeline(engine, request(), progress, &token);
+    end.stages = result.manifest["stages"];
+    end.outputs = result.manifest["outputs"];
+    end.stage_times = std::move(result.stages);
+    end.state = JobState::succeeded;
   } catch (const Error& e) {
-    if (e.code() == ErrorCode::canceled && requeue_on_cancel_) {
-      requeued = true;
+    if (e.code() == ErrorCode::canceled && requeue_on_cancel) {
+      end.requeued = true;
     } else if (e.code() == ErrorCode::canceled) {
-      final_state = JobState::canceled;
+      end.state = JobState::canceled;
     } else {
-      error = {{"code", error_code_name(e.code())}, {"message", e.what()}};
-      if (!e.field().empty()) error["field"] = e.field();
+      end.error = {{"code", error_code_name(e.code())}, {"message", e.what()}};
+      if (!e.field().empty()) end.error["field"] = e.field();
     }
   } catch (const std::exception& e) {
-    error = {{"code", "internal"}, {"message", e.what()}};
+    end.error = {{"code", "internal"}, {"message", e.what()}};
   }
-  metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
+  return end;
+}
+
+// Records how an attempt ended (finish, or requeue after a drain), publishes its maps and its
+// events, and removes what the attempt left unpublished; a refused attempt records nothing.
+struct AttemptRecorder {
+  JobStore& store;
+  EventHub& hub;
+  Metrics& metrics;
+  const std::filesystem::path& data_dir;
+  void operator()(const std::string& owner, const std::string& id, int attempt,
+                  const AttemptEnd& end, bool lost) const;
+};
+
+void AttemptRecorder::operator()(const std::string& owner, const std::string& id, int attempt,
+                                 const AttemptEnd& end, bool lost) const {
   try {
-    if (!lost && requeued) {
-      lost = !store_.requeue(job.id, attempt);
-      if (!lost) hub_.publish(job.id, JobState::queued, 0.0, "", -1);
+    if (!lost && end.requeued) {
+      lost = !store.requeue(id, attempt);
+      if (!lost) hub.publish(id, JobState::queued, 0.0, "", -1);
     } else if (!lost) {
-      lost = !store_.finish(job.id, attempt, final_state, stages, outputs, error);
+      lost = !store.finish(id, attempt, end.state, end.stages, end.outputs, end.error);
       if (!lost) {
-        for (const auto& s : stage_times) metrics_.observe_stage(s.stage, s.seconds);
-        metrics_.count_job_finished(final_state);
+        for (const auto& s : end.stage_times) metrics.observe_stage(s.stage, s.seconds);
+        metrics.count_job_finished(end.state);
         // The job's maps now: this attempt's. Partial maps of a failed or canceled bake (a full
         // disk midway) are not outputs.
-        if (final_state == JobState::succeeded) publish_attempt_outputs(data_dir_, job.id, attempt);
-        hub_.publish(job.id, final_state, final_state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+        if (end.state == JobState::succeeded) publish_attempt_outputs(data_dir, id, attempt);
+        hub.publish(id, end.state, end.state == JobState::succeeded ? 1.0 : 0.0, "", -1);
       }
     }
     // Whatever this attempt wrote and did not publish (lost, re-queued, failed) goes.
-    remove_all_durably(attempt_out_dir(data_dir_, job.id, attempt));
+    remove_all_durably(attempt_out_dir(data_dir, id, attempt));
     if (lost)
       std::fprintf(stderr,
                    "hbaked: job %s attempt %d no longer belongs to %s; its result is dropped\n",
-                   job.id.c_str(), attempt, w.owner.c_str());
+                   id.c_str(), attempt, owner.c_str());
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", job.id.c_str(), e.what());
+    std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", id.c_str(), e.what());
   }
+}
+
+}  // namespace
+
+void Scheduler::run_job(Worker& w, JobRecord job) {
+  auto token = std::make_shared<CancelToken>();
+  {
+    std::lock_guard lock(mutex_);
+    w.status.job = job.id;
+    w.cancel = token;
+  }
+  const int attempt = job.attempts;
+  bool lost = false;  // set once the store refuses this attempt: nothing of it is recorded
+  hub_.publish(job.id, JobState::running, 0.0, "", -1);
+  const auto t0 = Clock::now();
+  const AttemptEnd end = bake_attempt(
+      *w.engine, [&] { return job_pipeline_request(data_dir_, job, max_pixels_, attempt); },
+      attempt_progress(store_, hub_, job.id, attempt, *token, lost), *token, requeue_on_cancel_);
+  metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
+  AttemptRecorder{store_, hub_, metrics_, data_dir_}(w.owner, job.id, attempt, end, lost);
   std::lock_guard lock(mutex_);
   w.status.job.clear();
   w.cancel.reset();
