@@ -49,10 +49,11 @@ add_dependencies(cli_tests hbaked)
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 
-# The job store on temporary SQLite files, the data-dir guards and the event hub: no device, no
-# daemon.
+# The job store on temporary SQLite files, the data-dir guards, the event hub and the checks on
+# the daemon's options (serve_config_test.cpp): no device, no daemon.
 find_package(SQLite3 REQUIRED)
-hbake_test(job_store_tests unit job_store_test.cpp job_store_contract_test.cpp event_hub_test.cpp)
+hbake_test(job_store_tests unit job_store_test.cpp job_store_contract_test.cpp event_hub_test.cpp
+           serve_config_test.cpp)
 target_link_libraries(job_store_tests PRIVATE hbake_service SQLite::SQLite3)
 
 # The same store contract on a real PostgreSQL server the binary starts on loopback (initdb in a

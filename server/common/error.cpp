@@ -9,6 +9,8 @@ const char* error_code_name(ErrorCode code) {
   switch (code) {
     case ErrorCode::invalid_spec:
       return "invalid_spec";
+    case ErrorCode::invalid_option:
+      return "invalid_option";
     case ErrorCode::invalid_image:
       return "invalid_image";
     case ErrorCode::unsupported_image:

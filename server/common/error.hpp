@@ -9,6 +9,7 @@ namespace hbake {
 
 enum class ErrorCode {
   invalid_spec,       // a spec field is missing, of the wrong type or out of range (field names it)
+  invalid_option,     // a daemon option out of range or contradicting another (field: the flag)
   invalid_image,      // not an image, truncated, zero size
   unsupported_image,  // an image format or layout we do not read
   image_too_large,    // over the pixel or dimension limit (checked from the header)

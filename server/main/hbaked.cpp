@@ -26,7 +26,9 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const hbake::Error& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";
-    return e.code() == hbake::ErrorCode::invalid_spec ? 2 : 1;
+    const bool usage = e.code() == hbake::ErrorCode::invalid_spec ||
+                       e.code() == hbake::ErrorCode::invalid_option;  // a bad spec or option
+    return usage ? 2 : 1;
   } catch (const std::exception& e) {
     std::cerr << "hbaked: error: " << e.what() << "\n";
     return 1;

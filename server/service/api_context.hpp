@@ -1,5 +1,6 @@
-// What every handler of the v1 HTTP API (http_api.hpp) works with: the daemon's options, store,
-// event hub, scheduler and metrics, and the API's own counters and caches.
+// What every handler of the v1 HTTP API (http_api.hpp) works with: the daemon's validated options
+// (serve_config.hpp), store, event hub, scheduler and metrics, and the API's own counters and
+// caches.
 #pragma once
 
 #include <atomic>
@@ -10,13 +11,13 @@
 #include "service/job_body_cache.hpp"
 #include "service/metrics.hpp"
 #include "service/scheduler.hpp"
-#include "service/serve_options.hpp"
+#include "service/serve_config.hpp"
 #include "service/store_names.hpp"
 
 namespace hbake::service {
 
 struct ApiContext {
-  ApiContext(const ServeOptions& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
+  ApiContext(const ServeConfig& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
              std::atomic<bool>& d, TokenStore* t)
       : options(o),
         store(s),
@@ -26,7 +27,7 @@ struct ApiContext {
         draining(d),
         tokens(t),
         limiter(o.tenant_submissions_per_minute, o.tenant_max_queued) {}
-  const ServeOptions& options;
+  const ServeConfig& options;  // validated (serve_config.hpp)
   JobStore& store;
   EventHub& hub;
   Scheduler& scheduler;

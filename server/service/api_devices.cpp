@@ -35,8 +35,7 @@ void list_devices(ApiContext& ctx, httplib::Response& res) {
                          : d.job.empty() ? "idle"
                                          : "busy",
                          d.job));
-  const auto lease =
-      std::chrono::milliseconds(static_cast<std::int64_t>(ctx.options.lease_seconds * 1000));
+  const auto lease = ctx.options.lease.lease;
   for (const auto& w : ctx.store.workers(lease)) {
     if (w.id == me || !w.info.contains("devices") || !w.info["devices"].is_array()) continue;
     for (const auto& d : w.info["devices"]) {

@@ -38,6 +38,7 @@ ApiError from_error(const Error& e) {
       return {503, "no_device", e.what(), "device"};
     case ErrorCode::insufficient_storage:
       return {507, "insufficient_storage", e.what(), ""};
+    case ErrorCode::invalid_option:  // a daemon's flag (serve_config.hpp): never a request's
     default:
       return {500, "internal", e.what(), ""};
   }

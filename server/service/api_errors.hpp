@@ -40,7 +40,7 @@ auto guarded(ApiContext& ctx, F f) {
   return [&ctx, f](const httplib::Request& req, httplib::Response& res) {
     try {
       // A worker serves its health and metrics only: jobs go through the farm's API daemons.
-      if (ctx.options.role == "worker" && req.path.rfind("/v1/", 0) == 0)
+      if (ctx.options.role == Role::worker && req.path.rfind("/v1/", 0) == 0)
         throw ApiError{404, "not_found",
                        "this daemon is a worker (--role worker): it serves /livez, /readyz and "
                        "/metrics; send API requests to an API daemon of the farm",

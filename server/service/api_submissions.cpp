@@ -107,8 +107,7 @@ std::optional<HeightField> read_albedo(const ApiContext& ctx, const Submission& 
 bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
   if (ctx.scheduler.can_run(constraint)) return true;
   if (!ctx.store.shared()) return false;
-  const auto lease =
-      std::chrono::milliseconds(static_cast<std::int64_t>(ctx.options.lease_seconds * 1000));
+  const auto lease = ctx.options.lease.lease;
   for (const auto& w : ctx.store.workers(lease)) {
     if (!w.info.contains("devices") || !w.info["devices"].is_array()) continue;
     for (const auto& d : w.info["devices"]) {

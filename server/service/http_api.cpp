@@ -141,7 +141,7 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
   server.Get("/v1/openapi.json", guarded(ctx, [](const auto&, auto& res) {
                res.set_content(openapi_document(), "application/json");
              }));
-  if (ctx.options.role != "worker") mount_web(server);
+  if (ctx.options.role != Role::worker) mount_web(server);
   server.Get("/livez",
              guarded(ctx, [](const auto&, auto& res) { res.set_content("ok\n", "text/plain"); }));
   server.Get("/readyz", guarded(ctx, [&ctx](const auto&, auto& res) {

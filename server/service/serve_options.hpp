@@ -1,5 +1,7 @@
-// What `hbaked serve` is told (its flags): one struct, shared by the daemon (service.hpp) and the
-// HTTP API (http_api.hpp), so neither includes the other for it.
+// What `hbaked serve` is told (its flags), raw: strings and numbers as the command line
+// (server/main/serve_command.cpp) fills them. The daemon reads them only through validate()
+// (serve_config.hpp), which checks every rule on them once and gives the typed ServeConfig it runs
+// on.
 #pragma once
 
 #include <cstdint>

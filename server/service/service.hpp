@@ -4,13 +4,16 @@
 
 #include <memory>
 
+#include "service/serve_config.hpp"
 #include "service/serve_options.hpp"
 
 namespace hbake::service {
 
 class Service {
  public:
-  explicit Service(ServeOptions options);
+  // Validates the options (serve_config.hpp): throws Error(invalid_option) naming the flag at
+  // fault, before anything is created or opened.
+  explicit Service(const ServeOptions& options);
   ~Service();
 
   // Locks the data dir (DATA/hbaked.lock: a second daemon on it fails, naming the holder's pid),

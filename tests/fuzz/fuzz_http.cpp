@@ -40,8 +40,8 @@ struct Daemon {
     scheduler->start({"none"});
     // Event streams end after their first event (nothing here would ever end them otherwise).
     hub.shutdown();
-    ctx =
-        std::make_unique<ApiContext>(options, *store, hub, *scheduler, metrics, draining, nullptr);
+    config = validate(options);
+    ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, draining, nullptr);
     front = std::make_unique<HttpFront>(FrontLimits{}, 1);
     mount_api(*front, *ctx);
   }
@@ -56,6 +56,7 @@ struct Daemon {
   }
   fs::path dir;
   ServeOptions options;
+  ServeConfig config;  // what the API reads: `options`, validated
   EventHub hub;
   Metrics metrics;
   std::atomic<bool> draining{false};
