@@ -145,12 +145,12 @@ def layer_folder(path):
 
 
 def reachable_from(adjacency, start):
-    seen, todo = set(), [start]
-    while todo:
-        for nxt in adjacency.get(todo.pop(), ()):
+    seen, pending = set(), [start]
+    while pending:
+        for nxt in adjacency.get(pending.pop(), ()):
             if nxt not in seen:
                 seen.add(nxt)
-                todo.append(nxt)
+                pending.append(nxt)
     return seen
 
 

@@ -210,15 +210,29 @@ std::set<std::string> minus(std::set<std::string> a, const std::set<std::string>
 
 TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
   const std::set<std::string> spec = library_flags();
-  EXPECT_EQ(
-      spec,
-      (std::set<std::string>{
-          "--spec",           "--outputs",    "--depth",   "--borders",        "--quality",
-          "--algorithm",      "--directions", "--steps",   "--max-distance",   "--horizon-azimuths",
-          "--normal-y",       "--format",     "--file",    "--bent-weighting", "--curvature-radius",
-          "--cavity-radius",
-          "--rnm-unshadowed", "--preview",    "--channel", "--device",         "--priority",
-          "--scene",          "--albedo"}));
+  EXPECT_EQ(spec, (std::set<std::string>{"--spec",
+                                         "--outputs",
+                                         "--depth",
+                                         "--borders",
+                                         "--quality",
+                                         "--algorithm",
+                                         "--directions",
+                                         "--steps",
+                                         "--max-distance",
+                                         "--horizon-azimuths",
+                                         "--normal-y",
+                                         "--format",
+                                         "--file",
+                                         "--bent-weighting",
+                                         "--curvature-radius",
+                                         "--cavity-radius",
+                                         "--rnm-unshadowed",
+                                         "--preview",
+                                         "--channel",
+                                         "--device",
+                                         "--priority",
+                                         "--scene",
+                                         "--albedo"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
   const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
   for (const auto& flag : spec) {

@@ -78,9 +78,9 @@ void add_effects(const Scene* scene, Plan& p) {
     return;
   }
   for (const auto& l : scene->lights)
-    p.effects.push_back(
-        l.fixed() ? std::pair<std::string, std::string>{"fixed_light", light_detail(l)}
-                  : std::pair<std::string, std::string>{"light_range", light_detail(l)});
+    p.effects.push_back(l.fixed()
+                            ? std::pair<std::string, std::string>{"fixed_light", light_detail(l)}
+                            : std::pair<std::string, std::string>{"light_range", light_detail(l)});
   if (scene->sky) p.effects.push_back({"sky", "weight " + fmt("%g", *scene->sky)});
   if (const auto& ir = scene->interreflection; ir && ir->bounces > 0)
     p.effects.push_back(
@@ -153,8 +153,8 @@ std::string plan_bounces(const BakeSpec& spec, const Scene* scene, Plan& p) {
 
 // The horizon stage's reason where the horizons are searched: what integrates them, how the
 // scene's lights weigh them, and how far the search looks.
-std::string horizon_search_reason(const BakeSpec& spec, const Scene* scene,
-                                  const LowestLight& low, const Plan& p) {
+std::string horizon_search_reason(const BakeSpec& spec, const Scene* scene, const LowestLight& low,
+                                  const Plan& p) {
   if (!p.horizon_integrate) return "no output integrates horizons (" + names(spec.outputs) + ")";
   std::vector<MapKind> users;
   for (MapKind kind : spec.outputs)
@@ -169,10 +169,9 @@ std::string horizon_search_reason(const BakeSpec& spec, const Scene* scene,
         "hemisphere at weight " +
         fmt("%g", scene->base_weight());
   else if (scene && spec.wants(MapKind::shadowed_normal))
-    reason += scene->has_ranges()
-                  ? "; the lights cover the whole hemisphere: the seed's projection"
-                  : "; no light range: shadowed_normal is the seed's hemisphere "
-                    "projection";
+    reason += scene->has_ranges() ? "; the lights cover the whole hemisphere: the seed's projection"
+                                  : "; no light range: shadowed_normal is the seed's hemisphere "
+                                    "projection";
   if (!scene)
     reason += "; every direction of the hemisphere (no scene)";
   else if (!hemisphere.empty())

@@ -283,7 +283,8 @@ double bilinear(const PreparedMap& map, Value value, double x, double y) {
 double albedo_at(const BounceInputs& in, double x, double y) {
   const std::vector<double>& albedo = in.albedo;
   return albedo.size() == 1 ? albedo[0]
-                            : bilinear(in.map, [&](std::size_t i) { return albedo[i]; }, x, y);
+                            : bilinear(
+                                  in.map, [&](std::size_t i) { return albedo[i]; }, x, y);
 }
 
 // The distance at which the ray from (col, row) toward phi at slope `target` first meets the
@@ -352,9 +353,11 @@ Gathered gather_bounce(const BounceInputs& in, int col, int row) {
     const double y = row - t * direction_component(std::sin(phi));
     const double weight = a * albedo_at(in, x, y);
     for (int j = 0; j < 3; ++j)
-      g.sum[j] += weight * bilinear(map, [&](std::size_t q) { return in.prev[q][j]; }, x, y);
+      g.sum[j] += weight * bilinear(
+                               map, [&](std::size_t q) { return in.prev[q][j]; }, x, y);
     if (in.prev_ao)
-      g.sum_ao += weight * bilinear(map, [&](std::size_t q) { return (*in.prev_ao)[q]; }, x, y);
+      g.sum_ao += weight * bilinear(
+                               map, [&](std::size_t q) { return (*in.prev_ao)[q]; }, x, y);
   }
   return g;
 }

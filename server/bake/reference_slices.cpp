@@ -55,7 +55,7 @@ double lobe_integral(double a, double bz, double theta1, double theta2) {
 
 // Adds one slice's integrals over [theta1, theta2]; its A is kept in [low, high] and returned.
 double add_slice(Sums& sum, double a, double nz_, double cos_phi, double sin_phi, double theta1,
-           double theta2, double low, double high) {
+                 double theta2, double low, double high) {
   const double s1 = std::sin(theta1), c1 = std::cos(theta1);
   const double s2 = std::sin(theta2), c2 = std::cos(theta2);
   const double mz =

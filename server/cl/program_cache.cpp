@@ -89,8 +89,7 @@ std::filesystem::path kernel_cache_dir() {
     ::cl::Program program(context, source);
     build_or_throw(program, device, info, full_options);
     auto binaries = program.getInfo<CL_PROGRAM_BINARIES>();
-    if (binaries.size() == 1 && !binaries.front().empty())
-      store_binary(path, binaries.front());
+    if (binaries.size() == 1 && !binaries.front().empty()) store_binary(path, binaries.front());
     return program;
   } catch (const ::cl::Error& e) {
     throw_device_error(e, "creating a program on " + info.id);

@@ -7,9 +7,9 @@
 // (404), except for admin.
 //
 // Tokens live apart from the queue, in DATA/tokens.sqlite, or for a farm on PostgreSQL in the
-// table `tokens` of its database (store/token_table.hpp) (every daemon of the farm then knows every token): the CLI adds
-// and revokes them while daemons run, and a daemon reads them per request (cached for a second or
-// two), so a revocation takes effect within that.
+// table `tokens` of its database (store/token_table.hpp) (every daemon of the farm then knows every
+// token): the CLI adds and revokes them while daemons run, and a daemon reads them per request
+// (cached for a second or two), so a revocation takes effect within that.
 #pragma once
 
 #include <chrono>

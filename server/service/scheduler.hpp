@@ -20,8 +20,8 @@
 
 #include "bake/engine.hpp"
 #include "service/event_hub.hpp"
-#include "service/store_names.hpp"
 #include "service/metrics.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 
