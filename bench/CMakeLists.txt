@@ -37,3 +37,7 @@ if(HBAKE_BUILD_TESTS)
   hbake_test(native_sweep_tests device ${CMAKE_SOURCE_DIR}/tests/native_sweep_test.cpp)
   target_link_libraries(native_sweep_tests PRIVATE hbake_native)
 endif()
+
+# The per-record cost of the typed job record on a status read (bench/record.sh).
+add_executable(hbake_record_bench record_bench.cpp)
+target_link_libraries(hbake_record_bench PRIVATE hbake_service CLI11::CLI11 hbake_warnings)

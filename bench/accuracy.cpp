@@ -184,8 +184,8 @@ int main(int argc, char** argv) {
       }
       const hbake::BakeSpec tspec = spec_of(s, hbake::Borders::wrap, depth);
       const double t = time_bake(engine, timing_map, tspec, repeat);
-      const hbake::CostEstimate est =
-          hbake::estimate_cost(tspec, time_size, time_size, engine.lanes());
+      const hbake::CostEstimate est = hbake::estimate_cost(tspec, hbake::plan_bake(tspec),
+                                                           time_size, time_size, engine.lanes());
       nlohmann::json row = {
           {"kind", "grid"},
           {"algorithm", s.algorithm},
@@ -237,7 +237,8 @@ int main(int argc, char** argv) {
           if (n == 2048 && b == hbake::Borders::clamp) continue;
           const hbake::BakeSpec spec = spec_of(s, b, depth);
           const double t = time_bake(engine, big, spec, n >= 2048 ? 1 : repeat);
-          const hbake::CostEstimate est = hbake::estimate_cost(spec, n, n, engine.lanes());
+          const hbake::CostEstimate est =
+              hbake::estimate_cost(spec, hbake::plan_bake(spec), n, n, engine.lanes());
           nlohmann::json row = {{"kind", "model_check"},
                                 {"algorithm", s.algorithm},
                                 {"directions", s.directions},

@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
     }
     nlohmann::json stage_json = nlohmann::json::object();
     for (auto& [name, v] : stages) stage_json[name] = median(v);
-    const hbake::CostEstimate model = engine.estimate(spec, size, size);
+    const hbake::CostEstimate model = engine.estimate(spec, hbake::plan_bake(spec), size, size);
     rusage usage{};
     getrusage(RUSAGE_SELF, &usage);
     const double texel_dirs = static_cast<double>(size) * size * spec.horizon.directions;

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # BUILD_DIR: an existing build to use instead of building build/release (bench/run.sh's).
 BUILD_DIR="${BUILD_DIR:-build/release}"
-if [[ "$BUILD_DIR" == build/release ]]; then source scripts/build.sh --target hbaked hbake_service_bench; fi
+if [[ "$BUILD_DIR" == build/release ]]; then source scripts/build.sh --target hbaked hbake_service_bench hbake_record_bench; fi
 data=$(mktemp -d)
 trap 'kill -TERM "$daemon" 2>/dev/null; wait "$daemon" 2>/dev/null; rm -rf "$data"' EXIT
 "$BUILD_DIR/server/hbaked" serve --listen 127.0.0.1:0 --data-dir "$data/var" --max-queue 5000 \
@@ -34,6 +34,9 @@ print(re.search(r"Requests/sec:\s+([\d.]+)", t).group(1), ms("50"), ms("99"))'
 WRK="$(wrk_line "/v1/jobs/$job") $(wrk_line "/v1/jobs/$job" -H "Connection: close")"
 WRK="$WRK $(wrk_line "/v1/jobs/$job" -H "If-None-Match: $etag")"
 export WRK="$WRK $(wrk_line "/v1/jobs?state=succeeded&limit=1")"
+# What the typed record (issue 26) costs a read: its spec and plan made the view's JSON, typed and
+# as the JSON-only record did, per record (medians of 5 runs of 20000, the same process).
+export RECORD="$("$BUILD_DIR/bench/hbake_record_bench")"
 # End to end against the same 2048^2 bake one-shot (same input and spec), alternating, three
 # rounds each; the tables quote medians (the first run above was a warm-up behind the load).
 input="$data/big.png"
@@ -49,6 +52,7 @@ done
 RESULT="$result" E2E="$E2E" ONESHOT_MS="$ONESHOT_MS" /usr/bin/python3 - <<'PY'
 import json, os, datetime, statistics
 r = json.loads(os.environ["RESULT"])
+rec = json.loads(os.environ["RECORD"])
 runs = [json.loads(l) for l in os.environ["E2E"].splitlines() if l.strip()]
 for key in ("e2e_seconds", "e2e_bake_stage_seconds"):
     r[key] = statistics.median(x[key] for x in runs)
@@ -73,6 +77,7 @@ PoCL CPU device; the daemon and the load generator share the machine; load avera
 | the same, `Connection: close` | {c50:.2f} / {c99:.2f} ms, {cr:.0f} req/s |
 | the same kept alive, sending the ETag back (`If-None-Match`: 304, no body) | {n50:.2f} / {n99:.2f} ms, {nr:.0f} req/s |
 | `wrk -t2 -c16` on `GET /v1/jobs?state=succeeded&limit=1` (the record read, parsed and written every time) | {l50:.2f} / {l99:.2f} ms, {lr:.0f} req/s |
+| a record's spec and plan made the view's JSON, per record: typed (parse_spec, the stored plan, `explain_plan`) / the JSON-only record before issue 26 (both texts parsed) / the whole job view | {rec['typed_us']:.0f} / {rec['json_only_us']:.0f} / {rec['whole_view_us']:.0f} µs ({rec['ratio']:.2f}×) |
 | `GET /livez` from a fresh client while {r['trickling_connections']} connections trickle header bytes: p50 / slowest of 20 | {r['trickle_probe_p50_ms']:.2f} / {r['trickle_probe_max_ms']:.2f} ms |
 | end to end {r['e2e_size']}², production, 4 maps (median of {len(runs)}, waiting on the job's event stream as the client does): upload ({r['e2e_upload_bytes']/2**20:.1f} MiB) → bake → every EXR fetched ({r['e2e_fetched_bytes']/2**20:.1f} MiB) | {r['e2e_seconds']:.2f} s |
 | of which the engine's stages (as the job reports them) | {r['e2e_bake_stage_seconds']:.2f} s |
@@ -85,7 +90,10 @@ worker) and its input and job record are fsynced before the 202: that, and SQLit
 
 A status poll of a job reads only its ETag from the store (`SELECT seq, rev, tenant`, a prepared
 statement) and answers 304 or the body kept for that ETag; the body is built again only after the
-record changed. The list line shows the full cost of building it.
+record changed. The list line shows the full cost of building it. A record carries its typed spec
+and plan (docs/architecture.md "The typed job"): reading one parses the spec and the stored plan,
+which costs a list entry the "record" line's difference over the JSON it used to copy; a poll of an
+unchanged job pays none of it.
 """
 open("docs/service-benchmarks.md", "w").write(out)
 print(out)

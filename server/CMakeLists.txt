@@ -29,6 +29,7 @@ add_library(hbake_bake STATIC
   bake/maps.cpp
   bake/map_file.cpp
   bake/planner.cpp
+  bake/plan_json.cpp
   bake/engine.cpp
   bake/engine_testing.cpp
   bake/horizon_algorithm.cpp
@@ -74,7 +75,7 @@ add_library(hbake_store STATIC
   store/pg_job_store.cpp
   store/token_table.cpp
 )
-target_link_libraries(hbake_store PUBLIC hbake_common nlohmann_json::nlohmann_json Threads::Threads
+target_link_libraries(hbake_store PUBLIC hbake_bake hbake_common nlohmann_json::nlohmann_json Threads::Threads
                       PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ hbake_warnings)
 
 # The service: the only HTTP code on the server side.

@@ -19,6 +19,7 @@ hbake_test(unit_tests unit
   spec_test.cpp
   spec_schema_test.cpp
   planner_test.cpp
+  plan_json_test.cpp
   march_schedule_test.cpp
   reference_test.cpp
   monte_carlo_test.cpp

@@ -11,6 +11,12 @@
 namespace hbake {
 namespace {
 
+// A spec's cost, planned without a map's facts: what a bake of any such map costs at most.
+CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
+                           double device_speed = 1.0) {
+  return hbake::estimate_cost(spec, plan_bake(spec), width, height, lanes, device_speed);
+}
+
 BakeSpec spec_with(const char* algorithm, int directions, int steps) {
   return parse_spec(
       {{"quality", "custom"},

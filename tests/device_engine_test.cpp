@@ -87,6 +87,29 @@ TEST(Engine, SceneThatNothingCanShadowLaunchesNoHorizonKernel) {
   EXPECT_NE(map_of(searched, "shadowed_normal").pixels, map_of(searched, "normal").pixels);
 }
 
+// The engine runs the plan it is given (a job's, made at submission) and plans nothing again: a
+// plan that knows its surface is baked as it says, even where these heights would allow the
+// skip; a plan made without the heights is refined by them, as the submission would have.
+TEST(Engine, BakesThePlanItIsGiven) {
+  Engine engine;
+  BakeSpec s = with_scene(spec_with({MapKind::shadowed_normal, MapKind::normal}),
+                          {{"lights", {{{"type", "directional"}, {"elevation", {50, 90}}}}}});
+  s.depth = 0.002;  // the skip is possible on these bumps
+  const HeightField field = test::bumps(48, 32);
+  const Plan submitted = plan_job(field, s);
+  ASSERT_TRUE(submitted.no_shadow);
+  const auto carried = engine.bake(field, s, submitted);
+  EXPECT_FALSE(ran(carried, "horizon_integrate"));
+  const auto refined = engine.bake(field, s, plan_bake(s));
+  EXPECT_FALSE(ran(refined, "horizon_integrate"));
+  EXPECT_EQ(map_of(refined, "shadowed_normal").pixels, map_of(carried, "shadowed_normal").pixels);
+
+  const Plan searching = plan_bake(s, SurfaceFacts{5.0});  // made for a steeper map
+  const auto searched = engine.bake(field, s, searching);
+  EXPECT_TRUE(ran(searched, "horizon_integrate"));
+  EXPECT_GT(searched.chunks, 0);
+}
+
 // The scene-aware fit leaves an unoccluded texel its normal exactly (a tilted plane, clamp),
 // and a scene covering the whole hemisphere is the seed's bake bit for bit, for both device
 // algorithms.
@@ -442,7 +465,7 @@ TEST(Engine, MemoryEstimateMatchesTheAllocation) {
   }
   for (const BakeSpec& s : specs) {
     const BakeOutput out = engine.bake(f, s);
-    const CostEstimate e = engine.estimate(s, f.width, f.height);
+    const CostEstimate e = engine.estimate(s, plan_bake(s), f.width, f.height);
     EXPECT_GE(e.device_bytes, out.device_bytes) << s.to_json().dump();
     EXPECT_LE(e.device_bytes, out.device_bytes * 11 / 10) << s.to_json().dump();
   }

@@ -318,7 +318,7 @@ TEST(DeviceSweep, ProgressCarriesAnEta) {
   for (const auto& p : seen) EXPECT_GE(p.eta_seconds, 0.0) << p.stage;
   EXPECT_GT(seen.front().eta_seconds, 0.0);
   EXPECT_DOUBLE_EQ(seen.back().eta_seconds, 0.0);
-  const CostEstimate e = engine.estimate(s, 64, 64);
+  const CostEstimate e = engine.estimate(s, plan_bake(s), 64, 64);
   EXPECT_GT(e.seconds, 0.0);
   EXPECT_GT(e.device_bytes, 64u * 64 * 4 * 7);
 }

@@ -11,6 +11,7 @@
 #include <ostream>
 #include <string>
 
+#include "bake/planner.hpp"
 #include "store/job.hpp"
 #include "store/job_store.hpp"
 
@@ -56,7 +57,8 @@ inline JobRecord make_job(const std::string& id, int priority = 50,
   j.id = id;
   j.priority = priority;
   j.created_at = utc_now();
-  j.spec = {{"outputs", {"normal"}}, {"priority", priority}};
+  j.spec = parse_spec({{"outputs", {"normal"}}, {"priority", priority}});
+  j.plan = plan_bake(j.spec);
   j.device_constraint = device;
   j.input = {{"filename", id + ".png"}, {"width", 8}, {"height", 8}};
   j.idempotency_key = key;

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "bake/plan_json.hpp"
 #include "common/error.hpp"
 #include "service/job_view.hpp"
 
@@ -314,6 +315,75 @@ TEST_P(JobStoreContract, JobsSurviveReopening) {
   EXPECT_EQ(j->input["filename"], "j.png");
   EXPECT_EQ(j->owner, "w");
   EXPECT_EQ(backend().schema_version(), backend().current_version());
+}
+
+// The record carries the typed spec and plan made at submission (issue 26): what the worker
+// runs is the plan the submission made with the map's facts, read back field for field.
+TEST_P(JobStoreContract, KeepsTheTypedSpecAndPlan) {
+  JobRecord job = make_job("typed");
+  job.spec = parse_spec(
+      {{"outputs", {"shadowed_normal", "ao"}},
+       {"scene", {{"lights", {{{"type", "directional"}, {"elevation", 30}, {"azimuth", 45}}}}}}});
+  job.plan = plan_bake(job.spec, SurfaceFacts{0.25});
+  ASSERT_TRUE(job.plan.surface);
+  {
+    const auto owned = open();
+    owned->insert_or_get(job);
+  }
+  const auto back = open()->get("typed");
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->spec.to_json(), job.spec.to_json());
+  EXPECT_EQ(plan_to_json(back->plan), plan_to_json(job.plan));
+  ASSERT_TRUE(back->plan.surface);
+  EXPECT_EQ(back->plan.surface->max_slope, 0.25);
+  EXPECT_TRUE(back->spec_error.empty());
+}
+
+// A store the previous release wrote (SQLite schema 5, PostgreSQL 1) held the explained plan in
+// the plan column. Opened by this one, its jobs keep everything else and run the plan of their
+// spec, planned without the map's facts (the worker refines it by the heights).
+TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
+  JobRecord job = make_job("old");
+  job.spec = parse_spec({{"outputs", {"normal", "ao"}}, {"priority", 65}});
+  { open()->insert_or_get(job); }
+  const json explained = {
+      {"effects", json::array()}, {"stages", json::array()}, {"seconds", 1.5}, {"bytes", 1024}};
+  backend().sql("UPDATE jobs SET plan = '" + explained.dump() + "'");
+  backend().set_schema_version(backend().current_version() - 1);
+  const auto owned = open();
+  EXPECT_EQ(backend().schema_version(), backend().current_version());
+  const auto old = owned->get("old");
+  ASSERT_TRUE(old);
+  EXPECT_EQ(old->spec.to_json(), job.spec.to_json());
+  EXPECT_EQ(plan_to_json(old->plan), plan_to_json(plan_bake(job.spec)));
+  EXPECT_FALSE(old->plan.surface);
+  EXPECT_EQ(old->input["filename"], "old.png");
+  const auto claimed = owned->claim_next("w", "pocl:0", "cpu");
+  ASSERT_TRUE(claimed);
+  EXPECT_EQ(claimed->id, "old");
+  EXPECT_TRUE(claimed->plan.accumulates(Accumulator::ao));
+}
+
+// A stored spec this release no longer accepts is kept as it was, shown, and refused with why
+// when the job would bake; the rest of the store reads on.
+TEST_P(JobStoreContract, KeepsASpecThatNoLongerParses) {
+  { open()->insert_or_get(make_job("odd")); }
+  const json stored = {{"outputs", {"normal"}}, {"horizon", {{"directions", 100000}}}};
+  backend().sql("UPDATE jobs SET spec = '" + stored.dump() + "' WHERE id = 'odd'");
+  const auto owned = open();
+  owned->insert_or_get(make_job("fine"));
+  const auto odd = owned->get("odd");
+  ASSERT_TRUE(odd);
+  EXPECT_EQ(spec_json(*odd), stored);
+  EXPECT_NE(odd->spec_error.find("directions"), std::string::npos) << odd->spec_error;
+  try {
+    readable_spec(*odd);
+    FAIL() << "an unreadable spec was baked";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ErrorCode::invalid_spec);
+    EXPECT_NE(std::string(e.what()).find("job odd"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(owned->list(std::nullopt, 10, 0, std::nullopt).size(), 2u);
 }
 
 TEST_P(JobStoreContract, RefusesASchemaFromANewerRelease) {

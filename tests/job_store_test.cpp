@@ -151,7 +151,7 @@ TEST_F(JobStoreTest, MigratesTheFirstSchemaKeepingItsJobs) {
   ASSERT_TRUE(old);
   EXPECT_EQ(old->state, JobState::running);
   EXPECT_EQ(old->priority, 60);
-  EXPECT_EQ(old->spec, json({{"outputs", {"ao"}}}));
+  EXPECT_EQ(spec_json(*old), parse_spec(json{{"outputs", {"ao"}}}).to_json());
   EXPECT_EQ(old->input["filename"], "old.png");
   EXPECT_EQ(old->attempts, 1);
   EXPECT_EQ(old->owner, "");

@@ -112,6 +112,22 @@ TEST(Planner, NoShadowPossibleSkipsTheHorizonStageAndSaysWhy) {
   EXPECT_TRUE(plan_bake(s).horizon_integrate);
 }
 
+// The heights enter a plan in one step: a plan made without them is refined to what the planner
+// makes with them; a plan that knows its surface (a job's, made at submission) is carried as is.
+TEST(Planner, RefineWithSurfaceIsTheOneStepTheHeightsAdd) {
+  const BakeSpec s = scene_spec(kBand);
+  const Plan before = plan_bake(s);
+  EXPECT_FALSE(before.surface);
+  const Plan refined = refine_with_surface(s, before, SurfaceFacts{0.31});
+  EXPECT_TRUE(refined.no_shadow);
+  ASSERT_TRUE(refined.surface);
+  EXPECT_EQ(refined.surface->max_slope, 0.31);
+  EXPECT_EQ(refined.decisions.size(), plan_bake(s, SurfaceFacts{0.31}).decisions.size());
+  const Plan carried = refine_with_surface(s, refined, SurfaceFacts{5.0});
+  EXPECT_TRUE(carried.no_shadow);
+  EXPECT_EQ(carried.surface->max_slope, 0.31);
+}
+
 // A sky, interreflection or a map that needs the hemisphere (ao) keeps the full search.
 TEST(Planner, SkyOrHemisphereMapsKeepTheFullSearch) {
   nlohmann::json with_sky = kBand;

@@ -37,16 +37,25 @@ Engine::Engine(const std::string& device_selector, EngineOptions options)
   if (options_.chunk_samples <= 0) options_.chunk_samples = default_chunk_samples(device_.info());
 }
 
-CostEstimate Engine::estimate(const BakeSpec& spec, int width, int height) const {
-  return estimate_cost(spec, width, height, lanes_);
+CostEstimate Engine::estimate(const BakeSpec& spec, const Plan& plan, int width, int height) const {
+  return estimate_cost(spec, plan, width, height, lanes_);
 }
 
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
                         const ProgressCallback& progress, const CancelToken* cancel,
                         const HeightField* albedo) {
+  return bake(field, spec, plan_bake(spec), progress, cancel, albedo);
+}
+
+BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec, const Plan& job_plan,
+                        const ProgressCallback& progress, const CancelToken* cancel,
+                        const HeightField* albedo) {
   check_heights(field, spec.depth);  // METHOD 8: NaN/Inf and overflowing heights are errors
   check_albedo(field, albedo, spec);
-  const Plan plan = plan_bake(spec, surface_facts(field, spec.depth, spec.borders));
+  const Plan plan =
+      job_plan.surface
+          ? job_plan
+          : refine_with_surface(spec, job_plan, surface_facts(field, spec.depth, spec.borders));
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
   if (!plan.on_device) {
     BakeOutput out = bake_exact(field, spec, plan, progress, cancel, albedo);

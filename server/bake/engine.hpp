@@ -27,15 +27,21 @@ class Engine {
  public:
   explicit Engine(const std::string& device_selector = "any", EngineOptions options = {});
 
-  // albedo: the job's albedo image (METHOD 7, scene.interreflection.albedo "map"), one channel
-  // in [0, 1], the height map's size (check_albedo); nullptr when the spec does not use one.
+  // Bakes `plan` (planner.hpp), the one a job was planned with; a plan made before the heights
+  // were read is refined by them here (refine_with_surface). albedo: the job's albedo image
+  // (METHOD 7, scene.interreflection.albedo "map"), one channel in [0, 1], the height map's size
+  // (check_albedo); nullptr when the spec does not use one.
+  BakeOutput bake(const HeightField& field, const BakeSpec& spec, const Plan& plan,
+                  const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr,
+                  const HeightField* albedo = nullptr);
+  // For callers that hold no plan (tests, benches): plan_bake(spec), then as above.
   BakeOutput bake(const HeightField& field, const BakeSpec& spec,
                   const ProgressCallback& progress = {}, const CancelToken* cancel = nullptr,
                   const HeightField* albedo = nullptr);
 
-  // Time and memory of a bake before it runs (cost_model.hpp) for this engine's lane width;
-  // the time is the reference machine's (device_speed 1).
-  CostEstimate estimate(const BakeSpec& spec, int width, int height) const;
+  // Time and memory of a bake of `plan` before it runs (cost_model.hpp) for this engine's lane
+  // width; the time is the reference machine's (device_speed 1).
+  CostEstimate estimate(const BakeSpec& spec, const Plan& plan, int width, int height) const;
 
   const cl::DeviceInfo& device_info() const { return device_.info(); }
   int lanes() const { return lanes_; }

@@ -213,11 +213,11 @@ const SurfaceKernel kCavity{"cavity.cl",   "cavity_map", cavity_params, cavity_r
 
 const std::vector<AccumulatorInfo>& accumulator_table() {
   static const std::vector<AccumulatorInfo> table = {
-      {Accumulator::c, HB_ACC_C, HB_ACC_C_PLANES},
-      {Accumulator::ao, HB_ACC_AO, HB_ACC_AO_PLANES},
-      {Accumulator::bent_uniform, HB_ACC_BENT_UNIFORM, HB_ACC_BENT_PLANES},
-      {Accumulator::rnm, HB_ACC_RNM, HB_ACC_RNM_PLANES},
-      {Accumulator::scene_c, HB_ACC_C_SCENE, HB_ACC_SCENE_PLANES},
+      {Accumulator::c, "c", HB_ACC_C, HB_ACC_C_PLANES},
+      {Accumulator::ao, "ao", HB_ACC_AO, HB_ACC_AO_PLANES},
+      {Accumulator::bent_uniform, "bent_uniform", HB_ACC_BENT_UNIFORM, HB_ACC_BENT_PLANES},
+      {Accumulator::rnm, "rnm", HB_ACC_RNM, HB_ACC_RNM_PLANES},
+      {Accumulator::scene_c, "scene_c", HB_ACC_C_SCENE, HB_ACC_SCENE_PLANES},
   };
   return table;
 }

@@ -42,8 +42,9 @@ enum class MapSource {
 enum class Accumulator { c, ao, bent_uniform, rnm, scene_c };
 struct AccumulatorInfo {
   Accumulator id;
-  int bit;     // its bit of HbGrid.accumulate (HB_ACC_C, ...)
-  int planes;  // float planes per texel (HB_ACC_*_PLANES)
+  const char* name;  // as a stored plan names it (plan_json.hpp)
+  int bit;           // its bit of HbGrid.accumulate (HB_ACC_C, ...)
+  int planes;        // float planes per texel (HB_ACC_*_PLANES)
 };
 const std::vector<AccumulatorInfo>& accumulator_table();
 const AccumulatorInfo& accumulator_info(Accumulator a);

@@ -121,7 +121,7 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   const double read_seconds = seconds_since(t0);
 
   BakeOutput baked =
-      engine.bake(field, request.spec, progress, cancel, albedo ? &*albedo : nullptr);
+      engine.bake(field, request.spec, request.plan, progress, cancel, albedo ? &*albedo : nullptr);
   baked.stages.insert(baked.stages.begin(), {"decode", read_seconds});
 
   t0 = Clock::now();

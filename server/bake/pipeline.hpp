@@ -39,6 +39,9 @@ struct PipelineRequest {
   std::string albedo_name;
   std::filesystem::path out_dir;  // created if missing
   BakeSpec spec;
+  // The plan the spec was given (planner.hpp): a job's, made at submission; plan_bake(spec) where
+  // nothing was planned before the heights are read (Engine::bake refines it by them).
+  Plan plan;
   // The manifest's "input" (file name, size, hash: what the caller knows); the decoded width and
   // height are set in it.
   nlohmann::json input = nlohmann::json::object();

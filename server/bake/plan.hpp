@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cmath>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -55,6 +56,9 @@ struct Plan {
   // The effects the scene calls for ({name, detail}) and every stage considered, in run order.
   std::vector<std::pair<std::string, std::string>> effects;
   std::vector<StageDecision> decisions;
+  // The heights' facts the plan was made with (refine_with_surface, planner.hpp); nullopt: made
+  // before the heights were read, for a map that may shadow anything.
+  std::optional<SurfaceFacts> surface;
 
   bool accumulates(Accumulator a) const;
 };

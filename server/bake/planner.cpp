@@ -300,12 +300,13 @@ Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts) {
   const std::string bounce_reason = plan_bounces(spec, scene, p);
   if (horizon_reason.empty()) horizon_reason = horizon_search_reason(spec, scene, low, p);
   decide_stages(spec, scene, needs.need_normals, horizon_reason, bounce_reason, p);
+  p.surface = facts;
   return p;
 }
 
-CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes,
-                           double device_speed) {
-  return estimate_cost(spec, plan_bake(spec), width, height, lanes, device_speed);
+Plan refine_with_surface(const BakeSpec& spec, Plan plan, const SurfaceFacts& facts) {
+  if (plan.surface) return plan;
+  return plan_bake(spec, facts);
 }
 
 nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
@@ -340,12 +341,15 @@ nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, i
 
 namespace hbake {
 
-nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, const HeightField* albedo,
-                        int lanes) {
+Plan plan_job(const HeightField& field, const BakeSpec& spec, const HeightField* albedo) {
   check_heights(field, spec.depth);
   check_albedo(field, albedo, spec);
-  return explain_plan(spec, plan_bake(spec, surface_facts(field, spec.depth, spec.borders)),
-                      field.width, field.height, lanes);
+  return plan_bake(spec, surface_facts(field, spec.depth, spec.borders));
+}
+
+nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec, const HeightField* albedo,
+                        int lanes) {
+  return explain_plan(spec, plan_job(field, spec, albedo), field.width, field.height, lanes);
 }
 
 }  // namespace hbake

@@ -26,22 +26,26 @@ namespace hbake {
 SurfaceFacts surface_facts(const HeightField& field, double depth, Borders borders);
 
 // `facts`: the map's, when the heights are known (they decide the no-shadow skip); without them
-// the plan assumes the map may shadow anything.
+// the plan assumes the map may shadow anything (plan.surface stays empty).
 Plan plan_bake(const BakeSpec& spec, const std::optional<SurfaceFacts>& facts = std::nullopt);
 
-// estimate_cost (cost_model.hpp) for a spec with no plan yet, planned without the map's facts:
-// what a bake of any such map costs at most.
-CostEstimate estimate_cost(const BakeSpec& spec, int width, int height, int lanes = 16,
-                           double device_speed = 1.0);
+// The one place a plan made before the heights were read meets them: the plan as it stands when
+// it already knows its surface (plan.surface), else the plan those facts give (only the no-shadow
+// skip depends on them, METHOD 9). Engine::bake calls it; a job planned at submission, where the
+// heights are decoded, arrives refined and passes through unchanged.
+Plan refine_with_surface(const BakeSpec& spec, Plan plan, const SurfaceFacts& facts);
 
 // The plan as the manifest, the job resource, `hbaked plan` and POST /v1/plans show it:
 // {"effects": [{"name", "detail"}], "stages": [{"name", "runs", "reason", "seconds", "bytes"}],
 //  "seconds", "bytes"} with the cost model's time (reference machine) and device memory.
 nlohmann::json explain_plan(const BakeSpec& spec, const Plan& plan, int width, int height,
                             int lanes = 16);
-// The plan for baking `field` with `spec`, explained, without baking: what `hbaked plan` and
-// POST /v1/plans answer. Error(non_finite) for NaN/Inf heights, as a bake would refuse them, and
-// check_albedo's errors for the albedo image (nullptr: none sent).
+// The plan for baking `field` with `spec`, knowing its surface: what a submission stores with
+// the job and `hbaked plan` explains. Error(non_finite) for NaN/Inf heights, as a bake would
+// refuse them, and check_albedo's errors for the albedo image (nullptr: none sent).
+Plan plan_job(const HeightField& field, const BakeSpec& spec, const HeightField* albedo = nullptr);
+
+// plan_job explained: what `hbaked plan` and POST /v1/plans answer.
 nlohmann::json plan_for(const HeightField& field, const BakeSpec& spec,
                         const HeightField* albedo = nullptr, int lanes = 16);
 

@@ -57,6 +57,7 @@ PipelineRequest request_of(const BakeFlags& f) {
     req.input["albedo"] = {{"file", *f.spec.albedo_file}};
   }
   req.spec = spec_of(f.spec);
+  req.plan = plan_bake(req.spec);
   return req;
 }
 

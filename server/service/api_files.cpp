@@ -170,7 +170,7 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
     if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
     const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
     return convert_map_file(std::as_bytes(std::span(bytes.data(), bytes.size())), file, map->kind,
-                            parse_spec(job.spec), *target)
+                            readable_spec(job), *target)
         .bytes;
   });
 }

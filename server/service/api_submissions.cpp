@@ -141,7 +141,7 @@ JobRecord new_job_record(const httplib::Request& req, const BakeSpec& spec, cons
   job.id = new_job_id();
   job.priority = spec.priority;
   job.created_at = utc_now();
-  job.spec = normalised;
+  job.spec = spec;
   job.device_constraint = spec.device;
   job.tenant = who.tenant;
   job.idempotency_key = req.get_header_value("Idempotency-Key");
@@ -248,7 +248,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   job.input = input;
   job.input["width"] = field.width;
   job.input["height"] = field.height;
-  job.plan = plan_for(field, spec, albedo ? &*albedo : nullptr);  // check_albedo refuses here
+  job.plan = plan_job(field, spec, albedo ? &*albedo : nullptr);  // check_albedo refuses here
 
   const JobRecord stored = store_job(ctx, job, sub, bytes);
   if (stored.id != job.id) {  // the same key arrived twice at once: the other one won

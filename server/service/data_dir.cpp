@@ -17,6 +17,7 @@
 #include <variant>
 
 #include "bake/pipeline.hpp"
+#include "bake/plan_json.hpp"
 #include "common/durable_file.hpp"
 #include "common/error.hpp"
 #include "common/sha256.hpp"
@@ -98,20 +99,19 @@ std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) 
     try {
       job.created_at = saved->at("created_at").get<std::string>();
       job.priority = saved->at("priority").get<int>();
-      job.spec = saved->at("spec");
+      load_typed_job(job, saved->at("spec"), saved->value("plan", nlohmann::json()));
       job.device_constraint = saved->at("device_constraint").get<std::string>();
       job.input = saved->at("input");
       job.idempotency_key = saved->value("idempotency_key", std::string());
       job.request_hash = saved->value("request_hash", std::string());
       job.tenant = saved->value("tenant", std::string());
-      job.plan = saved->value("plan", nlohmann::json());
     } catch (const json::exception& e) {
       return std::string("job.json is incomplete: ") + e.what();
     }
   } else if (manifest && manifest->contains("spec") && manifest->contains("input")) {
     // A folder from before job.json: a finished bake's manifest has the spec and the input.
     const json& spec = (*manifest)["spec"];
-    job.spec = spec;
+    load_typed_job(job, spec, nullptr);
     job.priority = spec.value("priority", 50);
     job.device_constraint = spec.value("device", std::string("any"));
     job.input = (*manifest)["input"];
@@ -232,7 +232,8 @@ PipelineRequest job_pipeline_request(const std::filesystem::path& data_dir, cons
   }
   req.max_pixels = max_pixels;
   req.out_dir = attempt_out_dir(data_dir, job.id, attempt);
-  req.spec = parse_spec(job.spec);
+  req.spec = readable_spec(job);
+  req.plan = job.plan;
   req.input = job.input;
   return req;
 }
@@ -255,13 +256,13 @@ void write_job_folder(const fs::path& data_dir, const JobRecord& job,
   const json saved = {{"id", job.id},
                       {"created_at", job.created_at},
                       {"priority", job.priority},
-                      {"spec", job.spec},
+                      {"spec", spec_json(job)},
                       {"device_constraint", job.device_constraint},
                       {"input", job.input},
                       {"idempotency_key", job.idempotency_key},
                       {"request_hash", job.request_hash},
                       {"tenant", job.tenant},
-                      {"plan", job.plan}};
+                      {"plan", plan_to_json(job.plan)}};
   try {
     create_directories_durably(dir);
     write_file_atomically((dir / "job.json").string(),

@@ -4,6 +4,9 @@
 #include <cstdio>
 #include <ctime>
 
+#include "bake/plan_json.hpp"
+#include "bake/planner.hpp"
+#include "common/error.hpp"
 #include "common/sha256.hpp"
 
 namespace hbake::store {
@@ -29,6 +32,37 @@ std::optional<JobState> parse_state(const std::string& s) {
                       JobState::canceled})
     if (s == state_name(st)) return st;
   return std::nullopt;
+}
+
+nlohmann::json spec_json(const JobRecord& job) {
+  return job.unreadable_spec.is_null() ? job.spec.to_json() : job.unreadable_spec;
+}
+
+const BakeSpec& readable_spec(const JobRecord& job) {
+  if (!job.spec_error.empty())
+    throw Error(ErrorCode::invalid_spec,
+                "the stored spec of job " + job.id + " no longer parses: " + job.spec_error,
+                "spec");
+  return job.spec;
+}
+
+void load_typed_job(JobRecord& job, const nlohmann::json& spec, const nlohmann::json& plan) {
+  try {
+    job.spec = parse_spec(spec);
+  } catch (const std::exception& e) {
+    job.spec = BakeSpec();
+    job.unreadable_spec = spec;
+    job.spec_error = e.what();
+    return;
+  }
+  std::optional<Plan> stored;
+  try {
+    stored = plan_from_json(plan);
+  } catch (const Error&) {
+    // A damaged stored plan: the spec's own plan without the map's facts is always a right one
+    // (the worker refines it by the heights).
+  }
+  job.plan = stored ? std::move(*stored) : plan_bake(job.spec);
 }
 
 std::string job_etag(std::int64_t seq, std::int64_t rev) {

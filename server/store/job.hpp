@@ -8,6 +8,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bake/plan.hpp"
+#include "bake/spec.hpp"
+
 namespace hbake::store {
 
 enum class JobState { queued, running, succeeded, failed, canceled };
@@ -24,9 +27,11 @@ struct JobRecord {
   int priority = 50;
   std::int64_t seq = 0;                             // submission order: FIFO within a priority
   std::string created_at, started_at, finished_at;  // ISO 8601 UTC, empty when not yet
-  nlohmann::json spec;                              // the normalised spec
-  std::string device_constraint = "any";            // spec.device: any | cpu | gpu | a device id
-  nlohmann::json input;                             // filename, bytes, sha256, width, height
+  // The typed spec and plan, made once at submission and carried: the worker, downloads and
+  // renders read these, never the spec's JSON again (load_typed_job reads a stored record).
+  BakeSpec spec;
+  std::string device_constraint = "any";  // spec.device: any | cpu | gpu | a device id
+  nlohmann::json input;                   // filename, bytes, sha256, width, height
   double progress = 0.0;
   std::string stage;
   double eta_seconds = -1.0;  // < 0: unknown
@@ -38,10 +43,26 @@ struct JobRecord {
   nlohmann::json error;         // null, or {code, message, field}
   std::string idempotency_key;  // unique within the tenant
   std::string request_hash;
-  std::string tenant;         // the submitter's (auth.hpp); "" with --auth none
-  nlohmann::json plan;        // explain_plan at submission (planner.hpp); null if unknown
+  std::string tenant;  // the submitter's (auth.hpp); "" with --auth none
+  Plan plan;           // plan_job at submission (planner.hpp); explain_plan shows it
+  // The stored spec as it was when it no longer parses (a record from a daemon whose spec this
+  // one refuses); null otherwise. `spec` is then the default and the job cannot run: use
+  // readable_spec. Kept so that writing the record back loses nothing.
+  nlohmann::json unreadable_spec;
+  std::string spec_error;     // why it does not parse
   std::int64_t revision = 0;  // raised by every change the store makes to the record
 };
+
+// The record's spec as stored and shown: its normalised JSON, or the unreadable one as it was.
+nlohmann::json spec_json(const JobRecord& job);
+// The spec a job bakes, converts and renders with. Error(invalid_spec) for a record whose stored
+// spec no longer parses, with why.
+const BakeSpec& readable_spec(const JobRecord& job);
+// Fills job.spec and job.plan from their stored JSON: the only place a stored record's spec is
+// parsed. A plan stored before typed plans (SQLite schema 5, PostgreSQL 1, an old job.json), or
+// one damaged, is plan_bake(spec): planned without the map's facts, refined once a worker reads
+// the heights.
+void load_typed_job(JobRecord& job, const nlohmann::json& spec, const nlohmann::json& plan);
 
 // A record's identity and version, as JobStore::revision gives it.
 struct JobRevision {

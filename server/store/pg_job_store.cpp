@@ -31,14 +31,14 @@ std::vector<Param> record_params(const JobRecord& job) {
   p[0] = job.id;
   p[1] = pg_number(job.priority);
   p[2] = job.created_at;
-  p[3] = job.spec.dump();
+  p[3] = rows::spec_text(job);
   p[4] = job.device_constraint;
   p[5] = job.input.dump();
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) p[6] = job.idempotency_key;
   p[7] = job.request_hash;
   p[19] = job.tenant;
-  p[20] = job.plan.dump();
+  p[20] = rows::plan_text(job);
   return p;
 }
 
@@ -131,7 +131,7 @@ JobRecord PgJobStore::insert_or_get(JobRecord job) {
     std::vector<Param> p = record_params(job);
     p.resize(8);
     p.push_back(job.tenant);
-    p.push_back(job.plan.dump());
+    p.push_back(rows::plan_text(job));
     const Result ins = conn_.run(
         "INSERT INTO jobs (id, state, priority, created_at, spec,"
         " device_constraint, input, idem_key, request_hash, tenant, plan)"

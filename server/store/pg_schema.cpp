@@ -47,8 +47,11 @@ constexpr const char* kMigrations[] = {
     " hash TEXT PRIMARY KEY, name TEXT NOT NULL, tenant TEXT NOT NULL, scope TEXT NOT NULL,"
     " created_at TEXT NOT NULL, revoked_at TEXT NOT NULL DEFAULT '');"
     "CREATE UNIQUE INDEX IF NOT EXISTS tokens_valid_name ON tokens(name) WHERE revoked_at = ''",
-    // (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
+    // 2: `plan` holds the typed plan a worker runs (bake/plan_json.hpp), no longer the explained
+    // one; older rows' plans are dropped and planned again from their spec (load_typed_job).
+    "UPDATE jobs SET plan = 'null'",
 };
+// (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
 constexpr const char* kNotifyTrigger =
     "CREATE FUNCTION hbake_job_changed() RETURNS trigger LANGUAGE plpgsql AS $$"
     " BEGIN PERFORM pg_notify('hbake_jobs', NEW.id); RETURN NULL; END $$;"

@@ -60,6 +60,9 @@ constexpr const char* kMigrations[] = {
     "ALTER TABLE jobs ADD COLUMN cancel_requested INTEGER NOT NULL DEFAULT 0;"
     "CREATE TABLE workers (id TEXT PRIMARY KEY, info TEXT NOT NULL, started_at TEXT NOT NULL,"
     " heartbeat_ms INTEGER NOT NULL)",
+    // 6: `plan` holds the typed plan a worker runs (bake/plan_json.hpp), no longer the explained
+    // one; older rows' plans are dropped and planned again from their spec (load_typed_job).
+    "UPDATE jobs SET plan = 'null'",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -101,11 +104,11 @@ void check_integrity(SqliteDb& db, const std::string& path) {
 }
 
 void bind_record(Statement& ins, const JobRecord& job) {
-  ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, job.spec.dump());
+  ins.bind(1, job.id).bind(2, job.priority).bind(3, job.created_at).bind(4, rows::spec_text(job));
   ins.bind(5, job.device_constraint).bind(6, job.input.dump());
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
-  ins.bind(8, job.request_hash).bind(20, job.tenant).bind(21, job.plan.dump());
+  ins.bind(8, job.request_hash).bind(20, job.tenant).bind(21, rows::plan_text(job));
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "bake/plan_json.hpp"
 #include "store/job.hpp"
 
 namespace hbake::store::rows {
@@ -26,15 +27,22 @@ struct RawRow {
   std::string spec, input, stages, outputs, error, plan;
 
   JobRecord parse() && {
-    job.spec = nlohmann::json::parse(spec);
+    load_typed_job(job, nlohmann::json::parse(spec), nlohmann::json::parse(plan));
     job.input = nlohmann::json::parse(input);
     job.stages = nlohmann::json::parse(stages);
     job.outputs = nlohmann::json::parse(outputs);
     job.error = nlohmann::json::parse(error);
-    job.plan = nlohmann::json::parse(plan);
     return std::move(job);
   }
 };
+
+// The spec and plan columns as a record writes them (load_typed_job reads them back).
+inline std::string spec_text(const JobRecord& job) {
+  return spec_json(job).dump();
+}
+inline std::string plan_text(const JobRecord& job) {
+  return plan_to_json(job.plan).dump();
+}
 
 template <class Row>
 RawRow read_raw(const Row& s) {
