@@ -76,7 +76,7 @@ set_tests_properties(deploy_kit PROPERTIES LABELS cluster TIMEOUT 300 RUN_SERIAL
   ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>")
 
 # Daemons on a PostgreSQL store (pg_server.hpp): one ctest entry, one server for the binary.
-add_executable(cluster_tests cluster_test.cpp)
+add_executable(cluster_tests cluster_test.cpp cluster_faults_test.cpp)
 target_link_libraries(cluster_tests PRIVATE hbake_service PkgConfig::LIBPQ PkgConfig::HTTPLIB
                       GTest::gtest GTest::gtest_main hbake_warnings)
 target_include_directories(cluster_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

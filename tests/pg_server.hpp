@@ -11,6 +11,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <csignal>
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -36,16 +38,45 @@ class PgServer {
       throw std::runtime_error("initdb failed: " + read(dir_ / "initdb.log"));
     for (int tries = 0;; ++tries) {
       port_ = free_port();
-      const std::string start =
-          bin_ + "/pg_ctl -D " + quoted((dir_ / "db").string()) + " -w -t 30 -l " +
-          quoted((dir_ / "server.log").string()) + " -o " +
-          quoted("-p " + std::to_string(port_) + " -k " + dir_.string() +
-                 " -c listen_addresses=127.0.0.1 -c fsync=off -c synchronous_commit=off"
-                 " -c full_page_writes=off -c max_connections=200") +
-          " start";
-      if (shell(as_postgres(start) + " > /dev/null 2>&1") == 0) break;
+      if (start()) break;
       if (tries == 2) throw std::runtime_error("pg_ctl start failed: " + read(dir_ / "server.log"));
     }
+  }
+  // Stops the server: "fast" (clients disconnected, a clean shutdown) or "immediate" (every
+  // process quits at once, as a crash would; recovery runs at the next start). The faults tests
+  // (label cluster) take the database away from running daemons with it.
+  void stop(const std::string& mode) const {
+    if (shell(as_postgres(bin_ + "/pg_ctl -D " + quoted((dir_ / "db").string()) + " -m " + mode +
+                          " -w stop") +
+              " > /dev/null 2>&1") != 0)
+      throw std::runtime_error("pg_ctl stop -m " + mode + " failed");
+  }
+  // Kills the postmaster with SIGKILL, as the OOM killer would; its backends quit when they see
+  // it gone. start() then recovers the database.
+  void kill_postmaster() const {
+    std::ifstream pid_file(dir_ / "db" / "postmaster.pid");
+    long pid = 0;
+    if (!(pid_file >> pid) || pid <= 0) throw std::runtime_error("no postmaster.pid");
+    if (::kill(static_cast<pid_t>(pid), SIGKILL) != 0) throw std::runtime_error("kill failed");
+  }
+  // start() until it succeeds (backends of a killed postmaster may hold its memory a moment).
+  void restart() const {
+    for (int tries = 0; !start(); ++tries) {
+      if (tries == 20)
+        throw std::runtime_error("pg_ctl start failed: " + read(dir_ / "server.log"));
+      ::usleep(250 * 1000);
+    }
+  }
+  // Starts it again on its port; false when pg_ctl fails.
+  bool start() const {
+    const std::string start =
+        bin_ + "/pg_ctl -D " + quoted((dir_ / "db").string()) + " -w -t 30 -l " +
+        quoted((dir_ / "server.log").string()) + " -o " +
+        quoted("-p " + std::to_string(port_) + " -k " + dir_.string() +
+               " -c listen_addresses=127.0.0.1 -c fsync=off -c synchronous_commit=off"
+               " -c full_page_writes=off -c max_connections=200") +
+        " start";
+    return shell(as_postgres(start) + " > /dev/null 2>&1") == 0;
   }
   ~PgServer() {
     shell(as_postgres(bin_ + "/pg_ctl -D " + quoted((dir_ / "db").string()) +

@@ -207,6 +207,18 @@ fs::path attempt_out_dir(const fs::path& data_dir, const std::string& id, int at
   return job_dir(data_dir, id) / ("attempt-" + std::to_string(attempt));
 }
 
+void remove_superseded_attempts(const fs::path& data_dir, const std::string& id, int attempt) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(job_dir(data_dir, id), ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("attempt-", 0) != 0) continue;
+    const std::string n = name.substr(8);
+    if (!n.empty() && n.size() < 10 && std::all_of(n.begin(), n.end(), ::isdigit) &&
+        std::stoi(n) < attempt)
+      remove_all_durably(e.path());
+  }
+}
+
 fs::path output_path(const fs::path& data_dir, const std::string& id, int attempt,
                      const std::string& file) {
   const fs::path out = job_dir(data_dir, id) / "out" / file;

@@ -47,6 +47,10 @@ std::filesystem::path attempt_out_dir(const std::filesystem::path& data_dir, con
 // that folder's. (The move is one rename: one of the two always holds the file.)
 std::filesystem::path output_path(const std::filesystem::path& data_dir, const std::string& id,
                                   int attempt, const std::string& file);
+// Removes the folders of a job's attempts before `attempt` (a crash, a lost lease or a shutdown
+// left them): the attempt that supersedes them calls it when it starts.
+void remove_superseded_attempts(const std::filesystem::path& data_dir, const std::string& id,
+                                int attempt);
 // Makes an attempt's maps the job's: its folder becomes DATA/jobs/<id>/out (replacing any out/
 // a crashed publish left), durably. Call only after the store accepted the attempt's finish.
 void publish_attempt_outputs(const std::filesystem::path& data_dir, const std::string& id,

@@ -2,9 +2,13 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <climits>
 #include <cstdio>
 #include <functional>
+#include <thread>
 
 #include "bake/pipeline.hpp"
 #include "bake/spec.hpp"
@@ -249,40 +253,86 @@ AttemptEnd bake_attempt(Engine& engine, const std::function<PipelineRequest()>& 
   return end;
 }
 
+// How long the recorder waits between tries of an end the store could not take: doubling from
+// the first to the last.
+constexpr auto kRecordRetryFirst = std::chrono::milliseconds(100);
+constexpr auto kRecordRetryLast = std::chrono::seconds(2);
+
+enum class Recorded { landed, refused, abandoned };
+
 // Records how an attempt ended (finish, or requeue after a drain), publishes its maps and its
-// events, and removes what the attempt left unpublished; a refused attempt records nothing.
+// events, and removes what the attempt left unpublished; a refused attempt records nothing. An
+// end the store cannot take now (the database is away) is tried again until it lands, the store
+// refuses it, or the daemon stops: the worker stays busy with it meanwhile, and its heartbeat
+// keeps the claim, so no job is left running with nobody to finish it.
 struct AttemptRecorder {
   JobStore& store;
   EventHub& hub;
   Metrics& metrics;
   const std::filesystem::path& data_dir;
+  const std::atomic<bool>& stopping;
   void operator()(const std::string& owner, const std::string& id, int attempt,
                   const AttemptEnd& end, bool lost) const;
+
+ private:
+  Recorded record(const std::string& id, int attempt, const AttemptEnd& end) const;
+  void published(const std::string& id, int attempt, const AttemptEnd& end) const;
 };
+
+Recorded AttemptRecorder::record(const std::string& id, int attempt, const AttemptEnd& end) const {
+  const JobState target = end.requeued ? JobState::queued : end.state;
+  auto delay = std::chrono::duration_cast<std::chrono::milliseconds>(kRecordRetryFirst);
+  for (int tries = 0;; ++tries) {
+    try {
+      const bool took =
+          end.requeued ? store.requeue(id, attempt)
+                       : store.finish(id, attempt, end.state, end.stages, end.outputs, end.error);
+      if (took) return Recorded::landed;
+      if (tries == 0) return Recorded::refused;
+      // Refused on a retry: an earlier try may have landed and only its answer been lost.
+      const std::optional<JobRecord> now = store.get(id);
+      return now && now->attempts == attempt && now->state == target ? Recorded::landed
+                                                                     : Recorded::refused;
+    } catch (const std::exception& e) {
+      if (tries % 30 == 0)
+        std::fprintf(stderr, "hbaked: cannot record the end of job %s attempt %d yet: %s\n",
+                     id.c_str(), attempt, e.what());
+    }
+    if (stopping) return Recorded::abandoned;
+    std::this_thread::sleep_for(delay);
+    delay = std::min<std::chrono::milliseconds>(delay * 2, kRecordRetryLast);
+  }
+}
+
+void AttemptRecorder::published(const std::string& id, int attempt, const AttemptEnd& end) const {
+  if (end.requeued) {
+    hub.publish(id, JobState::queued, 0.0, "", -1);
+    return;
+  }
+  for (const auto& s : end.stage_times) metrics.observe_stage(s.stage, s.seconds);
+  metrics.count_job_finished(end.state);
+  // The job's maps now: this attempt's. Partial maps of a failed or canceled bake (a full disk
+  // midway) are not outputs.
+  if (end.state == JobState::succeeded) publish_attempt_outputs(data_dir, id, attempt);
+  hub.publish(id, end.state, end.state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+}
 
 void AttemptRecorder::operator()(const std::string& owner, const std::string& id, int attempt,
                                  const AttemptEnd& end, bool lost) const {
   try {
-    if (!lost && end.requeued) {
-      lost = !store.requeue(id, attempt);
-      if (!lost) hub.publish(id, JobState::queued, 0.0, "", -1);
-    } else if (!lost) {
-      lost = !store.finish(id, attempt, end.state, end.stages, end.outputs, end.error);
-      if (!lost) {
-        for (const auto& s : end.stage_times) metrics.observe_stage(s.stage, s.seconds);
-        metrics.count_job_finished(end.state);
-        // The job's maps now: this attempt's. Partial maps of a failed or canceled bake (a full
-        // disk midway) are not outputs.
-        if (end.state == JobState::succeeded) publish_attempt_outputs(data_dir, id, attempt);
-        hub.publish(id, end.state, end.state == JobState::succeeded ? 1.0 : 0.0, "", -1);
-      }
-    }
+    const Recorded r = lost ? Recorded::refused : record(id, attempt, end);
+    if (r == Recorded::landed) published(id, attempt, end);
     // Whatever this attempt wrote and did not publish (lost, re-queued, failed) goes.
     remove_all_durably(attempt_out_dir(data_dir, id, attempt));
-    if (lost)
+    if (r == Recorded::refused)
       std::fprintf(stderr,
                    "hbaked: job %s attempt %d no longer belongs to %s; its result is dropped\n",
                    id.c_str(), attempt, owner.c_str());
+    if (r == Recorded::abandoned)
+      std::fprintf(stderr,
+                   "hbaked: the end of job %s attempt %d was not recorded before this daemon "
+                   "stopped; the job runs again once its lease runs out\n",
+                   id.c_str(), attempt);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hbaked: cannot record the end of job %s: %s\n", id.c_str(), e.what());
   }
@@ -298,6 +348,11 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     w.cancel = token;
   }
   const int attempt = job.attempts;
+  try {
+    remove_superseded_attempts(data_dir_, job.id, attempt);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "hbaked: job %s: %s\n", job.id.c_str(), e.what());
+  }
   bool lost = false;  // set once the store refuses this attempt: nothing of it is recorded
   hub_.publish(job.id, JobState::running, 0.0, "", -1);
   const auto t0 = Clock::now();
@@ -305,7 +360,8 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
       *w.engine, [&] { return job_pipeline_request(data_dir_, job, max_pixels_, attempt); },
       attempt_progress(store_, hub_, job.id, attempt, *token, lost), *token, requeue_on_cancel_);
   metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
-  AttemptRecorder{store_, hub_, metrics_, data_dir_}(w.owner, job.id, attempt, end, lost);
+  AttemptRecorder{store_, hub_, metrics_, data_dir_, stopping_}(w.owner, job.id, attempt, end,
+                                                                lost);
   std::lock_guard lock(mutex_);
   w.status.job.clear();
   w.cancel.reset();

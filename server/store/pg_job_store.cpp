@@ -57,6 +57,8 @@ auto PgJobStore::locked(F f) {
       if (!conn_.ok())
         throw Error(ErrorCode::io, "job store: cannot reach " + pg_url_for_messages(url_) + ": " +
                                        conn_.error_message());
+      // Connected again: the failures of the lost connection no longer hold /readyz back.
+      errors_.forget();
     }
     return f();
   } catch (const Error& e) {
@@ -440,10 +442,16 @@ std::vector<std::string> PgJobStore::list_finished_before(const std::string& cut
 }
 
 std::string PgJobStore::health() {
-  try {
-    locked([&] { conn_.run("SELECT 1 FROM jobs LIMIT 1"); });
-  } catch (const Error& e) {
-    return e.what();
+  // Twice at most: a server that restarted leaves the connection broken until a call fails on
+  // it; the second try reconnects.
+  for (int tries = 0;; ++tries) {
+    try {
+      locked([&] { conn_.run("SELECT 1 FROM jobs LIMIT 1"); });
+      break;
+    } catch (const Error& e) {
+      std::lock_guard lock(mutex_);
+      if (tries == 1 || conn_.ok()) return e.what();
+    }
   }
   std::lock_guard lock(mutex_);
   return errors_.recent(kErrorMemory);

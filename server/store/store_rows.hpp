@@ -105,6 +105,8 @@ class ErrorMemory {
     last_ = what;
     at_ = std::chrono::steady_clock::now();
   }
+  // The store is back (a PostgreSQL connection re-established): what failed before is moot.
+  void forget() { last_.clear(); }
   // "" when no call failed within `memory`.
   std::string recent(std::chrono::seconds memory) const {
     if (last_.empty() || std::chrono::steady_clock::now() - at_ >= memory) return "";
