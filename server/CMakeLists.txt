@@ -118,6 +118,7 @@ add_library(hbake_service STATIC
   service/api_devices.cpp
   service/http_api.cpp
   service/front_connection.cpp
+  service/front_head.cpp
   service/front_stream.cpp
   service/front_request.cpp
   service/front_handlers.cpp

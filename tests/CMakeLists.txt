@@ -120,6 +120,17 @@ add_dependencies(service_tests hbaked hbake)
 hbake_test(http_front_tests service http_front_test.cpp)
 target_link_libraries(http_front_tests PRIVATE hbake_service)
 
+# The HTTP rules with no socket: the front's check of a request head.
+hbake_test(http_rules_tests unit front_head_test.cpp)
+target_link_libraries(http_rules_tests PRIVATE hbake_service)
+
+# The front's and the API's strictness against the real daemon (issue 29).
+hbake_test(http_strictness_tests service http_strictness_test.cpp)
+target_link_libraries(http_strictness_tests PRIVATE PkgConfig::HTTPLIB)
+target_compile_definitions(http_strictness_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(http_strictness_tests hbaked)
+
 # Tokens, scopes and tenants: the store directly, then the real daemon with --auth token.
 hbake_test(auth_tests service auth_test.cpp)
 target_link_libraries(auth_tests PRIVATE hbake_service PkgConfig::HTTPLIB)

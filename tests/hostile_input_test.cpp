@@ -13,6 +13,7 @@
 #include <string>
 
 #include "daemon_fixture.hpp"
+#include "raw_http.hpp"
 
 namespace hbake {
 namespace {
@@ -24,72 +25,9 @@ using test::read_file;
 
 const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
 
-struct Answer {
-  int status = -1;
-  std::string head, body;
-};
-
-// A loopback connection to `port` with `request` sent and reads timing out after `seconds`;
-// -1 when it cannot connect.
-int connect_and_send(int port, const std::string& request, int seconds) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<std::uint16_t>(port));
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  timeval tv{seconds, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  for (std::size_t done = 0; done < request.size();) {
-    const ssize_t n = ::send(fd, request.data() + done, request.size() - done, MSG_NOSIGNAL);
-    if (n <= 0) break;
-    done += static_cast<std::size_t>(n);
-  }
-  return fd;
-}
-
-// One raw request on its own connection; the first response, split.
-Answer exchange(int port, const std::string& request) {
-  Answer a;
-  const int fd = connect_and_send(port, request, 15);
-  if (fd < 0) return a;
-  std::string in;
-  char buf[8192];
-  for (;;) {
-    const auto end = in.find("\r\n\r\n");
-    if (end != std::string::npos) {
-      const auto cl = in.find("Content-Length: ");
-      const std::size_t length =
-          cl != std::string::npos && cl < end ? std::stoull(in.substr(cl + 16)) : 0;
-      if (in.size() >= end + 4 + length) {
-        a.head = in.substr(0, end);
-        a.body = in.substr(end + 4, length);
-        a.status = std::atoi(in.c_str() + 9);
-        break;
-      }
-    }
-    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
-    if (n <= 0) break;
-    in.append(buf, static_cast<std::size_t>(n));
-  }
-  ::close(fd);
-  return a;
-}
-
-// Everything the daemon sends on one connection until it closes it (or `seconds` pass).
-std::string exchange_until_closed(int port, const std::string& request, int seconds) {
-  const int fd = connect_and_send(port, request, seconds);
-  if (fd < 0) return "";
-  std::string in;
-  char buf[8192];
-  for (ssize_t n; (n = ::recv(fd, buf, sizeof buf, 0)) > 0;)
-    in.append(buf, static_cast<std::size_t>(n));
-  ::close(fd);
-  return in;
-}
+using test::Answer;
+using test::exchange;
+using test::exchange_until_closed;
 
 std::string multipart_request(const std::string& spec, const std::string& image,
                               const std::string& filename, const std::string& extra_headers = "",

@@ -342,6 +342,31 @@ TEST(HttpFront, HandleBytesRunsTheRouterInProcess) {
   EXPECT_NE(junk.find("HTTP/1.1 400"), std::string::npos) << junk;
 }
 
+// The head is checked before the library parses it, on the socket path and in handle_bytes
+// alike: a malformed one is one 400 and the end of the connection.
+TEST(HttpFront, AMalformedHeadIsOne400AndTheConnectionCloses) {
+  HttpFront front(quick_limits(), 1);
+  front.Get("/hello", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content("hello", "text/plain");
+  });
+  const std::string bad = "GET /hello HTTP/1.1\r\nHost : x\r\n\r\nGET /hello HTTP/1.1\r\n\r\n";
+  const std::string in_process = front.handle_bytes(bad);
+  EXPECT_EQ(in_process.rfind("HTTP/1.1 400 Bad Request\r\n", 0), 0u) << in_process;
+  EXPECT_EQ(count_of(in_process, "HTTP/1.1 "), 1) << in_process;
+
+  Front f(quick_limits());
+  const int fd = connect_to(f.port());
+  send_all(fd, bad);
+  bool closed = false;
+  const std::string answer = read_until_closed(fd, 3s, &closed);
+  ::close(fd);
+  EXPECT_TRUE(closed);
+  EXPECT_EQ(answer.rfind("HTTP/1.1 400 Bad Request\r\n", 0), 0u) << answer;
+  EXPECT_EQ(count_of(answer, "HTTP/1.1 "), 1) << answer;
+  EXPECT_NE(answer.find("malformed_request"), std::string::npos) << answer;
+  EXPECT_NE(answer.find("Connection: close"), std::string::npos) << answer;
+}
+
 TEST(HttpFront, LoopbackHosts) {
   EXPECT_TRUE(is_loopback_host("127.0.0.1"));
   EXPECT_TRUE(is_loopback_host("127.8.0.1"));

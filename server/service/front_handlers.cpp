@@ -14,7 +14,8 @@ bool Handlers::run_request(Connection& c) {
   ConnStream stream(shared_, c);
   const bool last = shared_.stopping || c.served + 1 >= shared_.limits.max_requests_per_connection;
   bool closed_by_client = false;
-  const bool ok = process(process_request_, stream, c, last, closed_by_client);
+  const bool ok =
+      check_and_process(process_request_, stream, c, last, closed_by_client, c.buf, c.pos);
   ++c.served;
   return ok && !closed_by_client && !last && !c.close_after;
 }

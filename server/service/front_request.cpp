@@ -1,5 +1,7 @@
 #include "service/front_request.hpp"
 
+#include "service/front_head.hpp"
+
 namespace hbake::service::front {
 
 Connection*& current_connection() {
@@ -28,6 +30,21 @@ bool process(const ProcessRequest& process_request, httplib::Stream& stream, Con
   current_cleanups() = nullptr;
   for (auto& f : cleanups) f();
   return ok;
+}
+
+bool check_and_process(const ProcessRequest& process_request, httplib::Stream& stream,
+                       Connection& c, bool last, bool& closed_by_client, std::string& buf,
+                       std::size_t from) {
+  std::size_t scanned = from;
+  const std::size_t end = headers_end(buf, from, scanned);
+  if (end != std::string::npos)
+    if (const auto why = check_head(std::string_view(buf).substr(from, end - from))) {
+      const std::string answer = head_refusal(*why);
+      stream.write(answer.data(), answer.size());
+      c.close_after = true;
+      return false;
+    }
+  return process(process_request, stream, c, last, closed_by_client);
 }
 
 }  // namespace hbake::service::front

@@ -6,7 +6,9 @@
 
 #include <httplib.h>
 
+#include <cstddef>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "service/front_connection.hpp"
@@ -26,5 +28,12 @@ Cleanups*& current_cleanups();
 // One request through the library with its request-end callbacks.
 bool process(const ProcessRequest& process_request, httplib::Stream& stream, Connection& c,
              bool last, bool& closed_by_client);
+
+// The head buffered in buf[from..] (complete: it ends in CRLF CRLF) checked (check_head), then
+// run through the library. A refused head is answered 400 on `stream` and
+// closes the connection (false).
+bool check_and_process(const ProcessRequest& process_request, httplib::Stream& stream,
+                       Connection& c, bool last, bool& closed_by_client, std::string& buf,
+                       std::size_t from);
 
 }  // namespace hbake::service::front

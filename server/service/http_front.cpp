@@ -215,6 +215,9 @@ namespace {
 class MemoryStream final : public httplib::Stream {
  public:
   explicit MemoryStream(std::string_view in) : in_(in) {}
+  // The input, read up to pos(), for the head's check (front_head.hpp).
+  std::string& input() { return in_; }
+  std::size_t pos() const { return pos_; }
   bool is_readable() const override { return pos_ < in_.size(); }
   bool is_writable() const override { return true; }
   ssize_t read(char* ptr, std::size_t size) override {
@@ -242,7 +245,7 @@ class MemoryStream final : public httplib::Stream {
   std::string out;
 
  private:
-  std::string_view in_;
+  std::string in_;
   std::size_t pos_ = 0;
 };
 
@@ -257,8 +260,9 @@ std::string HttpFront::handle_bytes(std::string_view bytes) {
   for (int i = 0; i < impl_->shared.limits.max_requests_per_connection && !stream.exhausted();
        ++i) {
     bool closed = false;
-    if (!front::process(impl_->process_request, stream, c, false, closed) || closed ||
-        c.close_after)
+    if (!front::check_and_process(impl_->process_request, stream, c, false, closed, stream.input(),
+                                  stream.pos()) ||
+        closed || c.close_after)
       break;
   }
   if (unbound) svr_sock_ = INVALID_SOCKET;

@@ -12,6 +12,10 @@
 // body is cut off instead of holding the thread. Sockets are TCP_NODELAY: headers and body go as
 // two writes and must not wait for the peer's delayed ACK.
 //
+// Before the library parses a request, the front checks its head (front_head.hpp): a head
+// RFC 9112 says to refuse (whitespace before a colon, control bytes, bare CR or LF, two
+// Content-Lengths) is answered 400 here.
+//
 // Routes are mounted on the front as on any httplib::Server (mount_api).
 //
 // Its parts (front_*.hpp): the limits, a connection and its non-blocking I/O, the event thread

@@ -1,0 +1,157 @@
+// The HTTP front's and the API's strictness, against the real daemon on loopback (issue 29):
+// what a lenient parse let through or answered wrongly; each test names the leniency it closes.
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "daemon_fixture.hpp"
+#include "raw_http.hpp"
+
+namespace hbake {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+using test::Answer;
+using test::exchange;
+using test::read_file;
+
+const std::string kRocks = std::string(HBAKE_EXAMPLES) + "/rocks.png";
+
+class HttpStrictness : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("hbake-strict-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    daemon_.reset();
+    fs::remove_all(dir_);
+  }
+  // `queue_only`: --devices none, so that jobs stay queued.
+  test::Daemon& start(bool queue_only = false) {
+    std::vector<std::string> args;
+    if (queue_only) args = {"--devices", "none"};
+    daemon_ = std::make_unique<test::Daemon>(dir_ / "var", args);
+    EXPECT_TRUE(queue_only ? daemon_->wait_live() : daemon_->wait_ready());
+    return *daemon_;
+  }
+  httplib::Result submit(const std::string& spec_text) {
+    auto c = daemon_->client();
+    static const std::string image = read_file(kRocks);
+    httplib::MultipartFormDataItems items = {{"spec", spec_text, "", "application/json"},
+                                             {"height", image, "rocks.png", "image/png"}};
+    return c.Post("/v1/jobs", items);
+  }
+  json wait_final(const std::string& id) {
+    auto c = daemon_->client();
+    for (int i = 0; i < 1200; ++i) {
+      auto r = c.Get(("/v1/jobs/" + id).c_str());
+      if (r && r->status == 200) {
+        const json j = json::parse(r->body);
+        const std::string s = j["state"];
+        if (s == "succeeded" || s == "failed" || s == "canceled") return j;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return {};
+  }
+  // A succeeded job's stored normal map: its URL and bytes.
+  std::pair<std::string, std::string> baked_file() {
+    auto r = submit(R"({"outputs": ["normal"], "quality": "draft"})");
+    EXPECT_TRUE(r && r->status == 202) << (r ? r->body : "no answer");
+    const json job = wait_final(json::parse(r->body)["id"]);
+    EXPECT_EQ(job.value("state", ""), "succeeded") << job.dump();
+    const std::string url = job["outputs"][0]["url"];
+    auto c = daemon_->client();
+    auto whole = c.Get(url.c_str());
+    EXPECT_TRUE(whole && whole->status == 200);
+    return {url, whole ? whole->body : ""};
+  }
+  Answer raw(const std::string& request, bool no_body = false) {
+    return exchange(daemon_->port(), request, no_body);
+  }
+  static std::string error_code(const Answer& a) {
+    return json::accept(a.body) ? json::parse(a.body)["error"].value("code", "") : "";
+  }
+  static std::string error_field(const Answer& a) {
+    return json::accept(a.body) ? json::parse(a.body)["error"].value("field", "") : "";
+  }
+  Answer get(const std::string& target, const std::string& headers = "") {
+    return raw("GET " + target + " HTTP/1.1\r\nHost: x\r\n" + headers + "\r\n");
+  }
+
+  fs::path dir_;
+  std::unique_ptr<test::Daemon> daemon_;
+};
+
+// Heads RFC 9112 tells a server to refuse, each answered 400 (a JSON error, the connection
+// closed) before any handler runs; the lenient parse let "Content-Length : 5" through as
+// another field, NUL and control bytes into values, and skipped a bare-LF line unseen.
+TEST_F(HttpStrictness, MalformedHeadsAre400BeforeAnyHandler) {
+  start(true);
+  const std::string ok = "Host: x\r\n";
+  const std::string nul(1, '\0');
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"space before the colon", "GET /livez HTTP/1.1\r\nHost: x\r\nContent-Length : 0\r\n\r\n"},
+      {"tab before the colon", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note\t: 1\r\n\r\n"},
+      {"space before the colon, with a body",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length : 5\r\n\r\nabcde"},
+      {"NUL in a value", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a" + nul + "b\r\n\r\n"},
+      {"SOH in a value",
+       "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a\x01"
+       "b\r\n\r\n"},
+      {"DEL in a value", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a\x7f\r\n\r\n"},
+      {"control byte in a name", "GET /livez HTTP/1.1\r\nHost: x\r\nX\x01Y: 1\r\n\r\n"},
+      {"NUL in a name", "GET /livez HTTP/1.1\r\nHost: x\r\nX" + nul + "Y: 1\r\n\r\n"},
+      {"obsolete line folding", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a\r\n b\r\n\r\n"},
+      {"bare LF", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a\nContent-Length: 5\r\n\r\n"},
+      {"bare CR", "GET /livez HTTP/1.1\r\nHost: x\r\nX-Note: a\rb\r\n\r\n"},
+      {"no colon", "GET /livez HTTP/1.1\r\nHost: x\r\nJust words\r\n\r\n"},
+      {"empty name", "GET /livez HTTP/1.1\r\nHost: x\r\n: 1\r\n\r\n"},
+      {"two Content-Lengths",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\nContent-Length: 0\r\n\r\n"},
+      {"Content-Length not a number",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: +5\r\n\r\nabcde"},
+      {"Content-Length and Transfer-Encoding",
+       "POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\n"
+       "Transfer-Encoding: chunked\r\n\r\n0\r\n\r\n"},
+      {"two Hosts", "GET /livez HTTP/1.1\r\nHost: x\r\nHost: y\r\n\r\n"},
+      {"two Authorizations",
+       "GET /livez HTTP/1.1\r\nHost: x\r\nAuthorization: a\r\nAuthorization: b\r\n\r\n"},
+      {"two spaces in the request line", "GET  /livez HTTP/1.1\r\nHost: x\r\n\r\n"},
+      {"control byte in the target", "GET /li\x01vez HTTP/1.1\r\nHost: x\r\n\r\n"},
+  };
+  for (const auto& [what, request] : cases) {
+    const std::string in = test::exchange_until_closed(daemon_->port(), request, 10);
+    EXPECT_EQ(in.rfind("HTTP/1.1 400 ", 0), 0u) << what << "\n" << in.substr(0, 300);
+    const auto body_at = in.find("\r\n\r\n");
+    ASSERT_NE(body_at, std::string::npos) << what;
+    const std::string body = in.substr(body_at + 4);
+    ASSERT_TRUE(json::accept(body)) << what << ": " << body;
+    EXPECT_EQ(json::parse(body)["error"]["code"], "malformed_request") << what;
+    EXPECT_NE(in.find("Connection: close"), std::string::npos) << what;
+    EXPECT_EQ(in.find("HTTP/1.1 ", 1), std::string::npos) << what << ": a second answer";
+  }
+  // The message names what was wrong.
+  const Answer colon = raw("GET /livez HTTP/1.1\r\nHost: x\r\nContent-Length : 0\r\n\r\n");
+  EXPECT_NE(colon.body.find("Content-Length"), std::string::npos) << colon.body;
+  // What the RFC allows stays allowed: a tab or obs-text in a value, OWS around it.
+  for (const std::string& fine :
+       {std::string("X-Note: a\tb\r\n"), std::string("X-Note: caf\xc3\xa9 \xff\r\n"),
+        std::string("X-Note:no-space\r\n"), std::string("X-Note: \t trimmed \t\r\n")}) {
+    const Answer a = raw("GET /livez HTTP/1.1\r\n" + ok + fine + "\r\n");
+    EXPECT_EQ(a.status, 200) << fine << "\n" << a.head;
+  }
+}
+
+}  // namespace
+}  // namespace hbake
