@@ -113,6 +113,7 @@ add_library(hbake_service STATIC
   service/api_submissions.cpp
   service/api_jobs.cpp
   service/api_files.cpp
+  service/byte_ranges.cpp
   service/api_renders.cpp
   service/api_events.cpp
   service/api_devices.cpp

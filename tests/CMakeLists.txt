@@ -120,8 +120,8 @@ add_dependencies(service_tests hbaked hbake)
 hbake_test(http_front_tests service http_front_test.cpp)
 target_link_libraries(http_front_tests PRIVATE hbake_service)
 
-# The HTTP rules with no socket: the front's check of a request head.
-hbake_test(http_rules_tests unit front_head_test.cpp)
+# The HTTP rules with no socket: byte ranges, and the front's check of a request head.
+hbake_test(http_rules_tests unit byte_ranges_test.cpp front_head_test.cpp)
 target_link_libraries(http_rules_tests PRIVATE hbake_service)
 
 # The front's and the API's strictness against the real daemon (issue 29).

@@ -1,5 +1,6 @@
 // The HTTP front's check of a request head before the library parses it
-// (server/service/front_head.hpp): what is refused and what is let through.
+// (server/service/front_head.hpp): what is refused, what is let through, and the field it takes
+// out (Range).
 #include "service/front_head.hpp"
 
 #include <gtest/gtest.h>
@@ -10,18 +11,47 @@
 namespace hbake::service::front {
 namespace {
 
+// check_head on `head` (which must end in CRLF CRLF) followed by `rest`, as in a buffer.
+struct Checked {
+  std::optional<std::string> refusal;
+  std::string buf;
+  std::size_t end = 0;
+  TakenFields taken;
+};
+Checked check(const std::string& head, const std::string& rest = "") {
+  Checked c;
+  c.buf = "left over" + head + rest;
+  c.end = 9 + head.size();
+  c.refusal = check_head(c.buf, 9, c.end, c.taken);
+  return c;
+}
+
+TEST(RequestHead, RangeIsTakenOut) {
+  const Checked c = check(
+      "GET /x HTTP/1.1\r\nHost: a\r\nrange: bytes=0-9\r\n"
+      "X-Kept: 1\r\n\r\n",
+      "NEXT");
+  ASSERT_FALSE(c.refusal) << *c.refusal;
+  EXPECT_EQ(c.buf, "left overGET /x HTTP/1.1\r\nHost: a\r\nX-Kept: 1\r\n\r\nNEXT");
+  EXPECT_EQ(c.buf.substr(c.end), "NEXT");
+  ASSERT_TRUE(c.taken.range);
+  EXPECT_EQ(*c.taken.range, "bytes=0-9");
+  EXPECT_FALSE(check("GET /x HTTP/1.1\r\nHost: a\r\n\r\n").taken.range);
+}
+
 TEST(RequestHead, WhatTheRfcAllowsPasses) {
   for (const std::string head :
        {"GET /x HTTP/1.1\r\n\r\n", "GET /x?a=b%20c HTTP/1.1\r\nHost: a\r\nX: \t a\tb \t\r\n\r\n",
         "POST /x HTTP/1.1\r\nContent-Length: 12\r\nX:\r\n\r\n",
         "GET /x HTTP/1.1\r\nX: caf\xc3\xa9\r\n\r\n", "FOO /x HTTP/1.1\r\n\r\n",
         "GET /\xff HTTP/1.1\r\n\r\n"}) {
-    const auto refusal = check_head(head);
-    EXPECT_FALSE(refusal) << head << ": " << *refusal;
+    const Checked c = check(head);
+    EXPECT_FALSE(c.refusal) << head << ": " << *c.refusal;
+    EXPECT_EQ(c.buf, "left over" + head);
   }
 }
 
-TEST(RequestHead, WhatRfc9112RefusesIsRefused) {
+TEST(RequestHead, WhatRfc9112RefusesIsRefusedAndLeftAsItWas) {
   const std::string nul(1, '\0');
   for (const std::string& head : std::vector<std::string>{
            "GET /x HTTP/1.1\r\nContent-Length : 5\r\n\r\n",
@@ -47,9 +77,11 @@ TEST(RequestHead, WhatRfc9112RefusesIsRefused) {
            "\r\n\r\n",
            "GET /a" + nul + "b HTTP/1.1\r\n\r\n",
        }) {
-    EXPECT_TRUE(check_head(head)) << head;
+    const Checked c = check(head + "", "NEXT");
+    EXPECT_TRUE(c.refusal) << head;
+    EXPECT_EQ(c.buf, "left over" + head + "NEXT") << head;
   }
-  EXPECT_NE(check_head("GET /x HTTP/1.1\r\nContent-Length : 5\r\n\r\n")->find("Content-Length"),
+  EXPECT_NE(check("GET /x HTTP/1.1\r\nContent-Length : 5\r\n\r\n").refusal->find("Content-Length"),
             std::string::npos);
 }
 

@@ -51,6 +51,12 @@ class Front {
                                          return sink.write(piece.data(), piece.size());
                                        });
     });
+    // What a route sees of the fields the front takes out of the head (front_head.hpp).
+    front_.Get("/fields", [](const httplib::Request& req, httplib::Response& res) {
+      res.set_content(std::string(req.has_header("Range") ? "Range " : "") +
+                          "request_range=" + HttpFront::request_range().value_or("none"),
+                      "text/plain");
+    });
     front_.Get("/sleep", [](const httplib::Request&, httplib::Response& res) {
       std::this_thread::sleep_for(300ms);
       res.set_content("slept", "text/plain");
@@ -365,6 +371,25 @@ TEST(HttpFront, AMalformedHeadIsOne400AndTheConnectionCloses) {
   EXPECT_EQ(count_of(answer, "HTTP/1.1 "), 1) << answer;
   EXPECT_NE(answer.find("malformed_request"), std::string::npos) << answer;
   EXPECT_NE(answer.find("Connection: close"), std::string::npos) << answer;
+}
+
+// Range never reaches the library (so it answers no range itself); a route reads it through
+// HttpFront::request_range. The head shrinks in
+// the connection's buffer: a pipelined request behind it is still found and answered.
+TEST(HttpFront, RangeIsTakenOutOfTheHead) {
+  Front f(quick_limits());
+  const int fd = connect_to(f.port());
+  send_all(fd,
+           "GET /fields HTTP/1.1\r\nHost: x\r\n"
+           "Range: bytes=0-1\r\n\r\nGET /hello HTTP/1.1\r\nHost: x\r\n\r\n"
+           "GET /fields HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  const std::string answers = read_until_closed(fd, 3s);
+  ::close(fd);
+  EXPECT_EQ(count_of(answers, "HTTP/1.1 200"), 3) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nrequest_range=bytes=0-1"), std::string::npos) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nhello"), std::string::npos) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nrequest_range=none"), std::string::npos) << answers;
+  EXPECT_EQ(answers.find("Content-Range"), std::string::npos) << answers;
 }
 
 TEST(HttpFront, LoopbackHosts) {

@@ -93,6 +93,95 @@ class HttpStrictness : public ::testing::Test {
   std::unique_ptr<test::Daemon> daemon_;
 };
 
+// One range: 206 with exactly those bytes and Content-Range. Several (the "0-9,100-"
+// came back 206 labelled "bytes 0-9/0" and cut mid-part; "0-,0-" as empty parts labelled
+// "0-18446744073709551615/0"): 200 with the whole file, which RFC 9110 14.2 allows.
+TEST_F(HttpStrictness, OneRangeIs206AndSeveralAreTheWholeFile) {
+  start();
+  const auto [url, file] = baked_file();
+  const std::size_t n = file.size();
+  ASSERT_GT(n, 200u);
+  const std::string len = std::to_string(n);
+  struct Case {
+    std::string range;
+    std::size_t first, count;
+  };
+  const std::vector<Case> partial = {
+      {"bytes=0-9", 0, 10},
+      {"bytes=100-100", 100, 1},
+      {"bytes=-10", n - 10, 10},                           // suffix
+      {"bytes=" + std::to_string(n - 5) + "-", n - 5, 5},  // to the end
+      {"bytes=10-99999999999999999999999", 10, n - 10},    // a last-pos past the end is clamped
+      {"bytes=-99999999", 0, n},                           // a suffix longer than the file
+      {"BYTES=0-0", 0, 1},                                 // the unit is case-insensitive
+      {"bytes=0-9,,", 0, 10},                              // empty list elements are no range
+  };
+  for (const Case& c : partial) {
+    const Answer a = get(url, "Range: " + c.range + "\r\n");
+    EXPECT_EQ(a.status, 206) << c.range << "\n" << a.head;
+    EXPECT_EQ(a.header("Content-Range"), "bytes " + std::to_string(c.first) + "-" +
+                                             std::to_string(c.first + c.count - 1) + "/" + len)
+        << c.range;
+    EXPECT_EQ(a.body, file.substr(c.first, c.count)) << c.range;
+    EXPECT_EQ(a.header("Accept-Ranges"), "bytes") << c.range;
+  }
+  for (const std::string range : {"bytes=0-9,100-", "bytes=0-,0-", "bytes=0-50,20-30",
+                                  "bytes=50-60,0-9", "bytes=-5,0-4", "items=0-5", "garbage"}) {
+    const Answer a = get(url, "Range: " + range + "\r\n");
+    EXPECT_EQ(a.status, 200) << range << "\n" << a.head;
+    EXPECT_FALSE(a.has_header("Content-Range")) << range << "\n" << a.head;
+    EXPECT_EQ(a.header("Content-Type"), "image/x-exr") << range;
+    EXPECT_EQ(a.body, file) << range;
+  }
+  // If-Range: the range when the ETag is the file's, the whole file otherwise.
+  const std::string etag = get(url).header("ETag");
+  ASSERT_FALSE(etag.empty());
+  EXPECT_EQ(get(url, "Range: bytes=0-9\r\nIf-Range: " + etag + "\r\n").status, 206);
+  const Answer stale = get(url, "Range: bytes=0-9\r\nIf-Range: \"another\"\r\n");
+  EXPECT_EQ(stale.status, 200);
+  EXPECT_EQ(stale.body, file);
+  // HEAD ignores Range (defined for GET only): the whole length.
+  const Answer head = raw("HEAD " + url + " HTTP/1.1\r\nHost: x\r\nRange: bytes=0-9\r\n\r\n", true);
+  EXPECT_EQ(head.status, 200) << head.head;
+  EXPECT_EQ(head.header("Content-Length"), len) << head.head;
+  // The manifest is a file like the maps.
+  const std::string manifest = url.substr(0, url.rfind('/')) + "/manifest.json";
+  const Answer m = get(manifest, "Range: bytes=0-0\r\n");
+  EXPECT_EQ(m.status, 206) << m.head;
+  EXPECT_EQ(m.body, "{");
+}
+
+TEST_F(HttpStrictness, UnsatisfiableAndInvalidRangesAre416WithTheLength) {
+  start();
+  const auto [url, file] = baked_file();
+  const std::string len = std::to_string(file.size());
+  for (const std::string& range : std::vector<std::string>{
+           "bytes=" + len + "-",                 // starts at the end
+           "bytes=" + len + "-" + len + "0",     // starts past it
+           "bytes=99999999999999999999999999-",  // far past it (no overflow)
+           std::string("bytes=-0"),              // a suffix of no byte
+           std::string("bytes=5-2"),             // reversed
+           std::string("bytes=abc"),             // malformed
+           std::string("bytes="),                // empty set
+           std::string("bytes=,"),               // no range in the list
+           std::string("bytes=1-2-3"),           //
+           std::string("bytes=0 - 5"),           // no whitespace inside a range
+           std::string("bytes=0-5x"),            //
+           std::string("bytes=0-1,x"),           // one bad range spoils the set
+           std::string("bytes=+1-2"),            //
+       }) {
+    const Answer a = get(url, "Range: " + range + "\r\n");
+    EXPECT_EQ(a.status, 416) << range << "\n" << a.head;
+    EXPECT_EQ(a.header("Content-Range"), "bytes */" + len) << range << "\n" << a.head;
+    EXPECT_EQ(error_code(a), "range_not_satisfiable") << range << " " << a.body;
+    // Not an answer for a cache to keep in place of the file.
+    EXPECT_FALSE(a.has_header("Cache-Control")) << range << "\n" << a.head;
+  }
+  // The daemon's 416 is the only one: the library no longer answers a range before the route.
+  const Answer reversed = get(url, "Range: bytes=9-0\r\n");
+  EXPECT_EQ(reversed.header("Content-Type"), "application/json");
+}
+
 // Heads RFC 9112 tells a server to refuse, each answered 400 (a JSON error, the connection
 // closed) before any handler runs; the lenient parse let "Content-Length : 5" through as
 // another field, NUL and control bytes into values, and skipped a bare-LF line unseen.

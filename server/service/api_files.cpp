@@ -1,19 +1,22 @@
 // A job's files: outputs as stored or converted to another format, map previews, preview.png and
-// the manifest; ETags and `immutable` caching, Range requests, derived files kept beside the
-// outputs.
+// the manifest; ETags and `immutable` caching, Range requests (one range: 206; several: the whole
+// file; byte_ranges.hpp), derived files kept beside the outputs.
 #include "service/api_files.hpp"
 
 #include <httplib.h>
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <memory>
 #include <optional>
 #include <span>
+#include <string>
 #include <system_error>
+#include <utility>
 #include <vector>
 
 #include "bake/map_file.hpp"
@@ -25,7 +28,9 @@
 #include "service/api_errors.hpp"
 #include "service/api_handlers.hpp"
 #include "service/api_identity.hpp"
+#include "service/byte_ranges.hpp"
 #include "service/data_dir.hpp"
+#include "service/http_front.hpp"
 
 namespace hbake::service {
 
@@ -55,9 +60,78 @@ bool not_modified(const httplib::Request& req, httplib::Response& res, const std
   return true;
 }
 
+// The part of a `size`-byte file to send, from the request's Range (the front keeps it from the
+// library, HttpFront::request_range; byte_ranges.hpp decides): [first, first + length) with the
+// status and headers set (200, or 206 with Content-Range), or nullopt with a 416 answered
+// (`Content-Range: bytes */size`). Range is for GET only; an If-Range other than the file's
+// strong `etag` (none for the manifest) asks for the whole file (RFC 9110 13.1.5).
+std::optional<std::pair<std::uint64_t, std::uint64_t>> byte_range(const httplib::Request& req,
+                                                                  httplib::Response& res,
+                                                                  std::uint64_t size,
+                                                                  const std::string& etag) {
+  res.set_header("Accept-Ranges", "bytes");
+  std::optional<std::string> range = HttpFront::request_range();
+  if (req.method != "GET" ||
+      (req.has_header("If-Range") && (etag.empty() || req.get_header_value("If-Range") != etag)))
+    range.reset();
+  const RangeAnswer a = answer_range(range.value_or(""), size);
+  switch (a.kind) {
+    case RangeAnswer::Kind::partial:
+      res.status = 206;
+      res.set_header("Content-Range", content_range(a, size));
+      return std::pair{a.first, a.length};
+    case RangeAnswer::Kind::unsatisfiable:
+      // Not an answer to keep: without the Range a cache would serve it for the file.
+      res.headers.erase("Cache-Control");
+      res.headers.erase("ETag");
+      res.set_header("Content-Range", content_range(a, size));
+      send_error(res, {416, "range_not_satisfiable", a.reason, ""});
+      return std::nullopt;
+    case RangeAnswer::Kind::whole:
+      break;
+  }
+  res.status = 200;
+  return std::pair{std::uint64_t{0}, size};
+}
+
+// Sends a file as it is on disk, in pieces (never the whole file in memory), with its length
+// known up front; a Range request gets only those bytes (byte_range). The file is opened before
+// the headers go out: a missing one is a 500 with a body, not a cut connection.
+void stream_file(const httplib::Request& req, httplib::Response& res,
+                 const std::filesystem::path& path, const char* type, const std::string& id,
+                 const std::string& etag = "") {
+  auto in = std::make_shared<std::ifstream>(path, std::ios::binary);
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!*in || ec) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
+  const auto part = byte_range(req, res, size, etag);
+  if (!part) return;
+  const auto [first, length] = *part;
+  if (length == 0) return res.set_content("", type);  // an empty file: no provider to call
+  res.set_content_provider(
+      static_cast<std::size_t>(length), type,
+      [in, first](std::size_t offset, std::size_t left, httplib::DataSink& sink) {
+        constexpr std::size_t kPiece = 256 << 10;
+        std::vector<char> buffer(std::min(left, kPiece));
+        in->clear();
+        in->seekg(static_cast<std::streamoff>(first + offset));
+        in->read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+        const auto got = static_cast<std::size_t>(in->gcount());
+        // A file cut short under us (it never is: outputs are immutable) ends the response.
+        return got > 0 && sink.write(buffer.data(), got);
+      });
+}
+
+// Bytes made in memory, sent as stream_file sends a file (Range included).
+void send_bytes(const httplib::Request& req, httplib::Response& res, const std::string& bytes,
+                const char* type, const std::string& etag) {
+  if (const auto part = byte_range(req, res, bytes.size(), etag))
+    res.set_content(bytes.substr(part->first, part->second), type);
+}
+
 // preview.png of a job baked with spec `preview: true` (bake/preview.hpp), as stored.
-void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
-                 httplib::Response& res) {
+void get_preview(ApiContext& ctx, const httplib::Request& req, const std::string& id,
+                 const Principal& who, httplib::Response& res) {
   const JobRecord job = must_get(ctx, id, who);
   require_succeeded(job, "outputs");
   bool listed = false;
@@ -65,45 +139,21 @@ void get_preview(ApiContext& ctx, const std::string& id, const Principal& who,
   if (!listed)
     throw ApiError{404, "not_found",
                    "job " + id + " has no preview (submit it with \"preview\": true)", ""};
-  std::ifstream in(output_path(ctx.options.data_dir, id, job.attempts, "preview.png"),
-                   std::ios::binary);
-  if (!in) throw ApiError{500, "internal", "preview of job " + id + " is missing", ""};
-  res.set_content(std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()},
-                  "image/png");
-}
-
-// Sends a file as it is on disk, in pieces (never the whole file in memory), with its length
-// known up front so that a Range request is answered 206 with only those bytes. The file is
-// opened before the headers go out: a missing one is a 500 with a body, not a cut connection.
-void stream_file(const std::filesystem::path& path, const char* type, const std::string& id,
-                 httplib::Response& res) {
-  auto in = std::make_shared<std::ifstream>(path, std::ios::binary);
-  std::error_code ec;
-  const auto size = std::filesystem::file_size(path, ec);
-  if (!*in || ec) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
-  res.set_content_provider(static_cast<std::size_t>(size), type,
-                           [in](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
-                             constexpr std::size_t kPiece = 256 << 10;
-                             std::vector<char> buffer(std::min(length, kPiece));
-                             in->clear();
-                             in->seekg(static_cast<std::streamoff>(offset));
-                             in->read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-                             const auto got = static_cast<std::size_t>(in->gcount());
-                             // A file cut short under us (it never is: outputs are immutable) ends
-                             // the response.
-                             return got > 0 && sink.write(buffer.data(), got);
-                           });
+  stream_file(req, res, output_path(ctx.options.data_dir, id, job.attempts, "preview.png"),
+              "image/png", id);
 }
 
 // A file derived from a stored output (a conversion, a preview) is made once, kept beside the
 // outputs (out/converted/<name>, gone with the job) and streamed from there like a stored file.
 // Were it not kept (a full disk), it is sent from memory: the caller gets it either way.
 template <class Make>
-void send_derived(const std::filesystem::path& stored_path, const std::string& name,
-                  const char* type, const std::string& id, httplib::Response& res, Make make) {
+void send_derived(const httplib::Request& req, httplib::Response& res,
+                  const std::filesystem::path& stored_path, const std::string& name,
+                  const char* type, const std::string& id, const std::string& etag, Make make) {
   const auto derived = stored_path.parent_path() / "converted" / name;
   std::error_code ec;
-  if (std::filesystem::is_regular_file(derived, ec)) return stream_file(derived, type, id, res);
+  if (std::filesystem::is_regular_file(derived, ec))
+    return stream_file(req, res, derived, type, id, etag);
   const std::vector<std::byte> bytes = make();
   try {
     std::filesystem::create_directories(derived.parent_path());
@@ -111,7 +161,8 @@ void send_derived(const std::filesystem::path& stored_path, const std::string& n
   } catch (const std::exception&) {
     // Not kept (no space, read-only): this request still gets it, the next makes it again.
   }
-  res.set_content(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()), type);
+  send_bytes(req, res, std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()), type,
+             etag);
 }
 
 }  // namespace
@@ -123,13 +174,14 @@ void send_derived(const std::filesystem::path& stored_path, const std::string& n
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1], name = req.matches[2];
   const Principal who = caller(ctx, req);
-  if (name == "preview.png") return get_preview(ctx, id, who, res);
+  if (name == "preview.png") return get_preview(ctx, req, id, who, res);
   const JobRecord job = must_get(ctx, id, who);
   if (name == "manifest.json") {  // the bake's manifest, as the one-shot bake writes it
     require_succeeded(job, "outputs");
     res.set_header("Cache-Control", "private, max-age=31536000, immutable");
-    return stream_file(output_path(ctx.options.data_dir, id, job.attempts, "manifest.json"),
-                       "application/json", id, res);
+    return stream_file(req, res,
+                       output_path(ctx.options.data_dir, id, job.attempts, "manifest.json"),
+                       "application/json", id);
   }
   const auto dot = name.rfind('.');
   const MapDescriptor* map = dot == std::string::npos ? nullptr : find_map(name.substr(0, dot));
@@ -164,8 +216,8 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
       "\"" + sha256 + (stored ? "" : std::string("-") + (io::file_extension(*target) + 1)) + "\"";
   if (!sha256.empty() && not_modified(req, res, etag)) return;
   const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
-  if (stored) return stream_file(stored_path, content_type(*target), id, res);
-  send_derived(stored_path, name, content_type(*target), id, res, [&] {
+  if (stored) return stream_file(req, res, stored_path, content_type(*target), id, etag);
+  send_derived(req, res, stored_path, name, content_type(*target), id, etag, [&] {
     std::ifstream in(stored_path, std::ios::binary);
     if (!in) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
     const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
@@ -192,8 +244,8 @@ void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Resp
   const std::string etag = "\"" + sha256 + "-preview\"";
   if (!sha256.empty() && not_modified(req, res, etag)) return;
   const auto stored_path = output_path(ctx.options.data_dir, id, job.attempts, file);
-  send_derived(stored_path, std::string("preview-") + map->name + ".png", "image/png", id, res,
-               [&] {
+  send_derived(req, res, stored_path, std::string("preview-") + map->name + ".png", "image/png", id,
+               etag, [&] {
                  MapImage baked = read_map_file(stored_path, map->kind);
                  baked.name = map->name;
                  return io::encode_map(map_preview(baked),

@@ -16,6 +16,7 @@ bool Handlers::run_request(Connection& c) {
   bool closed_by_client = false;
   const bool ok =
       check_and_process(process_request_, stream, c, last, closed_by_client, c.buf, c.pos);
+  c.scanned = 0;  // the check may have removed lines of the head: scan the rest afresh
   ++c.served;
   return ok && !closed_by_client && !last && !c.close_after;
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace hbake::service::front {
@@ -55,12 +56,16 @@ std::optional<std::string> check_request_line(std::string_view line) {
 
 }  // namespace
 
-std::optional<std::string> check_head(std::string_view head) {
+std::optional<std::string> check_head(std::string& buf, std::size_t from, std::size_t& end,
+                                      TakenFields& taken) {
+  const std::string_view head(buf.data() + from, end - from);
   // Every line ends in CRLF; a CR or LF anywhere else is refused (RFC 9112 2.2: the library
   // skipped a bare-LF line unseen, a field a proxy in front of us may have read).
+  std::vector<std::pair<std::size_t, std::size_t>> drop;  // [start, length) in buf
   int content_lengths = 0;
   bool chunked_or_other_coding = false;
   std::vector<std::string> singletons;
+  std::optional<std::string> range;
   std::size_t at = 0;
   for (bool request_line = true;; request_line = false) {
     const auto eol = head.find("\r\n", at);
@@ -68,6 +73,7 @@ std::optional<std::string> check_head(std::string_view head) {
     const std::string_view line = head.substr(at, eol - at);
     if (line.find_first_of("\r\n") != std::string_view::npos)
       return "a line of the head ends in a bare CR or LF (lines end in CRLF)";
+    const std::size_t line_start = at;
     at = eol + 2;
     if (request_line) {
       if (auto why = check_request_line(line)) return why;
@@ -103,12 +109,20 @@ std::optional<std::string> check_head(std::string_view head) {
         return "Content-Length must be a whole number of bytes";
     } else if (key == "transfer-encoding") {
       chunked_or_other_coding = true;
+    } else if (key == "range") {
+      range = std::string(value);
+      drop.emplace_back(from + line_start, line.size() + 2);
     }
   }
   // Both: which one frames the body is where a proxy and this server can disagree (request
   // smuggling); RFC 9112 6.1 lets a server refuse it.
   if (content_lengths > 0 && chunked_or_other_coding)
     return "both Content-Length and Transfer-Encoding (RFC 9112 6.1)";
+  for (auto it = drop.rbegin(); it != drop.rend(); ++it) {
+    buf.erase(it->first, it->second);
+    end -= it->second;
+  }
+  taken.range = std::move(range);
   return std::nullopt;
 }
 

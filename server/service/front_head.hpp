@@ -4,17 +4,28 @@
 // next request), keeps NUL and control bytes in values, silently skips a line that ends in a
 // bare LF, and reads the first of two Content-Length fields. Such a head is answered 400 here,
 // before any handler runs.
+//
+// `Range` is taken out of the library's hands: its answer for a streamed file was malformed for
+// several ranges and had no `Content-Range` on a 416; the file routes answer it themselves
+// (HttpFront::request_range, byte_ranges.hpp).
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <string>
-#include <string_view>
 
 namespace hbake::service::front {
 
-// Checks the head `head` (a request line and header fields, ending in CRLF CRLF): nullopt when
-// the library may parse it, otherwise why it is refused (400).
-std::optional<std::string> check_head(std::string_view head);
+// What the front took out of a head for the request's handlers.
+struct TakenFields {
+  std::optional<std::string> range;  // the Range field's value, when one was sent
+};
+
+// Checks the head buf[from, end) (`end` just past its CRLF CRLF). Accepted: the Range line is
+// removed from buf, `end` moves back by what was removed, and its value is in `taken`; returns
+// nullopt. Refused: buf is left as it was; returns why (400).
+std::optional<std::string> check_head(std::string& buf, std::size_t from, std::size_t& end,
+                                      TakenFields& taken);
 
 // The whole 400 answer to a refused head: a JSON error (`malformed_request`) and Connection:
 // close (what follows on the connection is no request boundary).

@@ -1,7 +1,8 @@
 // One request through cpp-httplib's parser, router and response writer (Server's protected
 // process_request, reached through a ProcessRequest the front makes), with what the request's
 // thread knows while it runs: its connection (for the logger, which closes it on
-// `Connection: close`) and the callbacks HttpFront::at_request_end collects.
+// `Connection: close`), the callbacks HttpFront::at_request_end collects and the fields the
+// front took out of its head (front_head.hpp) for HttpFront::request_range.
 #pragma once
 
 #include <httplib.h>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "service/front_connection.hpp"
+#include "service/front_head.hpp"
 
 namespace hbake::service::front {
 
@@ -21,16 +23,18 @@ using ProcessRequest =
 
 using Cleanups = std::vector<std::function<void()>>;
 
-// The connection and the request-end callbacks of the request this thread runs; null outside one.
+// The connection, the request-end callbacks and the taken fields of the request this thread
+// runs; null outside one.
 Connection*& current_connection();
 Cleanups*& current_cleanups();
+const TakenFields*& current_taken();
 
 // One request through the library with its request-end callbacks.
 bool process(const ProcessRequest& process_request, httplib::Stream& stream, Connection& c,
-             bool last, bool& closed_by_client);
+             bool last, bool& closed_by_client, const TakenFields& taken);
 
-// The head buffered in buf[from..] (complete: it ends in CRLF CRLF) checked (check_head), then
-// run through the library. A refused head is answered 400 on `stream` and
+// The head buffered in buf[from..] (complete: it ends in CRLF CRLF) checked and trimmed
+// (check_head), then run through the library. A refused head is answered 400 on `stream` and
 // closes the connection (false).
 bool check_and_process(const ProcessRequest& process_request, httplib::Stream& stream,
                        Connection& c, bool last, bool& closed_by_client, std::string& buf,

@@ -197,6 +197,11 @@ void HttpFront::shutdown() {
     const auto w = ::write(impl_->shared.wake_fd, &one, sizeof one);
 }
 
+std::optional<std::string> HttpFront::request_range() {
+  const front::TakenFields* taken = front::current_taken();
+  return taken ? taken->range : std::nullopt;
+}
+
 void HttpFront::at_request_end(std::function<void()> f) {
   if (front::Cleanups* c = front::current_cleanups())
     c->push_back(std::move(f));
@@ -215,7 +220,8 @@ namespace {
 class MemoryStream final : public httplib::Stream {
  public:
   explicit MemoryStream(std::string_view in) : in_(in) {}
-  // The input, read up to pos(), for the head's check (front_head.hpp).
+  // The input, read up to pos(): the head's check (front_head.hpp) edits the unread part, as it
+  // edits a connection's buffer.
   std::string& input() { return in_; }
   std::size_t pos() const { return pos_; }
   bool is_readable() const override { return pos_ < in_.size(); }

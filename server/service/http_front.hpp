@@ -14,7 +14,8 @@
 //
 // Before the library parses a request, the front checks its head (front_head.hpp): a head
 // RFC 9112 says to refuse (whitespace before a colon, control bytes, bare CR or LF, two
-// Content-Lengths) is answered 400 here.
+// Content-Lengths) is answered 400 here; Range is taken out (the file routes answer ranges
+// themselves).
 //
 // Routes are mounted on the front as on any httplib::Server (mount_api).
 //
@@ -29,6 +30,7 @@
 #include <cstddef>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -57,6 +59,11 @@ class HttpFront : public httplib::Server {
   // refused, its body cut off). Outside a request, at once. For what a pre-routing check
   // reserves (upload bytes in flight).
   static void at_request_end(std::function<void()> f);
+
+  // The Range field of the request this thread is serving, if it sent one. The front takes it
+  // out of the head before the library parses it (front_head.hpp): the library never answers a
+  // range itself, the routes that serve files do (byte_ranges.hpp). Outside a request: nullopt.
+  static std::optional<std::string> request_range();
 
   // `bytes` as one connection's input through the router, in this thread; returns every byte the
   // server wrote back. For the fuzzer and tests: the same parser and routes as the socket path.
