@@ -1,6 +1,6 @@
 // The HTTP front's check of a request head before the library parses it
-// (server/service/front_head.hpp): what is refused, what is let through, and the field it takes
-// out (Range).
+// (server/service/front_head.hpp): what is refused, what is let through, and the fields it takes
+// out (Range, Accept-Encoding).
 #include "service/front_head.hpp"
 
 #include <gtest/gtest.h>
@@ -26,9 +26,9 @@ Checked check(const std::string& head, const std::string& rest = "") {
   return c;
 }
 
-TEST(RequestHead, RangeIsTakenOut) {
+TEST(RequestHead, RangeAndAcceptEncodingAreTakenOut) {
   const Checked c = check(
-      "GET /x HTTP/1.1\r\nHost: a\r\nrange: bytes=0-9\r\n"
+      "GET /x HTTP/1.1\r\nHost: a\r\nrange: bytes=0-9\r\nAccept-Encoding: gzip, br\r\n"
       "X-Kept: 1\r\n\r\n",
       "NEXT");
   ASSERT_FALSE(c.refusal) << *c.refusal;

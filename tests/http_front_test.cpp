@@ -54,6 +54,7 @@ class Front {
     // What a route sees of the fields the front takes out of the head (front_head.hpp).
     front_.Get("/fields", [](const httplib::Request& req, httplib::Response& res) {
       res.set_content(std::string(req.has_header("Range") ? "Range " : "") +
+                          (req.has_header("Accept-Encoding") ? "Accept-Encoding " : "") +
                           "request_range=" + HttpFront::request_range().value_or("none"),
                       "text/plain");
     });
@@ -373,14 +374,14 @@ TEST(HttpFront, AMalformedHeadIsOne400AndTheConnectionCloses) {
   EXPECT_NE(answer.find("Connection: close"), std::string::npos) << answer;
 }
 
-// Range never reaches the library (so it answers no range itself); a route reads it through
-// HttpFront::request_range. The head shrinks in
+// Range and Accept-Encoding never reach the library (so it neither answers a range nor
+// compresses); a route reads the Range through HttpFront::request_range. The head shrinks in
 // the connection's buffer: a pipelined request behind it is still found and answered.
-TEST(HttpFront, RangeIsTakenOutOfTheHead) {
+TEST(HttpFront, RangeAndAcceptEncodingAreTakenOutOfTheHead) {
   Front f(quick_limits());
   const int fd = connect_to(f.port());
   send_all(fd,
-           "GET /fields HTTP/1.1\r\nHost: x\r\n"
+           "GET /fields HTTP/1.1\r\nHost: x\r\nAccept-Encoding: gzip, deflate, br\r\n"
            "Range: bytes=0-1\r\n\r\nGET /hello HTTP/1.1\r\nHost: x\r\n\r\n"
            "GET /fields HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
   const std::string answers = read_until_closed(fd, 3s);
@@ -389,6 +390,7 @@ TEST(HttpFront, RangeIsTakenOutOfTheHead) {
   EXPECT_NE(answers.find("\r\n\r\nrequest_range=bytes=0-1"), std::string::npos) << answers;
   EXPECT_NE(answers.find("\r\n\r\nhello"), std::string::npos) << answers;
   EXPECT_NE(answers.find("\r\n\r\nrequest_range=none"), std::string::npos) << answers;
+  EXPECT_EQ(answers.find("Content-Encoding"), std::string::npos) << answers;
   EXPECT_EQ(answers.find("Content-Range"), std::string::npos) << answers;
 }
 

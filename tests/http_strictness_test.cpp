@@ -242,5 +242,26 @@ TEST_F(HttpStrictness, MalformedHeadsAre400BeforeAnyHandler) {
   }
 }
 
+// A client that accepts gzip or br gets nothing compressed: the library compressed JSON and
+// text answers, and a compressed answer holding a secret beside a value the caller controls
+// leaks it through its length (BREACH).
+TEST_F(HttpStrictness, ResponsesAreNeverCompressed) {
+  start(true);
+  auto r = submit(R"({"outputs": ["ao"], "quality": "draft"})");
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string id = json::parse(r->body)["id"];
+  const std::string accept = "Accept-Encoding: gzip, deflate, br\r\n";
+  for (const std::string& target :
+       std::vector<std::string>{"/v1/jobs", "/v1/jobs/" + id, "/v1/devices", "/metrics",
+                                "/v1/openapi.json", "/", "/nowhere"}) {
+    const Answer a = get(target, accept);
+    EXPECT_LT(a.status, 500) << target;
+    EXPECT_FALSE(a.has_header("Content-Encoding")) << target << "\n" << a.head;
+    if (a.header("Content-Type") == "application/json") {
+      EXPECT_TRUE(json::accept(a.body)) << target;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hbake

@@ -112,6 +112,8 @@ std::optional<std::string> check_head(std::string& buf, std::size_t from, std::s
     } else if (key == "range") {
       range = std::string(value);
       drop.emplace_back(from + line_start, line.size() + 2);
+    } else if (key == "accept-encoding") {
+      drop.emplace_back(from + line_start, line.size() + 2);
     }
   }
   // Both: which one frames the body is where a proxy and this server can disagree (request

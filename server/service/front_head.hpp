@@ -5,9 +5,11 @@
 // bare LF, and reads the first of two Content-Length fields. Such a head is answered 400 here,
 // before any handler runs.
 //
-// `Range` is taken out of the library's hands: its answer for a streamed file was malformed for
-// several ranges and had no `Content-Range` on a 416; the file routes answer it themselves
-// (HttpFront::request_range, byte_ranges.hpp).
+// Two fields are taken out of the library's hands. `Range`: its answer for a streamed file was
+// malformed for several ranges and had no `Content-Range` on a 416; the file routes answer it
+// themselves (HttpFront::request_range, byte_ranges.hpp). `Accept-Encoding`: without it the
+// library compresses nothing, and no response is compressed (a compressed answer that carries a
+// token or a caller's value beside a secret leaks the secret to whoever sees its length: BREACH).
 #pragma once
 
 #include <cstddef>
@@ -21,9 +23,9 @@ struct TakenFields {
   std::optional<std::string> range;  // the Range field's value, when one was sent
 };
 
-// Checks the head buf[from, end) (`end` just past its CRLF CRLF). Accepted: the Range line is
-// removed from buf, `end` moves back by what was removed, and its value is in `taken`; returns
-// nullopt. Refused: buf is left as it was; returns why (400).
+// Checks the head buf[from, end) (`end` just past its CRLF CRLF). Accepted: the Range and
+// Accept-Encoding lines are removed from buf, `end` moves back by what was removed, and the Range
+// value is in `taken`; returns nullopt. Refused: buf is left as it was; returns why (400).
 std::optional<std::string> check_head(std::string& buf, std::size_t from, std::size_t& end,
                                       TakenFields& taken);
 

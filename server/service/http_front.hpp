@@ -14,8 +14,8 @@
 //
 // Before the library parses a request, the front checks its head (front_head.hpp): a head
 // RFC 9112 says to refuse (whitespace before a colon, control bytes, bare CR or LF, two
-// Content-Lengths) is answered 400 here; Range is taken out (the file routes answer ranges
-// themselves).
+// Content-Lengths) is answered 400 here; Range and Accept-Encoding are taken out (the file routes
+// answer ranges themselves; no response is compressed).
 //
 // Routes are mounted on the front as on any httplib::Server (mount_api).
 //
