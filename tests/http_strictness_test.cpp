@@ -182,6 +182,29 @@ TEST_F(HttpStrictness, UnsatisfiableAndInvalidRangesAre416WithTheLength) {
   EXPECT_EQ(reversed.header("Content-Type"), "application/json");
 }
 
+// TRACE, CONNECT and methods the API has nowhere were 400 "could not be read": 405 with the
+// path's methods (404 for a path the API does not have, as for every method).
+TEST_F(HttpStrictness, UnknownMethodsAre405WithAllow) {
+  start(true);
+  struct Case {
+    std::string method, path, allow;
+  };
+  for (const Case& c : std::vector<Case>{{"TRACE", "/v1/jobs", "GET, HEAD, POST"},
+                                         {"TRACE", "/", "GET, HEAD"},
+                                         {"CONNECT", "/livez", "GET, HEAD"},
+                                         {"FOO", "/v1/jobs/abc", "GET, HEAD, DELETE"},
+                                         {"PROPFIND", "/v1/jobs?state=queued", "GET, HEAD, POST"},
+                                         {"get", "/livez", "GET, HEAD"}}) {
+    const Answer a = raw(c.method + " " + c.path + " HTTP/1.1\r\nHost: x\r\n\r\n");
+    EXPECT_EQ(a.status, 405) << c.method << " " << c.path << "\n" << a.head;
+    EXPECT_EQ(a.header("Allow"), c.allow) << c.method << " " << c.path;
+    EXPECT_EQ(error_code(a), "method_not_allowed") << a.body;
+  }
+  EXPECT_EQ(raw("TRACE /nowhere HTTP/1.1\r\nHost: x\r\n\r\n").status, 404);
+  // Not a token at all: the request line is malformed.
+  EXPECT_EQ(raw("G(T /livez HTTP/1.1\r\nHost: x\r\n\r\n").status, 400);
+}
+
 // Heads RFC 9112 tells a server to refuse, each answered 400 (a JSON error, the connection
 // closed) before any handler runs; the lenient parse let "Content-Length : 5" through as
 // another field, NUL and control bytes into values, and skipped a bare-LF line unseen.

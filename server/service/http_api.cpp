@@ -159,13 +159,36 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
              }));
 }
 
+// The methods cpp-httplib routes. It answers any other 400 (TRACE and CONNECT after the
+// pre-routing handler, the rest from the request line alone, with no path parsed).
+bool library_routes(const std::string& method) {
+  for (const char* m : {"GET", "HEAD", "POST", "PUT", "DELETE", "OPTIONS", "PATCH"})
+    if (method == m) return true;
+  return false;
+}
+
 // What no handler answered: 405 for a path with another method, 404, and the library's own 413
 // and 400, each as a JSON error.
 void mount_error_handler(httplib::Server& server, ApiContext& ctx) {
   server.set_error_handler([&ctx](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;  // a handler already answered
-    if (res.status == 404 && !allowed_methods(req.path).empty() &&
-        !match_route(req.method, req.path)) {
+    if (res.status == 400 && !req.method.empty() && !library_routes(req.method)) {
+      // A method the API has nowhere (TRACE, CONNECT, anything the front let through as a
+      // token): 405 with the path's methods, or 404 for a path the API does not have (as for
+      // every method). Its headers and body were not read: the connection closes.
+      const std::string path =
+          req.path.empty() ? req.target.substr(0, req.target.find('?')) : req.path;
+      const std::string allow = allowed_methods(path);
+      if (allow.empty()) {
+        send_error(res, {404, "not_found", "no route " + req.method + " " + path, ""});
+      } else {
+        res.set_header("Allow", allow);
+        send_error(res, {405, "method_not_allowed",
+                         req.method + " " + path + ": allowed are " + allow, ""});
+      }
+      res.set_header("Connection", "close");
+    } else if (res.status == 404 && !allowed_methods(req.path).empty() &&
+               !match_route(req.method, req.path)) {
       // A path the API has, with a method it does not take there.
       res.set_header("Allow", allowed_methods(req.path));
       send_error(res,
