@@ -265,6 +265,47 @@ TEST_F(HttpStrictness, MalformedHeadsAre400BeforeAnyHandler) {
   }
 }
 
+// ?purge=yes canceled the job instead of purging it; ?format=garbage on the manifest and an
+// empty page_token were ignored or refused the other way round.
+TEST_F(HttpStrictness, QueryFlagsAndEnumsAreValidated) {
+  start(true);
+  auto c = daemon_->client();
+  auto r = submit(R"({"outputs": ["ao"], "quality": "draft"})");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string id = json::parse(r->body)["id"];
+  const std::string job = "/v1/jobs/" + id;
+  for (const std::string value :
+       {"1.5", "yes", "", "1", "0", "TRUE", "True", "false&purge=true", "true&purge=false"}) {
+    const Answer a = raw("DELETE " + job + "?purge=" + value + " HTTP/1.1\r\nHost: x\r\n\r\n");
+    EXPECT_EQ(a.status, 422) << "purge=" << value << " " << a.body;
+    EXPECT_EQ(error_field(a), "purge") << a.body;
+  }
+  auto still = c.Get(job.c_str());
+  ASSERT_TRUE(still);
+  EXPECT_EQ(json::parse(still->body)["state"], "queued") << "a refused purge touched the job";
+  for (const std::string file : {"manifest.json", "preview.png"})
+    for (const std::string value : {"garbage", "", "exr", "png16"}) {
+      const Answer a = get(job + "/outputs/" + file + "?format=" + value);
+      EXPECT_EQ(a.status, 422) << file << "?format=" << value << " " << a.body;
+      EXPECT_EQ(error_field(a), "format") << a.body;
+    }
+  const Answer map_format = get(job + "/outputs/ao.exr?format=garbage");
+  EXPECT_EQ(map_format.status, 422);
+  EXPECT_EQ(error_field(map_format), "format");
+  // An empty page_token is the first page (the schema allows it); anything but a token is not.
+  const Answer first = get("/v1/jobs?page_token=");
+  EXPECT_EQ(first.status, 200) << first.body;
+  EXPECT_EQ(json::parse(first.body)["jobs"].size(), 1u);
+  EXPECT_EQ(get("/v1/jobs?page_token=abc").status, 422);
+  EXPECT_EQ(error_field(get("/v1/jobs?limit=")), "limit");
+  EXPECT_EQ(error_field(get("/v1/jobs?state=queued&state=running")), "state");
+  // purge=false cancels; purge=true purges.
+  const Answer canceled = raw("DELETE " + job + "?purge=false HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_EQ(canceled.status, 200) << canceled.body;
+  EXPECT_EQ(json::parse(canceled.body)["state"], "canceled");
+  EXPECT_EQ(raw("DELETE " + job + "?purge=true HTTP/1.1\r\nHost: x\r\n\r\n").status, 204);
+}
+
 // A client that accepts gzip or br gets nothing compressed: the library compressed JSON and
 // text answers, and a compressed answer holding a secret beside a value the caller controls
 // leaks it through its length (BREACH).

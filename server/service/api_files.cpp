@@ -28,6 +28,7 @@
 #include "service/api_errors.hpp"
 #include "service/api_handlers.hpp"
 #include "service/api_identity.hpp"
+#include "service/api_query.hpp"
 #include "service/byte_ranges.hpp"
 #include "service/data_dir.hpp"
 #include "service/http_front.hpp"
@@ -174,6 +175,11 @@ void send_derived(const httplib::Request& req, httplib::Response& res,
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1], name = req.matches[2];
   const Principal who = caller(ctx, req);
+  const std::optional<std::string> format = query_param(req, "format");
+  if (format && (name == "preview.png" || name == "manifest.json"))
+    throw ApiError{422, "invalid_argument",
+                   name + " has one format: format (exr, png16, tiff16) is for map files",
+                   "format"};
   if (name == "preview.png") return get_preview(ctx, req, id, who, res);
   const JobRecord job = must_get(ctx, id, who);
   if (name == "manifest.json") {  // the bake's manifest, as the one-shot bake writes it
@@ -192,13 +198,12 @@ void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response&
                        "': outputs are {map}.exr, {map}.png, {map}.tif, preview.png and "
                        "manifest.json",
                    ""};
-  if (req.has_param("format")) {
-    const std::string f = req.get_param_value("format");
-    if (f == "png16")
+  if (format) {
+    if (*format == "png16")
       target = io::FileFormat::png16;
-    else if (f == "tiff16")
+    else if (*format == "tiff16")
       target = io::FileFormat::tiff16;
-    else if (f == "exr")
+    else if (*format == "exr")
       target = io::FileFormat::exr;
     else
       throw ApiError{422, "invalid_argument", "format must be exr, png16 or tiff16", "format"};

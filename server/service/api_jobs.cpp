@@ -9,12 +9,14 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <system_error>
 #include <thread>
 
 #include "service/api_errors.hpp"
 #include "service/api_handlers.hpp"
 #include "service/api_identity.hpp"
+#include "service/api_query.hpp"
 #include "service/data_dir.hpp"
 #include "service/job_view.hpp"
 
@@ -126,16 +128,19 @@ void get_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& re
 void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const Principal who = caller(ctx, req);
   std::optional<JobState> state;
-  if (req.has_param("state")) {
-    state = parse_state(req.get_param_value("state"));
+  if (const auto v = query_param(req, "state")) {
+    state = parse_state(*v);
     if (!state)
       throw ApiError{422, "invalid_argument",
                      "state must be queued, running, succeeded, failed or canceled", "state"};
   }
-  // Whole decimal numbers only ("5x", "-1e9" and "" are refused, not read as a prefix).
+  // Whole decimal numbers only ("5x", "-1e9" and "" are refused, not read as a prefix). An empty
+  // page_token is the first page: a client passing back what the last page said, or a form
+  // field left blank (the OpenAPI schema allows the empty string).
   auto whole = [&](const char* name, std::int64_t fallback) {
-    if (!req.has_param(name)) return fallback;
-    const std::string v = req.get_param_value(name);
+    const auto param = query_param(req, name);
+    if (!param || (param->empty() && std::string_view(name) == "page_token")) return fallback;
+    const std::string& v = *param;
     std::int64_t out = 0;
     const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), out);
     if (v.empty() || ec != std::errc() || end != v.data() + v.size() || out < 0)
@@ -162,10 +167,11 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 
-// DELETE /v1/jobs/{id}: cancel, or with ?purge=true purge.
+// DELETE /v1/jobs/{id}: cancel, or with ?purge=true purge (any other value than true or false
+// is refused: read as "no", it canceled a job the caller meant to remove).
 void delete_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const Principal who = caller(ctx, req);
-  if (req.has_param("purge") && req.get_param_value("purge") == "true")
+  if (query_flag(req, "purge", false))
     purge_job(ctx, req.matches[1], who, res);
   else
     cancel_job(ctx, req.matches[1], who, res);
