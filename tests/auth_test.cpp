@@ -18,6 +18,7 @@
 
 #include "common/error.hpp"
 #include "daemon_fixture.hpp"
+#include "raw_http.hpp"
 
 namespace hbake::service {
 namespace {
@@ -352,6 +353,25 @@ TEST_F(AuthTest, OnlyLoopbackListensWithoutTokens) {
 }
 
 // Bodies being received at once are bounded; a cut-off upload gives its share back.
+// Only the token is the credential: anything after it refuses the request. A raw NUL in the
+// header is refused by the front (400, like any control byte in a field); the library decodes
+// %XX in header values, so "%00junk" reaches the API as a NUL and junk behind the token: 401.
+TEST_F(AuthTest, ATokenWithAnythingAfterItIsRefused) {
+  const std::string alice = create_token("alice", "read", "studio-a");
+  start();
+  auto status = [&](const std::string& authorization) {
+    return test::exchange(daemon_->port(), "GET /v1/jobs HTTP/1.1\r\nHost: x\r\nAuthorization: " +
+                                               authorization + "\r\n\r\n")
+        .status;
+  };
+  EXPECT_EQ(status("Bearer " + alice), 200);
+  EXPECT_EQ(status("bearer " + alice), 200);  // the scheme is case-insensitive
+  EXPECT_EQ(status("Bearer " + alice + std::string(1, '\0') + "junk"), 400);
+  for (const std::string after : {"%00junk", "%00", " junk", "%20junk", ",x", "=x"})
+    EXPECT_EQ(status("Bearer " + alice + after), 401) << after;
+  EXPECT_EQ(status("Bearer " + alice.substr(0, alice.size() - 1)), 401);
+}
+
 TEST_F(AuthTest, UploadBytesInFlightAreBounded) {
   const std::string alice = create_token("alice", "submit", "studio-a");
   start({"--max-uploads-in-flight-mb", "1", "--min-body-rate", "0"});
