@@ -118,7 +118,7 @@ add_dependencies(service_tests hbaked hbake)
 
 # The HTTP front in process on loopback: deadlines, keep-alive, pipelining, TLS.
 hbake_test(http_front_tests service http_front_test.cpp)
-target_link_libraries(http_front_tests PRIVATE hbake_service)
+target_link_libraries(http_front_tests PRIVATE hbake_service OpenSSL::SSL)
 
 # The HTTP rules with no socket: byte ranges, and the front's check of a request head.
 hbake_test(http_rules_tests unit byte_ranges_test.cpp front_head_test.cpp)

@@ -6,6 +6,7 @@
 #include <httplib.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
+#include <openssl/ssl.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "common/error.hpp"
+#include "service/front_tls.hpp"
 
 namespace hbake::service {
 namespace {
@@ -451,6 +453,45 @@ TEST_F(HttpFrontTls, ServesHttpsAndVerifiesAgainstTheCertificate) {
   EXPECT_EQ(answer.find("hello"), std::string::npos);
   EXPECT_TRUE(closed);
   ::close(fd);
+}
+
+// A TLS 1.2 handshake offering `ciphers` (OpenSSL names): the suite agreed, or "" when refused.
+std::string tls12_suite(int port, const char* ciphers) {
+  SSL_CTX* ctx = SSL_CTX_new(TLS_client_method());
+  SSL_CTX_set_max_proto_version(ctx, TLS1_2_VERSION);
+  EXPECT_EQ(SSL_CTX_set_cipher_list(ctx, ciphers), 1) << ciphers;
+  SSL* ssl = SSL_new(ctx);
+  const int fd = connect_to(port);
+  timeval tv{5, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  SSL_set_fd(ssl, fd);
+  const std::string suite = SSL_connect(ssl) == 1 ? SSL_get_cipher_name(ssl) : "";
+  SSL_free(ssl);
+  SSL_CTX_free(ctx);
+  ::close(fd);
+  return suite;
+}
+
+// TLS 1.2 with ECDHE and AEAD suites only, in the server's order (not the client's), and no
+// TLS-level compression.
+TEST_F(HttpFrontTls, Tls12TakesOnlyEcdheAeadSuitesInTheServersOrder) {
+  Front f(quick_limits(), 2, {cert_, key_});
+  EXPECT_EQ(tls12_suite(f.port(),
+                        "ECDHE-ECDSA-CHACHA20-POLY1305:ECDHE-ECDSA-AES256-GCM-SHA384:"
+                        "ECDHE-ECDSA-AES128-GCM-SHA256"),
+            "ECDHE-ECDSA-AES128-GCM-SHA256");
+  EXPECT_EQ(tls12_suite(f.port(), "ECDHE-ECDSA-CHACHA20-POLY1305"),
+            "ECDHE-ECDSA-CHACHA20-POLY1305");
+  EXPECT_EQ(tls12_suite(f.port(), "ECDHE-ECDSA-AES256-GCM-SHA384"),
+            "ECDHE-ECDSA-AES256-GCM-SHA384");
+  for (const char* cbc :
+       {"ECDHE-ECDSA-AES128-SHA", "ECDHE-ECDSA-AES256-SHA384", "ECDHE-ECDSA-AES128-SHA256"})
+    EXPECT_EQ(tls12_suite(f.port(), cbc), "") << cbc;
+  SSL_CTX* ctx = front::load_tls_context({cert_, key_});
+  ASSERT_TRUE(ctx);
+  EXPECT_TRUE(SSL_CTX_get_options(ctx) & SSL_OP_NO_COMPRESSION);
+  EXPECT_TRUE(SSL_CTX_get_options(ctx) & SSL_OP_CIPHER_SERVER_PREFERENCE);
+  SSL_CTX_free(ctx);
 }
 
 TEST_F(HttpFrontTls, AStalledHandshakeTimesOut) {

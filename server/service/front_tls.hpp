@@ -1,4 +1,5 @@
-// The HTTP front's TLS: the server context made from the PEM files (TLS 1.2 and later).
+// The HTTP front's TLS: the server context made from the PEM files (TLS 1.2 and later, the
+// server's cipher order, TLS 1.2 with ECDHE and AEAD suites only, no compression).
 #pragma once
 
 #include <openssl/ssl.h>
