@@ -327,5 +327,26 @@ TEST_F(HttpStrictness, ResponsesAreNeverCompressed) {
   }
 }
 
+// docs/api.md said a submission without a `spec` part is a 400; the daemon takes it as `{}` (all
+// defaults), the OpenAPI document marks only `height` required, and curl users rely on it: the
+// doc now says so.
+TEST_F(HttpStrictness, ASubmissionWithoutASpecPartTakesTheDefaults) {
+  start(true);
+  auto c = daemon_->client();
+  const std::string image = read_file(kRocks);
+  auto bare = c.Post("/v1/jobs",
+                     httplib::MultipartFormDataItems{{"height", image, "rocks.png", "image/png"}});
+  ASSERT_TRUE(bare);
+  ASSERT_EQ(bare->status, 202) << bare->body;
+  auto empty = submit("{}");
+  ASSERT_TRUE(empty && empty->status == 202);
+  EXPECT_EQ(json::parse(bare->body)["spec"], json::parse(empty->body)["spec"]);
+  // Without the height it is still refused.
+  auto no_height =
+      c.Post("/v1/jobs", httplib::MultipartFormDataItems{{"spec", "{}", "", "application/json"}});
+  ASSERT_TRUE(no_height);
+  EXPECT_EQ(no_height->status, 400) << no_height->body;
+}
+
 }  // namespace
 }  // namespace hbake
