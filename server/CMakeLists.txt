@@ -109,16 +109,19 @@ add_library(hbake_service STATIC
   service/scheduler.cpp
   service/job_body_cache.cpp
   service/api_errors.cpp
+  service/api_query.cpp
   service/api_identity.cpp
   service/api_admission.cpp
   service/api_submissions.cpp
   service/api_jobs.cpp
   service/api_files.cpp
+  service/byte_ranges.cpp
   service/api_renders.cpp
   service/api_events.cpp
   service/api_devices.cpp
   service/http_api.cpp
   service/front_connection.cpp
+  service/front_head.cpp
   service/front_stream.cpp
   service/front_request.cpp
   service/front_handlers.cpp

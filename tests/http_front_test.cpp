@@ -6,6 +6,7 @@
 #include <httplib.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
+#include <openssl/ssl.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "common/error.hpp"
+#include "service/front_tls.hpp"
 
 namespace hbake::service {
 namespace {
@@ -50,6 +52,13 @@ class Front {
                                          const std::string piece = "piece" + std::to_string(n++);
                                          return sink.write(piece.data(), piece.size());
                                        });
+    });
+    // What a route sees of the fields the front takes out of the head (front_head.hpp).
+    front_.Get("/fields", [](const httplib::Request& req, httplib::Response& res) {
+      res.set_content(std::string(req.has_header("Range") ? "Range " : "") +
+                          (req.has_header("Accept-Encoding") ? "Accept-Encoding " : "") +
+                          "request_range=" + HttpFront::request_range().value_or("none"),
+                      "text/plain");
     });
     front_.Get("/sleep", [](const httplib::Request&, httplib::Response& res) {
       std::this_thread::sleep_for(300ms);
@@ -342,6 +351,51 @@ TEST(HttpFront, HandleBytesRunsTheRouterInProcess) {
   EXPECT_NE(junk.find("HTTP/1.1 400"), std::string::npos) << junk;
 }
 
+// The head is checked before the library parses it, on the socket path and in handle_bytes
+// alike: a malformed one is one 400 and the end of the connection.
+TEST(HttpFront, AMalformedHeadIsOne400AndTheConnectionCloses) {
+  HttpFront front(quick_limits(), 1);
+  front.Get("/hello", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content("hello", "text/plain");
+  });
+  const std::string bad = "GET /hello HTTP/1.1\r\nHost : x\r\n\r\nGET /hello HTTP/1.1\r\n\r\n";
+  const std::string in_process = front.handle_bytes(bad);
+  EXPECT_EQ(in_process.rfind("HTTP/1.1 400 Bad Request\r\n", 0), 0u) << in_process;
+  EXPECT_EQ(count_of(in_process, "HTTP/1.1 "), 1) << in_process;
+
+  Front f(quick_limits());
+  const int fd = connect_to(f.port());
+  send_all(fd, bad);
+  bool closed = false;
+  const std::string answer = read_until_closed(fd, 3s, &closed);
+  ::close(fd);
+  EXPECT_TRUE(closed);
+  EXPECT_EQ(answer.rfind("HTTP/1.1 400 Bad Request\r\n", 0), 0u) << answer;
+  EXPECT_EQ(count_of(answer, "HTTP/1.1 "), 1) << answer;
+  EXPECT_NE(answer.find("malformed_request"), std::string::npos) << answer;
+  EXPECT_NE(answer.find("Connection: close"), std::string::npos) << answer;
+}
+
+// Range and Accept-Encoding never reach the library (so it neither answers a range nor
+// compresses); a route reads the Range through HttpFront::request_range. The head shrinks in
+// the connection's buffer: a pipelined request behind it is still found and answered.
+TEST(HttpFront, RangeAndAcceptEncodingAreTakenOutOfTheHead) {
+  Front f(quick_limits());
+  const int fd = connect_to(f.port());
+  send_all(fd,
+           "GET /fields HTTP/1.1\r\nHost: x\r\nAccept-Encoding: gzip, deflate, br\r\n"
+           "Range: bytes=0-1\r\n\r\nGET /hello HTTP/1.1\r\nHost: x\r\n\r\n"
+           "GET /fields HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  const std::string answers = read_until_closed(fd, 3s);
+  ::close(fd);
+  EXPECT_EQ(count_of(answers, "HTTP/1.1 200"), 3) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nrequest_range=bytes=0-1"), std::string::npos) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nhello"), std::string::npos) << answers;
+  EXPECT_NE(answers.find("\r\n\r\nrequest_range=none"), std::string::npos) << answers;
+  EXPECT_EQ(answers.find("Content-Encoding"), std::string::npos) << answers;
+  EXPECT_EQ(answers.find("Content-Range"), std::string::npos) << answers;
+}
+
 TEST(HttpFront, LoopbackHosts) {
   EXPECT_TRUE(is_loopback_host("127.0.0.1"));
   EXPECT_TRUE(is_loopback_host("127.8.0.1"));
@@ -399,6 +453,45 @@ TEST_F(HttpFrontTls, ServesHttpsAndVerifiesAgainstTheCertificate) {
   EXPECT_EQ(answer.find("hello"), std::string::npos);
   EXPECT_TRUE(closed);
   ::close(fd);
+}
+
+// A TLS 1.2 handshake offering `ciphers` (OpenSSL names): the suite agreed, or "" when refused.
+std::string tls12_suite(int port, const char* ciphers) {
+  SSL_CTX* ctx = SSL_CTX_new(TLS_client_method());
+  SSL_CTX_set_max_proto_version(ctx, TLS1_2_VERSION);
+  EXPECT_EQ(SSL_CTX_set_cipher_list(ctx, ciphers), 1) << ciphers;
+  SSL* ssl = SSL_new(ctx);
+  const int fd = connect_to(port);
+  timeval tv{5, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  SSL_set_fd(ssl, fd);
+  const std::string suite = SSL_connect(ssl) == 1 ? SSL_get_cipher_name(ssl) : "";
+  SSL_free(ssl);
+  SSL_CTX_free(ctx);
+  ::close(fd);
+  return suite;
+}
+
+// TLS 1.2 with ECDHE and AEAD suites only, in the server's order (not the client's), and no
+// TLS-level compression.
+TEST_F(HttpFrontTls, Tls12TakesOnlyEcdheAeadSuitesInTheServersOrder) {
+  Front f(quick_limits(), 2, {cert_, key_});
+  EXPECT_EQ(tls12_suite(f.port(),
+                        "ECDHE-ECDSA-CHACHA20-POLY1305:ECDHE-ECDSA-AES256-GCM-SHA384:"
+                        "ECDHE-ECDSA-AES128-GCM-SHA256"),
+            "ECDHE-ECDSA-AES128-GCM-SHA256");
+  EXPECT_EQ(tls12_suite(f.port(), "ECDHE-ECDSA-CHACHA20-POLY1305"),
+            "ECDHE-ECDSA-CHACHA20-POLY1305");
+  EXPECT_EQ(tls12_suite(f.port(), "ECDHE-ECDSA-AES256-GCM-SHA384"),
+            "ECDHE-ECDSA-AES256-GCM-SHA384");
+  for (const char* cbc :
+       {"ECDHE-ECDSA-AES128-SHA", "ECDHE-ECDSA-AES256-SHA384", "ECDHE-ECDSA-AES128-SHA256"})
+    EXPECT_EQ(tls12_suite(f.port(), cbc), "") << cbc;
+  SSL_CTX* ctx = front::load_tls_context({cert_, key_});
+  ASSERT_TRUE(ctx);
+  EXPECT_TRUE(SSL_CTX_get_options(ctx) & SSL_OP_NO_COMPRESSION);
+  EXPECT_TRUE(SSL_CTX_get_options(ctx) & SSL_OP_CIPHER_SERVER_PREFERENCE);
+  SSL_CTX_free(ctx);
 }
 
 TEST_F(HttpFrontTls, AStalledHandshakeTimesOut) {
