@@ -109,6 +109,7 @@ add_library(hbake_service STATIC
   service/scheduler.cpp
   service/job_body_cache.cpp
   service/api_errors.cpp
+  service/disk_reserve.cpp
   service/api_query.cpp
   service/api_identity.cpp
   service/api_admission.cpp

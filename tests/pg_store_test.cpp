@@ -189,14 +189,16 @@ TEST_F(PgStoreTest, AServerThatNeverAnswersTimesOut) {
 }
 
 // The server ends the daemon's session (a restart, a failover, an admin): the call it breaks
-// fails with Error(io), health() says so, and the next call reconnects with nothing lost.
+// fails with Error(io), and the next call reconnects with nothing lost. health() reconnects too
+// and then reports the store healthy at once: /readyz does not hold a failure of a connection
+// that is gone against a server that answers (issue 29; it waited 10 s before).
 TEST_F(PgStoreTest, ABrokenConnectionFailsOneCallAndReconnects) {
   PgJobStore store(backend_->url());
   store.insert_or_get(make_job("before"));
   server().sql("SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = '" +
                backend_->name() + "' AND pid <> pg_backend_pid()");
   EXPECT_THROW(store.get("before"), Error);
-  EXPECT_NE(store.health(), "");  // the failed call is remembered for a while
+  EXPECT_EQ(store.health(), "");
   const auto again = store.get("before");
   ASSERT_TRUE(again);
   EXPECT_EQ(again->state, JobState::queued);

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -16,6 +17,7 @@
 #include <numbers>
 #include <set>
 #include <span>
+#include <thread>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -795,6 +797,26 @@ TEST_F(Service, StaleWorkerDropsAJobClaimedAgain) {
   EXPECT_NE(theirs->owner.find("/" + std::to_string(d.pid()) + "/" + theirs->device),
             std::string::npos)
       << theirs->owner;
+  // The test's worker keeps its claim alive as a daemon's heartbeat does; without it the daemon's
+  // reaper takes the claim back once its lease runs out, a race this test lost on a loaded
+  // machine (issue 29).
+  std::atomic<bool> done{false};
+  std::thread heartbeat([&] {
+    store::SqliteJobStore beats((dir_ / "var" / "jobs.sqlite").string());
+    while (!done) {
+      beats.heartbeat(store::worker_of("test/takeover"), json::object());
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  });
+  struct Join {
+    std::atomic<bool>& done;
+    std::thread& t;
+    ~Join() {
+      done = true;
+      t.join();
+    }
+  } join{done, heartbeat};
+  store.heartbeat(store::worker_of("test/takeover"), json::object());  // before the claim
   ASSERT_TRUE(store.requeue(id, theirs->attempts));
   const auto mine = store.claim_next("test/takeover", "test-device", "test");
   ASSERT_TRUE(mine);
@@ -1400,6 +1422,60 @@ TEST_F(Service, DiskFullAnswers507AndLeavesNoPartialFiles) {
   auto ok = submit({{"outputs", {"normal"}}, {"quality", "draft"}}, read_file(kRocks));
   ASSERT_TRUE(ok && ok->status == 202) << (ok ? ok->body : "");
   EXPECT_EQ(wait_final(json::parse(ok->body)["id"])["state"], "succeeded");
+}
+
+// The whole data dir on a full disk (a 32 MiB tmpfs): a submission answers 507 and /readyz says
+// disk_full, but the requests that free space work (a cancel, a purge: the daemon releases its
+// reserve for them); once space is back the daemon is ready and takes jobs again (issue 29).
+TEST_F(Service, AFullDiskIsRecoveredThroughTheApi) {
+  const fs::path var = dir_ / "var";
+  fs::create_directories(var);
+  if (::mount("tmpfs", var.c_str(), "tmpfs", 0, "size=32m") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs (" << std::strerror(errno) << "): needs root";
+  mounts_.push_back(var);
+  auto& d = start();
+  auto c = d.client();
+  const json small = {{"outputs", {"normal"}}, {"quality", "draft"}};
+  auto r = submit(small, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const std::string done = json::parse(r->body)["id"];
+  ASSERT_EQ(wait_final(done)["state"], "succeeded");
+  const std::string blocker = submit_blocker();
+  ASSERT_TRUE(wait_state(blocker, "running"));
+  r = submit(small, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202);
+  const std::string queued = json::parse(r->body)["id"];
+
+  {  // every byte of the disk taken
+    std::ofstream fill(var / "filler", std::ios::binary);
+    const std::string chunk(64 << 10, 'x');
+    while (fill.write(chunk.data(), static_cast<std::streamsize>(chunk.size())) && fill.flush()) {
+    }
+  }
+  expect_error(submit(small, read_file(kRocks)), 507, "insufficient_storage", "");
+  const auto full = c.Get("/readyz");
+  ASSERT_TRUE(full);
+  EXPECT_EQ(full->status, 503);
+  EXPECT_NE(full->body.find("disk_full"), std::string::npos) << full->body;
+
+  auto cancel = c.Delete(("/v1/jobs/" + queued).c_str());
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->status, 200) << cancel->body;
+  EXPECT_EQ(get_job(queued)["state"], "canceled");
+  auto purge = c.Delete(("/v1/jobs/" + done + "?purge=true").c_str());
+  ASSERT_TRUE(purge);
+  EXPECT_EQ(purge->status, 204) << purge->body;
+  EXPECT_FALSE(fs::exists(var / "jobs" / done));
+  cancel = c.Delete(("/v1/jobs/" + blocker).c_str());
+  ASSERT_TRUE(cancel);
+  EXPECT_EQ(cancel->status, 200) << cancel->body;
+  EXPECT_EQ(wait_final(blocker)["state"], "canceled");
+
+  fs::remove(var / "filler");
+  EXPECT_TRUE(d.wait_ready()) << c.Get("/readyz")->body;
+  r = submit(small, read_file(kRocks));
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  EXPECT_EQ(wait_final(json::parse(r->body)["id"])["state"], "succeeded");
 }
 
 // The committed OpenAPI document lists exactly the routes the server mounts.

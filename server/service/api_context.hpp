@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "service/auth.hpp"
+#include "service/disk_reserve.hpp"
 #include "service/event_hub.hpp"
 #include "service/job_body_cache.hpp"
 #include "service/metrics.hpp"
@@ -26,7 +27,8 @@ struct ApiContext {
         metrics(m),
         draining(d),
         tokens(t),
-        limiter(o.tenant_submissions_per_minute, o.tenant_max_queued) {}
+        limiter(o.tenant_submissions_per_minute, o.tenant_max_queued),
+        disk(o.data_dir) {}
   const ServeConfig& options;  // validated (serve_config.hpp)
   JobStore& store;
   EventHub& hub;
@@ -39,6 +41,7 @@ struct ApiContext {
   std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
   std::atomic<int> renders{0};  // render.png and height.png being made (CPU-bound, bounded)
   JobBodyCache job_bodies;
+  DiskReserve disk;  // room for purge and cancel on a full disk
 };
 
 }  // namespace hbake::service

@@ -167,14 +167,33 @@ void list_jobs(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   send_json(res, 200, {{"jobs", list}, {"next_page_token", next}});
 }
 
+namespace {
+
+// A purge or a cancel that meets a full disk is tried once more with the disk's reserve released
+// (disk_reserve.hpp): the requests that free space must work when there is none.
+template <class F>
+void freeing_space(ApiContext& ctx, F&& request) {
+  try {
+    request();
+  } catch (const Error& e) {
+    if (e.code() != ErrorCode::insufficient_storage || !ctx.disk.release()) throw;
+    request();
+  }
+}
+
+}  // namespace
+
 // DELETE /v1/jobs/{id}: cancel, or with ?purge=true purge (any other value than true or false
 // is refused: read as "no", it canceled a job the caller meant to remove).
 void delete_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
   const Principal who = caller(ctx, req);
-  if (query_flag(req, "purge", false))
-    purge_job(ctx, req.matches[1], who, res);
-  else
-    cancel_job(ctx, req.matches[1], who, res);
+  const bool purge = query_flag(req, "purge", false);
+  freeing_space(ctx, [&] {
+    if (purge)
+      purge_job(ctx, req.matches[1], who, res);
+    else
+      cancel_job(ctx, req.matches[1], who, res);
+  });
 }
 
 }  // namespace hbake::service

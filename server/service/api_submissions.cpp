@@ -216,6 +216,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   const Principal who = caller(ctx, req);
   if (ctx.draining)
     throw ApiError{503, "draining", "the daemon is shutting down; retry elsewhere or later", "", 5};
+  ctx.disk.restore_if_room();  // a reserve released on a full disk comes back before new work
   const Submission sub = read_submission(req, "POST /v1/jobs");
   const BakeSpec& spec = sub.spec;
   if (!can_run_in_farm(ctx, spec.device))

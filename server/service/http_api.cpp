@@ -146,11 +146,14 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
              guarded(ctx, [](const auto&, auto& res) { res.set_content("ok\n", "text/plain"); }));
   server.Get("/readyz", guarded(ctx, [&ctx](const auto&, auto& res) {
                const std::string store_problem = ctx.store.health();
-               const bool ready = ctx.scheduler.ready() && !ctx.draining && store_problem.empty();
+               const std::string disk_problem = ctx.disk.problem();
+               const bool ready = ctx.scheduler.ready() && !ctx.draining && store_problem.empty() &&
+                                  disk_problem.empty();
                res.status = ready ? 200 : 503;
                res.set_content(ready                    ? "ready\n"
                                : ctx.draining           ? "draining\n"
                                : !store_problem.empty() ? "store failing: " + store_problem + "\n"
+                               : !disk_problem.empty()  ? disk_problem + "\n"
                                                         : "starting\n",
                                "text/plain");
              }));
