@@ -127,6 +127,7 @@ add_library(hbake_service STATIC
   service/front_request.cpp
   service/front_handlers.cpp
   service/front_gate.cpp
+  service/front_body.cpp
   service/front_tls.cpp
   service/http_front.cpp
   service/auth.cpp

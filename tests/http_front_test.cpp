@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -264,6 +265,98 @@ TEST(HttpFront, StalledBodyIsCutOffAtTheMinimumRate) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->body, "hello");
   ::close(fd);
+}
+
+// Slow bodies cost a socket, not a thread (issue 29): 300 connections each sending a head with
+// Content-Length 4096 and a few bytes of it are received by the gate; with two handler threads,
+// a fresh client's GET and a whole POST still answer at once, and no handler thread is held.
+TEST(HttpFront, SlowBodiesHoldNoHandlerThread) {
+  FrontLimits l = quick_limits();
+  l.body_grace = 30s;  // the bodies stay open for the whole test
+  l.header_timeout = 30s;
+  Front f(l, 2);
+  std::vector<int> slow;
+  for (int i = 0; i < 300; ++i) {
+    const int fd = connect_to(f.port());
+    ASSERT_GE(fd, 0);
+    send_all(fd, "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 4096\r\n\r\n0123456789");
+    slow.push_back(fd);
+  }
+  for (int i = 0; i < 200 && f.front().stats().open < 300; ++i) std::this_thread::sleep_for(10ms);
+  std::vector<double> seconds;
+  for (int probe = 0; probe < 20; ++probe) {
+    httplib::Client c("127.0.0.1", f.port());
+    c.set_read_timeout(3);  // a held handler thread would keep it waiting the whole grace
+    const auto t0 = Clock::now();
+    auto r = c.Get("/hello");
+    auto posted = c.Post("/echo", std::string(2000, 'x'), "application/octet-stream");
+    seconds.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+    ASSERT_TRUE(r && posted) << "probe " << probe;
+    EXPECT_EQ(r->body, "hello");
+    EXPECT_EQ(posted->body, "2000");
+  }
+  std::sort(seconds.begin(), seconds.end());
+  std::printf("GET + POST beside 300 slow bodies: slowest of 20 %.3f s\n", seconds.back());
+  EXPECT_LT(seconds.back(), 1.0);
+  EXPECT_EQ(f.front().stats().in_handler, 0);
+  for (int fd : slow) ::close(fd);
+}
+
+// `Expect: 100-continue`: the gate answers 100 before it receives the body, once; the library
+// does not answer it a second time.
+TEST(HttpFront, ExpectContinueIsAnsweredOnce) {
+  Front f(quick_limits());
+  const int fd = connect_to(f.port());
+  send_all(fd,
+           "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nExpect: 100-continue\r\n"
+           "Connection: close\r\n\r\n");
+  char interim[64] = {};
+  timeval tv{3, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const ssize_t n = ::recv(fd, interim, sizeof interim - 1, 0);
+  ASSERT_GT(n, 0);
+  EXPECT_EQ(std::string(interim, static_cast<std::size_t>(n)), "HTTP/1.1 100 Continue\r\n\r\n");
+  send_all(fd, "abcde");
+  bool closed = false;
+  const std::string answer = read_until_closed(fd, 3s, &closed);
+  EXPECT_EQ(count_of(answer, "HTTP/1.1 "), 1) << answer;
+  EXPECT_EQ(answer.rfind("HTTP/1.1 200", 0), 0u) << answer;
+  EXPECT_EQ(answer.substr(answer.size() - 1), "5") << answer;
+  ::close(fd);
+}
+
+// The bodies the gate receives at once are bounded: one more is answered 503 with Retry-After,
+// unread, and once the first is through the next is taken.
+TEST(HttpFront, BodiesOverTheBudgetAre503) {
+  FrontLimits l = quick_limits();
+  l.body_grace = 10s;
+  l.body_budget_bytes = 8192;
+  Front f(l);
+  const int held = connect_to(f.port());
+  send_all(held, "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 6000\r\n\r\nabc");
+  for (int i = 0; i < 200 && f.front().stats().open < 1; ++i) std::this_thread::sleep_for(10ms);
+  std::this_thread::sleep_for(100ms);
+  const int extra = connect_to(f.port());
+  send_all(extra, "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 6000\r\n\r\nabc");
+  bool closed = false;
+  const std::string answer = read_until_closed(extra, 3s, &closed);
+  EXPECT_EQ(answer.rfind("HTTP/1.1 503", 0), 0u) << answer;
+  EXPECT_NE(answer.find("Retry-After: 2"), std::string::npos) << answer;
+  EXPECT_NE(answer.find("\"busy\""), std::string::npos) << answer;
+  EXPECT_TRUE(closed);
+  send_all(held, std::string(5997, 'x'));
+  char buf[512] = {};
+  timeval tv{3, 0};
+  ::setsockopt(held, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  const ssize_t n = ::recv(held, buf, sizeof buf - 1, 0);
+  ASSERT_GT(n, 0);
+  EXPECT_NE(std::string(buf, static_cast<std::size_t>(n)).find("6000"), std::string::npos);
+  httplib::Client c("127.0.0.1", f.port());
+  auto posted = c.Post("/echo", std::string(6000, 'y'), "application/octet-stream");
+  ASSERT_TRUE(posted);
+  EXPECT_EQ(posted->body, "6000");
+  ::close(held);
+  ::close(extra);
 }
 
 TEST(HttpFront, RefusedBodyClosesTheConnection) {

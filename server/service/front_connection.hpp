@@ -23,7 +23,11 @@ struct Connection {
   std::string buf;           // bytes read and not yet consumed: buf[pos..]
   std::size_t pos = 0;
   std::size_t scanned = 0;  // headers_end's memory
-  enum class Phase { idle, headers, handler } phase = Phase::idle;
+  // body: the gate receives the request's body before a handler runs (front_body.hpp).
+  enum class Phase { idle, headers, body, handler } phase = Phase::idle;
+  std::size_t body_begin = 0, body_end = 0;  // the body's bytes in buf, once its head is in
+  std::size_t reserved = 0;                  // of the gate's body budget
+  Clock::time_point body_start;
   Clock::time_point deadline;
   int served = 0;
   bool close_after = false;  // the response said Connection: close, or I/O failed

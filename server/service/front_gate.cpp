@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "service/front_body.hpp"
+
 namespace hbake::service::front {
 
 void Gate::watch(Connection& c, bool add) {
@@ -22,6 +24,7 @@ void Gate::watch(Connection& c, bool add) {
 
 void Gate::close_connection(Connection& c) {
   if (c.phase == Connection::Phase::headers) shared_.reading--;
+  body_bytes_ -= c.reserved;
   ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
   if (c.ssl) {
     if (c.handshaken) SSL_shutdown(c.ssl);  // best effort close_notify, non-blocking
@@ -60,9 +63,13 @@ void Gate::answer_and_close(Connection& c, const char* status) {
 }
 
 void Gate::advance(Connection& c) {
+  if (c.phase == Connection::Phase::body) {
+    continue_body(c);
+    return;
+  }
   if (c.buffered() > 0) {
-    if (headers_end(c.buf, c.pos, c.scanned) != std::string::npos) {
-      dispatch(c);
+    if (const std::size_t end = headers_end(c.buf, c.pos, c.scanned); end != std::string::npos) {
+      if (!start_body(c, end)) dispatch(c);
       return;
     }
     if (c.buffered() > shared_.limits.max_header_bytes) {
@@ -74,6 +81,57 @@ void Gate::advance(Connection& c) {
       c.deadline = Clock::now() + shared_.limits.header_timeout;
     }
   }
+}
+
+bool Gate::start_body(Connection& c, std::size_t head_end) {
+  const FrontLimits& l = shared_.limits;
+  const HeadBody body = scan_head_body(c.buf, c.pos, head_end);
+  if (!body.length || *body.length == 0 || *body.length > l.max_body_bytes) return false;
+  if (body_bytes_ + *body.length > l.body_budget_bytes) {
+    // As the API's admission answers it: the client retries shortly (nothing of it was read).
+    const std::string why = "{\"error\": {\"code\": \"busy\", \"message\": \"request bodies of " +
+                            std::to_string(l.body_budget_bytes >> 20) +
+                            " MiB are being received already; retry shortly\", \"field\": null}}";
+    const std::string answer =
+        "HTTP/1.1 503 Service Unavailable\r\nRetry-After: 2\r\nContent-Type: application/json"
+        "\r\nContent-Length: " +
+        std::to_string(why.size()) + "\r\nConnection: close\r\n\r\n" + why;
+    if (c.handshaken) [[maybe_unused]]
+      const auto w = raw_write(c, answer.data(), answer.size());
+    close_connection(c);
+    return true;
+  }
+  if (body.expect_size > 0) {  // answered here, not by the library: the body is awaited now
+    c.buf.erase(body.expect_begin, body.expect_size);
+    head_end -= body.expect_size;
+    c.scanned = 0;
+    static const char kContinue[] = "HTTP/1.1 100 Continue\r\n\r\n";
+    [[maybe_unused]] const auto w = raw_write(c, kContinue, sizeof kContinue - 1);
+  }
+  set_phase(c, Connection::Phase::body);
+  c.body_begin = head_end;
+  c.body_end = head_end + *body.length;
+  c.reserved = *body.length;
+  body_bytes_ += c.reserved;
+  c.body_start = Clock::now();
+  continue_body(c);
+  return true;
+}
+
+void Gate::continue_body(Connection& c) {
+  if (c.buf.size() >= c.body_end) {
+    body_bytes_ -= c.reserved;
+    c.reserved = 0;
+    dispatch(c);
+    return;
+  }
+  // At the minimum average rate once the grace period is over, as a handler reads a body.
+  const FrontLimits& l = shared_.limits;
+  const std::size_t got = c.buf.size() - c.body_begin;
+  c.deadline = c.body_start + l.body_grace +
+               (l.min_body_bytes_per_second == 0
+                    ? std::chrono::milliseconds(std::chrono::hours(24))
+                    : std::chrono::milliseconds(got * 1000 / l.min_body_bytes_per_second));
 }
 
 void Gate::on_event(Connection& c, std::uint32_t events) {
@@ -104,7 +162,10 @@ void Gate::on_event(Connection& c, std::uint32_t events) {
     const ssize_t r = raw_read(c, chunk, sizeof chunk);
     if (r > 0) {
       c.buf.append(chunk, static_cast<std::size_t>(r));
-      if (c.buffered() > shared_.limits.max_header_bytes) break;
+      if (c.phase == Connection::Phase::body
+              ? c.buf.size() >= c.body_end + shared_.limits.max_header_bytes
+              : c.buffered() > shared_.limits.max_header_bytes)
+        break;
       continue;
     }
     if (r == 0 || r == -2) {
@@ -197,7 +258,7 @@ void Gate::expire(Clock::time_point now) {
   for (auto& [fd, c] : connections_)
     if (c->phase != Connection::Phase::handler && now >= c->deadline) late.push_back(c.get());
   for (Connection* c : late) {
-    if (c->phase == Connection::Phase::headers) {
+    if (c->phase == Connection::Phase::headers || c->phase == Connection::Phase::body) {
       shared_.timed_out++;
       answer_and_close(*c, "408 Request Timeout");
     } else {

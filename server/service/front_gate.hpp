@@ -1,7 +1,8 @@
 // The HTTP front's event thread, the gate: it owns every connection while nothing is to be done
-// on it. It accepts, runs TLS handshakes, reads request headers without blocking, hands a
-// connection whose headers are complete to the handler threads (front_handlers.hpp), takes it
-// back afterwards, and closes connections that miss a deadline.
+// on it. It accepts, runs TLS handshakes, reads request headers and then the body a head declares
+// without blocking (a slow body costs a socket, never a handler thread), hands a connection whose
+// request is in to the handler threads (front_handlers.hpp), takes it back afterwards, and closes
+// connections that miss a deadline.
 #pragma once
 
 #include <openssl/ssl.h>
@@ -34,8 +35,15 @@ class Gate {
   void dispatch(Connection& c);
   // A best-effort answer on a connection about to close (never blocks).
   void answer_and_close(Connection& c, const char* status);
-  // Complete headers buffered: to a handler. Otherwise keep reading (and start the deadline).
+  // Complete headers buffered: the body received first (start_body), then to a handler.
+  // Otherwise keep reading (and start the deadline).
   void advance(Connection& c);
+  // A head whose body the gate receives (front_body.hpp): false when its handler is to read it
+  // (no declared length, or over the largest body; its handler refuses it). A body the budget
+  // cannot take now is answered 503 with Retry-After, unread, and its connection closed.
+  bool start_body(Connection& c, std::size_t head_end);
+  // The body's progress: to a handler once it is whole; the deadline moves with the minimum rate.
+  void continue_body(Connection& c);
   void on_event(Connection& c, std::uint32_t events);
   void accept_all();
   void take_back();
@@ -44,6 +52,7 @@ class Gate {
   Shared& shared_;
   // Gate thread only.
   std::unordered_map<int, std::unique_ptr<Connection>> connections_;
+  std::size_t body_bytes_ = 0;  // reserved by the bodies being received
 };
 
 }  // namespace hbake::service::front

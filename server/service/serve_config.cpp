@@ -139,6 +139,8 @@ void read_limits(const ServeOptions& o, ServeConfig& c) {
       std::chrono::seconds(in_range(o.header_timeout_seconds, 1, 3600, "header-timeout"));
   c.front.idle_timeout =
       std::chrono::seconds(in_range(o.idle_timeout_seconds, 1, 3600, "idle-timeout"));
+  c.front.max_body_bytes = static_cast<std::size_t>(c.max_upload_mb) << 20;
+  c.front.body_budget_bytes = static_cast<std::size_t>(c.max_uploads_in_flight_mb) << 20;
   c.front.min_body_bytes_per_second =
       static_cast<std::size_t>(in_range(o.min_body_kib_per_second, 0, 1 << 20, "min-body-rate")) *
       1024;
