@@ -107,7 +107,8 @@ void stream_file(const httplib::Request& req, httplib::Response& res,
   if (!*in || ec) throw ApiError{500, "internal", "output file of job " + id + " is missing", ""};
   const auto part = byte_range(req, res, size, etag);
   if (!part) return;
-  const auto [first, length] = *part;
+  // Named copies, not a structured binding: clang 14 cannot capture one in the lambda below.
+  const std::uint64_t first = part->first, length = part->second;
   if (length == 0) return res.set_content("", type);  // an empty file: no provider to call
   res.set_content_provider(
       static_cast<std::size_t>(length), type,
