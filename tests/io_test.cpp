@@ -2,6 +2,7 @@
 // tests/data/README.md; everything else is made here with encode_map or by hand.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -473,6 +474,51 @@ TEST(HeightReader, RandomBytesAreInvalidNotUnsupported) {
   const char magic[] = "8BPS";
   for (int i = 0; i < 4; ++i) psd[static_cast<std::size_t>(i)] = static_cast<std::byte>(magic[i]);
   error_of([&] { read_height_memory(psd, "layers.psd"); }, ErrorCode::unsupported_image);
+}
+
+// Every byte of a message is printable ASCII: nothing a terminal, a log line or a table would
+// interpret, nor a byte a JSON encoder would refuse.
+bool all_printable(const std::string& s) {
+  return std::all_of(s.begin(), s.end(), [](char ch) {
+    const auto c = static_cast<unsigned char>(ch);
+    return c >= 0x20 && c <= 0x7e;
+  });
+}
+
+TEST(HeightReader, CorruptChunkNamesAreQuotedAsPrintableText) {
+  const std::string signature = "\x89PNG\r\n\x1a\n";
+  auto png = [&](std::uint32_t length, const std::string& type) {
+    std::vector<std::uint8_t> v(signature.begin(), signature.end());
+    put_be32(v, length);
+    v.insert(v.end(), type.begin(), type.end());
+    v.resize(v.size() + 64, 0x1b);  // ESC bytes as the rest of the file
+    Bytes out(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) out[i] = static_cast<std::byte>(v[i]);
+    return out;
+  };
+  // A chunk whose length is over 2^31 - 1, named by a byte >= 0x80, a letter, a control byte and
+  // a backslash.
+  const std::string bad_length =
+      error_of([&] { read_height_memory(png(0xfff00000u, "\xffK\x1c\\"), "bad\x07.png"); },
+               ErrorCode::invalid_image);
+  EXPECT_TRUE(all_printable(bad_length)) << bad_length;
+  EXPECT_EQ(bad_length, R"(bad\x07.png: corrupt: chunk '\xffK\x1c\' has an invalid length)");
+  // A chunk longer than the file.
+  const std::string too_long =
+      error_of([&] { read_height_memory(png(4096, std::string("\x80\x01\x00\n", 4)), "t.png"); },
+               ErrorCode::invalid_image);
+  EXPECT_TRUE(all_printable(too_long)) << too_long;
+  EXPECT_NE(too_long.find(R"(truncated: chunk '\x80\x01\x00\x0a' at byte 8 needs 4108 bytes)"),
+            std::string::npos)
+      << too_long;
+}
+
+TEST(HeightReader, PrintableKeepsAsciiAndEscapesEveryOtherByte) {
+  EXPECT_EQ(printable("plain text: 'a' (1, 2) \\ ~"), "plain text: 'a' (1, 2) \\ ~");
+  EXPECT_EQ(printable(std::string("\0\t\n\x7f\x80\xff", 6)), R"(\x00\x09\x0a\x7f\x80\xff)");
+  EXPECT_EQ(printable("h\xc3\xb6he.png"), R"(h\xc3\xb6he.png)");  // UTF-8 too: ASCII out
+  const std::string once = printable("\x1b[31mred");
+  EXPECT_EQ(printable(once), once);  // a boundary may apply it again
 }
 
 TEST(HeightReader, ContentPicksTheDecoderNotTheName) {

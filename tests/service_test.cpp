@@ -653,6 +653,19 @@ TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
   expect_error(submit(json::object(), png16_of(test::flat(1100, 1000))), 413, "too_large", "",
                "height");
   {
+    // A PNG signature, then a chunk with an impossible length named by raw bytes: the answer
+    // quotes them as printable text, never as the bytes themselves.
+    const std::string corrupt =
+        std::string("\x89PNG\r\n\x1a\n\xff\xf0\x00\x00\xffK\x1c\\", 16) + std::string(64, '\x1b');
+    auto r = submit(json::object(), corrupt, "corrupt.png");
+    expect_error(r, 422, "invalid_image",
+                 R"(corrupt.png: corrupt: chunk '\xffK\x1c\' has an invalid)", "height");
+    const std::string message = json::parse(r->body)["error"]["message"];
+    EXPECT_TRUE(std::all_of(message.begin(), message.end(), [](char c) {
+      return c >= 0x20 && c <= 0x7e;
+    })) << message;
+  }
+  {
     MapImage m;
     m.name = "height";
     m.width = 4;

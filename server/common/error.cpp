@@ -35,6 +35,23 @@ const char* error_code_name(ErrorCode code) {
   return "internal";
 }
 
+std::string printable(std::string_view bytes) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(bytes.size());
+  for (const char ch : bytes) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c >= 0x20 && c <= 0x7e) {
+      out.push_back(ch);
+    } else {
+      out += "\\x";
+      out.push_back(kHex[c >> 4]);
+      out.push_back(kHex[c & 15]);
+    }
+  }
+  return out;
+}
+
 void throw_file_error(const std::string& what, const std::string& path) {
   const int err = errno;
   throw Error(err == ENOSPC || err == EDQUOT ? ErrorCode::insufficient_storage : ErrorCode::io,

@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace hbake {
 
@@ -36,6 +37,11 @@ class Error : public std::runtime_error {
   ErrorCode code_;
   std::string field_;
 };
+
+// Bytes from an input (a chunk name, a decoder's message, a filename) as text safe for a terminal,
+// a log line and a JSON body: printable ASCII (0x20-0x7e) kept, every other byte as "\xNN" (lower
+// case hex). Idempotent: printable text comes back unchanged, so a boundary may apply it again.
+std::string printable(std::string_view bytes);
 
 // The Error for `errno` after a failed file call: "<what> '<path>': <strerror>", a full disk or
 // quota (ENOSPC, EDQUOT) insufficient_storage (the service answers 507), anything else io.

@@ -158,7 +158,7 @@ std::string oiio_message(OIIO::ImageInput* in) {
 }
 
 [[noreturn]] void fail(ErrorCode code, const std::string& name, const std::string& what) {
-  throw Error(code, name + ": " + what);
+  throw Error(code, printable(name + ": " + what));  // decoders quote the input's bytes
 }
 
 // Walks the PNG chunk list (lengths only, no CRCs) and says where the data ends early. A

@@ -25,12 +25,12 @@ int main(int argc, char** argv) {
       if (c.app->parsed()) return c.run();
     return 2;
   } catch (const hbake::Error& e) {
-    std::cerr << "hbaked: error: " << e.what() << "\n";
+    std::cerr << "hbaked: error: " << hbake::printable(e.what()) << "\n";
     const bool usage = e.code() == hbake::ErrorCode::invalid_spec ||
                        e.code() == hbake::ErrorCode::invalid_option;  // a bad spec or option
     return usage ? 2 : 1;
   } catch (const std::exception& e) {
-    std::cerr << "hbaked: error: " << e.what() << "\n";
+    std::cerr << "hbaked: error: " << hbake::printable(e.what()) << "\n";
     return 1;
   }
 }

@@ -14,7 +14,8 @@ void send_json(httplib::Response& res, int status, const json& body) {
 }
 
 void send_error(httplib::Response& res, const ApiError& e) {
-  json err = {{"code", e.code}, {"message", e.message}};
+  // The last stop before the caller: a message that quotes request bytes leaves as printable text.
+  json err = {{"code", e.code}, {"message", printable(e.message)}};
   if (!e.field.empty()) err["field"] = e.field;
   if (e.retry_after > 0) res.set_header("Retry-After", std::to_string(e.retry_after));
   send_json(res, e.status, {{"error", err}});

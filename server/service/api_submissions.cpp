@@ -70,8 +70,8 @@ Submission read_submission(const httplib::Request& req, const std::string& route
     try {
       spec_json = json::parse(text);
     } catch (const json::parse_error& e) {
-      throw ApiError{400, "malformed_request", std::string("spec is not JSON: ") + e.what(),
-                     "spec"};
+      throw ApiError{400, "malformed_request",
+                     printable(std::string("spec is not JSON: ") + e.what()), "spec"};
     }
   }
   Submission sub{parse_spec(spec_json), "", {}, "", std::nullopt};

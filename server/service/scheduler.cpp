@@ -244,11 +244,11 @@ AttemptEnd bake_attempt(Engine& engine, const std::function<PipelineRequest()>& 
     } else if (e.code() == ErrorCode::canceled) {
       end.state = JobState::canceled;
     } else {
-      end.error = {{"code", error_code_name(e.code())}, {"message", e.what()}};
+      end.error = {{"code", error_code_name(e.code())}, {"message", printable(e.what())}};
       if (!e.field().empty()) end.error["field"] = e.field();
     }
   } catch (const std::exception& e) {
-    end.error = {{"code", "internal"}, {"message", e.what()}};
+    end.error = {{"code", "internal"}, {"message", printable(e.what())}};
   }
   return end;
 }
