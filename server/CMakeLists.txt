@@ -105,6 +105,7 @@ add_library(hbake_service STATIC
   service/job_view.cpp
   service/data_dir.cpp
   service/event_hub.cpp
+  service/event_log.cpp
   service/metrics.cpp
   service/scheduler.cpp
   service/job_body_cache.cpp

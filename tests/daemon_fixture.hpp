@@ -2,6 +2,7 @@
 // it (SIGTERM, or kill -9 for crash tests). Requests go through cpp-httplib's client.
 #pragma once
 
+#include <fcntl.h>
 #include <httplib.h>
 #include <signal.h>
 #include <spawn.h>
@@ -32,11 +33,14 @@ inline std::string read_file(const fs::path& p) {
 
 class Daemon {
  public:
+  // `stderr_file`: where the daemon's stderr goes (appended to, across restarts); empty: this
+  // process's stderr.
   explicit Daemon(fs::path data_dir, std::vector<std::string> extra_args = {},
-                  std::string cache_dir = "")
+                  std::string cache_dir = "", fs::path stderr_file = {})
       : data_dir_(std::move(data_dir)),
         extra_(std::move(extra_args)),
-        cache_dir_(std::move(cache_dir)) {
+        cache_dir_(std::move(cache_dir)),
+        stderr_file_(std::move(stderr_file)) {
     // The daemon may close a connection before reading a refused body: writing the rest must
     // fail with EPIPE here, not kill the test.
     ::signal(SIGPIPE, SIG_IGN);
@@ -64,7 +68,13 @@ class Daemon {
     std::vector<char*> envp;
     for (auto& e : env_store) envp.push_back(e.data());
     envp.push_back(nullptr);
-    if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), envp.data()) != 0) pid_ = -1;
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    if (!stderr_file_.empty())
+      posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, stderr_file_.c_str(),
+                                       O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (posix_spawn(&pid_, argv[0], &actions, nullptr, argv.data(), envp.data()) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&actions);
     // The daemon writes its bound port once the socket is bound.
     for (int i = 0; i < 600 && port_ == 0; ++i) {
       std::ifstream in(port_file_);
@@ -136,6 +146,7 @@ class Daemon {
   fs::path port_file_;
   std::vector<std::string> extra_;
   std::string cache_dir_;
+  fs::path stderr_file_;
   pid_t pid_ = -1;
   int port_ = 0;
 };

@@ -52,6 +52,8 @@ TEST(ServeConfigTest, TheDefaultsAreValid) {
   EXPECT_EQ(c.lease.max_attempts, 3);
   EXPECT_EQ(c.drain, seconds(10));
   EXPECT_FALSE(c.retain);  // kept forever
+  EXPECT_TRUE(c.log_format == LogFormat::text);
+  EXPECT_TRUE(c.log_level == LogLevel::info);
 }
 
 TEST(ServeConfigTest, AValidSetComesBackTyped) {
@@ -80,6 +82,8 @@ TEST(ServeConfigTest, AValidSetComesBackTyped) {
   o.max_attempts = 5;
   o.drain_seconds = 0;
   o.retain_hours = 2;
+  o.log_format = "json";
+  o.log_level = "warn";
   const ServeConfig c = validate(o);
   EXPECT_EQ(c.host, "0.0.0.0");
   EXPECT_EQ(c.port, 0);
@@ -111,6 +115,8 @@ TEST(ServeConfigTest, AValidSetComesBackTyped) {
   EXPECT_EQ(c.drain, seconds(0));
   ASSERT_TRUE(c.retain);
   EXPECT_EQ(*c.retain, milliseconds(2 * 3600 * 1000));
+  EXPECT_TRUE(c.log_format == LogFormat::json);
+  EXPECT_TRUE(c.log_level == LogLevel::warn);
 }
 
 TEST(ServeConfigTest, AWorkerKeepsItsDevicesAndAnIPv6LoopbackListens) {
@@ -238,6 +244,10 @@ TEST(ServeConfigTest, EveryRuleRefusesNamingItsFlag) {
        "0 to 1e6"},
       {"a retention that is no number", [](auto& o) { o.retain_hours = kNan; }, "retain-hours",
        "0 to 1e6"},
+      {"an unknown log format", [](auto& o) { o.log_format = "xml"; }, "log-format",
+       "--log-format is text or json, not 'xml'"},
+      {"an unknown log level", [](auto& o) { o.log_level = "debug"; }, "log-level",
+       "--log-level is error, warn or info, not 'debug'"},
   };
   for (const Refusal& r : refusals) {
     ServeOptions o;

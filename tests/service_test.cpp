@@ -14,7 +14,9 @@
 #include <future>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <numbers>
+#include <regex>
 #include <set>
 #include <span>
 #include <thread>
@@ -722,6 +724,80 @@ TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
                "invalid_argument", "format must be");
   // The daemon is still up after all of it.
   EXPECT_EQ(c.Get("/livez")->status, 200);
+}
+
+// The JSON lines (one object each) of a daemon's stderr; other lines are left out.
+std::vector<json> json_lines(const std::string& text) {
+  std::vector<json> out;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t nl = text.find('\n', pos);
+    if (nl == std::string::npos) nl = text.size();
+    const std::string line = text.substr(pos, nl - pos);
+    pos = nl + 1;
+    if (line.rfind("{", 0) != 0) continue;
+    const json j = json::parse(line, nullptr, false);
+    EXPECT_TRUE(j.is_object()) << "not a JSON object: " << line;
+    if (j.is_object()) out.push_back(j);
+  }
+  return out;
+}
+
+TEST_F(Service, JsonLogHasALinePerDeviceAndJobEvent) {
+  const fs::path log = dir_ / "hbaked.stderr";
+  daemon_ = std::make_unique<test::Daemon>(
+      dir_ / "var", std::vector<std::string>{"--log-format", "json"}, "", log);
+  ASSERT_TRUE(daemon_->wait_ready());
+  const std::string rocks = read_file(kRocks);
+  auto r = submit({{"outputs", {"normal", "ao"}}}, rocks, "rocks.png");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no response");
+  const std::string id = json::parse(r->body)["id"];
+  const json job = wait_final(id);
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+
+  // The finished line follows the record: wait for it, however slow the machine.
+  std::map<std::string, json> of_job;  // event -> its line
+  std::vector<json> lines;
+  for (int i = 0; i < 3000 && of_job.count("finished") == 0; ++i) {
+    if (i > 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    lines = json_lines(read_file(log));
+    for (const json& l : lines)
+      if (l.value("job", "") == id) of_job[l.value("event", "")] = l;
+  }
+  const std::regex iso(R"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z)");
+  for (const json& l : lines) {
+    EXPECT_TRUE(std::regex_match(l.value("time", ""), iso)) << l.dump();
+    EXPECT_TRUE(l.contains("level") && l.contains("event")) << l.dump();
+  }
+  const auto device = std::find_if(lines.begin(), lines.end(),
+                                   [](const json& l) { return l.value("event", "") == "device"; });
+  ASSERT_NE(device, lines.end()) << read_file(log);
+  EXPECT_FALSE(device->value("device", "").empty()) << device->dump();
+  EXPECT_FALSE(device->value("name", "").empty()) << device->dump();
+  EXPECT_FALSE(device->value("kind", "").empty()) << device->dump();
+
+  ASSERT_EQ(of_job.count("accepted"), 1u) << read_file(log);
+  EXPECT_EQ(of_job["accepted"]["level"], "info");
+  EXPECT_EQ(of_job["accepted"]["filename"], "rocks.png");
+  EXPECT_EQ(of_job["accepted"]["bytes"], rocks.size());
+  EXPECT_EQ(of_job["accepted"]["outputs"], json({"normal", "ao"}));
+  ASSERT_EQ(of_job.count("started"), 1u) << read_file(log);
+  EXPECT_EQ(of_job["started"]["device"], job["device"]) << job.dump();
+  EXPECT_EQ(of_job["started"]["attempt"], 1);
+  ASSERT_EQ(of_job.count("finished"), 1u) << read_file(log);
+  EXPECT_GT(of_job["finished"]["seconds"].get<double>(), 0.0);
+  EXPECT_EQ(of_job["finished"]["stages"], job["stages"]);
+  EXPECT_EQ(of_job.count("failed"), 0u);
+}
+
+TEST_F(Service, UnknownLogFormatOrLevelIsRefusedNamingTheFlag) {
+  const auto [format_status, format_out] = hbaked(serve_args() + " --log-format xml");
+  EXPECT_EQ(format_status, 2) << format_out;
+  EXPECT_NE(format_out.find("--log-format is text or json, not 'xml'"), std::string::npos)
+      << format_out;
+  const auto [level_status, level_out] = hbaked(serve_args() + " --log-level debug");
+  EXPECT_EQ(level_status, 2) << level_out;
+  EXPECT_NE(level_out.find("--log-level"), std::string::npos) << level_out;
 }
 
 TEST_F(Service, ListPaginatesAndFiltersByState) {

@@ -123,6 +123,18 @@ void add_access_flags(CLI::App& serve, ServeOptions& o) {
       ->check(CLI::ExistingFile);
 }
 
+// What the daemon tells its log (stderr), and how.
+void add_log_flags(CLI::App& serve, ServeOptions& o) {
+  serve
+      .add_option("--log-format", o.log_format,
+                  "text, or json: one object per line (time, level, event, job, ...) for Loki "
+                  "or ELK")
+      ->capture_default_str();
+  serve
+      .add_option("--log-level", o.log_level, "error, warn or info: the least severe level logged")
+      ->capture_default_str();
+}
+
 int run_serve(ServeFlags& f) {
   f.options.devices = cli::split_list(f.devices);
   service::Service service(f.options);
@@ -140,6 +152,7 @@ Command add_serve_command(CLI::App& app) {
   add_farm_flags(*serve, *f);
   add_limit_flags(*serve, f->options);
   add_access_flags(*serve, f->options);
+  add_log_flags(*serve, f->options);
   return {serve, [f] { return run_serve(*f); }};
 }
 

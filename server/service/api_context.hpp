@@ -9,6 +9,7 @@
 #include "service/auth.hpp"
 #include "service/disk_reserve.hpp"
 #include "service/event_hub.hpp"
+#include "service/event_log.hpp"
 #include "service/job_body_cache.hpp"
 #include "service/metrics.hpp"
 #include "service/scheduler.hpp"
@@ -18,13 +19,14 @@
 namespace hbake::service {
 
 struct ApiContext {
-  ApiContext(const ServeConfig& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m,
+  ApiContext(const ServeConfig& o, JobStore& s, EventHub& h, Scheduler& sc, Metrics& m, EventLog& l,
              std::atomic<bool>& d, TokenStore* t)
       : options(o),
         store(s),
         hub(h),
         scheduler(sc),
         metrics(m),
+        log(l),
         draining(d),
         tokens(t),
         limiter(o.tenant_submissions_per_minute, o.tenant_max_queued),
@@ -34,6 +36,7 @@ struct ApiContext {
   EventHub& hub;
   Scheduler& scheduler;
   Metrics& metrics;
+  EventLog& log;  // job events (event_log.hpp)
   std::atomic<bool>& draining;
   TokenStore* tokens;  // null: --auth none (every caller is the anonymous admin)
   TenantLimiter limiter;

@@ -45,8 +45,10 @@ bool none_match(const std::string& header, const std::string& etag) {
 // queued -> canceled at once (published); the record after the attempt, nullopt if unknown.
 std::optional<JobRecord> cancel_if_queued(ApiContext& ctx, const std::string& id) {
   auto after = ctx.store.cancel_queued(id);
-  if (after && after->state == JobState::canceled)
+  if (after && after->state == JobState::canceled) {
     ctx.hub.publish(id, JobState::canceled, 0.0, "", -1);
+    ctx.log.canceled(id);
+  }
   return after;
 }
 

@@ -258,6 +258,8 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     return;
   }
   ctx.hub.publish(stored.id, JobState::queued, 0.0, "", -1);
+  ctx.log.accepted(stored.id, sub.filename, static_cast<std::int64_t>(sub.content.size()),
+                   normalised.value("outputs", json::array()));
   ctx.scheduler.notify();
   res.set_header("Location", "/v1/jobs/" + stored.id);
   send_json(res, 202, to_api_json(stored));

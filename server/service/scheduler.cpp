@@ -44,11 +44,12 @@ struct Scheduler::Worker {
   std::thread thread;
 };
 
-Scheduler::Scheduler(JobStore& store, EventHub& hub, Metrics& metrics,
+Scheduler::Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, EventLog& log,
                      std::filesystem::path data_dir, std::int64_t max_pixels)
     : store_(store),
       hub_(hub),
       metrics_(metrics),
+      log_(log),
       data_dir_(std::move(data_dir)),
       max_pixels_(max_pixels) {}
 
@@ -188,6 +189,7 @@ struct AttemptEnd {
   JobState state = JobState::failed;
   nlohmann::json stages = nlohmann::json::array(), outputs = nlohmann::json::array(), error;
   std::vector<StageTime> stage_times;
+  double seconds = 0;     // the attempt's wall time
   bool requeued = false;  // canceled by a drain: back to the queue, not canceled
 };
 
@@ -269,6 +271,7 @@ struct AttemptRecorder {
   JobStore& store;
   EventHub& hub;
   Metrics& metrics;
+  EventLog& log;
   const std::filesystem::path& data_dir;
   const std::atomic<bool>& stopping;
   void operator()(const std::string& owner, const std::string& id, int attempt,
@@ -315,6 +318,13 @@ void AttemptRecorder::published(const std::string& id, int attempt, const Attemp
   // midway) are not outputs.
   if (end.state == JobState::succeeded) publish_attempt_outputs(data_dir, id, attempt);
   hub.publish(id, end.state, end.state == JobState::succeeded ? 1.0 : 0.0, "", -1);
+  if (end.state == JobState::succeeded)
+    log.finished(id, end.seconds, end.stages);
+  else if (end.state == JobState::canceled)
+    log.canceled(id);
+  else
+    log.failed(id, end.error.is_object() ? end.error.value("code", "internal") : "internal",
+               end.error.is_object() ? end.error.value("message", "") : "");
 }
 
 void AttemptRecorder::operator()(const std::string& owner, const std::string& id, int attempt,
@@ -355,13 +365,15 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
   }
   bool lost = false;  // set once the store refuses this attempt: nothing of it is recorded
   hub_.publish(job.id, JobState::running, 0.0, "", -1);
+  log_.started(job.id, w.status.id, attempt);
   const auto t0 = Clock::now();
-  const AttemptEnd end = bake_attempt(
+  AttemptEnd end = bake_attempt(
       *w.engine, [&] { return job_pipeline_request(data_dir_, job, max_pixels_, attempt); },
       attempt_progress(store_, hub_, job.id, attempt, *token, lost), *token, requeue_on_cancel_);
-  metrics_.add_device_busy(w.status.id, std::chrono::duration<double>(Clock::now() - t0).count());
-  AttemptRecorder{store_, hub_, metrics_, data_dir_, stopping_}(w.owner, job.id, attempt, end,
-                                                                lost);
+  end.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  metrics_.add_device_busy(w.status.id, end.seconds);
+  AttemptRecorder{store_, hub_, metrics_, log_, data_dir_, stopping_}(w.owner, job.id, attempt, end,
+                                                                      lost);
   std::lock_guard lock(mutex_);
   w.status.job.clear();
   w.cancel.reset();

@@ -20,6 +20,7 @@
 
 #include "bake/engine.hpp"
 #include "service/event_hub.hpp"
+#include "service/event_log.hpp"
 #include "service/metrics.hpp"
 #include "service/store_names.hpp"
 
@@ -37,8 +38,9 @@ struct DeviceStatus {
 
 class Scheduler {
  public:
-  Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, std::filesystem::path data_dir,
-            std::int64_t max_pixels);
+  // `log` hears each attempt start and end (event_log.hpp).
+  Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, EventLog& log,
+            std::filesystem::path data_dir, std::int64_t max_pixels);
   // Each attempt bakes into its own folder (attempt_out_dir); only an attempt the store accepted
   // as the job's end moves its maps to DATA/jobs/<id>/out, so a worker that lost its claim (a
   // lease that expired while it was stopped) never writes over the maps of the one that holds it.
@@ -69,6 +71,7 @@ class Scheduler {
   JobStore& store_;
   EventHub& hub_;
   Metrics& metrics_;
+  EventLog& log_;
   std::filesystem::path data_dir_;
   std::int64_t max_pixels_;
   std::vector<std::unique_ptr<Worker>> workers_;

@@ -162,6 +162,24 @@ void read_timings(const ServeOptions& o, ServeConfig& c) {
     c.retain = std::chrono::milliseconds(std::llround(o.retain_hours * 3.6e6));
 }
 
+// --log-format and --log-level: how the event log (event_log.hpp) writes, and how much.
+void read_logging(const ServeOptions& o, ServeConfig& c) {
+  if (o.log_format == "text")
+    c.log_format = LogFormat::text;
+  else if (o.log_format == "json")
+    c.log_format = LogFormat::json;
+  else
+    refuse("log-format", "--log-format is text or json, not '" + o.log_format + "'");
+  if (o.log_level == "error")
+    c.log_level = LogLevel::error;
+  else if (o.log_level == "warn")
+    c.log_level = LogLevel::warn;
+  else if (o.log_level == "info")
+    c.log_level = LogLevel::info;
+  else
+    refuse("log-level", "--log-level is error, warn or info, not '" + o.log_level + "'");
+}
+
 }  // namespace
 
 ServeConfig validate(const ServeOptions& options) {
@@ -170,6 +188,7 @@ ServeConfig validate(const ServeOptions& options) {
   read_place_and_role(options, config);
   read_limits(options, config);
   read_timings(options, config);
+  read_logging(options, config);
   return config;
 }
 

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "service/event_log.hpp"
 #include "service/front_limits.hpp"
 #include "service/serve_options.hpp"
 #include "service/store_names.hpp"
@@ -53,6 +54,9 @@ struct ServeConfig {
   LeaseOptions lease;  // heartbeat, lease (at least twice the heartbeat), max_attempts (>= 1)
   std::chrono::seconds drain{0};                    // on SIGTERM, for running jobs to finish
   std::optional<std::chrono::milliseconds> retain;  // nullopt: finished jobs are kept forever
+
+  LogFormat log_format = LogFormat::text;  // --log-format (event_log.hpp)
+  LogLevel log_level = LogLevel::info;     // --log-level
 
   // Request handler threads of the front: every SSE stream holds one for its whole life.
   int handlers() const { return threads + max_streams; }

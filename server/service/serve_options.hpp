@@ -37,6 +37,8 @@ struct ServeOptions {
   // all: API and devices; api: the API only (no device: jobs run on the farm's workers);
   // worker: devices only (HTTP: /livez, /readyz, /metrics).
   std::string role = "all";
+  std::string log_format = "text";  // text | json (one object per line: service/event_log.hpp)
+  std::string log_level = "info";   // error | warn | info
 };
 
 }  // namespace hbake::service

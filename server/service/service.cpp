@@ -20,7 +20,7 @@
 namespace hbake::service {
 
 struct Service::Impl {
-  explicit Impl(ServeConfig c) : config(std::move(c)) {}
+  explicit Impl(ServeConfig c) : config(std::move(c)), log(config.log_format, config.log_level) {}
 
   // The start-up steps, in order (Service::start).
   void open_store();
@@ -33,6 +33,7 @@ struct Service::Impl {
   void write_port_file() const;
 
   const ServeConfig config;
+  EventLog log;  // devices and job events on stderr (--log-format, --log-level)
   std::unique_ptr<DataDirLock> lock;  // first in, last out: held while anything uses the dir
   std::unique_ptr<JobStore> store;
   std::unique_ptr<TokenStore> tokens;
@@ -89,7 +90,8 @@ void Service::Impl::open_tokens() {
 
 // The scheduler and its devices, the lease on the jobs they run, the farm's changes, retention.
 void Service::Impl::start_workers() {
-  scheduler = std::make_unique<Scheduler>(*store, hub, metrics, config.data_dir, config.max_pixels);
+  scheduler =
+      std::make_unique<Scheduler>(*store, hub, metrics, log, config.data_dir, config.max_pixels);
   // Registered before the first claim: another daemon's reaper must see this worker alive.
   lease = std::make_unique<LeaseKeeper>(
       *store, local_worker_id(), [this] { return heartbeat_info(); }, config.lease,
@@ -98,6 +100,7 @@ void Service::Impl::start_workers() {
         if (scheduler) scheduler->notify();
       });
   scheduler->start(config.devices);
+  for (const auto& d : scheduler->devices()) log.device(d.id, d.name, d.kind);
   store->watch([this](const std::string& id) { on_store_change(id); });
   if (config.retain)
     sweeper = std::make_unique<RetentionSweeper>(*store, config.data_dir, *config.retain);
@@ -131,7 +134,7 @@ void Service::Impl::on_store_change(const std::string& id) {
 
 // The API on the front, bound; the bound port written down.
 void Service::Impl::start_http() {
-  ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, draining,
+  ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, log, draining,
                                      tokens.get());
   front = std::make_unique<HttpFront>(config.front, config.handlers(), config.tls);
   mount_api(*front, *ctx);
@@ -184,16 +187,19 @@ void Service::run() {
       int sig = 0;
       while (sigwait(&set, &sig) == 0) {
         if (sig == SIGTERM || sig == SIGINT) {
-          std::fprintf(stderr, "hbaked: %s: draining\n", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+          const std::string name = sig == SIGTERM ? "SIGTERM" : "SIGINT";
+          impl_->log.write(LogLevel::info, "draining", "", {{"signal", name}}, name + ": draining");
           stop();
           return;
         }
       }
     });
   }
-  std::fprintf(stderr, "hbaked: listening on %s://%s:%d (data in %s)\n",
-               s.front->tls() ? "https" : "http", s.config.host.c_str(), s.port,
-               s.config.data_dir.c_str());
+  const std::string url = std::string(s.front->tls() ? "https" : "http") + "://" + s.config.host +
+                          ":" + std::to_string(s.port);
+  s.log.write(LogLevel::info, "listening", "",
+              {{"url", url}, {"data_dir", s.config.data_dir.string()}},
+              "listening on " + url + " (data in " + s.config.data_dir.string() + ")");
   s.front->serve();
   if (signal_thread.joinable()) {
     // Stopped some other way: wake the signal thread (it drains again, which is a no-op).

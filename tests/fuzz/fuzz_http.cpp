@@ -36,12 +36,13 @@ struct Daemon {
     options.max_upload_mb = 4;
     options.max_pixels = 1 << 16;
     store = std::make_unique<SqliteJobStore>((dir / "jobs.sqlite").string());
-    scheduler = std::make_unique<Scheduler>(*store, hub, metrics, dir, options.max_pixels);
+    scheduler = std::make_unique<Scheduler>(*store, hub, metrics, log, dir, options.max_pixels);
     scheduler->start({"none"});
     // Event streams end after their first event (nothing here would ever end them otherwise).
     hub.shutdown();
     config = validate(options);
-    ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, draining, nullptr);
+    ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, log, draining,
+                                       nullptr);
     front = std::make_unique<HttpFront>(FrontLimits{}, 1);
     mount_api(*front, *ctx);
   }
@@ -59,6 +60,7 @@ struct Daemon {
   ServeConfig config;  // what the API reads: `options`, validated
   EventHub hub;
   Metrics metrics;
+  EventLog log{LogFormat::text, LogLevel::error};  // job events would drown the fuzzer's output
   std::atomic<bool> draining{false};
   std::unique_ptr<SqliteJobStore> store;
   std::unique_ptr<Scheduler> scheduler;
