@@ -70,8 +70,8 @@ Submission read_submission(const httplib::Request& req, const std::string& route
     try {
       spec_json = json::parse(text);
     } catch (const json::parse_error& e) {
-      throw ApiError{400, "malformed_request", std::string("spec is not JSON: ") + e.what(),
-                     "spec"};
+      throw ApiError{400, "malformed_request",
+                     printable(std::string("spec is not JSON: ") + e.what()), "spec"};
     }
   }
   Submission sub{parse_spec(spec_json), "", {}, "", std::nullopt};
@@ -258,6 +258,8 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     return;
   }
   ctx.hub.publish(stored.id, JobState::queued, 0.0, "", -1);
+  ctx.log.accepted(stored.id, sub.filename, static_cast<std::int64_t>(sub.content.size()),
+                   normalised.value("outputs", json::array()));
   ctx.scheduler.notify();
   res.set_header("Location", "/v1/jobs/" + stored.id);
   send_json(res, 202, to_api_json(stored));
