@@ -1,34 +1,15 @@
 #include "service/event_log.hpp"
 
-#include <chrono>
 #include <cstdint>
-#include <ctime>
+#include <cstdio>
 
 #include "common/error.hpp"
+#include "service/store_names.hpp"
 
 namespace hbake::service {
 namespace {
 
 using nlohmann::json;
-
-// Now as ISO 8601 UTC with milliseconds: 2024-05-01T12:34:56.789Z.
-std::string iso_now() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  const auto ms = static_cast<int>(
-      std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char date[32] = {};
-  std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%S", &tm);
-  std::string out = date;
-  out += '.';
-  out += static_cast<char>('0' + ms / 100);
-  out += static_cast<char>('0' + ms / 10 % 10);
-  out += static_cast<char>('0' + ms % 10);
-  out += 'Z';
-  return out;
-}
 
 std::string seconds_text(double s) {
   char buf[32];
@@ -65,7 +46,7 @@ void EventLog::write(LogLevel level, std::string_view event, const std::string& 
   if (static_cast<int>(level) > static_cast<int>(level_)) return;
   std::string line;
   if (format_ == LogFormat::json) {
-    json j = {{"time", iso_now()}, {"level", log_level_name(level)}, {"event", std::string(event)}};
+    json j = {{"time", utc_now()}, {"level", log_level_name(level)}, {"event", std::string(event)}};
     if (!job.empty()) j["job"] = job;
     if (fields.is_object())
       for (const auto& [key, value] : fields.items()) j[key] = value;
