@@ -1,5 +1,5 @@
-# libFuzzer targets (clang only; HBAKE_FUZZ=ON, preset "fuzz"). Each links the engine with
-# -fsanitize=fuzzer,address,undefined; scripts/fuzz.sh runs them for a bounded time.
+# libFuzzer targets (clang only; HBAKE_FUZZ=ON: presets "fuzz" and "asan"). Each links the
+# engine with -fsanitize=fuzzer,address,undefined; scripts/fuzz.sh runs them for a bounded time.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "HBAKE_FUZZ needs clang (cmake --preset fuzz)")
 endif()
