@@ -113,6 +113,7 @@ bool Gate::start_body(Connection& c, std::size_t head_end) {
   c.body_end = head_end + *body.length;
   c.reserved = *body.length;
   body_bytes_ += c.reserved;
+  c.buf.reserve(c.body_end);  // one allocation for the body, not a doubling per read
   c.body_start = Clock::now();
   continue_body(c);
   return true;
