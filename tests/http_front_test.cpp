@@ -298,6 +298,9 @@ TEST(HttpFront, SlowBodiesHoldNoHandlerThread) {
   std::sort(seconds.begin(), seconds.end());
   std::printf("GET + POST beside 300 slow bodies: slowest of 20 %.3f s\n", seconds.back());
   EXPECT_LT(seconds.back(), 1.0);
+  // The probes' own connections leave their handlers within moments; no slow body holds one.
+  for (int i = 0; i < 200 && f.front().stats().in_handler > 0; ++i)
+    std::this_thread::sleep_for(10ms);
   EXPECT_EQ(f.front().stats().in_handler, 0);
   for (int fd : slow) ::close(fd);
 }
@@ -310,12 +313,15 @@ TEST(HttpFront, ExpectContinueIsAnsweredOnce) {
   send_all(fd,
            "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nExpect: 100-continue\r\n"
            "Connection: close\r\n\r\n");
-  char interim[64] = {};
   timeval tv{3, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  const ssize_t n = ::recv(fd, interim, sizeof interim - 1, 0);
-  ASSERT_GT(n, 0);
-  EXPECT_EQ(std::string(interim, static_cast<std::size_t>(n)), "HTTP/1.1 100 Continue\r\n\r\n");
+  std::string interim;  // up to its blank line, however the bytes arrive
+  while (interim.find("\r\n\r\n") == std::string::npos) {
+    char ch = 0;
+    if (::recv(fd, &ch, 1, 0) != 1) break;
+    interim += ch;
+  }
+  EXPECT_EQ(interim, "HTTP/1.1 100 Continue\r\n\r\n");
   send_all(fd, "abcde");
   bool closed = false;
   const std::string answer = read_until_closed(fd, 3s, &closed);
@@ -333,7 +339,9 @@ TEST(HttpFront, BodiesOverTheBudgetAre503) {
   l.body_budget_bytes = 8192;
   Front f(l);
   const int held = connect_to(f.port());
-  send_all(held, "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 6000\r\n\r\nabc");
+  send_all(held,
+           "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 6000\r\nConnection: close\r\n\r\n"
+           "abc");
   for (int i = 0; i < 200 && f.front().stats().open < 1; ++i) std::this_thread::sleep_for(10ms);
   std::this_thread::sleep_for(100ms);
   const int extra = connect_to(f.port());
@@ -345,12 +353,9 @@ TEST(HttpFront, BodiesOverTheBudgetAre503) {
   EXPECT_NE(answer.find("\"busy\""), std::string::npos) << answer;
   EXPECT_TRUE(closed);
   send_all(held, std::string(5997, 'x'));
-  char buf[512] = {};
-  timeval tv{3, 0};
-  ::setsockopt(held, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  const ssize_t n = ::recv(held, buf, sizeof buf - 1, 0);
-  ASSERT_GT(n, 0);
-  EXPECT_NE(std::string(buf, static_cast<std::size_t>(n)).find("6000"), std::string::npos);
+  const std::string echoed = read_until_closed(held, 5s);
+  EXPECT_EQ(echoed.rfind("HTTP/1.1 200", 0), 0u) << echoed;
+  EXPECT_EQ(echoed.substr(echoed.size() - 4), "6000") << echoed;
   httplib::Client c("127.0.0.1", f.port());
   auto posted = c.Post("/echo", std::string(6000, 'y'), "application/octet-stream");
   ASSERT_TRUE(posted);
