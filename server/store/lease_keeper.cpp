@@ -13,6 +13,8 @@ LeaseKeeper::LeaseKeeper(JobStore& store, std::string worker, std::function<nloh
       options_(options),
       on_lost_(std::move(on_lost)) {
   store_.heartbeat(worker_, info_());
+  // At start, jobs whose workers fell silent before it are taken at once.
+  beating_since_ = std::chrono::steady_clock::now() - options_.lease;
   thread_ = std::thread([this] {
     std::unique_lock lock(mutex_);
     while (!wake_.wait_for(lock, options_.heartbeat, [this] { return stopping_; })) {
@@ -44,7 +46,12 @@ void LeaseKeeper::beat() {
     store_.heartbeat(worker_, info_());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "hbaked: heartbeat of %s failed: %s\n", worker_.c_str(), e.what());
+    beating_since_.reset();
+    return;
   }
+  const auto now = std::chrono::steady_clock::now();
+  if (!beating_since_) beating_since_ = now;
+  if (now - *beating_since_ < options_.lease) return;  // back from an outage: others beat first
   try {
     for (const auto& lost : store_.requeue_lost(options_.lease, options_.max_attempts)) {
       std::fprintf(stderr, "hbaked: job %s attempt %d lost its worker %s: %s\n", lost.id.c_str(),

@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -43,6 +44,10 @@ class LeaseKeeper {
   std::function<nlohmann::json()> info_;
   LeaseOptions options_;
   std::function<void(const LostJob&)> on_lost_;
+  // Since when this worker's heartbeats land (an unset value: the last one failed). After the
+  // store was away it reaps nobody until it has been back a whole lease: every live worker's
+  // heartbeat went stale together, and the first daemon back must not take the others' jobs.
+  std::optional<std::chrono::steady_clock::time_point> beating_since_;
   std::mutex mutex_;
   std::condition_variable wake_;
   bool stopping_ = false;
