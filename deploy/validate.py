@@ -33,7 +33,8 @@ HBAKED = os.environ.get("HBAKED", os.path.join(ROOT, "build/release/server/hbake
 KNOWN_FLAGS = set(
     "--listen --data-dir --store --heartbeat-seconds --lease-seconds --max-attempts --role "
     "--port-file --devices --max-queue --max-upload-mb --max-pixels --threads --max-streams "
-    "--drain-seconds --header-timeout --idle-timeout --min-body-rate --auth --tenant-max-queued "
+    "--drain-seconds --header-timeout --idle-timeout --min-body-rate --min-send-rate "
+    "--max-connections-per-ip --max-requests-per-token --auth --tenant-max-queued "
     "--tenant-rate --max-uploads-in-flight-mb --tls-cert --tls-key --retain-hours".split())
 DEFAULT_DRAIN = 10
 

@@ -129,6 +129,7 @@ add_library(hbake_service STATIC
   service/front_handlers.cpp
   service/front_gate.cpp
   service/front_body.cpp
+  service/front_outbox.cpp
   service/front_tls.cpp
   service/http_front.cpp
   service/auth.cpp

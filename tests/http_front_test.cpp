@@ -2,6 +2,7 @@
 // routes: who holds a thread, deadlines, keep-alive, pipelining, Connection: close, TLS.
 #include "service/http_front.hpp"
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <netinet/in.h>
@@ -16,6 +17,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -30,12 +32,25 @@ using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
-// A front with its own serving thread.
+// A front with its own serving thread. `/file` answers with the bytes of `file` as the daemon's
+// file routes do: left to the front (HttpFront::send_file).
 class Front {
  public:
-  explicit Front(FrontLimits limits, int handlers = 2, const TlsFiles& tls = {})
-      : front_(limits, handlers, tls) {
+  explicit Front(FrontLimits limits, int handlers = 2, const TlsFiles& tls = {}, fs::path file = {})
+      : front_(limits, handlers, tls), file_(std::move(file)) {
     ::signal(SIGPIPE, SIG_IGN);
+    front_.Get("/file", [this](const httplib::Request& req, httplib::Response& res) {
+      const auto size = fs::file_size(file_);
+      res.set_header("Content-Length", std::to_string(size));
+      if (HttpFront::send_file(req, file_, 0, size)) {
+        res.set_header("Content-Type", "application/octet-stream");
+        return;
+      }
+      res.headers.erase("Content-Length");
+      if (req.method == "HEAD") return res.set_content("", "application/octet-stream");
+      res.status = 500;
+      res.set_content("send_file refused a GET on a socket", "text/plain");
+    });
     front_.Get("/hello", [](const httplib::Request&, httplib::Response& res) {
       res.set_content("hello", "text/plain");
     });
@@ -88,12 +103,41 @@ class Front {
 
  private:
   HttpFront front_;
+  fs::path file_;
   int port_ = 0;
   std::thread thread_;
 };
 
-int connect_to(int port) {
+// A file of `size` bytes whose every byte says where it is (byte i is i * 7 mod 251).
+fs::path patterned_file(const std::string& name, std::size_t size) {
+  const fs::path p =
+      fs::temp_directory_path() / ("hbake-front-" + std::to_string(::getpid()) + "-" + name);
+  std::string bytes(size, '\0');
+  for (std::size_t i = 0; i < size; ++i) bytes[i] = static_cast<char>(i * 7 % 251);
+  std::FILE* f = std::fopen(p.c_str(), "wb");
+  std::fwrite(bytes.data(), 1, bytes.size(), f);
+  std::fclose(f);
+  return p;
+}
+
+bool is_patterned(std::string_view bytes) {
+  for (std::size_t i = 0; i < bytes.size(); ++i)
+    if (bytes[i] != static_cast<char>(i * 7 % 251)) return false;
+  return true;
+}
+
+// A loopback connection to `port`; `rcvbuf` > 0 sets the receive buffer before connecting (so
+// the window the server sees is small from the start), `from` binds a source address. -1 when
+// it cannot connect.
+int connect_to(int port, int rcvbuf = 0, const char* from = nullptr) {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  if (rcvbuf > 0) ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+  if (from) {
+    sockaddr_in me{};
+    me.sin_family = AF_INET;
+    ::inet_pton(AF_INET, from, &me.sin_addr);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&me), sizeof me);
+  }
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port));
@@ -103,6 +147,11 @@ int connect_to(int port) {
     return -1;
   }
   return fd;
+}
+
+// A socket that takes little: a 4 KiB receive buffer.
+int connect_small_window(int port, const char* from = nullptr) {
+  return connect_to(port, 4096, from);
 }
 
 void send_all(int fd, const std::string& s) {
@@ -144,12 +193,29 @@ int count_of(const std::string& hay, const std::string& needle) {
   return n;
 }
 
+// The slowest of `probes` fresh clients' GET /hello (each after `before`), in seconds; a probe
+// that gets no answer within 5 s counts as 5 s and fails the test.
+double slowest_hello(Front& f, int probes, const std::function<void()>& before = {}) {
+  double slowest = 0;
+  for (int probe = 0; probe < probes; ++probe) {
+    if (before) before();
+    httplib::Client c("127.0.0.1", f.port());
+    c.set_read_timeout(5);
+    const auto t0 = Clock::now();
+    auto r = c.Get("/hello");
+    slowest = std::max(slowest, std::chrono::duration<double>(Clock::now() - t0).count());
+    EXPECT_TRUE(r && r->body == "hello") << "probe " << probe;
+    if (!r) return 5.0;
+  }
+  return slowest;
+}
+
 FrontLimits quick_limits() {
   FrontLimits l;
   l.header_timeout = 1s;
   l.idle_timeout = 1s;
   l.body_grace = 1s;
-  l.write_timeout = 5s;
+  l.send_grace = 1s;
   return l;
 }
 
@@ -166,19 +232,12 @@ TEST(HttpFront, TricklingHeadersDoNotStarveAFreshClient) {
     send_all(fd, "GET /hello HTTP/1.1\r\nHost: x\r\n");
     slow.push_back(fd);
   }
-  std::vector<double> seconds;
-  for (int probe = 0; probe < 20; ++probe) {
-    for (int fd : slow) send_all(fd, "X-Trickle: 1\r\n");
-    httplib::Client c("127.0.0.1", f.port());
-    c.set_read_timeout(5);
-    const auto t0 = Clock::now();
-    auto r = c.Get("/hello");
-    seconds.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
-    ASSERT_TRUE(r) << "probe " << probe;
-    EXPECT_EQ(r->body, "hello");
-  }
-  std::sort(seconds.begin(), seconds.end());
-  EXPECT_LT(seconds.back(), 1.0) << "slowest of 20 probes";
+  EXPECT_LT(slowest_hello(f, 20,
+                          [&] {
+                            for (int fd : slow) send_all(fd, "X-Trickle: 1\r\n");
+                          }),
+            1.0)
+      << "slowest of 20 probes";
   EXPECT_EQ(f.front().stats().reading_headers, 200);
   for (int fd : slow) ::close(fd);
 }
@@ -305,6 +364,188 @@ TEST(HttpFront, SlowBodiesHoldNoHandlerThread) {
   for (int fd : slow) ::close(fd);
 }
 
+// Slow readers cost a socket, not a thread (issue 29): 300 connections with a 4 KiB receive
+// window pipeline GETs of a 16 MiB file and never read. The front sends their answers from the
+// gate at their pace; with two handler threads a fresh client's GET answers at once, no handler
+// is held, and the gate holds their answers (sending).
+TEST(HttpFront, SlowReadersHoldNoHandlerThread) {
+  const fs::path file = patterned_file("slow-readers", 16 << 20);
+  FrontLimits l = quick_limits();
+  l.send_grace = 60s;  // the readers stay slow for the whole test: no deadline relief
+  l.idle_timeout = 60s;
+  Front f(l, 2, {}, file);
+  std::vector<int> slow;
+  const std::string three =
+      "GET /file HTTP/1.1\r\nHost: x\r\n\r\n"
+      "GET /file HTTP/1.1\r\nHost: x\r\n\r\n"
+      "GET /file HTTP/1.1\r\nHost: x\r\n\r\n";
+  for (int i = 0; i < 300; ++i) {
+    const int fd = connect_small_window(f.port());
+    ASSERT_GE(fd, 0);
+    send_all(fd, three);
+    slow.push_back(fd);
+  }
+  for (int i = 0; i < 500 && f.front().stats().sending < 300; ++i)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(f.front().stats().sending, 300) << "every slow reader's answer is the gate's to send";
+  const double slowest = slowest_hello(f, 20);
+  std::printf("GET beside 300 slow readers: slowest of 20 %.3f s\n", slowest);
+  EXPECT_LT(slowest, 1.0);
+  for (int i = 0; i < 200 && f.front().stats().in_handler > 0; ++i)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(f.front().stats().in_handler, 0);
+  for (int fd : slow) ::close(fd);
+  fs::remove(file);
+}
+
+// A reader slower than --min-send-rate is cut off once the grace is over, mid-answer; one that
+// reads keeps its connection, gets every byte in order and its pipelined request after.
+TEST(HttpFront, AReaderSlowerThanTheMinimumSendRateIsCutOff) {
+  const fs::path file = patterned_file("min-send-rate", 16 << 20);
+  FrontLimits l = quick_limits();
+  l.min_send_bytes_per_second = 1 << 20;  // 1 MiB/s after a 1 s grace
+  Front f(l, 1, {}, file);
+  const int fd = connect_small_window(f.port());
+  send_all(fd, "GET /file HTTP/1.1\r\nHost: x\r\n\r\n");
+  // It takes nothing. What the kernel's buffers took counts as sent (a few MiB on loopback), so
+  // the cut comes at 1 s + that much at 1 MiB/s: within 12 s, with most of the file unsent.
+  const auto t0 = Clock::now();
+  while (f.front().stats().timed_out < 1 && Clock::now() - t0 < 12s)
+    std::this_thread::sleep_for(20ms);
+  std::printf("a reader taking nothing was cut off after %.1f s\n",
+              std::chrono::duration<double>(Clock::now() - t0).count());
+  EXPECT_GE(f.front().stats().timed_out, 1);
+  bool closed = false;
+  const std::string got = read_until_closed(fd, 5s, &closed);
+  EXPECT_TRUE(closed);
+  EXPECT_LT(got.size(), std::size_t{16} << 20);
+  ::close(fd);
+
+  const int reader = connect_to(f.port());
+  send_all(reader,
+           "GET /file HTTP/1.1\r\nHost: x\r\n\r\nGET /hello HTTP/1.1\r\nHost: x\r\n"
+           "Connection: close\r\n\r\n");
+  const std::string all = read_until_closed(reader, 20s, &closed);
+  EXPECT_TRUE(closed);
+  const std::size_t head_end = all.find("\r\n\r\n");
+  ASSERT_NE(head_end, std::string::npos);
+  EXPECT_NE(all.substr(0, head_end).find("Content-Length: 16777216"), std::string::npos);
+  const std::string_view body = std::string_view(all).substr(head_end + 4, 16 << 20);
+  EXPECT_EQ(body.size(), std::size_t{16} << 20);
+  EXPECT_TRUE(is_patterned(body));
+  const std::string after = all.substr(std::min(all.size(), head_end + 4 + (16 << 20)));
+  EXPECT_EQ(after.rfind("HTTP/1.1 200", 0), 0u) << after.substr(0, 200);
+  EXPECT_NE(after.find("hello"), std::string::npos);
+  ::close(reader);
+  fs::remove(file);
+}
+
+// A file left to the front is the same bytes as a GET with no front in between; HEAD says its
+// length and sends none; handle_bytes (no socket) makes the route send it itself.
+TEST(HttpFront, FilesLeftToTheFrontAreWholeAndHeadSendsNone) {
+  const fs::path file = patterned_file("whole", 300'000);
+  Front f(quick_limits(), 2, {}, file);
+  httplib::Client c("127.0.0.1", f.port());
+  auto r = c.Get("/file");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(r->body.size(), 300'000u);
+  EXPECT_TRUE(is_patterned(r->body));
+  auto h = c.Head("/file");
+  ASSERT_TRUE(h);
+  EXPECT_EQ(h->status, 200);
+  EXPECT_TRUE(h->body.empty());
+  const std::string in_process = f.front().handle_bytes("GET /file HTTP/1.1\r\nHost: x\r\n\r\n");
+  EXPECT_EQ(in_process.rfind("HTTP/1.1 500", 0), 0u) << "no socket: the route sends it itself";
+  fs::remove(file);
+}
+
+// Opens `n` connections and waits until the front holds them; the next one is answered 503 at
+// once and closed. Returns the `n` held.
+std::vector<int> hold_and_expect_503(Front& f, int n) {
+  std::vector<int> held;
+  for (int i = 0; i < n; ++i) held.push_back(connect_to(f.port()));
+  for (int i = 0; i < 100 && f.front().stats().open < n; ++i) std::this_thread::sleep_for(10ms);
+  const int extra = connect_to(f.port());
+  bool closed = false;
+  const std::string answer = read_until_closed(extra, 3s, &closed);
+  EXPECT_EQ(answer.rfind("HTTP/1.1 503", 0), 0u) << answer;
+  EXPECT_TRUE(closed);
+  ::close(extra);
+  return held;
+}
+
+// --max-connections-per-ip: the next connection from that address is answered 503 at once;
+// another address (127.0.0.2, still loopback) is served.
+TEST(HttpFront, ConnectionsFromOneAddressAreCapped) {
+  FrontLimits l = quick_limits();
+  l.header_timeout = 10s;
+  l.max_connections_per_ip = 4;
+  Front f(l);
+  std::vector<int> held = hold_and_expect_503(f, 4);
+  EXPECT_EQ(f.front().stats().over_ip, 1);
+  bool closed = false;
+  const int other = connect_small_window(f.port(), "127.0.0.2");
+  ASSERT_GE(other, 0);
+  send_all(other, "GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  const std::string served = read_until_closed(other, 3s, &closed);
+  EXPECT_EQ(served.rfind("HTTP/1.1 200", 0), 0u) << served;
+  ::close(other);
+  ::close(held[0]);
+  for (int i = 0; i < 100 && f.front().stats().open > 3; ++i) std::this_thread::sleep_for(10ms);
+  const int again = connect_to(f.port());
+  send_all(again, "GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(read_until_closed(again, 3s).rfind("HTTP/1.1 200", 0), 0u) << "a freed slot is reused";
+  ::close(again);
+  for (std::size_t i = 1; i < held.size(); ++i) ::close(held[i]);
+}
+
+// --max-requests-per-token: requests in flight of one credential (here bodies being received)
+// are capped; the next is 429 with Retry-After; another credential, or none, is served; a
+// finished request frees its place.
+TEST(HttpFront, RequestsInFlightOfOneCredentialAreCapped) {
+  FrontLimits l = quick_limits();
+  l.body_grace = 30s;
+  l.header_timeout = 30s;
+  l.max_requests_per_credential = 2;
+  Front f(l);
+  const std::string slow_post =
+      "POST /echo HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer one\r\nContent-Length: 100"
+      "\r\n\r\n0123456789";
+  std::vector<int> held;
+  for (int i = 0; i < 2; ++i) {
+    held.push_back(connect_to(f.port()));
+    send_all(held.back(), slow_post);
+  }
+  std::this_thread::sleep_for(200ms);
+  const int third = connect_to(f.port());
+  send_all(third, "GET /hello HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer one\r\n\r\n");
+  bool closed = false;
+  const std::string refused = read_until_closed(third, 3s, &closed);
+  EXPECT_EQ(refused.rfind("HTTP/1.1 429", 0), 0u) << refused;
+  EXPECT_NE(refused.find("Retry-After:"), std::string::npos);
+  EXPECT_NE(refused.find("too_many_requests"), std::string::npos);
+  EXPECT_TRUE(closed);
+  ::close(third);
+  httplib::Client c("127.0.0.1", f.port());
+  auto other = c.Get("/hello", {{"Authorization", "Bearer two"}});
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 200);
+  auto none = c.Get("/hello");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 200);
+  // One of the held bodies finishes: its place is free again.
+  send_all(held[0], std::string(90, 'x'));
+  const std::string echoed = read_until_closed(held[0], 1s);
+  EXPECT_NE(echoed.find("100"), std::string::npos) << echoed;
+  httplib::Client again("127.0.0.1", f.port());
+  auto freed = again.Get("/hello", {{"Authorization", "Bearer one"}});
+  ASSERT_TRUE(freed);
+  EXPECT_EQ(freed->status, 200);
+  EXPECT_EQ(f.front().stats().over_credential, 1);
+  for (int fd : held) ::close(fd);
+}
+
 // `Expect: 100-continue`: the gate answers 100 before it receives the body, once; the library
 // does not answer it a second time.
 TEST(HttpFront, ExpectContinueIsAnsweredOnce) {
@@ -384,16 +625,8 @@ TEST(HttpFront, ConnectionsOverTheLimitAreRefusedAtOnce) {
   l.header_timeout = 10s;
   l.max_connections = 4;
   Front f(l);
-  std::vector<int> held;
-  for (int i = 0; i < 4; ++i) held.push_back(connect_to(f.port()));
-  for (int i = 0; i < 100 && f.front().stats().open < 4; ++i) std::this_thread::sleep_for(10ms);
-  const int extra = connect_to(f.port());
-  bool closed = false;
-  const std::string answer = read_until_closed(extra, 3s, &closed);
-  EXPECT_EQ(answer.rfind("HTTP/1.1 503", 0), 0u) << answer;
-  EXPECT_TRUE(closed);
-  for (int fd : held) ::close(fd);
-  ::close(extra);
+  for (int fd : hold_and_expect_503(f, 4)) ::close(fd);
+  EXPECT_EQ(f.front().stats().refused, 1);
   for (int i = 0; i < 100 && f.front().stats().open > 0; ++i) std::this_thread::sleep_for(10ms);
   httplib::Client c("127.0.0.1", f.port());
   auto r = c.Get("/hello");
@@ -551,6 +784,34 @@ TEST_F(HttpFrontTls, ServesHttpsAndVerifiesAgainstTheCertificate) {
   EXPECT_EQ(answer.find("hello"), std::string::npos);
   EXPECT_TRUE(closed);
   ::close(fd);
+}
+
+// A file over TLS to a reader that takes its time: the gate sends it (partial TLS writes retried
+// from a moved buffer), every byte in order, and the connection then serves the next request.
+TEST_F(HttpFrontTls, ASlowReaderGetsAWholeFileFromTheGate) {
+  const fs::path file = patterned_file("tls-file", 8 << 20);
+  Front f(quick_limits(), 1, {cert_, key_}, file);
+  httplib::SSLClient c("127.0.0.1", f.port());
+  c.set_ca_cert_path(cert_.c_str());
+  c.enable_server_certificate_verification(true);
+  c.set_keep_alive(true);
+  std::string body;
+  int max_sending = 0;
+  auto r = c.Get("/file", [&](const char* data, std::size_t n) {
+    body.append(data, n);
+    max_sending = std::max(max_sending, f.front().stats().sending);
+    std::this_thread::sleep_for(std::chrono::microseconds(300));
+    return true;
+  });
+  ASSERT_TRUE(r) << httplib::to_string(r.error());
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(body.size(), std::size_t{8} << 20);
+  EXPECT_TRUE(is_patterned(body));
+  EXPECT_EQ(max_sending, 1) << "the gate, not a handler, sent the slow part";
+  auto next = c.Get("/hello");
+  ASSERT_TRUE(next);
+  EXPECT_EQ(next->body, "hello");
+  fs::remove(file);
 }
 
 // A TLS 1.2 handshake offering `ciphers` (OpenSSL names): the suite agreed, or "" when refused.

@@ -47,6 +47,9 @@ TEST(ServeConfigTest, TheDefaultsAreValid) {
   EXPECT_EQ(c.front.header_timeout, seconds(10));
   EXPECT_EQ(c.front.idle_timeout, seconds(5));
   EXPECT_EQ(c.front.min_body_bytes_per_second, 16u * 1024);
+  EXPECT_EQ(c.front.min_send_bytes_per_second, 16u * 1024);
+  EXPECT_EQ(c.front.max_connections_per_ip, 512);
+  EXPECT_EQ(c.front.max_requests_per_credential, 64);
   EXPECT_EQ(c.lease.heartbeat, milliseconds(2000));
   EXPECT_EQ(c.lease.lease, milliseconds(10000));
   EXPECT_EQ(c.lease.max_attempts, 3);
@@ -77,6 +80,9 @@ TEST(ServeConfigTest, AValidSetComesBackTyped) {
   o.header_timeout_seconds = 11;
   o.idle_timeout_seconds = 12;
   o.min_body_kib_per_second = 0;
+  o.min_send_kib_per_second = 3;
+  o.max_connections_per_ip = 0;
+  o.max_requests_per_token = 13;
   o.heartbeat_seconds = 0.25;
   o.lease_seconds = 1.5;
   o.max_attempts = 5;
@@ -109,6 +115,9 @@ TEST(ServeConfigTest, AValidSetComesBackTyped) {
   EXPECT_EQ(c.front.header_timeout, seconds(11));
   EXPECT_EQ(c.front.idle_timeout, seconds(12));
   EXPECT_EQ(c.front.min_body_bytes_per_second, 0u);
+  EXPECT_EQ(c.front.min_send_bytes_per_second, 3u * 1024);
+  EXPECT_EQ(c.front.max_connections_per_ip, 0);
+  EXPECT_EQ(c.front.max_requests_per_credential, 13);
   EXPECT_EQ(c.lease.heartbeat, milliseconds(250));
   EXPECT_EQ(c.lease.lease, milliseconds(1500));
   EXPECT_EQ(c.lease.max_attempts, 5);
@@ -228,6 +237,12 @@ TEST(ServeConfigTest, EveryRuleRefusesNamingItsFlag) {
       {"no idle time", [](auto& o) { o.idle_timeout_seconds = 0; }, "idle-timeout", "1 to 3600"},
       {"a negative body rate", [](auto& o) { o.min_body_kib_per_second = -1; }, "min-body-rate",
        "0 to 1048576"},
+      {"a negative send rate", [](auto& o) { o.min_send_kib_per_second = -1; }, "min-send-rate",
+       "0 to 1048576"},
+      {"a negative cap per address", [](auto& o) { o.max_connections_per_ip = -1; },
+       "max-connections-per-ip", "0 to 1048576"},
+      {"a negative cap per token", [](auto& o) { o.max_requests_per_token = -2; },
+       "max-requests-per-token", "0 to 1048576"},
       {"a heartbeat under 10 ms", [](auto& o) { o.heartbeat_seconds = 0.001; }, "heartbeat-seconds",
        "--heartbeat-seconds must be at least 0.01"},
       {"a heartbeat that is no number", [](auto& o) { o.heartbeat_seconds = kNan; },

@@ -94,6 +94,23 @@ void add_limit_flags(CLI::App& serve, ServeOptions& o) {
       ->check(CLI::Range(0, 1 << 20))
       ->capture_default_str();
   serve
+      .add_option("--min-send-rate", o.min_send_kib_per_second,
+                  "KiB/s below which a client reading an answer is cut off (after a 5 s grace; "
+                  "0: no minimum)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  serve
+      .add_option("--max-connections-per-ip", o.max_connections_per_ip,
+                  "open connections from one address before 503 (0: no cap; behind a proxy, "
+                  "raise it or set 0)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  serve
+      .add_option("--max-requests-per-token", o.max_requests_per_token,
+                  "requests of one bearer token in flight at once before 429 (0: no cap)")
+      ->check(CLI::Range(0, 1 << 20))
+      ->capture_default_str();
+  serve
       .add_option("--tenant-max-queued", o.tenant_max_queued,
                   "queued jobs per tenant before 429 (0: no limit)")
       ->check(CLI::NonNegativeNumber)

@@ -110,6 +110,12 @@ void stream_file(const httplib::Request& req, httplib::Response& res,
   // Named copies, not a structured binding: clang 14 cannot capture one in the lambda below.
   const std::uint64_t first = part->first, length = part->second;
   if (length == 0) return res.set_content("", type);  // an empty file: no provider to call
+  // On a socket the front sends the bytes itself, at the reader's pace, without this thread.
+  if (HttpFront::send_file(req, path, first, length)) {
+    res.set_header("Content-Type", type);
+    res.set_header("Content-Length", std::to_string(length));
+    return;
+  }
   res.set_content_provider(
       static_cast<std::size_t>(length), type,
       [in, first](std::size_t offset, std::size_t left, httplib::DataSink& sink) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <functional>
 #include <string_view>
 
 namespace hbake::service::front {
@@ -33,8 +34,8 @@ std::optional<std::size_t> digits(std::string_view v) {
 
 }  // namespace
 
-HeadBody scan_head_body(const std::string& buf, std::size_t from, std::size_t end) {
-  HeadBody out;
+HeadFacts scan_head_facts(const std::string& buf, std::size_t from, std::size_t end) {
+  HeadFacts out;
   int lengths = 0;
   bool chunked = false;
   const std::string_view head(buf.data() + from, end - from);
@@ -47,6 +48,8 @@ HeadBody scan_head_body(const std::string& buf, std::size_t from, std::size_t en
     if (named(line, "content-length")) {
       ++lengths;
       out.length = digits(value_of(line, 14));
+    } else if (named(line, "authorization")) {
+      out.credential = std::hash<std::string_view>{}(value_of(line, 13)) | 1;  // never 0
     } else if (named(line, "transfer-encoding")) {
       chunked = true;
     } else if (named(line, "expect")) {

@@ -70,6 +70,21 @@ ssize_t raw_write(Connection& c, const char* p, std::size_t n) {
   return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR ? -1 : -2;
 }
 
+Sent send_owed(Connection& c) {
+  for (;;) {
+    const std::string_view next = c.out.next();
+    if (next.empty()) return c.out.failed() ? Sent::failed : Sent::all;
+    const ssize_t r = raw_write(c, next.data(), next.size());
+    if (r > 0) {
+      c.out.sent(static_cast<std::size_t>(r));
+      continue;
+    }
+    if (r == -1) return Sent::blocked;
+    if (r == -3) return Sent::wants_read;
+    return Sent::failed;
+  }
+}
+
 bool wait_for(const Connection& c, short events, Clock::time_point until,
               const std::atomic<bool>& abort_io) {
   for (;;) {

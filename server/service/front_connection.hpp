@@ -1,5 +1,6 @@
 // One connection of the HTTP front (http_front.hpp): its socket (and TLS session), the bytes read
-// and not yet consumed, its phase and deadline; and the non-blocking I/O on it, plain or TLS.
+// and not yet consumed, what it owes its peer, its phase and deadline; and the non-blocking I/O on
+// it, plain or TLS.
 #pragma once
 
 #include <openssl/ssl.h>
@@ -11,22 +12,26 @@
 #include <cstddef>
 #include <string>
 
-namespace hbake::service::front {
+#include "service/front_outbox.hpp"
 
-using Clock = std::chrono::steady_clock;
+namespace hbake::service::front {
 
 struct Connection {
   int fd = -1;
   SSL* ssl = nullptr;
-  bool handshaken = true;    // false while a TLS handshake is under way
-  bool wants_write = false;  // the TLS handshake waits for the socket to be writable
-  std::string buf;           // bytes read and not yet consumed: buf[pos..]
+  bool handshaken = true;        // false while a TLS handshake is under way
+  bool wants_write = false;      // the TLS handshake waits for the socket to be writable
+  bool send_wants_read = false;  // sending: TLS waits for the socket to be readable
+  std::string buf;               // bytes read and not yet consumed: buf[pos..]
   std::size_t pos = 0;
   std::size_t scanned = 0;  // headers_end's memory
   // body: the gate receives the request's body before a handler runs (front_body.hpp).
-  enum class Phase { idle, headers, body, handler } phase = Phase::idle;
+  // sending: the gate sends the rest of an answer its handler left in `out`.
+  enum class Phase { idle, headers, body, handler, sending } phase = Phase::idle;
   std::size_t body_begin = 0, body_end = 0;  // the body's bytes in buf, once its head is in
   std::size_t reserved = 0;                  // of the gate's body budget
+  std::size_t credential = 0;  // counted against this credential's cap while busy; 0: none
+  Outbox out;                  // what the peer is owed
   Clock::time_point body_start;
   Clock::time_point deadline;
   int served = 0;
@@ -58,6 +63,10 @@ void address_of(const sockaddr_storage& a, std::string& ip, int& port);
 ssize_t raw_read(Connection& c, char* p, std::size_t n);
 // Also -3: TLS wants the socket readable first.
 ssize_t raw_write(Connection& c, const char* p, std::size_t n);
+// Sends what `c` owes its peer (c.out) without blocking.
+enum class Sent { all, blocked, wants_read, failed };
+Sent send_owed(Connection& c);
+
 // Waits for `events` on c.fd until `until` (in slices, so a shutdown's abort is seen).
 bool wait_for(const Connection& c, short events, Clock::time_point until,
               const std::atomic<bool>& abort_io);

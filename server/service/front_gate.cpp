@@ -17,14 +17,23 @@ namespace hbake::service::front {
 
 void Gate::watch(Connection& c, bool add) {
   epoll_event ev{};
-  ev.events = EPOLLIN | EPOLLRDHUP | (c.wants_write ? EPOLLOUT : 0u);
+  // Sending: only whether the peer takes bytes (a half-closed peer's EPOLLRDHUP would fire on
+  // every wait); the next request's bytes wait in the socket until the answer is out.
+  if (c.phase == Connection::Phase::sending)
+    ev.events = c.send_wants_read ? EPOLLIN : EPOLLOUT;
+  else
+    ev.events = EPOLLIN | EPOLLRDHUP | (c.wants_write ? EPOLLOUT : 0u);
   ev.data.fd = c.fd;
   ::epoll_ctl(epoll_fd, add ? EPOLL_CTL_ADD : EPOLL_CTL_MOD, c.fd, &ev);
 }
 
 void Gate::close_connection(Connection& c) {
   if (c.phase == Connection::Phase::headers) shared_.reading--;
+  if (c.phase == Connection::Phase::sending) shared_.sending--;
   body_bytes_ -= c.reserved;
+  release_credential(c);
+  if (const auto it = per_ip_.find(c.remote_ip); it != per_ip_.end() && --it->second <= 0)
+    per_ip_.erase(it);
   ::epoll_ctl(epoll_fd, EPOLL_CTL_DEL, c.fd, nullptr);
   if (c.ssl) {
     if (c.handshaken) SSL_shutdown(c.ssl);  // best effort close_notify, non-blocking
@@ -41,8 +50,32 @@ void Gate::close_all() {
 
 void Gate::set_phase(Connection& c, Connection::Phase p) {
   if (c.phase == Connection::Phase::headers) shared_.reading--;
+  if (c.phase == Connection::Phase::sending) shared_.sending--;
   if (p == Connection::Phase::headers) shared_.reading++;
+  if (p == Connection::Phase::sending) shared_.sending++;
   c.phase = p;
+}
+
+bool Gate::count_credential(Connection& c, std::size_t credential) {
+  const int cap = shared_.limits.max_requests_per_credential;
+  if (credential == 0 || c.credential == credential) return true;
+  release_credential(c);
+  int& busy = busy_per_credential_[credential];
+  if (cap > 0 && busy >= cap) {
+    if (busy == 0) busy_per_credential_.erase(credential);
+    return false;
+  }
+  ++busy;
+  c.credential = credential;
+  return true;
+}
+
+void Gate::release_credential(Connection& c) {
+  if (c.credential == 0) return;
+  if (const auto it = busy_per_credential_.find(c.credential);
+      it != busy_per_credential_.end() && --it->second <= 0)
+    busy_per_credential_.erase(it);
+  c.credential = 0;
 }
 
 void Gate::dispatch(Connection& c) {
@@ -69,7 +102,16 @@ void Gate::advance(Connection& c) {
   }
   if (c.buffered() > 0) {
     if (const std::size_t end = headers_end(c.buf, c.pos, c.scanned); end != std::string::npos) {
-      if (!start_body(c, end)) dispatch(c);
+      const HeadFacts head = scan_head_facts(c.buf, c.pos, end);
+      if (!count_credential(c, head.credential)) {
+        shared_.over_credential++;
+        answer_busy(c, 429, "Too Many Requests", "too_many_requests",
+                    "this credential has " +
+                        std::to_string(shared_.limits.max_requests_per_credential) +
+                        " requests in flight already; retry shortly");
+        return;
+      }
+      if (!start_body(c, head, end)) dispatch(c);
       return;
     }
     if (c.buffered() > shared_.limits.max_header_bytes) {
@@ -83,22 +125,27 @@ void Gate::advance(Connection& c) {
   }
 }
 
-bool Gate::start_body(Connection& c, std::size_t head_end) {
+void Gate::answer_busy(Connection& c, int status, const char* reason, const char* code,
+                       const std::string& message) {
+  // As the API's admission answers it: the client retries shortly (nothing of it was read).
+  const std::string why = "{\"error\": {\"code\": \"" + std::string(code) + "\", \"message\": \"" +
+                          message + "\", \"field\": null}}";
+  const std::string answer = "HTTP/1.1 " + std::to_string(status) + " " + reason +
+                             "\r\nRetry-After: 2\r\nContent-Type: application/json"
+                             "\r\nContent-Length: " +
+                             std::to_string(why.size()) + "\r\nConnection: close\r\n\r\n" + why;
+  if (c.handshaken) [[maybe_unused]]
+    const auto w = raw_write(c, answer.data(), answer.size());
+  close_connection(c);
+}
+
+bool Gate::start_body(Connection& c, const HeadFacts& body, std::size_t head_end) {
   const FrontLimits& l = shared_.limits;
-  const HeadBody body = scan_head_body(c.buf, c.pos, head_end);
   if (!body.length || *body.length == 0 || *body.length > l.max_body_bytes) return false;
   if (body_bytes_ + *body.length > l.body_budget_bytes) {
-    // As the API's admission answers it: the client retries shortly (nothing of it was read).
-    const std::string why = "{\"error\": {\"code\": \"busy\", \"message\": \"request bodies of " +
-                            std::to_string(l.body_budget_bytes >> 20) +
-                            " MiB are being received already; retry shortly\", \"field\": null}}";
-    const std::string answer =
-        "HTTP/1.1 503 Service Unavailable\r\nRetry-After: 2\r\nContent-Type: application/json"
-        "\r\nContent-Length: " +
-        std::to_string(why.size()) + "\r\nConnection: close\r\n\r\n" + why;
-    if (c.handshaken) [[maybe_unused]]
-      const auto w = raw_write(c, answer.data(), answer.size());
-    close_connection(c);
+    answer_busy(c, 503, "Service Unavailable", "busy",
+                "request bodies of " + std::to_string(l.body_budget_bytes >> 20) +
+                    " MiB are being received already; retry shortly");
     return true;
   }
   if (body.expect_size > 0) {  // answered here, not by the library: the body is awaited now
@@ -135,7 +182,42 @@ void Gate::continue_body(Connection& c) {
                     : std::chrono::milliseconds(got * 1000 / l.min_body_bytes_per_second));
 }
 
+void Gate::continue_sending(Connection& c) {
+  const Sent s = send_owed(c);
+  if (s == Sent::failed) {
+    close_connection(c);
+    return;
+  }
+  if (s == Sent::all) {
+    if (c.close_after || shared_.stopping)
+      close_connection(c);
+    else
+      become_idle(c, false);
+    return;
+  }
+  const bool wants_read = s == Sent::wants_read;
+  if (wants_read != c.send_wants_read) {
+    c.send_wants_read = wants_read;
+    watch(c, false);
+  }
+  c.deadline = c.out.deadline(shared_.limits);
+}
+
+void Gate::become_idle(Connection& c, bool add) {
+  release_credential(c);
+  set_phase(c, Connection::Phase::idle);
+  c.deadline = Clock::now() + shared_.limits.idle_timeout;
+  c.wants_write = false;
+  c.send_wants_read = false;
+  watch(c, add);
+  advance(c);  // a pipelined request may be buffered already
+}
+
 void Gate::on_event(Connection& c, std::uint32_t events) {
+  if (c.phase == Connection::Phase::sending) {
+    continue_sending(c);
+    return;
+  }
   if (!c.handshaken) {
     const int r = SSL_accept(c.ssl);
     if (r == 1) {
@@ -193,8 +275,13 @@ void Gate::accept_all() {
       if (errno == EINTR || errno == ECONNABORTED) continue;
       return;  // EAGAIN, or out of descriptors: try again on the next event
     }
-    if (shared_.open >= shared_.limits.max_connections) {
-      shared_.refused++;
+    std::string ip;
+    int port = 0;
+    address_of(peer, ip, port);
+    const int per_ip_cap = shared_.limits.max_connections_per_ip;
+    const bool over_ip = per_ip_cap > 0 && per_ip_.count(ip) && per_ip_[ip] >= per_ip_cap;
+    if (shared_.open >= shared_.limits.max_connections || over_ip) {
+      (over_ip ? shared_.over_ip : shared_.refused)++;
       static const char kBusy[] =
           "HTTP/1.1 503 Service Unavailable\r\nRetry-After: 1\r\nContent-Length: 0\r\n"
           "Connection: close\r\n\r\n";
@@ -207,7 +294,9 @@ void Gate::accept_all() {
     ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     auto c = std::make_unique<Connection>();
     c->fd = fd;
-    address_of(peer, c->remote_ip, c->remote_port);
+    c->remote_ip = ip;
+    c->remote_port = port;
+    per_ip_[ip]++;
     sockaddr_storage local{};
     socklen_t llen = sizeof local;
     if (::getsockname(fd, reinterpret_cast<sockaddr*>(&local), &llen) == 0)
@@ -242,15 +331,19 @@ void Gate::take_back() {
     returned.swap(shared_.back);
   }
   for (Connection* c : returned) {
-    set_phase(*c, Connection::Phase::idle);
-    if (c->close_after || shared_.stopping) {
+    if ((c->close_after && c->out.empty()) || shared_.stopping) {
       close_connection(*c);
       continue;
     }
-    c->deadline = Clock::now() + shared_.limits.idle_timeout;
     c->wants_write = false;
+    c->send_wants_read = false;
+    if (c->out.empty()) {
+      become_idle(*c, true);
+      continue;
+    }
+    set_phase(*c, Connection::Phase::sending);  // the rest of its answer, at the peer's pace
+    c->deadline = c->out.deadline(shared_.limits);
     watch(*c, true);
-    advance(*c);  // a pipelined request may be buffered already
   }
 }
 
@@ -262,6 +355,9 @@ void Gate::expire(Clock::time_point now) {
     if (c->phase == Connection::Phase::headers || c->phase == Connection::Phase::body) {
       shared_.timed_out++;
       answer_and_close(*c, "408 Request Timeout");
+    } else if (c->phase == Connection::Phase::sending) {
+      shared_.timed_out++;  // slower than the minimum send rate: nothing more can be said
+      close_connection(*c);
     } else {
       close_connection(*c);  // idle keep-alive: nothing owed
     }

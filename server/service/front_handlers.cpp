@@ -56,7 +56,9 @@ void Handlers::loop() {
     }
     shared_.in_handler++;
     bool keep = run_request(*c);
-    while (keep && !shared_.stopping && next_request_soon(*c)) keep = run_request(*c);
+    // An answer still owed to a slow reader is the gate's to send: no next request here.
+    while (keep && !shared_.stopping && c->out.empty() && next_request_soon(*c))
+      keep = run_request(*c);
     shared_.in_handler--;
     c->close_after = c->close_after || !keep;
     {

@@ -30,8 +30,8 @@ struct Shared {
   std::mutex back_mutex;
   std::vector<Connection*> back;
 
-  std::atomic<int> open{0}, reading{0}, in_handler{0};
-  std::atomic<long long> timed_out{0}, refused{0};
+  std::atomic<int> open{0}, reading{0}, in_handler{0}, sending{0};
+  std::atomic<long long> timed_out{0}, refused{0}, over_ip{0}, over_credential{0};
 };
 
 }  // namespace hbake::service::front

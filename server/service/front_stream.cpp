@@ -16,14 +16,11 @@ bool ConnStream::is_readable() const {
 }
 
 bool ConnStream::is_writable() const {
-  if (f_.abort_io) return false;
+  if (f_.abort_io || c_.close_after) return false;
   // A peer that hung up: an event stream ends here rather than at its next write.
   char probe;
   const ssize_t r = ::recv(c_.fd, &probe, 1, MSG_PEEK | MSG_DONTWAIT);
-  if (r == 0) return false;
-  pollfd p{c_.fd, POLLOUT, 0};
-  return ::poll(&p, 1, static_cast<int>(f_.limits.write_timeout.count())) > 0 &&
-         !(p.revents & (POLLERR | POLLHUP));
+  return r != 0;  // write() waits, if the peer is slow, at the minimum send rate
 }
 
 ssize_t ConnStream::read(char* ptr, std::size_t size) {
@@ -60,20 +57,31 @@ ssize_t ConnStream::read(char* ptr, std::size_t size) {
 }
 
 ssize_t ConnStream::write(const char* ptr, std::size_t size) {
+  if (c_.close_after) return -1;
+  Outbox& out = c_.out;
   std::size_t done = 0;
-  while (done < size) {
+  // Straight to the socket while nothing is owed before these bytes; the rest is owed, and the
+  // gate sends it once the handler is done (front_outbox.hpp).
+  while (out.empty() && done < size) {
     const ssize_t r = raw_write(c_, ptr + done, size - done);
-    if (r > 0) {
-      done += static_cast<std::size_t>(r);
-      continue;
-    }
-    if (r == -2 || !wait_for(c_, r == -3 ? POLLIN : POLLOUT, Clock::now() + f_.limits.write_timeout,
-                             f_.abort_io)) {
-      c_.close_after = true;
-      return -1;
+    if (r <= 0) break;
+    done += static_cast<std::size_t>(r);
+  }
+  out.owe(ptr + done, size - done);
+  // More owed than a handler may leave to the gate: wait here, at the minimum send rate.
+  for (;;) {
+    const Sent s = send_owed(c_);
+    if (s == Sent::failed) break;
+    if (out.unsent() <= f_.limits.handler_send_buffer) return static_cast<ssize_t>(size);
+    if (!wait_for(c_, s == Sent::wants_read ? POLLIN : POLLOUT, out.deadline(f_.limits),
+                  f_.abort_io)) {
+      if (!f_.abort_io) f_.timed_out++;
+      break;
     }
   }
-  return static_cast<ssize_t>(size);
+  c_.close_after = true;
+  out.drop();
+  return -1;
 }
 
 }  // namespace hbake::service::front

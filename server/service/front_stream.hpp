@@ -1,6 +1,9 @@
 // The stream a handler thread reads one connection's request from and writes its answer to
 // (cpp-httplib's Stream): the buffered header bytes first, then the body from the socket at the
-// minimum average rate once the grace period is over; writes give up after the write timeout.
+// minimum average rate once the grace period is over. Writes go to the socket while it takes
+// them; what a slow peer does not take is owed (front_outbox.hpp), up to the handler's send
+// buffer, and sent by the gate after the handler is done; beyond it the write waits at the
+// minimum send rate, and a peer slower than that is cut off.
 #pragma once
 
 #include <httplib.h>

@@ -1,12 +1,14 @@
 #include "service/http_front.hpp"
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netdb.h>
 #include <netinet/in.h>
 #include <sys/epoll.h>
 #include <sys/eventfd.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -202,6 +204,20 @@ std::optional<std::string> HttpFront::request_range() {
   return taken ? taken->range : std::nullopt;
 }
 
+bool HttpFront::send_file(const httplib::Request& req, const std::filesystem::path& path,
+                          std::uint64_t first, std::uint64_t length) {
+  Connection* c = front::current_connection();
+  if (!c || c->fd < 0 || req.method != "GET") return false;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || static_cast<std::uint64_t>(st.st_size) < first + length) {
+    ::close(fd);
+    return false;
+  }
+  return c->out.owe_file(fd, first, length);
+}
+
 void HttpFront::at_request_end(std::function<void()> f) {
   if (front::Cleanups* c = front::current_cleanups())
     c->push_back(std::move(f));
@@ -211,7 +227,8 @@ void HttpFront::at_request_end(std::function<void()> f) {
 
 HttpFront::Stats HttpFront::stats() const {
   const front::Shared& s = impl_->shared;
-  return {s.open, s.reading, s.in_handler, s.timed_out, s.refused};
+  return {s.open,      s.reading, s.in_handler, s.sending,
+          s.timed_out, s.refused, s.over_ip,    s.over_credential};
 }
 
 namespace {

@@ -28,6 +28,8 @@
 
 #include <chrono>
 #include <cstddef>
+#include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -65,6 +67,15 @@ class HttpFront : public httplib::Server {
   // range itself, the routes that serve files do (byte_ranges.hpp). Outside a request: nullopt.
   static std::optional<std::string> request_range();
 
+  // Leaves bytes [first, first + length) of the file at `path` for the front to send after the
+  // head of the answer to `req` (the request this thread serves): at the peer's pace, a piece at
+  // a time, without this thread (front_outbox.hpp). The route then sets Content-Length and no
+  // body, and calls this last (nothing it does after may fail). False when `req` is not a GET,
+  // is not on a socket (handle_bytes), or the file cannot be opened or is shorter: the route
+  // sends the bytes itself.
+  static bool send_file(const httplib::Request& req, const std::filesystem::path& path,
+                        std::uint64_t first, std::uint64_t length);
+
   // `bytes` as one connection's input through the router, in this thread; returns every byte the
   // server wrote back. For the fuzzer and tests: the same parser and routes as the socket path.
   std::string handle_bytes(std::string_view bytes);
@@ -73,8 +84,11 @@ class HttpFront : public httplib::Server {
     int open = 0;             // connections the front holds
     int reading_headers = 0;  // a request begun, headers incomplete
     int in_handler = 0;       // with a handler thread now
-    long long timed_out = 0;  // closed for missing a deadline, since start
+    int sending = 0;          // the gate sending the rest of an answer to a slow reader
+    long long timed_out = 0;  // closed for missing a deadline or the minimum rate, since start
     long long refused = 0;    // over max_connections, since start
+    long long over_ip = 0;    // over max_connections_per_ip, since start
+    long long over_credential = 0;  // 429 over max_requests_per_credential, since start
   };
   Stats stats() const;
 

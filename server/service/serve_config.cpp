@@ -144,6 +144,13 @@ void read_limits(const ServeOptions& o, ServeConfig& c) {
   c.front.min_body_bytes_per_second =
       static_cast<std::size_t>(in_range(o.min_body_kib_per_second, 0, 1 << 20, "min-body-rate")) *
       1024;
+  c.front.min_send_bytes_per_second =
+      static_cast<std::size_t>(in_range(o.min_send_kib_per_second, 0, 1 << 20, "min-send-rate")) *
+      1024;
+  c.front.max_connections_per_ip =
+      in_range(o.max_connections_per_ip, 0, 1 << 20, "max-connections-per-ip");
+  c.front.max_requests_per_credential =
+      in_range(o.max_requests_per_token, 0, 1 << 20, "max-requests-per-token");
 }
 
 // The lease on the jobs this daemon runs, the drain's grace and the retention of finished jobs.

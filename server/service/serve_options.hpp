@@ -24,6 +24,9 @@ struct ServeOptions {
   int header_timeout_seconds = 10;                  // a request's headers must arrive within this
   int idle_timeout_seconds = 5;           // an idle keep-alive connection is closed after this
   int min_body_kib_per_second = 16;       // a body slower than this (after 5 s) is cut off
+  int min_send_kib_per_second = 16;       // a reader slower than this (after 5 s) is cut off
+  int max_connections_per_ip = 512;       // open connections from one address (0: no cap)
+  int max_requests_per_token = 64;        // one credential's requests in flight (0: no cap)
   std::string tls_cert, tls_key;          // PEM files: serve HTTPS
   std::string auth = "none";              // none (loopback only) | token (service/auth.hpp)
   int tenant_max_queued = 0;              // queued jobs per tenant before 429 (0: no limit)
