@@ -971,6 +971,11 @@ TEST_F(Service, NotReadyUntilKernelsAreBuilt) {
   const std::string metrics = c.Get("/metrics")->body;
   EXPECT_NE(metrics.find("hbake_queue_depth 0"), std::string::npos);
   EXPECT_NE(metrics.find("# TYPE hbake_stage_duration_seconds histogram"), std::string::npos);
+  // The front's connections: this request's own is open and in a handler.
+  EXPECT_NE(metrics.find("hbake_http_connections{state=\"in_handler\"} 1"), std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("hbake_http_connections_cut_total{reason=\"per_ip\"} 0"),
+            std::string::npos);
 }
 
 // The hbake client against the real daemon: submit --wait --out fetches every map intact;

@@ -44,7 +44,8 @@ struct ApiContext {
   std::atomic<std::int64_t> upload_bytes{0};  // request bodies of POST /v1/jobs being received
   std::atomic<int> renders{0};  // render.png and height.png being made (CPU-bound, bounded)
   JobBodyCache job_bodies;
-  DiskReserve disk;  // room for purge and cancel on a full disk
+  DiskReserve disk;                  // room for purge and cancel on a full disk
+  const HttpFront* front = nullptr;  // the front the API is mounted on (its connections' metrics)
 };
 
 }  // namespace hbake::service

@@ -158,7 +158,10 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
                                "text/plain");
              }));
   server.Get("/metrics", guarded(ctx, [&ctx](const auto&, auto& res) {
-               res.set_content(ctx.metrics.render(ctx.store.counts()), "text/plain; version=0.0.4");
+               res.set_content(
+                   ctx.metrics.render(ctx.store.counts(),
+                                      ctx.front ? ctx.front->stats() : HttpFront::Stats{}),
+                   "text/plain; version=0.0.4");
              }));
 }
 

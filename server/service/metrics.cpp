@@ -33,7 +33,8 @@ void Metrics::count_job_finished(JobState state) {
   ++finished_[state_name(state)];
 }
 
-std::string Metrics::render(const std::map<JobState, std::int64_t>& counts) {
+std::string Metrics::render(const std::map<JobState, std::int64_t>& counts,
+                            const HttpFront::Stats& front) {
   std::lock_guard lock(mutex_);
   std::ostringstream o;
   o << "# HELP hbake_queue_depth Jobs waiting for a device.\n# TYPE hbake_queue_depth gauge\n";
@@ -65,6 +66,18 @@ std::string Metrics::render(const std::map<JobState, std::int64_t>& counts) {
        "# TYPE hbake_http_requests_total counter\n";
   for (const auto& [status, n] : requests_)
     o << "hbake_http_requests_total{status=\"" << status << "\"} " << n << "\n";
+  o << "# HELP hbake_http_connections Open connections by what the front does with them.\n"
+       "# TYPE hbake_http_connections gauge\n"
+       "hbake_http_connections{state=\"open\"} "
+    << front.open << "\nhbake_http_connections{state=\"reading_headers\"} " << front.reading_headers
+    << "\nhbake_http_connections{state=\"in_handler\"} " << front.in_handler
+    << "\nhbake_http_connections{state=\"sending\"} " << front.sending << "\n";
+  o << "# HELP hbake_http_connections_cut_total Connections the front closed or refused, by why.\n"
+       "# TYPE hbake_http_connections_cut_total counter\n"
+       "hbake_http_connections_cut_total{reason=\"deadline\"} "
+    << front.timed_out << "\nhbake_http_connections_cut_total{reason=\"max_connections\"} "
+    << front.refused << "\nhbake_http_connections_cut_total{reason=\"per_ip\"} " << front.over_ip
+    << "\nhbake_http_connections_cut_total{reason=\"per_token\"} " << front.over_credential << "\n";
   return o.str();
 }
 

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "service/http_front.hpp"
 #include "service/store_names.hpp"
 
 namespace hbake::service {
@@ -19,8 +20,8 @@ class Metrics {
   void count_request(int status);
   void count_job_finished(JobState state);
 
-  // `counts`: jobs by state from the store.
-  std::string render(const std::map<JobState, std::int64_t>& counts);
+  // `counts`: jobs by state from the store; `front`: the HTTP front's connections now.
+  std::string render(const std::map<JobState, std::int64_t>& counts, const HttpFront::Stats& front);
 
  private:
   struct Histogram {

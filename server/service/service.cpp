@@ -137,6 +137,7 @@ void Service::Impl::start_http() {
   ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, log, draining,
                                      tokens.get());
   front = std::make_unique<HttpFront>(config.front, config.handlers(), config.tls);
+  ctx->front = front.get();
   mount_api(*front, *ctx);
   port = front->bind(config.host, config.port);
   write_port_file();
