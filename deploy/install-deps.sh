@@ -14,6 +14,7 @@ packages=(
   systemd python3-yaml yamllint shellcheck docker-compose  # deploy/validate.sh (label cluster)
   python3-numpy python3-matplotlib python3-venv wrk
   stress                            # scripts/soak-tests.sh: the suite beside a CPU load
+  slowhttptest                      # bench/slow_clients.sh: slow bodies and slow readers
   python3-locust python3-requests   # bench/load (Locust 2.12, Debian)
   python3-pytest                    # client/python tests (ctest label studio)
   blender                           # the Blender add-on test (tests/blender, label studio; 3.4)
