@@ -15,7 +15,7 @@ target_link_libraries(hbake_common PUBLIC OpenSSL::Crypto PRIVATE hbake_warnings
 add_library(hbake_io STATIC io/height_reader.cpp io/map_writer.cpp)
 target_link_libraries(hbake_io PUBLIC hbake_common PRIVATE PkgConfig::OIIO hbake_warnings)
 
-add_library(hbake_cl STATIC cl/cl_error.cpp cl/devices.cpp cl/program_cache.cpp
+add_library(hbake_cl STATIC cl/cl_error.cpp cl/devices.cpp cl/fault_injection.cpp cl/program_cache.cpp
                             cl/kernel_source.cpp)
 target_compile_definitions(hbake_cl PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
                            CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_HPP_ENABLE_EXCEPTIONS)
@@ -46,6 +46,7 @@ add_library(hbake_bake STATIC
   bake/monte_carlo.cpp
   bake/pipeline.cpp
   bake/cost_model.cpp
+  bake/device_fit.cpp
   bake/work_groups.cpp
   bake/render.cpp
   bake/preview.cpp

@@ -8,7 +8,9 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -18,6 +20,7 @@
 
 #include "common/sha256.hpp"
 #include "io/map_writer.hpp"
+#include "png_input.hpp"
 
 namespace fs = std::filesystem;
 
@@ -169,6 +172,27 @@ TEST_F(Cli, RenderShadesTheBakedMapsInAnyFrameAndFormat) {
   EXPECT_EQ(missing.status, 1);
   EXPECT_NE(missing.output.find("no bent_normal map"), std::string::npos) << missing.output;
   EXPECT_EQ(run("render " + plus + " --light 95,0 --out " + (dir_ / "x.exr").string()).status, 2);
+}
+
+// A map whose bake the device cannot hold is refused from its header, at once and with the
+// numbers, before its pixels are decoded (a 16384² bake once failed in clCreateBuffer after 73 s
+// and 19 GB of RSS): here a 16384² horizon map, 32 floats a texel in one buffer.
+TEST_F(Cli, AMapTooLargeForTheDeviceIsRefusedFromItsHeader) {
+  fs::create_directories(dir_);
+  const fs::path big = dir_ / "h16k.png";
+  std::ofstream(big, std::ios::binary) << hbake::test::png16_header_only(16384);
+  const auto t0 = std::chrono::steady_clock::now();
+  const Outcome r = run("bake " + big.string() + " --outputs horizon --horizon-azimuths 32 --out " +
+                        (dir_ / "out").string());
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(r.status, 1) << r.output;
+  EXPECT_NE(r.output.find("16384x16384 bake of these maps needs"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("in its largest buffer; device "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(" per buffer"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("decode"), std::string::npos) << "refused before decoding: " << r.output;
+  EXPECT_LT(seconds, 30.0) << "no work before the refusal";
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "manifest.json"));
 }
 
 TEST_F(Cli, MissingInputIsOneClearLine) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bake/cost_model.hpp"
+#include "bake/device_fit.hpp"
 #include "bake/planner.hpp"
 #include "bake/spec.hpp"
 
@@ -97,6 +98,53 @@ TEST(CostModel, EtaMovesFromTheModelToTheMeasuredRate) {
   EXPECT_LT(early, 9.5);
   EXPECT_GT(early, 1.9);
   EXPECT_DOUBLE_EQ(calibrated_eta(e, 5.0, 1.0), 0.0);
+}
+
+}  // namespace
+}  // namespace hbake
+
+namespace hbake {
+namespace {
+
+// Whether a bake fits a device (device_fit.hpp): its peak against the device's memory, its
+// largest buffer against the largest allocation; the message names both sides.
+TEST(DeviceFit, ABakeOverEitherLimitIsRefusedWithBothNumbers) {
+  BakeSpec spec;
+  spec.outputs = {MapKind::normal, MapKind::shadowed_normal, MapKind::ao, MapKind::bent_normal};
+  const CostEstimate e = estimate_cost(spec, plan_bake(spec), 8192, 8192);
+  cl::DeviceInfo roomy;
+  roomy.id = "gpu:0";
+  roomy.global_memory_bytes = e.device_bytes;
+  roomy.max_allocation_bytes = e.largest_buffer_bytes;
+  EXPECT_EQ(device_fit_problem(e, roomy, 8192, 8192), "") << "exactly enough fits";
+
+  cl::DeviceInfo small = roomy;
+  small.global_memory_bytes = e.device_bytes - 1;
+  const std::string total = device_fit_problem(e, small, 8192, 8192);
+  EXPECT_NE(total.find("8192x8192"), std::string::npos) << total;
+  EXPECT_NE(total.find("gpu:0"), std::string::npos) << total;
+  EXPECT_NE(total.find(human_bytes(e.device_bytes)), std::string::npos) << total;
+  EXPECT_NE(total.find(human_bytes(small.global_memory_bytes)), std::string::npos) << total;
+
+  cl::DeviceInfo narrow = roomy;
+  narrow.max_allocation_bytes = e.largest_buffer_bytes / 2;
+  const std::string one = device_fit_problem(e, narrow, 8192, 8192);
+  EXPECT_NE(one.find(human_bytes(e.largest_buffer_bytes) + " in its largest buffer"),
+            std::string::npos)
+      << one;
+  EXPECT_NE(one.find("allows " + human_bytes(narrow.max_allocation_bytes) + " per buffer"),
+            std::string::npos)
+      << one;
+
+  cl::DeviceInfo unknown;  // limits reported as 0: nothing to check against
+  EXPECT_EQ(device_fit_problem(e, unknown, 8192, 8192), "");
+}
+
+TEST(DeviceFit, BytesReadAsAPersonWouldWriteThem) {
+  EXPECT_EQ(human_bytes(12 * 1024), "12 KiB");
+  EXPECT_EQ(human_bytes(std::uint64_t{512} << 20), "512 MiB");
+  EXPECT_EQ(human_bytes(std::uint64_t{8} << 30), "8.0 GiB");
+  EXPECT_EQ(human_bytes((std::uint64_t{43} << 29)), "21.5 GiB");
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "bake/device_fit.hpp"
 #include "bake/engine.hpp"
 #include "bake/kernel_set.hpp"
 #include "bake/reference.hpp"
@@ -442,7 +443,8 @@ INSTANTIATE_TEST_SUITE_P(EveryAlgorithm, HorizonMap,
                          [](const auto& info) { return algorithm_name(info.param.algorithm); });
 
 // The cost model's memory estimate covers what the engine allocates on the device, and not by
-// much more (it once counted 3/1/3 accumulator planes where the engine allocates 6/2/6).
+// much more (it once counted 3/1/3 accumulator planes where the engine allocates 6/2/6); the same
+// for its largest single buffer, which decides whether a device can take the bake at all.
 TEST(Engine, MemoryEstimateMatchesTheAllocation) {
   Engine engine;
   const HeightField f = test::noise(96, 64, 3);
@@ -463,12 +465,51 @@ TEST(Engine, MemoryEstimateMatchesTheAllocation) {
     s.outputs = {MapKind::normal, MapKind::ao, MapKind::curvature};
     specs.push_back(s);
   }
+  // A bounded search (every light above 30°: the march's per-texel limits) and a bounce.
+  specs.push_back(parse_spec(nlohmann::json{
+      {"horizon", {{"algorithm", "march"}, {"directions", 8}}},
+      {"outputs", {"shadowed_normal"}},
+      {"scene", {{"lights", {{{"type", "directional"}, {"elevation", {30, 90}}}}}}}}));
+  specs.push_back(parse_spec(
+      nlohmann::json{{"horizon", {{"algorithm", "sweep"}, {"directions", 8}}},
+                     {"outputs", {"shadowed_normal", "ao"}},
+                     {"scene",
+                      {{"lights", {{{"type", "directional"}, {"elevation", {0, 90}}}}},
+                       {"interreflection", {{"bounces", 1}, {"albedo", 0.5}, {"ao", true}}}}}}));
   for (const BakeSpec& s : specs) {
     const BakeOutput out = engine.bake(f, s);
     const CostEstimate e = engine.estimate(s, plan_bake(s), f.width, f.height);
     EXPECT_GE(e.device_bytes, out.device_bytes) << s.to_json().dump();
     EXPECT_LE(e.device_bytes, out.device_bytes * 11 / 10) << s.to_json().dump();
+    EXPECT_GE(e.largest_buffer_bytes, out.largest_buffer_bytes) << s.to_json().dump();
+    EXPECT_LE(e.largest_buffer_bytes, out.largest_buffer_bytes * 11 / 10) << s.to_json().dump();
   }
+}
+
+// A bake the device cannot hold is refused before any work, with what it needs and what the
+// device has; one that fits bakes.
+TEST(Engine, ABakeTooLargeForTheDeviceIsRefusedBeforeAnyWork) {
+  Engine engine;
+  BakeSpec s;
+  s.outputs = {MapKind::horizon};  // 32 floats a texel in one buffer
+  s.horizon.map_azimuths = 32;
+  const int side = 32768;
+  const CostEstimate e = engine.estimate(s, plan_bake(s), side, side);
+  ASSERT_GT(e.largest_buffer_bytes, engine.device_info().max_allocation_bytes)
+      << "a 32768² horizon map should exceed any device's largest buffer";
+  try {
+    engine.check_fits(s, plan_bake(s), side, side);
+    FAIL() << "a bake over the device's largest buffer was not refused";
+  } catch (const Error& err) {
+    EXPECT_EQ(err.code(), ErrorCode::image_too_large);
+    const std::string what = err.what();
+    EXPECT_NE(what.find("32768x32768"), std::string::npos) << what;
+    EXPECT_NE(what.find(engine.device_info().id), std::string::npos) << what;
+    EXPECT_NE(what.find(human_bytes(e.largest_buffer_bytes)), std::string::npos) << what;
+    EXPECT_NE(what.find(human_bytes(engine.device_info().max_allocation_bytes)), std::string::npos)
+        << what;
+  }
+  EXPECT_NO_THROW(engine.check_fits(s, plan_bake(s), 256, 256));
 }
 
 }  // namespace

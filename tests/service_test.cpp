@@ -16,6 +16,7 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <optional>
 #include <regex>
 #include <set>
 #include <span>
@@ -28,6 +29,7 @@
 #include <sys/socket.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <tuple>
 
@@ -37,6 +39,7 @@
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
 #include "png_input.hpp"
+#include "service/device_status.hpp"
 #include "service/http_api.hpp"
 #include "spec/spec_fields.hpp"
 #include "store/sqlite_job_store.hpp"
@@ -976,6 +979,120 @@ TEST_F(Service, NotReadyUntilKernelsAreBuilt) {
       << metrics;
   EXPECT_NE(metrics.find("hbake_http_connections_cut_total{reason=\"per_ip\"} 0"),
             std::string::npos);
+}
+
+// A map no device of the daemon can hold is refused at submission from its header, 413 with the
+// numbers, before its pixels are decoded; nothing is queued.
+TEST_F(Service, AMapNoDeviceCanHoldIsRefusedAtSubmission) {
+  start({"--max-pixels", std::to_string(16384 * 16384)});
+  expect_error(submit({{"outputs", {"horizon"}}, {"horizon", {{"map_azimuths", 32}}}},
+                      test::png16_header_only(16384)),
+               413, "too_large", "16384x16384 bake of these maps needs", "height");
+  auto c = daemon_->client();
+  EXPECT_EQ(json::parse(c.Get("/v1/jobs")->body)["jobs"].size(), 0u);
+}
+
+// Sets an environment variable for the daemons this test starts, and takes it back after.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    ::setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (old_)
+      ::setenv(name_, old_->c_str(), 1);
+    else
+      ::unsetenv(name_);
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+
+// An OpenCL error mid-bake (injected on PoCL: cl/fault_injection.hpp) fails the attempt with the
+// call and the status; with no other device the job fails with it. Three in a row quarantine the
+// device: /v1/devices and /metrics say so with the last error, /readyz is not ready, and a new
+// submission is refused saying why.
+TEST_F(Service, ADeviceThatKeepsFailingIsQuarantinedWithItsError) {
+  const ScopedEnv inject("HBAKE_INJECT_DEVICE_ERROR", "pocl:0");
+  auto& d = start();
+  const std::string image = png16_of(test::noise(128, 128, 9));
+  for (int i = 0; i < service::kQuarantineAfter; ++i) {
+    auto r = submit({{"outputs", {"normal", "ao"}}, {"quality", "draft"}}, image);
+    ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no answer");
+    const json job = wait_final(json::parse(r->body)["id"], 90);
+    EXPECT_EQ(job["state"], "failed") << job.dump();
+    EXPECT_EQ(job["error"]["code"], "device") << job.dump();
+    const std::string message = job["error"]["message"];
+    EXPECT_NE(message.find("clEnqueueNDRangeKernel: CL_OUT_OF_RESOURCES (-5) while launching"),
+              std::string::npos)
+        << message;
+    EXPECT_EQ(job["attempts"], 1) << "no other device: not re-queued";
+  }
+  auto c = d.client();
+  json device;
+  for (int i = 0; i < 100; ++i) {  // the worker counts the failure after the job's end lands
+    device = json::parse(c.Get("/v1/devices")->body)["devices"][0];
+    if (device["state"] == "quarantined") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(device["state"], "quarantined") << device.dump();
+  EXPECT_EQ(device["failures_in_a_row"], service::kQuarantineAfter);
+  EXPECT_EQ(device["failed_attempts"], service::kQuarantineAfter);
+  EXPECT_NE(device["last_error"].get<std::string>().find("CL_OUT_OF_RESOURCES"), std::string::npos);
+  const std::string metrics = c.Get("/metrics")->body;
+  EXPECT_NE(metrics.find("hbake_device_quarantined{device=\"pocl:0\"} 1"), std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("hbake_device_failed_attempts_total{device=\"pocl:0\"} 3"),
+            std::string::npos);
+  auto ready = c.Get("/readyz");
+  EXPECT_EQ(ready->status, 503);
+  EXPECT_NE(ready->body.find("every device is quarantined"), std::string::npos) << ready->body;
+  expect_error(submit({{"outputs", {"normal"}}}, image), 503, "no_device", "quarantined", "device");
+}
+
+// With a second device (Mesa's rusticl beside PoCL), a job whose attempt hits a device error goes
+// back to the queue and the healthy device bakes it: every job succeeds, on rusticl, and the jobs
+// PoCL took first show a second attempt.
+TEST_F(Service, AJobWhoseDeviceFailsRunsOnAnotherDevice) {
+  const ScopedEnv icds("OCL_ICD_FILENAMES", "libpocl.so.2:libRusticlOpenCL.so.1");
+  const ScopedEnv rusticl("RUSTICL_ENABLE", "llvmpipe");
+  const ScopedEnv inject("HBAKE_INJECT_DEVICE_ERROR", "pocl:0");
+  daemon_ = std::make_unique<test::Daemon>(
+      dir_ / "var", std::vector<std::string>{"--devices", "pocl:0,rusticl:0"});
+  ASSERT_TRUE(daemon_->wait_live());
+  auto c = daemon_->client();
+  bool ready = false;  // rusticl builds its kernels slowly: up to a few minutes on a loaded machine
+  for (int i = 0; i < 1200 && !ready; ++i) {
+    auto r = c.Get("/readyz");
+    ready = r && r->status == 200;
+    if (!ready) std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  }
+  ASSERT_TRUE(ready) << "pocl:0 and rusticl:0 did not come up";
+  const std::string image = png16_of(test::noise(128, 128, 5));
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) {
+    auto r = submit({{"outputs", {"normal", "shadowed_normal", "ao"}}}, image);
+    ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no answer");
+    ids.push_back(json::parse(r->body)["id"]);
+  }
+  int retried = 0;
+  for (const auto& id : ids) {
+    const json job = wait_final(id, 300);
+    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(job["device"], "rusticl:0") << job.dump();
+    if (job.value("attempts", 0) > 1) ++retried;
+  }
+  const json devices = json::parse(c.Get("/v1/devices")->body)["devices"];
+  long long pocl_failed = 0;
+  for (const auto& dev : devices)
+    if (dev["id"] == "pocl:0") pocl_failed = dev["failed_attempts"];
+  EXPECT_GE(pocl_failed, 1) << devices.dump();
+  EXPECT_EQ(retried, pocl_failed) << "each failed attempt was taken again: " << devices.dump();
 }
 
 // The hbake client against the real daemon: submit --wait --out fetches every map intact;

@@ -57,6 +57,14 @@ std::uint64_t bounce_bytes(const BakeSpec& spec, const Plan& plan, int width, in
          sizeof(HbDirection) * static_cast<std::uint64_t>(spec.horizon.directions);
 }
 
+// The largest of them: the sums, or a bounce-0 map kept as the base.
+std::uint64_t largest_bounce_buffer(const Plan& plan, int width, int height, int lanes) {
+  if (plan.bounces == 0) return 0;
+  const std::uint64_t stride = (width + lanes - 1) / lanes * lanes;
+  const std::uint64_t n = static_cast<std::uint64_t>(width) * height;
+  return std::max(5 * stride * height * sizeof(float), (plan.bounce_c ? 3 : 1) * n * sizeof(float));
+}
+
 // The time on the reference machine, scaled by device_speed: e.seconds and e.horizon_seconds.
 void estimate_seconds(const BakeSpec& spec, const Plan& plan, int width, int height,
                       double device_speed, CostEstimate& e) {
@@ -129,6 +137,10 @@ void estimate_memory(const BakeSpec& spec, const Plan& plan, int width, int heig
   const std::uint64_t common = heights + (plan.normals ? 3 * plane : 0) + 4 * 16;
   std::uint64_t acc = 0;
   for (Accumulator a : plan.accumulators) acc += accumulator_info(a).planes * plane;
+  // The scene's bands per direction live beside the accumulators (one placeholder band without).
+  acc += sizeof(HbSceneBand) * (plan.accumulates(Accumulator::scene_c)
+                                    ? static_cast<std::uint64_t>(h.directions) * HB_SCENE_BANDS
+                                    : 1);
   const std::uint64_t pass = algorithm.device_bytes(spec, plan, width, height, lanes);
   const std::uint64_t pass_map = algorithm.map_device_bytes(spec, plan, width, height, lanes);
   const std::uint64_t shadow_scratch = plan.light_shadows ? n * sizeof(float) : 0;
@@ -144,6 +156,13 @@ void estimate_memory(const BakeSpec& spec, const Plan& plan, int width, int heig
   // any plane exists.
   const std::uint64_t d_upload = heights + n * sizeof(float);
   e.device_bytes = std::max({d_upload, d_horizons, d_finalize, d_bounce});
+  std::uint64_t widest_accumulator = 0;
+  for (Accumulator a : plan.accumulators)
+    widest_accumulator = std::max<std::uint64_t>(widest_accumulator, accumulator_info(a).planes);
+  e.largest_buffer_bytes =
+      std::max({n * sizeof(float), heights, plan.normals ? plane : 0, widest_accumulator * plane,
+                algorithm.largest_buffer(spec, plan, width, height, lanes), horizon_map, o.largest,
+                shadow_scratch, largest_bounce_buffer(plan, width, height, lanes)});
   // Host: the caller's field all along, the texel heights until finalize; before the kernels run
   // the pass's host-built tables (freed once uploaded); the maps read back, one map's device and
   // host copies at once at most.

@@ -19,7 +19,10 @@ struct CostEstimate {
   double seconds = 0.0;            // whole bake on the reference machine, times device_speed
   double horizon_seconds = 0.0;    // the horizon + integration stages alone
   std::uint64_t device_bytes = 0;  // device buffers held at once, at the peak
-  std::uint64_t host_bytes = 0;    // host memory at its peak (heights, then layouts or outputs)
+  // The largest single device buffer (a device allows at most CL_DEVICE_MAX_MEM_ALLOC_SIZE in
+  // one, whatever its total memory).
+  std::uint64_t largest_buffer_bytes = 0;
+  std::uint64_t host_bytes = 0;  // host memory at its peak (heights, then layouts or outputs)
   // Device and host memory together at the bake's largest phase (on a CPU device the buffers
   // live in host memory too): not their sum, since the peaks fall in different phases.
   std::uint64_t process_bytes = 0;

@@ -108,6 +108,7 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
     cl::Buffer b = ctx_.device.create_buffer(bytes, live_);
     device_bytes_ =
         std::max<std::uint64_t>(device_bytes_, static_cast<std::uint64_t>(live_->load()));
+    largest_buffer_ = std::max<std::uint64_t>(largest_buffer_, bytes);
     return b;
   };
   ctx_.progress = [this](double done, const std::string& stage) {
@@ -453,6 +454,7 @@ BakeOutput DeviceBake::finish() {
   out_.maps = in_spec_order(ctx_.spec, std::move(produced_));
   out_.chunks = ctx_.chunks;
   out_.device_bytes = device_bytes_;
+  out_.largest_buffer_bytes = largest_buffer_;
   return std::move(out_);
 }
 

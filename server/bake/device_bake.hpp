@@ -69,6 +69,7 @@ class DeviceBake {
   std::shared_ptr<std::atomic<std::int64_t>> live_ =
       std::make_shared<std::atomic<std::int64_t>>(0);  // device bytes held now
   std::uint64_t device_bytes_ = 0;                     // and the most held at once
+  std::uint64_t largest_buffer_ = 0;                   // the largest single one
   int bounces_done_ = 0;                               // progress within stage "bounce"
   cl::Buffer horizon_;
   std::optional<SceneProjection> scene_;  // with a scene projection (plan: scene_c)

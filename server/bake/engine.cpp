@@ -7,6 +7,7 @@
 
 #include "bake/cost_model.hpp"
 #include "bake/device_bake.hpp"
+#include "bake/device_fit.hpp"
 #include "bake/height_check.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/work_groups.hpp"
@@ -41,6 +42,14 @@ CostEstimate Engine::estimate(const BakeSpec& spec, const Plan& plan, int width,
   return estimate_cost(spec, plan, width, height, lanes_);
 }
 
+void Engine::check_fits(const BakeSpec& spec, const Plan& plan, int width, int height) const {
+  if (!plan.on_device) return;  // the CPU reference holds no device buffer
+  if (const std::string why =
+          device_fit_problem(estimate(spec, plan, width, height), device_.info(), width, height);
+      !why.empty())
+    throw Error(ErrorCode::image_too_large, why);
+}
+
 BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec,
                         const ProgressCallback& progress, const CancelToken* cancel,
                         const HeightField* albedo) {
@@ -57,6 +66,7 @@ BakeOutput Engine::bake(const HeightField& field, const BakeSpec& spec, const Pl
           ? job_plan
           : refine_with_surface(spec, job_plan, surface_facts(field, spec.depth, spec.borders));
   if (cancel && cancel->canceled()) throw Error(ErrorCode::canceled, "bake canceled");
+  check_fits(spec, plan, field.width, field.height);
   if (!plan.on_device) {
     BakeOutput out = bake_exact(field, spec, plan, progress, cancel, albedo);
     out.plan = explain_plan(spec, plan, field.width, field.height, lanes_);

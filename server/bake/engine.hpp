@@ -42,6 +42,10 @@ class Engine {
   // Time and memory of a bake of `plan` before it runs (cost_model.hpp) for this engine's lane
   // width; the time is the reference machine's (device_speed 1).
   CostEstimate estimate(const BakeSpec& spec, const Plan& plan, int width, int height) const;
+  // Refuses, before any work, a bake this device cannot hold: Error(image_too_large) naming the
+  // bake's peak device memory and largest buffer and the device's limits (device_fit.hpp).
+  // bake() calls it; callers that know the size before decoding call it then.
+  void check_fits(const BakeSpec& spec, const Plan& plan, int width, int height) const;
 
   const cl::DeviceInfo& device_info() const { return device_.info(); }
   int lanes() const { return lanes_; }

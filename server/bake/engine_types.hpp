@@ -44,9 +44,10 @@ struct BakeOutput {
   std::string device_id;  // "pocl:0", or "cpu-reference" for the exact path
   std::string device_name;
   int lanes = 1;
-  int chunks = 0;                  // horizon launches enqueued
-  std::uint64_t device_bytes = 0;  // device buffers the bake held at once, at its peak
-  nlohmann::json plan;             // explain_plan of what ran (planner.hpp)
+  int chunks = 0;                          // horizon launches enqueued
+  std::uint64_t device_bytes = 0;          // device buffers the bake held at once, at its peak
+  std::uint64_t largest_buffer_bytes = 0;  // the largest single device buffer it allocated
+  nlohmann::json plan;                     // explain_plan of what ran (planner.hpp)
 };
 
 struct EngineOptions {

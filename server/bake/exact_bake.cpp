@@ -250,6 +250,7 @@ const HorizonAlgorithm& exact_algorithm() {
       [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
       [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
       [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
+      [](const BakeSpec&, const Plan&, int, int, int) -> std::uint64_t { return 0; },
       nullptr};
   return a;
 }

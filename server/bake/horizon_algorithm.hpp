@@ -25,6 +25,10 @@ struct HorizonAlgorithm {
   // the integration: the sweep keeps one direction's slot planes then, not the batch).
   std::uint64_t (*map_device_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,
                                     int lanes);
+  // The largest single device buffer the pass allocates (a device refuses one over
+  // CL_DEVICE_MAX_MEM_ALLOC_SIZE, whatever its total memory).
+  std::uint64_t (*largest_buffer)(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                  int lanes);
   // The most host memory the pass holds at once while it builds what it uploads (layouts,
   // tables; freed once uploaded, so it never coexists with the maps read back).
   std::uint64_t (*host_bytes)(const BakeSpec& spec, const Plan& plan, int width, int height,

@@ -103,6 +103,19 @@ std::uint64_t march_bytes(const BakeSpec& spec, const Plan& plan, int width, int
                                             (plan.light_shadows ? 1 : 0));
 }
 
+// Its largest buffer: the per-texel limits of a bounded search, or a direction table.
+std::uint64_t march_largest_buffer(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                   int lanes) {
+  const std::uint64_t stride = (static_cast<std::uint64_t>(width) + lanes - 1) / lanes * lanes;
+  const std::uint64_t limits =
+      plan.horizon_integrate && plan.search_slope > -INFINITY ? stride * height * sizeof(float) : 4;
+  const int most_directions =
+      std::max({plan.horizon_integrate ? spec.horizon.directions : 0,
+                plan.horizon_map ? spec.horizon.map_azimuths : 0, plan.light_shadows ? 1 : 0});
+  return std::max<std::uint64_t>(limits,
+                                 sizeof(HbDirection) * static_cast<std::uint64_t>(most_directions));
+}
+
 }  // namespace
 
 cl::Buffer upload_march_directions(PassContext& ctx, int count, double phase, int steps) {
@@ -166,8 +179,8 @@ std::unique_ptr<HorizonPass> make_march_pass() {
 
 const HorizonAlgorithm& march_algorithm() {
   // Its tables and the bounded search's limits are built on the host, then uploaded.
-  static const HorizonAlgorithm a{Algorithm::march, march_seconds, march_bytes,
-                                  march_bytes,      march_bytes,   make_march_pass};
+  static const HorizonAlgorithm a{Algorithm::march,     march_seconds, march_bytes,    march_bytes,
+                                  march_largest_buffer, march_bytes,   make_march_pass};
   return a;
 }
 

@@ -6,6 +6,7 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <optional>
 #include <span>
@@ -87,10 +88,12 @@ namespace {
 // A single-channel image: the height map (its spec channel) or the albedo ("auto": RGB ->
 // Rec. 709 luminance), from a file or from stored upload bytes named `name`.
 HeightField read_image(const std::filesystem::path& path, const std::string& name,
-                       const std::string& channel, std::int64_t max_pixels, const char* what) {
+                       const std::string& channel, std::int64_t max_pixels, const char* what,
+                       std::function<void(int, int)> check_size = {}) {
   io::ReadOptions read;
   read.channel = channel;
   read.max_pixels = max_pixels;
+  read.check_size = std::move(check_size);
   if (name.empty()) return io::read_height_file(path.string(), read);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_file_error(std::string("cannot open ") + what, path.string());
@@ -113,7 +116,11 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
                             const ProgressCallback& progress, const CancelToken* cancel) {
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
-  const HeightField field = read_request_height(request);
+  // A map too large for the device is refused from its header, before its pixels are decoded.
+  const HeightField field = read_image(
+      request.height_path, request.height_name, request.spec.channel, request.max_pixels,
+      "height map",
+      [&](int width, int height) { engine.check_fits(request.spec, request.plan, width, height); });
   std::optional<HeightField> albedo;
   if (!request.albedo_path.empty())
     albedo = read_image(request.albedo_path, request.albedo_name, "auto", request.max_pixels,

@@ -268,6 +268,20 @@ std::uint64_t sweep_map_bytes(const BakeSpec& spec, const Plan& plan, int width,
   return sweep_phase_bytes(spec, plan, width, height, lanes, true);
 }
 
+// Its largest buffer: a frame's strips, the slot planes (a batch's while integrating), the hull
+// scratch, or the transposed frame's source rows.
+std::uint64_t sweep_largest_buffer(const BakeSpec& spec, const Plan& plan, int width, int height,
+                                   int lanes) {
+  if (!plan.horizon_integrate && !plan.horizon_map && !plan.light_shadows) return 0;
+  const HbGrid g = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
+  const HbGrid t = layout::transposed(g);
+  const Sizing z = sizing(width, height, lanes, spec.horizon.directions, 0, kCpuSweepScratchBytes);
+  return std::max({layout::column_strip_bytes(g.padded_stride, g.height, lanes),
+                   layout::column_strip_bytes(t.padded_stride, t.height, lanes),
+                   plan.horizon_integrate ? z.slot_bytes : z.pair_bytes, z.pair_bytes,
+                   z.stack_bytes, static_cast<std::uint64_t>(t.padded_stride) * sizeof(int)});
+}
+
 // prepare(): the strips are laid out on the device (layout.cl); the host builds only the
 // transposed frame's table of source rows.
 std::uint64_t sweep_host_bytes(const BakeSpec& spec, const Plan& plan, int width, int height,
@@ -291,8 +305,9 @@ void sweep_slopes_into(PassContext& ctx, const std::string& options, cl::Buffer&
 }
 
 const HorizonAlgorithm& sweep_algorithm() {
-  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds,    sweep_bytes,
-                                  sweep_map_bytes,  sweep_host_bytes, make_sweep_pass};
+  static const HorizonAlgorithm a{Algorithm::sweep, sweep_seconds,        sweep_bytes,
+                                  sweep_map_bytes,  sweep_largest_buffer, sweep_host_bytes,
+                                  make_sweep_pass};
   return a;
 }
 

@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "cl/cl_error.hpp"
+#include "cl/fault_injection.hpp"
 #include "cl/program_cache.hpp"
 #include "common/error.hpp"
 
@@ -270,6 +271,8 @@ Event Device::launch(Kernel& kernel, std::array<std::size_t, 2> global_size,
   try {
     const ::cl::NDRange local =
         local_size[0] == 0 ? ::cl::NullRange : ::cl::NDRange(local_size[0], local_size[1]);
+    if (injected_launch_failure(impl_->info.id, global_size[0] * global_size[1]))
+      throw ::cl::Error(CL_OUT_OF_RESOURCES, "clEnqueueNDRangeKernel");
     impl_->queue.enqueueNDRangeKernel(kernel.impl_->kernel, ::cl::NullRange,
                                       ::cl::NDRange(global_size[0], global_size[1]), local, nullptr,
                                       &ev.impl_->event);

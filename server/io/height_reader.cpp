@@ -393,6 +393,7 @@ HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
   OpenImage img = open_image(proxy, name, options.max_pixels, options.max_dimension);
   const OIIO::ImageSpec& s = img.spec;
   const ChannelChoice choice = choose_channel(s, options.channel, name);
+  if (options.check_size) options.check_size(s.width, s.height);
 
   HeightField field;
   field.width = s.width;

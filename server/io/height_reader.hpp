@@ -13,6 +13,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 
@@ -26,6 +27,9 @@ struct ReadOptions {
   std::string channel = "auto";
   std::int64_t max_pixels = std::int64_t{1} << 28;  // 16384 x 16384
   int max_dimension = 65536;
+  // Called with the image's size once its header is read and checked, before any pixel is
+  // decoded; it throws to refuse the image (a bake too large for its device).
+  std::function<void(int width, int height)> check_size;
 };
 
 // Integer images become v / (2^bits - 1) in [0,1]; float images are returned unchanged.

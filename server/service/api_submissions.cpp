@@ -111,7 +111,7 @@ bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
   for (const auto& w : ctx.store.workers(lease)) {
     if (!w.info.contains("devices") || !w.info["devices"].is_array()) continue;
     for (const auto& d : w.info["devices"]) {
-      if (!d.is_object()) continue;
+      if (!d.is_object() || d.value("quarantined", false)) continue;
       const std::string id = d.value("id", "");
       if (constraint == id || constraint == d.value("kind", "") ||
           constraint == qualified_device(w.id, id))
@@ -219,11 +219,14 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   ctx.disk.restore_if_room();  // a reserve released on a full disk comes back before new work
   const Submission sub = read_submission(req, "POST /v1/jobs");
   const BakeSpec& spec = sub.spec;
-  if (!can_run_in_farm(ctx, spec.device))
+  if (!can_run_in_farm(ctx, spec.device)) {
+    const std::string quarantine = ctx.scheduler.not_ready_reason();
     throw ApiError{503, "no_device",
                    "no device here" + std::string(ctx.store.shared() ? " or in the farm" : "") +
-                       " can run device '" + spec.device + "'",
+                       " can run device '" + spec.device + "'" +
+                       (quarantine.empty() ? "" : " (" + quarantine + ")"),
                    "device"};
+  }
 
   // Everything that can refuse the request without its pixels comes first: an idempotent
   // replay or a full queue never pays for a decode.
@@ -243,6 +246,10 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   io::ReadOptions read;
   read.channel = spec.channel;
   read.max_pixels = ctx.options.max_pixels;
+  // A map no device here can hold is refused from its header (413), before its pixels decode.
+  read.check_size = [&ctx, &spec](int width, int height) {
+    ctx.scheduler.check_fits(spec, plan_bake(spec), width, height);
+  };
   // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
   const HeightField field = io::read_height_memory(bytes, filename, read);
   const std::optional<HeightField> albedo = read_albedo(ctx, sub);

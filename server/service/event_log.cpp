@@ -101,4 +101,18 @@ void EventLog::canceled(const std::string& job) {
   write(LogLevel::info, "canceled", job, json::object(), "job " + job + " canceled");
 }
 
+void EventLog::requeued(const std::string& job, const std::string& device,
+                        const std::string& message) {
+  write(LogLevel::warn, "requeued", job, {{"device", device}, {"message", printable(message)}},
+        "job " + job + " back in the queue: device " + device + " failed: " + message);
+}
+
+void EventLog::quarantined(const std::string& device, int failures, const std::string& message) {
+  write(LogLevel::error, "quarantined", "",
+        {{"device", device}, {"failures", failures}, {"message", printable(message)}},
+        "device " + device + " quarantined after " + std::to_string(failures) +
+            " failed attempts in a row (the last: " + message +
+            "); it takes no more jobs until the daemon restarts");
+}
+
 }  // namespace hbake::service

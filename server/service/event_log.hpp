@@ -33,6 +33,10 @@ class EventLog {
   void finished(const std::string& job, double seconds, const nlohmann::json& stages);
   void failed(const std::string& job, const std::string& code, const std::string& message);
   void canceled(const std::string& job);
+  // An attempt's device failed and the job went back to the queue for another device.
+  void requeued(const std::string& job, const std::string& device, const std::string& message);
+  // A device quarantined after failing attempts in a row.
+  void quarantined(const std::string& device, int failures, const std::string& message);
 
   // Any event: `fields` (an object) beside time, level, event and job (left out when empty) in
   // JSON; `text` the line in plain text, after "hbaked: ".

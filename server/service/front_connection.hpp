@@ -31,6 +31,7 @@ struct Connection {
   std::size_t body_begin = 0, body_end = 0;  // the body's bytes in buf, once its head is in
   std::size_t reserved = 0;                  // of the gate's body budget
   std::size_t credential = 0;  // counted against this credential's cap while busy; 0: none
+  int unsent_when_idle = 0;    // idle: the send queue's unsent bytes at the last deadline
   Outbox out;                  // what the peer is owed
   Clock::time_point body_start;
   Clock::time_point deadline;

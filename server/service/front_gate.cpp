@@ -1,13 +1,16 @@
 #include "service/front_gate.hpp"
 
+#include <linux/sockios.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <openssl/err.h>
 #include <sys/epoll.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -203,7 +206,16 @@ void Gate::continue_sending(Connection& c) {
   c.deadline = c.out.deadline(shared_.limits);
 }
 
+bool Gate::still_draining(Connection& c) {
+  int unsent = 0;  // bytes in the socket's send queue the peer has not acknowledged
+  if (::ioctl(c.fd, SIOCOUTQ, &unsent) != 0 || unsent <= 0 || unsent >= c.unsent_when_idle)
+    return false;
+  c.unsent_when_idle = unsent;
+  return true;
+}
+
 void Gate::become_idle(Connection& c, bool add) {
+  c.unsent_when_idle = std::numeric_limits<int>::max();
   release_credential(c);
   set_phase(c, Connection::Phase::idle);
   c.deadline = Clock::now() + shared_.limits.idle_timeout;
@@ -358,6 +370,8 @@ void Gate::expire(Clock::time_point now) {
     } else if (c->phase == Connection::Phase::sending) {
       shared_.timed_out++;  // slower than the minimum send rate: nothing more can be said
       close_connection(*c);
+    } else if (still_draining(*c)) {
+      c->deadline = now + shared_.limits.idle_timeout;
     } else {
       close_connection(*c);  // idle keep-alive: nothing owed
     }

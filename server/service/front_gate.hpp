@@ -58,6 +58,10 @@ class Gate {
   void continue_sending(Connection& c);
   // Waits for its next request (`add`: back in the epoll set from a handler).
   void become_idle(Connection& c, bool add);
+  // An idle connection whose peer is still taking the end of the last answer from the socket's
+  // send queue (less of it unsent than at the last look): its idle time starts again, so a client
+  // reading a large answer slowly finds its connection open for the next request.
+  bool still_draining(Connection& c);
   void on_event(Connection& c, std::uint32_t events);
   void accept_all();
   void take_back();

@@ -150,17 +150,20 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
                const bool ready = ctx.scheduler.ready() && !ctx.draining && store_problem.empty() &&
                                   disk_problem.empty();
                res.status = ready ? 200 : 503;
-               res.set_content(ready                    ? "ready\n"
-                               : ctx.draining           ? "draining\n"
-                               : !store_problem.empty() ? "store failing: " + store_problem + "\n"
-                               : !disk_problem.empty()  ? disk_problem + "\n"
-                                                        : "starting\n",
+               const std::string devices_problem = ready ? "" : ctx.scheduler.not_ready_reason();
+               res.set_content(ready                      ? "ready\n"
+                               : ctx.draining             ? "draining\n"
+                               : !store_problem.empty()   ? "store failing: " + store_problem + "\n"
+                               : !disk_problem.empty()    ? disk_problem + "\n"
+                               : !devices_problem.empty() ? devices_problem + "\n"
+                                                          : "starting\n",
                                "text/plain");
              }));
   server.Get("/metrics", guarded(ctx, [&ctx](const auto&, auto& res) {
                res.set_content(
                    ctx.metrics.render(ctx.store.counts(),
-                                      ctx.front ? ctx.front->stats() : HttpFront::Stats{}),
+                                      ctx.front ? ctx.front->stats() : HttpFront::Stats{},
+                                      ctx.scheduler.devices()),
                    "text/plain; version=0.0.4");
              }));
 }

@@ -34,7 +34,8 @@ void Metrics::count_job_finished(JobState state) {
 }
 
 std::string Metrics::render(const std::map<JobState, std::int64_t>& counts,
-                            const HttpFront::Stats& front) {
+                            const HttpFront::Stats& front,
+                            const std::vector<DeviceStatus>& devices) {
   std::lock_guard lock(mutex_);
   std::ostringstream o;
   o << "# HELP hbake_queue_depth Jobs waiting for a device.\n# TYPE hbake_queue_depth gauge\n";
@@ -62,6 +63,14 @@ std::string Metrics::render(const std::map<JobState, std::int64_t>& counts,
        "# TYPE hbake_device_busy_seconds_total counter\n";
   for (const auto& [device, s] : busy_)
     o << "hbake_device_busy_seconds_total{device=\"" << device << "\"} " << s << "\n";
+  o << "# HELP hbake_device_quarantined 1 for a device that failed attempts in a row and takes no "
+       "more jobs.\n# TYPE hbake_device_quarantined gauge\n";
+  for (const DeviceStatus& d : devices)
+    o << "hbake_device_quarantined{device=\"" << d.id << "\"} " << (d.quarantined ? 1 : 0) << "\n";
+  o << "# HELP hbake_device_failed_attempts_total Attempts that ended with a device error.\n"
+       "# TYPE hbake_device_failed_attempts_total counter\n";
+  for (const DeviceStatus& d : devices)
+    o << "hbake_device_failed_attempts_total{device=\"" << d.id << "\"} " << d.failed << "\n";
   o << "# HELP hbake_http_requests_total HTTP responses by status.\n"
        "# TYPE hbake_http_requests_total counter\n";
   for (const auto& [status, n] : requests_)

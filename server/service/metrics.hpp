@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "service/device_status.hpp"
 #include "service/http_front.hpp"
 #include "service/store_names.hpp"
 
@@ -20,8 +21,10 @@ class Metrics {
   void count_request(int status);
   void count_job_finished(JobState state);
 
-  // `counts`: jobs by state from the store; `front`: the HTTP front's connections now.
-  std::string render(const std::map<JobState, std::int64_t>& counts, const HttpFront::Stats& front);
+  // `counts`: jobs by state from the store; `front`: the HTTP front's connections now;
+  // `devices`: this daemon's devices now.
+  std::string render(const std::map<JobState, std::int64_t>& counts, const HttpFront::Stats& front,
+                     const std::vector<DeviceStatus>& devices);
 
  private:
   struct Histogram {

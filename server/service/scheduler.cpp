@@ -42,16 +42,25 @@ struct Scheduler::Worker {
   std::string owner;                    // worker_identity()
   std::shared_ptr<CancelToken> cancel;  // of the running job
   std::thread thread;
+  Clock::time_point claim_after;  // after a device error: no claim before this
 };
 
+// Whether a job's `device` constraint lets worker `w` take it: "any", its id, its kind, or its
+// farm-wide "host/id".
+bool Scheduler::takes(const Worker& w, const std::string& constraint) {
+  return constraint == "any" || constraint == w.status.id || constraint == w.status.kind ||
+         constraint == qualified_device(w.owner, w.status.id);
+}
+
 Scheduler::Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, EventLog& log,
-                     std::filesystem::path data_dir, std::int64_t max_pixels)
+                     std::filesystem::path data_dir, std::int64_t max_pixels, int max_attempts)
     : store_(store),
       hub_(hub),
       metrics_(metrics),
       log_(log),
       data_dir_(std::move(data_dir)),
-      max_pixels_(max_pixels) {}
+      max_pixels_(max_pixels),
+      max_attempts_(max_attempts) {}
 
 Scheduler::~Scheduler() {
   drain(std::chrono::milliseconds(0));
@@ -74,7 +83,9 @@ void Scheduler::start(const std::vector<std::string>& devices) {
     auto w = std::make_unique<Worker>();
     w->engine = std::make_unique<Engine>(sel);
     const auto& info = w->engine->device_info();
-    w->status = {info.id, info.name, info.kind, false, ""};
+    w->status.id = info.id;
+    w->status.name = info.name;
+    w->status.kind = info.kind;
     w->owner = worker_identity(info.id);
     workers_.push_back(std::move(w));
   }
@@ -129,19 +140,70 @@ bool Scheduler::ready() const {
   std::lock_guard lock(mutex_);
   if (queue_only_) return !stopping_;
   if (workers_.empty() || stopping_) return false;
-  for (const auto& w : workers_)
+  bool usable = false;
+  for (const auto& w : workers_) {
+    if (w->status.quarantined) continue;
     if (!w->status.ready) return false;
-  return true;
+    usable = true;
+  }
+  return usable;
+}
+
+std::string Scheduler::not_ready_reason() const {
+  std::lock_guard lock(mutex_);
+  if (queue_only_ || workers_.empty()) return "";
+  std::string why;
+  for (const auto& w : workers_) {
+    if (!w->status.quarantined) return "";
+    why += (why.empty() ? "" : "; ") + w->status.id + ": " + w->status.last_error;
+  }
+  return "every device is quarantined after " + std::to_string(kQuarantineAfter) +
+         " failures in a row (" + why + ")";
 }
 
 bool Scheduler::can_run(const std::string& constraint) const {
   std::lock_guard lock(mutex_);
   if (queue_only_) return true;  // no device here to judge by
   for (const auto& w : workers_)
-    if (constraint == "any" || constraint == w->status.id || constraint == w->status.kind ||
-        constraint == qualified_device(w->owner, w->status.id))
+    if (!w->status.quarantined && takes(*w, constraint)) return true;
+  return false;
+}
+
+void Scheduler::check_fits(const BakeSpec& spec, const Plan& plan, int width, int height) const {
+  std::lock_guard lock(mutex_);
+  if (queue_only_ || store_.shared()) return;
+  std::optional<Error> first;
+  for (const auto& w : workers_) {
+    if (w->status.quarantined || !takes(*w, spec.device)) continue;
+    try {
+      w->engine->check_fits(spec, plan, width, height);
+      return;
+    } catch (const Error& e) {
+      if (!first) first = e;
+    }
+  }
+  if (first) throw *first;
+}
+
+bool Scheduler::another_device_for(const Worker& self, const std::string& constraint) const {
+  if (store_.shared()) return true;  // the farm's workers claim from the same queue
+  for (const auto& w : workers_)
+    if (w.get() != &self && w->status.ready && !w->status.quarantined && takes(*w, constraint))
       return true;
   return false;
+}
+
+bool Scheduler::count_device_failure(Worker& w, const JobRecord& job, const std::string& message) {
+  std::lock_guard lock(mutex_);
+  DeviceStatus& s = w.status;
+  s.failed++;
+  s.last_error = message;
+  if (++s.failures >= kQuarantineAfter && !s.quarantined) {
+    s.quarantined = true;
+    log_.quarantined(s.id, s.failures, message);
+  }
+  w.claim_after = Clock::now() + std::chrono::seconds(2 * s.failures);
+  return job.attempts < max_attempts_ && another_device_for(w, job.spec.device);
 }
 
 std::vector<DeviceStatus> Scheduler::devices() const {
@@ -167,6 +229,16 @@ void Scheduler::run_worker(Worker& w) {
     w.status.ready = true;
   }
   while (!stopping_) {
+    {
+      // Quarantined: nothing more. After a failure: wait before claiming (longer the more in a
+      // row), so that a healthy device takes the job this one gave back.
+      std::unique_lock lock(mutex_);
+      if (w.status.quarantined || Clock::now() < w.claim_after) {
+        wake_.wait_until(lock, w.status.quarantined ? Clock::now() + std::chrono::milliseconds(500)
+                                                    : w.claim_after);
+        continue;
+      }
+    }
     std::optional<JobRecord> job;
     try {
       job = store_.claim_next(w.owner, w.status.id, w.status.kind);
@@ -372,6 +444,17 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
       attempt_progress(store_, hub_, job.id, attempt, *token, lost), *token, requeue_on_cancel_);
   end.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   metrics_.add_device_busy(w.status.id, end.seconds);
+  if (!end.requeued && end.state == JobState::failed && end.error.is_object() &&
+      end.error.value("code", "") == "device") {
+    const std::string message = end.error.value("message", "");
+    if (count_device_failure(w, job, message)) {
+      end.requeued = true;  // for another device; this attempt's error goes to the log
+      log_.requeued(job.id, w.status.id, message);
+    }
+  } else if (end.state == JobState::succeeded) {
+    std::lock_guard lock(mutex_);
+    w.status.failures = 0;
+  }
   AttemptRecorder{store_, hub_, metrics_, log_, data_dir_, stopping_}(w.owner, job.id, attempt, end,
                                                                       lost);
   std::lock_guard lock(mutex_);

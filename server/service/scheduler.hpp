@@ -5,6 +5,13 @@
 // attempt; a refused attempt (the job was re-queued meanwhile) is dropped, recording nothing.
 // Nothing escapes a worker: every error becomes the job's error. A job that ends in any state but
 // succeeded lists no outputs, and whatever files its bake wrote are removed.
+//
+// A device that fails (an OpenCL error mid-bake): the attempt ends with the call and status;
+// where another device can take the job (another ready device here, or the farm's workers on a
+// shared store) and the job has attempts left, it goes back to the queue, and the failing worker
+// waits before it claims again so that a healthy device takes it first; otherwise the job fails
+// with that error. A device that fails kQuarantineAfter attempts in a row is quarantined: it
+// claims nothing more until the daemon restarts, and says why (/v1/devices, /metrics).
 #pragma once
 
 #include <atomic>
@@ -19,6 +26,7 @@
 #include <vector>
 
 #include "bake/engine.hpp"
+#include "service/device_status.hpp"
 #include "service/event_hub.hpp"
 #include "service/event_log.hpp"
 #include "service/metrics.hpp"
@@ -30,17 +38,12 @@ namespace hbake::service {
 // "host/pid/device" (worker_of gives the worker back).
 std::string local_worker_id();
 
-struct DeviceStatus {
-  std::string id, name, kind;
-  bool ready = false;
-  std::string job;  // running job id, empty when idle
-};
-
 class Scheduler {
  public:
   // `log` hears each attempt start and end (event_log.hpp).
+  // `max_attempts`: the claims a job gets (a device error re-queues a job only below it).
   Scheduler(JobStore& store, EventHub& hub, Metrics& metrics, EventLog& log,
-            std::filesystem::path data_dir, std::int64_t max_pixels);
+            std::filesystem::path data_dir, std::int64_t max_pixels, int max_attempts);
   // Each attempt bakes into its own folder (attempt_out_dir); only an attempt the store accepted
   // as the job's end moves its maps to DATA/jobs/<id>/out, so a worker that lost its claim (a
   // lease that expired while it was stopped) never writes over the maps of the one that holds it.
@@ -59,14 +62,29 @@ class Scheduler {
 
   // Whether a worker of this daemon runs job `id` now.
   bool runs(const std::string& id) const;
+  // Every device that is not quarantined is ready, and one at least is not quarantined.
   bool ready() const;
+  // Why not ready(), for /readyz: "" when ready or still starting.
+  std::string not_ready_reason() const;
   bool can_run(const std::string& constraint) const;
+  // Throws Error(image_too_large) when no device of this daemon that can run `spec.device` can
+  // hold a width x height bake of `spec` as `plan` runs it (Engine::check_fits: the first such
+  // device's reason). With nothing to judge by (queue only, or a shared store: the farm may have
+  // a larger device) it returns.
+  void check_fits(const BakeSpec& spec, const Plan& plan, int width, int height) const;
   std::vector<DeviceStatus> devices() const;
 
  private:
   struct Worker;
+  static bool takes(const Worker& w, const std::string& constraint);
   void run_worker(Worker& w);
   void run_job(Worker& w, JobRecord job);
+  // After an attempt that ended with a device error on `w`: counts it (quarantining `w` at
+  // kQuarantineAfter in a row) and says whether the job goes back to the queue for another device.
+  bool count_device_failure(Worker& w, const JobRecord& job, const std::string& message);
+  // Whether a device other than `w` can take a job with `constraint` (a ready, unquarantined one
+  // here; the farm's, on a shared store). Caller holds mutex_.
+  bool another_device_for(const Worker& w, const std::string& constraint) const;
 
   JobStore& store_;
   EventHub& hub_;
@@ -74,6 +92,7 @@ class Scheduler {
   EventLog& log_;
   std::filesystem::path data_dir_;
   std::int64_t max_pixels_;
+  int max_attempts_;
   std::vector<std::unique_ptr<Worker>> workers_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;

@@ -90,8 +90,8 @@ void Service::Impl::open_tokens() {
 
 // The scheduler and its devices, the lease on the jobs they run, the farm's changes, retention.
 void Service::Impl::start_workers() {
-  scheduler =
-      std::make_unique<Scheduler>(*store, hub, metrics, log, config.data_dir, config.max_pixels);
+  scheduler = std::make_unique<Scheduler>(*store, hub, metrics, log, config.data_dir,
+                                          config.max_pixels, config.lease.max_attempts);
   // Registered before the first claim: another daemon's reaper must see this worker alive.
   lease = std::make_unique<LeaseKeeper>(
       *store, local_worker_id(), [this] { return heartbeat_info(); }, config.lease,
@@ -111,8 +111,15 @@ nlohmann::json Service::Impl::heartbeat_info() const {
   nlohmann::json devices = nlohmann::json::array();
   if (scheduler)
     for (const auto& d : scheduler->devices())
-      devices.push_back(
-          {{"id", d.id}, {"name", d.name}, {"kind", d.kind}, {"ready", d.ready}, {"job", d.job}});
+      devices.push_back({{"id", d.id},
+                         {"name", d.name},
+                         {"kind", d.kind},
+                         {"ready", d.ready},
+                         {"job", d.job},
+                         {"quarantined", d.quarantined},
+                         {"failures_in_a_row", d.failures},
+                         {"failed_attempts", d.failed},
+                         {"last_error", d.last_error}});
   return nlohmann::json{{"listen", config.listen}, {"devices", devices}};
 }
 
