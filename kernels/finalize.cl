@@ -65,6 +65,7 @@ __kernel void finalize_maps(HbGrid g, HbFinalize f, HbRnmFinalize rf, HbSceneFin
                             __global const HbSceneBand* scene_bands, __global float* out_normal,
                             __global float* out_c, __global float* out_ao, __global float* out_bent,
                             __global float* out_rnm) {
+  (void)scene_bands;  // the integration kernels' shared argument tail; finalize needs no bands
   const int col = get_global_id(0), row = get_global_id(1);
   if (col >= g.width || row >= g.height) return;
   const int p = row * g.stride + col, plane = g.stride * g.height;

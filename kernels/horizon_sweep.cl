@@ -195,7 +195,9 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
       // The horizon point: its height and its distance ahead along the line.
       const intL has_top = valid && size - lost >= 1;
       const floatL dist = (x - top_x) * step;
+#if SWEEP_REWALK
       const floatL slope = select((floatL)(-INFINITY), (top_h - h) / dist, has_top);
+#endif
       const floatL top_out = select((floatL)(-INFINITY), top_h, has_top);
       const floatL dist_out = select((floatL)(1.0f), dist, has_top);
 
@@ -248,7 +250,14 @@ __kernel void sweep_horizons(HbGrid b, HbSweepDirection d, HbSweepChunk ch, HbSl
         VSTOREL((size - 2) & (STACK_CAP - 1), at);
         VSTOREL(sec_x, sx);
         VSTOREL(sec_h, sh);
-        for (int l = 0; l < LANES; ++l) my_stack[at[l] * LANES + l] = (float2)(sx[l], sh[l]);
+        // Component by component: `= (float2)(sx[l], sh[l])` reached Oclgrind 21.10 (LLVM 14) as
+        // `store <2 x float> undef` followed by the two element stores, which its
+        // --uninitialized check reported once per push (docs/numerics.md, Oclgrind).
+        for (int l = 0; l < LANES; ++l) {
+          __global float* e = (__global float*)(my_stack + at[l] * LANES + l);
+          e[0] = sx[l];
+          e[1] = sh[l];
+        }
       }
       lost = select(lost, max(lost, size - 1 - STACK_CAP), spill);
       const intL shift = valid && size - lost >= 1;

@@ -90,7 +90,10 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
                                 __global const float* slots, const SweepTexel* t, int col0,
                                 int row) {
   const intL all = (intL)(-1);
-  floatL f, prev_line, cur_line;
+  floatL f;
+#if SWEEP_SAMPLING < 2
+  floatL prev_line, cur_line;  // the texel's height carried to each line (sampling 0 and 1)
+#endif
   intL prev_ok = all, cur_ok = all;
   int i_cur, i_prev;
   const floatL h_texel = t->texel;
@@ -100,8 +103,10 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
     f = (floatL)(sweep_fraction(d.line_slope, (float)row, &whole));
     i_cur = slot_index(s, col0, row);
     i_prev = slot_index(s, col0 - 1, row);
+#if SWEEP_SAMPLING < 2
     prev_line = t->left + f * (h_texel - t->left);
     cur_line = h_texel + f * (t->right - h_texel);
+#endif
     if (!g.wrap) {
       const intL c = (intL)(col0) + SWEEP_INTL(LANE_IOTA);
       cur_ok = sweep_slot_inside(c, f, g.width);
@@ -114,8 +119,10 @@ inline floatL sweep_texel_slope(HbGrid g, HbSweepDirection d, HbSlotLayout s,
     f = base - floor(base);
     i_cur = slot_index(s, col0, row);
     i_prev = slot_index(s, col0, row - 1);
+#if SWEEP_SAMPLING < 2
     prev_line = t->up + f * (h_texel - t->up);
     cur_line = h_texel + f * (t->down - h_texel);
+#endif
     if (!g.wrap) {
       cur_ok = sweep_slot_inside((intL)(row), f, g.height);
       prev_ok = sweep_slot_inside((intL)(row - 1), f, g.height);

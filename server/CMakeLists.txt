@@ -34,6 +34,7 @@ add_library(hbake_bake STATIC
   bake/engine_testing.cpp
   bake/horizon_algorithm.cpp
   bake/device_bake.cpp
+  bake/program_variants.cpp
   bake/device_layout.cpp
   bake/march_pass.cpp
   bake/sweep_pass.cpp

@@ -50,6 +50,9 @@ add_dependencies(cli_tests hbaked)
 # vs themselves under symmetries, with stated tolerances.
 hbake_test(golden_tests golden hard_cases_test.cpp invariants_test.cpp)
 
+# Other OpenCL implementations, a simulator and strict compiles (label portability).
+add_subdirectory(portability)
+
 # The job store on temporary SQLite files, the data-dir guards, the event hub and the checks on
 # the daemon's options (serve_config_test.cpp): no device, no daemon.
 find_package(SQLite3 REQUIRED)

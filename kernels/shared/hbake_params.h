@@ -3,7 +3,10 @@
 #ifndef HBAKE_PARAMS_H
 #define HBAKE_PARAMS_H
 
-#ifdef __OPENCL_VERSION__
+/* Device side: __OPENCL_C_VERSION__ is the language version every OpenCL C 1.2+ compiler defines;
+ * __OPENCL_VERSION__ (the device's version) is left to the runtime, and clang alone does not
+ * define it (scripts/strict-kernels.sh compiles with clang directly). */
+#if defined(__OPENCL_C_VERSION__) || defined(__OPENCL_VERSION__)
 typedef int hb_int;
 typedef float hb_float;
 #else

@@ -9,6 +9,7 @@
 #include "bake/device_layout.hpp"
 #include "bake/maps.hpp"
 #include "bake/march_schedule.hpp"
+#include "bake/program_variants.hpp"
 #include "bake/rnm_basis.hpp"
 #include "bake/work_groups.hpp"
 #include "common/error.hpp"
@@ -25,13 +26,6 @@ namespace {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// The kernels' build options: the lane width and the RNM basis (rnm_basis.hpp), the same for
-// every bake on a device, so a new output set or map size never compiles anything; what a bake
-// integrates and writes travels in HbGrid (accumulate, outputs), read from the map table.
-std::string program_options(int lanes) {
-  return "-DLANES=" + std::to_string(lanes) + rnm_basis_options();
 }
 
 int accumulate_bits(const Plan& plan) {

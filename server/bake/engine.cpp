@@ -9,6 +9,7 @@
 #include "bake/device_bake.hpp"
 #include "bake/height_check.hpp"
 #include "bake/horizon_pass.hpp"
+#include "bake/program_variants.hpp"
 #include "bake/work_groups.hpp"
 #include "common/error.hpp"
 
@@ -32,8 +33,10 @@ Engine::Engine(const std::string& device_selector, EngineOptions options)
     : device_(cl::Device::open(device_selector)), options_(options) {
   return_freed_planes_to_the_system();
   lanes_ = options_.lanes > 0 ? options_.lanes : default_lanes(device_.info());
-  if (lanes_ != 1 && lanes_ != 2 && lanes_ != 4 && lanes_ != 8 && lanes_ != 16)
+  if (!valid_lanes(lanes_))
     throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
+  if (!valid_sweep_sampling(options_.sweep_sampling))
+    throw Error(ErrorCode::invalid_spec, "sweep_sampling must be 0, 1, 2 or 3", "sweep_sampling");
   if (options_.chunk_samples <= 0) options_.chunk_samples = default_chunk_samples(device_.info());
 }
 

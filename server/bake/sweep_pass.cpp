@@ -12,6 +12,7 @@
 #include "bake/device_layout.hpp"
 #include "bake/horizon_pass.hpp"
 #include "bake/kernel_set.hpp"
+#include "bake/program_variants.hpp"
 #include "bake/work_groups.hpp"
 
 namespace hbake {
@@ -106,7 +107,7 @@ class SweepPass final : public HorizonPass {
     allocate_slots(ctx, ctx.plan.horizon_integrate ? z_.batch : 1);
     stack_ = ctx.create(z_.stack_bytes);
     const std::string sweep_options =
-        options + " -DSWEEP_SAMPLING=" + std::to_string(ctx.options.sweep_sampling);
+        sweep_program_options(options, ctx.options.sweep_sampling);
     sweep_ =
         kernels::build<kernels::SweepHorizons>(ctx.device, kernels::kSweepHorizons, sweep_options);
     if (ctx.plan.horizon_integrate)
