@@ -21,6 +21,7 @@ add_library(hbake_client STATIC
   list_command.cpp
   devices_command.cpp
   batch.cpp
+  batch_command.cpp
 )
 target_include_directories(hbake_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_client PUBLIC nlohmann_json::nlohmann_json hbake_spec

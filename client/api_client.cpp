@@ -20,6 +20,10 @@ ClientError::ClientError(ErrorKind kind, std::string message, int status, std::s
       message_(std::move(message)),
       retry_after_s_(retry_after_s) {}
 
+std::string string_field(const json& j, const char* key) {
+  return j.is_object() && j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : "";
+}
+
 namespace {
 
 // Percent-encodes everything outside RFC 3986's unreserved set.
@@ -154,7 +158,7 @@ std::string ApiClient::url(const std::string& api_path) const {
   return base_path_ + api_path;
 }
 
-json ApiClient::submit(const SubmitRequest& request) {
+json ApiClient::submit(const SubmitRequest& request, bool* found_existing) {
   httplib::MultipartFormDataItems items = {
       {"spec", request.spec.dump(), "", "application/json"},
       {"height", request.height_bytes, request.height_filename, "application/octet-stream"}};
@@ -163,7 +167,10 @@ json ApiClient::submit(const SubmitRequest& request) {
         {"albedo", request.albedo_bytes, request.albedo_filename, "application/octet-stream"});
   httplib::Headers headers;
   if (!request.idempotency_key.empty()) headers.emplace("Idempotency-Key", request.idempotency_key);
-  return parse_body(http_->Post(url("/v1/jobs"), headers, items), options_.server);
+  const httplib::Result r = http_->Post(url("/v1/jobs"), headers, items);
+  json job = parse_body(r, options_.server);
+  if (found_existing) *found_existing = r->status == 200;
+  return job;
 }
 
 json ApiClient::job(const std::string& id) {

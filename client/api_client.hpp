@@ -76,6 +76,9 @@ struct ListQuery {
   std::string page_token;
 };
 
+// j[key] where j is an object holding a string there, else "" (absent, null, another type).
+std::string string_field(const json& j, const char* key);
+
 // Called with each chunk of an event stream as it arrives; return false to stop reading.
 using StreamChunk = std::function<bool(const char* data, std::size_t size)>;
 
@@ -87,12 +90,14 @@ class ApiClient {
   ApiClient(const ApiClient&) = delete;
   ApiClient& operator=(const ApiClient&) = delete;
 
-  json submit(const SubmitRequest& request);  // POST /v1/jobs
-  json job(const std::string& id);            // GET /v1/jobs/{id}
-  json list(const ListQuery& query);          // GET /v1/jobs
-  json cancel(const std::string& id);         // DELETE /v1/jobs/{id}
-  void purge(const std::string& id);          // DELETE /v1/jobs/{id}?purge=true (204)
-  json devices();                             // GET /v1/devices
+  // POST /v1/jobs. `found_existing`, when given, is set to whether the server answered with the
+  // job it already had for the Idempotency-Key (200) rather than a new one (202).
+  json submit(const SubmitRequest& request, bool* found_existing = nullptr);
+  json job(const std::string& id);     // GET /v1/jobs/{id}
+  json list(const ListQuery& query);   // GET /v1/jobs
+  json cancel(const std::string& id);  // DELETE /v1/jobs/{id}
+  void purge(const std::string& id);   // DELETE /v1/jobs/{id}?purge=true (204)
+  json devices();                      // GET /v1/devices
 
   // GET /v1/jobs/{id}/events, handing raw bytes to `on_chunk`. Returns normally when the server
   // ends the stream (or on_chunk stops it); throws ClientError(http) for a non-200 answer and

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -75,30 +77,52 @@ void write_record(const fs::path& folder, const std::string& key, const json& jo
 }
 
 // POST /v1/jobs, waiting out 429 and 503 answers (queue full, rate limited, draining, busy) as
-// Retry-After says (1 s when it does not), at most 30 times.
-json submit_with_retry(ApiClient& api, const SubmitRequest& req) {
+// Retry-After says (1 s when it does not), at most 30 times, or until `stop` is set.
+json submit_with_retry(ApiClient& api, const SubmitRequest& req, bool& found_existing,
+                       const std::atomic<bool>* stop) {
   for (int attempt = 1;; ++attempt) {
     try {
-      return api.submit(req);
+      return api.submit(req, &found_existing);
     } catch (const ClientError& e) {
       const bool busy = e.kind() == ErrorKind::http && (e.status() == 429 || e.status() == 503);
-      if (!busy || attempt >= 30) throw;
+      if (!busy || attempt >= 30 || (stop && *stop)) throw;
       std::this_thread::sleep_for(
           std::chrono::seconds(std::clamp(e.retry_after_s().value_or(1), 1, 30)));
     }
   }
 }
 
-// Submits the item's job. The key finds the job of an earlier run in any state: one that failed
-// or was canceled is removed and baked again (the batch is re-run to get its maps).
-json submit_item(ApiClient& api, const SubmitRequest& req) {
-  json submitted = submit_with_retry(api, req);
+// Submits the item's job and says how it was obtained. The key finds the job of an earlier run in
+// any state: one that failed or was canceled is removed and baked again (the batch is re-run to
+// get its maps); one queued, running or succeeded is taken as it is.
+json submit_item(ApiClient& api, const SubmitRequest& req, BatchItem& item,
+                 const std::atomic<bool>* stop) {
+  bool existing = false;
+  json submitted = submit_with_retry(api, req, existing, stop);
   const std::string earlier = submitted.value("state", "");
-  if (earlier == "failed" || earlier == "canceled") {
+  if (existing && (earlier == "failed" || earlier == "canceled")) {
     api.purge(submitted.value("id", ""));
-    submitted = submit_with_retry(api, req);
+    submitted = submit_with_retry(api, req, existing, stop);
   }
+  item.obtained = existing ? kReattached : kBaked;
   return submitted;
+}
+
+// An interrupted item's job: canceled (a finished one answers 409 and is read instead), then
+// read until it is final, for up to 5 s (a running job stops within a chunk).
+json cancel_in_flight(ApiClient& api, const std::string& id) {
+  json job;
+  try {
+    job = api.cancel(id);
+  } catch (const ClientError& e) {
+    if (e.kind() != ErrorKind::http || e.status() != 409) throw;
+    job = api.job(id);
+  }
+  for (int i = 0; i < 20 && !is_final_state(string_field(job, "state")); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    job = api.job(id);
+  }
+  return job;
 }
 
 // One item of the batch, start to end: skipped where an earlier run left its maps in its
@@ -113,26 +137,35 @@ void bake_item(ApiClient& api, const json& spec, const BatchOptions& options, Ba
   const fs::path folder = options.out_dir / item.name;
   if (already_done(folder, req.idempotency_key)) {
     item.state = "succeeded";
-    item.cached = true;
+    item.obtained = kSkipped;
     return;
   }
-  const json submitted = submit_item(api, req);
+  const std::atomic<bool>* stop = options.wait.stop;
+  const json submitted = submit_item(api, req, item, stop);
   item.job_id = submitted.value("id", "");
   if (item.job_id.empty()) throw ClientError(ErrorKind::protocol, "the server's job has no id");
-  const json job = wait_for_job(api, item.job_id, options.wait, [&](const JobView& v) {
+  json job = wait_for_job(api, item.job_id, options.wait, [&](const JobView& v) {
     item.progress = v;
     item.state = v.state;
     report(item);
   });
-  item.state = job.value("state", "");
+  if (!is_final_state(string_field(job, "state")) && !options.keep_running)
+    job = cancel_in_flight(api, item.job_id);
+  item.state = string_field(job, "state");
+  item.bake_seconds =
+      seconds_between(string_field(job, "started_at"), string_field(job, "finished_at"));
   if (item.state == "succeeded") {
     fetch_outputs(api, job, FetchOptions{folder, ""});
     write_record(folder, req.idempotency_key, job);
+  } else if (!is_final_state(item.state)) {
+    item.error = options.keep_running ? "interrupted: left " + item.state + " on the server"
+                                      : "interrupted: still " + item.state + " after its cancel";
   } else {
     const json err = job.value("error", json());
     item.error = err.is_object() && err.contains("message") && err["message"].is_string()
                      ? err["message"].get<std::string>()
                      : "the job was " + item.state;
+    if (stop && *stop && item.state == "canceled") item.error = "interrupted: canceled";
   }
 }
 
@@ -207,6 +240,33 @@ std::string batch_key(const std::string& height_bytes, const json& spec) {
   return "hbake-batch-" + sha256_bytes(sha256_bytes(height_bytes) + "\n" + spec.dump());
 }
 
+std::optional<double> seconds_between(const std::string& a, const std::string& b) {
+  // Whole seconds through timegm, the fraction apart; both must end in Z (UTC).
+  auto parse = [](const std::string& t) -> std::optional<double> {
+    std::tm tm{};
+    int consumed = 0;
+    if (std::sscanf(t.c_str(), "%4d-%2d-%2dT%2d:%2d:%2d%n", &tm.tm_year, &tm.tm_mon, &tm.tm_mday,
+                    &tm.tm_hour, &tm.tm_min, &tm.tm_sec, &consumed) != 6 ||
+        t.empty() || t.back() != 'Z')
+      return std::nullopt;
+    tm.tm_year -= 1900;
+    tm.tm_mon -= 1;
+    double fraction = 0.0;
+    const std::size_t from = static_cast<std::size_t>(consumed);
+    const std::string rest = t.substr(from, t.size() - 1 - std::min(from, t.size() - 1));
+    if (!rest.empty()) {
+      if (rest[0] != '.' || rest.size() < 2 ||
+          rest.find_first_not_of("0123456789", 1) != std::string::npos)
+        return std::nullopt;
+      fraction = std::stod("0" + rest);
+    }
+    return static_cast<double>(::timegm(&tm)) + fraction;
+  };
+  const auto ta = parse(a), tb = parse(b);
+  if (!ta || !tb) return std::nullopt;
+  return *tb - *ta;
+}
+
 std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<fs::path>& files,
                                  const json& spec, const BatchOptions& options,
                                  const std::function<void(const BatchItem&)>& on_update) {
@@ -228,7 +288,8 @@ std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<
   std::atomic<std::size_t> next{0};
   auto worker = [&] {
     std::unique_ptr<ApiClient> api;
-    for (std::size_t i = next++; i < items.size(); i = next++) {
+    const std::atomic<bool>* stop = options.wait.stop;
+    for (std::size_t i = next++; i < items.size() && !(stop && *stop); i = next++) {
       BatchItem& item = items[i];
       const auto t0 = std::chrono::steady_clock::now();
       try {
@@ -242,6 +303,7 @@ std::vector<BatchItem> run_batch(const ClientOptions& client, const std::vector<
         item.error = e.what();
       }
       item.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      item.ended = true;
       report(item);
     }
   };

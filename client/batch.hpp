@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,26 +32,45 @@ std::string batch_key(const std::string& height_bytes, const json& spec);
 // The record a finished item leaves in its folder.
 inline constexpr const char* kBatchRecord = "hbake-batch.json";
 
+// How an item's maps were obtained in this run.
+inline constexpr const char* kBaked = "baked";            // a new job, baked for this run
+inline constexpr const char* kReattached = "reattached";  // the server's job for the item's key
+inline constexpr const char* kSkipped = "skipped";        // its folder held them: nothing asked
+
 struct BatchItem {
   std::filesystem::path file;
   std::string name;
-  std::string state = "pending";  // pending, queued, running, succeeded, failed, canceled, error
+  // pending (not started), queued, running, succeeded, failed, canceled, error (the client's)
+  std::string state = "pending";
+  std::string obtained;  // kBaked, kReattached, kSkipped; empty while it has no job
   std::string job_id;
   JobView progress;
-  double seconds = 0.0;
+  // The job's time on its worker (finished_at - started_at, as the server reports them); absent
+  // for a skipped item and a job that never started.
+  std::optional<double> bake_seconds;
+  double seconds = 0.0;  // the wall-clock time this run spent on the item
   std::string error;
-  bool cached = false;  // found complete in its folder: nothing asked of the server
+  bool ended = false;  // the item's last report: its state is the one it ends this run with
 };
 
 struct BatchOptions {
   std::filesystem::path out_dir;
   int jobs = 4;
-  WaitOptions wait;
+  WaitOptions wait;  // wait.stop, once set, interrupts the batch (below)
+  // On an interrupt: leave the items' jobs queued or running on the server (else cancel them).
+  bool keep_running = false;
 };
+
+// The seconds between two of the server's UTC timestamps ("2026-12-13T23:10:00.123Z"), b - a;
+// nullopt when either is not one.
+std::optional<double> seconds_between(const std::string& a, const std::string& b);
 
 // Runs the batch: items in input order, each submitted, followed and fetched by one of
 // options.jobs workers (one connection each). on_update(item) is called, serialised, on every
-// change. One item's failure is recorded in it; the others go on.
+// change. One item's failure is recorded in it; the others go on. Once options.wait.stop is set
+// no item starts, and each item in flight has its job canceled (unless options.keep_running; a
+// running job is waited for a few seconds to stop) and ends with the job's state then; a job that
+// finished meanwhile is fetched as usual.
 std::vector<BatchItem> run_batch(const ClientOptions& client,
                                  const std::vector<std::filesystem::path>& files, const json& spec,
                                  const BatchOptions& options,

@@ -12,7 +12,7 @@ namespace hbake::client {
 namespace detail {
 
 std::string str(const json& j, const char* key) {
-  return j.is_object() && j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : "";
+  return string_field(j, key);
 }
 
 std::string with_field(const std::string& field, const std::string& message) {

@@ -41,8 +41,9 @@ struct SubmitArgs {
   cli::SpecFlags spec;               // --spec FILE and the flags laid over it
   std::string idempotency_key;
   bool wait = false;
-  std::string out_dir;  // with wait: fetch the outputs here; a batch: DIR/<name>/
-  int jobs = 0;         // a batch's jobs in flight (0: not given; 4)
+  std::string out_dir;        // with wait: fetch the outputs here; a batch: DIR/<name>/
+  int jobs = 0;               // a batch's jobs in flight (0: not given; 4)
+  bool keep_running = false;  // a batch's Ctrl-C leaves its jobs in flight on the server
 };
 
 struct FetchArgs {
@@ -69,7 +70,7 @@ class Commands {
 
  private:
   int finish(const json& job, const std::string& out_dir);  // exit code from a final job
-  int batch(const SubmitArgs& args, const json& spec);
+  int batch(const SubmitArgs& args, const json& spec);      // batch_command.cpp
 
   GlobalOptions options_;
   Console console_;

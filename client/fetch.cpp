@@ -36,10 +36,6 @@ std::string extension_for(const std::string& format) {
   return ".exr";
 }
 
-std::string string_field(const json& j, const char* key) {
-  return j.contains(key) && j[key].is_string() ? j[key].get<std::string>() : std::string();
-}
-
 // A job's file name becomes a path inside out_dir: never let it climb out.
 void check_file_name(const std::string& name) {
   if (name.empty() || name == "." || name == ".." || name.find('/') != std::string::npos ||

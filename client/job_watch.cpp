@@ -94,6 +94,7 @@ void ProgressReporter::finish() {
 json wait_for_job(ApiClient& api, const std::string& id, const WaitOptions& options,
                   const std::function<void(const JobView&)>& on_update) {
   JobView view;
+  auto stopped = [&] { return options.stop && options.stop->load(); };
   auto report = [&] {
     if (on_update) on_update(view);
   };
@@ -114,7 +115,7 @@ json wait_for_job(ApiClient& api, const std::string& id, const WaitOptions& opti
           if (e.name == "state" && d.is_string()) view.state = d;  // a bare "running"
           report();
         }
-        return !is_final_state(view.state);
+        return !is_final_state(view.state) && !stopped();
       });
     } catch (const ClientError& e) {
       // The stream is a convenience: a broken or refused one (503 too_many_streams) means
@@ -128,6 +129,7 @@ json wait_for_job(ApiClient& api, const std::string& id, const WaitOptions& opti
     apply_update(view, job);
     if (is_final_state(view.state)) break;
     report();
+    if (stopped()) return job;
     std::this_thread::sleep_for(options.poll_interval);
   }
   report();

@@ -2,6 +2,7 @@
 // start or breaks, and the progress display both feed.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <functional>
 #include <optional>
@@ -50,11 +51,14 @@ class ProgressReporter {
 struct WaitOptions {
   std::chrono::milliseconds poll_interval{500};
   bool use_events = true;  // false: poll only
+  // Set (by a signal handler, say): wait_for_job stops within about a second, the stream's
+  // keepalive, and returns the job as last read, not final.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 // Follows job `id` until it is succeeded, failed or canceled and returns its final JSON (from
-// GET /v1/jobs/{id}). `on_update` sees every change. Throws ClientError when the job cannot be
-// read (404, server gone).
+// GET /v1/jobs/{id}), or until options.stop is set. `on_update` sees every change. Throws
+// ClientError when the job cannot be read (404, server gone).
 json wait_for_job(ApiClient& api, const std::string& id, const WaitOptions& options,
                   const std::function<void(const JobView&)>& on_update);
 

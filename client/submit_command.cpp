@@ -1,16 +1,11 @@
 // hbake submit HEIGHT...: one height map as a bake job (--wait follows it, --out then fetches
-// it), or several, a folder or a pattern as a batch (batch.hpp), with the spec flags of the
-// field table (spec/spec_flags.hpp) that `hbaked bake` has too.
-#include <algorithm>
-#include <cstdio>
+// it), or several, a folder or a pattern as a batch (batch.hpp, batch_command.cpp), with the spec
+// flags of the field table (spec/spec_flags.hpp) that `hbaked bake` has too.
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <map>
 #include <memory>
-#include <utility>
 
-#include "batch.hpp"
 #include "command.hpp"
 #include "commands.hpp"
 
@@ -23,123 +18,6 @@ std::string read_file_bytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ClientError(ErrorKind::usage, "cannot open height map '" + path + "'");
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
-// What a batch cannot take: no --out, one --idempotency-key or one --albedo for every map.
-void check_batch_args(const SubmitArgs& args) {
-  if (args.out_dir.empty())
-    throw ClientError(ErrorKind::usage,
-                      "--out: a batch needs --out DIR (each map into DIR/<name>/)");
-  if (!args.idempotency_key.empty())
-    throw ClientError(
-        ErrorKind::usage,
-        "--idempotency-key: a batch derives one key per map (its SHA-256 and the spec)");
-  if (args.spec.albedo_file)
-    throw ClientError(ErrorKind::usage,
-                      "--albedo: one albedo image cannot serve a batch of height maps; submit "
-                      "maps with albedo images one at a time");
-}
-
-// A batch on stderr: one line per item when it ends; on a terminal, in between, an overall bar
-// with the items in flight, redrawn in place; elsewhere a "batch: N/M done" line per item.
-class BatchProgress {
- public:
-  BatchProgress(const Console& console, std::filesystem::path out_dir, std::size_t total,
-                std::size_t width)
-      : err_(console.err),
-        tty_(console.err_is_tty),
-        out_dir_(std::move(out_dir)),
-        total_(total),
-        width_(width) {}
-
-  void update(const BatchItem& item) {
-    const bool final =
-        item.cached || item.state == "error" || (is_final_state(item.state) && item.seconds > 0);
-    if (!final) {
-      const int pct = item.progress.fraction ? static_cast<int>(*item.progress.fraction * 100) : 0;
-      const auto it = running_.find(item.name);
-      if (item.state == "running" && (it == running_.end() || it->second != pct)) {
-        running_[item.name] = pct;
-        if (tty_) bar();
-      }
-      return;
-    }
-    running_.erase(item.name);
-    ++finished_;
-    bad_ += item.state != "succeeded";
-    if (tty_) err_ << "\r\x1b[K";
-    err_ << ended_line(item) << "\n";
-    if (tty_)
-      bar();
-    else
-      err_ << "batch: " << finished_ << "/" << total_ << " done" << not_succeeded() << "\n";
-  }
-
- private:
-  std::string not_succeeded() const {
-    return bad_ ? ", " + std::to_string(bad_) + " not succeeded" : "";
-  }
-
-  // "<name padded>  succeeded 12.3 s  job <id>[: <error>]"
-  std::string ended_line(const BatchItem& item) const {
-    std::string line =
-        item.cached ? "succeeded (already in " + (out_dir_ / item.name).string() + ")" : item.state;
-    if (!item.cached) {
-      char secs[32];
-      std::snprintf(secs, sizeof secs, " %.1f s", item.seconds);
-      line += secs;
-    }
-    if (!item.job_id.empty()) line += "  job " + item.job_id;
-    if (!item.error.empty()) line += ": " + item.error;
-    std::string name = item.name;
-    name.resize(width_, ' ');
-    return name + "  " + line;
-  }
-
-  void bar() {
-    const int cells = 30;
-    const int full = total_ ? static_cast<int>(cells * finished_ / total_) : cells;
-    err_ << "\r[" << std::string(static_cast<std::size_t>(full), '#')
-         << std::string(static_cast<std::size_t>(cells - full), '.') << "] " << finished_ << "/"
-         << total_ << " done" << not_succeeded();
-    for (const auto& [name, pct] : running_) err_ << "  " << name << " " << pct << "%";
-    err_ << "\x1b[K" << std::flush;
-  }
-
-  std::ostream& err_;
-  bool tty_;
-  std::filesystem::path out_dir_;
-  std::size_t total_, width_;
-  std::size_t finished_ = 0, bad_ = 0;
-  std::map<std::string, int> running_;  // name -> percent, of the items in flight
-};
-
-// The batch's summary on `out`: a table, or with `as_json` one object per map.
-void print_summary(std::ostream& out, const std::vector<BatchItem>& items, std::size_t width,
-                   bool as_json) {
-  if (as_json) {
-    json list = json::array();
-    for (const auto& i : items)
-      list.push_back({{"name", i.name},
-                      {"file", i.file.string()},
-                      {"state", i.state},
-                      {"job", i.job_id.empty() ? json() : json(i.job_id)},
-                      {"seconds", i.seconds},
-                      {"cached", i.cached},
-                      {"error", i.error.empty() ? json() : json(i.error)}});
-    out << list.dump(2) << "\n";
-    return;
-  }
-  char row[512];
-  std::snprintf(row, sizeof row, "%-*s  %-10s %8s  %s\n", static_cast<int>(width), "NAME", "STATE",
-                "SECONDS", "ERROR");
-  out << row;
-  for (const auto& i : items) {
-    std::snprintf(row, sizeof row, "%-*s  %-10s %8.1f  %s\n", static_cast<int>(width),
-                  i.name.c_str(), (i.cached ? "done" : i.state).c_str(), i.seconds,
-                  i.error.c_str());
-    out << row;
-  }
 }
 
 }  // namespace
@@ -182,22 +60,6 @@ int Commands::submit(const SubmitArgs& args) {
   return watch(id, args.out_dir);
 }
 
-int Commands::batch(const SubmitArgs& args, const json& spec) {
-  check_batch_args(args);
-  const auto files = expand_batch_inputs(args.heights);
-  BatchOptions options{args.out_dir, args.jobs > 0 ? args.jobs : 4, options_.wait};
-  std::size_t width = 4;
-  for (const auto& n : batch_names(files)) width = std::max(width, n.size());
-  BatchProgress progress(console_, options.out_dir, files.size(), width);
-  const auto items = run_batch(options_.client, files, spec, options,
-                               [&](const BatchItem& item) { progress.update(item); });
-  if (console_.err_is_tty) console_.err << "\n";
-  print_summary(console_.out, items, width, options_.json);
-  const bool all_ok = std::all_of(items.begin(), items.end(),
-                                  [](const BatchItem& i) { return i.state == "succeeded"; });
-  return all_ok ? kExitOk : kExitFailed;
-}
-
 namespace {
 
 // One map's --out without --wait is refused first, before --server is even looked at.
@@ -232,6 +94,9 @@ Command add_submit_command(CLI::App& app) {
   submit->add_option("--jobs", s->jobs, "a batch's jobs in flight (default 4; makes a batch)")
       ->check(CLI::PositiveNumber)
       ->type_name("N");
+  submit->add_flag("--keep-running", s->keep_running,
+                   "a batch stopped by Ctrl-C leaves its jobs in flight on the server (default: "
+                   "cancels them); the rerun takes them up");
   return {submit, [s](const GlobalOptions& g, const Console& console) {
             return run_submit(*s, g, console);
           }};

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -78,8 +79,9 @@ class FakeServer {
       submit.content_length = req.get_header_value("Content-Length");
       submit.authorization = req.get_header_value("Authorization");
       submit.idempotency_key = req.get_header_value("Idempotency-Key");
+      ++submits;
       if (submit_error) return reply(res, submit_error->first, submit_error->second);
-      reply(res, 202, jobs.front());
+      reply(res, submit_status, jobs.front());
     });
     server_.Get(R"(/v1/jobs/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
       std::lock_guard lock(mutex_);
@@ -120,6 +122,7 @@ class FakeServer {
                 });
     server_.Delete(R"(/v1/jobs/([^/]+))", [this](const httplib::Request&, httplib::Response& res) {
       std::lock_guard lock(mutex_);
+      ++cancels;
       if (hc::is_final_state(jobs.back()["state"]))
         return reply(res, 409, error_body("conflict", "job already finished", ""));
       reply(res, 200, make_job("canceled"));
@@ -157,8 +160,9 @@ class FakeServer {
   int sse_status = 200;
   std::map<std::string, std::string> outputs;  // "ao.exr" -> bytes ("FAIL": answer 500)
   std::optional<std::pair<int, json>> submit_error;
+  int submit_status = 202;  // 200: the job the Idempotency-Key already had
   SeenSubmit submit;
-  int job_gets = 0, event_streams = 0;
+  int submits = 0, job_gets = 0, event_streams = 0, cancels = 0;
   std::vector<std::string> output_formats;
   std::string list_query;
 
@@ -590,6 +594,84 @@ TEST(ClientBatch, KeyFollowsTheBytesAndTheSpecNotItsKeyOrder) {
   EXPECT_EQ(k, "hbake-batch-2769b0b3dd1b5748ed777431aeaf13e46ffaf7e4a64b76dc09826f335af74ce8");
   EXPECT_EQ(k, "hbake-batch-" + hc::sha256_bytes(hc::sha256_bytes("height bytes") + "\n" +
                                                  R"({"depth":0.05,"outputs":["ao"]})"));
+}
+
+TEST(ClientBatch, SecondsBetweenTheServersTimestamps) {
+  EXPECT_DOUBLE_EQ(*hc::seconds_between("2026-12-13T23:10:00.250Z", "2026-12-13T23:10:07.750Z"),
+                   7.5);
+  EXPECT_DOUBLE_EQ(*hc::seconds_between("2026-12-31T23:59:59Z", "2027-01-01T00:00:01.5Z"), 2.5);
+  EXPECT_FALSE(hc::seconds_between("", "2026-12-13T23:10:07.750Z"));
+  EXPECT_FALSE(hc::seconds_between("2026-12-13T23:10:00.250", "2026-12-13T23:10:07.750Z"));
+  EXPECT_FALSE(hc::seconds_between("2026-12-13T23:10:00.2x5Z", "2026-12-13T23:10:07.750Z"));
+}
+
+// A batch of one map against the fake server, into dir/out; `stop`, when given, interrupts it.
+std::vector<hc::BatchItem> batch_of_one(FakeServer& server, const TempDir& dir,
+                                        const std::function<void(const hc::BatchItem&)>& seen,
+                                        std::atomic<bool>* stop = nullptr,
+                                        bool keep_running = false) {
+  write_text(dir.path() / "rock.png", "height bytes");
+  hc::BatchOptions options{
+      dir.path() / "out", 2, {std::chrono::milliseconds(20), true, stop}, keep_running};
+  return hc::run_batch(at(server.url()), {dir.path() / "rock.png"}, json::object(), options, seen);
+}
+
+TEST(ClientBatch, AReattachedJobShowsItsBakeTimeAndARerunSkipsTheMap) {
+  FakeServer server;
+  TempDir dir;
+  json done = succeeded_job_with(server, dir);
+  done["started_at"] = "2026-12-13T23:10:00.250Z";
+  done["finished_at"] = "2026-12-13T23:10:07.750Z";
+  server.jobs = {make_job("running", 0.5, "horizon_integrate"), done};
+  server.submit_status = 200;  // the key's job from an earlier run
+  const auto items = batch_of_one(server, dir, nullptr);
+  ASSERT_EQ(items.size(), 1u);
+  EXPECT_EQ(items[0].state, "succeeded");
+  EXPECT_EQ(items[0].obtained, "reattached");
+  ASSERT_TRUE(items[0].bake_seconds);
+  EXPECT_DOUBLE_EQ(*items[0].bake_seconds, 7.5);  // the job's, not this run's wait
+  EXPECT_TRUE(items[0].ended);
+  EXPECT_EQ(read_text(dir.path() / "out" / "rock" / "ao.exr"), "EXR bytes of ao");
+
+  const auto again = batch_of_one(server, dir, nullptr);
+  EXPECT_EQ(again[0].state, "succeeded");
+  EXPECT_EQ(again[0].obtained, "skipped");
+  EXPECT_FALSE(again[0].bake_seconds);
+  EXPECT_TRUE(again[0].job_id.empty());
+  auto lock = server.lock();
+  EXPECT_EQ(server.submits, 1);  // the rerun asked nothing
+}
+
+TEST(ClientBatch, AnInterruptCancelsTheJobInFlightUnlessKeptRunning) {
+  FakeServer server;
+  TempDir dir;
+  server.jobs = {make_job("running", 0.3, "horizon_integrate")};
+  std::atomic<bool> stop{false};
+  auto interrupt_when_running = [&](const hc::BatchItem& i) {
+    if (i.state == "running") stop = true;
+  };
+  auto items = batch_of_one(server, dir, interrupt_when_running, &stop);
+  EXPECT_EQ(items[0].state, "canceled");
+  EXPECT_EQ(items[0].obtained, "baked");
+  EXPECT_EQ(items[0].error, "interrupted: canceled");
+  {
+    auto lock = server.lock();
+    EXPECT_EQ(server.cancels, 1);
+  }
+  stop = false;
+  items = batch_of_one(server, dir, interrupt_when_running, &stop, true);
+  EXPECT_EQ(items[0].state, "running");
+  EXPECT_EQ(items[0].error, "interrupted: left running on the server");
+  {
+    auto lock = server.lock();
+    EXPECT_EQ(server.cancels, 1);
+  }
+  // Interrupted before it starts: nothing is submitted.
+  items = batch_of_one(server, dir, nullptr, &stop);
+  EXPECT_EQ(items[0].state, "pending");
+  EXPECT_TRUE(items[0].obtained.empty());
+  auto lock = server.lock();
+  EXPECT_EQ(server.submits, 2);
 }
 
 TEST(ClientCli, HelpListsEveryCommandAndTheExitCodes) {

@@ -242,7 +242,8 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
   // Whatever else each command offers is its own, never a spec field.
   EXPECT_EQ(minus(bake, spec), (std::set<std::string>{"--help", "--out", "--lanes", "--quiet"}));
   EXPECT_EQ(minus(submit, spec),
-            (std::set<std::string>{"--help", "--idempotency-key", "--wait", "--out", "--jobs"}));
+            (std::set<std::string>{"--help", "--idempotency-key", "--wait", "--out", "--jobs",
+                                   "--keep-running"}));
 }
 
 }  // namespace

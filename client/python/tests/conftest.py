@@ -4,6 +4,7 @@ HBAKED names the daemon binary (ctest passes it; default build/release/server/hb
 HBAKE_EXAMPLES the bundled examples folder. Each daemon gets its own data dir and an ephemeral
 port (hbaked writes it to DATA/hbaked.port); it is stopped with SIGTERM, then SIGKILL.
 """
+import os
 import signal
 import struct
 import subprocess
@@ -19,6 +20,9 @@ REPO = HERE.parents[2]
 sys.path.insert(0, str(HERE.parent))
 
 from daemon import EXAMPLES, HBAKED, Daemon  # noqa: E402,F401  (re-exported for the tests)
+
+# The C++ client, for the tests that compare with it or run its batch (ctest passes it).
+HBAKE = os.environ.get("HBAKE_CLIENT", str(REPO / "build" / "release" / "client" / "hbake"))
 
 
 @pytest.fixture(scope="session")
