@@ -197,8 +197,8 @@ class Task:
     def _cancel(self, job):
         try:
             job.cancel()
-        except hbake.HbakeError:
-            pass  # already finished: the worker reports that
+        except (hbake.HbakeError, TimeoutError):
+            pass  # already finished, or still stopping: the worker reports how it ended
 
     def poll(self, context) -> bool:
         """Applies the queued events; True once the bake ended (maps loaded if it succeeded)."""

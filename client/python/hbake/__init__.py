@@ -8,13 +8,18 @@
 """
 from .client import BatchItem, Client, Job, batch_key, normalised_spec
 from .errors import HbakeError, JobNotSucceeded, ServerUnreachable
+from .types import Device, Plan, PlanEffect, PlanStage
 
 __all__ = [
     "BatchItem",
     "Client",
+    "Device",
     "HbakeError",
     "Job",
     "JobNotSucceeded",
+    "Plan",
+    "PlanEffect",
+    "PlanStage",
     "ServerUnreachable",
     "batch_key",
     "normalised_spec",

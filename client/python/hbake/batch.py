@@ -7,12 +7,14 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple,
                     Union)
 
 from .errors import HbakeError
 from .files import _atomic_write, _safe_file_name, _sha256_file
+from .job import JOB_RECORD
 from .transport import ImageInput, _read_image, normalised_spec
 
 if TYPE_CHECKING:
@@ -35,8 +37,32 @@ def batch_key(height: bytes, spec: Dict[str, Any]) -> str:
 
 @dataclass
 class BatchItem:
-    """One input of Client.submit_many: its state as the batch goes (``queued``, ``running``,
-    then ``succeeded``, ``failed``, ``canceled`` or ``error``)."""
+    """One input of Client.submit_many, as the batch goes and as it ended.
+
+    on_update sees an item on every change while it is in flight (``queued``, ``running``) and
+    once more, last, in its final state: ``succeeded`` (its maps in its folder), ``failed``,
+    ``canceled`` (the job's) or ``error`` (the client's: a refused submission, a broken
+    download).
+
+    Attributes:
+        path: the height map's file (None for bytes).
+        name: its folder's name under out_dir (the file's stem, made unique).
+        state: as above; ``pending`` before it starts.
+        obtained: how its maps were got: ``baked`` (a job this batch submitted), ``reattached``
+            (the daemon's job for its key, from an earlier run, taken up instead of baked
+            again), ``skipped`` (its folder already held them; nothing asked of the daemon);
+            None while it has no job, or when its submission failed. The C++ client's batch
+            table shows the same.
+        job_id: its job's id (None for a skipped item).
+        fraction: the bake's progress, 0.0 to 1.0.
+        stage: the bake's stage (Job.stage), ``""`` before it has a job.
+        bake_seconds: the job's time on its worker (its ``finished_at`` - ``started_at``), not
+            the batch's wait; None for a skipped item or a job that never started.
+        seconds: the wall-clock seconds this run spent on the item.
+        error: why it did not succeed, or None.
+        cached: the same as ``obtained == "skipped"``.
+        files: the maps in its folder (job.json and hbake-batch.json are beside them).
+    """
     path: Optional[Path]
     name: str
     state: str = "pending"
@@ -47,6 +73,23 @@ class BatchItem:
     error: Optional[str] = None
     cached: bool = False
     files: List[Path] = field(default_factory=list)
+    obtained: Optional[str] = None
+    bake_seconds: Optional[float] = None
+
+
+def _utc(timestamp: Optional[str]) -> Optional[float]:
+    """The daemon's UTC timestamp (``2026-12-13T23:10:00.123Z``) as seconds since the epoch."""
+    if not isinstance(timestamp, str) or not timestamp.endswith("Z"):
+        return None
+    try:
+        return datetime.fromisoformat(timestamp[:-1] + "+00:00").timestamp()
+    except ValueError:
+        return None
+
+
+def _bake_seconds(job: "Job") -> Optional[float]:
+    start, end = _utc(job.data.get("started_at")), _utc(job.data.get("finished_at"))
+    return None if start is None or end is None else end - start
 
 
 def _batch_names(heights: Iterable[ImageInput]) -> List[Tuple[ImageInput, str]]:
@@ -67,12 +110,13 @@ def _batch_names(heights: Iterable[ImageInput]) -> List[Tuple[ImageInput, str]]:
 
 
 def _submit_with_retry(client: "Client", height: ImageInput, spec: Dict[str, Any], key: str,
-                       attempts: int = 30) -> "Job":
-    """submit(), waiting out 429 and 503 answers (queue full, rate limited, draining, busy) as
-    Retry-After says (1 s when it does not)."""
+                       attempts: int = 30) -> Tuple["Job", bool]:
+    """Client._submit(): the job and whether the daemon already had it for the key, waiting out
+    429 and 503 answers (queue full, rate limited, draining, busy) as Retry-After says (1 s
+    when it does not)."""
     for attempt in range(1, attempts + 1):
         try:
-            return client.submit(height, spec, idempotency_key=key)
+            return client._submit(height, spec, key, None)
         except HbakeError as e:
             if e.status not in (429, 503) or attempt == attempts:
                 raise
@@ -103,31 +147,34 @@ def _bake_item(client: "Client", item: BatchItem, source: ImageInput, spec: Dict
                out: Path, report: Callable[[BatchItem], None], maps: Optional[Sequence[str]],
                timeout: Optional[float]) -> None:
     """One item of the batch, start to end: skipped where an earlier run left its maps in its
-    folder, else submitted, followed (each change reported) and downloaded, with its record."""
+    folder, else submitted, followed (each change while in flight reported) and downloaded,
+    with its record. The final state is left for run_batch to report, once."""
     content, _ = _read_image(source, item.name)
     key = batch_key(content, spec)
     folder = out / item.name
     if _batch_done(folder, key):
-        item.state, item.cached = "succeeded", True
+        item.state, item.cached, item.obtained = "succeeded", True, "skipped"
         item.files = sorted(p for p in folder.iterdir()
-                            if p.is_file() and p.name != _BATCH_RECORD)
+                            if p.is_file() and p.name not in (_BATCH_RECORD, JOB_RECORD))
         return
     height = content if item.path is None else item.path
-    job = _submit_with_retry(client, height, spec, key)
+    job, existing = _submit_with_retry(client, height, spec, key)
     # The key finds an earlier run's job in any state: one that failed or was
     # canceled is removed and baked again (the batch is re-run to get its maps).
-    if job.state in ("failed", "canceled"):
+    if existing and job.state in ("failed", "canceled"):
         job.purge()
-        job = _submit_with_retry(client, height, spec, key)
-    item.job_id, item.state = job.id, job.state
-    report(item)
+        job, existing = _submit_with_retry(client, height, spec, key)
+    item.job_id, item.obtained = job.id, "reattached" if existing else "baked"
 
     def progress(j: "Job") -> None:
-        item.state, item.fraction, item.stage = j.state, j.fraction, j.stage
-        report(item)
+        item.fraction, item.stage = j.fraction, j.stage
+        if not j.done:  # the end is reported once, after the download
+            item.state = j.state
+            report(item)
 
+    progress(job)
     job.wait(on_progress=progress, timeout=timeout)
-    item.state = job.state
+    item.state, item.bake_seconds = job.state, _bake_seconds(job)
     if job.state != "succeeded":
         err = job.error or {}
         item.error = err.get("message") or f"the job was {job.state}"
@@ -141,7 +188,7 @@ def run_batch(client: "Client", heights: Iterable[ImageInput], spec: Dict[str, A
               out_dir: Union[str, "os.PathLike[str]"], jobs: int,
               on_update: Optional[Callable[[BatchItem], None]],
               maps: Optional[Sequence[str]], timeout: Optional[float]) -> List[BatchItem]:
-    """Client.submit_many (which see)."""
+    """Client.submit_many: its arguments, its items."""
     if jobs < 1:
         raise HbakeError("jobs must be at least 1", field="jobs")
     out = Path(os.fspath(out_dir))

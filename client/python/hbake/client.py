@@ -25,19 +25,34 @@ from .files import (_CHUNK, _atomic_write, _safe_file_name, _sha256_file,  # noq
 from .job import FINAL_STATES, Job  # noqa: F401
 from .transport import (ROUTES, ImageInput, _error_from, _multipart, _read_image,  # noqa: F401
                         _route, normalised_spec)
+from .types import Device, Plan, PlanEffect, PlanStage  # noqa: F401
 
 
 class Client:
-    """A connection to one hbake daemon.
+    """A connection to one hbake daemon (``hbaked serve``, docs/api.md).
 
-    url: ``http://host:port`` or ``https://...`` (default ``$HBAKE_SERVER`` or
-    ``http://127.0.0.1:8080``); token: the bearer token of ``--auth token`` daemons (default
-    ``$HBAKE_TOKEN``); ca_cert: a PEM file for a private CA (default ``$HBAKE_CA_CERT``);
-    timeout: seconds for one request (uploads and downloads: per socket operation).
+    url: ``http://host:port`` or ``https://host:port`` (default ``$HBAKE_SERVER``, else
+    ``http://127.0.0.1:8080``); token: the bearer token of an ``--auth token`` daemon (default
+    ``$HBAKE_TOKEN``); ca_cert: a PEM file of a private CA for https (default
+    ``$HBAKE_CA_CERT``); timeout: seconds for one request (uploads and downloads: per socket
+    operation).
+
+    Calls:
+        submit(height, spec) -> Job          queue a bake (POST /v1/jobs)
+        plan(height, spec) -> Plan           what a bake would run and cost (POST /v1/plans)
+        job(id) -> Job, jobs() -> [Job]      read jobs (GET /v1/jobs[/{id}])
+        devices() -> [Device]                the daemon's devices (GET /v1/devices)
+        submit_many(heights, spec, out_dir)  a resumable batch -> [BatchItem]
+        openapi() -> dict                    the API description
+
+    Errors: every refusal raises HbakeError with the daemon's ``status``, ``code`` and
+    ``field``; no answer at all raises ServerUnreachable (a subclass).
     """
 
     def __init__(self, url: Optional[str] = None, token: Optional[str] = None,
                  timeout: float = 30.0, ca_cert: Optional[str] = None):
+        """Checks the URL (HbakeError with field ``url`` unless it is http(s)://host[:port]);
+        nothing is sent until the first call."""
         self.url = (url or os.environ.get("HBAKE_SERVER") or "http://127.0.0.1:8080").rstrip("/")
         parsed = urllib.parse.urlparse(self.url)
         if parsed.scheme not in ("http", "https") or not parsed.netloc:
@@ -108,34 +123,50 @@ class Client:
     def submit(self, height: ImageInput, spec: Dict[str, Any],
                idempotency_key: Optional[str] = None,
                albedo: Optional[ImageInput] = None) -> "Job":
-        """POST /v1/jobs: queue a bake of `height` (a path or the file's bytes) with `spec`.
-        `albedo`: the image part of a spec with ``scene.interreflection.albedo: "map"``. The same
-        idempotency_key with the same body returns the first job instead of a new one."""
+        """Queues a bake (POST /v1/jobs) and returns its Job, usually ``queued``.
+
+        height: the height map, a path or the file's bytes (PNG, TIFF, EXR, ...); spec: the
+        bake spec as a dict (docs/api.md; ``{}`` takes every default); idempotency_key: the
+        same key with the same body returns the first job instead of a new one (with another
+        body: HbakeError 422 ``idempotency_mismatch``); albedo: the albedo image of a spec with
+        ``scene.interreflection.albedo: "map"``.
+
+        Raises HbakeError for a refused spec or image (422 naming the ``field``, 413, 415) or a
+        full queue (429, ``retry_after`` set)."""
+        return self._submit(height, spec, idempotency_key, albedo)[0]
+
+    def _submit(self, height: ImageInput, spec: Dict[str, Any], idempotency_key: Optional[str],
+                albedo: Optional[ImageInput]) -> Tuple["Job", bool]:
+        """submit(), and whether the daemon answered with the job it already had for the key
+        (200) rather than a new one (202)."""
         body, content_type = self._submission(height, spec, albedo)
         headers = {"Content-Type": content_type}
         if idempotency_key:
             headers["Idempotency-Key"] = idempotency_key
-        _, data, _ = self._json(*_route("submit"), body, headers)
-        return Job(self, data)
+        status, data, _ = self._json(*_route("submit"), body, headers)
+        return Job(self, data), status == 200
 
     def plan(self, height: ImageInput, spec: Dict[str, Any],
-             albedo: Optional[ImageInput] = None) -> Dict[str, Any]:
-        """POST /v1/plans: what the bake would run and why, with its estimated cost; nothing is
-        baked. ``{"effects": [...], "stages": [{"name", "runs", "reason", "seconds", "bytes"}],
-        "seconds", "bytes"}``."""
+             albedo: Optional[ImageInput] = None) -> Plan:
+        """What a bake of `height` with `spec` would run and why, with its estimated cost
+        (POST /v1/plans); nothing is baked or stored. The arguments are submit()'s; so are
+        the errors."""
         body, content_type = self._submission(height, spec, albedo)
         _, data, _ = self._json(*_route("plan"), body, {"Content-Type": content_type})
-        return data
+        return Plan.from_json(data)
 
     def job(self, job_id: str) -> "Job":
-        """GET /v1/jobs/{id}."""
+        """The job with this id (GET /v1/jobs/{id}); HbakeError 404 when there is none (or it
+        belongs to another tenant)."""
         _, data, headers = self._json(*_route("job", id=job_id))
         job = Job(self, data)
         job._etag = headers.get("ETag")
         return job
 
     def jobs(self, state: Optional[str] = None, limit: Optional[int] = None) -> List["Job"]:
-        """GET /v1/jobs, newest first, every page (or the first `limit` jobs)."""
+        """Jobs, newest first (GET /v1/jobs, every page): all of them, or the first `limit`;
+        state: only jobs in that state (``queued``, ``running``, ``succeeded``, ``failed``,
+        ``canceled``)."""
         out: List[Job] = []
         token: Optional[str] = None
         while True:
@@ -151,12 +182,13 @@ class Client:
             if not token or (limit and len(out) >= limit):
                 return out[:limit] if limit else out
 
-    def devices(self) -> List[Dict[str, Any]]:
-        """GET /v1/devices: ``[{"id", "name", "kind", "state", "job"}]``."""
-        return self._json(*_route("devices"))[1].get("devices", [])
+    def devices(self) -> List[Device]:
+        """The devices that can run bakes (GET /v1/devices): this daemon's, then those of the
+        daemons sharing its job store, each idle, busy (with its job) or starting."""
+        return [Device.from_json(d) for d in self._json(*_route("devices"))[1].get("devices", [])]
 
     def openapi(self) -> Dict[str, Any]:
-        """GET /v1/openapi.json: the API this daemon serves."""
+        """The API this daemon serves (GET /v1/openapi.json), as a dict."""
         return self._json(*_route("openapi"))[1]
 
     def submit_many(self, heights: Iterable[ImageInput], spec: Dict[str, Any],
@@ -164,12 +196,20 @@ class Client:
                     on_update: Optional[Callable[["BatchItem"], None]] = None,
                     maps: Optional[Sequence[str]] = None,
                     timeout: Optional[float] = None) -> List["BatchItem"]:
-        """Bakes many height maps with one spec: each to ``out_dir/<name>/``, `jobs` at a time.
+        """Bakes many height maps with one spec: each to ``out_dir/<name>/`` (the file's stem,
+        made unique; with its ``job.json`` and ``hbake-batch.json``), `jobs` at a time, as
+        ``hbake submit DIR --out OUT`` does.
 
         Resumable: each item's Idempotency-Key is batch_key(file bytes, spec), so running the
         same batch again after an interruption gets back the jobs the daemon already has (no
-        second bake) and submits only the rest; an item whose folder already holds its maps with
-        the recorded SHA-256s (``hbake-batch.json``) is not even asked for. Returns one
-        BatchItem per input, in input order; never raises for one item's failure (its
-        ``error``)."""
+        second bake: ``obtained == "reattached"``) and submits only the rest; an item whose
+        folder already holds its maps with the recorded SHA-256s (``hbake-batch.json``) is not
+        even asked for (``skipped``); an item whose earlier job failed or was canceled has it
+        purged and is baked again. 429 and 503 answers are retried as Retry-After says.
+
+        heights: paths or bytes; maps: the map names to download (default all); timeout:
+        seconds to wait for each job; on_update(item): called, one call at a time, on every
+        change of an item in flight, and once more with its final state (the last call for
+        that item). Returns one BatchItem per input, in input order; never raises for one
+        item's failure (its ``error``)."""
         return run_batch(self, heights, spec, out_dir, jobs, on_update, maps, timeout)

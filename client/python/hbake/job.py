@@ -10,17 +10,33 @@ from typing import (TYPE_CHECKING, Any, Callable, Dict, Iterator, List, Optional
                     Union)
 
 from .errors import HbakeError, JobNotSucceeded, ServerUnreachable
-from .files import _CHUNK, _safe_file_name, _write_atomically
+from .files import _CHUNK, _atomic_write, _safe_file_name, _write_atomically
 from .transport import _route
+from .types import Plan
 
 if TYPE_CHECKING:
     from .client import Client
 
 FINAL_STATES = ("succeeded", "failed", "canceled")
 
+# The job as the daemon reported it, beside its maps (the C++ client's fetch writes the same).
+JOB_RECORD = "job.json"
+
+
+def job_json_text(job: Dict[str, Any]) -> str:
+    """The text of ``job.json``: the job's JSON with sorted keys, indented by 2, UTF-8 as is,
+    and a newline: the bytes ``hbake fetch`` writes (nlohmann's dump(2))."""
+    return json.dumps(job, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+
 
 class Job:
-    """A job resource (docs/api.md "Jobs"). `data` is the daemon's JSON as last seen."""
+    """A bake job on the daemon (docs/api.md "Jobs"), as Client.submit, Client.job and
+    Client.jobs return it.
+
+    A job goes ``queued`` -> ``running`` -> ``succeeded`` | ``failed`` | ``canceled``. The
+    properties read ``data``, the daemon's JSON as last seen: refresh() re-reads it, wait()
+    follows it to its end, cancel() stops it, download() fetches its maps, purge() removes it.
+    """
 
     def __init__(self, client: "Client", data: Dict[str, Any]):
         self.client = client
@@ -32,43 +48,62 @@ class Job:
 
     @property
     def id(self) -> str:
+        """The job's id (16 hex digits), as the routes and ``hbake status ID`` take it."""
         return self.data["id"]
 
     @property
     def state(self) -> str:
+        """``queued``, ``running``, ``succeeded``, ``failed`` or ``canceled``."""
         return self.data.get("state", "")
 
     @property
     def done(self) -> bool:
+        """Whether the job is in a final state (succeeded, failed or canceled)."""
         return self.state in FINAL_STATES
 
     @property
     def progress(self) -> Dict[str, Any]:
+        """The daemon's progress object: ``{"fraction", "stage", "eta_seconds"}`` (read the
+        properties of the same names instead)."""
         return self.data.get("progress") or {}
 
     @property
     def fraction(self) -> float:
+        """How far the bake is, 0.0 to 1.0 (1.0 once succeeded)."""
         return float(self.progress.get("fraction") or 0.0)
 
     @property
     def stage(self) -> str:
-        return self.progress.get("stage") or ""
+        """What the job is doing: the bake's stage (``upload``, ``horizon_integrate``, ...;
+        ``done`` once succeeded; a failed or canceled job keeps the stage it stopped in), or,
+        before the bake reports a stage, the job's state (``queued``, ``running``). Never
+        empty."""
+        return self.progress.get("stage") or self.state
 
     @property
     def eta_seconds(self) -> Optional[float]:
+        """Seconds the bake still needs, estimated; None until it has made measurable
+        progress."""
         return self.progress.get("eta_seconds")
 
     @property
     def outputs(self) -> List[Dict[str, Any]]:
+        """A succeeded job's maps: ``[{"map", "file", "bytes", "sha256", "url"}]``; empty for
+        any other state (download() fetches them)."""
         return self.data.get("outputs") or []
 
     @property
     def error(self) -> Optional[Dict[str, Any]]:
+        """Why a failed job failed, ``{"code", "message", "field"}`` (docs/api.md "Errors");
+        None otherwise."""
         return self.data.get("error")
 
     @property
-    def plan(self) -> Optional[Dict[str, Any]]:
-        return self.data.get("plan")
+    def plan(self) -> Optional[Plan]:
+        """The plan the job was made with (as Client.plan returns it), or None for a job the
+        daemon has no plan for (stored before plans existed)."""
+        plan = self.data.get("plan")
+        return Plan.from_json(plan) if plan else None
 
     def refresh(self) -> bool:
         """Re-reads the job (If-None-Match: the daemon answers 304 when nothing changed).
@@ -82,10 +117,25 @@ class Job:
         self._etag = resp_headers.get("ETag")
         return True
 
-    def cancel(self) -> "Job":
-        """DELETE /v1/jobs/{id}: a queued job at once, a running one within a chunk. Canceling a
-        job that already finished raises HbakeError with status 409."""
+    def cancel(self, timeout: Optional[float] = 30.0, poll_interval: float = 0.2) -> "Job":
+        """Cancels the job (DELETE /v1/jobs/{id}) and returns it once the cancel took effect:
+        in a final state, normally ``canceled`` (or ``succeeded``/``failed`` when the bake ended
+        first). A queued job is canceled at once; a running one stops within a chunk of the
+        bake (on another daemon of a farm, within a second and a chunk), so until the daemon
+        says it stopped this re-reads the job every `poll_interval` seconds.
+
+        Raises HbakeError with status 409 (code ``conflict``) when the job had already finished
+        before the cancel, and TimeoutError when it is still not final after `timeout` seconds
+        (None: wait as long as it takes); the daemon keeps the cancel request either way."""
         self.data = self.client._json(*_route("cancel", id=self.id))[1]
+        self._etag = None
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self.done:
+            if deadline is not None and time.monotonic() >= deadline:
+                raise TimeoutError(f"job {self.id} is still {self.state} {timeout} s after its "
+                                   "cancel")
+            time.sleep(poll_interval)
+            self.refresh()
         return self
 
     def purge(self) -> None:
@@ -202,11 +252,16 @@ class Job:
     def download(self, directory: Union[str, "os.PathLike[str]"],
                  maps: Optional[Sequence[str]] = None,
                  format: Optional[str] = None) -> List[Path]:
-        """Writes the job's maps into `directory` (created) and returns their paths. Each file is
-        written to a temporary name and renamed when complete, so a reader never sees half a
-        map; the stored files are checked against the SHA-256 the job lists. maps: the map names
-        to fetch (default all); format: None for the files as baked, or ``exr``, ``png``,
-        ``tif`` for conversions (docs/api.md)."""
+        """Writes the job's maps into `directory` (created), then ``job.json`` beside them (the
+        job as the daemon reports it, as ``hbake fetch`` writes it), and returns the maps'
+        paths (not job.json's). Each file is written to a temporary name and renamed when
+        complete, so a reader never sees half a map; the stored files are checked against the
+        SHA-256 the job lists. maps: the map names to fetch (default all); format: None for the
+        files as baked, or ``exr``, ``png``, ``tif`` for conversions (docs/api.md).
+
+        Raises JobNotSucceeded for a job that did not succeed, HbakeError (404, field ``maps``)
+        for a map the job does not have, and HbakeError (code ``checksum_mismatch``) for a file
+        that does not match its SHA-256."""
         if self.state != "succeeded":
             self.refresh()
         if self.state != "succeeded":
@@ -234,6 +289,7 @@ class Job:
                 url = _route("output", id=self.id, file=name)[1]
                 check = None  # a conversion: the listed digest is the stored file's
             paths.append(self._fetch(url, folder / name, check))
+        _atomic_write(folder / JOB_RECORD, job_json_text(self.data).encode("utf-8"))
         return paths
 
     def _fetch(self, url: str, target: Path, sha256: Optional[str]) -> Path:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 import urllib.request
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,7 @@ import pytest
 import hbake
 from hbake.client import ROUTES, _batch_names
 
-from conftest import EXAMPLES, HBAKED, bumps, kill_when_some_finished, write_maps
+from conftest import EXAMPLES, HBAKE, HBAKED, bumps, kill_when_some_finished, write_maps
 
 SMALL = {"outputs": ["shadowed_normal", "ao"], "depth": 0.05, "quality": "draft"}
 
@@ -63,17 +64,33 @@ def test_submit_waits_with_progress_and_downloads_checked_maps(daemon, tmp_path)
     job.wait(on_progress=lambda j: seen.append((j.state, j.fraction, j.stage)), timeout=300)
     assert job.state == "succeeded", job.error
     assert seen, "on_progress was never called"
+    # A stage from the first call on: the bake's, or the job's state before it has one.
+    assert all(stage for _, _, stage in seen), seen
+    assert seen[0][2] in ("queued", "running", "upload"), seen
     fractions = [f for s, f, _ in seen if s == "running"]
     assert fractions == sorted(fractions), "progress went backwards"
     assert job.fraction == 1.0 and job.stage == "done"
     paths = job.download(tmp_path / "out")
     assert sorted(p.name for p in paths) == sorted(o["file"] for o in job.outputs)
+    # job.json beside the maps: the job as the daemon reports it, as `hbake fetch` writes it
+    # (the same fields and values, keys sorted, indented by 2).
+    written = (tmp_path / "out" / "job.json").read_text()
+    assert json.loads(written) == job.data
+    assert written == json.dumps(job.data, indent=2, sort_keys=True, ensure_ascii=False) + "\n"
+    cli = subprocess.run([HBAKE, "--server", daemon.url, "fetch", job.id, "--out",
+                          str(tmp_path / "cli")], capture_output=True, text=True, timeout=60)
+    assert cli.returncode == 0, cli.stderr
+    cli_text = (tmp_path / "cli" / "job.json").read_text()
+    assert json.loads(cli_text) == json.loads(written)
+    assert cli_text.splitlines()[:2] == written.splitlines()[:2]  # same layout
     assert {o["map"] for o in job.outputs} == set(rocks_spec()["outputs"])
     for o, p in zip(job.outputs, paths):
         assert hashlib.sha256(p.read_bytes()).hexdigest() == o["sha256"]
         with urllib.request.urlopen(daemon.url + o["url"]) as r:
             assert r.read() == p.read_bytes()
     assert not [p for p in (tmp_path / "out").iterdir() if p.name.endswith(".part")]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == \
+        sorted([p.name for p in paths] + ["job.json"])
     # Only some maps, and a conversion.
     only = job.download(tmp_path / "ao", maps=["ao"], format="png")
     assert [p.name for p in only] == ["ao.png"]
@@ -93,7 +110,10 @@ def test_bytes_input_events_listing_and_devices(daemon):
     assert job.id in [j.id for j in client.jobs(state="succeeded")]
     assert [j.id for j in client.jobs(limit=1)] == [client.jobs()[0].id]
     devices = client.devices()
-    assert devices and {"id", "name", "kind", "state"} <= set(devices[0])
+    assert devices and all(isinstance(d, hbake.Device) for d in devices)
+    assert devices[0].id and devices[0].kind in ("cpu", "gpu") and \
+        devices[0].state in ("starting", "idle", "busy")
+    assert devices[0].data["id"] == devices[0].id
 
 
 def test_plan_bakes_nothing_and_explains_itself(daemon):
@@ -102,10 +122,13 @@ def test_plan_bakes_nothing_and_explains_itself(daemon):
     plan = client.plan(bumps(2), {"outputs": ["shadowed_normal"], "depth": 0.01,
                                   "scene": {"lights": [{"type": "directional",
                                                         "elevation": [60, 90]}]}})
-    stages = {s["name"]: s for s in plan["stages"]}
-    assert stages["horizon_integrate"]["runs"] is False
-    assert "tan 60" in stages["horizon_integrate"]["reason"]
-    assert plan["seconds"] > 0 and plan["bytes"] > 0
+    assert isinstance(plan, hbake.Plan)
+    search = plan.stage("horizon_integrate")
+    assert search.runs is False and "tan 60" in search.reason
+    assert plan.seconds > 0 and plan.bytes > 0
+    assert [e.name for e in plan.effects] == ["light_range"]
+    with pytest.raises(KeyError):
+        plan.stage("no_such_stage")
     assert len(client.jobs()) == before
 
 
@@ -162,6 +185,20 @@ def test_cancel_of_a_queued_job_and_no_maps_from_it(make_daemon, tmp_path):
         job.download(tmp_path / "none")
     with pytest.raises(TimeoutError):
         client.submit(bumps(8), SMALL).wait(timeout=1.5)
+
+
+def test_cancel_of_a_running_job_returns_it_canceled(daemon):
+    client = hbake.Client(daemon.url)
+    job = client.submit(bumps(13, 1024), {"outputs": ["shadowed_normal", "ao"],
+                                          "quality": "production"})
+    events = job.events(timeout=60)
+    for kind, _ in events:
+        if kind == "progress":  # it runs
+            break
+    events.close()
+    assert job.cancel() is job  # the daemon answers DELETE while the bake is still stopping
+    assert job.state == "canceled" and job.done
+    assert client.job(job.id).state == "canceled"
 
 
 def test_wait_polls_when_the_daemon_refuses_another_event_stream(make_daemon):
@@ -244,12 +281,41 @@ def test_submit_many_reports_each_failure_and_goes_on(daemon, tmp_path):
     good.write_bytes(bumps(12))
     bad.write_bytes(b"\x89PNG truncated")
     updates = []
-    items = hbake.Client(daemon.url).submit_many([bad, good], SMALL, tmp_path / "out", jobs=2,
-                                                 on_update=updates.append)
+    items = hbake.Client(daemon.url).submit_many(
+        [bad, good], SMALL, tmp_path / "out", jobs=2,
+        on_update=lambda i: updates.append((i.name, i.state)))  # the item changes on: a copy
     assert [i.name for i in items] == ["bad", "good"]
     assert items[0].state == "error" and "height" in items[0].error
     assert items[1].state == "succeeded" and len(items[1].files) == 2
-    assert updates
+    assert items[1].obtained == "baked" and items[1].bake_seconds > 0
+    assert items[0].obtained is None  # refused: it never had a job
+    # Each item's final state is reported once, as its last update.
+    finals = [u for u in updates if u[1] in ("succeeded", "failed", "canceled", "error")]
+    assert sorted(finals) == [("bad", "error"), ("good", "succeeded")], updates
+    assert [u for u in updates if u[0] == "good"][-1] == ("good", "succeeded")
+
+
+def test_submit_many_reattaches_the_job_its_key_finds_and_reports_it_once(daemon, tmp_path):
+    height = tmp_path / "again.png"
+    height.write_bytes(bumps(14))
+    client = hbake.Client(daemon.url)
+    first = client.submit(height, SMALL, idempotency_key=hbake.batch_key(height.read_bytes(),
+                                                                           SMALL)).wait(timeout=120)
+    assert first.state == "succeeded"
+    states = []
+    items = client.submit_many([height], SMALL, tmp_path / "out",
+                               on_update=lambda i: states.append(i.state))
+    item = items[0]
+    assert (item.state, item.obtained, item.job_id) == ("succeeded", "reattached", first.id)
+    start, end = (datetime.fromisoformat(first.data[k].replace("Z", "+00:00")).timestamp()
+                  for k in ("started_at", "finished_at"))
+    assert item.bake_seconds == pytest.approx(end - start)  # the job's, not this wait
+    assert states == ["succeeded"], states
+    assert sorted(p.name for p in item.files) == sorted(o["file"] for o in first.outputs)
+    # Run again: skipped, its maps as files (not its records).
+    again = client.submit_many([height], SMALL, tmp_path / "out")[0]
+    assert (again.obtained, again.cached, again.bake_seconds) == ("skipped", True, None)
+    assert sorted(p.name for p in again.files) == sorted(p.name for p in item.files)
 
 
 def test_batch_folder_names_are_unique_ignoring_case():
@@ -272,3 +338,37 @@ def test_submit_many_bakes_again_a_map_whose_earlier_job_was_canceled(daemon, tm
     with pytest.raises(hbake.HbakeError) as e:
         client.job(first.id)
     assert e.value.status == 404  # the canceled job was purged, not kept beside the new one
+
+
+# ---- reference documentation --------------------------------------------------------------------
+
+def test_help_reads_as_reference_documentation():
+    import inspect
+    import pydoc
+    for cls in (hbake.Client, hbake.Job, hbake.BatchItem, hbake.Device, hbake.Plan,
+                hbake.PlanStage, hbake.PlanEffect, hbake.HbakeError):
+        assert inspect.getdoc(cls), cls
+        for name, member in vars(cls).items():
+            if name.startswith("_") or not (callable(member) or isinstance(member, property)
+                                            or isinstance(member, classmethod)):
+                continue
+            assert inspect.getdoc(member), f"{cls.__name__}.{name} has no docstring"
+    for cls in (hbake.BatchItem, hbake.Device, hbake.Plan, hbake.PlanStage, hbake.PlanEffect):
+        doc = inspect.getdoc(cls)
+        for f in cls.__dataclass_fields__:
+            assert f"{f}:" in doc, f"{cls.__name__}.{f} is not described"
+    text = pydoc.render_doc(hbake.Client, renderer=pydoc.plaintext)
+    for call in ("submit", "plan", "job", "jobs", "devices", "submit_many", "openapi"):
+        assert f"{call}(self" in text
+    assert "Initialize self" not in text and "which see" not in text
+
+
+def test_device_and_plan_fields_are_the_daemons(daemon):
+    schemas = hbake.Client(daemon.url).openapi()["components"]["schemas"]
+    device = set(hbake.Device.__dataclass_fields__) - {"data"}
+    assert device == set(schemas["Device"]["properties"])
+    plan = schemas["Plan"]["properties"]
+    assert set(hbake.Plan.__dataclass_fields__) - {"data"} == set(plan)
+    assert set(hbake.PlanStage.__dataclass_fields__) == set(plan["stages"]["items"]["properties"])
+    assert set(hbake.PlanEffect.__dataclass_fields__) == \
+        set(plan["effects"]["items"]["properties"])
