@@ -94,7 +94,8 @@ add_executable(spec_flags_tests spec_flags_test.cpp)
 target_link_libraries(spec_flags_tests PRIVATE hbake_spec GTest::gtest GTest::gtest_main
                       hbake_warnings)
 target_compile_definitions(spec_flags_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
-                           HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>")
+                           HBAKE_CLIENT_BIN="$<TARGET_FILE:hbake>"
+                           HBAKE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(spec_flags_tests hbaked hbake)
 gtest_discover_tests(spec_flags_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 

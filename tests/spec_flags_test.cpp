@@ -1,6 +1,7 @@
 // The spec flags `hbake submit` and `hbaked bake` share (server/spec/spec_flags.hpp, built from
-// the spec field table): list splitting, each flag's field, the spec file underneath, and both
-// binaries offering exactly these flags.
+// the spec field table): list splitting, each flag's field, the spec file underneath, both
+// binaries offering exactly these flags (less --priority on a bake without the service), their
+// help, and the READMEs' flag lists.
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -9,6 +10,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -234,16 +237,99 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
                                          "--scene",
                                          "--albedo"}));
   const auto bake = help_options(run_stdout(std::string(HBAKE_HBAKED) + " bake --help"));
+  const auto plan = help_options(run_stdout(std::string(HBAKE_HBAKED) + " plan --help"));
   const auto submit = help_options(run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help"));
   for (const auto& flag : spec) {
-    EXPECT_TRUE(bake.count(flag)) << "hbaked bake lacks " << flag;
     EXPECT_TRUE(submit.count(flag)) << "hbake submit lacks " << flag;
+    // A bake on this machine has no queue: --priority would do nothing there.
+    if (flag == "--priority") {
+      EXPECT_FALSE(bake.count(flag)) << "hbaked bake offers " << flag;
+      EXPECT_FALSE(plan.count(flag)) << "hbaked plan offers " << flag;
+      continue;
+    }
+    EXPECT_TRUE(bake.count(flag)) << "hbaked bake lacks " << flag;
+    EXPECT_TRUE(plan.count(flag)) << "hbaked plan lacks " << flag;
   }
   // Whatever else each command offers is its own, never a spec field.
   EXPECT_EQ(minus(bake, spec), (std::set<std::string>{"--help", "--out", "--lanes", "--quiet"}));
-  EXPECT_EQ(minus(submit, spec),
-            (std::set<std::string>{"--help", "--idempotency-key", "--wait", "--out", "--jobs",
-                                   "--keep-running"}));
+  EXPECT_EQ(minus(plan, spec), (std::set<std::string>{"--help"}));
+  EXPECT_EQ(minus(submit, spec), (std::set<std::string>{"--help", "--idempotency-key", "--wait",
+                                                        "--out", "--jobs", "--keep-running"}));
+}
+
+// Help for the people who bake: --outputs names every map and the default, every default and
+// choice comes from the field table, and no page points into the developers' documents.
+TEST(SpecFlagsBinaries, HelpNamesTheMapsAndDefaultsAndNoInternalSections) {
+  const std::string submit = run_stdout(std::string(HBAKE_CLIENT_BIN) + " submit --help");
+  const std::string bake = run_stdout(std::string(HBAKE_HBAKED) + " bake --help");
+  for (const std::string* help : {&submit, &bake}) {
+    const std::string outputs = help->substr(help->find("--outputs"));
+    const std::string line = outputs.substr(0, outputs.find('\n'));
+    for (const auto& map : hbake::spec::field("outputs").choices)
+      EXPECT_NE(line.find(map), std::string::npos) << map << " missing from: " << line;
+    EXPECT_NE(line.find("default shadowed_normal,ao,normal"), std::string::npos) << line;
+    EXPECT_NE(help->find("--borders wrap|clamp"), std::string::npos);
+    EXPECT_NE(help->find("(default wrap)"), std::string::npos);
+    EXPECT_NE(help->find("(4-4096; default set by --quality: 32 in production)"),
+              std::string::npos);
+    EXPECT_NE(help->find("(1-16; default 1)"), std::string::npos);  // --curvature-radius
+  }
+  std::vector<std::string> pages;
+  for (const char* c : {"", " bake", " plan", " serve", " render", " devices", " token", " store"})
+    pages.push_back(run_stdout(std::string(HBAKE_HBAKED) + c + " --help"));
+  for (const char* c :
+       {"", " submit", " status", " watch", " fetch", " cancel", " list", " devices"})
+    pages.push_back(run_stdout(std::string(HBAKE_CLIENT_BIN) + c + " --help"));
+  static const std::regex internal(R"(METHOD \d|README|docs/|spec_fields|\.md\b)");
+  for (const auto& page : pages) {
+    EXPECT_GT(page.size(), 40u);
+    std::smatch m;
+    EXPECT_FALSE(std::regex_search(page, m, internal)) << m.str() << " in:\n" << page;
+  }
+}
+
+// The flag lists in README.md and client/README.md against the flags the parser has: each
+// spec flag once, with the value name --help shows, and nothing the parser does not take.
+std::string read_source(const std::string& relative) {
+  std::ifstream in(std::string(HBAKE_SOURCE_DIR) + "/" + relative);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(SpecFlagsDocs, ReadmeFlagListsAreTheParsers) {
+  // README.md: the "spec flags" block, `[--flag VALUE]` each.
+  const std::string readme = read_source("README.md");
+  const auto start = readme.find("spec flags (");
+  ASSERT_NE(start, std::string::npos);
+  const std::string block = readme.substr(start, readme.find("```", start) - start);
+  std::map<std::string, std::string> listed;
+  static const std::regex item(R"(\[(--[a-z][a-z0-9-]*)(?: ([^\]]+))?\])");
+  for (auto it = std::sregex_iterator(block.begin(), block.end(), item);
+       it != std::sregex_iterator(); ++it)
+    EXPECT_TRUE(listed.emplace((*it)[1], (*it)[2]).second) << (*it)[1] << " twice";
+  std::map<std::string, std::string> expected = {{"--spec", "FILE"}, {"--albedo", "FILE"}};
+  for (const auto& f : hbake::spec::spec_fields())
+    if (f.flag)
+      expected[f.flag] = f.flag_style == hbake::spec::FlagStyle::set_true ||
+                                 f.flag_style == hbake::spec::FlagStyle::set_false
+                             ? ""
+                             : hbake::cli::flag_value_name(f);
+  EXPECT_EQ(listed, expected);
+
+  // client/README.md: the flag table's first column.
+  const std::string client = read_source("client/README.md");
+  const auto table = client.find("| flag | field |");
+  ASSERT_NE(table, std::string::npos);
+  const std::string rows = client.substr(table, client.find("\n\n", table) - table);
+  std::set<std::string> in_table;
+  static const std::regex flag(R"(`(--[a-z][a-z0-9-]*))");
+  std::istringstream lines(rows);
+  for (std::string line; std::getline(lines, line);) {
+    const std::string first = line.substr(0, line.find('|', 1));
+    for (auto it = std::sregex_iterator(first.begin(), first.end(), flag);
+         it != std::sregex_iterator(); ++it)
+      in_table.insert((*it)[1]);
+  }
+  EXPECT_EQ(in_table, library_flags());
 }
 
 }  // namespace

@@ -8,8 +8,10 @@
 #include <set>
 #include <sstream>
 
+#include "bake/maps.hpp"
 #include "bake/spec.hpp"
 #include "common/error.hpp"
+#include "spec/spec_fields.hpp"
 
 namespace hbake {
 namespace {
@@ -206,6 +208,25 @@ TEST(SpecSchema, DefaultsAreWhatASpecWithoutKeysBakes) {
   EXPECT_EQ(p["horizon"]["properties"]["directions"]["default"], 32);
   EXPECT_EQ(p["horizon"]["properties"]["algorithm"]["default"], "sweep");
   EXPECT_EQ(p["format"]["properties"]["file"]["default"], "exr");
+}
+
+// The field table's own defaults and map names, which the flags' --help states (the C++ client
+// shows them without the engine), are the parser's: a spec without keys, and the map table.
+TEST(SpecSchema, TheFlagsHelpStatesTheParsersDefaultsAndMaps) {
+  const json d = parse_spec(json::object()).to_json();
+  const spec::SpecField& outputs = spec::field("outputs");
+  EXPECT_EQ(outputs.choices, map_names());
+  EXPECT_EQ(outputs.fallback, d["outputs"]);
+  int checked = 0;
+  for (const spec::SpecField& f : spec::spec_fields()) {
+    if (!f.flag || f.kind == spec::FieldKind::map_list || f.kind == spec::FieldKind::scene)
+      continue;
+    const std::string pointer =
+        "/" + std::string(f.group()) + (f.group().empty() ? "" : "/") + std::string(f.name());
+    EXPECT_EQ(f.fallback, d.value(json::json_pointer(pointer), json(nullptr))) << f.key;
+    ++checked;
+  }
+  EXPECT_GE(checked, 18);
 }
 
 TEST(SpecSchema, SceneLightsAndInterreflectionStateTheParsersRanges) {

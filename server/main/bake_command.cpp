@@ -1,5 +1,6 @@
 // hbaked bake HEIGHT --out DIR and hbaked plan HEIGHT: one bake through the pipeline the service
-// runs (bake/pipeline.hpp), or its plan, with the spec flags of the field table.
+// runs (bake/pipeline.hpp), or its plan, with the spec flags of the field table (less those only
+// the service's queue reads: --priority).
 #include <unistd.h>
 
 #include <cstdio>
@@ -99,7 +100,7 @@ Command add_bake_command(CLI::App& app) {
   bake->add_option("height", f->height, "height map (PNG, TIFF, EXR, ...)")->required();
   bake->add_option("--out,-o", f->out, "output folder (DIR/<map>.exr, DIR/manifest.json)")
       ->required();
-  cli::add_spec_flags(*bake, f->spec);
+  cli::add_spec_flags(*bake, f->spec, cli::SpecFlagSet::one_shot);
   bake->add_option("--lanes", f->lanes,
                    "texels per work-item: 1,2,4,8,16 (default: CPU vector width; GPUs 1)");
   bake->add_flag("--quiet,-q", f->quiet, "print nothing on success");
@@ -111,7 +112,7 @@ Command add_plan_command(CLI::App& app) {
   CLI::App* plan = app.add_subcommand(
       "plan", "what a bake of HEIGHT would run and why, with its cost (JSON; nothing is baked)");
   plan->add_option("height", f->height, "height map (PNG, TIFF, EXR, ...)")->required();
-  cli::add_spec_flags(*plan, f->spec);
+  cli::add_spec_flags(*plan, f->spec, cli::SpecFlagSet::one_shot);
   return {plan, [f] { return run_plan(*f); }};
 }
 

@@ -36,7 +36,8 @@ int run_render(const RenderFlags& f) {
 Command add_render_command(CLI::App& app) {
   auto f = std::make_shared<RenderFlags>();
   CLI::App* render = app.add_subcommand(
-      "render", "the lit render of baked maps under one light (METHOD 5), as a float EXR");
+      "render",
+      "the baked maps lit by one distant light, as a float EXR (what a shader would show)");
   render->add_option("maps", f->dir, "folder of a bake's maps (DIR/<map>.exr, .png, .tif)")
       ->required()
       ->check(CLI::ExistingDirectory);
@@ -46,7 +47,8 @@ Command add_render_command(CLI::App& app) {
       ->expected(2);
   render
       ->add_option("--method", f->method,
-                   "shadowed_normal (max(0, L.c)) | normal | bent_normal (with ao) | rnm")
+                   "which maps light it: shadowed_normal (max(0, L.c)), normal, bent_normal "
+                   "(with ao) or rnm")
       ->check(CLI::IsMember({"shadowed_normal", "normal", "bent_normal", "rnm"}))
       ->capture_default_str();
   render->add_option("--out,-o", f->out, "the EXR to write (one channel Y, float)")->required();

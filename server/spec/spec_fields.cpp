@@ -21,19 +21,25 @@ std::vector<SpecField> maps_and_scene() {
   return {
       {.key = "outputs",
        .kind = K::map_list,
+       // The map table's names (server/bake/maps.cpp), in its order, and the maps of a spec
+       // without outputs (SpecData::outputs): for --help and the flag list, which the C++ client
+       // shows without the engine; tests/spec_schema_test.cpp holds them to the map table.
+       .choices = {"normal", "shadowed_normal", "ao", "bent_normal", "horizon", "rnm", "curvature",
+                   "shadow", "cavity"},
+       .fallback = json::array({"shadowed_normal", "ao", "normal"}),
        .description = "the maps to bake (a scene without outputs picks them)",
        .flag = "--outputs",
        .flag_style = F::list,
        .flag_type = "LIST",
-       .flag_help = "comma-separated map names, e.g. shadowed_normal,ao,normal (README: the map "
-                    "table)"},
+       .flag_help = "the maps to bake, comma-separated"},
       {.key = "scene",
        .kind = K::scene,
        .flag = "--scene",
        .flag_style = F::json_file,
        .flag_type = "FILE",
-       .flag_help = "scene: a JSON file of the lights the maps will see (METHOD 9: light ranges, "
-                    "fixed lights, sky); with --outputs omitted the scene picks the maps"},
+       .flag_help = "a JSON file of the lights the maps will see (a sun between two heights, fixed "
+                    "lights, a sky): the bake fits shadowed_normal to them; without --outputs the "
+                    "scene picks the maps"},
   };
 }
 
@@ -50,7 +56,7 @@ std::vector<SpecField> surface_fields() {
        .flag = "--depth",
        .flag_style = F::value,
        .flag_type = "F",
-       .flag_help = "height 1.0 = depth x texture width (default 0.05)"},
+       .flag_help = "how high height 1.0 (white) stands, in texture widths"},
       {.key = "borders",
        .kind = K::choice,
        .choices = {"wrap", "clamp"},
@@ -59,7 +65,8 @@ std::vector<SpecField> surface_fields() {
        .flag = "--borders",
        .flag_style = F::value,
        .flag_type = "B",
-       .flag_help = "wrap (tileable, default) | clamp"},
+       .flag_help = "wrap: a tileable texture, shadows cross the seams; clamp: the surface ends "
+                    "at the border"},
       {.key = "quality",
        .kind = K::choice,
        .choices = {"draft", "production", "reference", "custom"},
@@ -69,7 +76,9 @@ std::vector<SpecField> surface_fields() {
        .flag = "--quality",
        .flag_style = F::value,
        .flag_type = "Q",
-       .flag_help = "draft | production (default) | reference | custom"},
+       .flag_help = "how hard the bake searches for horizons: draft (fast), production, "
+                    "reference (exact, slow: ground truth); custom: production's, as a base for "
+                    "the search flags"},
   };
 }
 
@@ -86,8 +95,8 @@ std::vector<SpecField> horizon_fields() {
        .flag = "--algorithm",
        .flag_style = F::value,
        .flag_type = "A",
-       .flag_help = "horizon.algorithm: sweep (exact, unlimited range) | march | exact (CPU "
-                    "reference)"},
+       .flag_help = "how horizons are found: sweep (exact, any distance), march (up to "
+                    "--max-distance), exact (on the CPU, slow)"},
       // At least 4 directions: with fewer, the quadrature cannot represent the hemisphere
       // (|c| > 1 was reached at 1 direction) and the cosine lobe's azimuthal sum is no longer
       // consistent.
@@ -101,7 +110,7 @@ std::vector<SpecField> horizon_fields() {
        .flag = "--directions",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "horizon.directions: azimuths integrated"},
+       .flag_help = "directions searched around each texel: more is smoother and slower"},
       {.key = "horizon.steps",
        .kind = K::integer,
        .lo = 1,
@@ -112,7 +121,7 @@ std::vector<SpecField> horizon_fields() {
        .flag = "--steps",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "horizon.steps: march samples per direction"},
+       .flag_help = "samples per direction of the march"},
       {.key = "horizon.max_distance",
        .kind = K::number,
        .lo = 1e-6,
@@ -122,8 +131,8 @@ std::vector<SpecField> horizon_fields() {
        .flag = "--max-distance",
        .flag_style = F::value,
        .flag_type = "F",
-       .flag_help = "horizon.max_distance: search radius as a fraction of the width (default "
-                    "unlimited)"},
+       .flag_help = "how far shadows reach, in texture widths (switches to the march; default: "
+                    "no limit)"},
       {.key = "horizon.map_azimuths",
        .kind = K::integer,
        .lo = 1,
@@ -133,7 +142,7 @@ std::vector<SpecField> horizon_fields() {
        .flag = "--horizon-azimuths",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "horizon.map_azimuths: channels of the horizon map"},
+       .flag_help = "directions (channels) of the horizon map"},
   };
 }
 
@@ -148,14 +157,15 @@ std::vector<SpecField> map_fields() {
        .flag = "--bent-weighting",
        .flag_style = F::value,
        .flag_type = "W",
-       .flag_help = "bent_normal.weighting: cosine (default) | uniform"},
+       .flag_help = "the bent normal: cosine (brighter directions count more) or uniform (the "
+                    "mean open direction)"},
       {.key = "rnm.shadowed",
        .kind = K::boolean,
        .fallback = true,
        .description = "self-shadowed weights (Valve's SSBump)",
        .flag = "--rnm-unshadowed",
        .flag_style = F::set_false,
-       .flag_help = "rnm: the classic weights max(0, N.b_i) (default: self-shadowed)"},
+       .flag_help = "rnm without shadows: the classic weights (default: self-shadowed)"},
       {.key = "curvature.radius",
        .kind = K::integer,
        .lo = 1,
@@ -166,8 +176,7 @@ std::vector<SpecField> map_fields() {
        .flag = "--curvature-radius",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "curvature.radius: half-width in texels of the curvature fit (1-16, default "
-                    "1)"},
+       .flag_help = "texels around each texel the curvature map fits: larger is smoother"},
       {.key = "cavity.radius",
        .kind = K::integer,
        .lo = 1,
@@ -178,15 +187,15 @@ std::vector<SpecField> map_fields() {
        .flag = "--cavity-radius",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "cavity.radius: half-width in texels of the window the cavity map compares "
-                    "each texel with (1-64, default 4)"},
+       .flag_help = "texels around each texel the cavity map compares it with: larger finds "
+                    "wider dents"},
       {.key = "preview",
        .kind = K::boolean,
        .fallback = false,
        .description = "also write preview.png: the maps and a lit render",
        .flag = "--preview",
        .flag_style = F::set_true,
-       .flag_help = "also write preview.png (maps side by side and a lit render)"},
+       .flag_help = "also write preview.png: the maps side by side and a lit render"},
   };
 }
 
@@ -208,7 +217,7 @@ std::vector<SpecField> format_fields() {
        .flag = "--file",
        .flag_style = F::value,
        .flag_type = "F",
-       .flag_help = "format.file: exr (default) | png16 | tiff16"},
+       .flag_help = "file type of the maps: EXR, or 16-bit PNG or TIFF"},
       {.key = "format.type",
        .kind = K::choice,
        .choices = {"half", "float"},
@@ -217,7 +226,7 @@ std::vector<SpecField> format_fields() {
        .flag = "--format",
        .flag_style = F::value,
        .flag_type = "T",
-       .flag_help = "format.type: half (default) | float"},
+       .flag_help = "EXR precision: half (16-bit float) or float (32-bit)"},
       {.key = "format.normal_y",
        .kind = K::choice,
        .choices = {"+Y", "-Y"},
@@ -226,7 +235,8 @@ std::vector<SpecField> format_fields() {
        .flag = "--normal-y",
        .flag_style = F::value,
        .flag_type = "Y",
-       .flag_help = "+Y (OpenGL, default) | -Y (DirectX, Unreal)"},
+       .flag_help = "green channel of normals: +Y up (OpenGL, Blender, Unity) or -Y (DirectX, "
+                    "Unreal)"},
       {.key = "format.encoding",
        .kind = K::choice,
        .choices = {"signed", "offset"},
@@ -255,17 +265,19 @@ std::vector<SpecField> job_fields() {
        .flag = "--channel",
        .flag_style = F::value,
        .flag_type = "C",
-       .flag_help = "height channel: auto (default) | 0-3 | R | G | B | A | Y"},
+       .flag_help = "the image channel holding the heights (Y: luminance; auto: the first, or "
+                    "luminance of RGB)"},
       {.key = "priority",
        .kind = K::integer,
        .lo = 0,
        .hi = 100,
        .fallback = 50,
+       .service_only = true,
        .description = "higher runs first; FIFO within one",
        .flag = "--priority",
        .flag_style = F::value,
        .flag_type = "N",
-       .flag_help = "0-100, higher runs first in the service's queue (default 50)"},
+       .flag_help = "the job's place in the daemon's queue: higher runs first"},
       {.key = "device",
        .kind = K::text,
        .refusal = "must not be empty (use \"any\")",
@@ -273,8 +285,9 @@ std::vector<SpecField> job_fields() {
        .description = "a device id (pocl:0), host/id in a farm, or any",
        .flag = "--device",
        .flag_style = F::value,
-       .flag_type = "D",
-       .flag_help = "any (default) | cpu | gpu | a device id | host/id (one machine of a farm)"},
+       .flag_type = "any|cpu|gpu|ID|HOST/ID",
+       .flag_help = "where to bake: any device, a kind, a device id (hbaked devices), or host/id "
+                    "for one machine of a farm"},
   };
 }
 

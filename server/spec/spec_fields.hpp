@@ -43,7 +43,8 @@ struct SpecField {
   double lo = 0.0, hi = 0.0;
   bool above_lo = false;
   bool nullable = false;
-  std::vector<std::string> choices = {};  // choice, in the order of the server's enum
+  // choice: in the order of the server's enum; map_list: the map table's names (for --help)
+  std::vector<std::string> choices = {};
   // choice: the refusal when a value is not a choice ("" for the generic "'x' is not one of a,
   // b"); a text starting with " (" is added after the generic one instead.
   const char* refusal = "";
@@ -53,10 +54,14 @@ struct SpecField {
   // A map's own option: the typed spec keeps it in BakeSpec::params (spec_params.hpp), where the
   // map's code reads it, instead of a member of its own.
   bool parameter = false;
+  // Read only by the service's queue (priority): a bake on this machine offers no flag for it.
+  bool service_only = false;
   const char* description = "";  // GET /v1/spec-schema
   const char* flag = nullptr;    // "--directions"
   FlagStyle flag_style = FlagStyle::none;
-  const char* flag_type = "";  // the value's name in --help ("N")
+  const char* flag_type = "";  // the value's name in --help ("N"); a choice shows its choices
+  // What the flag does, in words for the people who bake (no document references); --help adds
+  // the range, the choices and the default from the row itself (spec_flags.hpp flag_help).
   const char* flag_help = "";
 
   // "horizon" for "horizon.directions", "" for a top-level key; and "directions".

@@ -30,14 +30,57 @@ using spec::FieldKind;
 using spec::FlagStyle;
 using spec::SpecField;
 
+std::string joined(const std::vector<std::string>& items, const char* separator) {
+  std::string out;
+  for (const auto& i : items) out += (out.empty() ? "" : separator) + i;
+  return out;
+}
+
+// A default as the flag takes it: 0.05, wrap, shadowed_normal,ao,normal.
+std::string flag_value_text(const json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_array()) {
+    std::vector<std::string> items;
+    for (const auto& i : v) items.push_back(flag_value_text(i));
+    return joined(items, ",");
+  }
+  return v.dump();
+}
+
+}  // namespace
+
+std::string flag_value_name(const SpecField& f) {
+  if (f.kind == FieldKind::choice) return joined(f.choices, "|");
+  return f.flag_type;
+}
+
+std::string flag_help(const SpecField& f) {
+  std::string help = f.flag_help;
+  std::vector<std::string> facts;
+  if (f.kind == FieldKind::map_list) facts.push_back("maps: " + joined(f.choices, ", "));
+  if (f.kind == FieldKind::integer)
+    facts.push_back(std::to_string(static_cast<int>(f.lo)) + "-" +
+                    std::to_string(static_cast<int>(f.hi)));
+  const bool has_default = !f.fallback.is_null() && f.flag_style != FlagStyle::set_true &&
+                           f.flag_style != FlagStyle::set_false;
+  if (has_default && f.from_preset)
+    facts.push_back("default set by --quality: " + flag_value_text(f.fallback) + " in production");
+  else if (has_default)
+    facts.push_back("default " + flag_value_text(f.fallback));
+  if (!facts.empty()) help += " (" + joined(facts, "; ") + ")";
+  return help;
+}
+
+namespace {
+
 // An option whose value, once given, is the field's (unset means "not given", so the spec
 // file's field stays).
 template <typename T>
 void add_value(CLI::App& app, const SpecField& f, SpecFlags& flags) {
   app.add_option_function<T>(
          f.flag, [&flags, key = std::string(f.key)](const T& v) { flags.given[key] = v; },
-         f.flag_help)
-      ->type_name(f.flag_type);
+         flag_help(f))
+      ->type_name(flag_value_name(f));
 }
 
 void add_flag_for(CLI::App& app, const SpecField& f, SpecFlags& flags) {
@@ -52,8 +95,8 @@ void add_flag_for(CLI::App& app, const SpecField& f, SpecFlags& flags) {
     case FlagStyle::list:
       app.add_option_function<std::string>(
              f.flag, [&flags, key](const std::string& v) { flags.given[key] = split_list(v); },
-             f.flag_help)
-          ->type_name(f.flag_type);
+             flag_help(f))
+          ->type_name(flag_value_name(f));
       return;
     case FlagStyle::json_file:
       return add_value<std::string>(app, f, flags);
@@ -61,7 +104,7 @@ void add_flag_for(CLI::App& app, const SpecField& f, SpecFlags& flags) {
     case FlagStyle::set_false: {
       const bool value = f.flag_style == FlagStyle::set_true;
       app.add_flag_callback(
-          f.flag, [&flags, key, value] { flags.given[key] = value; }, f.flag_help);
+          f.flag, [&flags, key, value] { flags.given[key] = value; }, flag_help(f));
       return;
     }
   }
@@ -69,14 +112,16 @@ void add_flag_for(CLI::App& app, const SpecField& f, SpecFlags& flags) {
 
 }  // namespace
 
-void add_spec_flags(CLI::App& app, SpecFlags& f) {
-  app.add_option("--spec", f.spec_file, "bake spec JSON file; the flags below override its fields")
+void add_spec_flags(CLI::App& app, SpecFlags& f, SpecFlagSet set) {
+  app.add_option("--spec", f.spec_file,
+                 "a bake spec (JSON file) to start from; the flags given override its fields")
       ->type_name("FILE");
-  for (const SpecField& field : spec::spec_fields()) add_flag_for(app, field, f);
+  for (const SpecField& field : spec::spec_fields())
+    if (set == SpecFlagSet::service || !field.service_only) add_flag_for(app, field, f);
   app.add_option("--albedo", f.albedo_file,
-                 "albedo image for interreflection (scene.interreflection.albedo \"map\"): one "
-                 "channel (RGB: Rec. 709 luminance) in [0, 1], used as stored (linear), the "
-                 "height map's size")
+                 "the surface's colour for bounce light (a scene with interreflection albedo "
+                 "\"map\"): an image the height map's size, values 0-1 (RGB: its luminance), "
+                 "linear")
       ->type_name("FILE");
 }
 

@@ -8,6 +8,8 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "spec/spec_fields.hpp"
+
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -31,8 +33,19 @@ struct SpecFlags {
   std::optional<std::string> albedo_file;
 };
 
-// Adds every spec flag to `command`; parsing fills `flags`.
-void add_spec_flags(CLI::App& command, SpecFlags& flags);
+// Which flags a command offers: a job for the service takes them all; a bake or plan on this
+// machine (`hbaked bake`, `hbaked plan`) not those of fields only the service's queue reads
+// (SpecField::service_only: --priority).
+enum class SpecFlagSet { service, one_shot };
+
+// Adds the spec flags of `set` to `command`; parsing fills `flags`.
+void add_spec_flags(CLI::App& command, SpecFlags& flags, SpecFlagSet set = SpecFlagSet::service);
+
+// A field's flag in --help (and README's flag list): the value's name, its choices for a choice
+// ("wrap|clamp"), else the table's ("N"); and the help line: the table's words, then the range,
+// the maps an --outputs list takes and the default, each read from the row the parser checks.
+std::string flag_value_name(const spec::SpecField& field);
+std::string flag_help(const spec::SpecField& field);
 
 // `base` (a spec file's JSON, or {}) with every given flag applied. A non-object where a flag
 // sets a nested field ("horizon": 3) is replaced by an object.
