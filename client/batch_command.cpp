@@ -35,7 +35,8 @@ void check_batch_args(const SubmitArgs& args) {
 }
 
 // While alive, SIGINT sets flag() instead of ending the process. The handler is reset by the
-// first signal (SA_RESETHAND), so a second Ctrl-C ends a batch that is slow to stop.
+// first signal (SA_RESETHAND), so a second Ctrl-C ends a batch that is slow to stop; calls it
+// interrupts are restarted (SA_RESTART), so an upload or download in flight is not broken by it.
 class InterruptFlag {
  public:
   InterruptFlag() {
@@ -43,7 +44,7 @@ class InterruptFlag {
     struct sigaction sa {};
     sa.sa_handler = [](int) { flag_ = true; };
     sigemptyset(&sa.sa_mask);
-    sa.sa_flags = SA_RESETHAND;
+    sa.sa_flags = SA_RESETHAND | SA_RESTART;
     ::sigaction(SIGINT, &sa, &previous_);
   }
   ~InterruptFlag() { ::sigaction(SIGINT, &previous_, nullptr); }
