@@ -219,13 +219,14 @@ TEST_F(Cli, BadSpecValuesAreUsageErrorsNamingTheField) {
   EXPECT_NE(r.output.find("outputs[1]"), std::string::npos) << r.output;
 }
 
-// The spec flags are the spec table's (server/spec/spec_flags.hpp): hbaked bake takes every one.
+// The spec flags are the spec table's (server/spec/spec_flags.hpp): hbaked bake takes every one
+// that means something without the service (not --priority, a queue's order).
 TEST_F(Cli, BakeTakesTheSharedSpecFlags) {
   const Outcome r = run("bake " + example_ +
                         " --outputs horizon,bent_normal --quality custom --algorithm march"
                         " --directions 8 --steps 16 --max-distance 0.25 --horizon-azimuths 4"
                         " --bent-weighting uniform --format float --channel 0 --device cpu"
-                        " --priority 70 -q --out " +
+                        " -q --out " +
                         dir_.string());
   ASSERT_EQ(r.status, 0) << r.output;
   std::ifstream in(dir_ / "manifest.json");
@@ -239,7 +240,9 @@ TEST_F(Cli, BakeTakesTheSharedSpecFlags) {
   EXPECT_EQ(spec["format"]["type"], "float");
   EXPECT_EQ(spec["channel"], "0");
   EXPECT_EQ(spec["device"], "cpu");
-  EXPECT_EQ(spec["priority"], 70);
+  const Outcome queued = run("bake " + example_ + " --priority 70 -q --out " + dir_.string());
+  EXPECT_EQ(queued.status, 2) << "a one-shot bake has no queue: " << queued.output;
+  EXPECT_NE(queued.output.find("--priority"), std::string::npos) << queued.output;
 }
 
 TEST_F(Cli, UnreadableSpecFileIsAUsageError) {
