@@ -31,8 +31,9 @@ struct Outcome {
   std::string output;  // stdout and stderr together
 };
 
-Outcome run(const std::string& args) {
-  const std::string cmd = std::string(HBAKE_HBAKED) + " " + args + " 2>&1";
+// `env`: assignments put before the command ("NAME=value ").
+Outcome run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = env + std::string(HBAKE_HBAKED) + " " + args + " 2>&1";
   Outcome r;
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -281,6 +282,25 @@ TEST_F(Cli, DevicesListsPocl) {
   bool cpu = false;
   for (const auto& d : list) cpu |= d["kind"] == "cpu";
   EXPECT_TRUE(cpu);
+}
+
+// --check bakes on each device and says whether it can, and if not why, with exit status 1: here
+// PoCL with a device error injected at launch (cl/fault_injection.hpp).
+TEST_F(Cli, DevicesCheckSaysWhichDeviceIsUsableAndWhyNot) {
+  Outcome r = run("devices --check");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("pocl:0"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("usable: baked 128x128 in "), std::string::npos) << r.output;
+  r = run("devices --check --json", "HBAKE_INJECT_DEVICE_ERROR=pocl:0 ");
+  EXPECT_EQ(r.status, 1) << r.output;
+  const auto list = nlohmann::json::parse(r.output);
+  ASSERT_FALSE(list.empty());
+  EXPECT_EQ(list[0]["id"], "pocl:0");
+  EXPECT_EQ(list[0]["check"]["usable"], false) << r.output;
+  EXPECT_NE(list[0]["check"]["error"].get<std::string>().find(
+                "device: clEnqueueNDRangeKernel: CL_OUT_OF_RESOURCES"),
+            std::string::npos)
+      << r.output;
 }
 
 }  // namespace
