@@ -40,6 +40,7 @@ hbake_test(device_tests device
   cavity_test.cpp
   scene_bake_test.cpp
   bounce_test.cpp
+  launch_policy_test.cpp
 )
 hbake_test(device_sweep_tests device device_sweep_test.cpp)
 hbake_test(cli_tests device cli_test.cpp)

@@ -155,11 +155,34 @@ std::vector<HardCase> catalog() {
   return k;
 }
 
-class HardCases : public ::testing::TestWithParam<Algorithm> {};
+// An algorithm, and the launch policy's branch it runs under (work_groups.hpp): automatic (this
+// device's own, the CPU one on PoCL) or forced to the GPU's (lanes 1, the runtime's work-groups,
+// warp-sized sweep groups, GPU chunking and sweep scratch: issue 27 item 4), against the same
+// references and tolerances.
+struct HardCaseRun {
+  Algorithm algorithm;
+  LaunchPolicy policy = LaunchPolicy::automatic;
+};
+void PrintTo(const HardCaseRun& r, std::ostream* os) {
+  *os << algorithm_name(r.algorithm);
+}
+std::string run_name(const ::testing::TestParamInfo<HardCaseRun>& info) {
+  return algorithm_name(info.param.algorithm);
+}
+
+class HardCases : public ::testing::TestWithParam<HardCaseRun> {
+ protected:
+  Algorithm algorithm() const { return GetParam().algorithm; }
+  Engine engine() const { return Engine("any", EngineOptions{.policy = GetParam().policy}); }
+};
 
 TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
-  const Algorithm algorithm = GetParam();
-  Engine engine;
+  const Algorithm algorithm = this->algorithm();
+  Engine engine = this->engine();
+  const bool gpu = GetParam().policy == LaunchPolicy::gpu;
+  if (gpu) {
+    EXPECT_EQ(engine.lanes(), 1);  // the GPU branch's lane width, whatever the device
+  }
   struct Worst {
     double max = 0, mean = 0;
     std::string max_case;
@@ -192,8 +215,8 @@ TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
   }
   for (int r = 0; r < 3; ++r) {
     const Tolerance tol = tolerance(algorithm, static_cast<Relief>(r));
-    std::printf("%s %-7s worst max %.2e (%s), worst mean %.2e; stated %.2g / %.2g\n",
-                algorithm_name(algorithm), kReliefNames[r], worst[r].max, worst[r].max_case.c_str(),
+    std::printf("%s%s %-7s worst max %.2e (%s), worst mean %.2e; stated %.2g / %.2g\n",
+                algorithm_name(algorithm), gpu ? " (gpu policy)" : "", kReliefNames[r], worst[r].max, worst[r].max_case.c_str(),
                 worst[r].mean, tol.max, tol.mean);
   }
 }
@@ -201,12 +224,12 @@ TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
 TEST_P(HardCases, ConstantMapsAreExactlyFlat) {
   // Every algorithm, also where the heights are not round in texel units (1e12 at depth 1e-6:
   // H = 12999999.946752): the bilinear surface of four equal corners is exactly constant.
-  Engine engine;
+  Engine engine = this->engine();
   for (float v : {0.0f, 1.0f, -3.5f, 1e12f})
     for (Borders b : {Borders::wrap, Borders::clamp})
       for (double depth : {1e-6, 1.0, 1e3}) {
         HardCase k{"constant", test::flat(13, 7, v), b, depth, Relief::fine};
-        BakeSpec spec = spec_for(k, GetParam());
+        BakeSpec spec = spec_for(k, algorithm());
         spec.outputs.push_back(MapKind::horizon);
         spec.horizon.map_azimuths = 2 * spec.horizon.directions;  // the slices' azimuths too
         const BakeOutput out = engine.bake(k.field, spec);
@@ -239,10 +262,10 @@ TEST_P(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {
   // METHOD 3: with wrap and unlimited range theta_h >= 0, and nothing rises above the highest
   // texel: its horizon is exactly 0 in every azimuth, and with a symmetric hill (N = z) nothing
   // lies in front of its tangent plane either: c = N and ao = 1 exactly.
-  Engine engine;
+  Engine engine = this->engine();
   const int n = 24;
   HardCase k{"single maximum", single_maximum(n), Borders::wrap, 0.2, Relief::fine};
-  BakeSpec spec = spec_for(k, GetParam());
+  BakeSpec spec = spec_for(k, algorithm());
   spec.outputs.push_back(MapKind::horizon);
   spec.horizon.map_azimuths = 16;
   const BakeOutput out = engine.bake(k.field, spec);
@@ -257,9 +280,9 @@ TEST_P(HardCases, SingleHighestTexelSeesAFlatHorizonInWrap) {
 // Input hardening at the engine (the hbaked bake path and the service both end here): NaN/Inf
 // and heights whose texel units overflow float32 arithmetic are errors naming the texel.
 TEST_P(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
-  Engine engine;
+  Engine engine = this->engine();
   HardCase k{"bad", test::flat(6, 4, 0.5f), Borders::wrap, 0.05, Relief::fine};
-  const BakeSpec spec = spec_for(k, GetParam());
+  const BakeSpec spec = spec_for(k, algorithm());
   auto error_of = [&](const HeightField& f) {
     try {
       engine.bake(f, spec);
@@ -291,8 +314,14 @@ TEST_P(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Algorithms, HardCases,
-                         ::testing::Values(Algorithm::sweep, Algorithm::march, Algorithm::exact),
-                         test::algorithm_param_name);
+                         ::testing::Values(HardCaseRun{Algorithm::sweep}, HardCaseRun{Algorithm::march},
+                                           HardCaseRun{Algorithm::exact}),
+                         run_name);
+// The GPU branch of the launch policy on this machine's device (the exact path runs no kernel).
+INSTANTIATE_TEST_SUITE_P(GpuLaunchPolicy, HardCases,
+                         ::testing::Values(HardCaseRun{Algorithm::sweep, LaunchPolicy::gpu},
+                                           HardCaseRun{Algorithm::march, LaunchPolicy::gpu}),
+                         run_name);
 
 }  // namespace
 }  // namespace hbake

@@ -68,7 +68,7 @@ HbRnmFinalize rnm_finalize(int directions, bool shadowed) {
 
 cl::Event launch_texels(PassContext& ctx, cl::Kernel& kernel, std::array<std::size_t, 2> global,
                         bool lane_packed) {
-  const LaunchShape shape = texel_launch(ctx.device.info(), global, lane_packed);
+  const LaunchShape shape = texel_launch(ctx.launch, global, lane_packed);
   return ctx.device.launch(kernel, shape.global, shape.local);
 }
 
@@ -92,6 +92,7 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
       progress_(progress),
       estimate_(estimate_cost(spec, plan, width, height, lanes)) {
   ctx_.lanes = lanes;
+  ctx_.launch = launch_view(device.info(), options.policy);
   ctx_.grid = layout::make_grid(width, height, lanes, spec.borders == Borders::wrap);
   ctx_.grid.search_slope = static_cast<float>(plan.search_slope);
   ctx_.grid.accumulate = accumulate_bits(plan);

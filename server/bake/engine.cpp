@@ -33,12 +33,13 @@ void return_freed_planes_to_the_system() {
 Engine::Engine(const std::string& device_selector, EngineOptions options)
     : device_(cl::Device::open(device_selector)), options_(options) {
   return_freed_planes_to_the_system();
-  lanes_ = options_.lanes > 0 ? options_.lanes : default_lanes(device_.info());
+  const cl::DeviceInfo launch = launch_view(device_.info(), options_.policy);
+  lanes_ = options_.lanes > 0 ? options_.lanes : default_lanes(launch);
   if (!valid_lanes(lanes_))
     throw Error(ErrorCode::invalid_spec, "lanes must be 1, 2, 4, 8 or 16", "lanes");
   if (!valid_sweep_sampling(options_.sweep_sampling))
     throw Error(ErrorCode::invalid_spec, "sweep_sampling must be 0, 1, 2 or 3", "sweep_sampling");
-  if (options_.chunk_samples <= 0) options_.chunk_samples = default_chunk_samples(device_.info());
+  if (options_.chunk_samples <= 0) options_.chunk_samples = default_chunk_samples(launch);
 }
 
 CostEstimate Engine::estimate(const BakeSpec& spec, const Plan& plan, int width, int height) const {

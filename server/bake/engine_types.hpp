@@ -50,6 +50,11 @@ struct BakeOutput {
   nlohmann::json plan;                     // explain_plan of what ran (planner.hpp)
 };
 
+// Which branch of the launch policy (work_groups.hpp) a bake takes: the device's own kind
+// (automatic), or the CPU or GPU branch whatever the device is, so that tests run the GPU
+// branch, the one production uses, on PoCL (issue 27 item 4).
+enum class LaunchPolicy { automatic, cpu, gpu };
+
 struct EngineOptions {
   int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
   std::int64_t chunk_samples = 0;  // march samples per launch; 0: default_chunk_samples
@@ -66,6 +71,8 @@ struct EngineOptions {
   // from a max-pyramid (search_bound.hpp) as well as at the global one. false: the global bound
   // only (tests and benchmarks compare the two).
   bool local_search_bound = true;
+  // The launch policy's branch: lanes, chunking, work-group shapes and sweep scratch.
+  LaunchPolicy policy = LaunchPolicy::automatic;
 };
 
 }  // namespace hbake

@@ -31,6 +31,7 @@ struct PassContext {
   const BakeSpec& spec;
   const Plan& plan;
   const EngineOptions& options;
+  cl::DeviceInfo launch;  // the device as the launch policy sees it (work_groups.hpp launch_view)
   int lanes = 1;
   HbGrid grid{};                     // the map (h_max set at upload)
   std::vector<float> texel_heights;  // host copy, width x height, for layouts a pass builds

@@ -98,7 +98,7 @@ class SweepPass final : public HorizonPass {
   void prepare(PassContext& ctx, const std::string& options) override {
     const HbGrid& g = ctx.grid;
     z_ = sizing(g.width, g.height, ctx.lanes, ctx.spec.horizon.directions, ctx.options.sweep_batch,
-                sweep_scratch_bytes(ctx.device.info()));
+                sweep_scratch_bytes(ctx.launch));
     // The walk frames in column strips: the map, and its transpose for shallow azimuths.
     grid_t_ = layout::transposed(g);
     strips_ = sweep_strips(ctx, options, false);
@@ -220,7 +220,7 @@ class SweepPass final : public HorizonPass {
       const int count = ch.line_end - ch.line_begin;
       cl::Kernel& k = sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_);
       const LaunchShape shape = sweep_launch(
-          ctx.device.info(), static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes),
+          ctx.launch, static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes),
           k.group_multiple(), k.max_group_size());
       ctx.device.launch(k, shape.global, shape.local);
       ++ctx.chunks;

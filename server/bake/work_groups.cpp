@@ -4,6 +4,13 @@
 
 namespace hbake {
 
+cl::DeviceInfo launch_view(const cl::DeviceInfo& device, LaunchPolicy policy) {
+  cl::DeviceInfo view = device;
+  if (policy == LaunchPolicy::cpu) view.kind = "cpu";
+  if (policy == LaunchPolicy::gpu) view.kind = "gpu";
+  return view;
+}
+
 int default_lanes(const cl::DeviceInfo& device) {
   if (device.kind != "cpu") return 1;
   int lanes = 1;

@@ -6,9 +6,16 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "bake/engine_types.hpp"
 #include "cl/devices.hpp"
 
 namespace hbake {
+
+// The device as the launch policy sees it: the device's own properties (vector width, largest
+// allocation), its kind replaced by "cpu" or "gpu" when `policy` forces a branch. Every function
+// below reads the device's kind only to pick its branch, so a forced view runs exactly the code
+// that a device of that kind gets.
+cl::DeviceInfo launch_view(const cl::DeviceInfo& device, LaunchPolicy policy);
 
 // Texels per work-item when the engine is not told: on CPUs the device's preferred float vector
 // width (a power of two, at most 16: PoCL on AVX-512 gives 16), so one work-item fills a vector
