@@ -18,6 +18,7 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "cl/devices.hpp"
 #include "common/sha256.hpp"
 #include "io/map_writer.hpp"
 #include "png_input.hpp"
@@ -82,6 +83,17 @@ TEST_F(Cli, BakeWritesEveryMapAndAManifestThatHashesThem) {
   std::vector<std::string> stages;
   for (const auto& s : manifest["stages"]) stages.push_back(s["name"]);
   EXPECT_NE(std::find(stages.begin(), stages.end(), "horizon_integrate"), stages.end());
+  // The OpenCL implementation that baked it and its version, as the runtime reports them.
+  const auto& device = manifest["device"];
+  bool listed = false;
+  for (const auto& d : hbake::cl::list_devices()) {
+    if (d.id != device["id"]) continue;
+    listed = true;
+    EXPECT_EQ(device["platform"], d.platform);
+    EXPECT_EQ(device["version"], d.version);
+    EXPECT_EQ(device["driver_version"], d.driver_version);
+  }
+  EXPECT_TRUE(listed) << device.dump();
   // The EXR carries the normalised spec, so the bake can be reproduced from its output alone.
   const auto exr = hbake::io::decode_map(read_bytes(dir_ / "ao.exr"), "ao.exr");
   ASSERT_TRUE(exr.attributes.count("hbake:spec"));

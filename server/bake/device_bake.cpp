@@ -111,6 +111,9 @@ DeviceBake::DeviceBake(cl::Device& device, const EngineOptions& options, int lan
   };
   out_.device_id = device.info().id;
   out_.device_name = device.info().name;
+  out_.device_platform = device.info().platform;
+  out_.device_version = device.info().version;
+  out_.driver_version = device.info().driver_version;
   out_.lanes = lanes;
   plane_ = static_cast<std::size_t>(ctx_.grid.stride) * height;
   texels_ = static_cast<std::size_t>(width) * height;

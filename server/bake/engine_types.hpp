@@ -43,6 +43,9 @@ struct BakeOutput {
   std::vector<StageTime> stages;
   std::string device_id;  // "pocl:0", or "cpu-reference" for the exact path
   std::string device_name;
+  // The OpenCL implementation that ran it (cl::DeviceInfo: CL_PLATFORM_NAME, CL_DEVICE_VERSION,
+  // CL_DRIVER_VERSION), e.g. "rusticl", "OpenCL 3.0", "22.3.6"; empty for the exact path.
+  std::string device_platform, device_version, driver_version;
   int lanes = 1;
   int chunks = 0;                          // horizon launches enqueued
   std::uint64_t device_bytes = 0;          // device buffers the bake held at once, at its peak

@@ -71,10 +71,18 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
   for (const auto& f : files)
     outputs.push_back(
         {{"map", f.map}, {"file", f.file}, {"bytes", f.bytes.size()}, {"sha256", f.sha256}});
+  nlohmann::json device = {
+      {"id", baked.device_id}, {"name", baked.device_name}, {"lanes", baked.lanes}};
+  // The OpenCL implementation and its version (absent for the exact path, which runs none).
+  if (!baked.device_platform.empty()) {
+    device["platform"] = baked.device_platform;
+    device["version"] = baked.device_version;
+    device["driver_version"] = baked.driver_version;
+  }
   return {
       {"hbake_version", HBAKE_VERSION},
       {"spec", spec.to_json()},
-      {"device", {{"id", baked.device_id}, {"name", baked.device_name}, {"lanes", baked.lanes}}},
+      {"device", device},
       {"input", input},
       {"stages", stages},
       {"chunks", baked.chunks},
