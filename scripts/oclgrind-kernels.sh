@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every kernel under Oclgrind (issue 27, item 2): tiny bakes (16² from examples/rocks.png) of
 # every map with march and sweep, wrap and clamp, and of a scene (a fixed light: the shadow
-# map's horizon toward it; a sky band; one bounce), on Oclgrind's simulated GPU device (lanes 1)
+# map's horizon toward it; a sky band; one bounce), on Oclgrind's simulated GPU device (the
+# launch policy's GPU branch: lanes 1, the runtime's work-groups, warp-sized sweep groups)
 # with --data-races --check-api --uninitialized. Fails on:
 #   - any Oclgrind report (its log must stay empty: docs/numerics.md says why it is clean),
 #   - a bake that fails or crashes,
@@ -62,6 +63,11 @@ for run in "${runs[@]}"; do
       "$hbaked" "${common[@]}" -o "$work/og-$name" >"$work/$name.counts" 2>"$work/$name.err"; then
     echo "FAIL $name: the bake under Oclgrind failed"; cat "$work/$name.err"; failures=$((failures + 1))
     continue
+  fi
+  # Oclgrind's device is a GPU (CL_DEVICE_TYPE_GPU): the launch policy's GPU branch, lanes 1.
+  if ! grep -q '"lanes": 1,' "$work/og-$name/manifest.json"; then
+    echo "FAIL $name: the bake under Oclgrind did not take the GPU branch (lanes 1)"
+    failures=$((failures + 1))
   fi
   n=$(grep -c '^[^[:space:]]' "$work/$name.log" || true)
   reports=$((reports + n))
