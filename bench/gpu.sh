@@ -8,8 +8,9 @@
 #                                         # the first GPU (NVIDIA's OpenCL found by itself),
 #                                         # results and logs in DIR
 #   bash bench/gpu.sh report DIR          # here: the GPU section of docs/BENCHMARKS.md from DIR
-#   bash bench/gpu.sh --dry-run           # all three here on PoCL at small sizes; the report goes
-#                                         # to build/gpu-dry-run/, docs/ untouched
+#   bash bench/gpu.sh --dry-run           # all three here on PoCL at small sizes, the benchmark
+#                                         # rows on rusticl too (where mesa-opencl-icd is); the
+#                                         # report goes to build/gpu-dry-run/, docs/ untouched
 #
 # On the lent machine (device tool): carry build/gpu-bundle, run `bash bench/gpu.sh run --out
 # $OUT`; the benchmark rows are 4096² and 8192², D = 64, all maps (target: 8192² in <= 0.5 s of
@@ -96,6 +97,16 @@ run() {
       --quality production --directions 64 --repeat 3 >> "$out/gpu.jsonl" 2>> "$out/bench.log" ||
       echo "hbake_bench --size $size: rc=$?" >> "$out/bench.log"
   done
+  # Dry run: the same rows on Mesa's rusticl beside PoCL where it is installed (issue 27 item 6),
+  # so the report shows the two implementations' stage times side by side.
+  if [[ $dry == 1 && -f /etc/OpenCL/vendors/rusticl.icd ]]; then
+    for size in "${sizes[@]}"; do
+      RUSTICL_ENABLE=llvmpipe MESA_SHADER_CACHE_DIR="$out/mesa-cache" timeout "$t_bench" \
+        "$loader" --library-path "$b/lib" "$b/bin/hbake_bench" --device rusticl:0 --size "$size" \
+        --quality production --directions 64 --repeat 3 >> "$out/gpu.jsonl" 2>> "$out/bench.log" ||
+        echo "hbake_bench --device rusticl:0 --size $size: rc=$?" >> "$out/bench.log"
+    done
+  fi
   cat "$out/tests.txt" "$out/gpu.jsonl" >&2
 }
 
@@ -117,5 +128,5 @@ case "${1:-}" in
     cp docs/BENCHMARKS.md "$dir/BENCHMARKS.md"
     report "$dir" "$dir/BENCHMARKS.md"
     ;;
-  *) sed -n '2,17p' "$0" >&2; exit 2 ;;
+  *) sed -n '2,18p' "$0" >&2; exit 2 ;;
 esac

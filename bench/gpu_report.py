@@ -21,7 +21,8 @@ def section(d):
                "report` (the binaries and their libraries carried in `build/gpu-bundle`, NVIDIA's "
                "OpenCL through the ICD loader)." if not dry else
                "**Dry run on PoCL** (`bash bench/gpu.sh --dry-run`): the same script and binaries "
-               "at small sizes on this machine's CPU device; no GPU was lent for these figures.")
+               "at small sizes on this machine's CPU devices (PoCL, and Mesa's rusticl beside it "
+               "where installed); no GPU was lent for these figures.")
     out.append("")
     out += [f"- {m}" for m in machine]
     out += sorted({f"- device: {r['device']}" for r in rows})
@@ -31,19 +32,19 @@ def section(d):
     out.append("")
     out += [f"- `{t.strip()}`" for t in tests]
     out.append("")
-    out.append("| size | D | outputs | lanes | repeat | total s | upload | build | normals | "
+    out.append("| device | size | D | outputs | lanes | repeat | total s | upload | build | normals | "
                "horizon_integrate | horizon_map | finalize | readback | G texel·dir/s | peak MiB |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         s = r["median_stage_s"]
         g = r["size"] ** 2 * r["directions"] / s["horizon_integrate"] / 1e9
         cell = lambda k: f"{s[k]:.3f}" if k in s else "-"
-        out.append(f"| {r['size']}² | {r['directions']} | {r['outputs']} | {r['lanes']} | "
+        out.append(f"| {r['device'].split()[0]} | {r['size']}² | {r['directions']} | {r['outputs']} | {r['lanes']} | "
                    f"{r['repeat']} | {r['median_total_s']:.3f} | {cell('upload')} | "
                    f"{cell('build')} | {cell('normals')} | {cell('horizon_integrate')} | "
                    f"{cell('horizon_map')} | {cell('finalize')} | {cell('readback')} | {g:.2f} | "
                    f"{r['peak_rss_mib']:.0f} |")
-    big = [r for r in rows if r["size"] == 8192]
+    big = [r for r in rows if r["size"] == 8192 and "rusticl" not in r["device"]]
     out.append("")
     if big:
         t = big[0]["median_stage_s"]["horizon_integrate"]
