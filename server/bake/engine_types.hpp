@@ -43,12 +43,20 @@ struct BakeOutput {
   std::vector<StageTime> stages;
   std::string device_id;  // "pocl:0", or "cpu-reference" for the exact path
   std::string device_name;
+  // The OpenCL implementation that ran it (cl::DeviceInfo: CL_PLATFORM_NAME, CL_DEVICE_VERSION,
+  // CL_DRIVER_VERSION), e.g. "rusticl", "OpenCL 3.0", "22.3.6"; empty for the exact path.
+  std::string device_platform, device_version, driver_version;
   int lanes = 1;
   int chunks = 0;                          // horizon launches enqueued
   std::uint64_t device_bytes = 0;          // device buffers the bake held at once, at its peak
   std::uint64_t largest_buffer_bytes = 0;  // the largest single device buffer it allocated
   nlohmann::json plan;                     // explain_plan of what ran (planner.hpp)
 };
+
+// Which branch of the launch policy (work_groups.hpp) a bake takes: the device's own kind
+// (automatic), or the CPU or GPU branch whatever the device is, so that tests run the GPU
+// branch, the one production uses, on PoCL (issue 27 item 4).
+enum class LaunchPolicy { automatic, cpu, gpu };
 
 struct EngineOptions {
   int lanes = 0;  // texels per work-item; 0: the preferred float vector width on CPUs, 1 on GPUs
@@ -66,6 +74,8 @@ struct EngineOptions {
   // from a max-pyramid (search_bound.hpp) as well as at the global one. false: the global bound
   // only (tests and benchmarks compare the two).
   bool local_search_bound = true;
+  // The launch policy's branch: lanes, chunking, work-group shapes and sweep scratch.
+  LaunchPolicy policy = LaunchPolicy::automatic;
 };
 
 }  // namespace hbake
