@@ -1074,6 +1074,18 @@ TEST_F(Service, AMapNoDeviceCanHoldIsRefusedAtSubmission) {
   EXPECT_EQ(json::parse(c.Get("/v1/jobs")->body)["jobs"].size(), 0u);
 }
 
+// Whether this build is ASan's (clang: __has_feature; gcc: __SANITIZE_ADDRESS__).
+#if defined(__SANITIZE_ADDRESS__)
+#define HBAKE_TEST_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define HBAKE_TEST_UNDER_ASAN 1
+#endif
+#endif
+#ifndef HBAKE_TEST_UNDER_ASAN
+#define HBAKE_TEST_UNDER_ASAN 0
+#endif
+
 // Sets an environment variable for the daemons this test starts, and takes it back after.
 class ScopedEnv {
  public:
@@ -1141,6 +1153,10 @@ TEST_F(Service, ADeviceThatKeepsFailingIsQuarantinedWithItsError) {
 // back to the queue and the healthy device bakes it: every job succeeds, on rusticl, and the jobs
 // PoCL took first show a second attempt.
 TEST_F(Service, AJobWhoseDeviceFailsRunsOnAnotherDevice) {
+#if HBAKE_TEST_UNDER_ASAN
+  GTEST_SKIP() << "rusticl's llvmpipe JIT inside an ASan-built daemon is not checked here; the "
+                  "release suite runs this test";
+#endif
   const ScopedEnv icds("OCL_ICD_FILENAMES", "libpocl.so.2:libRusticlOpenCL.so.1");
   const ScopedEnv rusticl("RUSTICL_ENABLE", "llvmpipe");
   const ScopedEnv inject("HBAKE_INJECT_DEVICE_ERROR", "pocl:0");
