@@ -7,7 +7,6 @@
 // result refused, the new attempt's maps stand; a rolling restart fails no job; cancel, events
 // and the device list reach across daemons.
 #include "cluster_fixture.hpp"
-#include "served_map.hpp"
 
 namespace hbake {
 namespace {
@@ -35,8 +34,7 @@ TEST_F(Cluster, ADaemonOnPostgresBakesTheOneShotBytesAndKeepsItsJobsAcrossAResta
   for (const auto& o : done["outputs"]) {
     const auto file = c.Get(o["url"].get<std::string>().c_str());
     ASSERT_TRUE(file && file->status == 200) << o.dump();
-    test::expect_served_as_baked_alone(file->body, read_file(oneshot / o["file"].get<std::string>()),
-                                       o["file"], id);
+    EXPECT_EQ(file->body, read_file(oneshot / o["file"].get<std::string>())) << o["file"];
   }
 
   ASSERT_EQ(d.terminate(), 0);
