@@ -216,8 +216,8 @@ TEST_P(HardCases, EveryCaseIsSoundAndAgreesWithTheReference) {
   for (int r = 0; r < 3; ++r) {
     const Tolerance tol = tolerance(algorithm, static_cast<Relief>(r));
     std::printf("%s%s %-7s worst max %.2e (%s), worst mean %.2e; stated %.2g / %.2g\n",
-                algorithm_name(algorithm), gpu ? " (gpu policy)" : "", kReliefNames[r], worst[r].max, worst[r].max_case.c_str(),
-                worst[r].mean, tol.max, tol.mean);
+                algorithm_name(algorithm), gpu ? " (gpu policy)" : "", kReliefNames[r],
+                worst[r].max, worst[r].max_case.c_str(), worst[r].mean, tol.max, tol.mean);
   }
 }
 
@@ -314,7 +314,8 @@ TEST_P(HardCases, NonFiniteAndHugeHeightsAreClearErrors) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Algorithms, HardCases,
-                         ::testing::Values(HardCaseRun{Algorithm::sweep}, HardCaseRun{Algorithm::march},
+                         ::testing::Values(HardCaseRun{Algorithm::sweep},
+                                           HardCaseRun{Algorithm::march},
                                            HardCaseRun{Algorithm::exact}),
                          run_name);
 // The GPU branch of the launch policy on this machine's device (the exact path runs no kernel).

@@ -39,11 +39,10 @@ std::vector<json> specs(const std::string& algorithm, const std::string& borders
   maps["outputs"] = std::vector<std::string>(std::begin(kEveryMap), std::end(kEveryMap));
   json scene = base;
   scene["outputs"] = {"shadowed_normal", "ao", "shadow"};
-  scene["scene"] = {
-      {"lights",
-       {{{"type", "directional"}, {"elevation", 30}, {"azimuth", 45}},
-        {{"type", "directional"}, {"elevation", {0, 90}}}}},
-      {"interreflection", {{"bounces", 1}, {"albedo", 0.5}, {"ao", true}}}};
+  scene["scene"] = {{"lights",
+                     {{{"type", "directional"}, {"elevation", 30}, {"azimuth", 45}},
+                      {{"type", "directional"}, {"elevation", {0, 90}}}}},
+                    {"interreflection", {{"bounces", 1}, {"albedo", 0.5}, {"ao", true}}}};
   return {maps, scene};
 }
 

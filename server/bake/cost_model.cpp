@@ -137,7 +137,8 @@ void estimate_memory(const BakeSpec& spec, const Plan& plan, int width, int heig
   const std::uint64_t common = heights + (plan.normals ? 3 * plane : 0) + 4 * 16;
   std::uint64_t acc = 0;
   for (Accumulator a : plan.accumulators) acc += accumulator_info(a).planes * plane;
-  // The scene's bands per direction live beside the accumulators (one placeholder band without).
+  // The scene's bands per direction live beside the accumulators; without a scene projection
+  // one placeholder band is bound.
   acc += sizeof(HbSceneBand) * (plan.accumulates(Accumulator::scene_c)
                                     ? static_cast<std::uint64_t>(h.directions) * HB_SCENE_BANDS
                                     : 1);

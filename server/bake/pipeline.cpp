@@ -79,16 +79,15 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
     device["version"] = baked.device_version;
     device["driver_version"] = baked.driver_version;
   }
-  return {
-      {"hbake_version", HBAKE_VERSION},
-      {"spec", spec.to_json()},
-      {"device", device},
-      {"input", input},
-      {"stages", stages},
-      {"chunks", baked.chunks},
-      {"plan", baked.plan},
-      {"seconds", total},
-      {"outputs", outputs}};
+  return {{"hbake_version", HBAKE_VERSION},
+          {"spec", spec.to_json()},
+          {"device", device},
+          {"input", input},
+          {"stages", stages},
+          {"chunks", baked.chunks},
+          {"plan", baked.plan},
+          {"seconds", total},
+          {"outputs", outputs}};
 }
 
 namespace {

@@ -29,9 +29,9 @@ std::vector<ProgramVariant> program_variants() {
   using namespace kernels;
   // Built with the bake's options (device_bake.cpp, march_pass.cpp, sweep_pass.cpp's strips).
   static const Source* const plain[] = {
-      &kPadHeights,     &kColumnStrips,   &kColumnStripsTransposed, &kZeroFloats,
-      &kNormals,        &kFinalize,       &kMarchIntegrate,         &kIntegrateSlopes,
-      &kMarchHorizonMap, &kBounceGather,  &kBounceApply};
+      &kPadHeights, &kColumnStrips,   &kColumnStripsTransposed, &kZeroFloats,      &kNormals,
+      &kFinalize,   &kMarchIntegrate, &kIntegrateSlopes,        &kMarchHorizonMap, &kBounceGather,
+      &kBounceApply};
   // Built with sweep_program_options (sweep_pass.cpp).
   static const Source* const sweep[] = {&kSweepHorizons, &kSweepIntegrate, &kSweepHorizonMap};
   // Surface maps' kernels from the map table, built at lanes 1 (device_bake.cpp).

@@ -106,8 +106,7 @@ class SweepPass final : public HorizonPass {
     grid_t_.h_max = g.h_max;
     allocate_slots(ctx, ctx.plan.horizon_integrate ? z_.batch : 1);
     stack_ = ctx.create(z_.stack_bytes);
-    const std::string sweep_options =
-        sweep_program_options(options, ctx.options.sweep_sampling);
+    const std::string sweep_options = sweep_program_options(options, ctx.options.sweep_sampling);
     sweep_ =
         kernels::build<kernels::SweepHorizons>(ctx.device, kernels::kSweepHorizons, sweep_options);
     if (ctx.plan.horizon_integrate)
@@ -219,9 +218,9 @@ class SweepPass final : public HorizonPass {
       ch.slot_pair = plane;
       const int count = ch.line_end - ch.line_begin;
       cl::Kernel& k = sweep_.bind(b, d.dir, ch, z_.slots, strips, stack_, slots_);
-      const LaunchShape shape = sweep_launch(
-          ctx.launch, static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes),
-          k.group_multiple(), k.max_group_size());
+      const LaunchShape shape =
+          sweep_launch(ctx.launch, static_cast<std::size_t>((count + ctx.lanes - 1) / ctx.lanes),
+                       k.group_multiple(), k.max_group_size());
       ctx.device.launch(k, shape.global, shape.local);
       ++ctx.chunks;
     }

@@ -43,8 +43,8 @@ struct Case {
 };
 
 std::vector<Case> cases() {
-  const std::vector<std::string> every_map = {"normal", "shadowed_normal", "ao",        "bent_normal",
-                                              "rnm",    "horizon",         "curvature", "cavity"};
+  const std::vector<std::string> every_map = {
+      "normal", "shadowed_normal", "ao", "bent_normal", "rnm", "horizon", "curvature", "cavity"};
   const json scene = {
       {"lights",
        {{{"type", "directional"}, {"elevation", 30}, {"azimuth", 45}, {"sun_radius", 2}},

@@ -52,7 +52,8 @@ int main(int argc, char** argv) {
   int missing = 0;
   for (const hbake::cl::EmbeddedKernel& k : hbake::cl::embedded_kernels()) {
     const std::string_view name = k.name;
-    if (name.size() > 3 && name.substr(name.size() - 3) == ".cl" && !used.count(std::string(name))) {
+    if (name.size() > 3 && name.substr(name.size() - 3) == ".cl" &&
+        !used.count(std::string(name))) {
       std::fprintf(stderr, "kernel_variants: %s is in no program the engine builds\n", k.name);
       ++missing;
     }
