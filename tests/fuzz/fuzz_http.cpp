@@ -35,12 +35,13 @@ struct Daemon {
     options.max_queue = 40;
     options.max_upload_mb = 4;
     options.max_pixels = 1 << 16;
+    config = validate(options);
     store = std::make_unique<SqliteJobStore>((dir / "jobs.sqlite").string());
-    scheduler = std::make_unique<Scheduler>(*store, hub, metrics, log, dir, options.max_pixels);
+    scheduler = std::make_unique<Scheduler>(*store, hub, metrics, log, dir, config.max_pixels,
+                                            config.lease.max_attempts);
     scheduler->start({"none"});
     // Event streams end after their first event (nothing here would ever end them otherwise).
     hub.shutdown();
-    config = validate(options);
     ctx = std::make_unique<ApiContext>(config, *store, hub, *scheduler, metrics, log, draining,
                                        nullptr);
     front = std::make_unique<HttpFront>(FrontLimits{}, 1);
