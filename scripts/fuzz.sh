@@ -13,6 +13,10 @@ build="build/$preset"
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset" -j"$(nproc)" --target fuzz_spec fuzz_engine fuzz_http
 export OCL_ICD_FILENAMES="${OCL_ICD_FILENAMES:-libpocl.so.2}" POCL_MAX_PTHREAD_COUNT=1
+# PoCL's ICD alone: ocl-icd also loads every other ICD it finds (Mesa's clover and rusticl, which
+# install-deps brings for the portability suite), and those leak at exit, which LeakSanitizer
+# would report. The asan test preset sets the same.
+if [ -f /etc/OpenCL/vendors/pocl.icd ]; then export OCL_ICD_VENDORS=/etc/OpenCL/vendors/pocl.icd; fi
 export HBAKE_CACHE_DIR="$PWD/$build/kernel-cache" POCL_CACHE_DIR="$PWD/$build/pocl-cache"
 export LSAN_OPTIONS="suppressions=$PWD/tests/fuzz/lsan.supp"
 for target in spec engine http; do
