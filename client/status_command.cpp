@@ -22,8 +22,14 @@ int Commands::status(const std::string& id) {
   if (const std::string p = progress_text(job); !p.empty()) o << "progress  " << p << "\n";
   if (job.contains("priority")) o << "priority  " << job["priority"].dump() << "\n";
   if (!str(job, "device").empty()) o << "device    " << str(job, "device") << "\n";
-  if (job.contains("input") && job["input"].is_object())
-    o << "input     " << str(job["input"], "filename") << "\n";
+  if (job.contains("input") && job["input"].is_object()) {
+    const std::string channel = str(job["input"], "channel");
+    o << "input     " << str(job["input"], "filename")
+      << (channel.empty() ? "" : " (channel " + channel + ")") << "\n";
+  }
+  if (job.contains("warnings") && job["warnings"].is_array())
+    for (const json& w : job["warnings"])
+      if (w.is_string()) o << "warning   " << w.get<std::string>() << "\n";
   o << "created   " << str(job, "created_at") << "\n";
   if (!str(job, "finished_at").empty()) o << "finished  " << str(job, "finished_at") << "\n";
   if (job.contains("error") && job["error"].is_object())

@@ -7,6 +7,7 @@
 // result refused, the new attempt's maps stand; a rolling restart fails no job; cancel, events
 // and the device list reach across daemons.
 #include "cluster_fixture.hpp"
+#include "served_map.hpp"
 
 namespace hbake {
 namespace {
@@ -34,7 +35,8 @@ TEST_F(Cluster, ADaemonOnPostgresBakesTheOneShotBytesAndKeepsItsJobsAcrossAResta
   for (const auto& o : done["outputs"]) {
     const auto file = c.Get(o["url"].get<std::string>().c_str());
     ASSERT_TRUE(file && file->status == 200) << o.dump();
-    EXPECT_EQ(file->body, read_file(oneshot / o["file"].get<std::string>())) << o["file"];
+    test::expect_served_as_baked_alone(file->body, read_file(oneshot / o["file"].get<std::string>()),
+                                       o["file"], id);
   }
 
   ASSERT_EQ(d.terminate(), 0);

@@ -375,8 +375,88 @@ float luma(float r, float g, float b) {
   return 0.2126f * r + 0.7152f * g + 0.0722f * b;
 }
 
-TEST(HeightReader, AutoChannelIsLuminanceForRgb) {
-  const HeightField h = read_height_memory(fixture("rgb8.png"), "rgb8.png");
+// Error(invalid_spec) naming the field `channel`; its message.
+std::string channel_refusal(const Bytes& image, const std::string& name) {
+  try {
+    read_height_memory(image, name);
+  } catch (const Error& e) {
+    EXPECT_EQ(error_code_name(e.code()), std::string("invalid_spec")) << e.what();
+    EXPECT_EQ(e.field(), "channel") << e.what();
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(name), std::string::npos) << msg;
+    EXPECT_NE(msg.find("auto, 0-3, R, G, B, A or Y"), std::string::npos) << msg;
+    return msg;
+  }
+  ADD_FAILURE() << name << ": read with channel auto";
+  return {};
+}
+
+// A colour image has no one height: auto refuses it and asks for a channel, saying where the
+// colours first differ.
+TEST(HeightReader, AutoRefusesAnImageWhoseColoursDiffer) {
+  const std::string msg = channel_refusal(fixture("rgb8.png"), "rgb8.png");
+  EXPECT_NE(msg.find("R, G and B differ (texel (0, 0)"), std::string::npos) << msg;
+  // The colours agree except at one texel: that texel is named.
+  std::vector<float> v(4 * 4 * 3, 0.5f);
+  v[(2 * 4 + 3) * 3 + 2] = 0.75f;  // B of (3, 2)
+  const Bytes exr = encode_map(make_map(4, 4, {"R", "G", "B"}, v), as(FileFormat::exr));
+  const std::string one = channel_refusal(exr, "one.exr");
+  EXPECT_NE(one.find("texel (3, 2)"), std::string::npos) << one;
+}
+
+// A grey map saved as RGB or RGBA (alpha constant) reads from channel 0, exactly, and says so.
+TEST(HeightReader, AutoReadsAGreyImageSavedAsColour) {
+  const std::vector<float> grey = {0.0f, 0.25f, 0.5f, 1.0f, 0.125f, 0.75f, 0.375f, 0.625f};
+  std::vector<float> rgba;
+  for (float g : grey) rgba.insert(rgba.end(), {g, g, g, 1.0f});
+  const Bytes exr = encode_map(make_map(4, 2, {"R", "G", "B", "A"}, rgba),
+                               as(FileFormat::exr, PixelType::float32));
+  HeightInfo info;
+  const HeightField h = read_height_memory(exr, "grey.exr", {}, &info);
+  EXPECT_EQ(h.values, grey);
+  EXPECT_EQ(info.channel, "R");
+  // One channel: that channel, by its name.
+  const Bytes y = encode_map(make_map(4, 2, {"Y"}, grey), as(FileFormat::exr, PixelType::float32));
+  EXPECT_EQ(read_height_memory(y, "y.exr", {}, &info).values, grey);
+  EXPECT_EQ(info.channel, "Y");
+  const Bytes z = encode_map(make_map(4, 2, {"Z"}, grey), as(FileFormat::exr, PixelType::float32));
+  read_height_memory(z, "z.exr", {}, &info);
+  EXPECT_EQ(info.channel, "0");
+}
+
+// Grey colour with an alpha that varies: the heights may be in either; auto refuses.
+TEST(HeightReader, AutoRefusesAnAlphaThatIsNotConstant) {
+  std::vector<float> ga;
+  for (int i = 0; i < 16; ++i) ga.insert(ga.end(), {0.5f, i == 9 ? 0.0f : 1.0f});
+  const Bytes two = encode_map(make_map(4, 4, {"Y", "A"}, ga), as(FileFormat::png16));
+  const std::string msg = channel_refusal(two, "ya.png");
+  EXPECT_NE(msg.find("alpha channel A is not constant"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("(1, 2)"), std::string::npos) << msg;
+  EXPECT_EQ(read_height_memory(two, "ya.png", channel("A")).values.size(), 16u);
+}
+
+// Small and constant inputs read, with a warning each; an ordinary one has none.
+TEST(HeightReader, DegenerateInputsAreWarnedAbout) {
+  HeightInfo info;
+  read_height_memory(encode_map(make_map(3, 8, {"Y"}, std::vector<float>(24, 0.25f)),
+                                as(FileFormat::exr, PixelType::float32)),
+                     "tiny.exr", {}, &info);
+  ASSERT_EQ(info.warnings.size(), 2u);
+  EXPECT_NE(info.warnings[0].find("3 x 8 texels, smaller than 4 x 4"), std::string::npos);
+  EXPECT_NE(info.warnings[1].find("every height is 0.25"), std::string::npos);
+  std::vector<float> ramp(16);
+  for (int i = 0; i < 16; ++i) ramp[i] = static_cast<float>(i) / 15.0f;
+  read_height_memory(encode_map(make_map(4, 4, {"Y"}, ramp), as(FileFormat::exr)), "ok.exr", {},
+                     &info);
+  EXPECT_TRUE(info.warnings.empty());
+  EXPECT_EQ(height_warnings(HeightField{4, 4, std::vector<float>(16, 1.0f)}).size(), 1u);
+}
+
+// Y on a colour image is its Rec. 709 luminance (the choice for a colour image used as heights).
+TEST(HeightReader, ChannelYIsLuminanceForRgb) {
+  HeightInfo info;
+  const HeightField h = read_height_memory(fixture("rgb8.png"), "rgb8.png", channel("Y"), &info);
+  EXPECT_EQ(info.channel, "Y");
   ASSERT_EQ(h.values.size(), 4u);
   EXPECT_NEAR(h.at(0, 0), 0.2126f, 1e-6);
   EXPECT_NEAR(h.at(1, 0), 0.7152f, 1e-6);
@@ -398,7 +478,7 @@ TEST(HeightReader, ExplicitChannelByNameOrIndex) {
 
 TEST(HeightReader, MissingChannelIsUnsupported) {
   const Bytes rgb = fixture("rgb8.png");
-  for (const char* c : {"A", "3", "Y", "height", "17"}) {
+  for (const char* c : {"A", "3", "height", "17"}) {
     const std::string msg = error_of([&] { read_height_memory(rgb, "rgb8.png", channel(c)); },
                                      ErrorCode::unsupported_image);
     EXPECT_NE(msg.find("rgb8.png"), std::string::npos) << msg;
@@ -417,7 +497,7 @@ TEST(HeightReader, RgbaKeepsColourAndAlphaAsStored) {
             (std::vector<float>{200 / 255.0f, 30 / 255.0f}));
   EXPECT_EQ(read_height_memory(png, "a.png", channel("A")).values,
             (std::vector<float>{128 / 255.0f, 0.0f}));
-  const HeightField h = read_height_memory(png, "a.png");  // auto: luminance, alpha ignored
+  const HeightField h = read_height_memory(png, "a.png", channel("Y"));  // alpha plays no part
   EXPECT_NEAR(h.at(0, 0), luma(200 / 255.0f, 100 / 255.0f, 50 / 255.0f), 1e-6);
   EXPECT_NEAR(h.at(1, 0), luma(30 / 255.0f, 60 / 255.0f, 90 / 255.0f), 1e-6);
 }
@@ -574,7 +654,7 @@ TEST(HeightReader, NonFiniteInOneColourChannelIsCaughtByLuminance) {
   const Bytes exr =
       encode_map(make_map(3, 2, {"R", "G", "B"}, v), as(FileFormat::exr, PixelType::float32));
   const std::string msg =
-      error_of([&] { read_height_memory(exr, "rgb.exr"); }, ErrorCode::non_finite);
+      error_of([&] { read_height_memory(exr, "rgb.exr", channel("Y")); }, ErrorCode::non_finite);
   EXPECT_NE(msg.find("(1, 1)"), std::string::npos) << msg;
   // The R channel alone is clean.
   EXPECT_EQ(read_height_memory(exr, "rgb.exr", channel("R")).values.size(), 6u);
@@ -659,6 +739,27 @@ TEST(HeightReader, ConcurrentReadsKeepTheirOwnResultsAndErrors) {
   }
   for (std::thread& th : threads) th.join();
   EXPECT_EQ(failures, (std::vector<int>(4, 0)));
+}
+
+// ---------------------------------------------------------------- provenance of the files
+
+// A 16-bit PNG says its values are linear (gAMA 1.0: OIIO 2.4 reads an untagged PNG as sRGB);
+// no file carries a time stamp or an empty capDate, so equal maps stay equal bytes.
+TEST(MapWriter, PngSaysLinearAndNoFileHasADate) {
+  const MapImage m = make_map(2, 1, {"Y"}, {0.25f, 0.75f});
+  const Bytes png = encode_map(m, as(FileFormat::png16));
+  EXPECT_EQ(decode_map(png, "m.png").attributes.at("oiio:ColorSpace"), "Linear");
+  const std::string bytes(reinterpret_cast<const char*>(png.data()), png.size());
+  EXPECT_NE(bytes.find("gAMA"), std::string::npos);
+  EXPECT_EQ(bytes.find("sRGB"), std::string::npos);
+  for (FileFormat f : {FileFormat::exr, FileFormat::png16, FileFormat::tiff16}) {
+    const Bytes b = encode_map(m, as(f));
+    const MapImage back = decode_map(b, std::string("m") + file_extension(f));
+    EXPECT_EQ(back.attributes.count("DateTime"), 0u) << file_extension(f);
+    const std::string raw(reinterpret_cast<const char*>(b.data()), b.size());
+    EXPECT_EQ(raw.find("capDate"), std::string::npos) << file_extension(f);
+    EXPECT_EQ(encode_map(m, as(f)), b) << file_extension(f);
+  }
 }
 
 }  // namespace

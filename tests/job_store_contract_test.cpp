@@ -339,9 +339,17 @@ TEST_P(JobStoreContract, KeepsTheTypedSpecAndPlan) {
   EXPECT_TRUE(back->spec_error.empty());
 }
 
-// A store the previous release wrote (SQLite schema 5, PostgreSQL 1) held the explained plan in
-// the plan column. Opened by this one, its jobs keep everything else and run the plan of their
-// spec, planned without the map's facts (the worker refines it by the heights).
+// A store from before warnings (SQLite schema 6, PostgreSQL 2), as that release left it: the
+// table without the `warnings` column.
+void age_to_before_warnings(StoreBackend& backend, int version) {
+  backend.sql("ALTER TABLE jobs DROP COLUMN warnings");
+  backend.set_schema_version(version);
+}
+
+// A store the release before typed plans wrote (SQLite schema 5, PostgreSQL 1) held the
+// explained plan in the plan column. Opened by this one, its jobs keep everything else and run
+// the plan of their spec, planned without the map's facts (the worker refines it by the
+// heights).
 TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
   JobRecord job = make_job("old");
   job.spec = parse_spec({{"outputs", {"normal", "ao"}}, {"priority", 65}});
@@ -349,7 +357,7 @@ TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
   const json explained = {
       {"effects", json::array()}, {"stages", json::array()}, {"seconds", 1.5}, {"bytes", 1024}};
   backend().sql("UPDATE jobs SET plan = '" + explained.dump() + "'");
-  backend().set_schema_version(backend().current_version() - 1);
+  age_to_before_warnings(backend(), backend().current_version() - 2);
   const auto owned = open();
   EXPECT_EQ(backend().schema_version(), backend().current_version());
   const auto old = owned->get("old");
@@ -362,6 +370,45 @@ TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
   ASSERT_TRUE(claimed);
   EXPECT_EQ(claimed->id, "old");
   EXPECT_TRUE(claimed->plan.accumulates(Accumulator::ao));
+}
+
+// A job keeps the warnings its submission gave it, through insert, restore and reopening.
+TEST_P(JobStoreContract, KeepsTheWarnings) {
+  JobRecord job = make_job("warned");
+  job.warnings = json::array({"every height is 0: the surface is flat", "no live worker has a gpu"});
+  JobRecord restored = make_job("restored");
+  restored.state = JobState::succeeded;
+  restored.warnings = json::array({"the image is 1 x 1 texels"});
+  {
+    const auto store = open();
+    EXPECT_EQ(store->insert_or_get(job).warnings, job.warnings);
+    store->restore(restored);
+    store->insert_or_get(make_job("plain"));
+  }
+  const auto store = open();
+  EXPECT_EQ(store->get("warned")->warnings, job.warnings);
+  EXPECT_EQ(store->get("restored")->warnings, restored.warnings);
+  EXPECT_EQ(store->get("plain")->warnings, json::array());
+  for (const JobRecord& listed : store->list(std::nullopt, 10, 0, std::nullopt))
+    EXPECT_EQ(listed.warnings, store->get(listed.id)->warnings) << listed.id;
+}
+
+// A store the previous release wrote (no warnings column) migrates: its jobs read with no
+// warnings and run; new jobs keep theirs.
+TEST_P(JobStoreContract, MigratesAStoreFromBeforeWarnings) {
+  { open()->insert_or_get(make_job("old")); }
+  age_to_before_warnings(backend(), backend().current_version() - 1);
+  const auto owned = open();
+  EXPECT_EQ(backend().schema_version(), backend().current_version());
+  const auto old = owned->get("old");
+  ASSERT_TRUE(old);
+  EXPECT_EQ(old->warnings, json::array());
+  EXPECT_EQ(old->input["filename"], "old.png");
+  JobRecord warned = make_job("new");
+  warned.warnings = json::array({"the image is 2 x 2 texels"});
+  owned->insert_or_get(warned);
+  EXPECT_EQ(open()->get("new")->warnings, warned.warnings);
+  EXPECT_EQ(owned->claim_next("w", "pocl:0", "cpu")->id, "old");
 }
 
 // A stored spec this release no longer accepts is kept as it was, shown, and refused with why

@@ -76,7 +76,9 @@ TEST(MapTable, FileValuesFollowTheEncoding) {
   const MapImage r = filled(MapKind::rnm, spec, 4, 2, 0.0f, 0.9f);
   const MapImage r_off = to_file_values(r, true);
   EXPECT_EQ(r_off.pixels, r.pixels);  // unit values are stored as they are
-  EXPECT_EQ(r_off.attributes.at("hbake:encoding"), "signed");
+  // ... and say nothing about an encoding: they have none (only signed maps carry one).
+  EXPECT_EQ(r_off.attributes.count("hbake:encoding"), 0u);
+  EXPECT_EQ(to_file_values(n, false).attributes.at("hbake:encoding"), "signed");
 
   const MapImage k = filled(MapKind::curvature, spec, 4, 2, -0.2f, 0.1f);
   const MapImage k_off = to_file_values(k, true);

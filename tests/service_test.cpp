@@ -38,6 +38,7 @@
 #include "common/sha256.hpp"
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
+#include "served_map.hpp"
 #include "png_input.hpp"
 #include "service/device_status.hpp"
 #include "service/http_api.hpp"
@@ -200,7 +201,8 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
   EXPECT_EQ(done["progress"]["fraction"], 1.0);
   EXPECT_EQ(done["progress"]["stage"], "done");
   ASSERT_EQ(done["outputs"].size(), 5u);
-  // The same spec through `hbaked bake`: the service's files are the same bytes.
+  // The same spec through `hbaked bake`: the service's files are the same pixels under the same
+  // header, but for the job's id (hbake:job), which a one-shot bake has not.
   const fs::path oneshot = dir_ / "oneshot";
   fs::create_directories(oneshot);
   std::ofstream(oneshot / "spec.json") << spec.dump();
@@ -212,7 +214,8 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
     auto file = c.Get(o["url"].get<std::string>().c_str());
     ASSERT_TRUE(file && file->status == 200);
     EXPECT_EQ(sha256_hex(file->body), o["sha256"]);
-    EXPECT_EQ(file->body, read_file(oneshot / o["file"].get<std::string>())) << o["file"];
+    test::expect_served_as_baked_alone(file->body, read_file(oneshot / o["file"].get<std::string>()),
+                                       o["file"], job["id"]);
   }
   // Offset-encoded 16-bit PNG on request.
   auto png = c.Get(
@@ -510,6 +513,75 @@ TEST_F(Service, AlbedoPartFeedsTheBounceAndIsCheckedAtSubmission) {
   EXPECT_EQ(json::parse(list->body)["jobs"].size(), 2u);
 }
 
+// Honest inputs (issue 30 items 2 and 6): channel auto refuses a colour image naming `channel`;
+// a tiny constant map is baked with warnings in the job and its manifest; every file (stored
+// and converted) carries the job, the input's name and SHA-256, and only the attributes that
+// mean something for its map.
+TEST_F(Service, InputsAreReadHonestlyAndEveryFileSaysWhereItCameFrom) {
+  start();
+  MapImage colour;
+  colour.name = "albedo";
+  colour.width = colour.height = 8;
+  colour.channel_names = {"R", "G", "B"};
+  for (int i = 0; i < 64; ++i) colour.pixels.insert(colour.pixels.end(), {0.9f, 0.5f, i / 64.0f});
+  io::WriteOptions png;
+  png.format = io::FileFormat::png16;
+  const auto bytes = io::encode_map(colour, png);
+  const std::string rgb(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  expect_error(submit({{"outputs", {"normal"}}}, rgb, "packed.png"), 422, "invalid_spec",
+               "channel: auto cannot tell which channel holds the heights", "channel");
+  auto chosen = submit({{"outputs", {"normal"}}, {"channel", "B"}}, rgb, "packed.png");
+  ASSERT_TRUE(chosen && chosen->status == 202) << (chosen ? chosen->body : "");
+  EXPECT_EQ(json::parse(chosen->body)["input"]["channel"], "B");
+  EXPECT_EQ(json::parse(chosen->body)["warnings"], json::array());
+
+  const std::string tiny = png16_of(test::flat(2, 3));
+  auto r = submit({{"outputs", {"normal", "ao"}}, {"quality", "draft"}}, tiny, "tiny.png");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "");
+  const json job = json::parse(r->body);
+  ASSERT_EQ(job["warnings"].size(), 2u) << r->body;
+  EXPECT_NE(job["warnings"][0].get<std::string>().find("2 x 3 texels"), std::string::npos);
+  EXPECT_NE(job["warnings"][1].get<std::string>().find("every height is"), std::string::npos);
+  EXPECT_EQ(job["input"]["channel"], "Y");
+  const json done = wait_final(job["id"]);
+  ASSERT_EQ(done["state"], "succeeded") << done.dump();
+  EXPECT_EQ(done["warnings"], job["warnings"]);
+
+  auto c = daemon_->client();
+  const std::string base = "/v1/jobs/" + job["id"].get<std::string>() + "/outputs/";
+  auto manifest = c.Get((base + "manifest.json").c_str());
+  ASSERT_TRUE(manifest && manifest->status == 200);
+  const json m = json::parse(manifest->body);
+  EXPECT_EQ(m["warnings"], job["warnings"]);
+  EXPECT_EQ(m["job"], job["id"]);
+  EXPECT_EQ(m["input"]["channel"], "Y");
+  const std::string sha = sha256_hex(tiny);
+  for (const char* file : {"normal.exr", "ao.exr", "normal.png", "ao.png", "ao.tif"}) {
+    auto got = c.Get((base + file).c_str());
+    ASSERT_TRUE(got && got->status == 200) << file;
+    const MapImage map = io::decode_map(
+        std::as_bytes(std::span(got->body.data(), got->body.size())), file);
+    const auto& a = map.attributes;
+    EXPECT_EQ(a.at("hbake:job"), job["id"].get<std::string>()) << file;
+    EXPECT_EQ(a.at("hbake:input"), "tiny.png") << file;
+    EXPECT_EQ(a.at("hbake:input_sha256"), sha) << file;
+    EXPECT_EQ(a.at("hbake:input_channel"), "Y") << file;
+    EXPECT_EQ(a.at("hbake:version"), HBAKE_VERSION) << file;
+    // A converted file's spec names the format it is in; the rest is the job's.
+    json spec = json::parse(a.at("hbake:spec")), want = done["spec"];
+    spec["format"].erase("file");
+    want["format"].erase("file");
+    EXPECT_EQ(spec, want) << file;
+    const bool vector = std::string(file).starts_with("normal");
+    EXPECT_EQ(a.count("hbake:normal_y"), vector ? 1u : 0u) << file;
+    EXPECT_EQ(a.count("hbake:encoding"), vector ? 1u : 0u) << file;
+    for (const auto& [key, value] : a) EXPECT_FALSE(value.empty()) << file << " " << key;
+    if (std::string(file).ends_with(".png")) {
+      EXPECT_EQ(a.at("oiio:ColorSpace"), "Linear") << file;
+    }
+  }
+}
+
 TEST_F(Service, CancelRunningAndQueuedJobs) {
   auto& d = start();
   const std::string running = submit_blocker();
@@ -643,6 +715,16 @@ TEST_F(Service, EveryErrorPathHasItsStatusCodeAndMessage) {
   expect_error(submit({{"horizon", {{"directions", 0}}}}, rocks), 422, "invalid_spec",
                "must be in [4, 4096]", "horizon.directions");
   expect_error(submit({{"device", "tpu"}}, rocks), 503, "no_device", "tpu", "device");
+  // A kind this daemon lacks, without a shared store: refused, listing the devices it has.
+  {
+    auto listed = c.Get("/v1/devices");
+    ASSERT_TRUE(listed && listed->status == 200);
+    const json first = json::parse(listed->body)["devices"].at(0);
+    expect_error(submit({{"device", "gpu"}}, rocks), 503, "no_device",
+                 "the farm's devices: " + first["id"].get<std::string>() + " (cpu, " +
+                     first["worker"].get<std::string>() + ")",
+                 "device");
+  }
   {
     httplib::MultipartFormDataItems items = {{"spec", "{}", "", ""}};
     expect_error(c.Post("/v1/jobs", items), 400, "malformed_request", "'height' part", "height");
@@ -1174,7 +1256,8 @@ TEST_F(Service, PreviewPngIsServedAndMatchesTheOneShot) {
                          (oneshot / "spec.json").string() + " --out " + oneshot.string())
                             .c_str()),
             0);
-  EXPECT_EQ(png->body, read_file(oneshot / "preview.png"));
+  test::expect_served_as_baked_alone(png->body, read_file(oneshot / "preview.png"), "preview.png",
+                                     id);
   // A job without a preview: 404 naming the option.
   auto plain = submit({{"outputs", {"normal"}}}, read_file(kRocks), "rocks.png");
   ASSERT_TRUE(plain && plain->status == 202);

@@ -45,17 +45,31 @@ std::string exr_compression(const std::string& requested, int channels) {
   return channels > 1 ? "piz" : "zip";
 }
 
-EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec,
-                            const std::string& device) {
+void add_provenance(MapImage& m, const BakeSpec& spec, const Provenance& provenance,
+                    const std::string& device) {
+  m.attributes["hbake:spec"] = spec.to_json().dump();
+  m.attributes["hbake:version"] = HBAKE_VERSION;
+  const auto put = [&m](const char* key, const std::string& value) {
+    if (!value.empty()) m.attributes[key] = value;
+  };
+  put("hbake:device", device);
+  put("hbake:job", provenance.job_id);
+  put("hbake:input", provenance.input_filename);
+  put("hbake:input_sha256", provenance.input_sha256);
+  put("hbake:input_channel", provenance.input_channel);
+}
+
+EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec, const std::string& device,
+                            const Provenance& provenance) {
   const MapDescriptor* d = find_map(baked.name);
   if (!d) throw Error(ErrorCode::internal, "no map '" + baked.name + "' in the map table");
   const bool offset = spec.format.offset_encoding || spec.format.file != io::FileFormat::exr;
   MapImage m = to_file_values(baked, offset);
   m.attributes["hbake:map"] = d->name;
-  m.attributes["hbake:spec"] = spec.to_json().dump();
-  m.attributes["hbake:version"] = HBAKE_VERSION;
-  m.attributes["hbake:normal_y"] = spec.format.normal_y_down ? "-Y" : "+Y";
-  m.attributes["hbake:device"] = device;
+  add_provenance(m, spec, provenance, device);
+  // normal_y flips the vector maps' y and mirrors the rnm basis (read_map_file undoes both).
+  if (d->y_is_vector || d->kind == MapKind::rnm)
+    m.attributes["hbake:normal_y"] = spec.format.normal_y_down ? "-Y" : "+Y";
   if (d->source == MapSource::horizons) {
     // Channel j looks toward azimuth 360 j / K degrees (the names sort in that order).
     std::string list;
@@ -101,12 +115,20 @@ EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec,
 EncodedFile convert_map_file(std::span<const std::byte> stored, const std::string& stored_name,
                              MapKind kind, BakeSpec spec, io::FileFormat target) {
   const MapImage decoded = io::decode_map(stored, stored_name);
-  const auto device = decoded.attributes.find("hbake:device");
+  const auto stored_attribute = [&decoded](const char* key) {
+    const auto it = decoded.attributes.find(key);
+    return it == decoded.attributes.end() ? std::string() : it->second;
+  };
+  Provenance provenance;
+  provenance.job_id = stored_attribute("hbake:job");
+  provenance.input_filename = stored_attribute("hbake:input");
+  provenance.input_sha256 = stored_attribute("hbake:input_sha256");
+  provenance.input_channel = stored_attribute("hbake:input_channel");
   MapImage baked = from_file_values(decoded, kind);
   // Only the map's own channels and what encode_map_file writes anew are kept.
   baked.attributes.clear();
   spec.format.file = target;
-  return encode_map_file(baked, spec, device == decoded.attributes.end() ? "" : device->second);
+  return encode_map_file(baked, spec, stored_attribute("hbake:device"), provenance);
 }
 
 MapImage read_map_file(const std::filesystem::path& path, MapKind kind) {

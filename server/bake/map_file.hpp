@@ -35,13 +35,31 @@ const char* content_type(io::FileFormat format);
 // "auto", then by the map's channel count.
 std::string exr_compression(const std::string& requested, int channels);
 
+// Where a file came from, written into its header beside the spec and version: the job
+// (hbake:job, service bakes only), the input's file name (hbake:input), SHA-256
+// (hbake:input_sha256) and the channel its heights were read from (hbake:input_channel). An
+// empty field is left out of the header, never written empty.
+struct Provenance {
+  std::string job_id;
+  std::string input_filename;
+  std::string input_sha256;
+  std::string input_channel;
+};
+
+// The header every output carries (maps and the preview): hbake:version, hbake:spec (the
+// normalised spec), hbake:device (when not empty) and the provenance's non-empty fields.
+void add_provenance(MapImage& m, const BakeSpec& spec, const Provenance& provenance,
+                    const std::string& device = "");
+
 // Encodes one baked map (values as the engine produced them) for `spec`. `device` labels the
-// header ("pocl:0 (name)").
-EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec, const std::string& device);
+// header ("pocl:0 (name)"). Attributes only where they mean something: hbake:normal_y on the
+// maps normal_y changes (the vector maps and rnm), hbake:encoding on maps with signed values.
+EncodedFile encode_map_file(const MapImage& baked, const BakeSpec& spec, const std::string& device,
+                            const Provenance& provenance = {});
 
 // A stored map file re-encoded in another format: decoded, its values restored through the map
 // table (offset and scaled encodings undone), then encoded as encode_map_file would for the job's
-// spec with format.file = target. Error(invalid_image) for a file that is not such a map.
+// spec with format.file = target, with the stored file's device and provenance. Error(invalid_image) for a file that is not such a map.
 EncodedFile convert_map_file(std::span<const std::byte> stored, const std::string& stored_name,
                              MapKind kind, BakeSpec spec, io::FileFormat target);
 

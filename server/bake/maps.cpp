@@ -348,7 +348,9 @@ MapImage to_file_values(const MapImage& baked, bool offset) {
   if (!d) throw Error(ErrorCode::internal, "no map '" + baked.name + "' in the map table");
   MapImage m = baked;
   m.is_signed = false;
-  const bool transform = offset && d->encoding != MapEncoding::unit;
+  // Only a map with signed values says how they are stored: unit maps are stored as they are.
+  if (d->encoding == MapEncoding::unit) return m;
+  const bool transform = offset;
   m.attributes["hbake:encoding"] = transform ? "offset" : "signed";
   if (!transform) return m;
   double scale = 1.0;

@@ -102,7 +102,8 @@ std::vector<std::string> shadow_channel_names(int lights);
 std::vector<std::string> horizon_channel_names(int azimuths);
 
 // The values as a file stores them (MapEncoding), with the header attributes that describe
-// them: "hbake:encoding" (signed | offset) and, for signed_scaled maps, the descriptor's
+// them: for maps with signed values "hbake:encoding" (signed | offset; unit maps have none:
+// their values are stored as they are) and, for signed_scaled maps, the descriptor's
 // scale_attribute with v_max. `offset`: encode (16-bit files, or EXR with
 // format.encoding "offset"); otherwise the values stay as baked.
 MapImage to_file_values(const MapImage& baked, bool offset);

@@ -20,7 +20,8 @@
 
 namespace hbake {
 
-std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec) {
+std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec,
+                                       const Provenance& provenance) {
   const std::string device = baked.device_id + " (" + baked.device_name + ")";
   // Maps are encoded (compressed and hashed) concurrently, at most one per hardware thread; the
   // bytes of each do not depend on the others, and the files keep the spec's order.
@@ -30,7 +31,7 @@ std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec&
   auto worker = [&] {
     for (std::size_t i; (i = next.fetch_add(1)) < baked.maps.size();) {
       try {
-        files[i] = encode_map_file(baked.maps[i], spec, device);
+        files[i] = encode_map_file(baked.maps[i], spec, device, provenance);
       } catch (...) {
         errors[i] = std::current_exception();
       }
@@ -47,6 +48,7 @@ std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec&
     if (e) std::rethrow_exception(e);
   if (spec.preview) {
     MapImage p = make_preview(baked.maps, spec);
+    add_provenance(p, spec, provenance);
     io::WriteOptions png;
     png.format = io::FileFormat::png16;
     EncodedFile f;
@@ -60,7 +62,8 @@ std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec&
 }
 
 nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
-                             const std::vector<EncodedFile>& files, const nlohmann::json& input) {
+                             const std::vector<EncodedFile>& files, const nlohmann::json& input,
+                             const std::vector<std::string>& warnings, const std::string& job_id) {
   nlohmann::json stages = nlohmann::json::array();
   double total = 0.0;
   for (const auto& s : baked.stages) {
@@ -79,33 +82,39 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
     device["version"] = baked.device_version;
     device["driver_version"] = baked.driver_version;
   }
-  return {{"hbake_version", HBAKE_VERSION},
-          {"spec", spec.to_json()},
-          {"device", device},
-          {"input", input},
-          {"stages", stages},
-          {"chunks", baked.chunks},
-          {"plan", baked.plan},
-          {"seconds", total},
-          {"outputs", outputs}};
+  nlohmann::json manifest = {
+      {"hbake_version", HBAKE_VERSION},
+      {"spec", spec.to_json()},
+      {"device", device},
+      {"input", input},
+      {"stages", stages},
+      {"chunks", baked.chunks},
+      {"plan", baked.plan},
+      {"seconds", total},
+      {"warnings", warnings},
+      {"outputs", outputs}};
+  if (!job_id.empty()) manifest["job"] = job_id;
+  return manifest;
 }
 
 namespace {
 
-// A single-channel image: the height map (its spec channel) or the albedo ("auto": RGB ->
+// A single-channel image: the height map (its spec channel) or the albedo ("luminance": RGB ->
 // Rec. 709 luminance), from a file or from stored upload bytes named `name`.
 HeightField read_image(const std::filesystem::path& path, const std::string& name,
                        const std::string& channel, std::int64_t max_pixels, const char* what,
-                       std::function<void(int, int)> check_size = {}) {
+                       std::function<void(int, int)> check_size = {},
+                       io::HeightInfo* info = nullptr) {
   io::ReadOptions read;
   read.channel = channel;
   read.max_pixels = max_pixels;
   read.check_size = std::move(check_size);
-  if (name.empty()) return io::read_height_file(path.string(), read);
+  if (name.empty()) return io::read_height_file(path.string(), read, info);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw_file_error(std::string("cannot open ") + what, path.string());
   const std::string chars{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), name, read);
+  return io::read_height_memory(std::as_bytes(std::span(chars.data(), chars.size())), name, read,
+                                info);
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -124,14 +133,25 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   using Clock = std::chrono::steady_clock;
   auto t0 = Clock::now();
   // A map too large for the device is refused from its header, before its pixels are decoded.
+  io::HeightInfo info;
   const HeightField field = read_image(
       request.height_path, request.height_name, request.spec.channel, request.max_pixels,
       "height map",
-      [&](int width, int height) { engine.check_fits(request.spec, request.plan, width, height); });
+      [&](int width, int height) { engine.check_fits(request.spec, request.plan, width, height); },
+      &info);
   std::optional<HeightField> albedo;
   if (!request.albedo_path.empty())
-    albedo = read_image(request.albedo_path, request.albedo_name, "auto", request.max_pixels,
+    albedo = read_image(request.albedo_path, request.albedo_name, "luminance", request.max_pixels,
                         "albedo image");
+  // What each file says it was baked from (a service job's input record has it already).
+  nlohmann::json input = request.input.is_object() ? request.input : nlohmann::json::object();
+  if (!input.contains("filename"))
+    input["filename"] = request.height_name.empty() ? request.height_path.filename().string()
+                                                    : request.height_name;
+  if (!input.contains("sha256")) input["sha256"] = sha256_file_hex(request.height_path.string());
+  input["width"] = field.width;
+  input["height"] = field.height;
+  input["channel"] = info.channel;
   const double read_seconds = seconds_since(t0);
 
   BakeOutput baked =
@@ -139,7 +159,12 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   baked.stages.insert(baked.stages.begin(), {"decode", read_seconds});
 
   t0 = Clock::now();
-  const auto files = encode_outputs(baked, request.spec);
+  Provenance provenance;
+  provenance.job_id = request.job_id;
+  provenance.input_filename = input.value("filename", std::string());
+  provenance.input_sha256 = input.value("sha256", std::string());
+  provenance.input_channel = info.channel;
+  const auto files = encode_outputs(baked, request.spec, provenance);
   baked.stages.push_back({"encode", seconds_since(t0)});
 
   create_directories_durably(request.out_dir);
@@ -147,17 +172,15 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   for (const auto& f : files) write_file_atomically((request.out_dir / f.file).string(), f.bytes);
   baked.stages.push_back({"write", seconds_since(t0)});
 
-  nlohmann::json input = request.input.is_object() ? request.input : nlohmann::json::object();
-  input["width"] = field.width;
-  input["height"] = field.height;
   PipelineResult result;
-  result.manifest = make_manifest(request.spec, baked, files, input);
+  result.manifest = make_manifest(request.spec, baked, files, input, info.warnings, request.job_id);
   const std::string text = result.manifest.dump(2) + "\n";
   write_file_atomically(
       (request.out_dir / "manifest.json").string(),
       std::vector<std::byte>(reinterpret_cast<const std::byte*>(text.data()),
                              reinterpret_cast<const std::byte*>(text.data()) + text.size()));
   result.stages = std::move(baked.stages);
+  result.warnings = std::move(info.warnings);
   return result;
 }
 

@@ -18,14 +18,19 @@
 namespace hbake {
 
 // Applies the spec's format (EXR offset encoding, file type, compression) and attaches the
-// header metadata (normalised spec, version, normal_y, encoding, device) to every map. With
-// spec.preview, a last file preview.png (map "preview", bake/preview.hpp).
-std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec);
+// header metadata (encode_map_file: normalised spec, version, device, the provenance, and
+// normal_y and encoding where they mean something) to every map. With spec.preview, a last
+// file preview.png (map "preview", bake/preview.hpp) with the same provenance.
+std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec,
+                                        const Provenance& provenance = {});
 
-// manifest.json: normalised spec, version, device, stages run with their times, input facts,
+// manifest.json: normalised spec, version, device, stages run with their times, input facts
+// (with the channel used), the input's warnings (io::HeightInfo), the job id when there is one,
 // and per file its size and SHA-256.
 nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
-                             const std::vector<EncodedFile>& files, const nlohmann::json& input);
+                             const std::vector<EncodedFile>& files, const nlohmann::json& input,
+                             const std::vector<std::string>& warnings = {},
+                             const std::string& job_id = "");
 
 struct PipelineRequest {
   std::filesystem::path height_path;
@@ -38,18 +43,22 @@ struct PipelineRequest {
   std::filesystem::path albedo_path;
   std::string albedo_name;
   std::filesystem::path out_dir;  // created if missing
+  // The service's job id, written into every file (hbake:job) and the manifest; empty for a
+  // one-shot bake.
+  std::string job_id;
   BakeSpec spec;
   // The plan the spec was given (planner.hpp): a job's, made at submission; plan_bake(spec) where
   // nothing was planned before the heights are read (Engine::bake refines it by them).
   Plan plan;
-  // The manifest's "input" (file name, size, hash: what the caller knows); the decoded width and
-  // height are set in it.
+  // The manifest's "input" (file name, size, hash: what the caller knows); the decoded width,
+  // height and channel used are set in it, and the file name and SHA-256 when it lacks them.
   nlohmann::json input = nlohmann::json::object();
 };
 
 struct PipelineResult {
   nlohmann::json manifest;        // as written to out_dir/manifest.json
   std::vector<StageTime> stages;  // decode, the engine's stages, encode, write
+  std::vector<std::string> warnings;  // the input's (io::HeightInfo), as in the manifest
 };
 
 // The height field a request bakes (its spec's channel, its size limit), as run_pipeline reads it.

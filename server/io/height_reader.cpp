@@ -335,21 +335,34 @@ void read_rows(OpenImage& img, const std::string& name, int chbegin, int chend, 
   }
 }
 
-enum class Pick { single, luminance };
+enum class Pick {
+  single,     // one channel as stored
+  luminance,  // Rec. 709 luminance of channels 0-2
+  agreeing,   // "auto" on 2-4 channels: channel 0, once the others are shown to add nothing
+};
 
 struct ChannelChoice {
   Pick pick = Pick::single;
   int channel = 0;  // for Pick::single
 };
 
+constexpr const char* kChannelChoices =
+    "auto, 0-3, R, G, B, A or Y (Y: a channel named Y, else the Rec. 709 luminance of R, G, B)";
+
 ChannelChoice choose_channel(const OIIO::ImageSpec& s, const std::string& want,
                              const std::string& name) {
   const int n = s.nchannels;
   if (want == "auto" || want.empty()) {
+    if (n == 1) return {Pick::single, 0};
+    if (n <= 4) return {Pick::agreeing, 0};
+    fail(ErrorCode::unsupported_image, name,
+         std::to_string(n) + " channels: name the height channel (\"channel\" option)");
+  }
+  if (want == "luminance") {
     if (n <= 2) return {Pick::single, 0};
     if (n <= 4) return {Pick::luminance, 0};
     fail(ErrorCode::unsupported_image, name,
-         std::to_string(n) + " channels: name the height channel (\"channel\" option)");
+         std::to_string(n) + " channels: at most 4 (RGBA) are read as one value");
   }
   if (std::all_of(want.begin(), want.end(), [](unsigned char c) { return std::isdigit(c); })) {
     const int index = want.size() <= 3 ? std::stoi(want) : n;
@@ -361,11 +374,85 @@ ChannelChoice choose_channel(const OIIO::ImageSpec& s, const std::string& want,
   for (int c = 0; c < n; ++c) {
     if (s.channelnames[static_cast<std::size_t>(c)] == want) return {Pick::single, c};
   }
+  if (want == "Y" && n >= 3 && n <= 4) return {Pick::luminance, 0};
   std::string names;
   for (const std::string& c : s.channelnames) names += (names.empty() ? "" : ",") + c;
   fail(ErrorCode::unsupported_image, name,
        "channel '" + want + "' does not exist (channels: " + names + ")");
 }
+
+// The spec's name for channel c of the image: its name where the spec has it, else its index.
+std::string channel_label(const OIIO::ImageSpec& s, int c) {
+  const std::string& n = s.channelnames[static_cast<std::size_t>(c)];
+  for (const char* known : {"R", "G", "B", "A", "Y"})
+    if (n == known) return n;
+  return std::to_string(c);
+}
+
+// Channel "auto" on 2-4 channels: what would make channel 0 the wrong height. The colour
+// channels (R, G, B: the first three, or the first alone beside an alpha) must be equal at every
+// texel and the alpha (the 2nd of two channels, the 4th of four) constant.
+class AgreementCheck {
+ public:
+  AgreementCheck(const OIIO::ImageSpec& s, std::string name)
+      : spec_(s), n_(s.nchannels), colour_(n_ >= 3 ? 3 : 1),
+        alpha_(n_ == 2 || n_ == 4 ? n_ - 1 : -1), name_(std::move(name)) {}
+
+  // `v`: `count` interleaved texels of every channel, starting at texel `first`.
+  void check(const float* v, std::size_t count, std::size_t first) {
+    for (std::size_t t = 0; t < count; ++t) {
+      const float* px = v + t * static_cast<std::size_t>(n_);
+      for (int c = 1; c < colour_; ++c)
+        if (!(px[c] == px[0])) refuse_colour(px, first + t);
+      if (alpha_ >= 0) {
+        if (!have_alpha_) {
+          alpha0_ = px[alpha_];
+          have_alpha_ = true;
+        } else if (!(px[alpha_] == alpha0_)) {
+          refuse_alpha(px[alpha_], first + t);
+        }
+      }
+    }
+  }
+
+ private:
+  std::string texel(std::size_t i) const {
+    const auto w = static_cast<std::size_t>(spec_.width);
+    return "(" + std::to_string(i % w) + ", " + std::to_string(i / w) + ")";
+  }
+  std::string names(int from, int to) const {
+    std::string out;
+    for (int c = from; c < to; ++c)
+      out += (c == from ? "" : c + 1 == to ? " and " : ", ") +
+             spec_.channelnames[static_cast<std::size_t>(c)];
+    return out;
+  }
+  [[noreturn]] void refuse_colour(const float* px, std::size_t i) const {
+    std::string values;
+    for (int c = 0; c < colour_; ++c) values += (c ? ", " : "") + std::to_string(px[c]);
+    throw Error(ErrorCode::invalid_spec,
+                printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
+                          names(0, colour_) + " differ (texel " + texel(i) + ": " + values +
+                          "); choose one: channel " + kChannelChoices),
+                "channel");
+  }
+  [[noreturn]] void refuse_alpha(float a, std::size_t i) const {
+    const std::string alpha = spec_.channelnames[static_cast<std::size_t>(alpha_)];
+    throw Error(ErrorCode::invalid_spec,
+                printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
+                          "the alpha channel " + alpha + " is not constant (" +
+                          std::to_string(alpha0_) + " at texel (0, 0), " + std::to_string(a) +
+                          " at " + texel(i) + "), it may hold them; choose one: channel " +
+                          kChannelChoices),
+                "channel");
+  }
+
+  const OIIO::ImageSpec& spec_;
+  int n_, colour_, alpha_;
+  std::string name_;
+  bool have_alpha_ = false;
+  float alpha0_ = 0.0f;
+};
 
 [[noreturn]] void fail_non_finite(const std::string& name, float v, std::size_t index, int width) {
   const auto x = index % static_cast<std::size_t>(width);
@@ -389,7 +476,7 @@ auto decoding(const std::string& name, F f) {
 }
 
 HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
-                                    const ReadOptions& options) {
+                                    const ReadOptions& options, HeightInfo* info) {
   OpenImage img = open_image(proxy, name, options.max_pixels, options.max_dimension);
   const OIIO::ImageSpec& s = img.spec;
   const ChannelChoice choice = choose_channel(s, options.channel, name);
@@ -412,6 +499,15 @@ HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
       field.values.insert(field.values.end(), v, v + n);
       check_from(first);
     });
+  } else if (choice.pick == Pick::agreeing) {
+    AgreementCheck agree(s, name);
+    const auto nch = static_cast<std::size_t>(s.nchannels);
+    read_rows(img, name, 0, s.nchannels, [&](std::size_t n, const float* v) {
+      const std::size_t first = field.values.size();
+      for (std::size_t i = 0; i < n; i += nch) field.values.push_back(v[i]);
+      check_from(first);
+      agree.check(v, n / nch, first);
+    });
   } else {
     read_rows(img, name, 0, 3, [&](std::size_t n, const float* v) {  // alpha plays no part
       const std::size_t first = field.values.size();
@@ -421,11 +517,16 @@ HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
     });
   }
   img.in->close();
+  if (info != nullptr) {
+    info->channel = choice.pick == Pick::luminance ? "Y" : channel_label(s, choice.channel);
+    info->warnings = height_warnings(field);
+  }
   return field;
 }
 
-HeightField decode_height(fs::IOProxy& proxy, const std::string& name, const ReadOptions& options) {
-  return decoding(name, [&] { return decode_height_unguarded(proxy, name, options); });
+HeightField decode_height(fs::IOProxy& proxy, const std::string& name, const ReadOptions& options,
+                          HeightInfo* info) {
+  return decoding(name, [&] { return decode_height_unguarded(proxy, name, options, info); });
 }
 
 MapImage decode_map_unguarded(fs::IOProxy& proxy, const std::string& name_hint) {
@@ -455,7 +556,26 @@ struct FileCloser {
 
 }  // namespace
 
-HeightField read_height_file(const std::string& path, const ReadOptions& options) {
+std::vector<std::string> height_warnings(const HeightField& field) {
+  std::vector<std::string> out;
+  if (field.width < 4 || field.height < 4)
+    out.push_back("the image is " + std::to_string(field.width) + " x " +
+                  std::to_string(field.height) +
+                  " texels, smaller than 4 x 4: its normals and horizons come from too few texels "
+                  "to mean much");
+  if (!field.values.empty() &&
+      std::all_of(field.values.begin(), field.values.end(),
+                  [&](float v) { return v == field.values.front(); })) {
+    char value[32];
+    std::snprintf(value, sizeof value, "%g", static_cast<double>(field.values.front()));
+    out.push_back(std::string("every height is ") + value +
+                  ": the surface is flat and every map comes out constant");
+  }
+  return out;
+}
+
+HeightField read_height_file(const std::string& path, const ReadOptions& options,
+                             HeightInfo* info) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec))
     fail(ErrorCode::io, path, "cannot open: is a directory");
@@ -466,13 +586,13 @@ HeightField read_height_file(const std::string& path, const ReadOptions& options
          "cannot open: " + std::error_code(errno, std::generic_category()).message());
   }
   fs::IOFile proxy(file.get(), fs::IOProxy::Read);
-  return decode_height(proxy, path, options);
+  return decode_height(proxy, path, options, info);
 }
 
 HeightField read_height_memory(std::span<const std::byte> data, const std::string& name_hint,
-                               const ReadOptions& options) {
+                               const ReadOptions& options, HeightInfo* info) {
   fs::IOMemReader proxy(data.data(), data.size());
-  return decode_height(proxy, name_hint, options);
+  return decode_height(proxy, name_hint, options, info);
 }
 
 // Lives here, next to the rest of the decoding, although map_writer.hpp declares it.

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <mutex>
 #include <set>
 #include <string_view>
 
@@ -118,9 +119,28 @@ OIIO::ImageSpec file_spec(const MapImage& map, const WriteOptions& options) {
   }
   // Stored values are data: no (un)premultiplication by alpha on the way out.
   spec.attribute("oiio:UnassociatedAlpha", 1);
-  // EXR and TIFF writers stamp the current time otherwise, so equal bakes would hash differently.
-  if (map.attributes.find("DateTime") == map.attributes.end()) spec.attribute("DateTime", "");
+  // PNG: a gAMA chunk of 1.0 (OIIO writes it for "Linear"), so readers do not take the values
+  // for sRGB colour, which OIIO 2.4 assumes of an untagged PNG. EXR is linear by definition;
+  // TIFF 2.4 writes no colour-space tag.
+  if (options.format == FileFormat::png16 &&
+      map.attributes.find("oiio:ColorSpace") == map.attributes.end())
+    spec.attribute("oiio:ColorSpace", "Linear");
+  // The EXR and TIFF writers stamp the current time when the spec has no DateTime, so equal
+  // bakes would hash differently; a string "" is written as an empty capDate (EXR). A DateTime
+  // that is not a string is one they neither stamp nor write (OIIO 2.4.7; the EXR writer notes
+  // the type on its debug channel, which quiet_oiio_debug silences).
+  if (options.format != FileFormat::png16 &&
+      map.attributes.find("DateTime") == map.attributes.end()) {
+    const int none = 0;
+    spec.attribute("DateTime", OIIO::TypeInt, &none);
+  }
   return spec;
+}
+
+// OIIO's debug channel prints to stderr in the Debian build; a daemon's log is not its place.
+void quiet_oiio_debug() {
+  static std::once_flag once;
+  std::call_once(once, [] { OIIO::attribute("debug", 0); });
 }
 
 // The map's pixels written with `spec` by OIIO's writer, into memory.
@@ -135,6 +155,7 @@ std::vector<unsigned char> write_in_memory(const MapImage& map, const WriteOptio
   fs::IOVecOutput proxy(buffer);
   const std::string name = oiio_name(options.format);
   (void)OIIO::geterror();  // drop anything stale on this thread
+  quiet_oiio_debug();
   auto out = OIIO::ImageOutput::create(name, &proxy);
   if (!out) throw Error(ErrorCode::io, label + ": no encoder: " + OIIO::geterror());
 

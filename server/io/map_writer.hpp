@@ -23,9 +23,10 @@ struct WriteOptions {
 // EXR: one part, the map's channel names, signed values as is, every MapImage::attributes entry
 // as a string attribute. PNG16/TIFF16: uint16, signed maps offset-encoded 0.5 v + 0.5, unsigned
 // maps as is, both clamped to [0,1] (NaN becomes 0); channels beyond 4 are rejected with
-// Error(invalid_spec). PNG keeps the attributes as text chunks; TIFF drops them. The bytes are
-// a pure function of the inputs (no time stamp unless attributes carry "DateTime"), so equal
-// bakes hash equal. A compression outside the lossless list is Error(invalid_spec); a MapImage
+// Error(invalid_spec). PNG keeps the attributes as text chunks and says its values are linear
+// (a gAMA chunk of 1.0, oiio:ColorSpace "Linear"; no sRGB chunk); TIFF packs them as JSON into
+// ImageDescription. The bytes are a pure function of the inputs (no time stamp, and no empty
+// capDate, unless attributes carry "DateTime"), so equal bakes hash equal. A compression outside the lossless list is Error(invalid_spec); a MapImage
 // whose sizes disagree (or with empty or duplicate channel names) is Error(internal).
 std::vector<std::byte> encode_map(const MapImage& map, const WriteOptions& options = {});
 

@@ -69,6 +69,8 @@ int run_bake(const BakeFlags& f) {
   const nlohmann::json manifest =
       run_pipeline(engine, req, tty ? terminal_progress() : ProgressCallback{}).manifest;
   if (tty) std::fprintf(stderr, "\n");
+  for (const auto& w : manifest["warnings"])
+    std::fprintf(stderr, "hbaked: warning: %s\n", w.get<std::string>().c_str());
   if (!f.quiet) {
     std::cout << "baked " << manifest["input"]["width"] << "x" << manifest["input"]["height"]
               << " on " << manifest["device"]["id"].get<std::string>() << " in "

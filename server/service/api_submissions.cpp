@@ -94,6 +94,7 @@ Submission read_submission(const httplib::Request& req, const std::string& route
 std::optional<HeightField> read_albedo(const ApiContext& ctx, const Submission& sub) {
   if (!sub.albedo) return std::nullopt;
   io::ReadOptions read;
+  read.channel = "luminance";
   read.max_pixels = ctx.options.max_pixels;
   try {
     return io::read_height_memory(Submission::as_bytes_of(*sub.albedo), sub.albedo_filename, read);
@@ -104,9 +105,11 @@ std::optional<HeightField> read_albedo(const ApiContext& ctx, const Submission& 
 
 // Whether a device of this daemon, or with a shared store of a live daemon of its farm (as its
 // last heartbeat listed them), matches a spec's `device`: "any", an id, a kind or "host/id".
+// With a shared store only devices count (a queue-only daemon of the farm has none to judge
+// by: the farm's live workers decide).
 bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
-  if (ctx.scheduler.can_run(constraint)) return true;
-  if (!ctx.store.shared()) return false;
+  if (!ctx.store.shared()) return ctx.scheduler.can_run(constraint);
+  if (ctx.scheduler.has_device(constraint)) return true;
   const auto lease = ctx.options.lease.lease;
   for (const auto& w : ctx.store.workers(lease)) {
     if (!w.info.contains("devices") || !w.info["devices"].is_array()) continue;
@@ -119,6 +122,53 @@ bool can_run_in_farm(ApiContext& ctx, const std::string& constraint) {
     }
   }
   return false;
+}
+
+// The farm's devices as a refusal lists them: "pocl:0 (cpu, host/1234)", this daemon's first,
+// then (shared store) the live workers'; quarantined ones say so.
+std::string farm_devices(ApiContext& ctx) {
+  const std::string me = local_worker_id();
+  std::string list;
+  auto add = [&list](const std::string& id, const std::string& kind, const std::string& worker,
+                     bool quarantined) {
+    list += (list.empty() ? "" : ", ") + id + " (" + kind + ", " + worker +
+            (quarantined ? ", quarantined" : "") + ")";
+  };
+  for (const auto& d : ctx.scheduler.devices()) add(d.id, d.kind, me, d.quarantined);
+  if (ctx.store.shared())
+    for (const auto& w : ctx.store.workers(ctx.options.lease.lease)) {
+      if (w.id == me || !w.info.contains("devices") || !w.info["devices"].is_array()) continue;
+      for (const auto& d : w.info["devices"])
+        if (d.is_object())
+          add(d.value("id", std::string()), d.value("kind", std::string()), w.id,
+              d.value("quarantined", false));
+    }
+  return list.empty() ? std::string("none") : list;
+}
+
+// A constraint any device of a kind meets, one a worker that joins later may have: "any" or a
+// kind (not an id, which names one machine's device).
+bool names_a_kind(const std::string& constraint) {
+  return constraint == "any" || constraint == "cpu" || constraint == "gpu" ||
+         constraint == "accelerator";
+}
+
+// A job's `device` checked against the farm: "" when a device can run it now; with a shared
+// store, a warning when only its kind is named and no live worker has one (the job waits for
+// one to join); otherwise 503 no_device listing the farm's devices.
+std::string check_device(ApiContext& ctx, const std::string& constraint) {
+  if (can_run_in_farm(ctx, constraint)) return "";
+  if (ctx.store.shared() && names_a_kind(constraint))
+    return "no live worker has " +
+           (constraint == "any" ? std::string("a device") : "a " + constraint) +
+           " now: the job waits in the queue until one joins the farm";
+  const std::string quarantine = ctx.scheduler.not_ready_reason();
+  throw ApiError{503, "no_device",
+                 "no device here" + std::string(ctx.store.shared() ? " or in the farm" : "") +
+                     " can run device '" + constraint + "'" +
+                     (quarantine.empty() ? "" : " (" + quarantine + ")") +
+                     "; the farm's devices: " + farm_devices(ctx),
+                 "device"};
 }
 
 // The inputs as a job's record lists them: the height part's filename, size and SHA-256, and the
@@ -219,14 +269,7 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   ctx.disk.restore_if_room();  // a reserve released on a full disk comes back before new work
   const Submission sub = read_submission(req, "POST /v1/jobs");
   const BakeSpec& spec = sub.spec;
-  if (!can_run_in_farm(ctx, spec.device)) {
-    const std::string quarantine = ctx.scheduler.not_ready_reason();
-    throw ApiError{503, "no_device",
-                   "no device here" + std::string(ctx.store.shared() ? " or in the farm" : "") +
-                       " can run device '" + spec.device + "'" +
-                       (quarantine.empty() ? "" : " (" + quarantine + ")"),
-                   "device"};
-  }
+  const std::string device_warning = check_device(ctx, spec.device);
 
   // Everything that can refuse the request without its pixels comes first: an idempotent
   // replay or a full queue never pays for a decode.
@@ -251,11 +294,15 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
     ctx.scheduler.check_fits(spec, plan_bake(spec), width, height);
   };
   // Decoded in full now, so a bad image is refused at submission, never half-way in a worker.
-  const HeightField field = io::read_height_memory(bytes, filename, read);
+  io::HeightInfo info;
+  const HeightField field = io::read_height_memory(bytes, filename, read, &info);
   const std::optional<HeightField> albedo = read_albedo(ctx, sub);
   job.input = input;
   job.input["width"] = field.width;
   job.input["height"] = field.height;
+  job.input["channel"] = info.channel;
+  job.warnings = info.warnings;
+  if (!device_warning.empty()) job.warnings.push_back(device_warning);
   job.plan = plan_job(field, spec, albedo ? &*albedo : nullptr);  // check_albedo refuses here
 
   const JobRecord stored = store_job(ctx, job, sub, bytes);

@@ -105,6 +105,7 @@ std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) 
       job.idempotency_key = saved->value("idempotency_key", std::string());
       job.request_hash = saved->value("request_hash", std::string());
       job.tenant = saved->value("tenant", std::string());
+      job.warnings = saved->value("warnings", json::array());
     } catch (const json::exception& e) {
       return std::string("job.json is incomplete: ") + e.what();
     }
@@ -247,6 +248,7 @@ PipelineRequest job_pipeline_request(const std::filesystem::path& data_dir, cons
   req.spec = readable_spec(job);
   req.plan = job.plan;
   req.input = job.input;
+  req.job_id = job.id;
   return req;
 }
 
@@ -274,6 +276,7 @@ void write_job_folder(const fs::path& data_dir, const JobRecord& job,
                       {"idempotency_key", job.idempotency_key},
                       {"request_hash", job.request_hash},
                       {"tenant", job.tenant},
+                      {"warnings", job.warnings},
                       {"plan", plan_to_json(job.plan)}};
   try {
     create_directories_durably(dir);

@@ -44,6 +44,7 @@ nlohmann::json to_api_json(JobRecord job) {
            job.owner.empty() ? nlohmann::json(nullptr) : nlohmann::json(worker_of(job.owner))},
           {"attempts", job.attempts},
           {"tenant", std::move(job.tenant)},
+          {"warnings", std::move(job.warnings)},
           {"stages", std::move(job.stages)},
           {"error", std::move(job.error)},
           {"plan", std::move(plan)},

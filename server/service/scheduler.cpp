@@ -169,6 +169,13 @@ bool Scheduler::can_run(const std::string& constraint) const {
   return false;
 }
 
+bool Scheduler::has_device(const std::string& constraint) const {
+  std::lock_guard lock(mutex_);
+  for (const auto& w : workers_)
+    if (!w->status.quarantined && takes(*w, constraint)) return true;
+  return false;
+}
+
 void Scheduler::check_fits(const BakeSpec& spec, const Plan& plan, int width, int height) const {
   std::lock_guard lock(mutex_);
   if (queue_only_ || store_.shared()) return;

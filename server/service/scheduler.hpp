@@ -67,6 +67,9 @@ class Scheduler {
   // Why not ready(), for /readyz: "" when ready or still starting.
   std::string not_ready_reason() const;
   bool can_run(const std::string& constraint) const;
+  // Whether a device of this daemon that is not quarantined takes `constraint` (queue only:
+  // none does).
+  bool has_device(const std::string& constraint) const;
   // Throws Error(image_too_large) when no device of this daemon that can run `spec.device` can
   // hold a width x height bake of `spec` as `plan` runs it (Engine::check_fits: the first such
   // device's reason). With nothing to judge by (queue only, or a shared store: the farm may have

@@ -261,12 +261,14 @@ std::vector<SpecField> job_fields() {
        .choices = {"auto", "0", "1", "2", "3", "R", "G", "B", "A", "Y"},
        .refusal = "must be auto, 0-3, R, G, B, A or Y",
        .fallback = "auto",
-       .description = "the image channel holding heights; auto: channel 0, or RGB luminance",
+       .description = "the image channel holding heights; auto: the only one (a grey image, or "
+                      "RGB/RGBA whose colours are equal and alpha constant; any other is refused "
+                      "and asks you to choose); Y: a channel named Y, else the luminance of RGB",
        .flag = "--channel",
        .flag_style = F::value,
        .flag_type = "C",
-       .flag_help = "the image channel holding the heights (Y: luminance; auto: the first, or "
-                    "luminance of RGB)"},
+       .flag_help = "the image channel holding the heights (auto: the only one, refusing an RGB(A) "
+                    "image whose channels differ; Y: luminance of RGB)"},
       {.key = "priority",
        .kind = K::integer,
        .lo = 0,

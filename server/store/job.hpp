@@ -31,7 +31,10 @@ struct JobRecord {
   // renders read these, never the spec's JSON again (load_typed_job reads a stored record).
   BakeSpec spec;
   std::string device_constraint = "any";  // spec.device: any | cpu | gpu | a device id
-  nlohmann::json input;                   // filename, bytes, sha256, width, height
+  nlohmann::json input;  // filename, bytes, sha256, width, height, channel (the one read)
+  // What makes the job doubtful although it was accepted, as sentences (an input smaller than
+  // 4 x 4 or constant, a device kind no live worker has now); set at submission.
+  nlohmann::json warnings = nlohmann::json::array();
   double progress = 0.0;
   std::string stage;
   double eta_seconds = -1.0;  // < 0: unknown

@@ -50,6 +50,8 @@ constexpr const char* kMigrations[] = {
     // 2: `plan` holds the typed plan a worker runs (bake/plan_json.hpp), no longer the explained
     // one; older rows' plans are dropped and planned again from their spec (load_typed_job).
     "UPDATE jobs SET plan = 'null'",
+    // 3: the job's warnings (a JSON array of sentences), set at submission.
+    "ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '[]'",
 };
 // (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
 constexpr const char* kNotifyTrigger =

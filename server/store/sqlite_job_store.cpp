@@ -63,6 +63,8 @@ constexpr const char* kMigrations[] = {
     // 6: `plan` holds the typed plan a worker runs (bake/plan_json.hpp), no longer the explained
     // one; older rows' plans are dropped and planned again from their spec (load_typed_job).
     "UPDATE jobs SET plan = 'null'",
+    // 7: the job's warnings (a JSON array of sentences), set at submission.
+    "ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '[]'",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -109,6 +111,7 @@ void bind_record(Statement& ins, const JobRecord& job) {
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
   ins.bind(8, job.request_hash).bind(20, job.tenant).bind(21, rows::plan_text(job));
+  ins.bind(22, job.warnings.dump());
 }
 
 }  // namespace
@@ -145,8 +148,8 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
     }
     Statement ins(db_, Prepare::reuse,
                   "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
-                  "input, idem_key, request_hash, tenant, plan)"
-                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21)");
+                  "input, idem_key, request_hash, tenant, plan, warnings)"
+                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21, ?22)");
     bind_record(ins, job);
     ins.step();
     job.seq = db_.last_insert_rowid();
@@ -445,9 +448,9 @@ void SqliteJobStore::restore(const JobRecord& job) {
         db_, Prepare::reuse,
         "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
-        " device, attempts, stages, outputs, error, owner, tenant, plan)"
+        " device, attempts, stages, outputs, error, owner, tenant, plan, warnings)"
         " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
-        " ?18, ?19, ?20, ?21)");
+        " ?18, ?19, ?20, ?21, ?22)");
     bind_record(ins, job);
     ins.bind(9, std::string(state_name(job.state))).bind(10, job.started_at);
     ins.bind(11, job.finished_at).bind(12, job.progress).bind(13, job.stage).bind(14, job.device);

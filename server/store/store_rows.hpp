@@ -18,13 +18,13 @@ namespace hbake::store::rows {
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
     "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner, tenant, rev, plan";
+    "request_hash, owner, tenant, rev, plan, warnings";
 
 // A row as read under the store's lock: the JSON columns still text, parsed once the lock is
 // released (parsing them is most of a status poll's time in the store).
 struct RawRow {
   JobRecord job;
-  std::string spec, input, stages, outputs, error, plan;
+  std::string spec, input, stages, outputs, error, plan, warnings;
 
   JobRecord parse() && {
     load_typed_job(job, nlohmann::json::parse(spec), nlohmann::json::parse(plan));
@@ -32,6 +32,8 @@ struct RawRow {
     job.stages = nlohmann::json::parse(stages);
     job.outputs = nlohmann::json::parse(outputs);
     job.error = nlohmann::json::parse(error);
+    job.warnings = nlohmann::json::parse(warnings);
+    if (!job.warnings.is_array()) job.warnings = nlohmann::json::array();
     return std::move(job);
   }
 };
@@ -72,6 +74,7 @@ RawRow read_raw(const Row& s) {
   j.tenant = s.text(21);
   j.revision = s.integer(22);
   r.plan = s.text(23);
+  r.warnings = s.text(24);
   return r;
 }
 

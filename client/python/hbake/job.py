@@ -99,6 +99,13 @@ class Job:
         return self.data.get("error")
 
     @property
+    def warnings(self) -> List[str]:
+        """What makes the job doubtful although the daemon accepted it, as sentences: an input
+        smaller than 4 x 4 texels or whose heights are all equal, or (a farm) a device kind no
+        live worker has now. Empty when nothing (docs/api.md "Jobs")."""
+        return list(self.data.get("warnings") or [])
+
+    @property
     def plan(self) -> Optional[Plan]:
         """The plan the job was made with (as Client.plan returns it), or None for a job the
         daemon has no plan for (stored before plans existed)."""

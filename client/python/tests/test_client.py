@@ -134,6 +134,31 @@ def test_plan_bakes_nothing_and_explains_itself(daemon):
 
 # ---- errors -------------------------------------------------------------------------------------
 
+def test_a_doubtful_input_bakes_with_warnings_in_the_job_status_and_job_json(daemon, tmp_path):
+    from conftest import png16
+    client = hbake.Client(daemon.url)
+    job = client.submit(png16(3, 3, lambda x, y: 0.5), {"outputs": ["normal"]})
+    assert len(job.warnings) == 2, job.data
+    assert "3 x 3 texels, smaller than 4 x 4" in job.warnings[0]
+    assert job.warnings[1].startswith("every height is 0.5")
+    assert job.data["input"]["channel"] == "Y"
+    assert job.wait(timeout=120).state == "succeeded"
+    job.download(tmp_path / "py")
+    assert json.loads((tmp_path / "py" / "job.json").read_text())["warnings"] == job.warnings
+    cli = subprocess.run([HBAKE, "--server", daemon.url, "status", job.id],
+                         capture_output=True, text=True, timeout=60)
+    assert cli.returncode == 0, cli.stderr
+    inputs = [l for l in cli.stdout.splitlines() if l.startswith("input ")]
+    assert len(inputs) == 1 and inputs[0].endswith(" (channel Y)"), cli.stdout
+    assert [l for l in cli.stdout.splitlines() if l.startswith("warning ")] == \
+        ["warning   " + w for w in job.warnings], cli.stdout
+    # A channel the image lacks (rocks.png is grey) is refused naming the image.
+    with pytest.raises(hbake.HbakeError) as e:
+        client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"], "channel": "G"})
+    assert (e.value.status, e.value.field) == (415, "height")
+    assert client.job(job.id).warnings == job.warnings
+
+
 def test_refusals_raise_with_status_code_and_field(daemon, tmp_path):
     client = hbake.Client(daemon.url)
     with pytest.raises(hbake.HbakeError) as e:
