@@ -12,7 +12,7 @@ add_library(hbake_common STATIC common/error.cpp common/sha256.cpp common/durabl
 target_include_directories(hbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(hbake_common PUBLIC OpenSSL::Crypto PRIVATE hbake_warnings)
 
-add_library(hbake_io STATIC io/height_reader.cpp io/map_writer.cpp)
+add_library(hbake_io STATIC io/height_reader.cpp io/height_channels.cpp io/map_writer.cpp)
 target_link_libraries(hbake_io PUBLIC hbake_common PRIVATE PkgConfig::OIIO hbake_warnings)
 
 add_library(hbake_cl STATIC cl/cl_error.cpp cl/devices.cpp cl/fault_injection.cpp cl/program_cache.cpp

@@ -86,7 +86,16 @@ TEST_F(Cli, BakeWritesEveryMapAndAManifestThatHashesThem) {
   const auto exr = hbake::io::decode_map(read_bytes(dir_ / "ao.exr"), "ao.exr");
   ASSERT_TRUE(exr.attributes.count("hbake:spec"));
   EXPECT_EQ(nlohmann::json::parse(exr.attributes.at("hbake:spec")), manifest["spec"]);
-  EXPECT_EQ(exr.attributes.at("hbake:normal_y"), "+Y");
+  // ... and where it came from; normal_y and the value encoding only where they mean something.
+  EXPECT_EQ(exr.attributes.at("hbake:input"), "rocks.png");
+  EXPECT_EQ(exr.attributes.at("hbake:input_sha256"), hbake::sha256_hex(read_bytes(example_)));
+  EXPECT_EQ(exr.attributes.at("hbake:input_sha256"), manifest["input"]["sha256"]);
+  EXPECT_EQ(exr.attributes.count("hbake:job"), 0u);  // a one-shot bake has no job
+  EXPECT_EQ(exr.attributes.count("hbake:normal_y"), 0u);
+  EXPECT_EQ(exr.attributes.count("hbake:encoding"), 0u);
+  const auto normal = hbake::io::decode_map(read_bytes(dir_ / "normal.exr"), "normal.exr");
+  EXPECT_EQ(normal.attributes.at("hbake:normal_y"), "+Y");
+  EXPECT_EQ(normal.attributes.at("hbake:encoding"), "signed");
 }
 
 TEST_F(Cli, NormalOnlyBakeRunsNoHorizonStage) {

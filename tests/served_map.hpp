@@ -1,10 +1,12 @@
-// A service job's file against the one-shot bake of the same input and spec: the same pixels
-// under the same header, but for the job's id (hbake:job), which a one-shot bake has not.
+// Files of the same bake compared across jobs and with the one-shot bake: every file carries its
+// job's id (hbake:job; a one-shot bake has none), so equal bakes are equal pixels and headers but
+// for that attribute, no longer equal bytes.
 #pragma once
 
 #include <gtest/gtest.h>
 
 #include <span>
+#include <utility>
 #include <string>
 
 #include "common/height_field.hpp"
@@ -12,19 +14,28 @@
 
 namespace hbake::test {
 
-inline void expect_served_as_baked_alone(const std::string& served, const std::string& alone,
-                                         const std::string& name, const std::string& job_id) {
+// Two files of the same map: the same channels, pixels and header but for hbake:job, which is
+// `job_a` in the first and `job_b` in the second ("": none).
+inline void expect_same_map_but_job(const std::string& a, const std::string& b,
+                                    const std::string& name, const std::string& job_a,
+                                    const std::string& job_b) {
   const auto decoded = [&name](const std::string& bytes) {
     return io::decode_map(std::as_bytes(std::span(bytes.data(), bytes.size())), name);
   };
-  MapImage s = decoded(served);
-  const MapImage a = decoded(alone);
-  EXPECT_EQ(s.channel_names, a.channel_names) << name;
-  EXPECT_EQ(s.pixels, a.pixels) << name;
-  EXPECT_EQ(s.attributes["hbake:job"], job_id) << name;
-  EXPECT_EQ(a.attributes.count("hbake:job"), 0u) << name;
-  s.attributes.erase("hbake:job");
-  EXPECT_EQ(s.attributes, a.attributes) << name;
+  MapImage ma = decoded(a), mb = decoded(b);
+  EXPECT_EQ(ma.channel_names, mb.channel_names) << name;
+  EXPECT_EQ(ma.pixels, mb.pixels) << name;
+  for (auto [m, job] : {std::pair{&ma, &job_a}, std::pair{&mb, &job_b}}) {
+    const auto it = m->attributes.find("hbake:job");
+    EXPECT_EQ(it == m->attributes.end() ? std::string() : it->second, *job) << name;
+    m->attributes.erase("hbake:job");
+  }
+  EXPECT_EQ(ma.attributes, mb.attributes) << name;
+}
+
+inline void expect_served_as_baked_alone(const std::string& served, const std::string& alone,
+                                         const std::string& name, const std::string& job_id) {
+  expect_same_map_but_job(served, alone, name, job_id, "");
 }
 
 }  // namespace hbake::test

@@ -946,15 +946,21 @@ TEST_F(Service, KillNineLosesNoAcceptedJob) {
     EXPECT_EQ(done.back()["state"], "succeeded") << done.back().dump();
   }
   EXPECT_GE(done[0]["attempts"].get<int>(), 2);  // it was running when the daemon died
-  // Identical inputs and spec: every job's outputs are the same bytes.
+  // Identical inputs and spec: every job's outputs are the same maps (the files differ only by
+  // the job id each carries), and the same as a run nobody interrupted.
+  auto fresh = submit(spec, image, "noise.png");
+  done.push_back(wait_final(json::parse(fresh->body)["id"], 120));
+  ASSERT_EQ(done.back()["state"], "succeeded") << done.back().dump();
+  auto c = d.client();
+  const auto file = [&c](const json& output) {
+    auto r = c.Get(output["url"].get<std::string>().c_str());
+    EXPECT_TRUE(r && r->status == 200) << output.dump();
+    return r ? r->body : std::string();
+  };
   for (std::size_t m = 0; m < 2; ++m)
     for (const auto& j : done)
-      EXPECT_EQ(j["outputs"][m]["sha256"], done[0]["outputs"][m]["sha256"]);
-  // And the same as a run nobody interrupted.
-  auto fresh = submit(spec, image, "noise.png");
-  const json clean = wait_final(json::parse(fresh->body)["id"], 120);
-  for (std::size_t m = 0; m < 2; ++m)
-    EXPECT_EQ(clean["outputs"][m]["sha256"], done[0]["outputs"][m]["sha256"]);
+      test::expect_same_map_but_job(file(j["outputs"][m]), file(done[0]["outputs"][m]),
+                                    j["outputs"][m]["file"], j["id"], done[0]["id"]);
 }
 
 // A worker whose job was re-queued and claimed again behind its back (here by the test, through

@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error.hpp"
+#include "io/height_channels.hpp"
 #include "io/map_writer.hpp"
 
 namespace hbake::io {
@@ -335,125 +336,6 @@ void read_rows(OpenImage& img, const std::string& name, int chbegin, int chend, 
   }
 }
 
-enum class Pick {
-  single,     // one channel as stored
-  luminance,  // Rec. 709 luminance of channels 0-2
-  agreeing,   // "auto" on 2-4 channels: channel 0, once the others are shown to add nothing
-};
-
-struct ChannelChoice {
-  Pick pick = Pick::single;
-  int channel = 0;  // for Pick::single
-};
-
-constexpr const char* kChannelChoices =
-    "auto, 0-3, R, G, B, A or Y (Y: a channel named Y, else the Rec. 709 luminance of R, G, B)";
-
-ChannelChoice choose_channel(const OIIO::ImageSpec& s, const std::string& want,
-                             const std::string& name) {
-  const int n = s.nchannels;
-  if (want == "auto" || want.empty()) {
-    if (n == 1) return {Pick::single, 0};
-    if (n <= 4) return {Pick::agreeing, 0};
-    fail(ErrorCode::unsupported_image, name,
-         std::to_string(n) + " channels: name the height channel (\"channel\" option)");
-  }
-  if (want == "luminance") {
-    if (n <= 2) return {Pick::single, 0};
-    if (n <= 4) return {Pick::luminance, 0};
-    fail(ErrorCode::unsupported_image, name,
-         std::to_string(n) + " channels: at most 4 (RGBA) are read as one value");
-  }
-  if (std::all_of(want.begin(), want.end(), [](unsigned char c) { return std::isdigit(c); })) {
-    const int index = want.size() <= 3 ? std::stoi(want) : n;
-    if (index >= n)
-      fail(ErrorCode::unsupported_image, name,
-           "channel " + want + " does not exist (image has " + std::to_string(n) + ")");
-    return {Pick::single, index};
-  }
-  for (int c = 0; c < n; ++c) {
-    if (s.channelnames[static_cast<std::size_t>(c)] == want) return {Pick::single, c};
-  }
-  if (want == "Y" && n >= 3 && n <= 4) return {Pick::luminance, 0};
-  std::string names;
-  for (const std::string& c : s.channelnames) names += (names.empty() ? "" : ",") + c;
-  fail(ErrorCode::unsupported_image, name,
-       "channel '" + want + "' does not exist (channels: " + names + ")");
-}
-
-// The spec's name for channel c of the image: its name where the spec has it, else its index.
-std::string channel_label(const OIIO::ImageSpec& s, int c) {
-  const std::string& n = s.channelnames[static_cast<std::size_t>(c)];
-  for (const char* known : {"R", "G", "B", "A", "Y"})
-    if (n == known) return n;
-  return std::to_string(c);
-}
-
-// Channel "auto" on 2-4 channels: what would make channel 0 the wrong height. The colour
-// channels (R, G, B: the first three, or the first alone beside an alpha) must be equal at every
-// texel and the alpha (the 2nd of two channels, the 4th of four) constant.
-class AgreementCheck {
- public:
-  AgreementCheck(const OIIO::ImageSpec& s, std::string name)
-      : spec_(s), n_(s.nchannels), colour_(n_ >= 3 ? 3 : 1),
-        alpha_(n_ == 2 || n_ == 4 ? n_ - 1 : -1), name_(std::move(name)) {}
-
-  // `v`: `count` interleaved texels of every channel, starting at texel `first`.
-  void check(const float* v, std::size_t count, std::size_t first) {
-    for (std::size_t t = 0; t < count; ++t) {
-      const float* px = v + t * static_cast<std::size_t>(n_);
-      for (int c = 1; c < colour_; ++c)
-        if (!(px[c] == px[0])) refuse_colour(px, first + t);
-      if (alpha_ >= 0) {
-        if (!have_alpha_) {
-          alpha0_ = px[alpha_];
-          have_alpha_ = true;
-        } else if (!(px[alpha_] == alpha0_)) {
-          refuse_alpha(px[alpha_], first + t);
-        }
-      }
-    }
-  }
-
- private:
-  std::string texel(std::size_t i) const {
-    const auto w = static_cast<std::size_t>(spec_.width);
-    return "(" + std::to_string(i % w) + ", " + std::to_string(i / w) + ")";
-  }
-  std::string names(int from, int to) const {
-    std::string out;
-    for (int c = from; c < to; ++c)
-      out += (c == from ? "" : c + 1 == to ? " and " : ", ") +
-             spec_.channelnames[static_cast<std::size_t>(c)];
-    return out;
-  }
-  [[noreturn]] void refuse_colour(const float* px, std::size_t i) const {
-    std::string values;
-    for (int c = 0; c < colour_; ++c) values += (c ? ", " : "") + std::to_string(px[c]);
-    throw Error(ErrorCode::invalid_spec,
-                printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
-                          names(0, colour_) + " differ (texel " + texel(i) + ": " + values +
-                          "); choose one: channel " + kChannelChoices),
-                "channel");
-  }
-  [[noreturn]] void refuse_alpha(float a, std::size_t i) const {
-    const std::string alpha = spec_.channelnames[static_cast<std::size_t>(alpha_)];
-    throw Error(ErrorCode::invalid_spec,
-                printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
-                          "the alpha channel " + alpha + " is not constant (" +
-                          std::to_string(alpha0_) + " at texel (0, 0), " + std::to_string(a) +
-                          " at " + texel(i) + "), it may hold them; choose one: channel " +
-                          kChannelChoices),
-                "channel");
-  }
-
-  const OIIO::ImageSpec& spec_;
-  int n_, colour_, alpha_;
-  std::string name_;
-  bool have_alpha_ = false;
-  float alpha0_ = 0.0f;
-};
-
 [[noreturn]] void fail_non_finite(const std::string& name, float v, std::size_t index, int width) {
   const auto x = index % static_cast<std::size_t>(width);
   const auto y = index / static_cast<std::size_t>(width);
@@ -474,6 +356,12 @@ auto decoding(const std::string& name, F f) {
     fail(ErrorCode::invalid_image, name, std::string("could not be decoded (") + e.what() + ")");
   }
 }
+
+using detail::AgreementCheck;
+using detail::channel_label;
+using detail::ChannelChoice;
+using detail::choose_channel;
+using detail::Pick;
 
 HeightField decode_height_unguarded(fs::IOProxy& proxy, const std::string& name,
                                     const ReadOptions& options, HeightInfo* info) {
