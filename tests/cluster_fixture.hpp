@@ -24,6 +24,7 @@
 #include "daemon_fixture.hpp"
 #include "pg_server.hpp"
 #include "png_input.hpp"
+#include "served_map.hpp"
 #include "test_maps.hpp"
 
 namespace hbake {
@@ -100,9 +101,10 @@ class Cluster : public ::testing::Test {
                                              const std::string& name) {
     const fs::path dir = dir_ / ("oneshot-" + name);
     fs::create_directories(dir);
-    std::ofstream(dir / "in.png", std::ios::binary) << image;
+    // Named as submit() uploads it: the files name their input (hbake:input).
+    std::ofstream(dir / "rocks.png", std::ios::binary) << image;
     std::ofstream(dir / "spec.json") << spec.dump();
-    const auto [status, output] = hbaked("bake " + (dir / "in.png").string() + " -q --spec " +
+    const auto [status, output] = hbaked("bake " + (dir / "rocks.png").string() + " -q --spec " +
                                          (dir / "spec.json").string() + " --out " + dir.string());
     EXPECT_EQ(status, 0) << output;
     std::map<std::string, std::string> files;
@@ -119,7 +121,7 @@ class Cluster : public ::testing::Test {
       ASSERT_TRUE(file && file->status == 200) << o.dump();
       const auto want = expected.find(o["file"].get<std::string>());
       ASSERT_NE(want, expected.end()) << o["file"];
-      EXPECT_EQ(file->body, want->second) << job["id"] << " " << o["file"];
+      test::expect_served_as_baked_alone(file->body, want->second, o["file"], job["id"]);
     }
   }
   static httplib::Result submit(test::Daemon& d, const json& spec, const std::string& image) {

@@ -349,9 +349,22 @@ TEST_F(Cluster, TokensLiveInTheFarmsDatabase) {
 
 // A daemon of a farm takes a job for a device it lacks when another live daemon of the farm has
 // it (by kind, id or farm-wide name "host/id", as that daemon's heartbeat lists its devices),
-// and lists that device; a device nobody in the farm has is refused (503 no_device).
+// and lists that device; a device id nobody in the farm has is refused (503 no_device) listing
+// the farm's devices; a kind nobody has now is queued with a warning, for a worker that joins.
 TEST_F(Cluster, ASubmissionForAnotherMachinesDeviceIsTakenAndListed) {
   auto& cpu = member("cpu");
+  {
+    const auto early = submit(cpu, {{"outputs", {"normal"}}, {"device", "gpu"}},
+                              test::png16_of(test::noise(32, 32, 2)));
+    ASSERT_TRUE(early);
+    ASSERT_EQ(early->status, 202) << early->body;
+    const json job = json::parse(early->body);
+    ASSERT_EQ(job["warnings"].size(), 1u) << early->body;
+    EXPECT_EQ(job["warnings"][0].get<std::string>().rfind("no live worker has a gpu now", 0), 0u)
+        << early->body;
+    EXPECT_EQ(get_job(cpu, job["id"])["warnings"], job["warnings"]);
+    EXPECT_EQ(get_job(cpu, job["id"])["state"], "queued");
+  }
   // A GPU machine of the farm, as its heartbeat would describe it (fresh for the whole test).
   server().sql(
       "INSERT INTO workers (id, info, started_at, heartbeat_at) VALUES ('gpuhost/42',"
@@ -375,6 +388,8 @@ TEST_F(Cluster, ASubmissionForAnotherMachinesDeviceIsTakenAndListed) {
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 503) << device << ": " << r->body;
     EXPECT_NE(r->body.find("or in the farm"), std::string::npos) << r->body;
+    EXPECT_NE(r->body.find("cuda:0 (gpu, gpuhost/42)"), std::string::npos) << r->body;
+    EXPECT_NE(r->body.find(" (cpu, "), std::string::npos) << r->body;
   }
   auto c = cpu.client();
   const json devices = json::parse(c.Get("/v1/devices")->body)["devices"];
