@@ -1,6 +1,7 @@
 // The bake pipeline, one home for `hbaked bake` and the service's workers: read the height file,
 // bake, encode every map, write DIR/<map>.<ext> and DIR/manifest.json atomically. Both run
-// run_pipeline, so a one-shot bake and a service bake produce the same bytes.
+// run_pipeline, so a one-shot bake and a service bake produce the same maps: the same bytes but for
+// the header attribute hbake:job, which only a service job has (bake/map_file.hpp Provenance).
 #pragma once
 
 #include <cstddef>
