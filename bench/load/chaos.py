@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Chaos test: queue N varied jobs, kill -9 the daemon K times at seeded random moments while
 they run (restarting it on the same data dir each time), then check that every job succeeded and
-that each output is byte-identical (SHA-256) to a one-shot bake of the same input and spec.
+that each output is its listed SHA-256, names its job (hbake:job) and is otherwise byte-identical
+to a one-shot bake of the same input and spec (hbload.map_digest: the file but for hbake:job).
 
     /usr/bin/python3 bench/load/chaos.py --out build/load-results [--jobs 100] [--kills 20]
         [--seed 7] [--min-delay 0.5] [--max-delay 7.5] [--time-limit 1500]
@@ -158,12 +159,13 @@ def main() -> int:
                 bad.append(f"files {sorted(listed)} != one-shot {sorted(j['expected'])}")
             for f, o in listed.items():
                 body = s.get(d.url + o["url"], timeout=120)
-                h = hbload.sha256_hex(body.content) if body.status_code == 200 else None
-                if h is None:
+                if body.status_code != 200:
                     bad.append(f"{f}: GET {body.status_code}")
-                elif h != o["sha256"] or h != j["expected"].get(f):
-                    bad.append(f"{f}: body {h} listed {o['sha256']} one-shot "
-                               f"{j['expected'].get(f)}")
+                    continue
+                h = hbload.sha256_hex(body.content)
+                if h != o["sha256"]:
+                    bad.append(f"{f}: body {h} != listed {o['sha256']}")
+                bad += hbload.served_map_problems(f, body.content, j["id"], j["expected"])
             if bad:
                 problems.append({"i": j["i"], "id": j["id"], "spec": j["spec"],
                                  "input": j["input"], "problems": bad})

@@ -68,6 +68,83 @@ def sha256_hex(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+# ----------------------------------------------------------------------------------------------
+# Map files compared but for their job id: a service job writes its id into every file (EXR
+# attribute or PNG text chunk hbake:job) and a one-shot bake writes none, so the same bake is the
+# same pixels and header but for that one attribute (tests/served_map.hpp does the same in C++).
+
+JOB_ATTRIBUTE = b"hbake:job"
+EXR_MAGIC = b"\x76\x2f\x31\x01"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _exr_but_job(data: bytes) -> tuple[bytes, str | None]:
+    """The EXR header without hbake:job, the chunk offsets made relative to the first chunk,
+    then the chunks; and the job id (None: no such attribute)."""
+    kept, job, pos = [data[:8]], None, 8
+    while data[pos] != 0:
+        name_end = data.index(b"\0", pos)
+        type_end = data.index(b"\0", name_end + 1)
+        (size,) = struct.unpack_from("<i", data, type_end + 1)
+        end = type_end + 5 + size
+        if data[pos:name_end] == JOB_ATTRIBUTE:
+            job = data[type_end + 5:end].decode()
+        else:
+            kept.append(data[pos:end])
+        pos = end
+    table = pos + 1
+    (first,) = struct.unpack_from("<Q", data, table)
+    count, rem = divmod(first - table, 8)
+    offsets = struct.unpack_from(f"<{count}Q", data, table) if count > 0 and not rem else ()
+    if not offsets or min(offsets) != first or max(offsets) >= len(data):
+        raise ValueError("EXR chunk offset table is not where the first chunk says")
+    rebased = struct.pack(f"<{count}Q", *(o - first for o in offsets))
+    return b"".join(kept) + b"\0" + rebased + data[first:], job
+
+
+def _png_but_job(data: bytes) -> tuple[bytes, str | None]:
+    """The PNG without its hbake:job text chunk, and the job id (None: no such chunk)."""
+    kept, job, pos = [PNG_MAGIC], None, 8
+    while pos < len(data):
+        (length,) = struct.unpack_from(">I", data, pos)
+        kind, end = data[pos + 4:pos + 8], pos + 12 + length
+        body = data[pos + 8:pos + 8 + length]
+        if kind in (b"tEXt", b"iTXt", b"zTXt") and body.split(b"\0", 1)[0] == JOB_ATTRIBUTE:
+            value = body.split(b"\0", 1)[1]
+            job = value.decode("latin-1") if kind == b"tEXt" else value.decode("latin-1", "replace")
+        else:
+            kept.append(data[pos:end])
+        pos = end
+    return b"".join(kept), job
+
+
+def map_digest(data: bytes) -> tuple[str, str | None]:
+    """SHA-256 of a map file but for its hbake:job attribute, and that attribute's value."""
+    if data.startswith(EXR_MAGIC):
+        rest, job = _exr_but_job(data)
+    elif data.startswith(PNG_MAGIC):
+        rest, job = _png_but_job(data)
+    else:
+        raise ValueError("not an EXR or PNG map file")
+    return sha256_hex(rest), job
+
+
+def served_map_problems(fname: str, body: bytes, job_id: str,
+                        expected: dict[str, str] | None) -> list[str]:
+    """What is wrong with a job's served file: a job id that is not the job's, or (with the
+    one-shot bake's digests) other pixels or header."""
+    try:
+        digest, job = map_digest(body)
+    except (ValueError, IndexError, struct.error) as e:
+        return [f"{fname}: not a map file ({e})"]
+    problems = []
+    if job != job_id:
+        problems.append(f"{fname}: hbake:job {job!r} != the job's id {job_id}")
+    if expected is not None and fname in expected and digest != expected[fname]:
+        problems.append(f"{fname}: digest but for hbake:job {digest} != one-shot {expected[fname]}")
+    return problems
+
+
 def canonical(spec: dict) -> str:
     return json.dumps(spec, sort_keys=True, separators=(",", ":"))
 
@@ -128,20 +205,25 @@ def input_name(size: int, seed: int) -> str:
     return f"h{size}_s{seed}.png"
 
 
+EXPECTED_DIR = "expected-but-job"
+
+
 @dataclass
 class Expected:
-    """The one-shot bake's files for one (input, spec): file name -> sha256."""
+    """The one-shot bake's files for one (input, spec): file name -> map_digest."""
     files: dict[str, str]
     seconds: float
 
 
 class Catalogue:
-    """Inputs (PNG bytes) and expected output hashes, cached under `cache_dir`."""
+    """Inputs (PNG bytes) and expected output digests, cached under `cache_dir` (expected/ holds
+    map_digest values; the raw-SHA-256 caches of earlier versions lie in a folder it no longer
+    reads)."""
 
     def __init__(self, cache_dir: Path, hbaked: Path | None = None, log=print):
         self.dir = Path(cache_dir)
         (self.dir / "inputs").mkdir(parents=True, exist_ok=True)
-        (self.dir / "expected").mkdir(parents=True, exist_ok=True)
+        (self.dir / EXPECTED_DIR).mkdir(parents=True, exist_ok=True)
         self.hbaked = Path(hbaked) if hbaked else None
         self.log = log
         self._inputs: dict[str, bytes] = {}
@@ -164,17 +246,17 @@ class Catalogue:
     def bake_key(spec: dict) -> dict:
         # The whole spec, priority included: the EXR header carries the normalised spec, so the
         # same bake at priorities 0 and 100 gives different bytes (checked). The input's file
-        # name is not in the files (checked), only its bytes count.
+        # name is in the files too (hbake:input), and in the key (expected()).
         return dict(spec)
 
     def expected(self, name: str, data: bytes, spec: dict) -> Expected:
         key_spec = self.bake_key(spec)
-        key = (sha256_hex(data), canonical(key_spec))
+        key = (sha256_hex(data) + name, canonical(key_spec))
         with self._lock:
             if key in self._expected:
                 return self._expected[key]
         digest = sha256_hex((key[0] + key[1]).encode())[:24]
-        path = self.dir / "expected" / f"{digest}.json"
+        path = self.dir / EXPECTED_DIR / f"{digest}.json"
         if path.exists():
             doc = json.loads(path.read_text())
         else:
@@ -201,10 +283,13 @@ class Catalogue:
         manifest = json.loads((out / "manifest.json").read_text())
         files = {}
         for o in manifest["outputs"]:
-            actual = sha256_hex((out / o["file"]).read_bytes())
-            if actual != o["sha256"]:
+            data = (out / o["file"]).read_bytes()
+            if sha256_hex(data) != o["sha256"]:
                 raise RuntimeError(f"one-shot manifest disagrees with its own file {o['file']}")
-            files[o["file"]] = actual
+            digest, job = map_digest(data)
+            if job is not None:
+                raise RuntimeError(f"one-shot file {o['file']} names a job ({job})")
+            files[o["file"]] = digest
         self.log(f"one-shot {name} {canonical(spec)}: {len(files)} files, {seconds:.2f} s")
         for p in out.iterdir():
             p.unlink()

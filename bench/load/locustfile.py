@@ -2,7 +2,8 @@
 
 Each simulated user loops: submit a job from a weighted mix (32² to 2048², several specs,
 priorities 0-100), follow its server-sent events to the final state, read the job, fetch every
-output it lists and check each file's SHA-256 against the job's own listing and against a
+output it lists and check each file's SHA-256 against the job's own listing, its hbake:job
+attribute against the job's id, and the file but for that attribute (hbload.map_digest) against a
 one-shot bake (`hbaked bake`) of the same input and spec made beforehand (cached per input+spec).
 When the run ends, every job submitted and not yet checked is awaited and checked too, so each
 submitted job ends up counted exactly once: verified, failed/canceled, lost (vanished or never
@@ -157,8 +158,8 @@ def verify(client, environment, job_id: str, job: dict, rec: dict) -> None:
         got = hashlib.sha256(r.content).hexdigest()
         if got != o.get("sha256"):
             problems.append(f"{fname}: body {got} != listed {o.get('sha256')}")
-        if ONESHOT and fname in rec["expected"] and got != rec["expected"][fname]:
-            problems.append(f"{fname}: body {got} != one-shot {rec['expected'][fname]}")
+        problems += hbload.served_map_problems(fname, r.content, job_id,
+                                               rec["expected"] if ONESHOT else None)
     if problems:
         ledger.settle(job_id, "mismatch", {"id": job_id, "kind": rec["kind"],
                                            "input": rec["input"], "spec": rec["spec"],

@@ -113,8 +113,9 @@ def main() -> int:
           f"a fresh daemon (default options). Each user: submit (weights {kinds}; specs from "
           f"`hbload.SPECS`: {', '.join(hbload.SPECS)}; priorities {sorted(set(hbload.PRIORITIES))})"
           ", follow `GET /v1/jobs/{id}/events` to the final state, `GET /v1/jobs/{id}`, fetch "
-          "every listed output and compare its SHA-256 with the job's listing and with the "
-          "one-shot bake (`hbaked bake`) of the same input and spec. After the run every job "
+          "every listed output and compare its SHA-256 with the job's listing, its `hbake:job` "
+          "with the job's id, and the rest of the file with the one-shot bake (`hbaked bake`) of "
+          "the same input and spec (`hbload.map_digest`). After the run every job "
           "still open is awaited and checked.\n")
         o = loc["outcomes"]
         w("| measure | value |\n|---|---|")
@@ -171,11 +172,11 @@ def main() -> int:
           f"every spec, all priorities) queued on a fresh daemon, then `kill -9` at a seeded "
           f"random {chaos['delay_range_s'][0]}–{chaos['delay_range_s'][1]} s after each restart, "
           "the daemon restarted on the same data dir each time; then every job's outputs are "
-          "fetched and compared with the one-shot bake.\n")
+          "fetched and compared with the one-shot bake (but for `hbake:job`).\n")
         ok = chaos.get("identical") == chaos["jobs"]
         restarts = [k["restart_s"] for k in chaos["kills"] if "restart_s" in k]
         w("| measure | value |\n|---|---|")
-        w(f"| **jobs succeeded with every output byte-identical to the one-shot** | "
+        w(f"| **jobs succeeded with every output identical to the one-shot but for hbake:job** | "
           f"**{chaos.get('identical')}/{chaos['jobs']}**{'' if ok else ' (FAILED)'} |")
         w(f"| kills | {chaos.get('kills_done')} ({chaos.get('kills_with_work_pending')} "
           "with jobs queued or running) |")
