@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -445,6 +446,64 @@ TEST_F(AuthTest, HttpsWithTheClient) {
       run(std::string(HBAKE_CLIENT) + " --server " + server + " --ca-cert " + cert + " list");
   EXPECT_EQ(anonymous.status, 2) << anonymous.out;
   EXPECT_NE(anonymous.out.find("Authorization: Bearer"), std::string::npos) << anonymous.out;
+}
+
+// A self-signed certificate for 127.0.0.1 with common name `cn`, written to cert and key.
+Shell make_certificate(const std::string& cn, const std::string& cert, const std::string& key) {
+  return run("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 "
+             "-subj /CN=" + cn + " -addext subjectAltName=IP:127.0.0.1 -keyout " + key +
+             " -out " + cert + " 2>&1");
+}
+
+// Whether a new HTTPS connection to the daemon verifies against `ca` and is answered.
+bool answers_trusting(int port, const std::string& ca) {
+  httplib::SSLClient c("127.0.0.1", port);
+  c.set_ca_cert_path(ca.c_str());
+  c.set_connection_timeout(5s);
+  auto r = c.Get("/livez");
+  return r && r->status == 200;
+}
+
+// Certificate rotation (docs/deploy.md): SIGHUP loads the files again. A pair that does not load
+// leaves the current certificate serving; a renewed pair is presented to new connections, while
+// a connection made before keeps working.
+TEST_F(AuthTest, SighupReloadsTheCertificate) {
+  const std::string cert = (dir_ / "cert.pem").string(), key = (dir_ / "key.pem").string();
+  const std::string old_ca = (dir_ / "old.pem").string();
+  const std::string next_cert = (dir_ / "next-cert.pem").string();
+  const std::string next_key = (dir_ / "next-key.pem").string();
+  ASSERT_EQ(make_certificate("hbake-old", cert, key).status, 0);
+  fs::copy_file(cert, old_ca);
+  ASSERT_EQ(make_certificate("hbake-new", next_cert, next_key).status, 0);
+  test::Daemon& d = start({"--tls-cert", cert, "--tls-key", key, "--idle-timeout", "120"}, true);
+  ASSERT_TRUE(answers_trusting(d.port(), old_ca));
+  httplib::SSLClient kept("127.0.0.1", d.port());
+  kept.set_ca_cert_path(old_ca.c_str());
+  kept.set_keep_alive(true);
+  auto first = kept.Get("/livez");
+  ASSERT_TRUE(first && first->status == 200);
+
+  // A half-written certificate: refused, the old one stays.
+  { std::ofstream(cert, std::ios::trunc) << "-----BEGIN CERTIFICATE-----\ntruncated\n"; }
+  ASSERT_EQ(::kill(d.pid(), SIGHUP), 0);
+  std::this_thread::sleep_for(500ms);
+  EXPECT_TRUE(answers_trusting(d.port(), old_ca));
+  EXPECT_FALSE(answers_trusting(d.port(), next_cert));
+
+  // The renewed pair, moved into place as a certificate tool does.
+  fs::rename(next_key, key);
+  fs::rename(next_cert, cert);
+  ASSERT_EQ(::kill(d.pid(), SIGHUP), 0);
+  bool renewed = false;
+  for (int i = 0; i < 100 && !renewed; ++i) {
+    renewed = answers_trusting(d.port(), cert);
+    if (!renewed) std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_TRUE(renewed);
+  EXPECT_FALSE(answers_trusting(d.port(), old_ca));
+  auto again = kept.Get("/livez");
+  EXPECT_TRUE(again && again->status == 200);
+  EXPECT_EQ(d.terminate(), 0);  // SIGHUP did not end the daemon
 }
 
 }  // namespace

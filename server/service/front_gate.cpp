@@ -399,8 +399,20 @@ void Gate::run() {
       }
     }
     take_back();
+    adopt_next_tls();
     expire(Clock::now());
   }
+}
+
+void Gate::adopt_next_tls() {
+  SSL_CTX* next = nullptr;
+  {
+    std::lock_guard lock(shared_.tls_mutex);
+    std::swap(next, shared_.next_tls);
+  }
+  if (!next) return;
+  SSL_CTX_free(tls);
+  tls = next;
 }
 
 }  // namespace hbake::service::front

@@ -65,6 +65,9 @@ class Gate {
   void on_event(Connection& c, std::uint32_t events);
   void accept_all();
   void take_back();
+  // Accepts from here on with a reloaded TLS context, if one is waiting; connections made with
+  // the old one hold a reference to it (SSL_new), so freeing it here only drops the gate's.
+  void adopt_next_tls();
   void expire(Clock::time_point now);
 
   Shared& shared_;

@@ -3,6 +3,8 @@
 // a connection, gate -> handlers when its request headers are complete and back afterwards.
 #pragma once
 
+#include <openssl/ssl.h>
+
 #include <atomic>
 #include <condition_variable>
 #include <deque>
@@ -30,6 +32,9 @@ struct Shared {
   std::mutex back_mutex;
   std::vector<Connection*> back;
 
+  // A reloaded TLS context for the gate to adopt (HttpFront::reload_tls); null: none waiting.
+  std::mutex tls_mutex;
+  SSL_CTX* next_tls = nullptr;
   std::atomic<int> open{0}, reading{0}, in_handler{0}, sending{0};
   std::atomic<long long> timed_out{0}, refused{0}, over_ip{0}, over_credential{0};
 };

@@ -71,6 +71,8 @@ struct HttpFront::Impl {
   front::Gate gate;
   front::Handlers handlers;
   int handler_threads;
+  TlsFiles tls_files;  // what reload_tls loads again
+  bool tls = false;
 };
 
 HttpFront::HttpFront(FrontLimits limits, int handlers, const TlsFiles& tls)
@@ -86,6 +88,8 @@ HttpFront::HttpFront(FrontLimits limits, int handlers, const TlsFiles& tls)
       if (res.get_header_value("Connection") == "close") c->close_after = true;
   });
   impl_->gate.tls = front::load_tls_context(tls);
+  impl_->tls_files = tls;
+  impl_->tls = impl_->gate.tls != nullptr;
   impl_->shared.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   impl_->gate.epoll_fd = ::epoll_create1(EPOLL_CLOEXEC);
   if (impl_->shared.wake_fd < 0 || impl_->gate.epoll_fd < 0)
@@ -103,10 +107,25 @@ HttpFront::~HttpFront() {
   if (f.gate.epoll_fd >= 0) ::close(f.gate.epoll_fd);
   if (f.shared.wake_fd >= 0) ::close(f.shared.wake_fd);
   if (f.gate.tls) SSL_CTX_free(f.gate.tls);
+  if (f.shared.next_tls) SSL_CTX_free(f.shared.next_tls);
 }
 
 bool HttpFront::tls() const {
-  return impl_->gate.tls != nullptr;
+  return impl_->tls;
+}
+
+void HttpFront::reload_tls() {
+  Impl& f = *impl_;
+  if (!f.tls)
+    throw Error(ErrorCode::invalid_option, "plain HTTP: no certificate to reload", "--tls-cert");
+  SSL_CTX* next = front::load_tls_context(f.tls_files);
+  {
+    std::lock_guard lock(f.shared.tls_mutex);
+    if (f.shared.next_tls) SSL_CTX_free(f.shared.next_tls);
+    f.shared.next_tls = next;
+  }
+  const std::uint64_t one = 1;
+  [[maybe_unused]] const auto w = ::write(f.shared.wake_fd, &one, sizeof one);
 }
 
 int HttpFront::bind(const std::string& host_in, int port) {

@@ -56,6 +56,11 @@ class HttpFront : public httplib::Server {
   // Any thread, any time (also before serve()).
   void shutdown();
   bool tls() const;
+  // Loads the certificate chain and key again from their files (a renewed certificate, on
+  // SIGHUP): connections accepted from then on present them; open connections keep theirs.
+  // Any thread. Throws Error(io) when the files cannot be loaded or do not match (the current
+  // ones stay in use), Error(invalid_option) on plain HTTP.
+  void reload_tls();
 
   // Runs `f` once the request this thread is serving is over, whatever became of it (answered,
   // refused, its body cut off). Outside a request, at once. For what a pre-routing check

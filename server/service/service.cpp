@@ -27,6 +27,7 @@ struct Service::Impl {
   void open_tokens();
   void start_workers();
   void start_http();
+  void reload_tls();
 
   nlohmann::json heartbeat_info() const;
   void on_store_change(const std::string& id);
@@ -161,6 +162,27 @@ void Service::Impl::write_port_file() const {
   }
 }
 
+// SIGHUP: the certificate and key are read again (a renewed certificate takes effect without a
+// restart); a pair that does not load leaves the current one serving, and says why.
+void Service::Impl::reload_tls() {
+  if (!front->tls()) {
+    log.write(LogLevel::info, "tls_reload", "", {{"reloaded", false}},
+              "SIGHUP: plain HTTP, no certificate to reload");
+    return;
+  }
+  try {
+    front->reload_tls();
+    log.write(LogLevel::info, "tls_reload", "",
+              {{"reloaded", true}, {"cert", config.tls.cert}, {"key", config.tls.key}},
+              "SIGHUP: certificate " + config.tls.cert + " and key " + config.tls.key +
+                  " reloaded; new connections use them");
+  } catch (const Error& e) {
+    log.write(LogLevel::error, "tls_reload", "", {{"reloaded", false}, {"error", e.what()}},
+              std::string("SIGHUP: certificate not reloaded, the current one stays: ") +
+                  e.what());
+  }
+}
+
 Service::Service(const ServeOptions& options) : impl_(std::make_unique<Impl>(validate(options))) {}
 
 Service::~Service() {
@@ -175,6 +197,7 @@ void Service::start(bool handle_signals) {
     sigemptyset(&s.signals);
     sigaddset(&s.signals, SIGTERM);
     sigaddset(&s.signals, SIGINT);
+    sigaddset(&s.signals, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &s.signals, nullptr);
     s.handle_signals = true;
   }
@@ -194,6 +217,10 @@ void Service::run() {
     signal_thread = std::thread([this, set = s.signals] {
       int sig = 0;
       while (sigwait(&set, &sig) == 0) {
+        if (sig == SIGHUP) {
+          impl_->reload_tls();
+          continue;
+        }
         if (sig == SIGTERM || sig == SIGINT) {
           const std::string name = sig == SIGTERM ? "SIGTERM" : "SIGINT";
           impl_->log.write(LogLevel::info, "draining", "", {{"signal", name}}, name + ": draining");
