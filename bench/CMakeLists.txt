@@ -21,6 +21,10 @@ target_link_libraries(hbake_comparison PRIVATE hbake_bake CLI11::CLI11 hbake_war
 add_executable(hbake_bench_encode bench_encode.cpp)
 target_link_libraries(hbake_bench_encode PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
 
+# The cost model's time and memory per map size (bench/sizing.sh, docs/sizing.md).
+add_executable(hbake_sizing sizing.cpp)
+target_link_libraries(hbake_sizing PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
+
 add_executable(hbake_scenes scenes.cpp)
 target_link_libraries(hbake_scenes PRIVATE hbake_bake CLI11::CLI11 hbake_warnings)
 

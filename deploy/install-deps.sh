@@ -12,6 +12,7 @@ packages=(
   libcpp-httplib-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libsqlite3-dev libssl-dev openssl
+  sqlite3                           # docs/deploy.md backup (.backup), tests/deploy/backup_restore.sh
   libpq-dev postgresql              # the shared job store (--store postgresql://), label cluster
   systemd python3-yaml yamllint shellcheck docker-compose  # deploy/validate.sh (label cluster)
   python3-numpy python3-matplotlib python3-venv wrk

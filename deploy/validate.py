@@ -13,7 +13,8 @@ Dockerfile, the Compose files and the Kubernetes manifests:
     probe ports, Service/PDB/NetworkPolicy selectors, the KEDA target and authentication, the
     PVC, the kustomization's file list;
   - the runtime image installs the package of every library hbaked links (when the binary and
-    dpkg are there) and the build stage installs only packages deploy/install-deps.sh names.
+    dpkg are there) and the build stage installs only packages deploy/install-deps.sh names;
+  - docs/deploy.md's metrics table is what /metrics exports; the unit reloads TLS on SIGHUP.
 Prints one line per failed check and exits 1 if any failed.
 """
 import glob
@@ -488,8 +489,25 @@ def k8s_checks():
             check("targetQueryValue" in t["metadata"], f"k8s/{f}: no targetQueryValue")
 
 
+def docs_checks():
+    """docs/deploy.md's metrics table lists exactly what /metrics exports (service/metrics.cpp),
+    and the systemd unit reloads the certificate the way the docs say (SIGHUP)."""
+    source = open(os.path.join(ROOT, "server/service/metrics.cpp")).read()
+    exported = set(re.findall(r"# TYPE (hbake_[a-z_]+)", source))
+    docs = open(os.path.join(ROOT, "docs/deploy.md")).read()
+    section = docs.split("## Metrics", 1)[-1].split("\n## ", 1)[0]
+    listed = set(re.findall(r"^\| `(hbake_[a-z_]+)`", section, re.M))
+    check(exported and exported == listed,
+          f"docs/deploy.md Metrics: lists {sorted(listed - exported)} that /metrics does not "
+          f"export, misses {sorted(exported - listed)}")
+    unit = open(os.path.join(DEPLOY, "systemd/hbaked.service")).read()
+    check(re.search(r"^ExecReload=/bin/kill -HUP \$MAINPID$", unit, re.M) is not None,
+          "deploy/systemd/hbaked.service: no ExecReload sending SIGHUP (docs/deploy.md, TLS)")
+
+
 def main():
     systemd_checks()
+    docs_checks()
     stages = dockerfile_checks()
     compose_checks(stages)
     k8s_checks()

@@ -79,6 +79,13 @@ add_test(NAME deploy_kit COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/validate.sh)
 set_tests_properties(deploy_kit PROPERTIES LABELS cluster TIMEOUT 300 RUN_SERIAL TRUE
   ENVIRONMENT "HBAKED=$<TARGET_FILE:hbaked>")
 
+# Backup and restore of a data dir with the commands docs/deploy.md gives (a daemon, two jobs,
+# a token; backed up running, destroyed, restored, served the same).
+add_test(NAME backup_restore COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/backup_restore.sh
+  $<TARGET_FILE:hbaked> $<TARGET_FILE:hbake> ${CMAKE_SOURCE_DIR}/examples/rocks.png)
+set_tests_properties(backup_restore PROPERTIES LABELS service TIMEOUT 300
+  ENVIRONMENT "HBAKE_CACHE_DIR=${CMAKE_BINARY_DIR}/kernel-cache;POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache")
+
 # Daemons on a PostgreSQL store (pg_server.hpp): one ctest entry, one server for the binary.
 add_executable(cluster_tests cluster_test.cpp cluster_faults_test.cpp)
 target_link_libraries(cluster_tests PRIVATE hbake_service PkgConfig::LIBPQ PkgConfig::HTTPLIB

@@ -137,6 +137,7 @@ void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
   }
   auto state = std::make_shared<StreamState>();
   res.set_header("Cache-Control", "no-store");
+  res.set_header("X-Accel-Buffering", "no");  // nginx: pass each event on, do not buffer
   res.set_chunked_content_provider(
       "text/event-stream",
       [&ctx, id, state, first = job](std::size_t, httplib::DataSink& sink) {
