@@ -377,13 +377,18 @@ function jobPage(id) {
   function show(job) {
     shown = job;
     const cancel = el("button", { class: "danger", id: "cancel", onclick: () => cancelJob(id), disabled: FINAL.has(job.state) }, "Cancel");
-    head.replaceChildren(el("h2", {}, `Job ${id}`), el("span", { class: "dim" }, job.input ? `${job.input.filename}, ${job.input.width}×${job.input.height}` : ""),
+    const input = job.input ? `${job.input.filename}, ${job.input.width}×${job.input.height}` +
+      (job.input.channel ? `, channel ${job.input.channel}` : "") : "";
+    head.replaceChildren(el("h2", {}, `Job ${id}`), el("span", { class: "dim", id: "job-input" }, input),
       el("span", { class: "spacer" }), cancel,
       job.state === "succeeded" ? el("a", { href: `#/view/${id}`, id: "open-viewer" }, "Open the viewer") : "");
     showProgress(job);
     const stages = (job.stages || []).map((s) => `${s.name.padEnd(20)} ${seconds(s.seconds)}`).join("\n");
+    const warnings = job.warnings || [];
     details.replaceChildren(
       job.error ? el("section", { class: "card error" }, `${job.error.code}: ${job.error.message}`) : "",
+      warnings.length ? el("section", { class: "card warn", id: "warnings" }, el("h2", {}, "Warnings"),
+        el("ul", {}, ...warnings.map((w) => el("li", {}, w)))) : "",
       el("section", { class: "card" }, el("h2", {}, "Stages"), el("pre", {}, stages || "not run yet")),
       el("section", { class: "card" }, el("h2", {}, "Plan"), el("pre", { id: "job-plan" }, job.plan ? planText(job.plan) : "")),
       el("section", { class: "card" }, el("details", {}, el("summary", {}, "Record (spec, input, outputs)"), el("pre", { id: "record" }, JSON.stringify(job, null, 1)))),

@@ -222,6 +222,24 @@ def test_a_submission_through_the_page_shows_progress_reaching_100_percent(daemo
     assert console_errors(browser) == []
 
 
+def test_the_job_page_shows_the_inputs_warnings_and_the_channel_read(daemon, browser):
+    client = Client(daemon.url)
+    doubtful = client.submit(png16(3, 3, lambda x, y: 0.5), {"outputs": ["normal"]})
+    assert len(doubtful.warnings) == 2, doubtful.data
+    browser.get(daemon.url + f"/#/jobs/{doubtful.id}")
+    wait_for(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#warnings li"), what="the warnings")
+    items = [li.text for li in browser.find_elements(By.CSS_SELECTOR, "#warnings li")]
+    assert items == doubtful.warnings
+    assert browser.find_element(By.ID, "job-input").text.endswith(", channel Y")
+    # A job with nothing doubtful has no warnings card.
+    plain = client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"]})
+    assert plain.warnings == []
+    browser.get(daemon.url + f"/#/jobs/{plain.id}")
+    wait_for(browser, lambda d: "rocks.png" in d.find_element(By.ID, "job-input").text, what="the job")
+    assert browser.find_elements(By.ID, "warnings") == []
+    assert console_errors(browser) == []
+
+
 def open_viewer(browser, daemon, job_id):
     browser.get(daemon.url + f"/#/view/{job_id}")
     wait_for(browser, lambda d: d.execute_script("return !!window.hbakeViewer && !!window.hbakeViewer.ready"),
