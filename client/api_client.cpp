@@ -165,6 +165,7 @@ json ApiClient::submit(const SubmitRequest& request, bool* found_existing) {
   if (!request.albedo_filename.empty())
     items.push_back(
         {"albedo", request.albedo_bytes, request.albedo_filename, "application/octet-stream"});
+  if (!request.notify.empty()) items.push_back({"notify", request.notify, "", "text/plain"});
   httplib::Headers headers;
   if (!request.idempotency_key.empty()) headers.emplace("Idempotency-Key", request.idempotency_key);
   const httplib::Result r = http_->Post(url("/v1/jobs"), headers, items);

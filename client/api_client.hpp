@@ -68,6 +68,7 @@ struct SubmitRequest {
   std::string albedo_filename;
   std::string albedo_bytes;
   std::string idempotency_key;  // empty: no Idempotency-Key header
+  std::string notify;           // the `notify` part: a URL told when the job ends; empty: none
 };
 
 struct ListQuery {

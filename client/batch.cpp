@@ -134,6 +134,7 @@ void bake_item(ApiClient& api, const json& spec, const BatchOptions& options, Ba
   req.height_bytes = read_bytes(item.file);
   req.height_filename = item.file.filename().string();
   req.idempotency_key = batch_key(req.height_bytes, spec);
+  req.notify = options.notify;
   const fs::path folder = options.out_dir / item.name;
   if (already_done(folder, req.idempotency_key)) {
     item.state = "succeeded";

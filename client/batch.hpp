@@ -59,6 +59,7 @@ struct BatchOptions {
   WaitOptions wait;  // wait.stop, once set, interrupts the batch (below)
   // On an interrupt: leave the items' jobs queued or running on the server (else cancel them).
   bool keep_running = false;
+  std::string notify;  // each item's job tells this URL when it ends; empty: none
 };
 
 // The seconds between two of the server's UTC timestamps ("2026-12-13T23:10:00.123Z"), b - a;

@@ -229,7 +229,7 @@ int Commands::batch(const SubmitArgs& args, const json& spec) {
   const auto files = expand_batch_inputs(args.heights);
   const InterruptFlag interrupt;
   BatchOptions options{args.out_dir, args.jobs > 0 ? args.jobs : 4, options_.wait,
-                       args.keep_running};
+                       args.keep_running, args.notify};
   options.wait.stop = interrupt.flag();
   std::size_t width = 4;
   for (const auto& n : batch_names(files)) width = std::max(width, n.size());

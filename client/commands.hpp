@@ -40,6 +40,7 @@ struct SubmitArgs {
   std::vector<std::string> heights;  // one file; several, a folder or a pattern: a batch
   cli::SpecFlags spec;               // --spec FILE and the flags laid over it
   std::string idempotency_key;
+  std::string notify;  // a URL the server tells when each job ends (POST of the job)
   bool wait = false;
   std::string out_dir;        // with wait: fetch the outputs here; a batch: DIR/<name>/
   int jobs = 0;               // a batch's jobs in flight (0: not given; 4)

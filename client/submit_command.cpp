@@ -46,6 +46,7 @@ int Commands::submit(const SubmitArgs& args) {
     req.albedo_filename = std::filesystem::path(*args.spec.albedo_file).filename().string();
   }
   req.idempotency_key = args.idempotency_key;
+  req.notify = args.notify;
   const json job = api_.submit(req);
   const std::string id = str(job, "id");
   if (id.empty()) throw ClientError(ErrorKind::protocol, "the server's job has no id");
@@ -86,6 +87,11 @@ Command add_submit_command(CLI::App& app) {
       ->add_option("--idempotency-key", s->idempotency_key,
                    "resubmitting with the same key returns the first job")
       ->type_name("KEY");
+  submit
+      ->add_option("--notify", s->notify,
+                   "a URL the server POSTs each job to when it ends (signed; the server's "
+                   "--notify-allow must name its host)")
+      ->type_name("URL");
   submit->add_flag("--wait", s->wait, "follow the job to its end; exit code from its state");
   submit
       ->add_option("--out", s->out_dir,

@@ -110,6 +110,7 @@ add_library(hbake_service STATIC
   service/event_log.cpp
   service/metrics.cpp
   service/scheduler.cpp
+  service/notifier.cpp
   service/job_body_cache.cpp
   service/api_errors.cpp
   service/disk_reserve.cpp

@@ -129,6 +129,13 @@ target_compile_definitions(service_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hba
                            HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
 add_dependencies(service_tests hbaked hbake)
 
+# Webhooks: the URL rules and the signature, and the daemon calling receivers on loopback.
+hbake_test(notify_tests service notify_test.cpp)
+target_link_libraries(notify_tests PRIVATE hbake_service PkgConfig::HTTPLIB)
+target_compile_definitions(notify_tests PRIVATE HBAKE_HBAKED="$<TARGET_FILE:hbaked>"
+                           HBAKE_EXAMPLES="${CMAKE_SOURCE_DIR}/examples")
+add_dependencies(notify_tests hbaked)
+
 # The HTTP front in process on loopback: deadlines, keep-alive, pipelining, TLS.
 hbake_test(http_front_tests service http_front_test.cpp)
 target_link_libraries(http_front_tests PRIVATE hbake_service OpenSSL::SSL)

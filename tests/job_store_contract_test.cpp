@@ -339,9 +339,16 @@ TEST_P(JobStoreContract, KeepsTheTypedSpecAndPlan) {
   EXPECT_TRUE(back->spec_error.empty());
 }
 
-// A store from before warnings (SQLite schema 6, PostgreSQL 2), as that release left it: the
-// table without the `warnings` column.
+// A store from before notify URLs (SQLite schema 7, PostgreSQL 3), as that release left it: the
+// table without the `notify` column.
+void age_to_before_notify(StoreBackend& backend, int version) {
+  backend.sql("ALTER TABLE jobs DROP COLUMN notify");
+  backend.set_schema_version(version);
+}
+
+// A store from before warnings (SQLite schema 6, PostgreSQL 2): without `warnings` either.
 void age_to_before_warnings(StoreBackend& backend, int version) {
+  backend.sql("ALTER TABLE jobs DROP COLUMN notify");
   backend.sql("ALTER TABLE jobs DROP COLUMN warnings");
   backend.set_schema_version(version);
 }
@@ -357,7 +364,7 @@ TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
   const json explained = {
       {"effects", json::array()}, {"stages", json::array()}, {"seconds", 1.5}, {"bytes", 1024}};
   backend().sql("UPDATE jobs SET plan = '" + explained.dump() + "'");
-  age_to_before_warnings(backend(), backend().current_version() - 2);
+  age_to_before_warnings(backend(), backend().current_version() - 3);
   const auto owned = open();
   EXPECT_EQ(backend().schema_version(), backend().current_version());
   const auto old = owned->get("old");
@@ -372,13 +379,17 @@ TEST_P(JobStoreContract, MigratesTheExplainedPlanOfThePreviousRelease) {
   EXPECT_TRUE(claimed->plan.accumulates(Accumulator::ao));
 }
 
-// A job keeps the warnings its submission gave it, through insert, restore and reopening.
-TEST_P(JobStoreContract, KeepsTheWarnings) {
+// A job keeps the warnings and the notify URL its submission gave it, through insert, restore
+// and reopening.
+TEST_P(JobStoreContract, KeepsTheWarningsAndTheNotifyUrl) {
   JobRecord job = make_job("warned");
-  job.warnings = json::array({"every height is 0: the surface is flat", "no live worker has a gpu"});
+  job.warnings =
+      json::array({"every height is 0: the surface is flat", "no live worker has a gpu"});
+  job.notify = "https://pipeline.studio:8443/hbake?farm=a";
   JobRecord restored = make_job("restored");
   restored.state = JobState::succeeded;
   restored.warnings = json::array({"the image is 1 x 1 texels"});
+  restored.notify = "http://127.0.0.1:9/done";
   {
     const auto store = open();
     EXPECT_EQ(store->insert_or_get(job).warnings, job.warnings);
@@ -389,15 +400,20 @@ TEST_P(JobStoreContract, KeepsTheWarnings) {
   EXPECT_EQ(store->get("warned")->warnings, job.warnings);
   EXPECT_EQ(store->get("restored")->warnings, restored.warnings);
   EXPECT_EQ(store->get("plain")->warnings, json::array());
-  for (const JobRecord& listed : store->list(std::nullopt, 10, 0, std::nullopt))
+  EXPECT_EQ(store->get("warned")->notify, job.notify);
+  EXPECT_EQ(store->get("restored")->notify, restored.notify);
+  EXPECT_EQ(store->get("plain")->notify, "");
+  for (const JobRecord& listed : store->list(std::nullopt, 10, 0, std::nullopt)) {
     EXPECT_EQ(listed.warnings, store->get(listed.id)->warnings) << listed.id;
+    EXPECT_EQ(listed.notify, store->get(listed.id)->notify) << listed.id;
+  }
 }
 
 // A store the previous release wrote (no warnings column) migrates: its jobs read with no
 // warnings and run; new jobs keep theirs.
 TEST_P(JobStoreContract, MigratesAStoreFromBeforeWarnings) {
   { open()->insert_or_get(make_job("old")); }
-  age_to_before_warnings(backend(), backend().current_version() - 1);
+  age_to_before_warnings(backend(), backend().current_version() - 2);
   const auto owned = open();
   EXPECT_EQ(backend().schema_version(), backend().current_version());
   const auto old = owned->get("old");
@@ -408,6 +424,24 @@ TEST_P(JobStoreContract, MigratesAStoreFromBeforeWarnings) {
   warned.warnings = json::array({"the image is 2 x 2 texels"});
   owned->insert_or_get(warned);
   EXPECT_EQ(open()->get("new")->warnings, warned.warnings);
+  EXPECT_EQ(owned->claim_next("w", "pocl:0", "cpu")->id, "old");
+}
+
+// A store the previous release wrote (no notify column) migrates: its jobs name no URL and run;
+// new jobs keep theirs.
+TEST_P(JobStoreContract, MigratesAStoreFromBeforeNotifyUrls) {
+  JobRecord old = make_job("old");
+  old.warnings = json::array({"the image is 3 x 3 texels"});
+  { open()->insert_or_get(old); }
+  age_to_before_notify(backend(), backend().current_version() - 1);
+  const auto owned = open();
+  EXPECT_EQ(backend().schema_version(), backend().current_version());
+  EXPECT_EQ(owned->get("old")->notify, "");
+  EXPECT_EQ(owned->get("old")->warnings, old.warnings);
+  JobRecord told = make_job("new");
+  told.notify = "http://hooks.studio/hbake";
+  owned->insert_or_get(told);
+  EXPECT_EQ(open()->get("new")->notify, told.notify);
   EXPECT_EQ(owned->claim_next("w", "pocl:0", "cpu")->id, "old");
 }
 

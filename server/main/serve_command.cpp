@@ -152,6 +152,28 @@ void add_log_flags(CLI::App& serve, ServeOptions& o) {
       ->capture_default_str();
 }
 
+// Webhooks: who a job's notify URL may name, and how calls are signed and retried.
+void add_notify_flags(CLI::App& serve, ServeOptions& o) {
+  serve
+      .add_option("--notify-allow", o.notify_allow,
+                  "a host (or host:port) a job's notify URL may name, repeatable or "
+                  "comma-separated; none: jobs cannot ask for notifications")
+      ->delimiter(',');
+  serve
+      .add_option("--notify-secret-file", o.notify_secret_file,
+                  "file holding the key every notification is signed with (HMAC-SHA256, header "
+                  "X-Hbake-Signature); needed with --notify-allow")
+      ->check(CLI::ExistingFile);
+  serve
+      .add_option("--notify-attempts", o.notify_attempts,
+                  "tries per notification; the delay between them starts at 1 s and doubles")
+      ->capture_default_str();
+  serve
+      .add_option("--notify-timeout-seconds", o.notify_timeout_seconds,
+                  "how long a receiver has to accept the connection, and then to answer")
+      ->capture_default_str();
+}
+
 int run_serve(ServeFlags& f) {
   f.options.devices = cli::split_list(f.devices);
   service::Service service(f.options);
@@ -170,6 +192,7 @@ Command add_serve_command(CLI::App& app) {
   add_limit_flags(*serve, f->options);
   add_access_flags(*serve, f->options);
   add_log_flags(*serve, f->options);
+  add_notify_flags(*serve, f->options);
   return {serve, [f] { return run_serve(*f); }};
 }
 

@@ -12,6 +12,7 @@
 #include "service/event_log.hpp"
 #include "service/job_body_cache.hpp"
 #include "service/metrics.hpp"
+#include "service/notifier.hpp"
 #include "service/scheduler.hpp"
 #include "service/serve_config.hpp"
 #include "service/store_names.hpp"
@@ -46,6 +47,7 @@ struct ApiContext {
   JobBodyCache job_bodies;
   DiskReserve disk;                  // room for purge and cancel on a full disk
   const HttpFront* front = nullptr;  // the front the API is mounted on (its connections' metrics)
+  Notifier* notifier = nullptr;      // webhooks (notifier.hpp); null: none
 };
 
 }  // namespace hbake::service

@@ -48,6 +48,7 @@ std::optional<JobRecord> cancel_if_queued(ApiContext& ctx, const std::string& id
   if (after && after->state == JobState::canceled) {
     ctx.hub.publish(id, JobState::canceled, 0.0, "", -1);
     ctx.log.canceled(id);
+    if (ctx.notifier) tell_job_ended(*ctx.notifier, *after);
   }
   return after;
 }

@@ -51,6 +51,8 @@ struct Submission {
   // The optional 'albedo' part (scene.interreflection.albedo "map").
   std::string albedo_filename;
   std::optional<std::string_view> albedo;
+  // The optional 'notify' part (POST /v1/jobs): the URL told when the job ends, unchecked here.
+  std::string notify;
 
   std::span<const std::byte> height_bytes() const { return as_bytes_of(content); }
   static std::span<const std::byte> as_bytes_of(std::string_view v) {
@@ -74,7 +76,7 @@ Submission read_submission(const httplib::Request& req, const std::string& route
                      printable(std::string("spec is not JSON: ") + e.what()), "spec"};
     }
   }
-  Submission sub{parse_spec(spec_json), "", {}, "", std::nullopt};
+  Submission sub{parse_spec(spec_json), "", {}, "", std::nullopt, {}};
   // An image part's filename is metadata (and names the format when the bytes do not): kept as
   // UTF-8, invalid bytes replaced, so every record and answer that shows it serialises.
   auto image_part = [&](const std::string& part, std::string& filename) {
@@ -87,6 +89,14 @@ Submission read_submission(const httplib::Request& req, const std::string& route
   };
   sub.content = image_part("height", sub.filename);
   if (req.has_file("albedo")) sub.albedo = image_part("albedo", sub.albedo_filename);
+  if (req.has_file("notify")) {
+    sub.notify = req.get_file_value("notify").content;
+    while (!sub.notify.empty() && (sub.notify.back() == '\n' || sub.notify.back() == '\r'))
+      sub.notify.pop_back();
+    if (sub.notify.empty())
+      throw ApiError{422, "invalid_spec", "notify: the part is empty (leave it out for none)",
+                     "notify"};
+  }
   return sub;
 }
 
@@ -279,6 +289,10 @@ void post_job(ApiContext& ctx, const httplib::Request& req, httplib::Response& r
   const json input = input_record(sub, bytes);
   const json normalised = spec.to_json();
   JobRecord job = new_job_record(req, spec, who, normalised, input);
+  if (!sub.notify.empty()) {
+    checked_notify_url(ctx.options.notify, sub.notify);  // Error(invalid_spec, "notify") if not
+    job.notify = sub.notify;
+  }
   if (!job.idempotency_key.empty())
     if (auto existing = ctx.store.find_by_idempotency_key(job.idempotency_key, job.tenant)) {
       answer_existing(*existing, job.idempotency_key, normalised, input, res);

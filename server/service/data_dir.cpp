@@ -106,6 +106,7 @@ std::variant<JobRecord, std::string> record_from_folder(const fs::path& folder) 
       job.request_hash = saved->value("request_hash", std::string());
       job.tenant = saved->value("tenant", std::string());
       job.warnings = saved->value("warnings", json::array());
+      job.notify = saved->value("notify", std::string());
     } catch (const json::exception& e) {
       return std::string("job.json is incomplete: ") + e.what();
     }
@@ -277,6 +278,7 @@ void write_job_folder(const fs::path& data_dir, const JobRecord& job,
                       {"request_hash", job.request_hash},
                       {"tenant", job.tenant},
                       {"warnings", job.warnings},
+                      {"notify", job.notify},
                       {"plan", plan_to_json(job.plan)}};
   try {
     create_directories_durably(dir);

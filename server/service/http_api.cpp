@@ -163,7 +163,8 @@ void mount_daemon_routes(httplib::Server& server, ApiContext& ctx) {
                res.set_content(
                    ctx.metrics.render(ctx.store.counts(),
                                       ctx.front ? ctx.front->stats() : HttpFront::Stats{},
-                                      ctx.scheduler.devices()),
+                                      ctx.scheduler.devices(),
+                                      ctx.notifier ? ctx.notifier->counts() : Notifier::Counts{}),
                    "text/plain; version=0.0.4");
              }));
 }

@@ -45,6 +45,7 @@ nlohmann::json to_api_json(JobRecord job) {
           {"attempts", job.attempts},
           {"tenant", std::move(job.tenant)},
           {"warnings", std::move(job.warnings)},
+          {"notify", or_null(job.notify)},
           {"stages", std::move(job.stages)},
           {"error", std::move(job.error)},
           {"plan", std::move(plan)},

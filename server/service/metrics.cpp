@@ -34,8 +34,8 @@ void Metrics::count_job_finished(JobState state) {
 }
 
 std::string Metrics::render(const std::map<JobState, std::int64_t>& counts,
-                            const HttpFront::Stats& front,
-                            const std::vector<DeviceStatus>& devices) {
+                            const HttpFront::Stats& front, const std::vector<DeviceStatus>& devices,
+                            const Notifier::Counts& notify) {
   std::lock_guard lock(mutex_);
   std::ostringstream o;
   o << "# HELP hbake_queue_depth Jobs waiting for a device.\n# TYPE hbake_queue_depth gauge\n";
@@ -87,6 +87,11 @@ std::string Metrics::render(const std::map<JobState, std::int64_t>& counts,
     << front.timed_out << "\nhbake_http_connections_cut_total{reason=\"max_connections\"} "
     << front.refused << "\nhbake_http_connections_cut_total{reason=\"per_ip\"} " << front.over_ip
     << "\nhbake_http_connections_cut_total{reason=\"per_token\"} " << front.over_credential << "\n";
+  o << "# HELP hbake_notifications_total Webhook calls of jobs this process ended, by outcome.\n"
+       "# TYPE hbake_notifications_total counter\n"
+       "hbake_notifications_total{result=\"delivered\"} "
+    << notify.delivered << "\nhbake_notifications_total{result=\"retried\"} " << notify.retried
+    << "\nhbake_notifications_total{result=\"abandoned\"} " << notify.abandoned << "\n";
   return o.str();
 }
 

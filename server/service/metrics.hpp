@@ -10,6 +10,7 @@
 
 #include "service/device_status.hpp"
 #include "service/http_front.hpp"
+#include "service/notifier.hpp"
 #include "service/store_names.hpp"
 
 namespace hbake::service {
@@ -22,9 +23,9 @@ class Metrics {
   void count_job_finished(JobState state);
 
   // `counts`: jobs by state from the store; `front`: the HTTP front's connections now;
-  // `devices`: this daemon's devices now.
+  // `devices`: this daemon's devices now; `notify`: its webhook calls so far.
   std::string render(const std::map<JobState, std::int64_t>& counts, const HttpFront::Stats& front,
-                     const std::vector<DeviceStatus>& devices);
+                     const std::vector<DeviceStatus>& devices, const Notifier::Counts& notify);
 
  private:
   struct Histogram {

@@ -353,6 +353,7 @@ struct AttemptRecorder {
   EventLog& log;
   const std::filesystem::path& data_dir;
   const std::atomic<bool>& stopping;
+  Notifier* notifier;  // null: no webhooks
   void operator()(const std::string& owner, const std::string& id, int attempt,
                   const AttemptEnd& end, bool lost) const;
 
@@ -404,6 +405,7 @@ void AttemptRecorder::published(const std::string& id, int attempt, const Attemp
   else
     log.failed(id, end.error.is_object() ? end.error.value("code", "internal") : "internal",
                end.error.is_object() ? end.error.value("message", "") : "");
+  if (notifier) tell_job_ended(*notifier, store, id);
 }
 
 void AttemptRecorder::operator()(const std::string& owner, const std::string& id, int attempt,
@@ -462,8 +464,8 @@ void Scheduler::run_job(Worker& w, JobRecord job) {
     std::lock_guard lock(mutex_);
     w.status.failures = 0;
   }
-  AttemptRecorder{store_, hub_, metrics_, log_, data_dir_, stopping_}(w.owner, job.id, attempt, end,
-                                                                      lost);
+  AttemptRecorder{store_, hub_, metrics_, log_, data_dir_, stopping_, notifier_}(
+      w.owner, job.id, attempt, end, lost);
   std::lock_guard lock(mutex_);
   w.status.job.clear();
   w.cancel.reset();

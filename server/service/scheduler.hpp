@@ -30,6 +30,7 @@
 #include "service/event_hub.hpp"
 #include "service/event_log.hpp"
 #include "service/metrics.hpp"
+#include "service/notifier.hpp"
 #include "service/store_names.hpp"
 
 namespace hbake::service {
@@ -54,6 +55,8 @@ class Scheduler {
   // Throws Error(no_device) when that leaves no device. {"none"}: no worker here, every device
   // constraint accepted: a queue-only daemon whose jobs run wherever workers share its store.
   void start(const std::vector<std::string>& devices);
+  // Jobs this scheduler ends tell their notify URL through `n` (set before start; null: none).
+  void set_notifier(Notifier* n) { notifier_ = n; }
   void notify();  // a job was queued
   // Sets the cancel token of a running job; false if no worker runs it.
   bool cancel_running(const std::string& id);
@@ -96,6 +99,7 @@ class Scheduler {
   std::filesystem::path data_dir_;
   std::int64_t max_pixels_;
   int max_attempts_;
+  Notifier* notifier_ = nullptr;
   std::vector<std::unique_ptr<Worker>> workers_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;

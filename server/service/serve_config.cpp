@@ -1,5 +1,7 @@
 #include "service/serve_config.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -189,6 +191,34 @@ void read_logging(const ServeOptions& o, ServeConfig& c) {
     refuse("log-level", "--log-level is error, warn or info, not '" + o.log_level + "'");
 }
 
+// --notify-allow, --notify-secret-file, --notify-attempts, --notify-timeout-seconds.
+void read_notify(const ServeOptions& o, ServeConfig& c) {
+  for (const std::string& raw : o.notify_allow) {
+    std::string host = raw;
+    std::transform(host.begin(), host.end(), host.begin(),
+                   [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
+    const bool plain = !host.empty() && host.find_first_of("/@?# ") == std::string::npos &&
+                       host.find("://") == std::string::npos;
+    if (!plain)
+      refuse("notify-allow",
+             "--notify-allow takes a host or host:port (no scheme or path), not '" + raw + "'");
+    c.notify.allow.push_back(host);
+  }
+  c.notify_secret_file = o.notify_secret_file;
+  if (!c.notify.allow.empty() && o.notify_secret_file.empty())
+    refuse("notify-secret-file",
+           "--notify-allow needs --notify-secret-file: every notification is signed with the "
+           "key in that file (HMAC-SHA256), so a receiver can tell it came from this farm");
+  if (o.notify_attempts < 1 || o.notify_attempts > 20)
+    refuse("notify-attempts",
+           "--notify-attempts must be 1 to 20, not " + std::to_string(o.notify_attempts));
+  c.notify.attempts = o.notify_attempts;
+  if (!(o.notify_timeout_seconds >= 0.1 && o.notify_timeout_seconds <= 300))
+    refuse("notify-timeout-seconds",
+           "--notify-timeout-seconds must be 0.1 to 300, not " + number(o.notify_timeout_seconds));
+  c.notify.timeout = milliseconds_of(o.notify_timeout_seconds, "notify-timeout-seconds");
+}
+
 }  // namespace
 
 ServeConfig validate(const ServeOptions& options) {
@@ -198,6 +228,7 @@ ServeConfig validate(const ServeOptions& options) {
   read_limits(options, config);
   read_timings(options, config);
   read_logging(options, config);
+  read_notify(options, config);
   return config;
 }
 

@@ -13,6 +13,7 @@
 
 #include "service/event_log.hpp"
 #include "service/front_limits.hpp"
+#include "service/notifier.hpp"
 #include "service/serve_options.hpp"
 #include "service/store_names.hpp"
 
@@ -57,6 +58,11 @@ struct ServeConfig {
 
   LogFormat log_format = LogFormat::text;  // --log-format (event_log.hpp)
   LogLevel log_level = LogLevel::info;     // --log-level
+
+  // Webhooks: allow (lower case), attempts, timeout; `secret` is empty here: the daemon reads it
+  // from notify_secret_file when it starts (validate touches no file).
+  NotifyConfig notify;
+  std::filesystem::path notify_secret_file;
 
   // Request handler threads of the front: every SSE stream holds one for its whole life.
   int handlers() const { return threads + max_streams; }

@@ -42,6 +42,12 @@ struct ServeOptions {
   std::string role = "all";
   std::string log_format = "text";  // text | json (one object per line: service/event_log.hpp)
   std::string log_level = "info";   // error | warn | info
+  // Webhooks (notifier.hpp): the hosts ("host" or "host:port") a job's notify URL may name;
+  // empty: none. The HMAC key's file (required with hosts), tries per notification, the timeout.
+  std::vector<std::string> notify_allow;
+  std::string notify_secret_file;
+  int notify_attempts = 5;
+  double notify_timeout_seconds = 10;
 };
 
 }  // namespace hbake::service

@@ -7,6 +7,8 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include "bake/pipeline.hpp"
@@ -15,6 +17,7 @@
 #include "service/data_dir.hpp"
 #include "service/http_api.hpp"
 #include "service/http_front.hpp"
+#include "service/notifier.hpp"
 #include "service/store_names.hpp"
 
 namespace hbake::service {
@@ -23,6 +26,7 @@ struct Service::Impl {
   explicit Impl(ServeConfig c) : config(std::move(c)), log(config.log_format, config.log_level) {}
 
   // The start-up steps, in order (Service::start).
+  void start_notifier();
   void open_store();
   void open_tokens();
   void start_workers();
@@ -35,7 +39,8 @@ struct Service::Impl {
 
   const ServeConfig config;
   EventLog log;  // devices and job events on stderr (--log-format, --log-level)
-  std::unique_ptr<DataDirLock> lock;  // first in, last out: held while anything uses the dir
+  std::unique_ptr<Notifier> notifier;  // before what tells it: the scheduler, the lease, the API
+  std::unique_ptr<DataDirLock> lock;   // first in, last out: held while anything uses the dir
   std::unique_ptr<JobStore> store;
   std::unique_ptr<TokenStore> tokens;
   std::unique_ptr<RetentionSweeper> sweeper;
@@ -72,8 +77,32 @@ void Service::Impl::open_store() {
   if (!config.shared_store)
     if (const auto lost =
             store->requeue_lost(std::chrono::milliseconds(0), config.lease.max_attempts);
-        !lost.empty())
+        !lost.empty()) {
       std::fprintf(stderr, "hbaked: re-queued %zu job(s) that were running\n", lost.size());
+      for (const LostJob& j : lost)
+        if (j.state == JobState::failed) tell_job_ended(*notifier, *store, j.id);
+    }
+}
+
+// Webhooks: the HMAC key from --notify-secret-file (read here: validate touches no file).
+void Service::Impl::start_notifier() {
+  NotifyConfig c = config.notify;
+  if (!c.allow.empty()) {
+    std::ifstream in(config.notify_secret_file, std::ios::binary);
+    c.secret.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    while (!c.secret.empty() && (c.secret.back() == '\n' || c.secret.back() == '\r'))
+      c.secret.pop_back();
+    if (!in.good() && !in.eof())
+      throw Error(ErrorCode::io,
+                  "--notify-secret-file " + config.notify_secret_file.string() + ": cannot be read",
+                  "notify-secret-file");
+    if (c.secret.size() < 16)
+      throw Error(ErrorCode::invalid_option,
+                  "--notify-secret-file " + config.notify_secret_file.string() +
+                      " holds under 16 bytes: a key that short is guessed (openssl rand -hex 32)",
+                  "notify-secret-file");
+  }
+  notifier = std::make_unique<Notifier>(std::move(c), log);
 }
 
 void Service::Impl::open_tokens() {
@@ -98,8 +127,10 @@ void Service::Impl::start_workers() {
       *store, local_worker_id(), [this] { return heartbeat_info(); }, config.lease,
       [this](const LostJob& lost) {
         hub.publish(lost.id, lost.state, 0.0, "", -1);
+        if (lost.state == JobState::failed) tell_job_ended(*notifier, *store, lost.id);
         if (scheduler) scheduler->notify();
       });
+  scheduler->set_notifier(notifier.get());
   scheduler->start(config.devices);
   for (const auto& d : scheduler->devices()) log.device(d.id, d.name, d.kind);
   store->watch([this](const std::string& id) { on_store_change(id); });
@@ -146,6 +177,7 @@ void Service::Impl::start_http() {
                                      tokens.get());
   front = std::make_unique<HttpFront>(config.front, config.handlers(), config.tls);
   ctx->front = front.get();
+  ctx->notifier = notifier.get();
   mount_api(*front, *ctx);
   port = front->bind(config.host, config.port);
   write_port_file();
@@ -178,8 +210,7 @@ void Service::Impl::reload_tls() {
                   " reloaded; new connections use them");
   } catch (const Error& e) {
     log.write(LogLevel::error, "tls_reload", "", {{"reloaded", false}, {"error", e.what()}},
-              std::string("SIGHUP: certificate not reloaded, the current one stays: ") +
-                  e.what());
+              std::string("SIGHUP: certificate not reloaded, the current one stays: ") + e.what());
   }
 }
 
@@ -201,6 +232,7 @@ void Service::start(bool handle_signals) {
     pthread_sigmask(SIG_BLOCK, &s.signals, nullptr);
     s.handle_signals = true;
   }
+  s.start_notifier();
   s.open_store();
   s.start_workers();
   s.start_http();

@@ -35,6 +35,7 @@ struct JobRecord {
   // What makes the job doubtful although it was accepted, as sentences (an input smaller than
   // 4 x 4 or constant, a device kind no live worker has now); set at submission.
   nlohmann::json warnings = nlohmann::json::array();
+  std::string notify;  // the URL told when the job ends (service/notifier.hpp); "": none
   double progress = 0.0;
   std::string stage;
   double eta_seconds = -1.0;  // < 0: unknown

@@ -27,7 +27,7 @@ constexpr const char* kFence = " WHERE id = $1 AND attempts = $2 AND state = 'ru
 
 // The record's own columns, $1..$8 then $20, $21 (as the SQLite store numbers them).
 std::vector<Param> record_params(const JobRecord& job) {
-  std::vector<Param> p(22);
+  std::vector<Param> p(23);
   p[0] = job.id;
   p[1] = pg_number(job.priority);
   p[2] = job.created_at;
@@ -40,6 +40,7 @@ std::vector<Param> record_params(const JobRecord& job) {
   p[19] = job.tenant;
   p[20] = rows::plan_text(job);
   p[21] = job.warnings.dump();
+  p[22] = job.notify;
   return p;
 }
 
@@ -136,10 +137,11 @@ JobRecord PgJobStore::insert_or_get(JobRecord job) {
     p.push_back(job.tenant);
     p.push_back(rows::plan_text(job));
     p.push_back(job.warnings.dump());
+    p.push_back(job.notify);
     const Result ins = conn_.run(
         "INSERT INTO jobs (id, state, priority, created_at, spec,"
-        " device_constraint, input, idem_key, request_hash, tenant, plan, warnings)"
-        " VALUES ($1, 'queued', $2, $3, $4, $5, $6, $7, $8, $9, $10, $11)"
+        " device_constraint, input, idem_key, request_hash, tenant, plan, warnings, notify)"
+        " VALUES ($1, 'queued', $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12)"
         " ON CONFLICT (tenant, idem_key) DO NOTHING RETURNING seq",
         p);
     if (ins.rows() == 0) {  // a job of this tenant holds the key
@@ -413,9 +415,9 @@ void PgJobStore::restore(const JobRecord& job) {
     conn_.run(
         "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
-        " device, attempts, stages, outputs, error, owner, tenant, plan, warnings)"
+        " device, attempts, stages, outputs, error, owner, tenant, plan, warnings, notify)"
         " VALUES ($1, $9, $2, $3, $4, $5, $6, $7, $8, $10, $11, $12, $13, $14, $15, $16, $17,"
-        " $18, $19, $20, $21, $22)",
+        " $18, $19, $20, $21, $22, $23)",
         p);
   });
 }

@@ -52,6 +52,8 @@ constexpr const char* kMigrations[] = {
     "UPDATE jobs SET plan = 'null'",
     // 3: the job's warnings (a JSON array of sentences), set at submission.
     "ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '[]'",
+    // 4: the URL told when the job ends ('' for none), set at submission.
+    "ALTER TABLE jobs ADD COLUMN notify TEXT NOT NULL DEFAULT ''",
 };
 // (Part of 1.) Every change of a job is announced to the farm's daemons (watch()).
 constexpr const char* kNotifyTrigger =

@@ -10,7 +10,7 @@ namespace hbake::store {
 class PgConn;
 
 // The schema version this build writes (hbake_schema.version).
-inline constexpr int kPgSchemaVersion = 3;
+inline constexpr int kPgSchemaVersion = 4;
 
 // Creates or migrates the schema on `c` to kPgSchemaVersion, in one transaction. `where` names
 // the database in messages. Throws Error(io).

@@ -65,6 +65,8 @@ constexpr const char* kMigrations[] = {
     "UPDATE jobs SET plan = 'null'",
     // 7: the job's warnings (a JSON array of sentences), set at submission.
     "ALTER TABLE jobs ADD COLUMN warnings TEXT NOT NULL DEFAULT '[]'",
+    // 8: the URL told when the job ends ('' for none), set at submission.
+    "ALTER TABLE jobs ADD COLUMN notify TEXT NOT NULL DEFAULT ''",
 };
 static_assert(std::size(kMigrations) == SqliteJobStore::kSchemaVersion);
 
@@ -111,7 +113,7 @@ void bind_record(Statement& ins, const JobRecord& job) {
   // Without a key, idem_key stays NULL: NULLs never collide in the unique index.
   if (!job.idempotency_key.empty()) ins.bind(7, job.idempotency_key);
   ins.bind(8, job.request_hash).bind(20, job.tenant).bind(21, rows::plan_text(job));
-  ins.bind(22, job.warnings.dump());
+  ins.bind(22, job.warnings.dump()).bind(23, job.notify);
 }
 
 }  // namespace
@@ -148,8 +150,8 @@ JobRecord SqliteJobStore::insert_or_get(JobRecord job) {
     }
     Statement ins(db_, Prepare::reuse,
                   "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint, "
-                  "input, idem_key, request_hash, tenant, plan, warnings)"
-                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21, ?22)");
+                  "input, idem_key, request_hash, tenant, plan, warnings, notify)"
+                  " VALUES (?1, 'queued', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?20, ?21, ?22, ?23)");
     bind_record(ins, job);
     ins.step();
     job.seq = db_.last_insert_rowid();
@@ -448,9 +450,9 @@ void SqliteJobStore::restore(const JobRecord& job) {
         db_, Prepare::reuse,
         "INSERT INTO jobs (id, state, priority, created_at, spec, device_constraint,"
         " input, idem_key, request_hash, started_at, finished_at, progress, stage,"
-        " device, attempts, stages, outputs, error, owner, tenant, plan, warnings)"
+        " device, attempts, stages, outputs, error, owner, tenant, plan, warnings, notify)"
         " VALUES (?1, ?9, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17,"
-        " ?18, ?19, ?20, ?21, ?22)");
+        " ?18, ?19, ?20, ?21, ?22, ?23)");
     bind_record(ins, job);
     ins.bind(9, std::string(state_name(job.state))).bind(10, job.started_at);
     ins.bind(11, job.finished_at).bind(12, job.progress).bind(13, job.stage).bind(14, job.device);

@@ -21,7 +21,7 @@ namespace hbake::store {
 class SqliteJobStore final : public JobStore {
  public:
   // The schema version this build writes (PRAGMA user_version).
-  static constexpr int kSchemaVersion = 7;
+  static constexpr int kSchemaVersion = 8;
 
   explicit SqliteJobStore(const std::string& path);
   ~SqliteJobStore() override;

@@ -18,7 +18,7 @@ namespace hbake::store::rows {
 constexpr const char* kColumns =
     "id, state, priority, seq, created_at, started_at, finished_at, spec, device_constraint, "
     "input, progress, stage, eta, device, attempts, stages, outputs, error, idem_key, "
-    "request_hash, owner, tenant, rev, plan, warnings";
+    "request_hash, owner, tenant, rev, plan, warnings, notify";
 
 // A row as read under the store's lock: the JSON columns still text, parsed once the lock is
 // released (parsing them is most of a status poll's time in the store).
@@ -75,6 +75,7 @@ RawRow read_raw(const Row& s) {
   j.revision = s.integer(22);
   r.plan = s.text(23);
   r.warnings = s.text(24);
+  j.notify = s.text(25);
   return r;
 }
 
