@@ -110,13 +110,13 @@ def _batch_names(heights: Iterable[ImageInput]) -> List[Tuple[ImageInput, str]]:
 
 
 def _submit_with_retry(client: "Client", height: ImageInput, spec: Dict[str, Any], key: str,
-                       attempts: int = 30) -> Tuple["Job", bool]:
+                       notify: Optional[str], attempts: int = 30) -> Tuple["Job", bool]:
     """Client._submit(): the job and whether the daemon already had it for the key, waiting out
     429 and 503 answers (queue full, rate limited, draining, busy) as Retry-After says (1 s
     when it does not)."""
     for attempt in range(1, attempts + 1):
         try:
-            return client._submit(height, spec, key, None)
+            return client._submit(height, spec, key, None, notify)
         except HbakeError as e:
             if e.status not in (429, 503) or attempt == attempts:
                 raise
@@ -145,7 +145,7 @@ def _batch_record(folder: Path, key: str, job: "Job") -> None:
 
 def _bake_item(client: "Client", item: BatchItem, source: ImageInput, spec: Dict[str, Any],
                out: Path, report: Callable[[BatchItem], None], maps: Optional[Sequence[str]],
-               timeout: Optional[float]) -> None:
+               timeout: Optional[float], notify: Optional[str]) -> None:
     """One item of the batch, start to end: skipped where an earlier run left its maps in its
     folder, else submitted, followed (each change while in flight reported) and downloaded,
     with its record. The final state is left for run_batch to report, once."""
@@ -158,12 +158,12 @@ def _bake_item(client: "Client", item: BatchItem, source: ImageInput, spec: Dict
                             if p.is_file() and p.name not in (_BATCH_RECORD, JOB_RECORD))
         return
     height = content if item.path is None else item.path
-    job, existing = _submit_with_retry(client, height, spec, key)
+    job, existing = _submit_with_retry(client, height, spec, key, notify)
     # The key finds an earlier run's job in any state: one that failed or was
     # canceled is removed and baked again (the batch is re-run to get its maps).
     if existing and job.state in ("failed", "canceled"):
         job.purge()
-        job, existing = _submit_with_retry(client, height, spec, key)
+        job, existing = _submit_with_retry(client, height, spec, key, notify)
     item.job_id, item.obtained = job.id, "reattached" if existing else "baked"
 
     def progress(j: "Job") -> None:
@@ -187,7 +187,8 @@ def _bake_item(client: "Client", item: BatchItem, source: ImageInput, spec: Dict
 def run_batch(client: "Client", heights: Iterable[ImageInput], spec: Dict[str, Any],
               out_dir: Union[str, "os.PathLike[str]"], jobs: int,
               on_update: Optional[Callable[[BatchItem], None]],
-              maps: Optional[Sequence[str]], timeout: Optional[float]) -> List[BatchItem]:
+              maps: Optional[Sequence[str]], timeout: Optional[float],
+              notify: Optional[str] = None) -> List[BatchItem]:
     """Client.submit_many: its arguments, its items."""
     if jobs < 1:
         raise HbakeError("jobs must be at least 1", field="jobs")
@@ -206,7 +207,7 @@ def run_batch(client: "Client", heights: Iterable[ImageInput], spec: Dict[str, A
         item = items[index]
         start = time.monotonic()
         try:
-            _bake_item(client, item, sources[index], spec, out, report, maps, timeout)
+            _bake_item(client, item, sources[index], spec, out, report, maps, timeout, notify)
         except HbakeError as e:
             item.state, item.error = "error", str(e)
         except Exception as e:  # noqa: BLE001 - one item's failure must not lose the batch

@@ -107,7 +107,8 @@ class Client:
             raise HbakeError(f"{method} {path}: the answer is not JSON", status) from None
 
     def _submission(self, height: ImageInput, spec: Dict[str, Any],
-                    albedo: Optional[ImageInput]) -> Tuple[bytes, str]:
+                    albedo: Optional[ImageInput],
+                    notify: Optional[str] = None) -> Tuple[bytes, str]:
         if not isinstance(spec, dict):
             raise HbakeError("spec must be a dict (the bake spec, docs/api.md)", field="spec")
         content, name = _read_image(height, "height")
@@ -116,30 +117,35 @@ class Client:
         if albedo is not None:
             a, a_name = _read_image(albedo, "albedo")
             parts.append(("albedo", a_name, "application/octet-stream", a))
+        if notify:
+            parts.append(("notify", None, "text/plain", notify.encode("utf-8")))
         return _multipart(parts)
 
     # ---- the API -----------------------------------------------------------------------------
 
     def submit(self, height: ImageInput, spec: Dict[str, Any],
                idempotency_key: Optional[str] = None,
-               albedo: Optional[ImageInput] = None) -> "Job":
+               albedo: Optional[ImageInput] = None,
+               notify: Optional[str] = None) -> "Job":
         """Queues a bake (POST /v1/jobs) and returns its Job, usually ``queued``.
 
         height: the height map, a path or the file's bytes (PNG, TIFF, EXR, ...); spec: the
         bake spec as a dict (docs/api.md; ``{}`` takes every default); idempotency_key: the
         same key with the same body returns the first job instead of a new one (with another
         body: HbakeError 422 ``idempotency_mismatch``); albedo: the albedo image of a spec with
-        ``scene.interreflection.albedo: "map"``.
+        ``scene.interreflection.albedo: "map"``; notify: a URL the daemon POSTs the job to,
+        signed, when it ends (docs/api.md "Notifications"; its host must be in the daemon's
+        ``--notify-allow``, else HbakeError 422, field ``notify``).
 
         Raises HbakeError for a refused spec or image (422 naming the ``field``, 413, 415) or a
         full queue (429, ``retry_after`` set)."""
-        return self._submit(height, spec, idempotency_key, albedo)[0]
+        return self._submit(height, spec, idempotency_key, albedo, notify)[0]
 
     def _submit(self, height: ImageInput, spec: Dict[str, Any], idempotency_key: Optional[str],
-                albedo: Optional[ImageInput]) -> Tuple["Job", bool]:
+                albedo: Optional[ImageInput], notify: Optional[str] = None) -> Tuple["Job", bool]:
         """submit(), and whether the daemon answered with the job it already had for the key
         (200) rather than a new one (202)."""
-        body, content_type = self._submission(height, spec, albedo)
+        body, content_type = self._submission(height, spec, albedo, notify)
         headers = {"Content-Type": content_type}
         if idempotency_key:
             headers["Idempotency-Key"] = idempotency_key
@@ -195,7 +201,8 @@ class Client:
                     out_dir: Union[str, "os.PathLike[str]"], jobs: int = 4,
                     on_update: Optional[Callable[["BatchItem"], None]] = None,
                     maps: Optional[Sequence[str]] = None,
-                    timeout: Optional[float] = None) -> List["BatchItem"]:
+                    timeout: Optional[float] = None,
+                    notify: Optional[str] = None) -> List["BatchItem"]:
         """Bakes many height maps with one spec: each to ``out_dir/<name>/`` (the file's stem,
         made unique; with its ``job.json`` and ``hbake-batch.json``), `jobs` at a time, as
         ``hbake submit DIR --out OUT`` does.
@@ -208,8 +215,9 @@ class Client:
         purged and is baked again. 429 and 503 answers are retried as Retry-After says.
 
         heights: paths or bytes; maps: the map names to download (default all); timeout:
-        seconds to wait for each job; on_update(item): called, one call at a time, on every
+        seconds to wait for each job; notify: each job's notify URL (submit()); on_update(item):
+        called, one call at a time, on every
         change of an item in flight, and once more with its final state (the last call for
         that item). Returns one BatchItem per input, in input order; never raises for one
         item's failure (its ``error``)."""
-        return run_batch(self, heights, spec, out_dir, jobs, on_update, maps, timeout)
+        return run_batch(self, heights, spec, out_dir, jobs, on_update, maps, timeout, notify)

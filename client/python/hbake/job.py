@@ -106,6 +106,11 @@ class Job:
         return list(self.data.get("warnings") or [])
 
     @property
+    def notify(self) -> Optional[str]:
+        """The URL the daemon tells when the job ends (submit's ``notify``), or None."""
+        return self.data.get("notify")
+
+    @property
     def plan(self) -> Optional[Plan]:
         """The plan the job was made with (as Client.plan returns it), or None for a job the
         daemon has no plan for (stored before plans existed)."""

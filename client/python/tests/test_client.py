@@ -6,6 +6,7 @@ import socket
 import subprocess
 import sys
 import textwrap
+import time
 import urllib.request
 from datetime import datetime
 from pathlib import Path
@@ -397,3 +398,55 @@ def test_device_and_plan_fields_are_the_daemons(daemon):
     assert set(hbake.PlanStage.__dataclass_fields__) == set(plan["stages"]["items"]["properties"])
     assert set(hbake.PlanEffect.__dataclass_fields__) == \
         set(plan["effects"]["items"]["properties"])
+
+
+# ---- notifications ------------------------------------------------------------------------------
+
+def test_a_job_with_notify_is_posted_signed_to_the_url_when_it_ends(make_daemon, tmp_path):
+    import hmac
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+    calls = []
+
+    class Hook(BaseHTTPRequestHandler):
+        def do_POST(self):
+            body = self.rfile.read(int(self.headers["Content-Length"]))
+            calls.append((dict(self.headers), body))
+            self.send_response(204)
+            self.end_headers()
+
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Hook)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    key = "python-test-key-0123456789abcdef"
+    (tmp_path / "key").write_text(key + "\n")
+    d = make_daemon("--notify-allow", "127.0.0.1", "--notify-secret-file", str(tmp_path / "key"))
+    client = hbake.Client(d.url)
+    url = f"http://127.0.0.1:{server.server_address[1]}/done"
+    try:
+        job = client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"]}, notify=url)
+        assert job.notify == url
+        assert job.wait(timeout=120).state == "succeeded"
+        items = client.submit_many([EXAMPLES / "rocks.png"], {"outputs": ["ao"], "quality": "draft"},
+                                   tmp_path / "batch", notify=url)
+        assert [i.state for i in items] == ["succeeded"]
+        for _ in range(100):
+            if len(calls) >= 2:
+                break
+            time.sleep(0.1)
+        ended = {json.loads(body)["id"]: (headers, body) for headers, body in calls}
+        assert set(ended) == {job.id, items[0].job_id}
+        for headers, body in ended.values():
+            mac = hmac.new(key.encode(), headers["X-Hbake-Timestamp"].encode() + b"." + body,
+                           hashlib.sha256).hexdigest()
+            assert hmac.compare_digest(headers["X-Hbake-Signature"], "sha256=" + mac)
+            assert json.loads(body)["state"] == "succeeded"
+        # A host the daemon does not allow is refused, naming the field.
+        with pytest.raises(hbake.HbakeError) as e:
+            client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"]},
+                          notify="http://192.0.2.1/done")
+        assert (e.value.status, e.value.field) == (422, "notify")
+    finally:
+        server.shutdown()
