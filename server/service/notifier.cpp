@@ -139,7 +139,11 @@ void Notifier::run(std::stop_token stop) {
       continue;
     }
     if (const Clock::time_point when = due->due; when > Clock::now()) {
-      wake_.wait_until(lock, stop, when, [] { return false; });
+      // Until then, or until a delivery due sooner arrives (a job that just ended).
+      wake_.wait_until(lock, stop, when, [this, when] {
+        return std::any_of(waiting_.begin(), waiting_.end(),
+                           [when](const Delivery& d) { return d.due < when; });
+      });
       continue;
     }
     Delivery d = std::move(*due);
