@@ -98,6 +98,18 @@ async function showCounts() {
   } catch (e) { failed(e); }
 }
 
+// The header's devices, on every page: one chip each, its state and job in the title.
+async function showDeviceBar() {
+  try {
+    const { devices: list } = await api.getJson("/v1/devices");
+    document.getElementById("device-bar").replaceChildren(...list.map((d) => el("span", {
+      class: `chip ${{ busy: "busy", idle: "ok", quarantined: "bad" }[d.state] || ""}`,
+      "data-device": d.qualified_id || d.id,
+      title: `${d.name}${d.worker ? ` (${d.worker})` : ""}: ${d.state}${d.job ? `, job ${d.job}` : ""}`,
+    }, `${d.qualified_id || d.id} ${d.state}`)));
+  } catch (e) { failed(e); }
+}
+
 // ---- Jobs ------------------------------------------------------------------------------------
 
 function jobsPage() {
@@ -110,13 +122,13 @@ function jobsPage() {
   const body = el("tbody", { id: "jobs" });
   const devices = el("tbody", { id: "devices" });
   main.replaceChildren(
+    el("section", { class: "card" }, el("h2", {}, "Devices"),
+      el("table", {}, el("thead", {}, el("tr", {}, ["device", "name", "state", "job", "worker"].map((h) => el("th", {}, h)))), devices)),
     el("section", { class: "card" },
       el("div", { class: "toolbar" }, el("h2", {}, "Jobs"), filter, prev, next, where,
         el("span", { class: "spacer" }), el("a", { href: "#/submit" }, "Submit a bake…")),
       el("table", {}, el("thead", {}, el("tr", {},
-        ["job", "state", "priority", "device", "progress", "stage", "ETA", "created", ""].map((h) => el("th", {}, h)))), body)),
-    el("section", { class: "card" }, el("h2", {}, "Devices"),
-      el("table", {}, el("thead", {}, el("tr", {}, ["device", "name", "state", "job", "worker"].map((h) => el("th", {}, h)))), devices)));
+        ["job", "state", "priority", "device", "progress", "stage", "ETA", "created", ""].map((h) => el("th", {}, h)))), body)));
 
   function row(job) {
     let r = state.rows.get(job.id);
@@ -189,6 +201,17 @@ function jobsPage() {
   loadDevices();
   const timer = setInterval(() => { load(); loadDevices(); }, 2000);
   return () => { clearInterval(timer); for (const c of state.streams.values()) c.abort(); };
+}
+
+// A finished job and its files, gone (DELETE ?purge=true), after the artist confirms.
+async function purgeJob(id) {
+  if (!confirm(`Remove job ${id} and its maps from the server? This cannot be undone.`)) return;
+  try {
+    await api.request(`/v1/jobs/${id}?purge=true`, { method: "DELETE" });
+    location.hash = "#/";
+  } catch (e) {
+    if (!failed(e)) alert(e.message);
+  }
 }
 
 async function cancelJob(id) {
@@ -377,10 +400,12 @@ function jobPage(id) {
   function show(job) {
     shown = job;
     const cancel = el("button", { class: "danger", id: "cancel", onclick: () => cancelJob(id), disabled: FINAL.has(job.state) }, "Cancel");
+    const purge = el("button", { class: "danger", id: "purge", title: "remove the job and its maps from the server",
+      onclick: () => purgeJob(id), disabled: !FINAL.has(job.state) }, "Purge");
     const input = job.input ? `${job.input.filename}, ${job.input.width}×${job.input.height}` +
       (job.input.channel ? `, channel ${job.input.channel}` : "") : "";
     head.replaceChildren(el("h2", {}, `Job ${id}`), el("span", { class: "dim", id: "job-input" }, input),
-      el("span", { class: "spacer" }), cancel,
+      el("span", { class: "spacer" }), cancel, purge,
       job.state === "succeeded" ? el("a", { href: `#/view/${id}`, id: "open-viewer" }, "Open the viewer") : "");
     showProgress(job);
     const stages = (job.stages || []).map((s) => `${s.name.padEnd(20)} ${seconds(s.seconds)}`).join("\n");
@@ -442,9 +467,10 @@ function route() {
   else if (h === "/submit") leave = submitPage();
   else leave = jobsPage();
   showCounts();
+  showDeviceBar();
 }
 
 window.addEventListener("hashchange", route);
 route();
-// The header's counts, on every page.
-setInterval(() => { if (!main.hidden) showCounts(); }, 2000);
+// The header's counts and devices, on every page.
+setInterval(() => { if (!main.hidden) { showCounts(); showDeviceBar(); } }, 2000);

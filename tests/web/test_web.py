@@ -240,6 +240,34 @@ def test_the_job_page_shows_the_inputs_warnings_and_the_channel_read(daemon, bro
     assert console_errors(browser) == []
 
 
+def test_the_header_shows_the_devices_on_every_page_and_purge_removes_a_finished_job(daemon, browser):
+    client = Client(daemon.url)
+    devices = client.devices()
+    job = client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"]})
+    assert job.wait(timeout=120).state == "succeeded"
+    for page in ("/#/submit", f"/#/jobs/{job.id}"):
+        browser.get(daemon.url + page)
+        wait_for(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#device-bar .chip"), what="device chips")
+        chips = browser.find_elements(By.CSS_SELECTOR, "#device-bar .chip")
+        assert [c.get_attribute("data-device") for c in chips] == [d.qualified_id or d.id for d in devices]
+        assert all(c.text.split()[-1] in ("idle", "busy", "starting", "quarantined") for c in chips)
+    # The devices come before the jobs on the dashboard.
+    browser.get(daemon.url + "/#/")
+    wait_for(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#devices tr"), what="the devices card")
+    cards = [c.find_element(By.TAG_NAME, "h2").text for c in browser.find_elements(By.CSS_SELECTOR, "main > section.card")]
+    assert cards[:2] == ["Devices", "Jobs"], cards
+    # Purge: confirmed, the job and its files are gone and the page returns to the dashboard.
+    browser.get(daemon.url + f"/#/jobs/{job.id}")
+    wait_for(browser, lambda d: d.find_element(By.ID, "purge").is_enabled(), what="Purge enabled")
+    browser.execute_script("window.confirm = () => true")
+    browser.find_element(By.ID, "purge").click()
+    wait_for(browser, lambda d: d.current_url.endswith("#/"), what="back to the dashboard")
+    with pytest.raises(Exception) as gone:
+        client.job(job.id)
+    assert getattr(gone.value, "status", None) == 404
+    assert console_errors(browser) == []
+
+
 def open_viewer(browser, daemon, job_id):
     browser.get(daemon.url + f"/#/view/{job_id}")
     wait_for(browser, lambda d: d.execute_script("return !!window.hbakeViewer && !!window.hbakeViewer.ready"),
