@@ -327,6 +327,35 @@ TEST_F(Service, InvalidUtf8InThePathIsA404NotACrash) {
   EXPECT_EQ(live->status, 200);
 }
 
+// The upload comes back as it was sent, in any state of the job (a resubmission sends it again),
+// under its file name: ASCII in filename (the rest as '_'), the name itself in filename*.
+TEST_F(Service, TheUploadComesBackAsItWasSent) {
+  auto& d = start({"--devices", "none"});
+  const std::string bytes = read_file(kRocks);
+  auto r = submit({{"outputs", {"normal"}}}, bytes, "terrain v2 ñ.png");
+  ASSERT_TRUE(r && r->status == 202) << (r ? r->body : "no answer");
+  const json job = json::parse(r->body);
+  auto c = d.client();
+  auto in = c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input");
+  ASSERT_TRUE(in);
+  ASSERT_EQ(in->status, 200) << in->body;
+  EXPECT_EQ(in->body, bytes);  // queued: the stored upload, byte for byte
+  EXPECT_EQ(in->get_header_value("Content-Disposition"),
+            "attachment; filename=\"terrain v2 __.png\"; filename*=UTF-8''terrain%20v2%20%C3%B1.png");
+  const std::string etag = in->get_header_value("ETag");
+  EXPECT_EQ(etag, "\"" + job["input"]["sha256"].get<std::string>() + "\"");
+  auto again = c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"If-None-Match", etag}});
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->status, 304);
+  auto part = c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"Range", "bytes=0-7"}});
+  ASSERT_TRUE(part);
+  EXPECT_EQ(part->status, 206);
+  EXPECT_EQ(part->body, bytes.substr(0, 8));
+  auto none = c.Get("/v1/jobs/0000000000000000/input");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 404);
+}
+
 // A poller that sends back the job's ETag gets 304 until the job changes, then the new record
 // with a new ETag; every change (claimed, progress, canceled) gives a new one.
 TEST_F(Service, JobEtagAnswers304UntilTheJobChanges) {

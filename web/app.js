@@ -203,6 +203,20 @@ function jobsPage() {
   return () => { clearInterval(timer); for (const c of state.streams.values()) c.abort(); };
 }
 
+// The same upload and spec as a new job (GET /v1/jobs/{id}/input, then POST /v1/jobs); its page.
+async function resubmitJob(job) {
+  try {
+    const blob = await (await api.request(`/v1/jobs/${job.id}/input`)).blob();
+    const body = new FormData();
+    body.append("spec", JSON.stringify(job.spec));
+    body.append("height", blob, job.input.filename);
+    const fresh = await (await api.request("/v1/jobs", { method: "POST", body })).json();
+    location.hash = `#/jobs/${fresh.id}`;
+  } catch (e) {
+    if (!failed(e)) alert(e.message);
+  }
+}
+
 // A finished job and its files, gone (DELETE ?purge=true), after the artist confirms.
 async function purgeJob(id) {
   if (!confirm(`Remove job ${id} and its maps from the server? This cannot be undone.`)) return;
@@ -402,10 +416,13 @@ function jobPage(id) {
     const cancel = el("button", { class: "danger", id: "cancel", onclick: () => cancelJob(id), disabled: FINAL.has(job.state) }, "Cancel");
     const purge = el("button", { class: "danger", id: "purge", title: "remove the job and its maps from the server",
       onclick: () => purgeJob(id), disabled: !FINAL.has(job.state) }, "Purge");
+    const albedo = !!(job.input && job.input.albedo);
+    const resubmit = el("button", { id: "resubmit", onclick: () => resubmitJob(job), disabled: albedo || !job.input,
+      title: albedo ? "a job with an albedo image is resubmitted from the Submit page" : "the same height map and spec as a new job" }, "Resubmit");
     const input = job.input ? `${job.input.filename}, ${job.input.width}×${job.input.height}` +
       (job.input.channel ? `, channel ${job.input.channel}` : "") : "";
     head.replaceChildren(el("h2", {}, `Job ${id}`), el("span", { class: "dim", id: "job-input" }, input),
-      el("span", { class: "spacer" }), cancel, purge,
+      el("span", { class: "spacer" }), resubmit, cancel, purge,
       job.state === "succeeded" ? el("a", { href: `#/view/${id}`, id: "open-viewer" }, "Open the viewer") : "");
     showProgress(job);
     const stages = (job.stages || []).map((s) => `${s.name.padEnd(20)} ${seconds(s.seconds)}`).join("\n");

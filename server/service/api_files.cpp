@@ -6,6 +6,7 @@
 #include <httplib.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -263,6 +264,41 @@ void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Resp
                  return io::encode_map(map_preview(baked),
                                        {io::FileFormat::png16, io::PixelType::half, "zip"});
                });
+}
+
+namespace {
+
+// Content-Disposition for a file name from an upload (any UTF-8): a plain ASCII fallback in
+// `filename` (quotes, backslashes, controls and non-ASCII as '_') and the name itself in
+// `filename*` (RFC 6266, RFC 8187 percent-encoding).
+std::string attachment(const std::string& name) {
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  std::string plain, encoded;
+  for (const unsigned char c : name) {
+    plain.push_back(c < 0x20 || c >= 0x7f || c == '"' || c == '\\' ? '_' : static_cast<char>(c));
+    if (std::isalnum(c) || c == '.' || c == '-' || c == '_') {
+      encoded.push_back(static_cast<char>(c));
+    } else {
+      encoded += {'%', kHex[c >> 4], kHex[c & 15]};
+    }
+  }
+  return "attachment; filename=\"" + plain + "\"; filename*=UTF-8''" + encoded;
+}
+
+}  // namespace
+
+// GET /v1/jobs/{id}/input: the height map as it was uploaded, in any state of the job, under its
+// file name: what a resubmission (the web page's Resubmit) or a pipeline that kept only the job
+// id sends again.
+void get_input(ApiContext& ctx, const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1];
+  const JobRecord job = must_get(ctx, id, caller(ctx, req));
+  const std::string sha256 = job.input.value("sha256", std::string());
+  const std::string etag = sha256.empty() ? "" : "\"" + sha256 + "\"";
+  if (!etag.empty() && not_modified(req, res, etag)) return;
+  res.set_header("Content-Disposition", attachment(job.input.value("filename", std::string("height"))));
+  stream_file(req, res, job_dir(ctx.options.data_dir, id) / "input", "application/octet-stream",
+              id, etag);
 }
 
 }  // namespace hbake::service

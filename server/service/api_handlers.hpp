@@ -32,8 +32,10 @@ void delete_job(ApiContext& ctx, const httplib::Request& req, httplib::Response&
 void stream_events(ApiContext& ctx, const std::string& id, const Principal& who,
                    httplib::Response& res);
 
-// api_files.cpp: GET /v1/jobs/{id}/outputs/{file} and GET /v1/jobs/{id}/previews/{map}.png.
+// api_files.cpp: GET /v1/jobs/{id}/outputs/{file}, GET /v1/jobs/{id}/previews/{map}.png and
+// GET /v1/jobs/{id}/input.
 void get_output(ApiContext& ctx, const httplib::Request& req, httplib::Response& res);
+void get_input(ApiContext& ctx, const httplib::Request& req, httplib::Response& res);
 void get_map_preview(ApiContext& ctx, const httplib::Request& req, httplib::Response& res);
 
 // api_renders.cpp: GET /v1/jobs/{id}/height.png and GET /v1/jobs/{id}/render.png.

@@ -31,6 +31,7 @@ const std::vector<Route>& api_routes() {
       {"get", "/v1/jobs/{id}/outputs/{file}", Scope::read},
       {"get", "/v1/jobs/{id}/previews/{file}", Scope::read},
       {"get", "/v1/jobs/{id}/height.png", Scope::read},
+      {"get", "/v1/jobs/{id}/input", Scope::read},
       {"get", "/v1/jobs/{id}/render.png", Scope::read},
       {"get", "/v1/spec-schema", Scope::read},
       {"get", "/v1/devices", Scope::read},
@@ -124,6 +125,8 @@ void mount_job_routes(httplib::Server& server, ApiContext& ctx) {
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_output(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/previews/([0-9a-zA-Z_-]+)\.png)",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_map_preview(ctx, req, res); }));
+  server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/input)",
+             guarded(ctx, [&ctx](const auto& req, auto& res) { get_input(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/height\.png)",
              guarded(ctx, [&ctx](const auto& req, auto& res) { get_height(ctx, req, res); }));
   server.Get(R"(/v1/jobs/([0-9a-zA-Z_-]+)/render\.png)",

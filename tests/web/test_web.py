@@ -240,7 +240,7 @@ def test_the_job_page_shows_the_inputs_warnings_and_the_channel_read(daemon, bro
     assert console_errors(browser) == []
 
 
-def test_the_header_shows_the_devices_on_every_page_and_purge_removes_a_finished_job(daemon, browser):
+def test_the_header_shows_the_devices_and_a_finished_job_resubmits_and_purges(daemon, browser):
     client = Client(daemon.url)
     devices = client.devices()
     job = client.submit(EXAMPLES / "rocks.png", {"outputs": ["normal"]})
@@ -256,6 +256,18 @@ def test_the_header_shows_the_devices_on_every_page_and_purge_removes_a_finished
     wait_for(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#devices tr"), what="the devices card")
     cards = [c.find_element(By.TAG_NAME, "h2").text for c in browser.find_elements(By.CSS_SELECTOR, "main > section.card")]
     assert cards[:2] == ["Devices", "Jobs"], cards
+    # Resubmit: a new job, the same upload and spec, and its page.
+    browser.get(daemon.url + f"/#/jobs/{job.id}")
+    wait_for(browser, lambda d: d.find_element(By.ID, "resubmit").is_enabled(), what="Resubmit enabled")
+    browser.find_element(By.ID, "resubmit").click()
+    wait_for(browser, lambda d: "#/jobs/" in d.current_url and not d.current_url.endswith(job.id),
+             what="the new job's page")
+    again = client.job(browser.current_url.rsplit("/", 1)[1])
+    assert again.id != job.id
+    assert again.data["spec"] == job.data["spec"]
+    assert again.data["input"]["sha256"] == job.data["input"]["sha256"]
+    assert again.data["input"]["filename"] == "rocks.png"
+    assert again.wait(timeout=120).state == "succeeded"
     # Purge: confirmed, the job and its files are gone and the page returns to the dashboard.
     browser.get(daemon.url + f"/#/jobs/{job.id}")
     wait_for(browser, lambda d: d.find_element(By.ID, "purge").is_enabled(), what="Purge enabled")
