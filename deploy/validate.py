@@ -36,7 +36,9 @@ KNOWN_FLAGS = set(
     "--port-file --devices --max-queue --max-upload-mb --max-pixels --threads --max-streams "
     "--drain-seconds --header-timeout --idle-timeout --min-body-rate --min-send-rate "
     "--max-connections-per-ip --max-requests-per-token --auth --tenant-max-queued "
-    "--tenant-rate --max-uploads-in-flight-mb --tls-cert --tls-key --retain-hours".split())
+    "--tenant-rate --max-uploads-in-flight-mb --tls-cert --tls-key --retain-hours "
+    "--log-format --log-level --notify-allow --notify-secret-file --notify-attempts "
+    "--notify-timeout-seconds".split())
 DEFAULT_DRAIN = 10
 
 failures = []
