@@ -38,8 +38,8 @@
 #include "common/sha256.hpp"
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
-#include "served_map.hpp"
 #include "png_input.hpp"
+#include "served_map.hpp"
 #include "service/device_status.hpp"
 #include "service/http_api.hpp"
 #include "spec/spec_fields.hpp"
@@ -214,8 +214,8 @@ TEST_F(Service, SubmitStreamsEventsInOrderAndOutputsMatchTheOneShotBake) {
     auto file = c.Get(o["url"].get<std::string>().c_str());
     ASSERT_TRUE(file && file->status == 200);
     EXPECT_EQ(sha256_hex(file->body), o["sha256"]);
-    test::expect_served_as_baked_alone(file->body, read_file(oneshot / o["file"].get<std::string>()),
-                                       o["file"], job["id"]);
+    test::expect_served_as_baked_alone(
+        file->body, read_file(oneshot / o["file"].get<std::string>()), o["file"], job["id"]);
   }
   // Offset-encoded 16-bit PNG on request.
   auto png = c.Get(
@@ -340,14 +340,17 @@ TEST_F(Service, TheUploadComesBackAsItWasSent) {
   ASSERT_TRUE(in);
   ASSERT_EQ(in->status, 200) << in->body;
   EXPECT_EQ(in->body, bytes);  // queued: the stored upload, byte for byte
-  EXPECT_EQ(in->get_header_value("Content-Disposition"),
-            "attachment; filename=\"terrain v2 __.png\"; filename*=UTF-8''terrain%20v2%20%C3%B1.png");
+  EXPECT_EQ(
+      in->get_header_value("Content-Disposition"),
+      "attachment; filename=\"terrain v2 __.png\"; filename*=UTF-8''terrain%20v2%20%C3%B1.png");
   const std::string etag = in->get_header_value("ETag");
   EXPECT_EQ(etag, "\"" + job["input"]["sha256"].get<std::string>() + "\"");
-  auto again = c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"If-None-Match", etag}});
+  auto again =
+      c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"If-None-Match", etag}});
   ASSERT_TRUE(again);
   EXPECT_EQ(again->status, 304);
-  auto part = c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"Range", "bytes=0-7"}});
+  auto part =
+      c.Get("/v1/jobs/" + job["id"].get<std::string>() + "/input", {{"Range", "bytes=0-7"}});
   ASSERT_TRUE(part);
   EXPECT_EQ(part->status, 206);
   EXPECT_EQ(part->body, bytes.substr(0, 8));
@@ -588,8 +591,8 @@ TEST_F(Service, InputsAreReadHonestlyAndEveryFileSaysWhereItCameFrom) {
   for (const char* file : {"normal.exr", "ao.exr", "normal.png", "ao.png", "ao.tif"}) {
     auto got = c.Get((base + file).c_str());
     ASSERT_TRUE(got && got->status == 200) << file;
-    const MapImage map = io::decode_map(
-        std::as_bytes(std::span(got->body.data(), got->body.size())), file);
+    const MapImage map =
+        io::decode_map(std::as_bytes(std::span(got->body.data(), got->body.size())), file);
     const auto& a = map.attributes;
     EXPECT_EQ(a.at("hbake:job"), job["id"].get<std::string>()) << file;
     EXPECT_EQ(a.at("hbake:input"), "tiny.png") << file;

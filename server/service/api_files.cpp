@@ -296,9 +296,10 @@ void get_input(ApiContext& ctx, const httplib::Request& req, httplib::Response& 
   const std::string sha256 = job.input.value("sha256", std::string());
   const std::string etag = sha256.empty() ? "" : "\"" + sha256 + "\"";
   if (!etag.empty() && not_modified(req, res, etag)) return;
-  res.set_header("Content-Disposition", attachment(job.input.value("filename", std::string("height"))));
-  stream_file(req, res, job_dir(ctx.options.data_dir, id) / "input", "application/octet-stream",
-              id, etag);
+  res.set_header("Content-Disposition",
+                 attachment(job.input.value("filename", std::string("height"))));
+  stream_file(req, res, job_dir(ctx.options.data_dir, id) / "input", "application/octet-stream", id,
+              etag);
 }
 
 }  // namespace hbake::service

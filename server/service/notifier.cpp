@@ -150,15 +150,20 @@ void Notifier::run(std::stop_token stop) {
     waiting_.erase(due);
     lock.unlock();
     ++d.attempt;
-    const std::string problem = post(d);
+    std::string problem;
+    try {
+      problem = post(d, checked_notify_url(config_, d.url));
+    } catch (const Error& e) {  // no longer allowed (the daemon restarted with another list)
+      problem = e.what();
+      d.attempt = config_.attempts;  // no later try would be allowed either
+    }
     after_try(std::move(d), problem);
     lock.lock();
   }
 }
 
-std::string Notifier::post(const Delivery& d) const {
+std::string Notifier::post(const Delivery& d, const NotifyUrl& u) const {
   try {
-    const NotifyUrl u = checked_notify_url(config_, d.url);  // the allow list may have changed
     const std::string base = u.scheme + "://" + u.host + ":" + std::to_string(u.port);
     httplib::Client client(base);
     const auto secs = std::chrono::duration_cast<std::chrono::seconds>(config_.timeout).count();
@@ -182,8 +187,8 @@ std::string Notifier::post(const Delivery& d) const {
     if (!r) return "no answer: " + httplib::to_string(r.error());
     if (r->status < 200 || r->status > 299) return "answered " + std::to_string(r->status);
     return "";
-  } catch (const Error& e) {
-    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("the request failed: ") + e.what();
   }
 }
 

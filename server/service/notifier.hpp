@@ -70,8 +70,9 @@ class Notifier {
     std::chrono::steady_clock::time_point due;
   };
   void run(std::stop_token stop);
-  // One try: "" when the receiver answered 2xx, else what went wrong.
-  std::string post(const Delivery& d) const;
+  // One try at `u` (d.url, checked against the allow list now): "" when the receiver answered
+  // 2xx, else what went wrong.
+  std::string post(const Delivery& d, const NotifyUrl& u) const;
   void after_try(Delivery d, const std::string& problem);
 
   NotifyConfig config_;
