@@ -91,10 +91,13 @@ fi
 
 # --- systemd --------------------------------------------------------------------------------
 if have systemd-analyze && [ -d /usr/lib/systemd/system ]; then
-  # A scratch root: the system's units, the unit under test and an executable at
-  # /usr/local/bin/hbaked (verify checks ExecStart), so nothing is installed on this machine.
+  # A scratch root: the system's units, the unit under test, an executable at
+  # /usr/local/bin/hbaked and /bin/kill (verify checks ExecStart and ExecReload), so nothing is
+  # installed on this machine.
   sd=$t/root
-  mkdir -p "$sd/usr/lib/systemd" "$sd/etc/systemd/system/hbaked.service.d" "$sd/usr/local/bin"
+  mkdir -p "$sd/usr/lib/systemd" "$sd/etc/systemd/system/hbaked.service.d" "$sd/usr/local/bin" \
+    "$sd/bin"
+  cp /bin/kill "$sd/bin/"  # the unit's ExecReload
   cp -a /usr/lib/systemd/system "$sd/usr/lib/systemd/"
   cp deploy/systemd/hbaked.service "$sd/etc/systemd/system/"
   if [ -x build/release/server/hbaked ]; then cp build/release/server/hbaked "$sd/usr/local/bin/"

@@ -612,7 +612,7 @@ std::vector<hc::BatchItem> batch_of_one(FakeServer& server, const TempDir& dir,
                                         bool keep_running = false) {
   write_text(dir.path() / "rock.png", "height bytes");
   hc::BatchOptions options{
-      dir.path() / "out", 2, {std::chrono::milliseconds(20), true, stop}, keep_running};
+      dir.path() / "out", 2, {std::chrono::milliseconds(20), true, stop}, keep_running, {}};
   return hc::run_batch(at(server.url()), {dir.path() / "rock.png"}, json::object(), options, seen);
 }
 

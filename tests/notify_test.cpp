@@ -111,6 +111,8 @@ class Receiver {
     });
     port_ = server_.bind_to_any_port("127.0.0.1");
     thread_ = std::thread([this] { server_.listen_after_bind(); });
+    // Listening before anything may stop it: a stop() that comes first is lost (cpp-httplib).
+    while (!server_.is_running()) std::this_thread::sleep_for(1ms);
   }
   ~Receiver() {
     server_.stop();

@@ -39,6 +39,7 @@
 #include "daemon_fixture.hpp"
 #include "io/map_writer.hpp"
 #include "png_input.hpp"
+#include "raw_http.hpp"
 #include "served_map.hpp"
 #include "service/device_status.hpp"
 #include "service/http_api.hpp"
@@ -340,8 +341,12 @@ TEST_F(Service, TheUploadComesBackAsItWasSent) {
   ASSERT_TRUE(in);
   ASSERT_EQ(in->status, 200) << in->body;
   EXPECT_EQ(in->body, bytes);  // queued: the stored upload, byte for byte
+  // As sent (the library's client decodes percent-escapes in header values).
+  const test::Answer raw = test::exchange(
+      d.port(), "GET /v1/jobs/" + job["id"].get<std::string>() +
+                    "/input HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
   EXPECT_EQ(
-      in->get_header_value("Content-Disposition"),
+      raw.header("Content-Disposition"),
       "attachment; filename=\"terrain v2 __.png\"; filename*=UTF-8''terrain%20v2%20%C3%B1.png");
   const std::string etag = in->get_header_value("ETag");
   EXPECT_EQ(etag, "\"" + job["input"]["sha256"].get<std::string>() + "\"");

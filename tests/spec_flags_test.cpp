@@ -253,8 +253,9 @@ TEST(SpecFlagsBinaries, BothCommandsOfferExactlyTheSharedSpecFlags) {
   // Whatever else each command offers is its own, never a spec field.
   EXPECT_EQ(minus(bake, spec), (std::set<std::string>{"--help", "--out", "--lanes", "--quiet"}));
   EXPECT_EQ(minus(plan, spec), (std::set<std::string>{"--help"}));
-  EXPECT_EQ(minus(submit, spec), (std::set<std::string>{"--help", "--idempotency-key", "--wait",
-                                                        "--out", "--jobs", "--keep-running"}));
+  EXPECT_EQ(minus(submit, spec),
+            (std::set<std::string>{"--help", "--idempotency-key", "--notify", "--wait", "--out",
+                                   "--jobs", "--keep-running"}));
 }
 
 // Help for the people who bake: --outputs names every map and the default, every default and
