@@ -61,8 +61,7 @@ int main(int argc, char** argv) {
   for (const int n : sizes) {
     for (const Row& r : rows) {
       const hbake::BakeSpec spec = hbake::parse_spec(r.spec);
-      const hbake::CostEstimate e =
-          hbake::estimate_cost(spec, hbake::plan_bake(spec), n, n, lanes);
+      const hbake::CostEstimate e = hbake::estimate_cost(spec, hbake::plan_bake(spec), n, n, lanes);
       std::printf("| %d² | %s | %s | %.0f | %.0f | %.0f | %.0f |\n", n, r.label,
                   seconds_text(e.seconds).c_str(), mib(e.device_bytes), mib(e.largest_buffer_bytes),
                   mib(e.host_bytes), mib(e.process_peak_bytes()));

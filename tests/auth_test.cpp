@@ -450,9 +450,10 @@ TEST_F(AuthTest, HttpsWithTheClient) {
 
 // A self-signed certificate for 127.0.0.1 with common name `cn`, written to cert and key.
 Shell make_certificate(const std::string& cn, const std::string& cert, const std::string& key) {
-  return run("openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 "
-             "-subj /CN=" + cn + " -addext subjectAltName=IP:127.0.0.1 -keyout " + key +
-             " -out " + cert + " 2>&1");
+  return run(
+      "openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 "
+      "-subj /CN=" +
+      cn + " -addext subjectAltName=IP:127.0.0.1 -keyout " + key + " -out " + cert + " 2>&1");
 }
 
 // Whether a new HTTPS connection to the daemon verifies against `ca` and is answered.

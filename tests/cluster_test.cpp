@@ -35,8 +35,8 @@ TEST_F(Cluster, ADaemonOnPostgresBakesTheOneShotBytesAndKeepsItsJobsAcrossAResta
   for (const auto& o : done["outputs"]) {
     const auto file = c.Get(o["url"].get<std::string>().c_str());
     ASSERT_TRUE(file && file->status == 200) << o.dump();
-    test::expect_served_as_baked_alone(file->body, read_file(oneshot / o["file"].get<std::string>()),
-                                       o["file"], id);
+    test::expect_served_as_baked_alone(
+        file->body, read_file(oneshot / o["file"].get<std::string>()), o["file"], id);
   }
 
   ASSERT_EQ(d.terminate(), 0);

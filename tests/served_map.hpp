@@ -6,8 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <span>
-#include <utility>
 #include <string>
+#include <utility>
 
 #include "common/height_field.hpp"
 #include "io/map_writer.hpp"

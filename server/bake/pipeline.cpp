@@ -21,7 +21,7 @@
 namespace hbake {
 
 std::vector<EncodedFile> encode_outputs(const BakeOutput& baked, const BakeSpec& spec,
-                                       const Provenance& provenance) {
+                                        const Provenance& provenance) {
   const std::string device = baked.device_id + " (" + baked.device_name + ")";
   // Maps are encoded (compressed and hashed) concurrently, at most one per hardware thread; the
   // bytes of each do not depend on the others, and the files keep the spec's order.
@@ -82,17 +82,16 @@ nlohmann::json make_manifest(const BakeSpec& spec, const BakeOutput& baked,
     device["version"] = baked.device_version;
     device["driver_version"] = baked.driver_version;
   }
-  nlohmann::json manifest = {
-      {"hbake_version", HBAKE_VERSION},
-      {"spec", spec.to_json()},
-      {"device", device},
-      {"input", input},
-      {"stages", stages},
-      {"chunks", baked.chunks},
-      {"plan", baked.plan},
-      {"seconds", total},
-      {"warnings", warnings},
-      {"outputs", outputs}};
+  nlohmann::json manifest = {{"hbake_version", HBAKE_VERSION},
+                             {"spec", spec.to_json()},
+                             {"device", device},
+                             {"input", input},
+                             {"stages", stages},
+                             {"chunks", baked.chunks},
+                             {"plan", baked.plan},
+                             {"seconds", total},
+                             {"warnings", warnings},
+                             {"outputs", outputs}};
   if (!job_id.empty()) manifest["job"] = job_id;
   return manifest;
 }
@@ -146,8 +145,8 @@ PipelineResult run_pipeline(Engine& engine, const PipelineRequest& request,
   // What each file says it was baked from (a service job's input record has it already).
   nlohmann::json input = request.input.is_object() ? request.input : nlohmann::json::object();
   if (!input.contains("filename"))
-    input["filename"] = request.height_name.empty() ? request.height_path.filename().string()
-                                                    : request.height_name;
+    input["filename"] =
+        request.height_name.empty() ? request.height_path.filename().string() : request.height_name;
   if (!input.contains("sha256")) input["sha256"] = sha256_file_hex(request.height_path.string());
   input["width"] = field.width;
   input["height"] = field.height;

@@ -57,8 +57,8 @@ struct PipelineRequest {
 };
 
 struct PipelineResult {
-  nlohmann::json manifest;        // as written to out_dir/manifest.json
-  std::vector<StageTime> stages;  // decode, the engine's stages, encode, write
+  nlohmann::json manifest;            // as written to out_dir/manifest.json
+  std::vector<StageTime> stages;      // decode, the engine's stages, encode, write
   std::vector<std::string> warnings;  // the input's (io::HeightInfo), as in the manifest
 };
 

@@ -62,8 +62,11 @@ std::string channel_label(const OIIO::ImageSpec& s, int c) {
 }
 
 AgreementCheck::AgreementCheck(const OIIO::ImageSpec& s, std::string name)
-    : spec_(s), n_(s.nchannels), colour_(n_ >= 3 ? 3 : 1),
-      alpha_(n_ == 2 || n_ == 4 ? n_ - 1 : -1), name_(std::move(name)) {}
+    : spec_(s),
+      n_(s.nchannels),
+      colour_(n_ >= 3 ? 3 : 1),
+      alpha_(n_ == 2 || n_ == 4 ? n_ - 1 : -1),
+      name_(std::move(name)) {}
 
 void AgreementCheck::check(const float* v, std::size_t count, std::size_t first) {
   for (std::size_t t = 0; t < count; ++t) {
@@ -89,7 +92,9 @@ std::string AgreementCheck::texel(std::size_t i) const {
 std::string AgreementCheck::names(int from, int to) const {
   std::string out;
   for (int c = from; c < to; ++c)
-    out += (c == from ? "" : c + 1 == to ? " and " : ", ") +
+    out += (c == from     ? ""
+            : c + 1 == to ? " and "
+                          : ", ") +
            spec_.channelnames[static_cast<std::size_t>(c)];
   return out;
 }
@@ -106,13 +111,13 @@ void AgreementCheck::refuse_colour(const float* px, std::size_t i) const {
 
 void AgreementCheck::refuse_alpha(float a, std::size_t i) const {
   const std::string alpha = spec_.channelnames[static_cast<std::size_t>(alpha_)];
-  throw Error(ErrorCode::invalid_spec,
-              printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
-                        "the alpha channel " + alpha + " is not constant (" +
-                        std::to_string(alpha0_) + " at texel (0, 0), " + std::to_string(a) +
-                        " at " + texel(i) + "), it may hold them; choose one: channel " +
-                        kChannelChoices),
-              "channel");
+  throw Error(
+      ErrorCode::invalid_spec,
+      printable(name_ + ": channel: auto cannot tell which channel holds the heights: " +
+                "the alpha channel " + alpha + " is not constant (" + std::to_string(alpha0_) +
+                " at texel (0, 0), " + std::to_string(a) + " at " + texel(i) +
+                "), it may hold them; choose one: channel " + kChannelChoices),
+      "channel");
 }
 
 }  // namespace detail

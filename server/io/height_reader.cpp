@@ -451,9 +451,8 @@ std::vector<std::string> height_warnings(const HeightField& field) {
                   std::to_string(field.height) +
                   " texels, smaller than 4 x 4: its normals and horizons come from too few texels "
                   "to mean much");
-  if (!field.values.empty() &&
-      std::all_of(field.values.begin(), field.values.end(),
-                  [&](float v) { return v == field.values.front(); })) {
+  if (!field.values.empty() && std::all_of(field.values.begin(), field.values.end(),
+                                           [&](float v) { return v == field.values.front(); })) {
     char value[32];
     std::snprintf(value, sizeof value, "%g", static_cast<double>(field.values.front()));
     out.push_back(std::string("every height is ") + value +
